@@ -1,0 +1,136 @@
+"""Value types shared by every stage after the bag reader.
+
+Every time is an integer of nanoseconds on the bag's clock (``int64``); seconds relative to
+the bag's first message are derived with :meth:`BagData.to_seconds`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import numpy.typing as npt
+
+
+@dataclass
+class AudioStream:
+    """Decoded contact-mic audio.
+
+    Attributes:
+        samples: shape (n, channels), float32, full scale [-1, 1] for integer codings.
+        sample_rate: Hz.
+        format: the decoded coding, e.g. ``S16LE`` or ``F32LE``.
+        t0_ns: bag time of the first sample (the first audio message's time).
+        topic: the topic it came from.
+        warnings: what decoding noticed (NaN samples zeroed, duration mismatch, ...).
+    """
+
+    samples: npt.NDArray[np.float32]
+    sample_rate: int
+    format: str
+    t0_ns: int
+    topic: str
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def channels(self) -> int:
+        return int(self.samples.shape[1])
+
+    @property
+    def n_samples(self) -> int:
+        return int(self.samples.shape[0])
+
+    @property
+    def duration_s(self) -> float:
+        return self.n_samples / self.sample_rate
+
+    @property
+    def mono(self) -> npt.NDArray[np.float32]:
+        """The channels mixed to mono (their mean), shape (n,)."""
+        if self.channels == 1:
+            return self.samples[:, 0]
+        return self.samples.mean(axis=1, dtype=np.float32)
+
+    def times_ns(self) -> npt.NDArray[np.int64]:
+        """Bag time of every sample: t0 + i / sample_rate (from the sample count)."""
+        offsets = np.arange(self.n_samples, dtype=np.int64) * 1_000_000_000 // self.sample_rate
+        return self.t0_ns + offsets
+
+
+@dataclass
+class ImageFrame:
+    """One camera frame, either still encoded (passed through) or decoded.
+
+    Attributes:
+        t_ns: bag time of the frame on the chosen clock.
+        topic: the topic it came from.
+        encoded: compressed bytes (JPEG / PNG) when the bag held them, else None.
+        media_type: ``image/jpeg`` or ``image/png`` for ``encoded``.
+        pixels: decoded array (H, W, 3) uint8 RGB, (H, W) uint8 mono, or (H, W) uint16 depth.
+        color_model: ``RGB``, ``RGBA``, ``L`` (mono) or ``depth`` for ``pixels``.
+    """
+
+    t_ns: int
+    topic: str
+    encoded: bytes | None = None
+    media_type: str | None = None
+    pixels: npt.NDArray[np.generic] | None = None
+    color_model: str = "RGB"
+
+
+@dataclass
+class WrenchStream:
+    """Force-torque samples.
+
+    Attributes:
+        t_ns: shape (n,), int64 bag times.
+        values: shape (n, 6), float64: force x, y, z (N), torque x, y, z (N m).
+        topic: the topic it came from.
+    """
+
+    t_ns: npt.NDArray[np.int64]
+    values: npt.NDArray[np.float64]
+    topic: str
+
+    @property
+    def force_magnitude(self) -> npt.NDArray[np.float64]:
+        """|F| in newtons, shape (n,)."""
+        return np.linalg.norm(self.values[:, :3], axis=1)
+
+
+@dataclass
+class BagData:
+    """What one pass over a bag yields, minus the camera frames (which are streamed).
+
+    Attributes:
+        path: the bag.
+        start_ns, end_ns: time of the first and last message of any topic.
+        audio: the audio, or None when the bag has none.
+        wrench: force-torque, or None.
+        image_times_ns: time of every camera frame of the primary camera, sorted.
+        image_topic: that camera's topic, or None.
+        warnings: everything the reader noticed.
+    """
+
+    path: Path
+    start_ns: int
+    end_ns: int
+    audio: AudioStream | None
+    wrench: WrenchStream | None
+    image_times_ns: npt.NDArray[np.int64]
+    image_topic: str | None
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def duration_s(self) -> float:
+        return (self.end_ns - self.start_ns) / 1e9
+
+    def to_seconds(self, t_ns: npt.ArrayLike) -> npt.NDArray[np.float64]:
+        """Bag times (ns) to seconds from the bag's first message."""
+        return (np.asarray(t_ns, dtype=np.int64) - self.start_ns) / 1e9
+
+    @property
+    def audio_offset_s(self) -> float:
+        """Seconds from the bag's first message to the first audio sample (0 without audio)."""
+        return (self.audio.t0_ns - self.start_ns) / 1e9 if self.audio else 0.0
