@@ -24,6 +24,7 @@ import numpy.typing as npt
 
 from contact_viewer.segments.classes import AMBIENT
 from contact_viewer.segments.params import SegmentationParams
+from contact_viewer.signals.envelope import smoothed_envelope
 
 FloatArray = npt.NDArray[np.floating]
 
@@ -97,22 +98,10 @@ class SegmentationResult:
 def envelope(y: FloatArray, sr: float, *, params: SegmentationParams) -> FloatArray:
     """Smoothed RMS envelope E of ``y``, one value every ``params.hop_length`` samples.
 
-    Frame i is centred on sample ``i * hop_length`` (librosa's ``center=True``).
+    Frame i is centred on sample ``i * hop_length``.
     """
-    import librosa
-    from scipy.ndimage import uniform_filter1d
-
-    if y.size == 0:
-        return np.zeros(0, dtype=np.float32)
-    rms = librosa.feature.rms(
-        y=np.ascontiguousarray(y, dtype=np.float32),
-        frame_length=params.frame_length,
-        hop_length=params.hop_length,
-        center=True,
-    )[0]
-    window = max(1, round(params.smoothing_s * sr / params.hop_length))
-    smoothed: FloatArray = uniform_filter1d(rms, size=window, mode="nearest")
-    return smoothed
+    return smoothed_envelope(y, sr, frame_length=params.frame_length,
+                             hop_length=params.hop_length, smoothing_s=params.smoothing_s)
 
 
 def runs(mask: npt.NDArray[np.bool_]) -> npt.NDArray[np.int64]:

@@ -12,6 +12,8 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
+from contact_viewer.bag.roles import StreamRoles
+
 
 @dataclass
 class AudioStream:
@@ -99,6 +101,26 @@ class WrenchStream:
         return np.linalg.norm(self.values[:, :3], axis=1)
 
 
+@dataclass(frozen=True)
+class TopicStats:
+    """One topic of a bag.
+
+    Attributes:
+        topic, msgtype: name and rosbags type (``pkg/msg/Name``).
+        count: messages.
+        rate_hz: messages per second over the topic's own span (0 for fewer than 2).
+    """
+
+    topic: str
+    msgtype: str
+    count: int
+    rate_hz: float
+
+    def to_dict(self) -> dict[str, object]:
+        return {"topic": self.topic, "type": self.msgtype, "count": self.count,
+                "rate_hz": round(self.rate_hz, 3)}
+
+
 @dataclass
 class BagData:
     """What one pass over a bag yields, minus the camera frames (which are streamed).
@@ -110,6 +132,8 @@ class BagData:
         wrench: force-torque, or None.
         image_times_ns: time of every camera frame of the primary camera, sorted.
         image_topic: that camera's topic, or None.
+        topics: per-topic statistics of the whole bag.
+        roles: which topic plays which role (a ``StreamRoles``).
         warnings: everything the reader noticed.
     """
 
@@ -120,6 +144,8 @@ class BagData:
     wrench: WrenchStream | None
     image_times_ns: npt.NDArray[np.int64]
     image_topic: str | None
+    topics: list[TopicStats] = field(default_factory=list)
+    roles: StreamRoles | None = None
     warnings: list[str] = field(default_factory=list)
 
     @property

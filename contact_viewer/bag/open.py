@@ -1,0 +1,97 @@
+"""Opening a bag with rosbags, with clear errors and recovery of damaged ROS 1 bags."""
+
+from __future__ import annotations
+
+import contextlib
+import tempfile
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from contact_viewer.errors import BagError
+
+_BAG_SUFFIXES = {".bag", ".mcap", ".db3"}
+
+
+@dataclass
+class OpenedBag:
+    """An open rosbags AnyReader plus what opening it noticed.
+
+    Attributes:
+        path: the bag the user named.
+        reader: the open ``rosbags.highlevel.AnyReader``.
+        warnings: e.g. that the bag was damaged and what was recovered.
+        recovered_from: the temporary, re-indexed copy read instead of ``path``, if any.
+    """
+
+    path: Path
+    reader: object  # rosbags.highlevel.AnyReader; typed loosely to keep rosbags import lazy
+    warnings: list[str] = field(default_factory=list)
+    recovered_from: Path | None = None
+
+
+def _check_path(path: Path) -> None:
+    if not path.exists():
+        raise BagError("no such file or folder", path=path)
+    if path.is_dir():
+        if not any(p.suffix in {".mcap", ".db3"} or p.name == "metadata.yaml"
+                   for p in path.iterdir()):
+            raise BagError("folder holds no ROS 2 bag (no metadata.yaml, .mcap or .db3)",
+                           path=path)
+        return
+    if path.stat().st_size == 0:
+        raise BagError("file is empty", path=path)
+    if path.suffix not in _BAG_SUFFIXES:
+        raise BagError(f"not a bag: expected a .bag, .mcap or .db3 file or a ROS 2 bag folder, "
+                       f"got {path.suffix or 'no suffix'}", path=path)
+
+
+def _describe(message: str) -> str:
+    lowered = message.lower()
+    if "magic" in lowered:
+        return "not a bag (its first bytes are not a ROS bag header)"
+    if "hash" in lowered or "md5" in lowered or "definition" in lowered or "parse" in lowered:
+        return f"a message definition in the bag is broken: {message}"
+    return message
+
+
+@contextlib.contextmanager
+def open_bag(path: Path) -> Iterator[OpenedBag]:
+    """Open ``path`` (ROS 1 .bag, ROS 2 folder, .mcap, .db3) for reading.
+
+    A truncated or unindexed ROS 1 bag is recovered chunk by chunk into a temporary copy,
+    with a warning saying what was kept. Raises BagError naming the file and the problem.
+    """
+    from rosbags.highlevel import AnyReader, AnyReaderError
+
+    from contact_viewer.bag.msgdefs import typestore_with_audio
+
+    path = Path(path)
+    _check_path(path)
+    warnings: list[str] = []
+    with contextlib.ExitStack() as stack:
+        reader = AnyReader([path], default_typestore=typestore_with_audio(2))
+        recovered: Path | None = None
+        failure: str | None = None
+        try:
+            reader.open()
+        except AnyReaderError as err:
+            failure = str(err)
+            damaged = "index" in failure.lower()
+            if path.suffix != ".bag" or not damaged:
+                raise BagError(_describe(failure), path=path) from err
+        if failure is not None:
+            from contact_viewer.bag.recovery import recover_ros1
+
+            tmp = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="cv-recover-")))
+            recovered = tmp / path.name
+            report = recover_ros1(path, recovered)
+            warnings.append(f"{path}: bag is damaged ({failure.rstrip('.')}); {report.summary()}")
+            reader = AnyReader([recovered], default_typestore=typestore_with_audio(2))
+            try:
+                reader.open()
+            except AnyReaderError as err:
+                raise BagError(f"bag is damaged and could not be recovered: {err}",
+                               path=path) from err
+        stack.callback(reader.close)
+        yield OpenedBag(path=path, reader=reader, warnings=warnings, recovered_from=recovered)

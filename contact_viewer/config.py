@@ -1,0 +1,106 @@
+"""Options for reading a bag and the optional TOML config file.
+
+The config file holds what a lab sets once for its recorder (topics, audio format, the
+noise references per embodiment, segmentation parameters). Command-line options override it.
+
+Example ``contact-viewer.toml``::
+
+    [topics]
+    audio = "/audio"
+    image = "/camera1/color/image_raw"
+    wrench = "/ft_sensor"
+
+    [audio]          # used only when the bag has no AudioInfo
+    rate = 22050
+    channels = 1
+    format = "S16LE"
+
+    [segmentation]
+    preset = "paper"
+    alpha_offset = 0.2
+
+    [denoise]        # noise references per embodiment (relative to the config file)
+    probe = "humming.wav"
+    robot = "robo_humming.wav"
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+from contact_viewer.bag.roles import TopicOverrides
+from contact_viewer.errors import ConfigError, ParameterError
+from contact_viewer.segments.params import SegmentationParams, preset
+
+Clock = Literal["receive", "header"]
+
+
+@dataclass(frozen=True)
+class ReadOptions:
+    """How to read a bag.
+
+    Attributes:
+        topics: topic overrides per role.
+        audio_rate: Hz, used when the bag has no AudioInfo (default 22050).
+        audio_channels: used when the bag has no AudioInfo (default 1).
+        audio_format: sample coding used when the bag has no AudioInfo (default S16LE).
+        clock: ``receive`` (bag receive time, default) or ``header`` (message header stamps).
+    """
+
+    topics: TopicOverrides = field(default_factory=TopicOverrides)
+    audio_rate: int | None = None
+    audio_channels: int | None = None
+    audio_format: str | None = None
+    clock: Clock = "receive"
+
+
+@dataclass(frozen=True)
+class AppConfig:
+    """Everything a config file can set, with defaults."""
+
+    read: ReadOptions = field(default_factory=ReadOptions)
+    preset: str = "paper"
+    params: SegmentationParams = field(default_factory=SegmentationParams)
+    noise_refs: dict[str, Path] = field(default_factory=dict)
+    source: Path | None = None
+
+
+_SECTIONS = {"topics", "audio", "segmentation", "denoise"}
+
+
+def load_config(path: Path | None) -> AppConfig:
+    """Read a TOML config file (None: the defaults). Raises ConfigError naming the file."""
+    if path is None:
+        return AppConfig()
+    try:
+        data: dict[str, Any] = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ConfigError("config file not found", path=path) from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
+        raise ConfigError(f"config file is not valid TOML: {err}", path=path) from err
+    unknown = set(data) - _SECTIONS
+    if unknown:
+        raise ConfigError(f"unknown section(s) {', '.join(sorted(unknown))}; "
+                          f"known: {', '.join(sorted(_SECTIONS))}", path=path)
+    topics = data.get("topics", {})
+    audio = data.get("audio", {})
+    seg = dict(data.get("segmentation", {}))
+    try:
+        read = ReadOptions(
+            topics=TopicOverrides(audio=topics.get("audio"), image=topics.get("image"),
+                                  wrench=topics.get("wrench")),
+            audio_rate=audio.get("rate"),
+            audio_channels=audio.get("channels"),
+            audio_format=audio.get("format"),
+            clock=audio.get("clock", "receive"),
+        )
+        preset_name = seg.pop("preset", "paper")
+        params = preset(preset_name).replace(**seg)
+    except ParameterError as err:
+        raise ConfigError(err.message, path=path) from err
+    refs = {name: (path.parent / value).resolve()
+            for name, value in data.get("denoise", {}).items() if isinstance(value, str)}
+    return AppConfig(read=read, preset=preset_name, params=params, noise_refs=refs, source=path)

@@ -1,0 +1,1 @@
+"""Pure signal functions on numpy arrays: mel spectrogram, denoising, resampling."""

@@ -1,0 +1,127 @@
+"""Mel spectrogram for display."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+
+@dataclass(frozen=True)
+class MelSpectrogram:
+    """A mel spectrogram in dB.
+
+    Attributes:
+        db: shape (n_mels, n_frames), float32, dB relative to the loudest bin (<= 0).
+        hop_s: seconds between frames; frame i is centred at ``i * hop_s``.
+        sample_rate: Hz of the signal it came from.
+    """
+
+    db: npt.NDArray[np.float32]
+    hop_s: float
+    sample_rate: float
+
+    @property
+    def n_frames(self) -> int:
+        return int(self.db.shape[1])
+
+
+def hz_to_mel(hz: npt.ArrayLike) -> npt.NDArray[np.float64]:
+    """Slaney mel scale (librosa's default, ``htk=False``): linear below 1 kHz, log above."""
+    f = np.asarray(hz, dtype=np.float64)
+    linear = f / (200.0 / 3)
+    log_part = 15.0 + np.log(np.maximum(f, 1e-10) / 1000.0) / (np.log(6.4) / 27.0)
+    return np.where(f >= 1000.0, log_part, linear)
+
+
+def mel_to_hz(mels: npt.ArrayLike) -> npt.NDArray[np.float64]:
+    """Inverse of :func:`hz_to_mel`."""
+    m = np.asarray(mels, dtype=np.float64)
+    linear = m * (200.0 / 3)
+    log_part = 1000.0 * np.exp((np.log(6.4) / 27.0) * (m - 15.0))
+    return np.where(m >= 15.0, log_part, linear)
+
+
+def mel_filterbank(*, sr: float, n_fft: int, n_mels: int = 128, fmin: float = 0.0,
+                   fmax: float | None = None) -> npt.NDArray[np.float32]:
+    """Triangular mel filters, shape (n_mels, 1 + n_fft // 2), Slaney area normalisation.
+
+    Equal to ``librosa.filters.mel(sr=sr, n_fft=n_fft, n_mels=n_mels, fmin=fmin, fmax=fmax)``
+    (checked in tests), without importing librosa's scipy.signal / numba stack.
+    """
+    fmax = sr / 2 if fmax is None else fmax
+    fft_freqs = np.fft.rfftfreq(n_fft, d=1.0 / sr)
+    mel_f = mel_to_hz(np.linspace(hz_to_mel(fmin), hz_to_mel(fmax), n_mels + 2))
+    fdiff = np.diff(mel_f)
+    ramps = mel_f[:, None] - fft_freqs[None, :]
+    lower = -ramps[:-2] / fdiff[:-1, None]
+    upper = ramps[2:] / fdiff[1:, None]
+    weights = np.maximum(0.0, np.minimum(lower, upper))
+    weights *= (2.0 / (mel_f[2:] - mel_f[:-2]))[:, None]
+    return weights.astype(np.float32)
+
+
+def power_to_db(power: npt.NDArray[np.floating], *, top_db: float = 80.0,
+                amin: float = 1e-10) -> npt.NDArray[np.float32]:
+    """10 log10(power / max(power)), floored at ``-top_db`` (librosa's ``ref=np.max``)."""
+    db = 10.0 * np.log10(np.maximum(power, amin))
+    db -= db.max(initial=10.0 * np.log10(amin))
+    return np.maximum(db, -top_db).astype(np.float32)
+
+
+def mel_spectrogram(y: npt.NDArray[np.floating], sr: float, *, n_mels: int = 128,
+                    n_fft: int = 1024, hop_length: int = 256, top_db: float = 80.0,
+                    block_frames: int = 4096) -> MelSpectrogram:
+    """Mel power spectrogram of ``y`` in dB, ``n_mels`` bands up to sr / 2.
+
+    Same values as ``librosa.power_to_db(librosa.feature.melspectrogram(y=y, sr=sr,
+    n_fft=n_fft, hop_length=hop_length, n_mels=n_mels), ref=np.max)`` (centred, zero-padded
+    frames, periodic Hann window), computed in blocks of ``block_frames`` frames so an
+    hour of audio never holds its whole complex STFT in memory.
+
+    Args:
+        y: mono signal, shape (n,).
+        sr: sample rate, Hz.
+        n_mels: mel bands (the paper uses 128).
+        n_fft: FFT size, samples.
+        hop_length: hop, samples.
+        top_db: dynamic range kept below the peak, dB.
+    """
+    y32 = np.asarray(y, dtype=np.float32)
+    pad = n_fft // 2
+    padded = np.pad(y32, (pad, pad))
+    if padded.size < n_fft:
+        padded = np.pad(padded, (0, n_fft - padded.size))
+    n_frames = 1 + (padded.size - n_fft) // hop_length
+    window = (0.5 - 0.5 * np.cos(2 * np.pi * np.arange(n_fft) / n_fft)).astype(np.float32)
+    filters = mel_filterbank(sr=sr, n_fft=n_fft, n_mels=n_mels)
+    frames = np.lib.stride_tricks.sliding_window_view(padded, n_fft)[::hop_length]
+    power = np.empty((n_mels, n_frames), dtype=np.float32)
+    for start in range(0, n_frames, block_frames):
+        block = frames[start:start + block_frames] * window
+        spectrum = np.fft.rfft(block, axis=1)
+        magnitude = (spectrum.real**2 + spectrum.imag**2).astype(np.float32)
+        power[:, start:start + block.shape[0]] = filters @ magnitude.T
+    return MelSpectrogram(db=power_to_db(power, top_db=top_db), hop_s=hop_length / sr,
+                          sample_rate=sr)
+
+
+def to_uint8(db: npt.NDArray[np.float32], *, top_db: float = 80.0) -> npt.NDArray[np.uint8]:
+    """Map dB values in [-top_db, 0] to 0..255 with low frequencies at the bottom row."""
+    scaled = np.clip((db + top_db) / top_db, 0.0, 1.0) * 255.0
+    return np.ascontiguousarray(scaled[::-1].astype(np.uint8))
+
+
+def downsample_frames(db: npt.NDArray[np.float32], max_frames: int) -> npt.NDArray[np.float32]:
+    """Average groups of time frames so at most ``max_frames`` columns remain."""
+    n = db.shape[1]
+    if n <= max_frames:
+        return db
+    factor = int(np.ceil(n / max_frames))
+    usable = n - n % factor
+    head = db[:, :usable].reshape(db.shape[0], -1, factor).mean(axis=2)
+    if usable == n:
+        return head.astype(np.float32)
+    tail = db[:, usable:].mean(axis=1, keepdims=True)
+    return np.concatenate([head, tail], axis=1).astype(np.float32)

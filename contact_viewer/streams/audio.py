@@ -1,0 +1,235 @@
+"""Decoding contact-mic audio from ``audio_common_msgs`` messages.
+
+The format (sample coding, rate, channels) comes from an ``AudioInfo`` message when the bag
+has one, else from options. Sample times come from the sample count and the first message's
+time, never from per-message receive times: real recorders publish in bursts.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from contact_viewer.errors import StreamError
+from contact_viewer.streams.types import AudioStream
+
+#: Sample codings we decode: numpy dtype and full-scale divisor (None: already float).
+SAMPLE_FORMATS: dict[str, tuple[str, float | None]] = {
+    "S8": ("i1", 2.0**7),
+    "U8": ("u1", None),  # offset binary, handled below
+    "S16LE": ("<i2", 2.0**15),
+    "S16BE": (">i2", 2.0**15),
+    "S24LE": ("S24LE", 2.0**23),  # packed 3-byte, handled below
+    "S32LE": ("<i4", 2.0**31),
+    "S32BE": (">i4", 2.0**31),
+    "F32LE": ("<f4", None),
+    "F32BE": (">f4", None),
+    "F64LE": ("<f8", None),
+}
+
+#: Bytes per sample of each coding.
+SAMPLE_WIDTH: dict[str, int] = {
+    "S8": 1, "U8": 1, "S16LE": 2, "S16BE": 2, "S24LE": 3, "S32LE": 4, "S32BE": 4,
+    "F32LE": 4, "F32BE": 4, "F64LE": 8,
+}
+
+#: Container codings that hold raw PCM. Anything else (mp3, opus, ...) is refused.
+PCM_CODINGS = {"", "wave", "wav", "raw", "pcm"}
+
+#: Defaults when the bag has no AudioInfo (the paper's recorder: ~22 kHz, mono, S16LE).
+DEFAULT_SAMPLE_RATE = 22050
+DEFAULT_CHANNELS = 1
+DEFAULT_FORMAT = "S16LE"
+
+_COMMON_RATES = (8000, 11025, 16000, 22050, 24000, 32000, 44100, 48000, 88200, 96000)
+
+
+@dataclass(frozen=True)
+class AudioFormat:
+    """How the bytes of the audio messages are laid out.
+
+    Attributes:
+        sample_rate: Hz.
+        channels: interleaved channel count.
+        sample_format: one of SAMPLE_FORMATS (e.g. ``S16LE``).
+        source: ``AudioInfo`` or ``options`` (where the values came from).
+    """
+
+    sample_rate: int
+    channels: int
+    sample_format: str
+    source: str = "options"
+
+    @property
+    def frame_bytes(self) -> int:
+        return SAMPLE_WIDTH[self.sample_format] * self.channels
+
+
+def normalize_format_name(name: str) -> str:
+    """``s16le`` / ``S16_LE`` / ``float32`` -> canonical names like ``S16LE`` / ``F32LE``."""
+    canon = name.strip().upper().replace("_", "").replace("-", "")
+    aliases = {"FLOAT32": "F32LE", "FLOAT": "F32LE", "F32": "F32LE", "INT16": "S16LE",
+               "S16": "S16LE", "INT32": "S32LE", "S32": "S32LE", "S24": "S24LE",
+               "FLOAT64": "F64LE", "F64": "F64LE"}
+    return aliases.get(canon, canon)
+
+
+def format_from_info(
+    *, channels: int, sample_rate: int, sample_format: str, coding_format: str, topic: str
+) -> AudioFormat:
+    """Validate the fields of an ``AudioInfo`` message into an AudioFormat."""
+    coding = coding_format.strip().lower()
+    if coding not in PCM_CODINGS:
+        raise StreamError(
+            f"audio on {topic} is coded as {coding_format!r}; only raw PCM ('wave') is supported "
+            "(record with audio_capture format:=wave)"
+        )
+    fmt = normalize_format_name(sample_format or DEFAULT_FORMAT)
+    if fmt not in SAMPLE_FORMATS:
+        raise StreamError(f"audio on {topic} has unsupported sample format {sample_format!r}; "
+                          f"supported: {', '.join(SAMPLE_FORMATS)}")
+    if channels < 1 or sample_rate < 1:
+        raise StreamError(f"audio info on {topic} has channels={channels}, "
+                          f"sample_rate={sample_rate}")
+    return AudioFormat(int(sample_rate), int(channels), fmt, source="AudioInfo")
+
+
+def decode_pcm(raw: bytes | npt.NDArray[np.uint8], fmt: AudioFormat) -> npt.NDArray[np.float32]:
+    """Decode interleaved PCM bytes to float32 samples of shape (n, channels).
+
+    Integer codings are scaled to [-1, 1). A trailing partial frame is dropped (the caller
+    warns). ``U8`` is offset binary (128 = silence).
+    """
+    buf = np.frombuffer(raw, dtype=np.uint8)
+    usable = buf.size - buf.size % fmt.frame_bytes
+    buf = buf[:usable]
+    dtype, scale = SAMPLE_FORMATS[fmt.sample_format]
+    if fmt.sample_format == "S24LE":
+        b = buf.reshape(-1, 3).astype(np.int32)
+        ints = b[:, 0] | (b[:, 1] << 8) | (b[:, 2] << 16)
+        ints = np.where(ints >= 1 << 23, ints - (1 << 24), ints)
+        values = ints.astype(np.float32) / np.float32(scale)
+    elif fmt.sample_format == "U8":
+        values = (buf.astype(np.float32) - 128.0) / 128.0
+    else:
+        arr = buf.view(dtype)
+        values = arr.astype(np.float32) if scale is None else arr.astype(np.float32) / np.float32(scale)
+    return values.reshape(-1, fmt.channels)
+
+
+def suggest_formats(n_bytes: int, span_s: float, fmt: AudioFormat) -> list[str]:
+    """Rates / channel counts that would make ``n_bytes`` last ``span_s`` seconds (within 5 %)."""
+    if span_s <= 0:
+        return []
+    hints = []
+    width = SAMPLE_WIDTH[fmt.sample_format]
+    for channels in (1, 2, 4, 8):
+        for rate in _COMMON_RATES:
+            duration = n_bytes / (width * channels * rate)
+            if abs(duration - span_s) <= 0.05 * span_s and (rate, channels) != (
+                    fmt.sample_rate, fmt.channels):
+                hints.append(f"{rate} Hz x {channels} ch")
+    for other, other_width in SAMPLE_WIDTH.items():
+        if other_width != width and other[:1] != "U":
+            duration = n_bytes / (other_width * fmt.channels * fmt.sample_rate)
+            if abs(duration - span_s) <= 0.05 * span_s:
+                hints.append(f"{other} at {fmt.sample_rate} Hz x {fmt.channels} ch")
+    return hints
+
+
+class AudioAssembler:
+    """Collects audio message payloads and turns them into one AudioStream.
+
+    Payloads are kept as bytes until the format is known (AudioInfo may arrive after the
+    first audio message); ``decode_new()`` hands out the samples decoded since its last call
+    so a viewer can stream them while the bag is still being read.
+    """
+
+    def __init__(self, topic: str, fallback: AudioFormat) -> None:
+        self.topic = topic
+        self.fallback = fallback
+        self.info_format: AudioFormat | None = None
+        self.first_ns: int | None = None
+        self.last_ns: int | None = None
+        self.n_messages = 0
+        self._n_bytes = 0
+        self._pending = bytearray()
+        self._decoded: list[npt.NDArray[np.float32]] = []
+        self._n_decoded = 0
+
+    @property
+    def format(self) -> AudioFormat:
+        return self.info_format or self.fallback
+
+    def set_info(self, fmt: AudioFormat) -> None:
+        if self.info_format is None:
+            self.info_format = fmt
+
+    def add(self, t_ns: int, payload: bytes | npt.NDArray[np.uint8]) -> None:
+        """Add one message's bytes, received (or stamped) at ``t_ns``."""
+        if self.first_ns is None:
+            self.first_ns = t_ns
+        self.last_ns = t_ns
+        self.n_messages += 1
+        self._pending += bytes(payload)
+
+    def decode_new(self) -> tuple[int, npt.NDArray[np.float32]]:
+        """Decode complete frames received since the last call.
+
+        Returns (index of the first new sample, samples of shape (k, channels)).
+        """
+        fmt = self.format
+        usable = len(self._pending) - len(self._pending) % fmt.frame_bytes
+        block = decode_pcm(bytes(self._pending[:usable]), fmt)
+        self._n_bytes += usable
+        del self._pending[:usable]
+        start = self._n_decoded
+        self._decoded.append(block)
+        self._n_decoded += block.shape[0]
+        return start, block
+
+    def finish(self) -> AudioStream | None:
+        """The whole stream, with warnings for NaN/Inf, partial frames and duration mismatch."""
+        if self.first_ns is None:
+            return None
+        self.decode_new()
+        fmt = self.format
+        warnings: list[str] = []
+        if self._pending:
+            warnings.append(f"{self.topic}: dropped {len(self._pending)} trailing bytes that do "
+                            f"not fill a {fmt.frame_bytes}-byte frame")
+        samples = (np.concatenate(self._decoded) if self._decoded
+                   else np.zeros((0, fmt.channels), np.float32))
+        bad = ~np.isfinite(samples)
+        if bad.any():
+            warnings.append(f"{self.topic}: {int(bad.sum())} NaN/Inf samples were set to zero")
+            samples[bad] = 0.0
+        if fmt.source != "AudioInfo":
+            warnings.append(
+                f"{self.topic}: no AudioInfo; assuming {fmt.sample_format}, {fmt.sample_rate} Hz, "
+                f"{fmt.channels} ch (set --audio-format/--audio-rate/--audio-channels)"
+            )
+        stream = AudioStream(samples=samples, sample_rate=fmt.sample_rate,
+                             format=fmt.sample_format, t0_ns=self.first_ns, topic=self.topic,
+                             warnings=warnings)
+        self._check_duration(stream)
+        return stream
+
+    def _check_duration(self, stream: AudioStream) -> None:
+        # The messages span (n-1) message periods; add one message's worth of audio.
+        assert self.first_ns is not None and self.last_ns is not None
+        if self.n_messages < 2:
+            return
+        per_msg_s = stream.duration_s / self.n_messages
+        span_s = (self.last_ns - self.first_ns) / 1e9 + per_msg_s
+        if span_s <= 0 or abs(stream.duration_s - span_s) <= 0.05 * span_s:
+            return
+        hints = suggest_formats(self._n_bytes, span_s, self.format)
+        fmt = self.format
+        hint = f"; {' or '.join(hints[:3])} would fit" if hints else ""
+        stream.warnings.append(
+            f"{self.topic}: decoded audio lasts {stream.duration_s:.2f} s but its messages span "
+            f"{span_s:.2f} s at {fmt.sample_rate} Hz x {fmt.channels} ch {fmt.sample_format}{hint}"
+        )

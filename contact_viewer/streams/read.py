@@ -1,0 +1,257 @@
+"""One pass over a bag: audio and force collected, camera frames streamed to a sink.
+
+Frames are never all held in memory: each is handed to ``frame_sink`` as it is read (the
+viewer compresses and logs it). Audio samples are handed to ``audio_sink`` in blocks as soon
+as their format is known, so a viewer can show the first seconds of a long bag early.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from contact_viewer.bag.open import open_bag
+from contact_viewer.bag.roles import AUDIO_INFO_TYPES, detect_roles
+from contact_viewer.config import ReadOptions
+from contact_viewer.errors import BagError, StreamError
+from contact_viewer.streams.audio import (
+    DEFAULT_CHANNELS,
+    DEFAULT_FORMAT,
+    DEFAULT_SAMPLE_RATE,
+    SAMPLE_FORMATS,
+    AudioAssembler,
+    AudioFormat,
+    format_from_info,
+    normalize_format_name,
+)
+from contact_viewer.streams.images import decode_compressed_image, decode_raw_image
+from contact_viewer.streams.types import BagData, ImageFrame, TopicStats, WrenchStream
+
+FrameSink = Callable[[ImageFrame], None]
+#: Called with (index of the block's first sample, samples (k, channels), sample rate Hz, t0 ns).
+AudioSink = Callable[[int, npt.NDArray[np.float32], int, int], None]
+
+_AUDIO_BLOCK_MESSAGES = 64  # hand audio on every ~1.5-3 s (typical 1024-sample messages)
+
+
+def _stamp_ns(msg: Any) -> int | None:
+    header = getattr(msg, "header", None)
+    if header is None:
+        return None
+    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+
+
+def _fallback_format(options: ReadOptions) -> AudioFormat:
+    fmt = normalize_format_name(options.audio_format or DEFAULT_FORMAT)
+    if fmt not in SAMPLE_FORMATS:
+        raise StreamError(f"--audio-format {options.audio_format!r} is not supported; "
+                          f"supported: {', '.join(SAMPLE_FORMATS)}")
+    return AudioFormat(options.audio_rate or DEFAULT_SAMPLE_RATE,
+                       options.audio_channels or DEFAULT_CHANNELS, fmt, source="options")
+
+
+def _drift_warning(kind: str, receive: list[int], header: list[int], period_s: float
+                   ) -> str | None:
+    """Warn when receive time minus header stamp varies by more than one frame period."""
+    if len(receive) < 2 or period_s <= 0:
+        return None
+    offsets = (np.asarray(receive, np.int64) - np.asarray(header, np.int64)) / 1e9
+    spread = float(offsets.max() - offsets.min())
+    median = float(np.median(offsets))
+    if spread > period_s or abs(median) > period_s:
+        return (f"{kind}: receive time and header stamp differ by {median * 1e3:.1f} ms "
+                f"(median) and vary by {spread * 1e3:.1f} ms, more than a frame period "
+                f"({period_s * 1e3:.1f} ms); choose the clock with --clock receive|header")
+    return None
+
+
+def read_bag(
+    path: Path,
+    options: ReadOptions | None = None,
+    *,
+    frame_sink: FrameSink | None = None,
+    audio_sink: AudioSink | None = None,
+) -> BagData:
+    """Read a bag's audio, force and camera frames in one pass.
+
+    Args:
+        path: ROS 1 .bag, ROS 2 bag folder, .mcap or .db3.
+        options: topics, fallback audio format and clock.
+        frame_sink: receives every camera frame (all cameras), decoded or still compressed.
+            Without one, frames are not decoded at all (only their times are kept).
+        audio_sink: receives audio blocks as they are decoded.
+
+    Raises:
+        BagError: the bag cannot be opened or holds no messages.
+        StreamError: a stream cannot be decoded (e.g. mp3-coded audio).
+    """
+    options = options or ReadOptions()
+    with open_bag(Path(path)) as opened:
+        reader: Any = opened.reader
+        warnings = list(opened.warnings)
+        connections = list(reader.connections)
+        topic_types = {c.topic: c.msgtype for c in connections}
+        roles = detect_roles(topic_types.items(), options.topics)
+        warnings += list(roles.notes)
+        if reader.message_count == 0:
+            raise BagError("bag has no messages", path=path)
+        start_ns, end_ns = int(reader.start_time), int(reader.end_time)
+
+        wanted_topics = {roles.audio, roles.audio_info, roles.wrench, *roles.cameras} - {None}
+        wanted = [c for c in connections if c.topic in wanted_topics]
+        audio = AudioAssembler(roles.audio, _fallback_format(options)) if roles.audio else None
+        use_header = options.clock == "header"
+        image_times: dict[str, list[int]] = {t: [] for t in roles.cameras}
+        image_recv: list[int] = []
+        image_hdr: list[int] = []
+        wrench_t: list[int] = []
+        wrench_v: list[tuple[float, ...]] = []
+        wrench_recv: list[int] = []
+        wrench_hdr: list[int] = []
+        counts: dict[str, int] = {}
+        first_seen: dict[str, int] = {}
+        last_seen: dict[str, int] = {}
+        pending_blocks = 0
+        decode_frames = frame_sink is not None
+
+        def flush_audio() -> None:
+            assert audio is not None
+            if audio_sink is None or (roles.audio_info and audio.info_format is None):
+                return  # the AudioInfo has not arrived yet: do not guess the format
+            first_index, block = audio.decode_new()
+            if block.size:
+                assert audio.first_ns is not None
+                audio_sink(first_index, block, audio.format.sample_rate, audio.first_ns)
+
+        messages = reader.messages(connections=wanted)
+        while True:
+            try:
+                conn, t_ns, raw = next(messages)
+            except StopIteration:
+                break
+            except (RuntimeError, OSError, ValueError) as err:
+                warnings.append(f"{path}: stopped reading at a damaged chunk ({err}); "
+                                "showing the messages before it")
+                break
+            except Exception as err:  # rosbags' ReaderError classes have no common base
+                if type(err).__name__ != "ReaderError":
+                    raise
+                warnings.append(f"{path}: stopped reading at a damaged chunk ({err}); "
+                                "showing the messages before it")
+                break
+            topic = conn.topic
+            counts[topic] = counts.get(topic, 0) + 1
+            first_seen.setdefault(topic, t_ns)
+            last_seen[topic] = t_ns
+            try:
+                if topic == roles.audio and audio is not None:
+                    msg = reader.deserialize(raw, conn.msgtype)
+                    stamped = hasattr(msg, "audio")
+                    payload = msg.audio.data if stamped else msg.data
+                    stamp = _stamp_ns(msg) if (use_header and stamped) else None
+                    audio.add(stamp if stamp is not None else t_ns, payload)
+                    pending_blocks += 1
+                    if pending_blocks >= _AUDIO_BLOCK_MESSAGES:
+                        pending_blocks = 0
+                        flush_audio()
+                elif topic == roles.audio_info and conn.msgtype in AUDIO_INFO_TYPES:
+                    msg = reader.deserialize(raw, conn.msgtype)
+                    if audio is not None and audio.info_format is None:
+                        audio.set_info(format_from_info(
+                            channels=msg.channels, sample_rate=msg.sample_rate,
+                            sample_format=msg.sample_format, coding_format=msg.coding_format,
+                            topic=roles.audio_info))
+                elif topic in image_times:
+                    needs_msg = decode_frames or use_header or topic == roles.image
+                    msg = reader.deserialize(raw, conn.msgtype) if needs_msg else None
+                    stamp = _stamp_ns(msg) if msg is not None else None
+                    frame_ns = stamp if (use_header and stamp is not None) else t_ns
+                    image_times[topic].append(frame_ns)
+                    if topic == roles.image and stamp is not None:
+                        image_recv.append(t_ns)
+                        image_hdr.append(stamp)
+                    if decode_frames and frame_sink is not None and msg is not None:
+                        frame_sink(_decode_frame(msg, conn.msgtype, frame_ns, topic))
+                elif topic == roles.wrench:
+                    msg = reader.deserialize(raw, conn.msgtype)
+                    wrench = getattr(msg, "wrench", msg)
+                    stamp = _stamp_ns(msg)
+                    wrench_t.append(stamp if (use_header and stamp is not None) else t_ns)
+                    if stamp is not None:
+                        wrench_recv.append(t_ns)
+                        wrench_hdr.append(stamp)
+                    f, tq = wrench.force, wrench.torque
+                    wrench_v.append((f.x, f.y, f.z, tq.x, tq.y, tq.z))
+            except KeyError as err:
+                raise BagError(f"cannot decode {topic} ({conn.msgtype}): unknown type {err}",
+                               path=path) from err
+
+        if not counts and reader.message_count and wanted:
+            raise BagError(f"the bag's index lists {reader.message_count} messages but none "
+                           "could be read (metadata and storage disagree?)", path=path)
+
+        if audio is not None and options.audio_rate and audio.info_format is not None and (
+                options.audio_rate != audio.info_format.sample_rate):
+            warnings.append(f"--audio-rate {options.audio_rate} ignored: the bag's AudioInfo "
+                            f"says {audio.info_format.sample_rate} Hz")
+        if audio is not None and audio_sink is not None:
+            flush_audio()  # everything still pending, now with whatever format we have
+        audio_stream = audio.finish() if audio is not None else None
+        if audio_stream is not None:
+            warnings += audio_stream.warnings
+        elif roles.audio is None:
+            warnings.append(f"{path}: no audio topic (audio_common_msgs/AudioData or "
+                            "AudioDataStamped); showing the other streams")
+
+        primary = np.asarray(image_times.get(roles.image, []) if roles.image else [], np.int64)
+        order = np.argsort(primary, kind="stable")
+        primary = primary[order]
+        period_s = float(np.median(np.diff(primary)) / 1e9) if primary.size > 1 else 0.0
+        for kind, recv, hdr, period in (
+            (f"camera {roles.image}", image_recv, image_hdr, period_s),
+            (f"force {roles.wrench}", wrench_recv, wrench_hdr, period_s),
+        ):
+            note = _drift_warning(kind, recv, hdr, period)
+            if note:
+                warnings.append(note)
+
+        wrench_stream = None
+        if wrench_v:
+            t_arr = np.asarray(wrench_t, np.int64)
+            idx = np.argsort(t_arr, kind="stable")
+            wrench_stream = WrenchStream(t_ns=t_arr[idx],
+                                         values=np.asarray(wrench_v, np.float64)[idx],
+                                         topic=roles.wrench or "")
+
+        topics = []
+        for conn in connections:
+            count = counts.get(conn.topic, conn.msgcount)
+            span = (last_seen[conn.topic] - first_seen[conn.topic]) / 1e9 if (
+                conn.topic in first_seen) else (end_ns - start_ns) / 1e9
+            rate = (count - 1) / span if count > 1 and span > 0 else 0.0
+            topics.append(TopicStats(conn.topic, conn.msgtype, count, rate))
+
+        return BagData(
+            path=Path(path),
+            start_ns=start_ns,
+            end_ns=end_ns,
+            audio=audio_stream,
+            wrench=wrench_stream,
+            image_times_ns=primary,
+            image_topic=roles.image,
+            topics=topics,
+            roles=roles,
+            warnings=warnings,
+        )
+
+
+def _decode_frame(msg: Any, msgtype: str, t_ns: int, topic: str) -> ImageFrame:
+    if msgtype.endswith("CompressedImage"):
+        return decode_compressed_image(data=msg.data, fmt=msg.format, t_ns=t_ns, topic=topic)
+    return decode_raw_image(data=msg.data, encoding=msg.encoding, height=int(msg.height),
+                            width=int(msg.width), step=int(msg.step),
+                            is_bigendian=bool(msg.is_bigendian), t_ns=t_ns, topic=topic)

@@ -1,0 +1,291 @@
+"""Logging a bag's streams and analysis into a Rerun recording.
+
+Bulk data goes through ``send_columns`` (one call per block, not one ``log`` per sample);
+raw camera frames are JPEG-compressed on worker threads, a bounded number at a time, so
+memory stays flat however long the bag is.
+"""
+
+from __future__ import annotations
+
+import io
+import wave
+from collections import deque
+from collections.abc import Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
+
+import numpy as np
+import numpy.typing as npt
+import rerun as rr
+
+from contact_viewer.segments.classes import AMBIENT, CLASS_COLORS, CLASSES
+from contact_viewer.segments.segment import Segment, SegmentationResult
+from contact_viewer.signals.spectrogram import MelSpectrogram, downsample_frames, to_uint8
+from contact_viewer.streams.types import ImageFrame, WrenchStream
+from contact_viewer.viewer import paths
+
+NS = 1_000_000_000
+UNKNOWN_COLOR = (158, 158, 158)
+MEL_LIVE_RATE_HZ = 10.0
+MEL_LIVE_WINDOW_S = 2.0
+MEL_FULL_MAX_COLUMNS = 2048
+
+
+def timestamps(t_ns: npt.ArrayLike) -> rr.TimeColumn:
+    """A ``bag_time`` column from int64 nanoseconds (datetime64: ints would mean seconds)."""
+    return rr.TimeColumn(paths.TIMELINE, timestamp=np.asarray(t_ns, np.int64).astype(
+        "datetime64[ns]"))
+
+
+def set_time(rec: rr.RecordingStream, t_ns: int) -> None:
+    rec.set_time(paths.TIMELINE, timestamp=np.datetime64(int(t_ns), "ns"))
+
+
+def _encode_jpeg(frame: ImageFrame, quality: int) -> bytes:
+    from PIL import Image
+
+    assert frame.pixels is not None
+    pixels = frame.pixels
+    if frame.color_model == "RGBA":
+        pixels = pixels[..., :3]
+    buf = io.BytesIO()
+    # PIL releases the GIL while encoding, so worker threads really run in parallel.
+    Image.fromarray(np.ascontiguousarray(pixels)).save(buf, format="JPEG", quality=quality)
+    return buf.getvalue()
+
+
+class FrameLogger:
+    """Receives camera frames in bag order and logs them in column batches.
+
+    Args:
+        rec: the recording.
+        raw: log decoded frames uncompressed (``--raw-images``; ~20x larger recordings).
+        jpeg_quality: quality of the JPEG made from raw frames.
+        batch: frames per ``send_columns`` call.
+        workers: compression threads.
+    """
+
+    def __init__(self, rec: rr.RecordingStream, *, raw: bool = False, jpeg_quality: int = 85,
+                 batch: int = 15, workers: int = 2) -> None:
+        self.rec = rec
+        self.raw = raw
+        self.quality = jpeg_quality
+        self.batch = batch
+        self._pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="cv-jpeg")
+        # (topic, t_ns, future of (bytes, media type)) in bag order, bounded in length.
+        self._pending: deque[tuple[str, int, Future[tuple[bytes, str]]]] = deque()
+        self._max_pending = batch * (workers + 2)
+        self.count = 0
+
+    def __call__(self, frame: ImageFrame) -> None:
+        self.count += 1
+        entity = paths.camera(frame.topic)
+        if frame.encoded is not None:
+            done: Future[tuple[bytes, str]] = Future()
+            done.set_result((frame.encoded, frame.media_type or "image/jpeg"))
+            self._pending.append((entity, frame.t_ns, done))
+        elif frame.color_model == "depth" or self.raw:
+            self._flush(all_done=True)  # keep bag order on the entity
+            set_time(self.rec, frame.t_ns)
+            assert frame.pixels is not None
+            if frame.color_model == "depth":
+                self.rec.log(entity, rr.DepthImage(frame.pixels, meter=1000.0))
+            else:
+                self.rec.log(entity, rr.Image(frame.pixels, color_model=frame.color_model))
+            return
+        else:
+            self._pending.append((entity, frame.t_ns,
+                                  self._pool.submit(self._compress, frame)))
+        if len(self._pending) >= self._max_pending:
+            self._flush(all_done=False)
+
+    def _compress(self, frame: ImageFrame) -> tuple[bytes, str]:
+        return _encode_jpeg(frame, self.quality), "image/jpeg"
+
+    def _flush(self, *, all_done: bool) -> None:
+        # Send the oldest full batch(es); wait on futures in order (bag order is kept).
+        while self._pending and (all_done or len(self._pending) >= self.batch):
+            take = len(self._pending) if all_done else self.batch
+            group: dict[str, tuple[list[int], list[bytes], list[str]]] = {}
+            for _ in range(min(take, len(self._pending))):
+                entity, t_ns, future = self._pending.popleft()
+                blob, media = future.result()
+                times, blobs, medias = group.setdefault(entity, ([], [], []))
+                times.append(t_ns)
+                blobs.append(blob)
+                medias.append(media)
+            for entity, (times, blobs, medias) in group.items():
+                self.rec.send_columns(entity, indexes=[timestamps(times)],
+                                      columns=rr.EncodedImage.columns(blob=blobs,
+                                                                      media_type=medias))
+            if all_done:
+                break
+
+    def close(self) -> None:
+        """Log what is still pending and stop the workers."""
+        self._flush(all_done=True)
+        self._pool.shutdown(wait=True)
+
+
+def log_styles(rec: rr.RecordingStream) -> None:
+    """Static series styles (names, colours) and the class colours of the state lanes."""
+    rec.log(paths.AUDIO_WAVEFORM, rr.SeriesLines(names="raw", colors=(90, 150, 220), widths=1.0),
+            static=True)
+    rec.log(paths.AUDIO_DENOISED, rr.SeriesLines(names="denoised", colors=(240, 200, 80),
+                                                 widths=1.0), static=True)
+    rec.log(paths.AUDIO_ENVELOPE, rr.SeriesLines(names="E(t)", colors=(255, 255, 255),
+                                                 widths=1.5), static=True)
+    rec.log(paths.AUDIO_T_CONTACT, rr.SeriesLines(names="T_contact", colors=(230, 60, 60),
+                                                  widths=1.5), static=True)
+    rec.log(paths.AUDIO_T_NON_CONTACT, rr.SeriesLines(names="T_non-contact",
+                                                      colors=(60, 200, 230), widths=1.5),
+            static=True)
+    rec.log(paths.AUDIO_PREVIOUS_T_CONTACT, rr.SeriesLines(names="T_contact (previous)",
+                                                           colors=(120, 40, 40), widths=1.0),
+            static=True)
+    rec.log(paths.AUDIO_PREVIOUS_T_NON_CONTACT, rr.SeriesLines(
+        names="T_non-contact (previous)", colors=(40, 100, 120), widths=1.0), static=True)
+    rec.log(paths.FORCE_WRENCH, rr.SeriesLines(
+        names=list(paths.WRENCH_NAMES),
+        colors=[(230, 80, 80), (80, 200, 80), (80, 120, 240), (240, 160, 160), (160, 230, 160),
+                (160, 180, 250)]), static=True)
+    rec.log(paths.FORCE_MAGNITUDE, rr.SeriesLines(names="|F|", colors=(255, 220, 0), widths=2.0),
+            static=True)
+    for lane in (paths.SEGMENTS_AUTO, paths.SEGMENTS_PREVIOUS, paths.MODEL_PREDICTION):
+        log_state_configuration(rec, lane)
+
+
+def log_state_configuration(rec: rr.RecordingStream, entity: str) -> None:
+    states = [*CLASSES, "unknown"]
+    colors = [CLASS_COLORS.get(s, UNKNOWN_COLOR) for s in states]
+    labels = [s if s != AMBIENT else "ambient (no contact)" for s in states]
+    rec.log(entity, rr.StateConfiguration(values=states, labels=labels, colors=colors),
+            static=True)
+
+
+def log_audio_block(rec: rr.RecordingStream, first_index: int, block: npt.NDArray[np.float32],
+                    sample_rate: int, t0_ns: int, entity: str = paths.AUDIO_WAVEFORM) -> None:
+    """Log samples ``first_index ...`` of the mono mix at t0 + i / sample_rate."""
+    if block.size == 0:
+        return
+    mono = block.mean(axis=1) if block.ndim == 2 else block
+    index = np.arange(first_index, first_index + mono.shape[0], dtype=np.int64)
+    t_ns = t0_ns + index * NS // sample_rate
+    rec.send_columns(entity, indexes=[timestamps(t_ns)],
+                     columns=rr.Scalars.columns(scalars=np.asarray(mono, np.float64)))
+
+
+def log_envelope(rec: rr.RecordingStream, result: SegmentationResult, t0_ns: int, *,
+                 previous: bool = False) -> None:
+    """E(t) and the two threshold lines (each a two-point line over the whole signal)."""
+    t_contact_path = paths.AUDIO_PREVIOUS_T_CONTACT if previous else paths.AUDIO_T_CONTACT
+    t_non_path = paths.AUDIO_PREVIOUS_T_NON_CONTACT if previous else paths.AUDIO_T_NON_CONTACT
+    if not previous:
+        env_ns = t0_ns + (result.envelope_times_s * NS).astype(np.int64)
+        rec.send_columns(paths.AUDIO_ENVELOPE, indexes=[timestamps(env_ns)],
+                         columns=rr.Scalars.columns(scalars=result.envelope.astype(np.float64)))
+    end_ns = t0_ns + int(result.envelope_times_s[-1] * NS) if result.envelope.size else t0_ns
+    for entity, value in ((t_contact_path, result.t_contact), (t_non_path, result.t_non_contact)):
+        rec.send_columns(entity, indexes=[timestamps([t0_ns, end_ns])],
+                         columns=rr.Scalars.columns(scalars=[value, value]))
+
+
+def state_changes(segments: Sequence[Segment], start_ns: int) -> tuple[list[int], list[str]]:
+    """State-lane changes: the label at each start, "" (a reset) at ends not followed at once."""
+    times: list[int] = []
+    states: list[str] = []
+    ordered = sorted(segments, key=lambda s: s.start_s)
+    for i, seg in enumerate(ordered):
+        t_start = start_ns + round(seg.start_s * NS)
+        if times and times[-1] == t_start:
+            states[-1] = seg.label  # the previous interval ends where this one starts
+        else:
+            times.append(t_start)
+            states.append(seg.label)
+        t_end = start_ns + round(seg.end_s * NS)
+        next_start = (start_ns + round(ordered[i + 1].start_s * NS)) if i + 1 < len(ordered) else None
+        if next_start != t_end:
+            times.append(t_end)
+            states.append("")
+    return times, states
+
+
+def log_segments(rec: rr.RecordingStream, segments: Sequence[Segment], start_ns: int, *,
+                 entity: str = paths.SEGMENTS_AUTO, events: bool = True) -> None:
+    """Intervals as a state lane (class colours) plus one text-log entry per start and end."""
+    rec.log(entity, rr.Clear(recursive=False))  # a re-log replaces the previous lane
+    times, states = state_changes(segments, start_ns)
+    if times:
+        rec.send_columns(entity, indexes=[timestamps(times)],
+                         columns=rr.StateChange.columns(state=states))
+    if not events or not segments:
+        return
+    ev_times: list[int] = []
+    texts: list[str] = []
+    levels: list[str] = []
+    for i, seg in enumerate(segments):
+        kind = "contact" if seg.contact else "non-contact"
+        for t, what in ((seg.start_s, "start"), (seg.end_s, "end")):
+            ev_times.append(start_ns + round(t * NS))
+            texts.append(f"interval {i} {what}: {kind} {seg.label} "
+                         f"[{seg.start_s:.3f} s, {seg.end_s:.3f} s] ({seg.source})")
+            levels.append("INFO" if seg.contact else "DEBUG")
+    order = np.argsort(ev_times, kind="stable")
+    rec.send_columns(paths.SEGMENT_EVENTS, indexes=[timestamps(np.asarray(ev_times)[order])],
+                     columns=rr.TextLog.columns(text=[texts[i] for i in order],
+                                                level=[levels[i] for i in order]))
+
+
+def log_mel(rec: rr.RecordingStream, mel: MelSpectrogram, t0_ns: int) -> None:
+    """The whole-bag spectrogram (static) and a 2 s window that follows the time cursor."""
+    full = to_uint8(downsample_frames(mel.db, MEL_FULL_MAX_COLUMNS))
+    rec.log(paths.MEL_FULL, rr.DepthImage(full, colormap="magma", depth_range=(0.0, 255.0)),
+            static=True)
+    image = to_uint8(mel.db)
+    half = round(MEL_LIVE_WINDOW_S / 2 / mel.hop_s)
+    step = max(1, round(1.0 / MEL_LIVE_RATE_HZ / mel.hop_s))
+    centres = np.arange(0, mel.n_frames, step)
+    padded = np.pad(image, ((0, 0), (half, half)))
+    windows = np.stack([padded[:, c:c + 2 * half] for c in centres])  # (k, mels, width)
+    t_ns = t0_ns + (centres * mel.hop_s * NS).astype(np.int64)
+    height, width = windows.shape[1:]
+    fmt = rr.components.ImageFormat(width=width, height=height,
+                                    channel_datatype=rr.datatypes.ChannelDatatype.U8)
+    rec.log(paths.MEL_LIVE, rr.DepthImage.from_fields(colormap="magma",
+                                                      depth_range=(0.0, 255.0)), static=True)
+    rec.send_columns(paths.MEL_LIVE, indexes=[timestamps(t_ns)],
+                     columns=rr.DepthImage.columns(buffer=windows.reshape(len(centres), -1),
+                                                   format=[fmt] * len(centres)))
+
+
+def wav_bytes(y: npt.NDArray[np.floating], sample_rate: int) -> bytes:
+    """16-bit PCM WAV of a mono float signal (peak-normalised when it would clip)."""
+    peak = float(np.max(np.abs(y))) if y.size else 0.0
+    scale = 1.0 / peak if peak > 1.0 else 1.0
+    pcm = (np.clip(np.asarray(y, np.float64) * scale, -1.0, 1.0) * 32767).astype("<i2")
+    buf = io.BytesIO()
+    with wave.open(buf, "wb") as w:
+        w.setnchannels(1)
+        w.setsampwidth(2)
+        w.setframerate(int(sample_rate))
+        w.writeframes(pcm.tobytes())
+    return buf.getvalue()
+
+
+def log_audio_clip(rec: rr.RecordingStream, y: npt.NDArray[np.floating], sample_rate: int,
+                   t0_ns: int) -> None:
+    """The audio as a WAV asset that plays from its first sample's time."""
+    set_time(rec, t0_ns)
+    rec.log(paths.AUDIO_CLIP, rr.AssetAudio(contents=wav_bytes(y, sample_rate),
+                                            media_type="audio/wav"))
+
+
+def log_force(rec: rr.RecordingStream, wrench: WrenchStream) -> None:
+    """Six wrench series and |F|."""
+    rec.send_columns(paths.FORCE_WRENCH, indexes=[timestamps(wrench.t_ns)],
+                     columns=rr.Scalars.columns(scalars=wrench.values))
+    rec.send_columns(paths.FORCE_MAGNITUDE, indexes=[timestamps(wrench.t_ns)],
+                     columns=rr.Scalars.columns(scalars=wrench.force_magnitude))
+
+
+def log_info(rec: rr.RecordingStream, markdown: str) -> None:
+    rec.log(paths.INFO, rr.TextDocument(markdown, media_type=rr.MediaType.MARKDOWN), static=True)

@@ -1,0 +1,77 @@
+"""Every Rerun entity path and timeline name the project logs to, in one place.
+
+The README's "Entity layout" table is this module. Blueprints, the logger, the model pass
+and the tests all take their paths from here.
+"""
+
+from __future__ import annotations
+
+import re
+
+APP_ID = "contact_viewer"
+TIMELINE = "bag_time"
+
+CAMERA_ROOT = "/camera"
+
+AUDIO_ROOT = "/audio"
+AUDIO_WAVEFORM = "/audio/waveform/raw"
+AUDIO_DENOISED = "/audio/waveform/denoised"
+AUDIO_ENVELOPE = "/audio/envelope/E"
+AUDIO_T_CONTACT = "/audio/envelope/T_contact"
+AUDIO_T_NON_CONTACT = "/audio/envelope/T_non_contact"
+AUDIO_PREVIOUS_T_CONTACT = "/audio/envelope/previous/T_contact"
+AUDIO_PREVIOUS_T_NON_CONTACT = "/audio/envelope/previous/T_non_contact"
+AUDIO_CLIP = "/audio/clip"
+MEL_FULL = "/audio/mel/full"
+MEL_LIVE = "/audio/mel/live"
+
+FORCE_ROOT = "/force"
+FORCE_WRENCH = "/force/wrench"
+FORCE_MAGNITUDE = "/force/magnitude"
+
+SEGMENTS_ROOT = "/segments"
+SEGMENTS_AUTO = "/segments/labels"
+SEGMENTS_PREVIOUS = "/segments/previous"
+SEGMENTS_FORCE = "/segments/force"
+SEGMENTS_DISAGREEMENT = "/segments/force_disagreement"
+SEGMENT_EVENTS = "/events/segments"
+
+MODEL_ROOT = "/model"
+MODEL_PREDICTION = "/segments/prediction"
+MODEL_PROBABILITIES = "/model/probability"
+MODEL_ERRORS = "/model/errors"
+MODEL_ERROR_EVENTS = "/events/model_errors"
+
+INFO = "/info"
+
+WRENCH_NAMES = ("force_x", "force_y", "force_z", "torque_x", "torque_y", "torque_z")
+
+
+def camera(topic: str) -> str:
+    """Entity of a camera topic: ``/camera1/color/image_raw`` -> ``/camera/camera1_color_image_raw``."""
+    name = re.sub(r"[^A-Za-z0-9]+", "_", topic).strip("_") or "image"
+    return f"{CAMERA_ROOT}/{name}"
+
+
+def model_probability(label: str) -> str:
+    """Series of one class probability."""
+    return f"{MODEL_PROBABILITIES}/{label}"
+
+
+#: (path, what it holds) for the README table; kept here so the table cannot drift.
+LAYOUT: tuple[tuple[str, str], ...] = (
+    (camera("/camera1/color/image_raw"), "camera frames (one entity per camera topic)"),
+    (AUDIO_WAVEFORM, "contact-mic waveform, mono mix"),
+    (AUDIO_DENOISED, "denoised waveform (when denoising is on)"),
+    (AUDIO_ENVELOPE, "smoothed envelope E(t)"),
+    (AUDIO_T_CONTACT, "T_contact threshold line"),
+    (AUDIO_T_NON_CONTACT, "T_non-contact threshold line"),
+    (AUDIO_CLIP, "the audio as a playable WAV asset"),
+    (MEL_FULL, "whole-bag mel spectrogram (static image)"),
+    (MEL_LIVE, "mel spectrogram of the 2 s around the time cursor"),
+    (FORCE_WRENCH, "force x/y/z (N) and torque x/y/z (N m)"),
+    (FORCE_MAGNITUDE, "|F| (N)"),
+    (SEGMENTS_AUTO, "contact / non-contact intervals as a state lane, by class"),
+    (SEGMENT_EVENTS, "text log: one entry per interval start and end"),
+    (INFO, "file, topics, rates, parameters, warnings"),
+)
