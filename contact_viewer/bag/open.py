@@ -30,7 +30,8 @@ class OpenedBag:
     recovered_from: Path | None = None
 
 
-def _check_path(path: Path) -> None:
+def check_path(path: Path) -> None:
+    """Raise BagError if ``path`` cannot be a bag (missing, empty, wrong kind of file)."""
     if not path.exists():
         raise BagError("no such file or folder", path=path)
     if path.is_dir():
@@ -67,7 +68,7 @@ def open_bag(path: Path) -> Iterator[OpenedBag]:
     from contact_viewer.bag.msgdefs import typestore_with_audio
 
     path = Path(path)
-    _check_path(path)
+    check_path(path)
     warnings: list[str] = []
     with contextlib.ExitStack() as stack:
         reader = AnyReader([path], default_typestore=typestore_with_audio(2))

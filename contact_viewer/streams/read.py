@@ -15,7 +15,7 @@ import numpy as np
 import numpy.typing as npt
 
 from contact_viewer.bag.open import open_bag
-from contact_viewer.bag.roles import AUDIO_INFO_TYPES, detect_roles
+from contact_viewer.bag.roles import AUDIO_INFO_TYPES, StreamRoles, detect_roles
 from contact_viewer.config import ReadOptions
 from contact_viewer.errors import BagError, StreamError
 from contact_viewer.streams.audio import (
@@ -75,6 +75,7 @@ def read_bag(
     *,
     frame_sink: FrameSink | None = None,
     audio_sink: AudioSink | None = None,
+    roles_sink: Callable[[StreamRoles], None] | None = None,
 ) -> BagData:
     """Read a bag's audio, force and camera frames in one pass.
 
@@ -84,6 +85,7 @@ def read_bag(
         frame_sink: receives every camera frame (all cameras), decoded or still compressed.
             Without one, frames are not decoded at all (only their times are kept).
         audio_sink: receives audio blocks as they are decoded.
+        roles_sink: told the chosen topics before the pass (e.g. to lay out the viewer).
 
     Raises:
         BagError: the bag cannot be opened or holds no messages.
@@ -97,6 +99,8 @@ def read_bag(
         topic_types = {c.topic: c.msgtype for c in connections}
         roles = detect_roles(topic_types.items(), options.topics)
         warnings += list(roles.notes)
+        if roles_sink is not None:
+            roles_sink(roles)
         if reader.message_count == 0:
             raise BagError("bag has no messages", path=path)
         start_ns, end_ns = int(reader.start_time), int(reader.end_time)

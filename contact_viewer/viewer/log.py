@@ -16,6 +16,7 @@ from concurrent.futures import Future, ThreadPoolExecutor
 import numpy as np
 import numpy.typing as npt
 import rerun as rr
+from rerun.encodings import ChannelDatatype
 
 from contact_viewer.segments.classes import AMBIENT, CLASS_COLORS, CLASSES
 from contact_viewer.segments.segment import Segment, SegmentationResult
@@ -249,7 +250,7 @@ def log_mel(rec: rr.RecordingStream, mel: MelSpectrogram, t0_ns: int) -> None:
     t_ns = t0_ns + (centres * mel.hop_s * NS).astype(np.int64)
     height, width = windows.shape[1:]
     fmt = rr.components.ImageFormat(width=width, height=height,
-                                    channel_datatype=rr.datatypes.ChannelDatatype.U8)
+                                    channel_datatype=ChannelDatatype.U8)
     rec.log(paths.MEL_LIVE, rr.DepthImage.from_fields(colormap="magma",
                                                       depth_range=(0.0, 255.0)), static=True)
     rec.send_columns(paths.MEL_LIVE, indexes=[timestamps(t_ns)],

@@ -1,0 +1,56 @@
+"""``contact-viewer``: the command line, a thin shell over the library.
+
+Each subcommand lives in its own module with ``register(subparsers)`` and ``run(args)``.
+``contact-viewer BAG...`` is short for ``contact-viewer view BAG...``. Errors of the
+library (ContactViewerError) become one line on stderr and an exit status; ``--debug``
+shows the traceback instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from contact_viewer import __version__
+from contact_viewer.cli import demo, info, segment, view
+
+COMMANDS = (view, info, segment, demo)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="contact-viewer",
+        description="Inspect and annotate contact-microphone ROS bags in Rerun. "
+                    "`contact-viewer BAG...` opens bags (same as `contact-viewer view BAG...`).",
+    )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for module in COMMANDS:
+        module.register(sub)
+    return parser
+
+
+def _with_default_command(argv: list[str], parser: argparse.ArgumentParser) -> list[str]:
+    commands = set(parser._subparsers._group_actions[0].choices)  # type: ignore[union-attr]
+    first = next((a for a in argv if not a.startswith("-")), None)
+    if first is not None and first not in commands:
+        return ["view", *argv]
+    return argv
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point; returns the exit status (0 ok, 1 failure, 2 unusable input, ...)."""
+    parser = build_parser()
+    args_list = _with_default_command(list(sys.argv[1:] if argv is None else argv), parser)
+    args = parser.parse_args(args_list)
+    if args.command is None:
+        parser.print_help()
+        return 2
+    from contact_viewer.cli.common import run_guarded
+
+    return run_guarded(args.func, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

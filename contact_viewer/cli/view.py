@@ -1,0 +1,135 @@
+"""``contact-viewer [view] BAG...``: bags into Rerun, one recording each."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+from typing import Any
+
+from contact_viewer.cli import common
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser("view", help="open bags in Rerun (the default command)",
+                       description="Stream camera, waveform, envelope and thresholds, mel "
+                                   "spectrogram, force and contact intervals of each bag into "
+                                   "a Rerun recording on the bag_time timeline.")
+    p.add_argument("bags", nargs="+", type=Path, metavar="BAG",
+                   help="ROS 1 .bag, ROS 2 bag folder, .mcap or .db3")
+    add_output_options(p)
+    common.add_read_options(p)
+    common.add_analysis_options(p)
+    common.add_debug(p)
+    p.set_defaults(func=run)
+
+
+def add_output_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("output (default: spawn the native viewer)")
+    mode = g.add_mutually_exclusive_group()
+    mode.add_argument("--save", type=Path, metavar="OUT.rrd",
+                      help="write an .rrd (a folder of them for several bags)")
+    mode.add_argument("--serve", action="store_true",
+                      help="serve a web viewer (bound to --bind, 127.0.0.1 by default)")
+    mode.add_argument("--connect", metavar="URL",
+                      help="send to a running viewer, e.g. rerun+http://127.0.0.1:9876/proxy")
+    g.add_argument("--bind", default="127.0.0.1", help="address for --serve (default 127.0.0.1)")
+    g.add_argument("--port", type=int, default=9876, help="gRPC port for --serve")
+    g.add_argument("--web-port", type=int, default=9090, help="web viewer port for --serve")
+    g.add_argument("--blueprint", default="default",
+                   help="layout name (default, audio) or a .rbl file")
+    g.add_argument("--raw-images", action="store_true",
+                   help="log raw frames uncompressed (default: JPEG, quality 85)")
+
+
+def output_from_args(args: argparse.Namespace) -> Any:
+    from contact_viewer.viewer.sinks import Output
+
+    if args.save is not None:
+        return Output(mode="save", save_path=args.save)
+    if args.serve:
+        return Output(mode="serve", bind=args.bind, grpc_port=args.port, web_port=args.web_port)
+    if args.connect:
+        return Output(mode="connect", url=args.connect)
+    return Output(mode="spawn")
+
+
+def resolve_blueprint(name: str, cameras: list[str], *, model: bool = False) -> Any:
+    """A layout by name, or None for a .rbl file (sent separately, see send_blueprint_file)."""
+    import blueprints
+    from contact_viewer.errors import ConfigError
+
+    if name.endswith(".rbl"):
+        if not Path(name).is_file():
+            raise ConfigError("blueprint file not found", path=name)
+        return None
+    try:
+        return blueprints.build(name, cameras, model=model)
+    except KeyError:
+        raise ConfigError(f"unknown blueprint {name!r}; known: "
+                          f"{', '.join(blueprints.LAYOUTS)} or a .rbl file") from None
+
+
+def view_bags(bags: list[Path], args: argparse.Namespace) -> int:
+    """Open each bag in its own recording; failures are reported, the other bags still open."""
+    from contact_viewer.bag.fingerprint import fingerprint
+    from contact_viewer.bag.open import check_path
+    from contact_viewer.errors import BagError
+    from contact_viewer.viewer import paths
+    from contact_viewer.viewer.bag_view import ViewSettings, log_bag
+    from contact_viewer.viewer.sinks import Sinks
+
+    config = common.load_app_config(args)
+    read = common.read_options(args, config)
+    sinks = Sinks(output_from_args(args), len(bags))
+    for note in sinks.notes:
+        common.warn(note)
+
+    def one(bag: Path) -> None:
+        started = time.perf_counter()
+        check_path(bag)
+        settings = ViewSettings(read=read, analysis=common.analysis_settings(args, config, bag),
+                                raw_images=args.raw_images)
+        resolve_blueprint(args.blueprint, [])  # a bad name fails before any work
+        rec = sinks.open(bag, fingerprint(bag).recording_id, None)
+
+        def send_layout(roles: Any) -> None:
+            cameras = [paths.camera(t) for t in roles.cameras]
+            blueprint = resolve_blueprint(args.blueprint, cameras)
+            if blueprint is None:
+                rec.log_file_from_path(Path(args.blueprint))
+            else:
+                rec.send_blueprint(blueprint, make_active=True, make_default=True)
+
+        try:
+            view = log_bag(bag, rec, settings, on_roles=send_layout)
+        except BagError:
+            rec.disconnect()
+            if sinks.saved and sinks.saved[-1].exists():
+                sinks.saved.pop().unlink()  # no half-empty .rrd for a bag that failed
+            raise
+        finally:
+            rec.flush()
+        for w in view.data.warnings + view.analysis.warnings:
+            common.warn(w)
+        n_contact = sum(s.contact for s in view.analysis.segments)
+        where = f" -> {sinks.saved[-1]}" if sinks.output.mode == "save" else ""
+        print(f"{bag}: {view.data.duration_s:.1f} s, {view.frames_logged} frames, "
+              f"{n_contact} contact intervals ({view.analysis.label}) in "
+              f"{time.perf_counter() - started:.2f} s{where}")
+
+    status = common.for_each_bag(bags, args, one)
+    if sinks.output.mode == "serve" and status == 0:
+        print("serving; press Ctrl-C to stop")
+        try:
+            while True:
+                time.sleep(3600)
+        except KeyboardInterrupt:
+            pass
+    for path in sinks.saved:
+        print(f"saved {path}; open it with: rerun {path}")
+    return status
+
+
+def run(args: argparse.Namespace) -> int:
+    return view_bags(args.bags, args)

@@ -1,0 +1,82 @@
+"""The main job: one bag into one Rerun recording, streamed while the bag is read."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import rerun as rr
+
+from contact_viewer.bag.roles import StreamRoles
+from contact_viewer.analysis import Analysis, AnalysisSettings, analyze
+from contact_viewer.config import ReadOptions
+from contact_viewer.segments.segment import Segment
+from contact_viewer.signals.spectrogram import mel_spectrogram
+from contact_viewer.streams.read import read_bag
+from contact_viewer.streams.types import BagData
+from contact_viewer.viewer import log, paths
+from contact_viewer.viewer.info import info_markdown
+
+
+@dataclass(frozen=True)
+class ViewSettings:
+    """How to read, analyse and show one bag.
+
+    Attributes:
+        read: topics, fallback audio format, clock.
+        analysis: segmentation parameters, class label, noise reference.
+        raw_images: log raw frames uncompressed instead of JPEG.
+        segments: intervals to show instead of the automatic ones (a label file's).
+    """
+
+    read: ReadOptions = field(default_factory=ReadOptions)
+    analysis: AnalysisSettings = field(default_factory=AnalysisSettings)
+    raw_images: bool = False
+    segments: tuple[Segment, ...] | None = None
+
+
+@dataclass
+class BagView:
+    """What was logged: the decoded data and its analysis."""
+
+    data: BagData
+    analysis: Analysis
+    frames_logged: int
+
+
+def log_bag(path: Path, rec: rr.RecordingStream, settings: ViewSettings | None = None, *,
+            on_roles: Callable[[StreamRoles], None] | None = None) -> BagView:
+    """Read ``path`` and log every stream, the analysis and the info panel into ``rec``.
+
+    Camera frames and audio are logged while the bag is read (a long bag shows its first
+    seconds early); envelope, thresholds, intervals, spectrograms and force follow.
+    ``on_roles`` is told the chosen topics before the pass (the CLI sends its layout then).
+    """
+    settings = settings or ViewSettings()
+    log.log_styles(rec)
+    frames = log.FrameLogger(rec, raw=settings.raw_images)
+
+    def audio_block(first: int, block, sample_rate: int, t0_ns: int) -> None:  # type: ignore[no-untyped-def]
+        log.log_audio_block(rec, first, block, sample_rate, t0_ns)
+
+    try:
+        data = read_bag(path, settings.read, frame_sink=frames, audio_sink=audio_block,
+                        roles_sink=on_roles)
+    finally:
+        frames.close()
+    analysis = analyze(data, settings.analysis)
+    segments = settings.segments if settings.segments is not None else analysis.segments
+    audio = data.audio
+    if audio is not None and analysis.segmentation is not None:
+        if analysis.denoised is not None:
+            log.log_audio_block(rec, 0, analysis.denoised, audio.sample_rate, audio.t0_ns,
+                                entity=paths.AUDIO_DENOISED)
+        log.log_envelope(rec, analysis.segmentation, audio.t0_ns)
+        log.log_mel(rec, mel_spectrogram(analysis.mono, audio.sample_rate), audio.t0_ns)
+        log.log_audio_clip(rec, analysis.mono, audio.sample_rate, audio.t0_ns)
+    log.log_segments(rec, segments, data.start_ns)
+    if data.wrench is not None:
+        log.log_force(rec, data.wrench)
+    log.log_info(rec, info_markdown(data, analysis, segments))
+    return BagView(data=data, analysis=analysis, frames_logged=frames.count)

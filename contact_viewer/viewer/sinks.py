@@ -1,0 +1,105 @@
+"""Where recordings go: a native viewer, an .rrd file, a local server, or a remote viewer."""
+
+from __future__ import annotations
+
+import os
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+import rerun as rr
+
+from contact_viewer.errors import ViewerError
+from contact_viewer.viewer.paths import APP_ID
+
+Mode = Literal["spawn", "save", "serve", "connect"]
+
+
+@dataclass(frozen=True)
+class Output:
+    """Where to send recordings.
+
+    Attributes:
+        mode: ``spawn`` a native viewer, ``save`` .rrd files, ``serve`` a local web viewer,
+            or ``connect`` to a running viewer at ``url``.
+        save_path: the .rrd file (one bag) or folder (several bags) for ``save``.
+        url: gRPC URL for ``connect``.
+        bind: address servers listen on (``serve``); 127.0.0.1 unless the user asks.
+        grpc_port, web_port: ports for ``serve``.
+    """
+
+    mode: Mode = "spawn"
+    save_path: Path | None = None
+    url: str | None = None
+    bind: str = "127.0.0.1"
+    grpc_port: int = 9876
+    web_port: int = 9090
+
+
+def has_display() -> bool:
+    """Whether a native window can open (always on macOS / Windows; X11 or Wayland on Linux)."""
+    if sys.platform in {"darwin", "win32"}:
+        return True
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def rrd_path_for(bag: Path, output: Output, n_bags: int) -> Path:
+    """The .rrd a bag is saved to: --save FILE for one bag, --save DIR/<bag>.rrd for several."""
+    stem = bag.name.removesuffix(".bag").removesuffix(".mcap").removesuffix(".db3")
+    if output.save_path is None:
+        return Path.cwd() / f"{stem}.rrd"
+    if n_bags == 1 and output.save_path.suffix == ".rrd":
+        return output.save_path
+    return output.save_path / f"{stem}.rrd"
+
+
+class Sinks:
+    """Creates one recording per bag and wires it to the chosen output.
+
+    The first recording of ``serve`` starts the gRPC server (bound to ``output.bind``) and
+    the web viewer; later recordings connect to it. ``spawn`` starts one native viewer.
+    """
+
+    def __init__(self, output: Output, n_bags: int) -> None:
+        self.output = output
+        self.n_bags = n_bags
+        self._server: rr.GrpcServerSink | None = None
+        self.saved: list[Path] = []
+        self.notes: list[str] = []
+        if output.mode == "spawn" and not has_display():
+            self.output = Output(mode="save", save_path=output.save_path)
+            self.notes.append("no display found (DISPLAY and WAYLAND_DISPLAY are unset): "
+                              "saving .rrd files instead of opening a viewer")
+
+    def open(self, bag: Path, recording_id: str, blueprint: rr.blueprint.Blueprint | None
+             ) -> rr.RecordingStream:
+        rec = rr.RecordingStream(APP_ID, recording_id=recording_id)
+        rec.send_recording_name(bag.name)
+        mode = self.output.mode
+        try:
+            if mode == "save":
+                target = rrd_path_for(bag, self.output, self.n_bags)
+                target.parent.mkdir(parents=True, exist_ok=True)
+                rec.save(target, default_blueprint=blueprint)
+                self.saved.append(target)
+            elif mode == "spawn":
+                rec.spawn(default_blueprint=blueprint)
+            elif mode == "connect":
+                rec.connect_grpc(self.output.url, default_blueprint=blueprint)
+            elif mode == "serve":
+                if self._server is None:
+                    self._server = rr.GrpcServerSink(bind_ip=self.output.bind,
+                                                     port=self.output.grpc_port)
+                    rec.set_sinks(self._server, default_blueprint=blueprint)
+                    rr.serve_web_viewer(web_port=self.output.web_port, open_browser=False,
+                                        connect_to=self._server.uri)
+                    self.notes.append(f"serving {self._server.uri}; web viewer on "
+                                      f"http://127.0.0.1:{self.output.web_port}?url="
+                                      f"{self._server.uri}")
+                else:
+                    rec.connect_grpc(self._server.uri, default_blueprint=blueprint)
+        except (RuntimeError, OSError) as err:
+            raise ViewerError(f"cannot open the {mode} output: {err}", path=bag) from err
+        rec.set_log_time_enabled(False)
+        return rec
