@@ -1,0 +1,611 @@
+"""Writing seeded synthetic contact-microphone bags (ROS 1 ``.bag`` or ROS 2 mcap folders).
+
+Topics written (a ROS 1 bag names the types without ``/msg/``):
+
+* ``/audio_info``: ``audio_common_msgs/msg/AudioInfo``, one message, optional.
+* ``/audio``: ``audio_common_msgs/msg/AudioData`` (or ``AudioDataStamped``).
+* ``/camera1/color/image_raw``: ``sensor_msgs/msg/Image`` (raw encodings), or
+  ``/camera1/color/image_raw/compressed``: ``sensor_msgs/msg/CompressedImage`` (jpeg, png).
+* ``/ft_sensor``: ``geometry_msgs/msg/WrenchStamped`` (or header-less ``Wrench``).
+
+Time conventions (all integers are nanoseconds on the bag clock):
+
+* The bag's first message is at ``spec.start_ns``: the AudioInfo (and the first wrench), or,
+  with neither, the first audio message. ``BagSpec.contacts`` and ``BagTruth.contacts_s`` are
+  seconds relative to that first message.
+* ``audio_t0_ns`` = receive time of the first audio message = ``start_ns + 5 ms`` (or
+  ``start_ns`` when it is the first message). Sample ``i`` of the waveform is at
+  ``audio_t0_ns + i / sample_rate``: a contact from ``s`` to ``e`` seconds occupies samples
+  ``round((s * 1e9 + start_ns - audio_t0_ns) * sample_rate / 1e9)`` up to the same for ``e``
+  (:attr:`BagTruth.contact_samples`).
+* Audio message ``k`` (``samples_per_message`` samples a channel, interleaved) is received at
+  ``audio_t0_ns + round(k * samples_per_message * 1e9 / sample_rate)``, i.e. exactly the
+  time of its first sample under the convention above. In bursty mode groups of 8 messages
+  are received 2 µs apart at the time of the group's first message; the content stays
+  continuous, so only the sample count gives audio time.
+* Wrench ``k`` at ``start_ns + round(k * 1e9 / wrench_rate)``; image ``k`` at
+  ``start_ns + 10 ms + round(k * 1e9 / fps)``; every message is before
+  ``start_ns + duration_s``. Header stamps are receive time minus ``header_offset_ns``.
+* Messages are written in time order across all topics (ties: info, audio, wrench, image).
+"""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Final, Literal
+
+import numpy as np
+import numpy.typing as npt
+from PIL import Image
+from rosbags.rosbag1 import Writer as Writer1
+from rosbags.rosbag2 import StoragePlugin
+from rosbags.rosbag2 import Writer as Writer2
+
+from contact_viewer.bag.msgdefs import (
+    AUDIO_DATA,
+    AUDIO_DATA_STAMPED,
+    AUDIO_INFO,
+    typestore_with_audio,
+)
+from contact_viewer.synthetic.scene import SceneRenderer, to_mono8
+from contact_viewer.synthetic.sounds import background_noise, contact_sound
+
+__all__ = [
+    "AUDIO_INFO_TOPIC",
+    "AUDIO_TOPIC",
+    "COMPRESSED_IMAGE_TOPIC",
+    "IMAGE_TOPIC",
+    "WRENCH_TOPIC",
+    "BagSpec",
+    "BagTruth",
+    "contact_level",
+    "force_level",
+    "write_bag",
+]
+
+AUDIO_TOPIC: Final = "/audio"
+AUDIO_INFO_TOPIC: Final = "/audio_info"
+IMAGE_TOPIC: Final = "/camera1/color/image_raw"
+COMPRESSED_IMAGE_TOPIC: Final = "/camera1/color/image_raw/compressed"
+WRENCH_TOPIC: Final = "/ft_sensor"
+
+IMAGE_MSG: Final = "sensor_msgs/msg/Image"
+COMPRESSED_IMAGE_MSG: Final = "sensor_msgs/msg/CompressedImage"
+WRENCH_STAMPED_MSG: Final = "geometry_msgs/msg/WrenchStamped"
+WRENCH_MSG: Final = "geometry_msgs/msg/Wrench"
+
+#: Receive-time offset of the first audio message after the bag's first message (ns).
+AUDIO_OFFSET_NS: Final = 5_000_000
+#: Receive-time offset of the first image after the bag's first message (ns).
+IMAGE_OFFSET_NS: Final = 10_000_000
+#: Messages per receive burst in bursty mode, and their spacing within a burst (ns).
+BURST_SIZE: Final = 8
+BURST_SPACING_NS: Final = 2_000
+
+#: Peak extra force (N, along z) of each class when pressed.
+PEAK_FORCE_N: Final[dict[str, float]] = {"leaf": 1.5, "twig": 4.0, "trunk": 12.0}
+
+ImageEncoding = Literal["rgb8", "bgr8", "rgba8", "bgra8", "mono8", "mono16", "jpeg", "png"]
+_RAW_ENCODINGS: Final = ("rgb8", "bgr8", "rgba8", "bgra8", "mono8", "mono16")
+_COMPRESSED_FORMATS: Final = {"jpeg": "rgb8; jpeg compressed bgr8", "png": "rgb8; png compressed"}
+_SAMPLE_BYTES: Final = {"S16LE": 2, "F32LE": 4}
+_NS: Final = 1_000_000_000
+
+
+@dataclass(frozen=True)
+class BagSpec:
+    """What to put in a synthetic bag.
+
+    Attributes:
+        label: contact class, ``"leaf"``, ``"twig"`` or ``"trunk"``.
+        contacts: planted contact intervals, (start, end) in seconds from the bag's first
+            message, sorted and non-overlapping, inside (0, duration_s).
+        duration_s: bag length in seconds.
+        embodiment: ``"probe"`` or ``"robot"`` (selects the background noise).
+        seed: seed of every random choice.
+        ros_version: 1 writes a ROS 1 ``.bag`` file, 2 a ROS 2 bag folder with mcap storage.
+        sample_rate: audio sample rate in Hz.
+        channels: audio channels (interleaved in each message).
+        audio_format: sample coding, ``"S16LE"`` or ``"F32LE"``.
+        samples_per_message: audio samples a channel in each message.
+        audio_info: write one ``/audio_info`` message at the start.
+        audio_stamped: use ``AudioDataStamped`` instead of ``AudioData``.
+        bursty: receive audio messages in bursts of 8 (content stays continuous).
+        image_encoding: raw ``sensor_msgs/Image`` encoding, ``"jpeg"`` / ``"png"`` for
+            ``sensor_msgs/CompressedImage``, or None for no camera.
+        width: image width in pixels.
+        height: image height in pixels.
+        fps: camera frame rate in Hz.
+        wrench: write force-torque messages on ``/ft_sensor``.
+        wrench_rate: force-torque rate in Hz.
+        wrench_stamped: ``WrenchStamped`` (True) or header-less ``Wrench`` (False).
+        compression: None or ``"lz4"`` (ROS 1 chunk compression only).
+        start_ns: bag time of the first message (ns).
+        header_offset_ns: header stamps are receive time minus this (ns).
+    """
+
+    label: str = "leaf"
+    contacts: tuple[tuple[float, float], ...] = ((3.0, 5.5), (9.0, 11.5))
+    duration_s: float = 15.0
+    embodiment: Literal["probe", "robot"] = "probe"
+    seed: int = 0
+    ros_version: int = 1
+    sample_rate: int = 22050
+    channels: int = 1
+    audio_format: Literal["S16LE", "F32LE"] = "S16LE"
+    samples_per_message: int = 1024
+    audio_info: bool = True
+    audio_stamped: bool = False
+    bursty: bool = False
+    image_encoding: ImageEncoding | None = "rgb8"
+    width: int = 640
+    height: int = 480
+    fps: float = 30.0
+    wrench: bool = True
+    wrench_rate: float = 250.0
+    wrench_stamped: bool = True
+    compression: Literal["lz4"] | None = None
+    start_ns: int = 1_700_000_000_000_000_000
+    header_offset_ns: int = 0
+
+    def __post_init__(self) -> None:
+        problems: list[str] = []
+        if self.label not in PEAK_FORCE_N:
+            problems.append(f"label={self.label!r} must be one of {sorted(PEAK_FORCE_N)}")
+        if self.embodiment not in ("probe", "robot"):
+            problems.append(f"embodiment={self.embodiment!r} must be 'probe' or 'robot'")
+        if self.ros_version not in (1, 2):
+            problems.append(f"ros_version={self.ros_version!r} must be 1 or 2")
+        if not self.duration_s > 0:
+            problems.append(f"duration_s={self.duration_s} must be positive")
+        if self.sample_rate <= 0 or self.channels <= 0 or self.samples_per_message <= 0:
+            problems.append(
+                f"sample_rate={self.sample_rate}, channels={self.channels}, "
+                f"samples_per_message={self.samples_per_message} must be positive"
+            )
+        if self.audio_format not in _SAMPLE_BYTES:
+            problems.append(f"audio_format={self.audio_format!r} must be 'S16LE' or 'F32LE'")
+        if self.image_encoding is not None and self.image_encoding not in (
+            *_RAW_ENCODINGS,
+            *_COMPRESSED_FORMATS,
+        ):
+            problems.append(f"image_encoding={self.image_encoding!r} is not supported")
+        if self.width < 16 or self.height < 16 or self.fps <= 0:
+            problems.append(
+                f"width={self.width}, height={self.height} must be >= 16 and fps={self.fps} > 0"
+            )
+        if self.wrench_rate <= 0:
+            problems.append(f"wrench_rate={self.wrench_rate} must be positive")
+        if self.compression not in (None, "lz4"):
+            problems.append(f"compression={self.compression!r} must be None or 'lz4'")
+        if self.compression is not None and self.ros_version != 1:
+            problems.append("compression='lz4' is only supported for ROS 1 bags")
+        if self.start_ns - self.header_offset_ns < 0:
+            problems.append(f"header_offset_ns={self.header_offset_ns} exceeds start_ns")
+        prev_end = 0.0
+        for start, end in self.contacts:
+            if not (prev_end <= start < end <= self.duration_s):
+                problems.append(
+                    f"contact ({start}, {end}) must be sorted, non-overlapping and inside "
+                    f"[0, {self.duration_s}] s"
+                )
+            prev_end = end
+        if problems:
+            raise ValueError("invalid BagSpec: " + "; ".join(problems))
+
+
+@dataclass(frozen=True, eq=False)
+class BagTruth:
+    """What :func:`write_bag` planted, for checking a reader against.
+
+    Attributes:
+        path: the written bag (a ``.bag`` file or a ROS 2 bag folder).
+        spec: the spec it was written from.
+        label: contact class.
+        contacts_s: planted contacts, (start, end) seconds from the bag's first message.
+        contact_samples: the same as [start, end) sample indices of the audio waveform.
+        start_ns: bag time of the first message (ns).
+        end_ns: bag time of the last message (ns).
+        audio_t0_ns: receive time of the first audio message = time of sample 0 (ns).
+        n_audio_samples: audio samples a channel in the whole bag.
+        n_audio_messages: number of ``/audio`` messages.
+        sample_rate: Hz.
+        channels: audio channels.
+        audio_format: ``"S16LE"`` or ``"F32LE"``.
+        image_times_ns: receive time of every image (ns), int64, shape (n_images,).
+        first_image: the first frame as rendered, (H, W, 3) uint8 RGB, before encoding (a
+            mono encoding stores :func:`~contact_viewer.synthetic.scene.to_mono8` of it,
+            mono16 that times 257; jpeg is lossy); None without camera.
+        n_wrench: number of ``/ft_sensor`` messages.
+        topics: topic -> message type (``pkg/msg/Name``) of every topic written.
+    """
+
+    path: Path
+    spec: BagSpec
+    label: str
+    contacts_s: tuple[tuple[float, float], ...]
+    contact_samples: tuple[tuple[int, int], ...]
+    start_ns: int
+    end_ns: int
+    audio_t0_ns: int
+    n_audio_samples: int
+    n_audio_messages: int
+    sample_rate: int
+    channels: int
+    audio_format: str
+    image_times_ns: npt.NDArray[np.int64]
+    first_image: npt.NDArray[np.uint8] | None
+    n_wrench: int
+    topics: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def image_topic(self) -> str | None:
+        """The camera topic, or None without camera."""
+        for topic in (IMAGE_TOPIC, COMPRESSED_IMAGE_TOPIC):
+            if topic in self.topics:
+                return topic
+        return None
+
+
+def contact_level(
+    t_s: npt.ArrayLike, contacts: tuple[tuple[float, float], ...], *, approach_s: float = 0.5
+) -> npt.NDArray[np.float64]:
+    """How close the object is at times ``t_s`` (seconds from bag start), in [0, 1].
+
+    1 inside a contact, ramping linearly from 0 over ``approach_s`` seconds before it and back
+    to 0 over ``approach_s`` seconds after it; drives the camera picture.
+    """
+    t = np.asarray(t_s, dtype=np.float64)
+    level = np.zeros_like(t)
+    for start, end in contacts:
+        rise = np.clip((t - (start - approach_s)) / approach_s, 0.0, 1.0)
+        fall = np.clip(((end + approach_s) - t) / approach_s, 0.0, 1.0)
+        level = np.maximum(level, np.minimum(rise, fall))
+    return level
+
+
+def force_level(
+    t_s: npt.ArrayLike, contacts: tuple[tuple[float, float], ...], *, ramp_s: float = 0.15
+) -> npt.NDArray[np.float64]:
+    """Pressing force at times ``t_s`` (seconds), 0 outside contacts, smooth ramps of ramp_s."""
+    t = np.asarray(t_s, dtype=np.float64)
+    level = np.zeros_like(t)
+    for start, end in contacts:
+        ramp = min(ramp_s, 0.5 * (end - start))
+        x = np.clip(np.minimum(t - start, end - t) / ramp, 0.0, 1.0)
+        level = np.maximum(level, 0.5 - 0.5 * np.cos(np.pi * x))
+    return level
+
+
+@dataclass
+class _Plan:
+    """Message times (ns) of every stream of one bag."""
+
+    info_ns: list[int]
+    audio_ns: npt.NDArray[np.int64]
+    wrench_ns: npt.NDArray[np.int64]
+    image_ns: npt.NDArray[np.int64]
+    audio_t0_ns: int
+
+
+def _plan(spec: BagSpec) -> _Plan:
+    start = spec.start_ns
+    limit = start + round(spec.duration_s * _NS)  # every message strictly before this
+    audio_t0 = start + (AUDIO_OFFSET_NS if (spec.audio_info or spec.wrench) else 0)
+    msg_ns = spec.samples_per_message * _NS / spec.sample_rate
+    n_audio = max(1, int(np.ceil((limit - audio_t0) / msg_ns)))
+    k = np.arange(n_audio, dtype=np.int64)
+    if spec.bursty:
+        burst = k // BURST_SIZE
+        audio_ns = (
+            audio_t0
+            + np.round(burst * BURST_SIZE * msg_ns).astype(np.int64)
+            + (k % BURST_SIZE) * BURST_SPACING_NS
+        )
+    else:
+        audio_ns = audio_t0 + np.round(k * msg_ns).astype(np.int64)
+    audio_ns = audio_ns[audio_ns < limit]
+    wrench_ns = np.zeros(0, dtype=np.int64)
+    if spec.wrench:
+        n = int(np.ceil((limit - start) * spec.wrench_rate / _NS))
+        wrench_ns = start + np.round(np.arange(n) * _NS / spec.wrench_rate).astype(np.int64)
+        wrench_ns = wrench_ns[wrench_ns < limit]
+    image_ns = np.zeros(0, dtype=np.int64)
+    if spec.image_encoding is not None:
+        first = start + IMAGE_OFFSET_NS
+        n = max(0, int(np.ceil((limit - first) * spec.fps / _NS)))
+        image_ns = first + np.round(np.arange(n) * _NS / spec.fps).astype(np.int64)
+        image_ns = image_ns[image_ns < limit]
+    return _Plan([start] if spec.audio_info else [], audio_ns, wrench_ns, image_ns, audio_t0)
+
+
+def _audio_waveform(
+    spec: BagSpec, n: int, audio_t0_ns: int
+) -> tuple[npt.NDArray[np.float32], tuple[tuple[int, int], ...]]:
+    """The whole recording, (n, channels) float32, and the planted [start, end) samples."""
+    rng = np.random.default_rng([spec.seed, 0])
+    y = np.stack(
+        [
+            background_noise(n, spec.sample_rate, embodiment=spec.embodiment, rng=rng)
+            for _ in range(spec.channels)
+        ],
+        axis=1,
+    )
+    planted: list[tuple[int, int]] = []
+    for start_s, end_s in spec.contacts:
+        i0, i1 = (
+            min(n, max(0, round((s * _NS + spec.start_ns - audio_t0_ns) * spec.sample_rate / _NS)))
+            for s in (start_s, end_s)
+        )
+        if i1 <= i0:
+            continue
+        sound = contact_sound(spec.label, i1 - i0, spec.sample_rate, rng)
+        for ch in range(spec.channels):
+            y[i0:i1, ch] += sound * (1.0 if ch == 0 else 0.85)
+        planted.append((i0, i1))
+    return np.clip(y, -1.0, 1.0), tuple(planted)
+
+
+def _encode_audio(y: npt.NDArray[np.float32], audio_format: str) -> npt.NDArray[np.uint8]:
+    """Interleaved little-endian bytes of (n, channels) float samples."""
+    if audio_format == "S16LE":
+        data = np.clip(np.round(y * 32767.0), -32768, 32767).astype("<i2")
+    else:
+        data = y.astype("<f4")
+    return np.ascontiguousarray(data).reshape(-1).view(np.uint8)
+
+
+def _image_payload(
+    frame: npt.NDArray[np.uint8], encoding: str
+) -> tuple[npt.NDArray[np.uint8], int]:
+    """Flat uint8 data and step (bytes a row) of a raw image in ``encoding``."""
+    h, w = frame.shape[:2]
+    if encoding == "rgb8":
+        pix: npt.NDArray[Any] = frame
+    elif encoding == "bgr8":
+        pix = np.ascontiguousarray(frame[..., ::-1])
+    elif encoding in ("rgba8", "bgra8"):
+        pix = np.empty((h, w, 4), dtype=np.uint8)
+        pix[..., :3] = frame if encoding == "rgba8" else frame[..., ::-1]
+        pix[..., 3] = 255
+    elif encoding == "mono8":
+        pix = to_mono8(frame)
+    else:  # mono16, little-endian
+        pix = (to_mono8(frame).astype("<u2") * 257).astype("<u2")
+    flat = np.ascontiguousarray(pix).reshape(-1).view(np.uint8)
+    return flat, flat.size // h
+
+
+def _compress(frame: npt.NDArray[np.uint8], encoding: str) -> npt.NDArray[np.uint8]:
+    buf = io.BytesIO()
+    if encoding == "jpeg":
+        Image.fromarray(frame).save(buf, format="JPEG", quality=90)
+    else:
+        Image.fromarray(frame).save(buf, format="PNG", compress_level=1)
+    return np.frombuffer(buf.getbuffer(), dtype=np.uint8)
+
+
+class _Output:
+    """One ROS 1 or ROS 2 writer behind a common add/write interface."""
+
+    def __init__(self, path: Path, spec: BagSpec) -> None:
+        self.ros_version = spec.ros_version
+        self.store = typestore_with_audio(spec.ros_version)
+        self.writer: Writer1 | Writer2
+        if spec.ros_version == 1:
+            self.writer = Writer1(path)
+            if spec.compression == "lz4":
+                self.writer.set_compression(Writer1.CompressionFormat.LZ4)
+        else:
+            self.writer = Writer2(path, version=9, storage_plugin=StoragePlugin.MCAP)
+        self.serialize: Callable[[Any, str], memoryview] = (
+            self.store.serialize_ros1 if spec.ros_version == 1 else self.store.serialize_cdr
+        )
+        self.frame_id = {AUDIO_TOPIC: "contact_mic", WRENCH_TOPIC: "ft_sensor"}
+        self.types = self.store.types
+
+    def header(self, seq: int, stamp_ns: int, frame_id: str) -> Any:
+        stamp = self.types["builtin_interfaces/msg/Time"](
+            sec=stamp_ns // _NS, nanosec=stamp_ns % _NS
+        )
+        header_type = self.types["std_msgs/msg/Header"]
+        if self.ros_version == 1:
+            return header_type(seq=seq, stamp=stamp, frame_id=frame_id)
+        return header_type(stamp=stamp, frame_id=frame_id)
+
+
+def write_bag(path: Path, spec: BagSpec) -> BagTruth:
+    """Write a synthetic bag described by ``spec`` to ``path`` and return what it holds.
+
+    Args:
+        path: a new ``.bag`` file (``ros_version`` 1) or a new bag folder (2).
+        spec: what to write.
+
+    Returns:
+        The ground truth of the written bag (see the module docstring for time conventions).
+
+    Raises:
+        FileExistsError: ``path`` exists (bags are never overwritten).
+        ValueError: a ROS 1 path without the ``.bag`` suffix.
+
+    Frames are rendered, encoded and written one at a time (never all held in memory).
+    """
+    path = Path(path)
+    if path.exists():
+        msg = f"{path} exists already; not overwriting"
+        raise FileExistsError(msg)
+    if spec.ros_version == 1 and path.suffix != ".bag":
+        msg = f"{path}: a ROS 1 bag must end in .bag"
+        raise ValueError(msg)
+
+    plan = _plan(spec)
+    spm = spec.samples_per_message
+    n_samples = plan.audio_ns.size * spm
+    wave, planted = _audio_waveform(spec, n_samples, plan.audio_t0_ns)
+    audio_bytes = _encode_audio(wave, spec.audio_format)
+    bytes_per_msg = spm * spec.channels * _SAMPLE_BYTES[spec.audio_format]
+    del wave
+
+    out = _Output(path, spec)
+    t = out.types
+    audio_type = AUDIO_DATA_STAMPED if spec.audio_stamped else AUDIO_DATA
+    compressed = spec.image_encoding in _COMPRESSED_FORMATS
+    image_topic = COMPRESSED_IMAGE_TOPIC if compressed else IMAGE_TOPIC
+    topics: dict[str, str] = {}
+    if spec.audio_info:
+        topics[AUDIO_INFO_TOPIC] = AUDIO_INFO
+    topics[AUDIO_TOPIC] = audio_type
+    if spec.wrench:
+        topics[WRENCH_TOPIC] = WRENCH_STAMPED_MSG if spec.wrench_stamped else WRENCH_MSG
+    if spec.image_encoding is not None:
+        topics[image_topic] = COMPRESSED_IMAGE_MSG if compressed else IMAGE_MSG
+
+    renderer = (
+        SceneRenderer(spec.label, spec.width, spec.height, seed=spec.seed)
+        if spec.image_encoding is not None
+        else None
+    )
+    image_rng = np.random.default_rng([spec.seed, 2])
+    wrench_rng = np.random.default_rng([spec.seed, 1])
+    first_image: npt.NDArray[np.uint8] | None = None
+    off = spec.header_offset_ns
+
+    # Wrench values, vectorised: (n, 6) force xyz (N) and torque xyz (N m).
+    wrench_s = (plan.wrench_ns - spec.start_ns) / _NS
+    press = force_level(wrench_s, spec.contacts) * PEAK_FORCE_N[spec.label]
+    wrench_vals = wrench_rng.normal(0.0, 0.03, size=(wrench_s.size, 6))
+    wrench_vals[:, 2] += 0.2 + press
+    wrench_vals[:, 3:5] += 0.02 * press[:, None]
+
+    image_level = contact_level((plan.image_ns - spec.start_ns) / _NS, spec.contacts)
+
+    # Stream id per message: 0 info, 1 audio, 2 wrench, 3 image; merged by (time, stream).
+    times = np.concatenate(
+        [np.asarray(plan.info_ns, np.int64), plan.audio_ns, plan.wrench_ns, plan.image_ns]
+    )
+    streams = np.concatenate(
+        [
+            np.full(len(plan.info_ns), 0),
+            np.full(plan.audio_ns.size, 1),
+            np.full(plan.wrench_ns.size, 2),
+            np.full(plan.image_ns.size, 3),
+        ]
+    )
+    index = np.concatenate(
+        [
+            np.arange(len(plan.info_ns)),
+            np.arange(plan.audio_ns.size),
+            np.arange(plan.wrench_ns.size),
+            np.arange(plan.image_ns.size),
+        ]
+    )
+    order = np.lexsort((index, streams, times))
+
+    def messages() -> Iterator[tuple[str, int, Any]]:
+        nonlocal first_image
+        for j in order.tolist():
+            stream, k, t_ns = int(streams[j]), int(index[j]), int(times[j])
+            if stream == 0:
+                bits = 8 * _SAMPLE_BYTES[spec.audio_format]
+                yield (
+                    AUDIO_INFO_TOPIC,
+                    t_ns,
+                    t[AUDIO_INFO](
+                        channels=spec.channels,
+                        sample_rate=spec.sample_rate,
+                        sample_format=spec.audio_format,
+                        bitrate=spec.sample_rate * spec.channels * bits,
+                        coding_format="wave",
+                    ),
+                )
+            elif stream == 1:
+                data = t[AUDIO_DATA](data=audio_bytes[k * bytes_per_msg : (k + 1) * bytes_per_msg])
+                if spec.audio_stamped:
+                    data = t[AUDIO_DATA_STAMPED](
+                        header=out.header(k, t_ns - off, out.frame_id[AUDIO_TOPIC]), audio=data
+                    )
+                yield AUDIO_TOPIC, t_ns, data
+            elif stream == 2:
+                v = wrench_vals[k].tolist()
+                wrench = t[WRENCH_MSG](
+                    force=t["geometry_msgs/msg/Vector3"](x=v[0], y=v[1], z=v[2]),
+                    torque=t["geometry_msgs/msg/Vector3"](x=v[3], y=v[4], z=v[5]),
+                )
+                if spec.wrench_stamped:
+                    wrench = t[WRENCH_STAMPED_MSG](
+                        header=out.header(k, t_ns - off, out.frame_id[WRENCH_TOPIC]),
+                        wrench=wrench,
+                    )
+                yield WRENCH_TOPIC, t_ns, wrench
+            else:
+                assert renderer is not None and spec.image_encoding is not None
+                frame = renderer.render(
+                    float(image_level[k]), (t_ns - spec.start_ns) / _NS, image_rng
+                )
+                if first_image is None:
+                    first_image = frame.copy()
+                header = out.header(k, t_ns - off, "camera1_color_optical_frame")
+                if compressed:
+                    yield (
+                        image_topic,
+                        t_ns,
+                        t[COMPRESSED_IMAGE_MSG](
+                            header=header,
+                            format=_COMPRESSED_FORMATS[spec.image_encoding],
+                            data=_compress(frame, spec.image_encoding),
+                        ),
+                    )
+                else:
+                    flat, step = _image_payload(frame, spec.image_encoding)
+                    yield (
+                        image_topic,
+                        t_ns,
+                        t[IMAGE_MSG](
+                            header=header,
+                            height=spec.height,
+                            width=spec.width,
+                            encoding=spec.image_encoding,
+                            is_bigendian=0,
+                            step=step,
+                            data=flat,
+                        ),
+                    )
+
+    end_ns = int(times.max())
+    with out.writer as writer:
+        conns = {
+            topic: writer.add_connection(topic, msgtype, typestore=out.store)
+            for topic, msgtype in topics.items()
+        }
+        for topic, t_ns, message in messages():
+            writer.write(conns[topic], t_ns, out.serialize(message, topics[topic]))
+
+    contacts_s = tuple(
+        (
+            (plan.audio_t0_ns - spec.start_ns + i0 * _NS / spec.sample_rate) / _NS,
+            (plan.audio_t0_ns - spec.start_ns + i1 * _NS / spec.sample_rate) / _NS,
+        )
+        for i0, i1 in planted
+    )
+    return BagTruth(
+        path=path,
+        spec=spec,
+        label=spec.label,
+        contacts_s=contacts_s,
+        contact_samples=planted,
+        start_ns=int(times.min()),
+        end_ns=end_ns,
+        audio_t0_ns=int(plan.audio_ns[0]),
+        n_audio_samples=n_samples,
+        n_audio_messages=int(plan.audio_ns.size),
+        sample_rate=spec.sample_rate,
+        channels=spec.channels,
+        audio_format=spec.audio_format,
+        image_times_ns=plan.image_ns.copy(),
+        first_image=first_image,
+        n_wrench=int(plan.wrench_ns.size),
+        topics=topics,
+    )
