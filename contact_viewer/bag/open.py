@@ -70,8 +70,10 @@ def open_bag(path: Path) -> Iterator[OpenedBag]:
     path = Path(path)
     check_path(path)
     warnings: list[str] = []
+    # ROS 1 bags embed their definitions; only ROS 2 needs a store (importing one costs ~0.13 s).
+    store = typestore_with_audio(2) if path.suffix != ".bag" else None
     with contextlib.ExitStack() as stack:
-        reader = AnyReader([path], default_typestore=typestore_with_audio(2))
+        reader = AnyReader([path], default_typestore=store)
         recovered: Path | None = None
         failure: str | None = None
         try:
@@ -88,7 +90,7 @@ def open_bag(path: Path) -> Iterator[OpenedBag]:
             recovered = tmp / path.name
             report = recover_ros1(path, recovered)
             warnings.append(f"{path}: bag is damaged ({failure.rstrip('.')}); {report.summary()}")
-            reader = AnyReader([recovered], default_typestore=typestore_with_audio(2))
+            reader = AnyReader([recovered])
             try:
                 reader.open()
             except AnyReaderError as err:
