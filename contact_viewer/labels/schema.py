@@ -1,0 +1,428 @@
+"""The label file: one JSON document per bag, versioned and validated on every read.
+
+A label file (``BAG.contact.json``) records the intervals of one bag, how they were made
+(preset, parameters, algorithm version) and every edit a person made to them::
+
+    {
+      "schema_version": 1,
+      "bag_name": "umass_tree1_robot_leaf2.bag",
+      "fingerprint": {"size": 412345678, "blake2b_sampled": "9f2c...e1"},
+      "label": "leaf",
+      "preset": "paper",
+      "params": {"frame_length": 512, "hop_length": 128, ...},
+      "algorithm_version": 1,
+      "segments": [
+        {"start_s": 0.0, "end_s": 3.2, "contact": false, "label": "ambient", "source": "auto"},
+        {"start_s": 3.2, "end_s": 7.85, "contact": true, "label": "leaf", "source": "manual"}
+      ],
+      "history": [
+        {"op": "set_end", "args": {"t": 7.85}, "user": "ana", "time": "2025-05-01T10:02:03.120Z"}
+      ],
+      "created_by": "contact-viewer 0.1.0",
+      "created_at": "2025-05-01T10:00:00.000Z",
+      "updated_at": "2025-05-01T10:02:03.120Z"
+    }
+
+Times of intervals are seconds from the audio's first sample, stored to the microsecond
+(``LabelFile`` rounds them on construction, so a document equals its own reload). Adding,
+renaming or re-typing a field means bumping ``SCHEMA_VERSION``: a file from a newer schema
+is refused rather than half-read, and unknown fields are refused rather than dropped on the
+next save.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import re
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, field
+from datetime import UTC, datetime, timedelta
+from pathlib import Path
+from typing import Any
+
+from contact_viewer import __version__
+from contact_viewer.errors import LabelFileError
+from contact_viewer.segments.segment import Segment
+
+#: The schema this version of the tool writes and the newest it reads.
+SCHEMA_VERSION = 1
+
+#: Where an interval came from: the segmentation, or a person's edit or import.
+SOURCES: tuple[str, ...] = ("auto", "manual")
+
+#: Decimal places of interval times in the file (1 µs).
+TIME_DECIMALS = 6
+
+_HEX_RE = re.compile(r"^[0-9a-f]+$")
+# Tabs and newlines would break the Audacity, CSV and TextGrid exports of a label.
+_BAD_LABEL_RE = re.compile(r"[\x00-\x1f\x7f]")
+
+_FIELDS = (
+    "schema_version", "bag_name", "fingerprint", "label", "preset", "params",
+    "algorithm_version", "segments", "history", "created_by", "created_at", "updated_at",
+)
+
+
+def utc_now() -> str:
+    """The current time as ISO-8601 UTC with milliseconds, e.g. ``2025-05-01T10:02:03.120Z``."""
+    return format_time(datetime.now(UTC))
+
+
+def format_time(moment: datetime) -> str:
+    """``moment`` (timezone-aware) as ISO-8601 UTC with milliseconds and a ``Z`` suffix."""
+    return moment.astimezone(UTC).isoformat(timespec="milliseconds").replace("+00:00", "Z")
+
+
+@dataclass(frozen=True)
+class Edit:
+    """One entry of a label file's history.
+
+    Attributes:
+        op: the edit's name (``split``, ``relabel``, ``replace_auto``, ...).
+        args: its arguments, JSON values only (times in seconds).
+        user: who made it.
+        time: when, ISO-8601 UTC.
+    """
+
+    op: str
+    args: Mapping[str, Any]
+    user: str
+    time: str
+
+    def __post_init__(self) -> None:
+        # A private copy: the caller's dict can change later without changing the history.
+        if isinstance(self.args, Mapping):
+            object.__setattr__(self, "args", dict(self.args))
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"op": self.op, "args": dict(self.args), "user": self.user, "time": self.time}
+
+
+@dataclass(frozen=True, kw_only=True)
+class LabelFile:
+    """The contents of one label file (see the module docstring for the JSON form).
+
+    Construction validates everything (raising LabelFileError without a path), so an
+    invalid document cannot exist in memory and cannot be saved.
+
+    Attributes:
+        schema_version: version of this layout (``SCHEMA_VERSION``).
+        bag_name: the bag's file or folder name, for people; identity is the fingerprint.
+        fingerprint: ``{"size": bytes, "blake2b_sampled": hex}`` (``Fingerprint.to_dict()``).
+        label: the bag's class (contact intervals default to it).
+        preset: name of the preset the parameters came from, or None if hand-tuned.
+        params: segmentation parameters (``SegmentationParams.to_dict()``), numbers only.
+        algorithm_version: ``ALGORITHM_VERSION`` of the segmentation that made the auto
+            intervals.
+        segments: sorted, non-overlapping intervals, seconds from the audio's first sample.
+        history: edits in the order they were applied.
+        created_by: tool and version that first wrote the file.
+        created_at, updated_at: ISO-8601 UTC.
+    """
+
+    bag_name: str
+    fingerprint: Mapping[str, Any]
+    label: str
+    preset: str | None
+    params: Mapping[str, float | int]
+    algorithm_version: int
+    segments: tuple[Segment, ...]
+    history: tuple[Edit, ...] = ()
+    created_by: str = f"contact-viewer {__version__}"
+    created_at: str = field(default_factory=utc_now)
+    updated_at: str = ""
+    schema_version: int = SCHEMA_VERSION
+
+    def __post_init__(self) -> None:
+        # Rounding here (not only when writing) makes from_json(to_json(doc)) == doc.
+        rounded = tuple(_rounded(seg) for seg in self.segments)
+        object.__setattr__(self, "segments", rounded)
+        object.__setattr__(self, "history", tuple(self.history))
+        object.__setattr__(self, "fingerprint", dict(self.fingerprint))
+        object.__setattr__(self, "params", dict(self.params))
+        if not self.updated_at:
+            object.__setattr__(self, "updated_at", self.created_at)
+        problem = _problem(self)
+        if problem is not None:
+            raise LabelFileError(problem)
+
+    def replace(self, **changes: Any) -> LabelFile:
+        """A validated copy with some fields changed."""
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "schema_version": self.schema_version,
+            "bag_name": self.bag_name,
+            "fingerprint": dict(self.fingerprint),
+            "label": self.label,
+            "preset": self.preset,
+            "params": dict(self.params),
+            "algorithm_version": self.algorithm_version,
+            "segments": [seg.to_dict() for seg in self.segments],
+            "history": [edit.to_dict() for edit in self.history],
+            "created_by": self.created_by,
+            "created_at": self.created_at,
+            "updated_at": self.updated_at,
+        }
+
+    def to_json(self) -> str:
+        """The document as pretty JSON (UTF-8, one interval or edit per line, so that diffs
+        of hand-corrected files stay readable), fields in the documented order."""
+        return "".join(self.iter_json())
+
+    def iter_json(self) -> Iterator[str]:
+        """``to_json()`` in pieces, one line at a time, for writing a long history without
+        building it in memory first."""
+        yield "{\n"
+        items = list(self.to_dict().items())
+        for n, (key, value) in enumerate(items):
+            end = ",\n" if n + 1 < len(items) else "\n"
+            yield f"  {json.dumps(key)}: "
+            if key in ("segments", "history") and value:
+                yield "[\n"
+                for i, item in enumerate(value):
+                    sep = ",\n" if i + 1 < len(value) else "\n"
+                    yield "    " + json.dumps(item, ensure_ascii=False, allow_nan=False) + sep
+                yield "  ]" + end
+            else:
+                yield json.dumps(value, ensure_ascii=False, allow_nan=False) + end
+        yield "}\n"
+
+    @classmethod
+    def from_json(cls, text: str, path: Path | str | None = None) -> LabelFile:
+        """Parse and validate a label file's text.
+
+        Args:
+            text: the file's contents.
+            path: the file, named in error messages.
+
+        Raises:
+            LabelFileError: the text is not JSON, is from a newer schema, or any field is
+                missing, unknown, of the wrong type or out of range (the message names the
+                file and the field).
+        """
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as err:
+            raise LabelFileError(
+                f"not valid JSON (line {err.lineno}, column {err.colno}: {err.msg})", path=path
+            ) from err
+        return cls.from_dict(data, path)
+
+    @classmethod
+    def from_dict(cls, data: Any, path: Path | str | None = None) -> LabelFile:
+        """Validate a decoded JSON object (see ``from_json``)."""
+        if not isinstance(data, dict):
+            raise LabelFileError(f"expected a JSON object, found {type(data).__name__}",
+                                 path=path)
+        version = data.get("schema_version")
+        if not isinstance(version, int) or isinstance(version, bool) or version < 1:
+            raise LabelFileError(
+                f"schema_version must be a positive integer, found {version!r}", path=path
+            )
+        if version > SCHEMA_VERSION:
+            raise LabelFileError(
+                f"the file has schema version {version}; this contact-viewer ({__version__}) "
+                f"reads version {SCHEMA_VERSION} at most: upgrade contact-viewer", path=path
+            )
+        missing = [name for name in _FIELDS if name not in data]
+        unknown = sorted(set(data) - set(_FIELDS))
+        if missing:
+            raise LabelFileError(f"missing field(s): {', '.join(missing)}", path=path)
+        if unknown:
+            raise LabelFileError(
+                f"unknown field(s) for schema version {version}: {', '.join(unknown)}", path=path
+            )
+        if not isinstance(data["segments"], list):
+            raise LabelFileError("segments must be a list", path=path)
+        if not isinstance(data["history"], list):
+            raise LabelFileError("history must be a list", path=path)
+        segments = tuple(
+            _segment_from(item, f"segments[{i}]", path) for i, item in enumerate(data["segments"])
+        )
+        history = tuple(
+            _edit_from(item, f"history[{i}]", path) for i, item in enumerate(data["history"])
+        )
+        for name in ("fingerprint", "params"):
+            if not isinstance(data[name], dict):
+                raise LabelFileError(f"{name} must be an object", path=path)
+        try:
+            return cls(
+                schema_version=version,
+                bag_name=data["bag_name"],
+                fingerprint=data["fingerprint"],
+                label=data["label"],
+                preset=data["preset"],
+                params=data["params"],
+                algorithm_version=data["algorithm_version"],
+                segments=segments,
+                history=history,
+                created_by=data["created_by"],
+                created_at=data["created_at"],
+                updated_at=data["updated_at"],
+            )
+        except LabelFileError as err:
+            raise LabelFileError(err.message, path=path) from err
+
+
+def _rounded(seg: Segment) -> Segment:
+    if not isinstance(seg, Segment):
+        raise LabelFileError(f"segments must hold Segment objects, found {type(seg).__name__}")
+    start, end = seg.start_s, seg.end_s
+    if _is_number(start) and _is_number(end) and math.isfinite(start) and math.isfinite(end):
+        # round() of -0.0 stays -0.0; "+ 0.0" normalises it so equality and JSON agree.
+        start = round(float(start), TIME_DECIMALS) + 0.0
+        end = round(float(end), TIME_DECIMALS) + 0.0
+    return Segment(start, end, seg.contact, seg.label, seg.source)
+
+
+def _is_int(value: object) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _is_number(value: object) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def label_problem(label: object) -> str | None:
+    """Why ``label`` cannot be an interval's class, or None if it can.
+
+    Any non-empty text without control characters or outer spaces is allowed (a project may
+    use classes beyond leaf, twig, trunk, ambient), so that every export format can carry it.
+    """
+    if not isinstance(label, str) or not label:
+        return f"label must be a non-empty string, found {label!r}"
+    if _BAD_LABEL_RE.search(label) or label != label.strip():
+        return f"label {label!r} has control characters or leading/trailing spaces"
+    return None
+
+
+def time_problem(value: object, name: str) -> str | None:
+    """Why ``value`` is not an ISO-8601 UTC time, or None."""
+    if not isinstance(value, str):
+        return f"{name} must be an ISO-8601 string, found {value!r}"
+    try:
+        moment = datetime.fromisoformat(value)
+    except ValueError:
+        return f"{name}={value!r} is not an ISO-8601 time"
+    if moment.utcoffset() is None or moment.utcoffset() != timedelta(0):
+        return f"{name}={value!r} must be in UTC (end in Z or +00:00)"
+    return None
+
+
+def segments_problem(segments: tuple[Segment, ...]) -> str | None:
+    """Why ``segments`` is not a valid sorted, non-overlapping interval list, or None."""
+    previous: Segment | None = None
+    for i, seg in enumerate(segments):
+        where = f"segments[{i}]"
+        if not (_is_number(seg.start_s) and _is_number(seg.end_s)):
+            return f"{where}: start_s and end_s must be numbers"
+        if not (math.isfinite(seg.start_s) and math.isfinite(seg.end_s)):
+            return f"{where}: start_s and end_s must be finite"
+        if not seg.end_s > seg.start_s:
+            return f"{where}: end_s={seg.end_s} must be greater than start_s={seg.start_s}"
+        if not isinstance(seg.contact, bool):
+            return f"{where}: contact must be true or false, found {seg.contact!r}"
+        problem = label_problem(seg.label)
+        if problem is not None:
+            return f"{where}: {problem}"
+        if seg.source not in SOURCES:
+            return f"{where}: source={seg.source!r} is not one of {', '.join(SOURCES)}"
+        if previous is not None:
+            if seg.start_s < previous.start_s:
+                return f"{where}: intervals are not sorted (starts at {seg.start_s} s, " \
+                       f"before the previous one at {previous.start_s} s)"
+            if seg.start_s < previous.end_s:
+                return f"{where}: [{seg.start_s}, {seg.end_s}] s overlaps the previous " \
+                       f"interval [{previous.start_s}, {previous.end_s}] s"
+        previous = seg
+    return None
+
+
+def _problem(doc: LabelFile) -> str | None:
+    """The first thing wrong with ``doc``, or None."""
+    if not _is_int(doc.schema_version) or not 1 <= doc.schema_version <= SCHEMA_VERSION:
+        return f"schema_version must be an integer in [1, {SCHEMA_VERSION}], " \
+               f"found {doc.schema_version!r}"
+    for name in ("bag_name", "created_by"):
+        value = getattr(doc, name)
+        if not isinstance(value, str) or not value:
+            return f"{name} must be a non-empty string, found {value!r}"
+    problem = label_problem(doc.label)
+    if problem is not None:
+        return f"label (the bag's class): {problem}"
+    fp = doc.fingerprint
+    if set(fp) != {"size", "blake2b_sampled"}:
+        return f"fingerprint must have exactly size and blake2b_sampled, found {sorted(fp)}"
+    if not _is_int(fp["size"]) or fp["size"] < 0:
+        return f"fingerprint.size must be an integer >= 0 (bytes), found {fp['size']!r}"
+    sha = fp["blake2b_sampled"]
+    if not isinstance(sha, str) or not _HEX_RE.match(sha):
+        return f"fingerprint.blake2b_sampled must be lowercase hex, found {sha!r}"
+    if doc.preset is not None and (not isinstance(doc.preset, str) or not doc.preset):
+        return f"preset must be a name or null, found {doc.preset!r}"
+    for key, value in doc.params.items():
+        if not isinstance(key, str):
+            return f"params keys must be strings, found {key!r}"
+        if not _is_number(value) or not math.isfinite(value):
+            return f"params.{key} must be a finite number, found {value!r}"
+    if not _is_int(doc.algorithm_version) or doc.algorithm_version < 1:
+        return f"algorithm_version must be a positive integer, found {doc.algorithm_version!r}"
+    for name in ("created_at", "updated_at"):
+        problem = time_problem(getattr(doc, name), name)
+        if problem is not None:
+            return problem
+    problem = segments_problem(doc.segments)
+    if problem is not None:
+        return problem
+    for i, edit in enumerate(doc.history):
+        problem = _edit_problem(edit)
+        if problem is not None:
+            return f"history[{i}]: {problem}"
+    return None
+
+
+def _edit_problem(edit: Edit) -> str | None:
+    if not isinstance(edit, Edit):
+        return f"must be an Edit, found {type(edit).__name__}"
+    if not isinstance(edit.op, str) or not edit.op:
+        return f"op must be a non-empty string, found {edit.op!r}"
+    if not isinstance(edit.args, Mapping) or not all(isinstance(k, str) for k in edit.args):
+        return "args must be an object with string keys"
+    try:
+        json.dumps(dict(edit.args), allow_nan=False)
+    except (TypeError, ValueError) as err:
+        return f"args must hold JSON values only ({err})"
+    if not isinstance(edit.user, str) or not edit.user:
+        return f"user must be a non-empty string, found {edit.user!r}"
+    return time_problem(edit.time, "time")
+
+
+def _segment_from(item: Any, where: str, path: Path | str | None) -> Segment:
+    keys = {"start_s", "end_s", "contact", "label", "source"}
+    if not isinstance(item, dict):
+        raise LabelFileError(f"{where} must be an object", path=path)
+    if set(item) != keys:
+        raise LabelFileError(
+            f"{where} must have exactly the keys {', '.join(sorted(keys))}, "
+            f"found {', '.join(sorted(item))}", path=path
+        )
+    for name in ("start_s", "end_s"):
+        if not _is_number(item[name]):
+            raise LabelFileError(f"{where}.{name} must be a number, found {item[name]!r}",
+                                 path=path)
+    return Segment(float(item["start_s"]), float(item["end_s"]), item["contact"], item["label"],
+                   item["source"])
+
+
+def _edit_from(item: Any, where: str, path: Path | str | None) -> Edit:
+    keys = {"op", "args", "user", "time"}
+    if not isinstance(item, dict) or set(item) != keys:
+        raise LabelFileError(f"{where} must be an object with exactly the keys "
+                             f"{', '.join(sorted(keys))}", path=path)
+    if not isinstance(item["args"], dict):
+        raise LabelFileError(f"{where}.args must be an object", path=path)
+    return Edit(item["op"], item["args"], item["user"], item["time"])

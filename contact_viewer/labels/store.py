@@ -1,0 +1,239 @@
+"""Where label files live, and reading and writing them without ever losing one.
+
+Saving is atomic. ``save_labels`` writes the new document to a temporary file in the
+target's folder, flushes and fsyncs it, hard-links (or, where links are not supported,
+copies) the current file to ``BAG.contact.json.bak``, renames the temporary file onto the
+target with ``os.replace`` and fsyncs the folder. Each step either leaves the target as it
+was or swaps it in one rename, so a crash, a SIGKILL or a power cut at any point leaves
+``BAG.contact.json`` holding either the complete old document or the complete new one
+(at worst a stray ``.BAG.contact.json.*.tmp`` remains beside it). The ``.bak`` always holds
+a previous version that parsed and belonged to the same bag.
+
+A file that cannot be read, or that belongs to another bag, is never overwritten: the user
+has to move it away first, so a damaged file that might still be repaired by hand is kept.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import tempfile
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from contact_viewer.errors import LabelFileError
+from contact_viewer.labels.schema import LabelFile
+
+#: Suffix of a label file, after the bag's name.
+LABEL_SUFFIX = ".contact.json"
+
+#: Suffix added to the previous version kept by ``save_labels``.
+BACKUP_SUFFIX = ".bak"
+
+# File bags whose suffix is dropped from the label file's name (run.bag -> run.contact.json).
+_BAG_SUFFIXES = {".bag", ".mcap", ".db3"}
+
+
+def label_name(bag: Path) -> str:
+    """The label file's name for ``bag``.
+
+    A ROS 1 bag or single storage file drops its suffix (``run3.bag`` ->
+    ``run3.contact.json``); a ROS 2 bag folder keeps its whole name (``rosbag2_2024_05_01-
+    10.00.00`` -> ``rosbag2_2024_05_01-10.00.00.contact.json``) because folder names often
+    hold dots that are not suffixes.
+    """
+    bag = Path(bag)
+    name = bag.name
+    if not bag.is_dir() and bag.suffix.lower() in _BAG_SUFFIXES:
+        name = bag.stem
+    return name + LABEL_SUFFIX
+
+
+def label_path(bag: Path, labels_dir: Path | None = None) -> Path:
+    """The label file of ``bag``: beside it (beside the folder for a ROS 2 bag) or in
+    ``labels_dir`` when one is given.
+
+    Two bags with the same name in different folders share a name under ``labels_dir``;
+    the fingerprint stored in the file tells them apart, and ``load_labels`` refuses the
+    other bag's file instead of showing wrong intervals.
+    """
+    bag = Path(bag)
+    folder = Path(labels_dir) if labels_dir is not None else bag.parent
+    return folder / label_name(bag)
+
+
+def default_labels_dir() -> Path:
+    """``$XDG_DATA_HOME/contact-viewer/labels`` (default ``~/.local/share/...``)."""
+    base = os.environ.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
+    return Path(base) / "contact-viewer" / "labels"
+
+
+def default_label_path(bag: Path, labels_dir: Path | None = None) -> Path:
+    """Where to keep ``bag``'s labels when the user named no place.
+
+    Rule: beside the bag when the bag's folder is writable (a label file beside its bag
+    travels with it when the folder is copied); otherwise in ``labels_dir``, by default
+    ``default_labels_dir()``. Saving atomically needs the folder itself to be writable, not
+    just the file, so that is what is checked.
+    """
+    bag = Path(bag)
+    beside = label_path(bag)
+    if os.access(beside.parent, os.W_OK | os.X_OK):
+        return beside
+    return label_path(bag, labels_dir if labels_dir is not None else default_labels_dir())
+
+
+def backup_path(path: Path) -> Path:
+    """The previous version kept beside ``path`` (``BAG.contact.json.bak``)."""
+    return path.with_name(path.name + BACKUP_SUFFIX)
+
+
+def same_bag(a: Mapping[str, Any], b: Mapping[str, Any]) -> bool:
+    """Whether two fingerprint dicts (``Fingerprint.to_dict()``) name the same bag."""
+    return a.get("size") == b.get("size") and a.get("blake2b_sampled") == b.get(
+        "blake2b_sampled")
+
+
+def _describe(fp: Mapping[str, Any]) -> str:
+    return f"size {fp.get('size')}, hash {fp.get('blake2b_sampled')}"
+
+
+def load_labels(path: Path, *, expected_fingerprint: Mapping[str, Any] | None) -> LabelFile | None:
+    """Read and validate a label file.
+
+    Args:
+        path: the label file.
+        expected_fingerprint: the open bag's ``Fingerprint.to_dict()``; None skips the check
+            (for tools that inspect a label file on its own).
+
+    Returns:
+        The document, or None when there is no file at ``path``.
+
+    Raises:
+        LabelFileError: the file cannot be read or parsed, is from a newer schema, or
+            belongs to another bag.
+    """
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        return None
+    except OSError as err:
+        raise LabelFileError(f"cannot be read: {err.strerror or err}", path=path) from err
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise LabelFileError(f"is not UTF-8 text (byte {err.start})", path=path) from err
+    doc = LabelFile.from_json(text, path)
+    if expected_fingerprint is not None and not same_bag(doc.fingerprint, expected_fingerprint):
+        raise LabelFileError(
+            f"belongs to another bag ({_describe(doc.fingerprint)}; its name then was "
+            f"{doc.bag_name!r}), not this one ({_describe(expected_fingerprint)}): move it "
+            f"away, or keep labels elsewhere with a labels folder", path=path
+        )
+    return doc
+
+
+def save_labels(path: Path, doc: LabelFile) -> None:
+    """Write ``doc`` to ``path`` atomically, keeping the previous version as ``.bak``.
+
+    Interrupting this at any point leaves ``path`` holding either the old or the new
+    document, complete (see the module docstring for the steps).
+
+    Raises:
+        LabelFileError: ``path`` exists but cannot be read, does not parse, or belongs to
+            another bag (it is left untouched); or the file cannot be written.
+    """
+    path = Path(path)
+    if path.exists():
+        try:
+            load_labels(path, expected_fingerprint=doc.fingerprint)
+        except LabelFileError as err:
+            raise LabelFileError(
+                f"refusing to overwrite it: {err.message}. Nothing was written; move the file "
+                f"away (or repair it) and save again", path=path
+            ) from err
+        has_previous = True
+    else:
+        has_previous = False
+    folder = path.parent
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise LabelFileError(f"cannot create the folder {folder}: {err.strerror or err}",
+                             path=path) from err
+    tmp = _write_temp(folder, path.name, doc, path)
+    try:
+        if has_previous:
+            _keep_backup(path)
+        # The one step that changes what `path` holds: a rename, atomic on POSIX and Windows.
+        tmp.replace(path)
+    except OSError as err:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise LabelFileError(f"cannot be written: {err.strerror or err}", path=path) from err
+    _fsync_dir(folder)
+
+
+def _write_temp(folder: Path, name: str, doc: LabelFile, path: Path) -> Path:
+    """Write ``doc`` to a new hidden file in ``folder`` and fsync it; return its path."""
+    try:
+        fd, tmp_name = tempfile.mkstemp(prefix=f".{name}.", suffix=".tmp", dir=folder)
+    except OSError as err:
+        raise LabelFileError(f"cannot be written: {err.strerror or err}", path=path) from err
+    tmp = Path(tmp_name)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
+            # Streamed: a long history is never held in memory twice.
+            for piece in doc.iter_json():
+                f.write(piece)
+            f.flush()
+            # Without fsync a power cut after the rename can leave a renamed but empty file.
+            os.fsync(f.fileno())
+        # mkstemp creates 0600; a label file is shared like the bag, so use the usual mode.
+        mode = path.stat().st_mode & 0o777 if path.exists() else 0o644
+        tmp.chmod(mode)
+    except OSError as err:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise LabelFileError(f"cannot be written: {err.strerror or err}", path=path) from err
+    return tmp
+
+
+def _keep_backup(path: Path) -> None:
+    """Make ``BAG.contact.json.bak`` a copy of the current ``path``, atomically."""
+    bak = backup_path(path)
+    fd, bak_tmp_name = tempfile.mkstemp(prefix=f".{bak.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    bak_tmp = Path(bak_tmp_name)
+    try:
+        bak_tmp.unlink()
+        try:
+            # A hard link costs nothing and cannot be half-written.
+            os.link(path, bak_tmp)
+        except OSError:
+            # Some filesystems (FAT, some network shares) have no hard links: copy instead.
+            shutil.copy2(path, bak_tmp)
+            with bak_tmp.open("rb+") as f:
+                os.fsync(f.fileno())
+        bak_tmp.replace(bak)
+    except OSError:
+        with contextlib.suppress(OSError):
+            bak_tmp.unlink()
+        raise
+
+
+def _fsync_dir(folder: Path) -> None:
+    """Make the renames durable (POSIX; a no-op where folders cannot be opened)."""
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
