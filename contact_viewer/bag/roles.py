@@ -52,7 +52,7 @@ def _camera_rank(topic: str) -> tuple[int, int, str]:
     lowered = topic.lower()
     depthish = any(k in lowered for k in ("depth", "infra", "ir/"))
     colorish = any(k in lowered for k in ("color", "rgb"))
-    return (1 if depthish else 0 if colorish else 0, len(topic), topic)
+    return (2 if depthish else 0 if colorish else 1, len(topic), topic)
 
 
 def _pick(kind: str, candidates: list[str], override: str | None, all_topics: dict[str, str],

@@ -32,7 +32,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _with_default_command(argv: list[str], parser: argparse.ArgumentParser) -> list[str]:
-    commands = set(parser._subparsers._group_actions[0].choices)  # type: ignore[union-attr]
+    commands = {name for module in COMMANDS for name in module.NAMES}
     first = next((a for a in argv if not a.startswith("-")), None)
     if first is not None and first not in commands:
         return ["view", *argv]

@@ -8,6 +8,8 @@ from typing import Any
 
 from contact_viewer.cli import common, view
 
+NAMES = ("demo",)
+
 
 def register(sub: Any) -> None:
     p = sub.add_parser("demo", help="write a synthetic probe bag and open it",

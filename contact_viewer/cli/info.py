@@ -9,6 +9,8 @@ from typing import Any
 
 from contact_viewer.cli import common
 
+NAMES = ("info",)
+
 
 def register(sub: Any) -> None:
     p = sub.add_parser("info", help="print topics, rates, roles and the decoded audio format")

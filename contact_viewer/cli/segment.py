@@ -9,6 +9,8 @@ from typing import Any
 
 from contact_viewer.cli import common
 
+NAMES = ("segment",)
+
 
 def register(sub: Any) -> None:
     p = sub.add_parser("segment", help="segment bags into contact / non-contact intervals",

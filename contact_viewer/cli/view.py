@@ -9,6 +9,8 @@ from typing import Any
 
 from contact_viewer.cli import common
 
+NAMES = ("view",)
+
 
 def register(sub: Any) -> None:
     p = sub.add_parser("view", help="open bags in Rerun (the default command)",

@@ -22,7 +22,7 @@ from typing import Any
 from contact_viewer.errors import ParameterError
 from contact_viewer.labels.schema import Edit, LabelFile, label_problem, utc_now
 from contact_viewer.segments.classes import AMBIENT
-from contact_viewer.segments.force import subtract_intervals
+from contact_viewer.segments.intervals import subtract_intervals
 from contact_viewer.segments.params import ALGORITHM_VERSION, SegmentationParams
 from contact_viewer.segments.segment import Segment
 

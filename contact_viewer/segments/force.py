@@ -24,9 +24,14 @@ import numpy as np
 import numpy.typing as npt
 
 from contact_viewer.errors import ParameterError
-from contact_viewer.segments.segment import Segment, merge_gaps, runs
-
-Interval = tuple[float, float]
+from contact_viewer.segments.intervals import (
+    Interval,
+    merge_gaps,
+    runs,
+    subtract_intervals,
+    union_intervals,
+)
+from contact_viewer.segments.segment import Segment
 
 #: Scale from the median absolute deviation to the standard deviation of Gaussian noise.
 MAD_TO_SIGMA = 1.4826
@@ -130,36 +135,6 @@ def force_contact(
     bounds = np.column_stack((edges[index_runs[:, 0]], edges[index_runs[:, 1]]))
     merged = merge_gaps(bounds, gap_s)
     return tuple((float(s), float(e)) for s, e in merged if e - s >= min_duration_s)
-
-
-def union_intervals(intervals: Iterable[Interval]) -> list[Interval]:
-    """Sorted, disjoint union of ``(start, end)`` pairs (touching ones are joined)."""
-    out: list[list[float]] = []
-    for start, end in sorted((float(s), float(e)) for s, e in intervals if e > s):
-        if out and start <= out[-1][1]:
-            out[-1][1] = max(out[-1][1], end)
-        else:
-            out.append([start, end])
-    return [(s, e) for s, e in out]
-
-
-def subtract_intervals(a: Iterable[Interval], b: Iterable[Interval]) -> list[Interval]:
-    """The parts of the union of ``a`` not covered by ``b``, sorted and disjoint."""
-    result: list[Interval] = []
-    cut = union_intervals(b)
-    for start, end in union_intervals(a):
-        cursor = start
-        for b_start, b_end in cut:
-            if b_end <= cursor or b_start >= end:
-                continue
-            if b_start > cursor:
-                result.append((cursor, b_start))
-            cursor = max(cursor, b_end)
-            if cursor >= end:
-                break
-        if cursor < end:
-            result.append((cursor, end))
-    return result
 
 
 def _clip(intervals: Iterable[Interval], span: Interval) -> list[Interval]:

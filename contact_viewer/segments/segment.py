@@ -23,6 +23,7 @@ import numpy as np
 import numpy.typing as npt
 
 from contact_viewer.segments.classes import AMBIENT
+from contact_viewer.segments.intervals import merge_gaps, runs, subtract_intervals
 from contact_viewer.segments.params import SegmentationParams
 from contact_viewer.signals.envelope import smoothed_envelope
 
@@ -104,29 +105,6 @@ def envelope(y: FloatArray, sr: float, *, params: SegmentationParams) -> FloatAr
                              hop_length=params.hop_length, smoothing_s=params.smoothing_s)
 
 
-def runs(mask: npt.NDArray[np.bool_]) -> npt.NDArray[np.int64]:
-    """Start (inclusive) and stop (exclusive) indices of the True runs of ``mask``, shape (K, 2).
-
-    A run still open at the end of the array is closed there, so no run is lost at the end.
-    """
-    padded = np.concatenate(([False], mask, [False])).astype(np.int8)
-    edges = np.flatnonzero(np.diff(padded))
-    return edges.reshape(-1, 2).astype(np.int64)
-
-
-def merge_gaps(intervals: npt.NDArray[np.float64], max_gap_s: float) -> npt.NDArray[np.float64]:
-    """Merge (start, end) intervals, sorted by start, whose gap is at most ``max_gap_s``."""
-    if len(intervals) == 0:
-        return intervals
-    merged = [list(intervals[0])]
-    for start, end in intervals[1:]:
-        if start - merged[-1][1] <= max_gap_s:
-            merged[-1][1] = max(merged[-1][1], end)
-        else:
-            merged.append([start, end])
-    return np.asarray(merged, dtype=np.float64)
-
-
 def segment_audio(
     y: FloatArray,
     sr: float,
@@ -182,7 +160,11 @@ def segment_audio(
                 f"envelope contrast F_signal/F_noise = {ratio:.2f} is below "
                 f"min_contrast = {params.min_contrast:g}: no contact interval reported"
             )
-        quiet = to_seconds(runs(env < t_non_contact))
+        # A quiet stretch inside a merged contact (gamma_squeeze_s >= delta_min_s) belongs
+        # to that contact, not to a non-contact interval overlapping it.
+        contact_spans = [(s.start_s, s.end_s) for s in segments]
+        quiet = subtract_intervals(map(tuple, to_seconds(runs(env < t_non_contact))),
+                                   contact_spans)
         segments += [Segment(float(s), float(e), False, AMBIENT) for s, e in quiet
                      if e - s >= params.delta_min_s]
         segments.sort(key=lambda seg: seg.start_s)

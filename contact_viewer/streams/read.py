@@ -168,7 +168,7 @@ def read_bag(
                         audio.set_info(format_from_info(
                             channels=msg.channels, sample_rate=msg.sample_rate,
                             sample_format=msg.sample_format, coding_format=msg.coding_format,
-                            topic=roles.audio_info))
+                            topic=topic))
                 elif topic in image_times:
                     needs_msg = decode_frames or use_header or topic == roles.image
                     msg = reader.deserialize(raw, conn.msgtype) if needs_msg else None

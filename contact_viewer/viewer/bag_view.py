@@ -6,10 +6,12 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+import numpy.typing as npt
 import rerun as rr
 
-from contact_viewer.bag.roles import StreamRoles
 from contact_viewer.analysis import Analysis, AnalysisSettings, analyze
+from contact_viewer.bag.roles import StreamRoles
 from contact_viewer.config import ReadOptions
 from contact_viewer.segments.segment import Segment
 from contact_viewer.signals.spectrogram import mel_spectrogram
@@ -57,7 +59,7 @@ def log_bag(path: Path, rec: rr.RecordingStream, settings: ViewSettings | None =
     log.log_styles(rec)
     frames = log.FrameLogger(rec, raw=settings.raw_images)
 
-    def audio_block(first: int, block, sample_rate: int, t0_ns: int) -> None:  # type: ignore[no-untyped-def]
+    def audio_block(first: int, block: npt.NDArray[np.float32], sample_rate: int, t0_ns: int) -> None:
         log.log_audio_block(rec, first, block, sample_rate, t0_ns)
 
     try:

@@ -89,9 +89,9 @@ class FrameLogger:
             set_time(self.rec, frame.t_ns)
             assert frame.pixels is not None
             if frame.color_model == "depth":
-                self.rec.log(entity, rr.DepthImage(frame.pixels, meter=1000.0))
+                self.rec.log(entity, rr.DepthImage(frame.pixels, meter=1000.0))  # type: ignore[arg-type]
             else:
-                self.rec.log(entity, rr.Image(frame.pixels, color_model=frame.color_model))
+                self.rec.log(entity, rr.Image(frame.pixels, color_model=frame.color_model))  # type: ignore[arg-type]
             return
         else:
             self._pending.append((entity, frame.t_ns,

@@ -15,9 +15,8 @@ from contact_viewer.segments.force import (
     force_contact,
     force_magnitude,
     force_threshold,
-    subtract_intervals,
-    union_intervals,
 )
+from contact_viewer.segments.intervals import subtract_intervals, union_intervals
 from contact_viewer.segments.segment import Segment
 
 RATE_HZ = 250.0

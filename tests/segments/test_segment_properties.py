@@ -6,7 +6,7 @@ import itertools
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from contact_viewer.segments.classes import AMBIENT
@@ -90,19 +90,11 @@ def test_segment_audio_properties(y: np.ndarray, params: SegmentationParams) -> 
 @given(y=piecewise_signals(), params=params_strategy)
 def test_contact_and_non_contact_never_overlap(y: np.ndarray,
                                                params: SegmentationParams) -> None:
-    # Only while a merged gap is too short to hold a non-contact interval; see the xfail
-    # below for the other case.
-    assume(params.gamma_squeeze_s < params.delta_min_s)
     segs = segment_audio(y, SR, params=params, label="leaf").segments
     for a, b in itertools.pairwise(segs):
         assert a.end_s <= b.start_s
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "segment_audio bug: with gamma_squeeze_s >= delta_min_s (the tree_classifier preset) a "
-    "quiet run inside a merged contact gap is also reported as non-contact, overlapping the "
-    "contact interval. Remove this xfail once segment.py drops non-contact runs that lie "
-    "inside a contact interval."))
 def test_tree_classifier_preset_overlap_regression() -> None:
     rng = np.random.default_rng(0)
 
