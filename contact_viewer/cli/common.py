@@ -67,6 +67,8 @@ def add_analysis_options(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--noise-ref", type=Path, help="noise reference WAV: denoise (spectral "
                    "gating) and segment the denoised signal")
     g.add_argument("--no-denoise", action="store_true", help="ignore configured noise references")
+    g.add_argument("--labels-dir", type=Path, help="folder of label files (default: beside each "
+                   "bag, or ~/.local/share/contact-viewer/labels when its folder is read-only)")
 
 
 def load_app_config(args: argparse.Namespace) -> AppConfig:

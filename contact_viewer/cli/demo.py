@@ -41,6 +41,7 @@ def run(args: argparse.Namespace) -> int:
                  "audio_channels", "audio_format", "clock", "preset", "noise_ref"):
         setattr(args, name, None)
     args.no_denoise = False
+    args.labels_dir = None
     for name in common.PARAM_FLAGS:
         setattr(args, name, None)
     args.label = None

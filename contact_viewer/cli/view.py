@@ -76,7 +76,8 @@ def view_bags(bags: list[Path], args: argparse.Namespace) -> int:
     """Open each bag in its own recording; failures are reported, the other bags still open."""
     from contact_viewer.bag.fingerprint import fingerprint
     from contact_viewer.bag.open import check_path
-    from contact_viewer.errors import BagError
+    from contact_viewer.errors import BagError, LabelFileError
+    from contact_viewer.labels.bag_labels import read_bag_labels
     from contact_viewer.viewer import paths
     from contact_viewer.viewer.bag_view import ViewSettings, log_bag
     from contact_viewer.viewer.sinks import Sinks
@@ -90,10 +91,20 @@ def view_bags(bags: list[Path], args: argparse.Namespace) -> int:
     def one(bag: Path) -> None:
         started = time.perf_counter()
         check_path(bag)
+        fp = fingerprint(bag)
+        segments = None
+        try:
+            label_file, doc = read_bag_labels(bag, fp, args.labels_dir)
+        except LabelFileError as err:
+            common.warn(f"{err}; showing the automatic intervals (the file is left as it is)")
+            doc = None
+        if doc is not None:
+            segments = doc.segments
+            print(f"{bag}: intervals from {label_file}")
         settings = ViewSettings(read=read, analysis=common.analysis_settings(args, config, bag),
-                                raw_images=args.raw_images)
+                                raw_images=args.raw_images, segments=segments)
         resolve_blueprint(args.blueprint, [])  # a bad name fails before any work
-        rec = sinks.open(bag, fingerprint(bag).recording_id, None)
+        rec = sinks.open(bag, fp.recording_id, None)
 
         def send_layout(roles: Any) -> None:
             cameras = [paths.camera(t) for t in roles.cameras]
