@@ -9,6 +9,7 @@ shows the traceback instead.
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from collections.abc import Sequence
 
@@ -49,7 +50,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     from contact_viewer.cli.common import run_guarded
 
+    # SIGTERM unwinds like Ctrl-C, so servers are stopped and no write is left half-done.
+    signal.signal(signal.SIGTERM, _interrupt)
     return run_guarded(args.func, args)
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
 
 
 if __name__ == "__main__":

@@ -87,6 +87,7 @@ def view_bags(bags: list[Path], args: argparse.Namespace) -> int:
     sinks = Sinks(output_from_args(args), len(bags))
     for note in sinks.notes:
         common.warn(note)
+    sinks.notes.clear()
 
     def one(bag: Path) -> None:
         started = time.perf_counter()
@@ -125,20 +126,20 @@ def view_bags(bags: list[Path], args: argparse.Namespace) -> int:
             rec.flush()
         for w in view.data.warnings + view.analysis.warnings:
             common.warn(w)
-        n_contact = sum(s.contact for s in view.analysis.segments)
+        shown = segments if segments is not None else view.analysis.segments
+        n_contact = sum(s.contact for s in shown)
         where = f" -> {sinks.saved[-1]}" if sinks.output.mode == "save" else ""
         print(f"{bag}: {view.data.duration_s:.1f} s, {view.frames_logged} frames, "
               f"{n_contact} contact intervals ({view.analysis.label}) in "
               f"{time.perf_counter() - started:.2f} s{where}")
 
     status = common.for_each_bag(bags, args, one)
-    if sinks.output.mode == "serve" and status == 0:
-        print("serving; press Ctrl-C to stop")
-        try:
-            while True:
-                time.sleep(3600)
-        except KeyboardInterrupt:
-            pass
+    for note in sinks.notes:
+        if note.startswith("serving"):
+            print(note)
+    if sinks.output.mode == "serve":
+        print("press Ctrl-C to stop serving")
+        sinks.wait_and_close()
     for path in sinks.saved:
         print(f"saved {path}; open it with: rerun {path}")
     return status

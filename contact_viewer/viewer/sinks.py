@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
+import socket
+import subprocess
 import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -64,7 +68,7 @@ class Sinks:
     def __init__(self, output: Output, n_bags: int) -> None:
         self.output = output
         self.n_bags = n_bags
-        self._server: rr.GrpcServerSink | None = None
+        self._server_process: subprocess.Popen[bytes] | None = None
         self.saved: list[Path] = []
         self.notes: list[str] = []
         if output.mode == "spawn" and not has_display():
@@ -88,18 +92,56 @@ class Sinks:
             elif mode == "connect":
                 rec.connect_grpc(self.output.url, default_blueprint=blueprint)
             elif mode == "serve":
-                if self._server is None:
-                    self._server = rr.GrpcServerSink(bind_ip=self.output.bind,
-                                                     port=self.output.grpc_port)
-                    rec.set_sinks(self._server, default_blueprint=blueprint)
-                    rr.serve_web_viewer(web_port=self.output.web_port, open_browser=False,
-                                        connect_to=self._server.uri)
-                    self.notes.append(f"serving {self._server.uri}; web viewer on "
-                                      f"http://127.0.0.1:{self.output.web_port}?url="
-                                      f"{self._server.uri}")
-                else:
-                    rec.connect_grpc(self._server.uri, default_blueprint=blueprint)
+                rec.connect_grpc(self._serve(bag), default_blueprint=blueprint)
         except (RuntimeError, OSError) as err:
             raise ViewerError(f"cannot open the {mode} output: {err}", path=bag) from err
         rec.set_log_time_enabled(False)
         return rec
+
+    def _serve(self, bag: Path) -> str:
+        """Start (once) the viewer's own gRPC + web server, bound to ``output.bind``.
+
+        The SDK's web server binds every interface with no option to change it, so the
+        ``rerun`` binary serves instead: ``--bind`` covers both of its ports.
+        """
+        out = self.output
+        url = f"rerun+http://{out.bind}:{out.grpc_port}/proxy"
+        if self._server_process is not None:
+            return url
+        from contact_viewer.viewer.screenshot import rerun_binary
+
+        cmd = [str(rerun_binary()), "--serve-web", "--bind", out.bind, "--port",
+               str(out.grpc_port), "--web-viewer-port", str(out.web_port)]
+        self._server_process = subprocess.Popen(cmd, stdout=subprocess.DEVNULL,
+                                                stderr=subprocess.PIPE, start_new_session=True)
+        deadline = time.monotonic() + 15.0
+        while time.monotonic() < deadline:
+            if self._server_process.poll() is not None:
+                err = self._server_process.stderr.read().decode(errors="replace")[-500:] \
+                    if self._server_process.stderr else ""
+                raise ViewerError(f"the web viewer server exited: {err.strip()}", path=bag)
+            with contextlib.suppress(OSError), socket.create_connection(
+                    (out.bind, out.grpc_port), timeout=0.2):
+                break
+            time.sleep(0.1)
+        self.notes.append(f"serving {url}; open http://{out.bind}:{out.web_port}/?url={url}")
+        return url
+
+    def wait_and_close(self) -> None:
+        """Keep serving until Ctrl-C, then stop the server."""
+        if self._server_process is None:
+            return
+        try:
+            self._server_process.wait()
+        except KeyboardInterrupt:
+            pass
+        finally:
+            self.close()
+
+    def close(self) -> None:
+        if self._server_process is not None and self._server_process.poll() is None:
+            self._server_process.terminate()
+            try:
+                self._server_process.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                self._server_process.kill()
