@@ -136,9 +136,9 @@ def view_bags(bags: list[Path], args: argparse.Namespace) -> int:
     status = common.for_each_bag(bags, args, one)
     for note in sinks.notes:
         if note.startswith("serving"):
-            print(note)
+            print(note, flush=True)
     if sinks.output.mode == "serve":
-        print("press Ctrl-C to stop serving")
+        print("press Ctrl-C to stop serving", flush=True)
         sinks.wait_and_close()
     for path in sinks.saved:
         print(f"saved {path}; open it with: rerun {path}")

@@ -1,0 +1,7 @@
+"""``python -m contact_viewer.cli``: the same as the ``contact-viewer`` command."""
+
+import sys
+
+from contact_viewer.cli import main
+
+sys.exit(main())
