@@ -6,6 +6,7 @@ No Rerun here: ``contact-viewer segment`` and notebooks use this directly.
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -13,6 +14,7 @@ import numpy as np
 import numpy.typing as npt
 
 from contact_viewer.segments.classes import class_from_filename
+from contact_viewer.segments.force import Disagreement
 from contact_viewer.segments.params import SegmentationParams
 from contact_viewer.segments.segment import Segment, SegmentationResult, segment_audio
 from contact_viewer.streams.types import BagData
@@ -95,3 +97,32 @@ def analyze(data: BagData, settings: AnalysisSettings | None = None) -> Analysis
     offset = data.audio_offset_s
     segments = tuple(s.shifted(offset) for s in result.segments)
     return Analysis(label, embodiment, mono, denoised, result, segments, warnings)
+
+
+@dataclass(frozen=True)
+class ForceCheck:
+    """Contact seen by the force sensor, as a second opinion on the audio segmentation.
+
+    Attributes:
+        intervals: force contact ``(start_s, end_s)``, seconds from the bag's first message.
+        disagreement: where exactly one of force and audio says contact.
+    """
+
+    intervals: tuple[tuple[float, float], ...]
+    disagreement: Disagreement
+
+
+def force_second_opinion(data: BagData, segments: Sequence[Segment], *,
+                         threshold_n: float | None = None) -> ForceCheck:
+    """Detect contact from |F| and compare it with the audio contact intervals.
+
+    The paper verified its audio annotation with force; ``threshold_n`` None picks the
+    threshold from the bag itself (see ``segments.force.force_contact``).
+    """
+    from contact_viewer.segments.force import disagreement, force_contact
+
+    assert data.wrench is not None
+    t_s = data.to_seconds(data.wrench.t_ns)
+    intervals = force_contact(t_s, data.wrench.values[:, :3], threshold_n=threshold_n)
+    span = (0.0, max(data.duration_s, float(t_s[-1]) if t_s.size else 0.0))
+    return ForceCheck(intervals, disagreement(segments, intervals, span=span))

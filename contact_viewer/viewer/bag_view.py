@@ -10,7 +10,7 @@ import numpy as np
 import numpy.typing as npt
 import rerun as rr
 
-from contact_viewer.analysis import Analysis, AnalysisSettings, analyze
+from contact_viewer.analysis import Analysis, AnalysisSettings, ForceCheck, analyze, force_second_opinion
 from contact_viewer.bag.roles import StreamRoles
 from contact_viewer.config import ReadOptions
 from contact_viewer.segments.segment import Segment
@@ -45,6 +45,7 @@ class BagView:
     data: BagData
     analysis: Analysis
     frames_logged: int
+    force: ForceCheck | None = None
 
 
 def log_bag(path: Path, rec: rr.RecordingStream, settings: ViewSettings | None = None, *,
@@ -78,7 +79,12 @@ def log_bag(path: Path, rec: rr.RecordingStream, settings: ViewSettings | None =
         log.log_mel(rec, mel_spectrogram(analysis.mono, audio.sample_rate), audio.t0_ns)
         log.log_audio_clip(rec, analysis.mono, audio.sample_rate, audio.t0_ns)
     log.log_segments(rec, segments, data.start_ns)
+    force_check = None
     if data.wrench is not None:
         log.log_force(rec, data.wrench)
-    log.log_info(rec, info_markdown(data, analysis, segments))
-    return BagView(data=data, analysis=analysis, frames_logged=frames.count)
+        force_check = force_second_opinion(data, segments)
+        log.log_force_lanes(rec, force_check.intervals, force_check.disagreement, data.start_ns,
+                            analysis.label)
+    log.log_info(rec, info_markdown(data, analysis, segments, force_check))
+    return BagView(data=data, analysis=analysis, frames_logged=frames.count,
+                   force=force_check)

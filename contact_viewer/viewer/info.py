@@ -4,13 +4,14 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from contact_viewer.analysis import Analysis
+from contact_viewer.analysis import Analysis, ForceCheck
 from contact_viewer.segments.segment import Segment
 from contact_viewer.streams.summary import bag_summary
 from contact_viewer.streams.types import BagData
 
 
-def info_markdown(data: BagData, analysis: Analysis, segments: Sequence[Segment]) -> str:
+def info_markdown(data: BagData, analysis: Analysis, segments: Sequence[Segment],
+                  force: ForceCheck | None = None) -> str:
     """File, topics, rates, roles, audio format, parameters, intervals and warnings."""
     s = bag_summary(data, analysis.label)
     out = [f"# {data.path.name}", "", f"`{data.path}`", "",
@@ -34,6 +35,10 @@ def info_markdown(data: BagData, analysis: Analysis, segments: Sequence[Segment]
     contact_s = sum(x.duration_s for x in segments if x.contact)
     out += ["", f"**intervals** {len(segments)} ({sum(x.contact for x in segments)} contact, "
                 f"{contact_s:.2f} s of contact)"]
+    if force is not None:
+        d = force.disagreement
+        out.append(f"\n**force check** {len(force.intervals)} force contacts; audio and force "
+                   f"disagree for {d.seconds:.2f} s ({100 * d.fraction:.1f} % of the bag)")
     warnings = list(data.warnings) + analysis.warnings
     if warnings:
         out += ["", "## warnings", ""] + [f"- {w}" for w in warnings]

@@ -19,6 +19,7 @@ import rerun as rr
 from rerun.encodings import ChannelDatatype
 
 from contact_viewer.segments.classes import AMBIENT, CLASS_COLORS, CLASSES
+from contact_viewer.segments.force import Disagreement
 from contact_viewer.segments.segment import Segment, SegmentationResult
 from contact_viewer.signals.spectrogram import MelSpectrogram, downsample_frames, to_uint8
 from contact_viewer.streams.types import ImageFrame, WrenchStream
@@ -151,7 +152,8 @@ def log_styles(rec: rr.RecordingStream) -> None:
                 (160, 180, 250)]), static=True)
     rec.log(paths.FORCE_MAGNITUDE, rr.SeriesLines(names="|F|", colors=(255, 220, 0), widths=2.0),
             static=True)
-    for lane in (paths.SEGMENTS_AUTO, paths.SEGMENTS_PREVIOUS, paths.MODEL_PREDICTION):
+    for lane in (paths.SEGMENTS_AUTO, paths.SEGMENTS_PREVIOUS, paths.SEGMENTS_FORCE,
+                 paths.MODEL_PREDICTION):
         log_state_configuration(rec, lane)
 
 
@@ -286,6 +288,27 @@ def log_force(rec: rr.RecordingStream, wrench: WrenchStream) -> None:
                      columns=rr.Scalars.columns(scalars=wrench.values))
     rec.send_columns(paths.FORCE_MAGNITUDE, indexes=[timestamps(wrench.t_ns)],
                      columns=rr.Scalars.columns(scalars=wrench.force_magnitude))
+
+
+DISAGREEMENT_COLORS = {"audio_only": (229, 57, 53), "force_only": (142, 36, 170)}
+
+
+def log_force_lanes(rec: rr.RecordingStream, force_intervals: Sequence[tuple[float, float]],
+                    disagreement: Disagreement, start_ns: int, label: str) -> None:
+    """Force-detected contact, and where force and audio disagree, as two state lanes."""
+    rec.log(paths.SEGMENTS_DISAGREEMENT, rr.StateConfiguration(
+        values=list(DISAGREEMENT_COLORS), labels=["audio contact, no force", "force, no audio"],
+        colors=list(DISAGREEMENT_COLORS.values())), static=True)
+    lanes = (
+        (paths.SEGMENTS_FORCE, [Segment(a, b, True, label) for a, b in force_intervals]),
+        (paths.SEGMENTS_DISAGREEMENT, [Segment(a, b, True, kind)
+                                       for a, b, kind in disagreement.intervals]),
+    )
+    for entity, segments in lanes:
+        times, states = state_changes(segments, start_ns)
+        if times:
+            rec.send_columns(entity, indexes=[timestamps(times)],
+                             columns=rr.StateChange.columns(state=states))
 
 
 def log_info(rec: rr.RecordingStream, markdown: str) -> None:
