@@ -27,7 +27,8 @@ from contact_viewer.viewer import paths
 
 NS = 1_000_000_000
 UNKNOWN_COLOR = (158, 158, 158)
-MEL_LIVE_RATE_HZ = 10.0
+MEL_LIVE_RATE_HZ = 5.0
+MEL_LIVE_BATCH = 300
 MEL_LIVE_WINDOW_S = 2.0
 MEL_FULL_MAX_COLUMNS = 2048
 
@@ -239,25 +240,28 @@ def log_segments(rec: rr.RecordingStream, segments: Sequence[Segment], start_ns:
 
 
 def log_mel(rec: rr.RecordingStream, mel: MelSpectrogram, t0_ns: int) -> None:
-    """The whole-bag spectrogram (static) and a 2 s window that follows the time cursor."""
+    """The whole-bag spectrogram (static) and a 2 s window that follows the time cursor.
+
+    The cursor window is logged ``MEL_LIVE_RATE_HZ`` times a second (22 KB each for 128 mels),
+    in batches, so an hour of audio costs ~400 MB of recording and never that much memory.
+    """
     full = to_uint8(downsample_frames(mel.db, MEL_FULL_MAX_COLUMNS))
     rec.log(paths.MEL_FULL, rr.DepthImage(full, colormap="magma", depth_range=(0.0, 255.0)),
             static=True)
     image = to_uint8(mel.db)
     half = round(MEL_LIVE_WINDOW_S / 2 / mel.hop_s)
     step = max(1, round(1.0 / MEL_LIVE_RATE_HZ / mel.hop_s))
-    centres = np.arange(0, mel.n_frames, step)
     padded = np.pad(image, ((0, 0), (half, half)))
-    windows = np.stack([padded[:, c:c + 2 * half] for c in centres])  # (k, mels, width)
-    t_ns = t0_ns + (centres * mel.hop_s * NS).astype(np.int64)
-    height, width = windows.shape[1:]
-    fmt = rr.components.ImageFormat(width=width, height=height,
-                                    channel_datatype=ChannelDatatype.U8)
     rec.log(paths.MEL_LIVE, rr.DepthImage.from_fields(colormap="magma",
                                                       depth_range=(0.0, 255.0)), static=True)
-    rec.send_columns(paths.MEL_LIVE, indexes=[timestamps(t_ns)],
-                     columns=rr.DepthImage.columns(buffer=windows.reshape(len(centres), -1),
-                                                   format=[fmt] * len(centres)))
+    fmt = rr.components.ImageFormat(width=2 * half, height=image.shape[0],
+                                    channel_datatype=ChannelDatatype.U8)
+    centres = np.arange(0, mel.n_frames, step)
+    for batch in np.array_split(centres, max(1, int(np.ceil(centres.size / MEL_LIVE_BATCH)))):
+        windows = np.stack([padded[:, c:c + 2 * half].ravel() for c in batch])
+        t_ns = t0_ns + (batch * mel.hop_s * NS).astype(np.int64)
+        rec.send_columns(paths.MEL_LIVE, indexes=[timestamps(t_ns)],
+                         columns=rr.DepthImage.columns(buffer=windows, format=[fmt] * len(batch)))
 
 
 def wav_bytes(y: npt.NDArray[np.floating], sample_rate: int) -> bytes:
