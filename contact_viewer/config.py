@@ -85,9 +85,21 @@ def load_config(path: Path | None) -> AppConfig:
     if unknown:
         raise ConfigError(f"unknown section(s) {', '.join(sorted(unknown))}; "
                           f"known: {', '.join(sorted(_SECTIONS))}", path=path)
+    for section, value in data.items():
+        if not isinstance(value, dict):
+            raise ConfigError(f"[{section}] must be a table, got {value!r}", path=path)
     topics = data.get("topics", {})
     audio = data.get("audio", {})
     seg = dict(data.get("segmentation", {}))
+    _check_keys(path, "topics", topics, {"audio": str, "image": str, "wrench": str})
+    _check_keys(path, "audio", audio, {"rate": int, "channels": int, "format": str,
+                                       "clock": str})
+    for key in ("rate", "channels"):
+        if key in audio and audio[key] < 1:
+            raise ConfigError(f"[audio] {key} = {audio[key]} must be >= 1", path=path)
+    if audio.get("clock", "receive") not in ("receive", "header"):
+        raise ConfigError(f"[audio] clock = {audio['clock']!r} must be 'receive' or 'header'",
+                          path=path)
     try:
         read = ReadOptions(
             topics=TopicOverrides(audio=topics.get("audio"), image=topics.get("image"),
@@ -104,3 +116,16 @@ def load_config(path: Path | None) -> AppConfig:
     refs = {name: (path.parent / value).resolve()
             for name, value in data.get("denoise", {}).items() if isinstance(value, str)}
     return AppConfig(read=read, preset=preset_name, params=params, noise_refs=refs, source=path)
+
+
+def _check_keys(path: Path, section: str, table: dict[str, Any], known: dict[str, type]) -> None:
+    """Refuse unknown keys (a typo would be silently ignored) and values of the wrong type."""
+    unknown = sorted(set(table) - set(known))
+    if unknown:
+        raise ConfigError(f"unknown key(s) {', '.join(unknown)} in [{section}]; "
+                          f"known: {', '.join(known)}", path=path)
+    for key, kind in known.items():
+        value = table.get(key)
+        if value is not None and (not isinstance(value, kind) or isinstance(value, bool)):
+            raise ConfigError(f"[{section}] {key} = {value!r} must be a{'n' if kind is int else ''} "
+                              f"{'integer' if kind is int else 'string'}", path=path)

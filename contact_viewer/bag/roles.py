@@ -97,8 +97,10 @@ def detect_roles(topics: Iterable[tuple[str, str]], overrides: TopicOverrides | 
     cameras = tuple([image] + [t for t in by_type["image"] if t != image]) if image else ()
     info = None
     if by_type["info"]:
-        # Prefer the info topic that sits beside the audio topic (/audio -> /audio_info).
-        near = [t for t in by_type["info"] if audio and t.startswith(audio.rsplit("/", 1)[0])]
+        # Prefer the info topic that sits beside the audio topic (/audio -> /audio_info,
+        # /mic2/audio -> /mic2/audio_info): same namespace, not merely a common prefix.
+        parent = audio.rsplit("/", 1)[0] if audio else None
+        near = [t for t in by_type["info"] if t.rsplit("/", 1)[0] == parent]
         info = (near or by_type["info"])[0]
     return StreamRoles(audio=audio, audio_info=info, image=image, cameras=cameras,
                        wrench=wrench, notes=tuple(notes))

@@ -103,7 +103,8 @@ def read_bag(
             roles_sink(roles)
         if reader.message_count == 0:
             raise BagError("bag has no messages", path=path)
-        start_ns, end_ns = int(reader.start_time), int(reader.end_time)
+        # rosbags' end_time is exclusive (the last message's time + 1 ns).
+        start_ns, end_ns = int(reader.start_time), int(reader.end_time) - 1
 
         wanted_topics = {roles.audio, roles.audio_info, roles.wrench, *roles.cameras} - {None}
         wanted = [c for c in connections if c.topic in wanted_topics]

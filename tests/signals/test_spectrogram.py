@@ -1,0 +1,86 @@
+"""The numpy mel filterbank and mel spectrogram equal librosa's on random signals."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+librosa = pytest.importorskip("librosa")
+
+from contact_viewer.signals.spectrogram import (  # noqa: E402
+    downsample_frames,
+    hz_to_mel,
+    mel_filterbank,
+    mel_spectrogram,
+    mel_to_hz,
+    power_to_db,
+)
+
+
+@pytest.mark.parametrize(
+    ("sr", "n_fft", "n_mels", "fmin", "fmax"),
+    [(22050, 1024, 128, 0.0, None), (44100, 2048, 64, 50.0, 16000.0), (16000, 512, 40, 0.0, None)],
+)
+def test_mel_filterbank_equals_librosa(
+    sr: int, n_fft: int, n_mels: int, fmin: float, fmax: float | None
+) -> None:
+    ours = mel_filterbank(sr=sr, n_fft=n_fft, n_mels=n_mels, fmin=fmin, fmax=fmax)
+    ref = librosa.filters.mel(sr=sr, n_fft=n_fft, n_mels=n_mels, fmin=fmin, fmax=fmax)
+    assert ours.shape == ref.shape == (n_mels, 1 + n_fft // 2)
+    np.testing.assert_allclose(ours, ref, rtol=1e-5, atol=1e-8)
+
+
+def test_mel_scale_matches_librosa_and_inverts() -> None:
+    hz = np.array([0.0, 100.0, 999.0, 1000.0, 1001.0, 4000.0, 11025.0])
+    np.testing.assert_allclose(hz_to_mel(hz), librosa.hz_to_mel(hz), rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(mel_to_hz(hz_to_mel(hz)), hz, rtol=1e-10, atol=1e-8)
+
+
+@pytest.mark.filterwarnings("ignore:n_fft=.*is too large")
+@pytest.mark.parametrize(
+    ("sr", "n", "n_fft", "hop_length", "n_mels", "block_frames"),
+    [
+        (22050, 22050, 1024, 256, 128, 4096),
+        (16000, 9001, 512, 128, 64, 7),  # several blocks, ragged last block
+        (44100, 700, 1024, 256, 128, 4096),  # shorter than one FFT
+    ],
+)
+def test_mel_spectrogram_equals_librosa(
+    sr: int, n: int, n_fft: int, hop_length: int, n_mels: int, block_frames: int
+) -> None:
+    rng = np.random.default_rng(n)
+    t = np.arange(n) / sr
+    y = (0.3 * np.sin(2 * np.pi * 440.0 * t) + rng.normal(0.0, 0.05, n)).astype(np.float32)
+
+    ours = mel_spectrogram(y, sr, n_mels=n_mels, n_fft=n_fft, hop_length=hop_length,
+                           block_frames=block_frames)
+    power = librosa.feature.melspectrogram(y=y, sr=sr, n_fft=n_fft, hop_length=hop_length,
+                                           n_mels=n_mels)
+    ref = librosa.power_to_db(power, ref=np.max, top_db=80.0)
+
+    assert ours.db.shape == ref.shape
+    assert ours.n_frames == ref.shape[1]
+    assert ours.hop_s == pytest.approx(hop_length / sr)
+    np.testing.assert_allclose(ours.db, ref, atol=2e-3)
+    assert ours.db.max() == pytest.approx(0.0, abs=1e-6)
+
+
+def test_power_to_db_equals_librosa() -> None:
+    rng = np.random.default_rng(5)
+    power = rng.random((16, 50)) ** 8  # spans many decades, so the top_db floor applies
+    ours = power_to_db(power, top_db=60.0)
+    ref = librosa.power_to_db(power, ref=np.max, top_db=60.0)
+    np.testing.assert_allclose(ours, ref, atol=1e-4)
+    assert ours.min() == pytest.approx(-60.0)
+
+
+def test_downsample_frames_averages_groups() -> None:
+    rng = np.random.default_rng(1)
+    db = rng.random((4, 23)).astype(np.float32)
+    out = downsample_frames(db, 5)
+    factor = int(np.ceil(23 / 5))
+    assert out.shape[1] <= 5
+    np.testing.assert_allclose(out[:, 0], db[:, :factor].mean(axis=1), rtol=1e-6)
+    np.testing.assert_allclose(out[:, -1], db[:, (out.shape[1] - 1) * factor:].mean(axis=1),
+                               rtol=1e-6)
+    assert downsample_frames(db, 100) is db
