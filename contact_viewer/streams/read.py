@@ -121,6 +121,8 @@ def read_bag(
         first_seen: dict[str, int] = {}
         last_seen: dict[str, int] = {}
         pending_blocks = 0
+        bad_frames: dict[str, int] = {}
+        first_bad: dict[str, str] = {}
         decode_frames = frame_sink is not None
 
         def flush_audio() -> None:
@@ -180,7 +182,14 @@ def read_bag(
                         image_recv.append(t_ns)
                         image_hdr.append(stamp)
                     if decode_frames and frame_sink is not None and msg is not None:
-                        frame_sink(_decode_frame(msg, conn.msgtype, frame_ns, topic))
+                        try:
+                            frame = _decode_frame(msg, conn.msgtype, frame_ns, topic)
+                        except StreamError as err:
+                            # One bad frame must not hide the rest of the bag.
+                            bad_frames[topic] = bad_frames.get(topic, 0) + 1
+                            first_bad.setdefault(topic, err.message)
+                        else:
+                            frame_sink(frame)
                 elif topic == roles.wrench:
                     msg = reader.deserialize(raw, conn.msgtype)
                     wrench = getattr(msg, "wrench", msg)
@@ -195,6 +204,9 @@ def read_bag(
                 raise BagError(f"cannot decode {topic} ({conn.msgtype}): unknown type {err}",
                                path=path) from err
 
+        for topic, n_bad in bad_frames.items():
+            warnings.append(f"{path}: skipped {n_bad} frame(s) of {topic} that could not be "
+                            f"decoded (first: {first_bad[topic]})")
         if not counts and reader.message_count and wanted:
             raise BagError(f"the bag's index lists {reader.message_count} messages but none "
                            "could be read (metadata and storage disagree?)", path=path)
