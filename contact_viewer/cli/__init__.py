@@ -14,9 +14,9 @@ import sys
 from collections.abc import Sequence
 
 from contact_viewer import __version__
-from contact_viewer.cli import demo, info, segment, view
+from contact_viewer.cli import demo, info, segment, tune, view
 
-COMMANDS = (view, info, segment, demo)
+COMMANDS = (view, info, segment, demo, tune)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,145 @@
+"""``contact-viewer tune BAG``: live threshold tuning and interval editing in the viewer.
+
+The bag is read once into a recording shown in a viewer: by default a native viewer started
+on a known port (127.0.0.1 unless ``--bind``), headless when there is no display; or a
+running viewer (``--connect URL``); or none (``--save OUT.rrd``). Commands come from stdin
+(see ``contact_viewer.cli.tune_ui``); every change re-segments, re-logs the thresholds and
+intervals (the previous run's beside them) and saves the label file atomically.
+"""
+
+from __future__ import annotations
+
+import argparse
+import uuid
+from pathlib import Path
+from typing import Any
+
+from contact_viewer.cli import common
+
+NAMES = ("tune",)
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser(
+        "tune", help="tune the thresholds and edit intervals live in the viewer",
+        description="Open a bag in the viewer and tune the segmentation thresholds and edit its "
+                    "intervals from the terminal: commands on stdin (set, step, preset, split, "
+                    "delete, merge, start, end, relabel, flip, undo, redo, goto, save, quit; "
+                    "`help` lists them), single keys on a terminal. Edits act at the viewer's "
+                    "time cursor. Every change is saved to the label file at once.")
+    p.add_argument("bag", type=Path, metavar="BAG", help="ROS 1 .bag, ROS 2 bag folder, .mcap or .db3")
+    g = p.add_argument_group("viewer (default: start the native viewer; headless without a display)")
+    mode = g.add_mutually_exclusive_group()
+    mode.add_argument("--connect", metavar="URL",
+                      help="use a running viewer, e.g. rerun+http://127.0.0.1:9876/proxy")
+    mode.add_argument("--headless", action="store_true",
+                      help="start the viewer headless even when there is a display")
+    mode.add_argument("--save", type=Path, metavar="OUT.rrd",
+                      help="no viewer: write the recording to OUT.rrd; the time cursor is the "
+                           "last goto")
+    g.add_argument("--bind", default="127.0.0.1",
+                   help="address the started viewer listens on (default 127.0.0.1)")
+    g.add_argument("--port", type=int, help="gRPC port of the started viewer (default: a free one)")
+    g.add_argument("--blueprint", default="audio",
+                   help="layout name (audio, default) or a .rbl file (default: audio)")
+    p.add_argument("--user", help="name recorded with each edit (default: the login name)")
+    common.add_read_options(p)
+    common.add_analysis_options(p)
+    common.add_debug(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from contact_viewer.cli.tune_ui import TerminatedError, sigterm_ends_session
+
+    try:
+        with sigterm_ends_session():
+            return _run(args)
+    except TerminatedError:
+        common.error("terminated")
+        return 143
+
+
+def _run(args: argparse.Namespace) -> int:
+    import rerun as rr
+
+    from contact_viewer.bag.open import check_path
+    from contact_viewer.cli.tune_ui import run_ui
+    from contact_viewer.cli.view import resolve_blueprint
+    from contact_viewer.errors import ParameterError, ViewerError
+    from contact_viewer.viewer import paths
+    from contact_viewer.viewer.bag_view import ViewSettings
+    from contact_viewer.viewer.sinks import has_display
+    from contact_viewer.viewer.tune import TuneSession, ViewerProcess, connect_client
+
+    bag: Path = args.bag
+    check_path(bag)
+    config = common.load_app_config(args)
+    settings = ViewSettings(read=common.read_options(args, config),
+                            analysis=common.analysis_settings(args, config, bag))
+    explicit = {k: getattr(args, k) for k in common.PARAM_FLAGS if getattr(args, k, None) is not None}
+    resolve_blueprint(args.blueprint, [])  # a bad name fails before any work
+
+    rec = rr.RecordingStream(paths.APP_ID, recording_id=f"tune-{uuid.uuid4()}")
+    viewer: ViewerProcess | None = None
+    client: Any = None
+    try:
+        if args.save is not None:
+            args.save.parent.mkdir(parents=True, exist_ok=True)
+            rec.save(args.save)
+            print(f"no viewer: recording to {args.save}; the time cursor is the last goto",
+                  flush=True)
+        elif args.connect:
+            client = connect_client(args.connect, timeout_s=15.0)
+            rec.connect_grpc(args.connect)
+            print(f"viewer at {args.connect}", flush=True)
+        else:
+            headless = args.headless or not has_display()
+            if headless and not args.headless:
+                print("no display (DISPLAY and WAYLAND_DISPLAY are unset): starting the viewer "
+                      "headless; connect to it with `rerun --connect URL` to look", flush=True)
+            try:
+                viewer = ViewerProcess(headless=headless, bind=args.bind, port=args.port).start()
+            except ViewerError as err:
+                if not headless:
+                    raise
+                common.warn(f"{err}; tuning without a viewer (the time cursor is the last goto)")
+                rec.memory_recording()
+            else:
+                client = viewer.client
+                rec.connect_grpc(viewer.url)
+                kind = "headless viewer" if headless else "viewer"
+                print(f"{kind} at {viewer.url} (pid {viewer.pid})", flush=True)
+        rec.send_recording_name(f"{bag.name} (tune)")
+        rec.set_log_time_enabled(False)
+
+        def send_layout(roles: Any) -> None:
+            cameras = [paths.camera(t) for t in roles.cameras]
+            blueprint = resolve_blueprint(args.blueprint, cameras)
+            if blueprint is None:
+                rec.log_file_from_path(Path(args.blueprint))
+            else:
+                rec.send_blueprint(blueprint, make_active=True, make_default=True)
+
+        session = TuneSession(bag, rec, settings=settings, labels_dir=args.labels_dir,
+                              user=args.user, client=client, on_roles=send_layout)
+        try:
+            for w in session.view.data.warnings + session.view.analysis.warnings:
+                common.warn(w)
+            for note in session.notes:
+                print(note, flush=True)
+            changed = {k: v for k, v in explicit.items() if getattr(session.params, k) != v}
+            if changed:  # the label file's parameters win, unless given on the command line
+                try:
+                    print(session.set_params(changed).message, flush=True)
+                except ParameterError as err:
+                    common.warn(err.message)
+            print(f"ready: {session.status_line()}\n(type help for the commands)", flush=True)
+            return run_ui(session)
+        finally:
+            session.close()
+    finally:
+        rec.flush(timeout_sec=5.0)
+        rec.disconnect()
+        if viewer is not None:
+            viewer.close()
