@@ -77,7 +77,7 @@ def log_bag(path: Path, rec: rr.RecordingStream, settings: ViewSettings | None =
                                 entity=paths.AUDIO_DENOISED)
         log.log_envelope(rec, analysis.segmentation, audio.t0_ns)
         log.log_mel(rec, mel_spectrogram(analysis.mono, audio.sample_rate), audio.t0_ns)
-        log.log_audio_clip(rec, analysis.mono, audio.sample_rate, audio.t0_ns)
+        log.log_audio_clip(rec, analysis.mono, audio.sample_rate, audio.t0_ns, data.start_ns)
     log.log_segments(rec, segments, data.start_ns)
     force_check = None
     if data.wrench is not None:

@@ -279,10 +279,16 @@ def wav_bytes(y: npt.NDArray[np.floating], sample_rate: int) -> bytes:
 
 
 def log_audio_clip(rec: rr.RecordingStream, y: npt.NDArray[np.floating], sample_rate: int,
-                   t0_ns: int) -> None:
-    """The audio as a WAV asset that plays from its first sample's time."""
-    set_time(rec, t0_ns)
-    rec.log(paths.AUDIO_CLIP, rr.AssetAudio(contents=wav_bytes(y, sample_rate),
+                   t0_ns: int, start_ns: int) -> None:
+    """The audio as a WAV asset logged at the bag's start, silence-padded up to ``t0_ns``.
+
+    Logged at the first audio sample instead, the audio view would have no data (and show an
+    error) whenever the cursor sits before it, e.g. at the start of the timeline.
+    """
+    lead = max(0, round((t0_ns - start_ns) * sample_rate / NS))
+    padded = np.concatenate((np.zeros(lead, np.float32), np.asarray(y, np.float32)))
+    set_time(rec, min(start_ns, t0_ns))
+    rec.log(paths.AUDIO_CLIP, rr.AssetAudio(contents=wav_bytes(padded, sample_rate),
                                             media_type="audio/wav"))
 
 

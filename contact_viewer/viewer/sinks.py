@@ -48,14 +48,21 @@ def has_display() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
-def rrd_path_for(bag: Path, output: Output, n_bags: int) -> Path:
-    """The .rrd a bag is saved to: --save FILE for one bag, --save DIR/<bag>.rrd for several."""
+def rrd_path_for(bag: Path, output: Output, n_bags: int, taken: set[Path] | None = None,
+                 tag: str = "") -> Path:
+    """The .rrd a bag is saved to: --save FILE for one bag, --save DIR/<bag>.rrd for several.
+
+    Two bags of the same name (``a/x.bag``, ``b/x.bag``) must not overwrite each other: a
+    name already ``taken`` gets ``-<tag>`` (a short fingerprint) appended.
+    """
     stem = bag.name.removesuffix(".bag").removesuffix(".mcap").removesuffix(".db3")
-    if output.save_path is None:
-        return Path.cwd() / f"{stem}.rrd"
-    if n_bags == 1 and output.save_path.suffix == ".rrd":
+    if n_bags == 1 and output.save_path is not None and output.save_path.suffix == ".rrd":
         return output.save_path
-    return output.save_path / f"{stem}.rrd"
+    folder = Path.cwd() if output.save_path is None else output.save_path
+    target = folder / f"{stem}.rrd"
+    if taken and target in taken:
+        target = folder / f"{stem}-{tag}.rrd"
+    return target
 
 
 class Sinks:
@@ -83,7 +90,8 @@ class Sinks:
         mode = self.output.mode
         try:
             if mode == "save":
-                target = rrd_path_for(bag, self.output, self.n_bags)
+                target = rrd_path_for(bag, self.output, self.n_bags, set(self.saved),
+                                      recording_id[:8])
                 target.parent.mkdir(parents=True, exist_ok=True)
                 rec.save(target, default_blueprint=blueprint)
                 self.saved.append(target)

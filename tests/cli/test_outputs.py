@@ -30,27 +30,30 @@ def test_serve_binds_loopback_and_stops_on_sigterm(ros1_bag, tmp_path: Path) -> 
     grpc_port, web_port = free_port(), free_port()
     proc = subprocess.Popen([*CLI, str(ros1_bag.path), "--serve", "--port", str(grpc_port),
                              "--web-port", str(web_port)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+                            stderr=subprocess.PIPE, cwd=tmp_path)
     try:
         deadline = time.monotonic() + 60
         found: dict[int, str] = {}
         while time.monotonic() < deadline and len(found) < 2:
-            assert proc.poll() is None, proc.stderr.read() if proc.stderr else ""
+            assert proc.poll() is None, proc.stderr.read() if proc.stderr else b""
             tree = {proc.pid} | {c.pid for c in psutil.Process(proc.pid).children(recursive=True)}
             found = _listening(tree, {grpc_port, web_port})
             time.sleep(0.2)
         assert found == {grpc_port: "127.0.0.1", web_port: "127.0.0.1"}
         children = psutil.Process(proc.pid).children(recursive=True)
         assert proc.stdout is not None
-        printed = []
-        while not printed or "press Ctrl-C" not in printed[-1]:
-            assert select.select([proc.stdout], [], [], deadline - time.monotonic())[0]
-            printed.append(proc.stdout.readline())
+        # Read the raw pipe: a buffered readline would hide lines from select().
+        printed = ""
+        while "press Ctrl-C" not in printed:
+            assert select.select([proc.stdout], [], [], deadline - time.monotonic())[0], printed
+            chunk = os.read(proc.stdout.fileno(), 4096).decode()
+            assert chunk, f"contact-viewer exited early: {printed}"
+            printed += chunk
     finally:
         proc.send_signal(signal.SIGTERM)
         _, err = proc.communicate(timeout=30)
-    assert "Traceback" not in err
-    assert any(f"rerun+http://127.0.0.1:{grpc_port}/proxy" in line for line in printed)
+    assert b"Traceback" not in err
+    assert f"rerun+http://127.0.0.1:{grpc_port}/proxy" in printed
     _, alive = psutil.wait_procs(children, timeout=10)
     assert not alive, "the web viewer server outlived contact-viewer"
 

@@ -270,14 +270,17 @@ def check_audio(rrd: Rrd, truth: BagTruth) -> None:
     _, hi = rrd.scalars(paths.AUDIO_T_CONTACT)
     _, lo = rrd.scalars(paths.AUDIO_T_NON_CONTACT)
     assert hi.shape == lo.shape == (2, 1) and hi[0, 0] > lo[0, 0] > 0
-    # The clip is a WAV of the whole audio.
+    # The clip is a WAV of the whole audio, logged at the bag's start and silence-padded up to
+    # the first audio sample so it plays in step with the timeline.
     import wave
 
     (clip,) = rrd.values(paths.AUDIO_CLIP)
+    lead = round((truth.audio_t0_ns - truth.start_ns) * truth.sample_rate / NS)
     with wave.open(io.BytesIO(bytes(clip))) as w:
         assert w.getframerate() == truth.sample_rate
-        assert w.getnframes() == truth.n_audio_samples
-    assert rrd.times_ns(paths.AUDIO_CLIP)[0] == truth.audio_t0_ns
+        assert w.getnframes() == truth.n_audio_samples + lead
+        assert not any(w.readframes(lead)) if lead else True
+    assert rrd.times_ns(paths.AUDIO_CLIP)[0] == truth.start_ns
 
 
 def check_camera_times(rrd: Rrd, truth: BagTruth) -> None:
@@ -453,9 +456,6 @@ def test_several_bags_give_one_rrd_each_with_distinct_stable_ids(
     check_segments(cli_multi[rrd_name(other_bag)], other_bag)
 
 
-@pytest.mark.xfail(strict=True, reason="sinks.rrd_path_for names DIR/<stem>.rrd from the bag "
-                   "name only: two bags called the same in different folders write one file, "
-                   "the second overwriting the first (exit status 0)")
 def test_same_named_bags_in_different_folders_get_their_own_rrd(
         make_bag: Callable[..., BagTruth], tmp_path: Path) -> None:
     short = {"duration_s": 1.5, "contacts": ((0.4, 1.0),), "image_encoding": None,

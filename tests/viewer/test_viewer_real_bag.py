@@ -40,9 +40,7 @@ NS = 1_000_000_000
 #: What a machine without a sound card makes the audio view report (and log): environmental,
 #: not a problem of the recording. Any other view report fails the test.
 NO_SOUND_CARD = ("audio: warning: No audio output device available",)
-#: The audio view with the cursor before the clip's time (a known bug, see the xfail below).
-AUDIO_BEFORE_CLIP = ("audio: error: Component 'AssetAudio:blob' exists on the entity but no data "
-                     "is available at the given time.",)
+
 
 
 def _shots_dir(tmp_path: Path) -> Path:
@@ -135,11 +133,8 @@ def test_cli_recording_of_a_bag_renders_in_the_viewer(session: Session,
     wanted = sorted(_blueprint_views(expected.root_container))
     shown = sorted(name for _, name in session.loaded.views)
     assert shown == wanted, (shown, wanted)
-    # No view reports a problem once drawn in the contact. (At load the cursor may sit at the
-    # timeline's start, where the audio view errs: see the next test.)
+    # No view reports a problem once drawn in the contact (the timeline start: next test).
     assert _problems(session.reports_in_contact) == [], session.reports_in_contact
-    at_load = [r for r in _problems(session.loaded.view_reports) if r not in AUDIO_BEFORE_CLIP]
-    assert at_load == [], session.loaded.view_reports
     errors = [w for w in session.logged if w.startswith("ERROR")]
     assert errors == [], errors
 
@@ -147,8 +142,5 @@ def test_cli_recording_of_a_bag_renders_in_the_viewer(session: Session,
     assert ok, reason
 
 
-@pytest.mark.xfail(strict=True, reason="log_bag logs the audio clip at the first audio sample "
-                   "(audio t0), after the timeline's start (the first wrench, 5 ms earlier): "
-                   "with the cursor before t0 the audio view is empty and reports an error")
 def test_no_view_errs_at_the_timeline_start(session: Session) -> None:
     assert _problems(session.reports_at_start) == [], session.reports_at_start
