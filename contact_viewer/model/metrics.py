@@ -1,0 +1,236 @@
+"""Classification metrics in pure numpy: confusion matrix, per-class P/R/F1, macro and binary F1.
+
+Conventions: rows of a confusion matrix are the truth, columns the prediction. A class with no
+true window has an undefined recall, and one never predicted an undefined precision; both are
+reported as 0 with a flag (as scikit-learn's ``zero_division=0``), never NaN, so a JSON file
+of metrics always parses and averages stay finite.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from contact_viewer.segments.classes import AMBIENT, CLASSES
+
+Label = str | int | np.integer | None
+
+
+def _ratio(num: npt.NDArray[np.float64], den: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    out = np.zeros_like(num, dtype=np.float64)
+    np.divide(num, den, out=out, where=den > 0)
+    return out
+
+
+def _to_indices(labels: Sequence[Label] | npt.NDArray[Any], classes: Sequence[str],
+                what: str) -> npt.NDArray[np.int64]:
+    """Class names or indices to indices; None (unlabeled) becomes -1."""
+    lookup = {c: i for i, c in enumerate(classes)}
+    out = np.empty(len(labels), dtype=np.int64)
+    for k, label in enumerate(labels):
+        if label is None:
+            out[k] = -1
+        elif isinstance(label, str):
+            if label not in lookup:
+                raise ValueError(f"{what} label {label!r} is not one of {', '.join(classes)}")
+            out[k] = lookup[label]
+        else:
+            i = int(label)
+            if not 0 <= i < len(classes):
+                raise ValueError(f"{what} index {i} is outside 0..{len(classes) - 1}")
+            out[k] = i
+    return out
+
+
+def confusion_matrix(truth: Sequence[Label] | npt.NDArray[Any],
+                     predicted: Sequence[Label] | npt.NDArray[Any],
+                     classes: Sequence[str] = CLASSES) -> npt.NDArray[np.int64]:
+    """Counts, shape (C, C): ``[i, j]`` = windows of true class i predicted as j.
+
+    Windows whose truth is None are left out (unlabeled). Labels may be names or indices.
+    """
+    if len(truth) != len(predicted):
+        raise ValueError(f"{len(truth)} truths but {len(predicted)} predictions")
+    t = _to_indices(truth, classes, "true")
+    p = _to_indices(predicted, classes, "predicted")
+    keep = t >= 0
+    if np.any(p[keep] < 0):
+        raise ValueError("a labelled window has no prediction (None)")
+    c = len(classes)
+    return np.bincount(t[keep] * c + p[keep], minlength=c * c).reshape(c, c).astype(np.int64)
+
+
+@dataclass(frozen=True)
+class BinaryMetrics:
+    """Contact (positive: any class but ambient) versus no contact.
+
+    Attributes:
+        confusion: shape (2, 2), rows truth, columns prediction, order (contact, no contact).
+        precision, recall, f1: of the contact class (0 with a flag when undefined).
+        undefined: names of the quantities that had a zero denominator.
+    """
+
+    confusion: npt.NDArray[np.int64]
+    precision: float
+    recall: float
+    f1: float
+    undefined: tuple[str, ...]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"confusion": self.confusion.tolist(), "order": ["contact", "no_contact"],
+                "precision": self.precision, "recall": self.recall, "f1": self.f1,
+                "undefined": list(self.undefined)}
+
+
+@dataclass(frozen=True)
+class ClassificationMetrics:
+    """Everything computed from one confusion matrix.
+
+    Attributes:
+        classes: class order of every per-class array.
+        confusion: shape (C, C) counts, rows truth, columns prediction.
+        precision, recall, f1: shape (C,), 0 where undefined.
+        support: shape (C,), true windows per class.
+        precision_undefined: shape (C,) bool, the class was never predicted.
+        recall_undefined: shape (C,) bool, the class has no true window.
+        macro_f1: mean F1 over all ``classes`` (absent classes count 0, as the paper's
+            four-class figure does).
+        macro_f1_present: mean F1 over the classes that occur in truth or prediction (fairer
+            for one trial, which holds one contact class and ambient).
+        accuracy: fraction of labelled windows predicted right (0 with none).
+        binary: contact / no-contact metrics.
+        n: labelled windows counted.
+        n_unlabeled: windows left out because their truth was None.
+    """
+
+    classes: tuple[str, ...]
+    confusion: npt.NDArray[np.int64]
+    precision: npt.NDArray[np.float64]
+    recall: npt.NDArray[np.float64]
+    f1: npt.NDArray[np.float64]
+    support: npt.NDArray[np.int64]
+    precision_undefined: npt.NDArray[np.bool_]
+    recall_undefined: npt.NDArray[np.bool_]
+    macro_f1: float
+    macro_f1_present: float
+    accuracy: float
+    binary: BinaryMetrics
+    n: int
+    n_unlabeled: int = 0
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict (plain floats, ints and lists)."""
+        per_class = {
+            c: {"precision": float(self.precision[i]), "recall": float(self.recall[i]),
+                "f1": float(self.f1[i]), "support": int(self.support[i]),
+                "precision_undefined": bool(self.precision_undefined[i]),
+                "recall_undefined": bool(self.recall_undefined[i])}
+            for i, c in enumerate(self.classes)
+        }
+        return {"classes": list(self.classes), "confusion": self.confusion.tolist(),
+                "per_class": per_class, "macro_f1": self.macro_f1,
+                "macro_f1_present": self.macro_f1_present, "accuracy": self.accuracy,
+                "binary": self.binary.to_dict(), "n": self.n, "n_unlabeled": self.n_unlabeled}
+
+
+def metrics_from_confusion(confusion: npt.ArrayLike, classes: Sequence[str] = CLASSES, *,
+                           ambient: str = AMBIENT, n_unlabeled: int = 0) -> ClassificationMetrics:
+    """Metrics of a (C, C) confusion matrix (rows truth, columns prediction).
+
+    ``ambient`` names the no-contact class for the binary figures; when it is not among
+    ``classes`` every window counts as contact.
+    """
+    cm = np.asarray(confusion, dtype=np.int64)
+    c = len(classes)
+    if cm.shape != (c, c):
+        raise ValueError(f"confusion matrix has shape {cm.shape}, expected ({c}, {c})")
+    tp = np.diag(cm).astype(np.float64)
+    predicted = cm.sum(axis=0).astype(np.float64)
+    support = cm.sum(axis=1)
+    precision = _ratio(tp, predicted)
+    recall = _ratio(tp, support.astype(np.float64))
+    f1 = _ratio(2 * precision * recall, precision + recall)
+    present = (support > 0) | (predicted > 0)
+    n = int(cm.sum())
+
+    contact = np.array([cls != ambient for cls in classes])
+    b = np.array([[cm[np.ix_(contact, contact)].sum(), cm[np.ix_(contact, ~contact)].sum()],
+                  [cm[np.ix_(~contact, contact)].sum(), cm[np.ix_(~contact, ~contact)].sum()]],
+                 dtype=np.int64)
+    undefined = []
+    b_pred, b_true = b[0, 0] + b[1, 0], b[0, 0] + b[0, 1]
+    if b_pred == 0:
+        undefined.append("precision")
+    if b_true == 0:
+        undefined.append("recall")
+    bp = b[0, 0] / b_pred if b_pred else 0.0
+    br = b[0, 0] / b_true if b_true else 0.0
+    bf = 2 * bp * br / (bp + br) if bp + br > 0 else 0.0
+    if bp + br == 0 and undefined:
+        undefined.append("f1")
+
+    return ClassificationMetrics(
+        classes=tuple(classes),
+        confusion=cm,
+        precision=precision,
+        recall=recall,
+        f1=f1,
+        support=support,
+        precision_undefined=predicted == 0,
+        recall_undefined=support == 0,
+        macro_f1=float(f1.mean()) if c else 0.0,
+        macro_f1_present=float(f1[present].mean()) if present.any() else 0.0,
+        accuracy=float(tp.sum() / n) if n else 0.0,
+        binary=BinaryMetrics(b, float(bp), float(br), float(bf), tuple(undefined)),
+        n=n,
+        n_unlabeled=n_unlabeled,
+    )
+
+
+def classification_metrics(truth: Sequence[Label] | npt.NDArray[Any],
+                           predicted: Sequence[Label] | npt.NDArray[Any],
+                           classes: Sequence[str] = CLASSES, *,
+                           ambient: str = AMBIENT) -> ClassificationMetrics:
+    """Metrics of per-window truths and predictions (names or indices; None truth skipped)."""
+    cm = confusion_matrix(truth, predicted, classes)
+    n_unlabeled = sum(1 for t in truth if t is None)
+    return metrics_from_confusion(cm, classes, ambient=ambient, n_unlabeled=n_unlabeled)
+
+
+def per_trial_table(
+    trials: Mapping[str, tuple[Sequence[Label], Sequence[Label]]],
+    classes: Sequence[str] = CLASSES,
+    *,
+    ambient: str = AMBIENT,
+) -> list[dict[str, Any]]:
+    """One row per trial (bag) plus a final ``ALL`` row pooling every window.
+
+    Args:
+        trials: trial name -> (truths, predictions) of its windows.
+
+    Returns:
+        Rows with ``trial``, ``n``, ``n_unlabeled``, ``accuracy``, ``macro_f1``,
+        ``macro_f1_present``, ``binary_f1`` and ``truth_classes`` (classes present in truth).
+    """
+    rows: list[dict[str, Any]] = []
+    total = np.zeros((len(classes), len(classes)), dtype=np.int64)
+    total_unlabeled = 0
+
+    def row(name: str, m: ClassificationMetrics) -> dict[str, Any]:
+        return {"trial": name, "n": m.n, "n_unlabeled": m.n_unlabeled,
+                "accuracy": m.accuracy, "macro_f1": m.macro_f1,
+                "macro_f1_present": m.macro_f1_present, "binary_f1": m.binary.f1,
+                "truth_classes": [c for c, s in zip(m.classes, m.support, strict=True) if s]}
+
+    for name, (truth, predicted) in trials.items():
+        m = classification_metrics(truth, predicted, classes, ambient=ambient)
+        total += m.confusion
+        total_unlabeled += m.n_unlabeled
+        rows.append(row(name, m))
+    rows.append(row("ALL", metrics_from_confusion(total, classes, ambient=ambient,
+                                                  n_unlabeled=total_unlabeled)))
+    return rows

@@ -1,0 +1,401 @@
+"""Training either model kind on labelled windows of several bags.
+
+Validation is split by bag, never by window: 50 %-overlapping windows of one bag share half
+their audio, so a window-level split (the authors' scripts) leaks training audio into
+validation. Bags are grouped by their contact class and the split is drawn per group, so
+every class is validated when there are enough bags.
+
+Class balance: the loss is weighted by inverse class frequency of the training windows
+(ambient windows outnumber each contact class ~2:1 in the authors' data).
+
+For the fusion kind only the projections, fusion transformer and head train, on frozen
+embeddings computed once per bag (and cached on disk when cache keys are given).
+
+Everything is deterministic for a given ``seed`` (torch and numpy generators are seeded; the
+CPU kernels used are deterministic).
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+import numpy.typing as npt
+
+from contact_viewer.errors import ModelError
+from contact_viewer.model.base import Embeddings, FrameSource
+from contact_viewer.model.cache import ModelCache
+from contact_viewer.model.config import METRICS_FILE, WEIGHTS_FILE, ModelConfig, ModelKind
+from contact_viewer.model.metrics import ClassificationMetrics, classification_metrics
+from contact_viewer.segments.classes import AMBIENT
+from contact_viewer.segments.windows import Window
+
+
+class BagExamples(NamedTuple):
+    """The labelled windows of one bag (a plain tuple in this order works too).
+
+    Attributes:
+        bag_id: unique name of the bag (the split unit).
+        audio: mono samples, shape (n,).
+        sr: sample rate of ``audio`` and ``noise_ref``, Hz.
+        windows: windows with ``truth``; those with None or a class the model lacks are
+            skipped. Train on the windows you will evaluate on (``plan_windows(...,
+            rule="majority")``): a model that only saw windows wholly inside one interval
+            (``rule="inside"``) calls every window straddling an onset contact. On the
+            synthetic probe -> robot test this was macro F1 0.76 against 0.96-0.98.
+        frame_at: camera frame at a time in seconds, or None (no camera).
+        noise_ref: noise-only recording of the bag's embodiment, shape (m,), or None.
+    """
+
+    bag_id: str
+    audio: npt.NDArray[np.floating]
+    sr: float
+    windows: Sequence[Window]
+    frame_at: FrameSource | None = None
+    noise_ref: npt.NDArray[np.floating] | None = None
+
+
+@dataclass
+class TrainResult:
+    """What training produced.
+
+    Attributes:
+        out_dir: the saved model directory.
+        config: the saved config.
+        metrics: ``train`` and ``val`` :class:`ClassificationMetrics` (val absent without
+            validation bags), of the kept (best) epoch.
+        train_bags, val_bags: the split.
+        best_epoch: epoch whose weights were kept (1-based).
+        history: per epoch: train loss, val loss, val macro F1.
+    """
+
+    out_dir: Path
+    config: ModelConfig
+    metrics: dict[str, ClassificationMetrics]
+    train_bags: list[str]
+    val_bags: list[str]
+    best_epoch: int
+    history: list[dict[str, float]] = field(default_factory=list)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"metrics": {k: m.to_dict() for k, m in self.metrics.items()},
+                "train_bags": self.train_bags, "val_bags": self.val_bags,
+                "best_epoch": self.best_epoch, "history": self.history}
+
+
+def split_bags(bags: Sequence[BagExamples], val_fraction: float, seed: int,
+               ) -> tuple[list[str], list[str]]:
+    """Bag ids for training and validation, stratified by each bag's contact class.
+
+    A bag's group is its most frequent non-ambient truth (``ambient`` when it has none).
+    Each group gives ``round(val_fraction * size)`` bags to validation, at least one when
+    the group has two or more; at least one bag always stays in training.
+    """
+    if not 0 <= val_fraction < 1:
+        raise ModelError(f"val_fraction={val_fraction} must be in [0, 1)")
+    ids = [b.bag_id for b in bags]
+    if len(set(ids)) != len(ids):
+        raise ModelError("bag ids must be unique (the validation split is by bag)")
+    groups: dict[str, list[str]] = {}
+    for b in bags:
+        labels = [w.truth for w in b.windows if w.truth not in (None, AMBIENT)]
+        key = max(set(labels), key=labels.count) if labels else AMBIENT
+        groups.setdefault(str(key), []).append(b.bag_id)
+    rng = np.random.default_rng(seed)
+    val: list[str] = []
+    for key in sorted(groups):
+        members = sorted(groups[key])
+        rng.shuffle(members)
+        k = round(val_fraction * len(members))
+        if val_fraction > 0 and len(members) >= 2:
+            k = max(k, 1)
+        val += members[:min(k, len(members) - 1)]
+    if len(val) >= len(ids):
+        val = val[:-1]
+    train = [i for i in ids if i not in set(val)]
+    return train, sorted(val)
+
+
+def _labelled(windows: Sequence[Window], classes: Sequence[str]) -> tuple[list[int], list[int]]:
+    lookup = {c: i for i, c in enumerate(classes)}
+    keep, y = [], []
+    for k, w in enumerate(windows):
+        if w.truth is not None and w.truth in lookup:
+            keep.append(k)
+            y.append(lookup[w.truth])
+    return keep, y
+
+
+def train_model(
+    kind: ModelKind,
+    examples_by_bag: Sequence[BagExamples | tuple[Any, ...]],
+    *,
+    out_dir: Path | str,
+    val_fraction: float = 0.2,
+    seed: int = 0,
+    epochs: int = 200,
+    config: ModelConfig | None = None,
+    lr: float | None = None,
+    weight_decay: float = 0.02,
+    batch_size: int = 64,
+    patience: int = 30,
+    encoders: Mapping[str, Path | str] | None = None,
+    cache: ModelCache | None = None,
+    cache_keys: Mapping[str, Mapping[str, Any]] | None = None,
+    threads: int | None = None,
+) -> TrainResult:
+    """Train a model and save it (``config.json``, ``model.safetensors``, ``metrics.json``).
+
+    Args:
+        kind: ``features`` or ``fusion``.
+        examples_by_bag: one :class:`BagExamples` (or equal tuple) per bag.
+        out_dir: model directory to write (created; existing files replaced).
+        val_fraction: fraction of bags (per contact class) held out for validation.
+        seed: seed of the split, initialisation and batch order.
+        epochs: maximum epochs.
+        config: starting config (window length, feature / fusion settings, encoder paths);
+            default ``ModelConfig(kind=kind)``. Its ``kind`` must match.
+        lr: AdamW learning rate (default 3e-3 features, 1e-4 fusion).
+        weight_decay: AdamW weight decay.
+        batch_size: windows per step.
+        patience: stop after this many epochs without a better validation macro F1.
+        encoders: encoder name -> local path overriding the config (fusion). The saved
+            config records the paths used.
+        cache, cache_keys: on-disk cache and a key per bag id (``{"bag": fingerprint}``) for
+            the fusion embeddings; without keys they are computed once in memory.
+        threads: torch CPU threads while the head trains (restored afterwards). Default 1
+            for the features kind: its tiny MLP gains nothing from threads, and on a busy
+            2-core machine OpenMP spin-waiting made it 6x slower (7.6 s against 1.2 s).
+
+    Returns:
+        :class:`TrainResult` with train / val metrics of the kept epoch.
+
+    Raises:
+        ModelError: no labelled windows, bad split settings, a missing encoder, images
+            needed but absent.
+    """
+    import torch
+
+    bags = [b if isinstance(b, BagExamples) else BagExamples(*b) for b in examples_by_bag]
+    if not bags:
+        raise ModelError("no bags to train on")
+    cfg = copy.deepcopy(config) if config is not None else ModelConfig(kind=kind)
+    if cfg.kind != kind:
+        raise ModelError(f"config is of kind {cfg.kind!r}, asked to train {kind!r}")
+    if encoders:
+        for name, path in encoders.items():
+            setattr(cfg.encoders, name, str(path))
+    problems = cfg.validate()
+    if problems:
+        raise ModelError("invalid model config: " + "; ".join(problems))
+    for b in bags:
+        for w in b.windows:
+            if abs((w.end_s - w.start_s) - cfg.window_s) > 1e-6:
+                raise ModelError(f"bag {b.bag_id}: a {w.end_s - w.start_s:g} s window, the config "
+                                 f"says window_s={cfg.window_s:g}")
+
+    train_ids, val_ids = split_bags(bags, val_fraction, seed)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+
+    # -- the frozen stage, once per bag ---------------------------------------------------
+    embed = _embedder(cfg, cache, cache_keys)
+    per_bag: dict[str, tuple[Embeddings, npt.NDArray[np.int64]]] = {}
+    for b in bags:
+        keep, y = _labelled(b.windows, cfg.classes)
+        if not keep:
+            continue
+        wins = [b.windows[k] for k in keep]
+        per_bag[b.bag_id] = (embed(b, wins), np.asarray(y, dtype=np.int64))
+    train_ids = [i for i in train_ids if i in per_bag]
+    val_ids = [i for i in val_ids if i in per_bag]
+    if not train_ids:
+        raise ModelError("no labelled windows in the training bags")
+    if kind == "fusion":
+        # Sizes as the encoders produced them (read from their configs), so bags served
+        # from the cache never force the encoders to load.
+        first = per_bag[train_ids[0]][0]
+        cfg.fusion = replace(cfg.fusion, input_dims={n: int(v.shape[1]) for n, v in first.items()})
+
+    def stack(ids: list[str]) -> tuple[Embeddings, npt.NDArray[np.int64]]:
+        names = per_bag[ids[0]][0].keys()
+        return ({n: np.concatenate([per_bag[i][0][n] for i in ids]) for n in names},
+                np.concatenate([per_bag[i][1] for i in ids]))
+
+    x_train, y_train = stack(train_ids)
+    x_val, y_val = stack(val_ids) if val_ids else (None, None)
+
+    # -- the trainable head -----------------------------------------------------------------
+    n_threads = threads if threads is not None else (1 if kind == "features" else None)
+    previous_threads = torch.get_num_threads()
+    if n_threads is not None:
+        torch.set_num_threads(n_threads)
+    try:
+        net, extra, history, best_epoch, metrics = _fit(
+            kind, cfg, x_train, y_train, x_val, y_val, seed=seed, epochs=epochs, lr=lr,
+            weight_decay=weight_decay, batch_size=batch_size, patience=patience)
+    finally:
+        torch.set_num_threads(previous_threads)
+
+    # -- save ---------------------------------------------------------------------------------
+    from safetensors.numpy import save_file
+
+    tensors = {k: v.detach().cpu().numpy().astype(np.float32) for k, v in net.state_dict().items()}
+    tensors |= extra
+    cfg.save(out)
+    save_file(tensors, str(out / WEIGHTS_FILE), metadata={"kind": kind})
+    result = TrainResult(out, cfg, metrics, train_ids, val_ids, best_epoch, history)
+    (out / METRICS_FILE).write_text(json.dumps({**result.to_dict(), "seed": seed}, indent=2) + "\n")
+    return result
+
+
+def _fit(kind: ModelKind, cfg: ModelConfig, x_train: Embeddings, y_train: npt.NDArray[np.int64],
+         x_val: Embeddings | None, y_val: npt.NDArray[np.int64] | None, *, seed: int,
+         epochs: int, lr: float | None, weight_decay: float, batch_size: int, patience: int,
+         ) -> tuple[Any, dict[str, npt.NDArray[np.float32]], list[dict[str, float]], int,
+                    dict[str, ClassificationMetrics]]:
+    """Train the head; returns it (best epoch's weights), extra tensors, history, metrics."""
+    import torch
+
+    torch.manual_seed(seed)
+    gen = torch.Generator().manual_seed(seed)
+    n_classes = len(cfg.classes)
+    extra: dict[str, npt.NDArray[np.float32]] = {}
+    if kind == "features":
+        from contact_viewer.model.features_model import MIN_STD
+        from contact_viewer.model.heads import MLPHead
+
+        feats = x_train["features"]
+        mean = feats.mean(axis=0).astype(np.float32)
+        std = np.maximum(feats.std(axis=0), MIN_STD).astype(np.float32)
+        extra = {"feature_mean": mean, "feature_std": std}
+        net: torch.nn.Module = MLPHead(feats.shape[1], cfg.hidden, n_classes, cfg.dropout)
+
+        def to_inputs(x: Embeddings) -> dict[str, torch.Tensor]:
+            return {"features": torch.from_numpy((x["features"] - mean) / std)}
+
+        def forward(batch: dict[str, torch.Tensor]) -> torch.Tensor:
+            out: torch.Tensor = net(batch["features"])
+            return out
+        default_lr = 3e-3
+    else:
+        from contact_viewer.model.heads import FusionHead, token_groups
+
+        f = cfg.fusion
+        names = [n for n in ("ast", "clap", "vit") if n in f.input_dims]
+        net = FusionHead(f.input_dims, token_groups(names, f.tokens), n_classes,
+                         d_model=f.d_model, n_layers=f.n_layers, n_heads=f.n_heads,
+                         ff_dim=f.ff_dim, dropout=f.dropout)
+
+        def to_inputs(x: Embeddings) -> dict[str, torch.Tensor]:
+            return {n: torch.from_numpy(np.ascontiguousarray(x[n])) for n in names}
+
+        def forward(batch: dict[str, torch.Tensor]) -> torch.Tensor:
+            out: torch.Tensor = net(batch)
+            return out
+        default_lr = 1e-4
+
+    counts = np.bincount(y_train, minlength=n_classes).astype(np.float64)
+    weights = np.where(counts > 0, counts.sum() / (n_classes * np.maximum(counts, 1)), 0.0)
+    loss_fn = torch.nn.CrossEntropyLoss(weight=torch.tensor(weights, dtype=torch.float32))
+    opt = torch.optim.AdamW(net.parameters(), lr=lr or default_lr, weight_decay=weight_decay)
+    train_in = to_inputs(x_train)
+    train_y = torch.from_numpy(y_train)
+    val_in = to_inputs(x_val) if x_val is not None else None
+    val_y = torch.from_numpy(y_val) if y_val is not None else None
+    n = len(y_train)
+
+    def evaluate(inputs: dict[str, torch.Tensor], y: torch.Tensor
+                 ) -> tuple[float, npt.NDArray[np.int64]]:
+        net.eval()
+        with torch.inference_mode():
+            logits = forward(inputs)
+            loss = float(loss_fn(logits, y))
+        return loss, logits.argmax(dim=1).numpy()
+
+    history: list[dict[str, float]] = []
+    best: tuple[float, float] = (-math.inf, -math.inf)
+    best_state = copy.deepcopy(net.state_dict())
+    best_epoch, since_best = 0, 0
+    for epoch in range(1, epochs + 1):
+        net.train()
+        order = torch.randperm(n, generator=gen)
+        total = 0.0
+        for lo in range(0, n, batch_size):
+            idx = order[lo:lo + batch_size]
+            opt.zero_grad()
+            loss = loss_fn(forward({k: v[idx] for k, v in train_in.items()}), train_y[idx])
+            loss.backward()
+            opt.step()
+            total += loss.item() * len(idx)
+        entry = {"epoch": float(epoch), "train_loss": total / n}
+        if val_in is not None and val_y is not None:
+            val_loss, pred = evaluate(val_in, val_y)
+            f1 = classification_metrics(y_val, pred, cfg.classes).macro_f1  # type: ignore[arg-type]
+            entry |= {"val_loss": val_loss, "val_macro_f1": f1}
+            score = (f1, -val_loss)
+        else:
+            score = (0.0, -entry["train_loss"])
+        history.append(entry)
+        if score > best:
+            best, best_epoch, since_best = score, epoch, 0
+            best_state = copy.deepcopy(net.state_dict())
+        else:
+            since_best += 1
+            if since_best >= patience:
+                break
+    net.load_state_dict(best_state)
+
+    metrics = {"train": classification_metrics(y_train, evaluate(train_in, train_y)[1],
+                                               cfg.classes)}
+    if val_in is not None and val_y is not None:
+        metrics["val"] = classification_metrics(y_val, evaluate(val_in, val_y)[1], cfg.classes)  # type: ignore[arg-type]
+
+    return net, extra, history, best_epoch, metrics
+
+
+def _embedder(cfg: ModelConfig, cache: ModelCache | None,
+              cache_keys: Mapping[str, Mapping[str, Any]] | None
+              ) -> Callable[[BagExamples, list[Window]], Embeddings]:
+    """A function (bag, windows) -> embeddings of the config's kind."""
+    if cfg.kind == "features":
+        from contact_viewer.model.features import window_features
+
+        def embed_features(b: BagExamples, wins: list[Window]) -> Embeddings:
+            return {"features": window_features(b.audio, b.sr, wins, config=cfg,
+                                                noise_ref=b.noise_ref, frame_at=b.frame_at)}
+        return embed_features
+
+    from contact_viewer.model.fusion import FusionEncoders
+    from contact_viewer.model.predict import input_key
+
+    paths = {n: p.resolve() for n in ("ast", "clap", "vit")
+             if (p := cfg.resolve_encoder(n, None)) is not None}
+    # The saved config must name the encoders absolutely: relative references are read
+    # relative to the model directory.
+    for n, p in paths.items():
+        setattr(cfg.encoders, n, str(p))
+    enc = FusionEncoders(cfg, paths)
+
+    def embed_fusion(b: BagExamples, wins: list[Window]) -> Embeddings:
+        if enc.uses_images and b.frame_at is None:
+            raise ModelError(f"bag {b.bag_id} has no camera frames; this fusion model uses ViT")
+        key = None
+        if cache_keys is not None and b.bag_id in cache_keys:
+            key = {**input_key(cache_keys[b.bag_id], wins, b.sr, b.noise_ref,
+                               b.frame_at is not None), "embedder": enc.embedding_id}
+            store = cache or ModelCache()
+            hit = store.get("embeddings", key)
+            if hit is not None:
+                return {k: v.astype(np.float32) for k, v in hit.items()}
+        emb = enc.embed(b.audio, b.sr, wins, frame_at=b.frame_at, noise_ref=b.noise_ref)
+        if key is not None:
+            (cache or ModelCache()).put("embeddings", key, emb)
+        return emb
+    return embed_fusion

@@ -1,0 +1,101 @@
+"""Metrics against hand-computed confusion matrices, including empty classes."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from contact_viewer.model.metrics import (
+    classification_metrics,
+    confusion_matrix,
+    metrics_from_confusion,
+    per_trial_table,
+)
+
+CLASSES = ("leaf", "twig", "trunk", "ambient")
+
+
+def test_confusion_matrix_rows_are_truth() -> None:
+    truth = ["leaf", "leaf", "twig", "ambient", None, "ambient"]
+    pred = ["leaf", "twig", "twig", "leaf", "trunk", "ambient"]
+    cm = confusion_matrix(truth, pred, CLASSES)
+    expected = np.zeros((4, 4), dtype=np.int64)
+    expected[0, 0] = 1
+    expected[0, 1] = 1
+    expected[1, 1] = 1
+    expected[3, 0] = 1
+    expected[3, 3] = 1
+    np.testing.assert_array_equal(cm, expected)
+    # Indices work as well as names.
+    np.testing.assert_array_equal(confusion_matrix([0, 0, 1, 3, None, 3], [0, 1, 1, 0, 2, 3]),
+                                  expected)
+
+
+def test_hand_computed_metrics() -> None:
+    #           pred: leaf twig trunk ambient
+    cm = np.array([[8, 1, 0, 1],     # leaf    (10)
+                   [2, 5, 1, 2],     # twig    (10)
+                   [0, 0, 9, 1],     # trunk   (10)
+                   [1, 0, 0, 19]])   # ambient (20)
+    m = metrics_from_confusion(cm, CLASSES)
+    np.testing.assert_allclose(m.precision, [8 / 11, 5 / 6, 9 / 10, 19 / 23])
+    np.testing.assert_allclose(m.recall, [0.8, 0.5, 0.9, 0.95])
+    f1 = 2 * m.precision * m.recall / (m.precision + m.recall)
+    np.testing.assert_allclose(m.f1, f1)
+    assert m.macro_f1 == pytest.approx(f1.mean())
+    assert m.accuracy == pytest.approx(41 / 50)
+    # Binary: contact = leaf + twig + trunk. TP = 26 (contact rows/cols minus their 4 ambient
+    # predictions), FN = 4, FP = 1, TN = 19.
+    np.testing.assert_array_equal(m.binary.confusion, [[26, 4], [1, 19]])
+    assert m.binary.precision == pytest.approx(26 / 27)
+    assert m.binary.recall == pytest.approx(26 / 30)
+    assert m.binary.f1 == pytest.approx(2 * 26 / (2 * 26 + 4 + 1))
+    assert not m.precision_undefined.any() and not m.recall_undefined.any()
+
+
+def test_empty_classes_are_zero_with_flags_not_nan() -> None:
+    # One trial: twig and ambient only; trunk never appears, leaf predicted once wrongly.
+    truth = ["twig"] * 4 + ["ambient"] * 4
+    pred = ["twig", "twig", "twig", "leaf", "ambient", "ambient", "ambient", "twig"]
+    m = classification_metrics(truth, pred, CLASSES)
+    assert np.isfinite(m.f1).all() and np.isfinite(m.precision).all()
+    assert m.f1[0] == 0 and m.recall_undefined[0] and not m.precision_undefined[0]  # leaf
+    assert m.f1[2] == 0 and m.recall_undefined[2] and m.precision_undefined[2]      # trunk
+    f_twig = 2 * 0.75 * 0.75 / 1.5
+    f_amb = 2 * 1.0 * 0.75 / 1.75
+    assert m.macro_f1 == pytest.approx((f_twig + f_amb) / 4)
+    # Over the classes present (leaf was predicted, so it counts).
+    assert m.macro_f1_present == pytest.approx((0 + f_twig + f_amb) / 3)
+    json.dumps(m.to_dict())  # plain JSON, no NaN
+
+
+def test_no_windows_at_all() -> None:
+    m = classification_metrics([], [], CLASSES)
+    assert m.n == 0 and m.macro_f1 == 0 and m.accuracy == 0 and m.binary.f1 == 0
+    assert set(m.binary.undefined) == {"precision", "recall", "f1"}
+
+
+def test_unlabeled_windows_are_counted_separately() -> None:
+    m = classification_metrics([None, "leaf", None], ["twig", "leaf", "leaf"], CLASSES)
+    assert m.n == 1 and m.n_unlabeled == 2 and m.accuracy == 1
+
+
+def test_bad_labels() -> None:
+    with pytest.raises(ValueError, match="branch"):
+        classification_metrics(["branch"], ["leaf"], CLASSES)
+    with pytest.raises(ValueError, match="predictions"):
+        confusion_matrix(["leaf"], [], CLASSES)
+
+
+def test_per_trial_table_pools_into_all() -> None:
+    rows = per_trial_table({
+        "bag_a": (["leaf", "ambient"], ["leaf", "ambient"]),
+        "bag_b": (["trunk", "ambient", None], ["twig", "ambient", "leaf"]),
+    }, CLASSES)
+    assert [r["trial"] for r in rows] == ["bag_a", "bag_b", "ALL"]
+    assert rows[0]["accuracy"] == 1 and rows[0]["truth_classes"] == ["leaf", "ambient"]
+    assert rows[1]["n"] == 2 and rows[1]["n_unlabeled"] == 1
+    assert rows[2]["n"] == 4 and rows[2]["accuracy"] == pytest.approx(0.75)
+    assert rows[2]["binary_f1"] == pytest.approx(1.0)
