@@ -42,7 +42,7 @@ class FeaturesModel:
         self._model_id = model_id
         self.n_layers = len(config.hidden) + 1
         d = len(feature_names(config))
-        expected = {"feature_mean": (d,), "feature_std": (d,)}
+        expected: dict[str, tuple[int, ...]] = {"feature_mean": (d,), "feature_std": (d,)}
         sizes = [d, *config.hidden, len(config.classes)]
         for i in range(self.n_layers):
             expected[f"linears.{i}.weight"] = (sizes[i + 1], sizes[i])
