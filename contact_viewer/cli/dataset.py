@@ -1,0 +1,89 @@
+"""``contact-viewer dataset BAGS... --out DIR``: windows of labelled audio plus camera frames.
+
+See ``contact_viewer.labels.dataset`` for the layout, the naming and the split rule.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+from contact_viewer.cli import common
+
+NAMES = ("dataset",)
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser(
+        "dataset", help="cut labelled bags into a training set (WAV + JPEG + dataset.csv)",
+        description="For windows lying entirely inside labelled intervals (the label file's, "
+                    "else the automatic ones), write the audio as 16 kHz mono WAV (denoised "
+                    "once per bag when a noise reference is set), the camera frame nearest "
+                    "the window's centre as JPEG, and DIR/dataset.csv with columns "
+                    "audio_file,image_file,category,bag,embodiment,t_start_s,t_end_s,"
+                    "segment,source[,split]. Times are seconds from the bag's first message. "
+                    "Folders are searched for bags recursively.")
+    p.add_argument("bags", nargs="+", type=Path, metavar="BAG_OR_DIR")
+    p.add_argument("--out", "-o", type=Path, required=True, help="dataset folder")
+    p.add_argument("--window", type=float, default=0.8, metavar="S",
+                   help="window length, seconds (default 0.8)")
+    p.add_argument("--stride", type=float, default=0.4, metavar="S",
+                   help="hop between windows, seconds (default 0.4)")
+    p.add_argument("--split", type=float, metavar="FRACTION",
+                   help="put about this fraction of windows in validation (split column "
+                        "train/val), whole groups to one side")
+    p.add_argument("--seed", type=int, default=0, help="seed of the split (default 0)")
+    p.add_argument("--group", choices=["bag", "specimen"], default="bag",
+                   help="what stays on one side of the split: bag (default) or specimen "
+                        "(the bag name without a trailing _split_N or _N / .N index)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace a dataset already in --out (the files its manifest lists)")
+    common.add_read_options(p)
+    common.add_analysis_options(p)
+    common.add_debug(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from contact_viewer.labels.batch import find_bags
+    from contact_viewer.labels.dataset import BagWindows, DatasetSettings, build_dataset
+
+    settings = DatasetSettings(window_s=args.window, stride_s=args.stride, split=args.split,
+                               seed=args.seed, group=args.group)
+    config = common.load_app_config(args)
+    read = common.read_options(args, config)
+    bags, problems = find_bags(args.bags)
+    status = 0
+    for problem in problems:
+        common.error(str(problem))
+        status = max(status, problem.exit_code)
+
+    def on_bag(bag: Path, windows: BagWindows | None, error: str | None) -> None:
+        if windows is None:
+            common.error(error or f"{bag}: failed")
+            return
+        for w in windows.warnings:
+            common.warn(w)
+        counts = Counter(r.category for r in windows.rows)
+        what = ", ".join(f"{n} {c}" for c, n in sorted(counts.items())) or "no windows"
+        print(f"{bag}: {what} (intervals from "
+              f"{windows.label_file or 'the automatic segmentation'})", file=sys.stderr)
+
+    result = build_dataset(bags, args.out,
+                           lambda bag: common.analysis_settings(args, config, bag), read,
+                           settings, labels_dir=args.labels_dir, overwrite=args.overwrite,
+                           on_bag=on_bag)
+    counts = Counter(r.category for r in result.rows)
+    line = f"{result.manifest}: {len(result.rows)} windows from {len(result.bags)} bags"
+    if counts:
+        line += " (" + ", ".join(f"{c} {n}" for c, n in sorted(counts.items())) + ")"
+    if settings.split is not None:
+        splits = Counter(r.split for r in result.rows)
+        line += f"; train {splits.get('train', 0)}, val {splits.get('val', 0)}"
+    print(line)
+    for _bag, _message, code in result.errors:
+        status = max(status, code)
+    return status

@@ -1,0 +1,392 @@
+"""Segmenting many bags into their label files, with force as a second opinion.
+
+:func:`segment_one` is the whole job for one bag: read it (audio and force only, no camera
+frames), segment the audio, compare with the force sensor, and bring the bag's label file
+up to date without ever losing a person's corrections. It returns a picklable
+:class:`BagResult`, so ``contact-viewer segment --jobs N`` can run it in worker processes.
+:func:`force_check` is the force part on its own, for the viewer.
+
+What happens to the label file (``BagResult.status``):
+
+==========  ===========================================================================
+new         there was none; one is written with the automatic intervals
+unchanged   it holds exactly what this run would write (intervals, class, preset,
+            parameters, algorithm version); it is not touched
+updated     it held only automatic intervals and something changed: rewritten, the old
+            version kept as ``.bak``; also used when ``overwrite`` replaced manual edits
+kept        it has manual edits (an interval with ``source="manual"`` or a non-empty
+            history); not touched unless ``overwrite``, and its intervals are reported
+error       the bag or its label file could not be used (a corrupt, foreign or newer
+            label file is reported and left as it is)
+==========  ===========================================================================
+
+With ``write=False`` the status says what *would* happen and nothing is written.
+
+Times are seconds from the bag's first message, the time base of the label file's intervals
+as the viewer and ``labels_from_analysis`` use them.
+"""
+
+from __future__ import annotations
+
+import os
+import traceback
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from contact_viewer.analysis import AnalysisSettings, analyze
+from contact_viewer.config import ReadOptions
+from contact_viewer.errors import BagError, ContactViewerError
+from contact_viewer.labels.schema import LabelFile, utc_now
+from contact_viewer.segments.force import (
+    Disagreement,
+    disagreement,
+    force_contact,
+    force_magnitude,
+    force_threshold,
+)
+from contact_viewer.segments.intervals import Interval
+from contact_viewer.segments.segment import Segment
+from contact_viewer.streams.types import BagData
+
+Status = Literal["new", "unchanged", "updated", "kept", "error"]
+
+#: Every status, in the order a summary lists them.
+STATUSES: tuple[Status, ...] = ("new", "unchanged", "updated", "kept", "error")
+
+#: Disagreements shorter than this (seconds) are edge jitter between two sensors, ignored.
+DEFAULT_MIN_DISAGREEMENT_S = 0.2
+
+_ROS2_STORAGE = {".mcap", ".db3"}
+
+
+# -- finding bags -----------------------------------------------------------------------------
+
+def is_ros2_folder(path: Path) -> bool:
+    """Whether ``path`` is a ROS 2 bag folder (it holds a ``metadata.yaml``)."""
+    return path.is_dir() and (path / "metadata.yaml").is_file()
+
+
+def find_bags(paths: Iterable[Path]) -> tuple[list[Path], list[ContactViewerError]]:
+    """The bags named by ``paths``: bags themselves, or folders searched recursively.
+
+    A folder is searched for ROS 1 ``.bag`` files, ``.mcap`` / ``.db3`` files and ROS 2 bag
+    folders (with a ``metadata.yaml``; not searched further, their storage files belong to
+    them). Hidden files and folders (``.name``) are skipped. A named path that is a file or
+    a ROS 2 folder is taken as it is (reading it reports what is wrong with it).
+
+    Returns:
+        The bags, each once, folders' finds sorted by path; and a BagError for every named
+        folder that holds no bag (the other paths still count).
+    """
+    found: list[Path] = []
+    problems: list[ContactViewerError] = []
+    for path in paths:
+        path = Path(path)
+        if not path.is_dir() or is_ros2_folder(path):
+            found.append(path)
+            continue
+        inside = _search(path)
+        if not inside:
+            problems.append(BagError("no bags found in this folder (looked for .bag, .mcap, "
+                                     ".db3 and ROS 2 bag folders)", path=path))
+        found += inside
+    seen: set[Path] = set()
+    unique: list[Path] = []
+    for bag in found:
+        key = bag.resolve() if bag.exists() else bag
+        if key not in seen:
+            seen.add(key)
+            unique.append(bag)
+    return unique, problems
+
+
+def _search(folder: Path) -> list[Path]:
+    bags: list[Path] = []
+    for root, dirs, files in os.walk(folder):
+        here = Path(root)
+        keep = []
+        for name in sorted(dirs):
+            if name.startswith("."):
+                continue
+            if is_ros2_folder(here / name):
+                bags.append(here / name)
+            else:
+                keep.append(name)
+        dirs[:] = keep
+        for name in sorted(files):
+            if name.startswith("."):
+                continue
+            suffix = Path(name).suffix.lower()
+            if suffix == ".bag" or suffix in _ROS2_STORAGE:
+                bags.append(here / name)
+    return sorted(bags, key=lambda p: str(p))
+
+
+# -- force as a second opinion ----------------------------------------------------------------
+
+@dataclass(frozen=True)
+class ForceSettings:
+    """How force contact is found and compared with audio contact.
+
+    Attributes:
+        threshold_n: contact when the bias-free force magnitude exceeds this, N; None
+            chooses it from the data (median + 5 MAD, at least 0.2 N).
+        min_disagreement_s: disagreements shorter than this, seconds, are ignored.
+    """
+
+    threshold_n: float | None = None
+    min_disagreement_s: float = DEFAULT_MIN_DISAGREEMENT_S
+
+
+@dataclass(frozen=True)
+class ForceCheck:
+    """Force contact of one bag and where it disagrees with the audio intervals.
+
+    Attributes:
+        threshold_n: the threshold used, N (given or automatic).
+        intervals: force contact, ``(start_s, end_s)`` seconds from the bag's first message.
+        disagreement: the comparison with the audio contact intervals.
+        topic: the force-torque topic.
+    """
+
+    threshold_n: float
+    intervals: tuple[Interval, ...]
+    disagreement: Disagreement
+    topic: str = ""
+
+    @property
+    def disagreement_s(self) -> float:
+        """Seconds where exactly one of audio and force says contact."""
+        return self.disagreement.seconds
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``"force"`` object of ``contact-viewer segment --json``."""
+        return {
+            "threshold_n": round(self.threshold_n, 6),
+            "intervals": [[round(s, 6), round(e, 6)] for s, e in self.intervals],
+            "disagreement_s": round(self.disagreement.seconds, 6),
+            "disagreements": [{"start_s": round(s, 6), "end_s": round(e, 6), "kind": kind}
+                              for s, e, kind in self.disagreement.intervals],
+        }
+
+
+def force_check(data: BagData, segments: Sequence[Segment],
+                settings: ForceSettings | None = None) -> ForceCheck | None:
+    """Force contact of ``data`` compared with the audio contact ``segments``.
+
+    Args:
+        data: the bag's streams (its ``wrench`` is used; frames are not needed).
+        segments: audio intervals, seconds from the bag's first message.
+        settings: threshold and minimum disagreement.
+
+    Returns:
+        None when the bag has no force-torque samples. The comparison covers the time where
+        both audio and force have data (all of the force when the bag has no audio).
+    """
+    settings = settings or ForceSettings()
+    wrench = data.wrench
+    if wrench is None or wrench.t_ns.size == 0:
+        return None
+    t_s = data.to_seconds(wrench.t_ns)
+    force_n = wrench.values[:, :3]
+    threshold = settings.threshold_n
+    if threshold is None:
+        threshold = force_threshold(force_magnitude(force_n))
+    intervals = force_contact(t_s, force_n, threshold_n=threshold)
+    lo, hi = float(t_s[0]), float(t_s[-1])
+    if data.audio is not None and data.audio.n_samples:
+        lo = max(lo, data.audio_offset_s)
+        hi = min(hi, data.audio_offset_s + data.audio.duration_s)
+    hi = max(hi, lo)
+    dis = disagreement(segments, intervals, span=(lo, hi),
+                       min_duration_s=settings.min_disagreement_s)
+    return ForceCheck(float(threshold), intervals, dis, wrench.topic)
+
+
+# -- one bag ----------------------------------------------------------------------------------
+
+@dataclass
+class BagResult:
+    """What :func:`segment_one` did to one bag (picklable, for worker processes).
+
+    Attributes:
+        bag: the bag.
+        status: see the module docstring.
+        label_file: the bag's label file (existing or where it went / would go), or None
+            when the bag failed before it was known.
+        document: the bag's ``contact-viewer segment --json`` object (None on error).
+        segments: the intervals reported: the label file's when it is kept, else the
+            automatic ones; seconds from the bag's first message.
+        force: the force comparison, or None without force data.
+        warnings: what reading and analysis noticed.
+        error: the one-line error message when ``status == "error"``.
+        exit_code: the error's exit status (0 unless ``status == "error"``).
+        traceback: the formatted traceback of an error (shown with ``--debug``).
+    """
+
+    bag: Path
+    status: Status
+    label_file: Path | None = None
+    document: dict[str, Any] | None = None
+    segments: tuple[Segment, ...] = ()
+    force: ForceCheck | None = None
+    warnings: list[str] = field(default_factory=list)
+    error: str | None = None
+    exit_code: int = 0
+    traceback: str | None = None
+
+    @property
+    def n_intervals(self) -> int:
+        return len(self.segments)
+
+    @property
+    def contact_s(self) -> float:
+        """Total contact time of the reported intervals, seconds."""
+        return float(sum(s.duration_s for s in self.segments if s.contact))
+
+    @property
+    def disagreement_s(self) -> float | None:
+        """Seconds of force-vs-audio disagreement, None without force data."""
+        return None if self.force is None else self.force.disagreement_s
+
+
+def has_manual_edits(doc: LabelFile) -> bool:
+    """Whether a person touched ``doc``: a manual interval or any history entry."""
+    return bool(doc.history) or any(s.source == "manual" for s in doc.segments)
+
+
+def _same_content(a: LabelFile, b: LabelFile) -> bool:
+    return (a.segments == b.segments and a.label == b.label and a.preset == b.preset
+            and dict(a.params) == dict(b.params) and a.algorithm_version == b.algorithm_version)
+
+
+def error_result(bag: Path, err: BaseException, *, label_file: Path | None = None) -> BagResult:
+    """A ``status="error"`` result for ``err`` (a ContactViewerError or an unexpected one)."""
+    if isinstance(err, ContactViewerError):
+        message = str(err) if err.path is not None else f"{bag}: {err}"
+        code = err.exit_code
+    else:
+        message = f"{bag}: internal error: {type(err).__name__}: {err}"
+        code = 1
+    tb = "".join(traceback.format_exception(type(err), err, err.__traceback__))
+    return BagResult(bag=bag, status="error", label_file=label_file, error=message,
+                     exit_code=code, traceback=tb)
+
+
+def segment_one(
+    bag: Path,
+    settings: AnalysisSettings,
+    read: ReadOptions | None = None,
+    *,
+    labels_dir: Path | None = None,
+    overwrite: bool = False,
+    force: ForceSettings | None = None,
+    write: bool = True,
+) -> BagResult:
+    """Segment one bag and bring its label file up to date.
+
+    Args:
+        bag: ROS 1 .bag, ROS 2 bag folder, .mcap or .db3.
+        settings: segmentation parameters, class override and noise reference.
+        read: topics, fallback audio format and clock.
+        labels_dir: folder of label files (see ``bag_labels.find_label_file``).
+        overwrite: replace a label file even when it holds manual edits (``--force``);
+            the previous version is kept as ``.bak``.
+        force: force-sensor settings; None uses the defaults (automatic threshold).
+        write: False computes everything and writes nothing (``--no-write``).
+
+    Returns:
+        A BagResult; failures are returned as ``status="error"`` (never raised), so one bad
+        bag does not stop a batch. KeyboardInterrupt is not caught.
+    """
+    from contact_viewer.bag.fingerprint import fingerprint
+    from contact_viewer.labels.bag_labels import find_label_file, labels_from_analysis
+    from contact_viewer.labels.store import load_labels, save_labels
+    from contact_viewer.streams.read import read_bag
+
+    bag = Path(bag)
+    path: Path | None = None
+    try:
+        path = find_label_file(bag, labels_dir)
+        data = read_bag(bag, read)  # no frame_sink: frames are skipped, not decoded
+        fp = fingerprint(bag)
+        # A corrupt, foreign or newer file raises here and is left as it is.
+        existing = load_labels(path, expected_fingerprint=fp.to_dict())
+        analysis = analyze(data, settings)
+        fresh = labels_from_analysis(bag, fp, analysis, settings)
+        reported = fresh
+        if existing is None:
+            status: Status = "new"
+            to_write: LabelFile | None = fresh
+        elif has_manual_edits(existing) and not overwrite:
+            status, to_write, reported = "kept", None, existing
+        elif _same_content(existing, fresh) and not has_manual_edits(existing):
+            status, to_write, reported = "unchanged", None, existing
+        else:
+            status = "updated"
+            to_write = fresh.replace(created_by=existing.created_by,
+                                     created_at=existing.created_at, updated_at=utc_now())
+        if write and to_write is not None:
+            save_labels(path, to_write)
+        segments = reported.segments
+        check = force_check(data, segments, force)
+        warnings = data.warnings + analysis.warnings
+        seg = analysis.segmentation
+        document: dict[str, Any] = {
+            "bag": str(bag),
+            "label": reported.label,
+            "preset": reported.preset,
+            "params": dict(reported.params),
+            "thresholds": None if seg is None else {
+                "f_noise": seg.f_noise, "f_signal": seg.f_signal, "t_contact": seg.t_contact,
+                "t_non_contact": seg.t_non_contact, "contrast_ok": seg.contrast_ok},
+            "segments": [{k: v for k, v in s.to_dict().items() if k != "source"}
+                         for s in segments],
+            "warnings": warnings,
+            "label_file": str(path),
+            "status": status,
+            "intervals_from": "label_file" if status == "kept" else "analysis",
+            "force": None if check is None else check.to_dict(),
+        }
+        return BagResult(bag=bag, status=status, label_file=path, document=document,
+                         segments=segments, force=check, warnings=warnings)
+    except ContactViewerError as err:
+        return error_result(bag, err, label_file=path)
+
+
+@dataclass(frozen=True)
+class SegmentJob:
+    """The arguments of one :func:`segment_one` call, sent to a worker process."""
+
+    bag: Path
+    settings: AnalysisSettings
+    read: ReadOptions | None = None
+    labels_dir: Path | None = None
+    overwrite: bool = False
+    force: ForceSettings | None = None
+    write: bool = True
+
+
+def run_job(job: SegmentJob) -> BagResult:
+    """Run one job (the worker processes' entry point; any failure becomes a result)."""
+    try:
+        return segment_one(job.bag, job.settings, job.read, labels_dir=job.labels_dir,
+                           overwrite=job.overwrite, force=job.force, write=job.write)
+    except Exception as err:  # a bug must not take the whole batch down with it
+        return error_result(job.bag, err)
+
+
+def ignore_sigint() -> None:
+    """Worker initializer: Ctrl-C is the parent's to handle (it stops the workers)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def total_contact_s(results: Iterable[BagResult]) -> float:
+    """Contact seconds summed over results."""
+    return float(np.sum([r.contact_s for r in results], dtype=np.float64))

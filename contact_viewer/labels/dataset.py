@@ -1,0 +1,547 @@
+"""Training data from labelled bags: fixed windows of audio with the matching camera frame.
+
+For every bag, fixed windows (``window_s`` long, every ``stride_s``) lying entirely inside
+one labelled interval are cut (``segments.windows.plan_windows`` with ``rule="inside"``): the
+label file's intervals when the bag has one, else the automatic ones. Each window gives
+
+* ``audio/NAME_segment_I_window_K_{contact|ambient}.wav``: the window's audio, mono,
+  resampled to 16 kHz (soxr), 16-bit PCM. When a noise reference is configured the whole
+  recording is denoised once, before any window is cut (never twice, never when off);
+* ``images/<same name>.jpg``: the primary camera's frame nearest the window's centre on
+  the bag's clock (a compressed JPEG frame is copied byte for byte, raw frames are encoded
+  at ``jpeg_quality``). No frame within ``max_image_gap_s`` of the centre (or no camera):
+  the image column is left empty and a warning says so;
+* a row of ``dataset.csv``: ``audio_file,image_file,category`` first (the authors' layout)
+  then ``bag,embodiment,t_start_s,t_end_s,segment,source`` (and ``split`` when asked for).
+
+``NAME`` is the bag's name without its suffix, plus ``-`` and 8 hex digits of its
+fingerprint when two bags share a name. ``I`` indexes the bag's intervals, ``K`` the
+window's place on the stride grid (``t = K * stride_s`` from the first audio sample).
+``t_start_s`` / ``t_end_s`` are seconds from the bag's first message (the label file's time
+base), ``segment`` is ``I`` and ``source`` the interval's ``auto`` / ``manual``.
+
+Frames are read in two passes so that no more than one frame is ever held: the first pass
+reads audio, force and frame *times* only; the nearest frame of each window is found from
+those times; the second pass streams frames through a sink that encodes and writes only
+the wanted ones.
+
+Everything is deterministic: the same bags and settings give a byte-identical manifest
+(and identical WAVs), whatever the order the bags were named in.
+
+Split (``split`` = fraction for validation): whole groups go to one side, so overlapping
+windows of one recording never end up on both sides. A group is a bag (``group="bag"``)
+or a specimen (``group="specimen"``, :func:`specimen_of`). Groups are shuffled with
+``seed`` and moved to validation in that order while that brings the validation share of
+windows closer to ``split``; with two or more groups each side gets at least one.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import io
+import math
+import os
+import re
+import tempfile
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+import numpy.typing as npt
+
+from contact_viewer.analysis import AnalysisSettings, analyze
+from contact_viewer.config import ReadOptions
+from contact_viewer.errors import ContactViewerError, ParameterError
+from contact_viewer.segments.classes import AMBIENT
+from contact_viewer.segments.segment import Segment
+from contact_viewer.streams.types import ImageFrame
+
+#: File name of the manifest inside the output folder.
+MANIFEST = "dataset.csv"
+
+#: Manifest columns, in order (``split`` is appended when a split is made).
+COLUMNS: tuple[str, ...] = ("audio_file", "image_file", "category", "bag", "embodiment",
+                            "t_start_s", "t_end_s", "segment", "source")
+
+Group = Literal["bag", "specimen"]
+
+_SPLIT_SUFFIX = re.compile(r"[_\-.](?:split|part|chunk)[_\-.]?\d+$", re.IGNORECASE)
+_INDEX_SUFFIX = re.compile(r"[_\-.]\d+$")
+_BAG_SUFFIXES = (".bag", ".mcap", ".db3")
+
+
+@dataclass(frozen=True)
+class DatasetSettings:
+    """How windows are cut and split.
+
+    Attributes:
+        window_s: window length, seconds (> 0; the paper's 0.8).
+        stride_s: hop between window starts, seconds (> 0).
+        sample_rate: Hz of the written WAVs (the model's 16 kHz).
+        split: fraction of windows wanted in validation, in (0, 1); None = no split.
+        seed: seed of the split's shuffle.
+        group: what is kept on one side of the split: ``bag`` or ``specimen``.
+        jpeg_quality: JPEG quality for raw camera frames (1-95).
+        max_image_gap_s: no image when the nearest frame is farther than this from the
+            window's centre, seconds.
+    """
+
+    window_s: float = 0.8
+    stride_s: float = 0.4
+    sample_rate: int = 16000
+    split: float | None = None
+    seed: int = 0
+    group: Group = "bag"
+    jpeg_quality: int = 90
+    max_image_gap_s: float = 0.5
+
+    def __post_init__(self) -> None:
+        problems = []
+        if not (math.isfinite(self.window_s) and self.window_s > 0):
+            problems.append(f"window_s={self.window_s!r} must be > 0 seconds")
+        if not (math.isfinite(self.stride_s) and self.stride_s > 0):
+            problems.append(f"stride_s={self.stride_s!r} must be > 0 seconds")
+        if self.sample_rate <= 0:
+            problems.append(f"sample_rate={self.sample_rate!r} must be > 0 Hz")
+        if self.split is not None and not 0 < self.split < 1:
+            problems.append(f"split={self.split!r} must be a fraction in (0, 1)")
+        if self.group not in ("bag", "specimen"):
+            problems.append(f"group={self.group!r} must be bag or specimen")
+        if not 1 <= self.jpeg_quality <= 95:
+            problems.append(f"jpeg_quality={self.jpeg_quality!r} must be in [1, 95]")
+        if not self.max_image_gap_s >= 0:
+            problems.append(f"max_image_gap_s={self.max_image_gap_s!r} must be >= 0 seconds")
+        if problems:
+            raise ParameterError("; ".join(problems))
+
+
+@dataclass(frozen=True)
+class DatasetRow:
+    """One window: a manifest row.
+
+    Attributes:
+        audio_file: WAV path relative to the output folder (``audio/...wav``).
+        image_file: JPEG path relative to the output folder, or ``""`` without a frame.
+        category: the window's class (the interval's label).
+        bag: the bag's file or folder name.
+        embodiment: ``probe`` or ``robot``.
+        t_start_s, t_end_s: the window, seconds from the bag's first message.
+        segment: index of the interval it lies in (in the bag's label file or analysis).
+        source: that interval's ``auto`` or ``manual``.
+        group: the split group (bag name or specimen); not a column.
+        split: ``train`` or ``val`` once split, else None.
+        frame_ns: bag time of the chosen frame (ns), or None; not a column.
+    """
+
+    audio_file: str
+    image_file: str
+    category: str
+    bag: str
+    embodiment: str
+    t_start_s: float
+    t_end_s: float
+    segment: int
+    source: str
+    group: str = ""
+    split: str | None = None
+    frame_ns: int | None = None
+
+    def cells(self, with_split: bool) -> list[str]:
+        """The manifest cells, times with 6 decimals."""
+        out = [self.audio_file, self.image_file, self.category, self.bag, self.embodiment,
+               f"{self.t_start_s:.6f}", f"{self.t_end_s:.6f}", str(self.segment), self.source]
+        return [*out, self.split or ""] if with_split else out
+
+
+@dataclass
+class BagWindows:
+    """What :func:`export_bag` wrote for one bag.
+
+    Attributes:
+        bag: the bag.
+        rows: its windows, by start time.
+        intervals_from: ``label_file`` or ``analysis``.
+        label_file: the label file used, or None.
+        warnings: what reading, analysis and export noticed.
+    """
+
+    bag: Path
+    rows: list[DatasetRow]
+    intervals_from: str
+    label_file: Path | None
+    warnings: list[str] = field(default_factory=list)
+
+
+@dataclass
+class DatasetResult:
+    """What :func:`build_dataset` did.
+
+    Attributes:
+        manifest: the written ``dataset.csv`` (None when nothing could be written).
+        rows: every row, in manifest order.
+        bags: the per-bag results of the bags that worked.
+        errors: one-line messages and exit statuses of the bags that failed.
+    """
+
+    manifest: Path | None
+    rows: list[DatasetRow]
+    bags: list[BagWindows]
+    errors: list[tuple[Path, str, int]] = field(default_factory=list)
+
+
+def specimen_of(bag: Path | str) -> str:
+    """The specimen a bag records, from its file name, for ``group="specimen"``.
+
+    Rule: the name without its ``.bag`` / ``.mcap`` / ``.db3`` suffix, then without one
+    trailing suffix: a split suffix (``_split_3``, ``-part2``, ``_chunk_1``) if there is
+    one, else an index suffix of a separator and digits (``_2``, ``-04``, ``.4``). Digits
+    glued to a word are part of the name, they number specimens::
+
+        umass_tree1_robot_leaf2_split_3.bag -> umass_tree1_robot_leaf2
+        umass_tree1_robot_leaf2.bag         -> umass_tree1_robot_leaf2
+        letwig1.4.bag                       -> letwig1
+        orchard_trunk3_02.bag               -> orchard_trunk3
+    """
+    name = Path(bag).name
+    for suffix in _BAG_SUFFIXES:
+        if name.lower().endswith(suffix):
+            name = name[: -len(suffix)]
+            break
+    stripped = _SPLIT_SUFFIX.sub("", name)
+    if stripped == name:
+        stripped = _INDEX_SUFFIX.sub("", name)
+    return stripped or name
+
+
+def nearest_indices(times_ns: npt.NDArray[np.int64], targets_ns: npt.ArrayLike
+                    ) -> npt.NDArray[np.int64]:
+    """Index of the element of sorted ``times_ns`` nearest each target (ties: the earlier).
+
+    ``times_ns`` must be non-empty and sorted; integer nanoseconds avoid float ties.
+    """
+    times = np.asarray(times_ns, dtype=np.int64)
+    targets = np.asarray(targets_ns, dtype=np.int64)
+    right = np.clip(np.searchsorted(times, targets, side="left"), 0, times.size - 1)
+    left = np.clip(right - 1, 0, times.size - 1)
+    use_left = np.abs(targets - times[left]) <= np.abs(times[right] - targets)
+    return np.where(use_left, left, right).astype(np.int64)
+
+
+def _bag_stem(bag: Path) -> str:
+    from contact_viewer.labels.store import LABEL_SUFFIX, label_name
+
+    return label_name(bag).removesuffix(LABEL_SUFFIX)
+
+
+def resample(y: npt.NDArray[np.floating], sr_in: int, sr_out: int) -> npt.NDArray[np.float32]:
+    """Mono ``y`` from ``sr_in`` to ``sr_out`` Hz (soxr, high quality)."""
+    if sr_in == sr_out:
+        return np.asarray(y, dtype=np.float32)
+    import soxr
+
+    return np.asarray(soxr.resample(np.asarray(y, np.float32), sr_in, sr_out), np.float32)
+
+
+def frame_to_jpeg(frame: ImageFrame, quality: int = 90) -> bytes:
+    """A camera frame as JPEG bytes (a JPEG frame is returned as it is, not re-encoded)."""
+    from PIL import Image
+
+    if frame.encoded is not None and frame.media_type == "image/jpeg":
+        return bytes(frame.encoded)
+    image: Image.Image
+    if frame.encoded is not None:
+        image = Image.open(io.BytesIO(frame.encoded))
+        image.load()
+    elif frame.pixels is not None:
+        pixels = np.asarray(frame.pixels)
+        if frame.color_model == "depth" or pixels.dtype == np.uint16:
+            pixels = (pixels >> 8).astype(np.uint8)
+        image = Image.fromarray(np.ascontiguousarray(pixels))
+    else:
+        raise ParameterError(f"frame at {frame.t_ns} ns on {frame.topic} holds no picture")
+    if image.mode not in ("RGB", "L"):
+        image = image.convert("RGB")
+    buf = io.BytesIO()
+    image.save(buf, format="JPEG", quality=quality)
+    return buf.getvalue()
+
+
+def export_bag(
+    bag: Path,
+    out_dir: Path,
+    analysis_settings: AnalysisSettings,
+    read: ReadOptions | None = None,
+    settings: DatasetSettings | None = None,
+    *,
+    labels_dir: Path | None = None,
+    name: str | None = None,
+) -> BagWindows:
+    """Cut one bag's windows into ``out_dir/audio`` and ``out_dir/images``.
+
+    Args:
+        bag: the bag.
+        out_dir: the dataset folder.
+        analysis_settings: segmentation (used when there is no label file), class and
+            noise reference (denoising on when set).
+        read: topics, fallback audio format and clock.
+        settings: window, stride, sample rate, JPEG quality.
+        labels_dir: folder of label files.
+        name: base of the file names (default: the bag's name without suffix).
+
+    Returns:
+        The bag's rows (``split`` unset, ``group`` the bag's name).
+
+    Raises:
+        ContactViewerError: the bag cannot be read, or its label file is corrupt, foreign or
+            newer (a dataset is never built from the automatic intervals behind the back of
+            a label file that cannot be read).
+    """
+    import soundfile
+
+    from contact_viewer.bag.fingerprint import fingerprint
+    from contact_viewer.labels.bag_labels import read_bag_labels
+    from contact_viewer.segments.windows import plan_windows
+    from contact_viewer.streams.read import read_bag
+
+    settings = settings or DatasetSettings()
+    bag = Path(bag)
+    name = name or _bag_stem(bag)
+    data = read_bag(bag, read)  # pass 1: no frames, only their times
+    label_file, doc = read_bag_labels(bag, fingerprint(bag), labels_dir)
+    analysis = analyze(data, analysis_settings)  # denoises once when a reference is set
+    warnings = data.warnings + analysis.warnings
+    segments: tuple[Segment, ...] = doc.segments if doc is not None else analysis.segments
+    result = BagWindows(bag, [], "label_file" if doc is not None else "analysis",
+                        label_file if doc is not None else None, warnings)
+    if data.audio is None or data.audio.n_samples == 0:
+        warnings.append(f"{bag}: no audio, no windows")
+        return result
+
+    sr = settings.sample_rate
+    audio = resample(analysis.analysed, data.audio.sample_rate, sr)
+    offset_s = data.audio_offset_s
+    windows = plan_windows(audio.size / sr, [s.shifted(-offset_s) for s in segments],
+                           window_s=settings.window_s, stride_s=settings.stride_s,
+                           rule="inside")
+    skipped = {s.label for s in segments} - {segments[w.segment].label for w in windows
+                                             if w.segment is not None}
+    if "unknown" in skipped:
+        warnings.append(f"{bag}: intervals labelled 'unknown' give no windows (name the class "
+                        "with --label)")
+
+    # Nearest frame of every window from the frame times alone.
+    t0_ns = data.audio.t0_ns
+    centres_ns = np.array([t0_ns + round(w.center_s * 1e9) for w in windows], np.int64)
+    frame_of: list[int | None] = [None] * len(windows)
+    if data.image_times_ns.size and windows:
+        idx = nearest_indices(data.image_times_ns, centres_ns)
+        picked = data.image_times_ns[idx]
+        gap_ns = settings.max_image_gap_s * 1e9
+        far = 0
+        for k, (t, c) in enumerate(zip(picked.tolist(), centres_ns.tolist(), strict=True)):
+            if abs(t - c) <= gap_ns:
+                frame_of[k] = int(t)
+            else:
+                far += 1
+        if far:
+            warnings.append(f"{bag}: {far} windows have no frame within "
+                            f"{settings.max_image_gap_s:g} s of their centre (no image)")
+    elif windows:
+        warnings.append(f"{bag}: no camera frames; windows have no image")
+
+    audio_dir, image_dir = out_dir / "audio", out_dir / "images"
+    audio_dir.mkdir(parents=True, exist_ok=True)
+    image_dir.mkdir(parents=True, exist_ok=True)
+    wanted: dict[int, list[Path]] = {}
+    for k, w in enumerate(windows):
+        assert w.segment is not None and w.truth is not None  # rule="inside"
+        seg = segments[w.segment]
+        tag = AMBIENT if not seg.contact else "contact"
+        stem = f"{name}_segment_{w.segment}_window_{w.index}_{tag}"
+        start, stop = w.sample_range(sr)
+        soundfile.write(str(audio_dir / f"{stem}.wav"), np.clip(audio[start:stop], -1.0, 1.0),
+                        sr, subtype="PCM_16", format="WAV")
+        image_file = ""
+        t_frame = frame_of[k]
+        if t_frame is not None:
+            image_file = f"images/{stem}.jpg"
+            wanted.setdefault(t_frame, []).append(out_dir / image_file)
+        result.rows.append(DatasetRow(
+            audio_file=f"audio/{stem}.wav", image_file=image_file, category=w.truth,
+            bag=bag.name, embodiment=analysis.embodiment,
+            t_start_s=round(w.start_s + offset_s, 6), t_end_s=round(w.end_s + offset_s, 6),
+            segment=w.segment, source=seg.source, group=name, frame_ns=t_frame))
+
+    if wanted:
+        _write_frames(bag, read, data.image_topic, wanted, settings.jpeg_quality)
+        if wanted:  # frames pass 1 listed but pass 2 did not deliver (a damaged tail?)
+            missing = {p.relative_to(out_dir).as_posix() for ps in wanted.values() for p in ps}
+            result.rows = [replace(r, image_file="", frame_ns=None)
+                           if r.image_file in missing else r for r in result.rows]
+            warnings.append(f"{bag}: {len(wanted)} frames were not found on the second pass; "
+                            "their windows have no image")
+    return result
+
+
+def _write_frames(bag: Path, read: ReadOptions | None, topic: str | None,
+                  wanted: dict[int, list[Path]], quality: int) -> None:
+    """Pass 2: stream the frames, encode and write only those in ``wanted`` (popped)."""
+    from contact_viewer.streams.read import read_bag
+
+    def sink(frame: ImageFrame) -> None:
+        if frame.topic != topic:
+            return
+        paths = wanted.pop(frame.t_ns, None)
+        if paths is None:
+            return
+        jpeg = frame_to_jpeg(frame, quality)
+        for path in paths:
+            path.write_bytes(jpeg)
+
+    read_bag(bag, read, frame_sink=sink)
+
+
+def assign_splits(rows: Sequence[DatasetRow], fraction: float, seed: int = 0
+                  ) -> list[DatasetRow]:
+    """Rows with ``split`` set to ``train`` or ``val``, whole groups to one side.
+
+    See the module docstring for the rule. Deterministic for the same rows and seed.
+    """
+    if not 0 < fraction < 1:
+        raise ParameterError(f"split={fraction!r} must be a fraction in (0, 1)")
+    counts: dict[str, int] = {}
+    for row in rows:
+        counts[row.group] = counts.get(row.group, 0) + 1
+    groups = sorted(counts)
+    order = [groups[i] for i in np.random.default_rng(seed).permutation(len(groups))]
+    total = sum(counts.values())
+    target = fraction * total
+    val: set[str] = set()
+    n_val = 0
+    for g in order:
+        if len(val) == len(groups) - 1:
+            break  # keep one group for training
+        if not val or abs(n_val + counts[g] - target) < abs(n_val - target):
+            val.add(g)
+            n_val += counts[g]
+    if len(groups) < 2:
+        val = set()  # one group cannot be split without leaking
+    return [replace(r, split="val" if r.group in val else "train") for r in rows]
+
+
+def manifest_text(rows: Iterable[DatasetRow], *, with_split: bool) -> str:
+    """``dataset.csv`` as text (``\\n`` line ends)."""
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow([*COLUMNS, "split"] if with_split else COLUMNS)
+    for row in rows:
+        writer.writerow(row.cells(with_split))
+    return out.getvalue()
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
+            f.write(text)
+        Path(tmp).chmod(0o644)
+        Path(tmp).replace(path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            Path(tmp).unlink()
+        raise
+
+
+def _remove_previous(out_dir: Path) -> None:
+    """Delete the files an earlier manifest in ``out_dir`` lists, then the manifest."""
+    manifest = out_dir / MANIFEST
+    with manifest.open(newline="", encoding="utf-8") as f:
+        for row in csv.DictReader(f):
+            for key in ("audio_file", "image_file"):
+                rel = row.get(key) or ""
+                target = (out_dir / rel).resolve()
+                if rel and target.is_relative_to(out_dir.resolve()):
+                    with contextlib.suppress(FileNotFoundError):
+                        target.unlink()
+    manifest.unlink()
+
+
+def build_dataset(
+    bags: Sequence[Path],
+    out_dir: Path,
+    analysis_settings: AnalysisSettings | Callable[[Path], AnalysisSettings],
+    read: ReadOptions | None = None,
+    settings: DatasetSettings | None = None,
+    *,
+    labels_dir: Path | None = None,
+    overwrite: bool = False,
+    on_bag: Callable[[Path, BagWindows | None, str | None], None] | None = None,
+) -> DatasetResult:
+    """Export every bag's windows and write ``out_dir/dataset.csv``.
+
+    Args:
+        bags: the bags (processed in sorted order, so naming order does not matter).
+        out_dir: the dataset folder (created if missing).
+        analysis_settings: the settings, or a function giving each bag's (its noise
+            reference can depend on the embodiment).
+        read: topics, fallback audio format and clock.
+        settings: windows, split and image settings.
+        labels_dir: folder of label files.
+        overwrite: replace a dataset already in ``out_dir`` (the files its manifest lists
+            are deleted first); without it an existing manifest is an error.
+        on_bag: called after each bag with (bag, result or None, error message or None).
+
+    Returns:
+        The result; a bag that fails is listed in ``errors`` and the others still go in.
+
+    Raises:
+        ContactViewerError: ``out_dir`` already holds a dataset and ``overwrite`` is off.
+    """
+    from contact_viewer.bag.fingerprint import fingerprint
+
+    settings = settings or DatasetSettings()
+    out_dir = Path(out_dir)
+    if (out_dir / MANIFEST).exists():
+        if not overwrite:
+            raise ContactViewerError(
+                f"{MANIFEST} exists already: choose another --out folder or pass --overwrite",
+                path=out_dir)
+        _remove_previous(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    ordered = sorted({Path(b) for b in bags}, key=str)
+    stems = [_bag_stem(b) for b in ordered]
+    names: list[str] = []
+    for bag, stem in zip(ordered, stems, strict=True):
+        if stems.count(stem) > 1:
+            with contextlib.suppress(OSError):  # an unreadable bag fails below, clearly
+                stem = f"{stem}-{fingerprint(bag).sha[:8]}"
+        names.append(stem)
+
+    result = DatasetResult(None, [], [])
+    for bag, name in zip(ordered, names, strict=True):
+        try:
+            chosen = analysis_settings(bag) if callable(analysis_settings) else \
+                analysis_settings
+            windows = export_bag(bag, out_dir, chosen, read, settings, labels_dir=labels_dir,
+                                 name=name)
+        except ContactViewerError as err:
+            message = str(err) if err.path is not None else f"{bag}: {err}"
+            result.errors.append((bag, message, err.exit_code))
+            if on_bag is not None:
+                on_bag(bag, None, message)
+            continue
+        if settings.group == "specimen":
+            windows.rows = [replace(r, group=specimen_of(bag)) for r in windows.rows]
+        result.bags.append(windows)
+        result.rows += windows.rows
+        if on_bag is not None:
+            on_bag(bag, windows, None)
+    if settings.split is not None:
+        result.rows = assign_splits(result.rows, settings.split, settings.seed)
+    manifest = out_dir / MANIFEST
+    _write_atomic(manifest, manifest_text(result.rows, with_split=settings.split is not None))
+    result.manifest = manifest
+    return result
