@@ -27,9 +27,12 @@ EXPORT_SUFFIXES = {"csv": ".csv", "tsv": ".tsv", "json": ".intervals.json",
                    "audacity": ".txt", "textgrid": ".TextGrid"}
 
 
-def register(sub: Any) -> None:
-    from contact_viewer.labels.formats import FORMATS
+#: The formats of labels.formats.FORMATS, named here so ``--help`` needs no numpy import
+#: (tests/cli/test_startup.py checks the two agree).
+FORMATS = tuple(EXPORT_SUFFIXES)
 
+
+def register(sub: Any) -> None:
     p = sub.add_parser("labels", help="export label files to, or import them from, other "
                                       "tools' formats",
                        description="Export intervals to CSV, TSV, JSON, Audacity label tracks "

@@ -23,7 +23,7 @@ A label file (``BAG.contact.json``) records the intervals of one bag, how they w
       "updated_at": "2025-05-01T10:02:03.120Z"
     }
 
-Times of intervals are seconds from the audio's first sample, stored to the microsecond
+Times of intervals are seconds from the bag's first message, stored to the microsecond
 (``LabelFile`` rounds them on construction, so a document equals its own reload). Adding,
 renaming or re-typing a field means bumping ``SCHEMA_VERSION``: a file from a newer schema
 is refused rather than half-read, and unknown fields are refused rather than dropped on the
@@ -116,7 +116,7 @@ class LabelFile:
         params: segmentation parameters (``SegmentationParams.to_dict()``), numbers only.
         algorithm_version: ``ALGORITHM_VERSION`` of the segmentation that made the auto
             intervals.
-        segments: sorted, non-overlapping intervals, seconds from the audio's first sample.
+        segments: sorted, non-overlapping intervals, seconds from the bag's first message.
         history: edits in the order they were applied.
         created_by: tool and version that first wrote the file.
         created_at, updated_at: ISO-8601 UTC.

@@ -1,0 +1,37 @@
+"""Start-up stays light: `--help` and the command table import no heavy library."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+from contact_viewer.cli import labels as labels_cli
+from contact_viewer.labels.formats import FORMATS
+
+HEAVY = ("numpy", "rerun", "librosa", "torch", "transformers", "timm", "rosbags", "scipy")
+
+
+def test_help_imports_nothing_heavy() -> None:
+    code = ("import sys; from contact_viewer.cli import main\n"
+            "try:\n    main(['--help'])\nexcept SystemExit:\n    pass\n"
+            f"print(sorted(m for m in {HEAVY!r} if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.strip().splitlines()[-1]
+    assert out == "[]", f"--help imported {out}"
+
+
+def test_every_subcommand_help_is_light() -> None:
+    from contact_viewer.cli import COMMANDS
+
+    names = [name for module in COMMANDS for name in module.NAMES]
+    code = ("import sys; from contact_viewer.cli import main\n"
+            f"for name in {names!r}:\n"
+            "    try:\n        main([name, '--help'])\n    except SystemExit:\n        pass\n"
+            f"print(sorted(m for m in {HEAVY!r} if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.strip().splitlines()[-1]
+    assert out == "[]", f"subcommand --help imported {out}"
+
+
+def test_cli_format_names_match_the_library() -> None:
+    assert labels_cli.FORMATS == FORMATS
