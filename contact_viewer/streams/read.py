@@ -29,6 +29,7 @@ from contact_viewer.streams.audio import (
     normalize_format_name,
 )
 from contact_viewer.streams.images import decode_compressed_image, decode_raw_image
+from contact_viewer.streams.raw import header_stamp_ns, wrench_values
 from contact_viewer.streams.types import BagData, ImageFrame, TopicStats, WrenchStream
 
 FrameSink = Callable[[ImageFrame], None]
@@ -124,6 +125,7 @@ def read_bag(
         bad_frames: dict[str, int] = {}
         first_bad: dict[str, str] = {}
         decode_frames = frame_sink is not None
+        is2 = bool(reader.is2)
 
         def flush_audio() -> None:
             assert audio is not None
@@ -173,9 +175,10 @@ def read_bag(
                             sample_format=msg.sample_format, coding_format=msg.coding_format,
                             topic=topic))
                 elif topic in image_times:
-                    needs_msg = decode_frames or use_header or topic == roles.image
-                    msg = reader.deserialize(raw, conn.msgtype) if needs_msg else None
-                    stamp = _stamp_ns(msg) if msg is not None else None
+                    msg = reader.deserialize(raw, conn.msgtype) if decode_frames else None
+                    stamp = (_stamp_ns(msg) if msg is not None else
+                             header_stamp_ns(raw, is2) if (use_header or topic == roles.image)
+                             else None)
                     frame_ns = stamp if (use_header and stamp is not None) else t_ns
                     image_times[topic].append(frame_ns)
                     if topic == roles.image and stamp is not None:
@@ -191,15 +194,18 @@ def read_bag(
                         else:
                             frame_sink(frame)
                 elif topic == roles.wrench:
-                    msg = reader.deserialize(raw, conn.msgtype)
-                    wrench = getattr(msg, "wrench", msg)
-                    stamp = _stamp_ns(msg)
+                    parsed = wrench_values(raw, is2, conn.msgtype.endswith("Stamped"))
+                    if parsed is None:  # an unusual layout: let rosbags decode it
+                        msg = reader.deserialize(raw, conn.msgtype)
+                        w = getattr(msg, "wrench", msg)
+                        parsed = (_stamp_ns(msg), (w.force.x, w.force.y, w.force.z,
+                                                   w.torque.x, w.torque.y, w.torque.z))
+                    stamp, values = parsed
                     wrench_t.append(stamp if (use_header and stamp is not None) else t_ns)
                     if stamp is not None:
                         wrench_recv.append(t_ns)
                         wrench_hdr.append(stamp)
-                    f, tq = wrench.force, wrench.torque
-                    wrench_v.append((f.x, f.y, f.z, tq.x, tq.y, tq.z))
+                    wrench_v.append(values)
             except KeyError as err:
                 raise BagError(f"cannot decode {topic} ({conn.msgtype}): unknown type {err}",
                                path=path) from err
