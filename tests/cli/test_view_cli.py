@@ -1,0 +1,103 @@
+"""`contact-viewer BAG`: denoising, the no-display fallback, blueprint files, the demo."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+from rerun.chunk import RrdReader
+
+from contact_viewer.analysis import AnalysisSettings, analyze
+from contact_viewer.streams.read import read_bag
+from contact_viewer.synthetic import BagTruth
+from contact_viewer.synthetic.demo import write_noise_references
+from contact_viewer.viewer import paths
+
+CLI = [sys.executable, "-m", "contact_viewer"]
+
+
+def _run(*args: str | Path, cwd: Path, display: bool = False) -> subprocess.CompletedProcess[str]:
+    env = dict(os.environ)
+    if not display:
+        env.pop("DISPLAY", None)
+        env.pop("WAYLAND_DISPLAY", None)
+    return subprocess.run([*CLI, *map(str, args)], capture_output=True, text=True, cwd=cwd,
+                          env=env, timeout=180, check=False)
+
+
+def _entities(rrd: Path) -> set[str]:
+    store = RrdReader(rrd).stream().collect()
+    return {str(p) for p in store.schema().entity_paths()}
+
+
+def _rows(rrd: Path, entity: str) -> int:
+    chunks = RrdReader(rrd).stream().filter(content=entity).to_chunks()
+    return sum(c.to_record_batch().num_rows for c in chunks if not c.is_static)
+
+
+def test_noise_reference_denoises_and_segments_the_denoised_signal(
+        make_bag: Callable[..., BagTruth], tmp_path: Path) -> None:
+    truth = make_bag(embodiment="robot", image_encoding=None, duration_s=8.0,
+                     contacts=((2.0, 4.0), (5.5, 7.0)), label="twig")
+    _, robot_ref = write_noise_references(tmp_path / "refs")
+    data = read_bag(truth.path)
+    plain = analyze(data)
+    denoised = analyze(data, AnalysisSettings(noise_ref=robot_ref))
+    assert plain.denoised is None and denoised.denoised is not None
+    assert denoised.denoised.shape == plain.mono.shape
+    # Denoising removes the robot's motor noise: the quiet parts get much quieter.
+    quiet = slice(0, int(1.5 * truth.sample_rate))
+    assert np.std(denoised.denoised[quiet]) < 0.5 * np.std(plain.mono[quiet])
+    assert denoised.segmentation is not None and plain.segmentation is not None
+    assert denoised.segmentation.f_noise < plain.segmentation.f_noise, "segmented the raw audio"
+    contacts = [(s.start_s, s.end_s) for s in denoised.segments if s.contact]
+    assert len(contacts) == len(truth.contacts_s)
+    for (start, end), (t_start, t_end) in zip(contacts, truth.contacts_s, strict=True):
+        assert abs(start - t_start) < 0.05 and abs(end - t_end) < 0.05
+
+    out = tmp_path / "denoised.rrd"
+    done = _run(truth.path, "--noise-ref", robot_ref, "--save", out, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert _rows(out, paths.AUDIO_DENOISED) == truth.n_audio_samples
+    assert _rows(out, paths.AUDIO_WAVEFORM) == truth.n_audio_samples
+
+
+def test_without_a_display_it_says_so_and_saves_an_rrd(ros1_bag: BagTruth, tmp_path: Path) -> None:
+    done = _run(ros1_bag.path, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert "no display" in done.stderr
+    saved = tmp_path / ros1_bag.path.with_suffix(".rrd").name
+    assert saved.is_file()
+    assert paths.SEGMENTS_AUTO in _entities(saved)
+
+
+def test_blueprint_by_file_and_unknown_name(ros1_bag: BagTruth, tmp_path: Path) -> None:
+    rbl = Path(__file__).resolve().parents[2] / "blueprints" / "audio.rbl"
+    out = tmp_path / "with_rbl.rrd"
+    done = _run(ros1_bag.path, "--blueprint", rbl, "--save", out, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert paths.AUDIO_ENVELOPE in _entities(out)
+    stats = subprocess.run([str(Path(sys.executable).with_name("rerun")), "rrd", "stats", str(out)],
+                           capture_output=True, text=True, check=True).stdout
+    assert 'StoreId(Blueprint, "contact_viewer"' in stats, "the .rbl layout was not sent"
+    bad = _run(ros1_bag.path, "--blueprint", "nonsense", "--save", tmp_path / "x.rrd",
+               cwd=tmp_path)
+    assert bad.returncode == 2
+    assert "unknown blueprint 'nonsense'" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_demo_writes_a_bag_with_known_contacts_and_a_recording(tmp_path: Path) -> None:
+    done = _run("demo", "--out", tmp_path / "demo", "--save", tmp_path / "demo.rrd", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    bags = list((tmp_path / "demo").glob("*.bag"))
+    assert len(bags) == 1 and "leaf" in bags[0].name
+    store = RrdReader(tmp_path / "demo.rrd").stream().collect()
+    table = store.reader(index=paths.TIMELINE, contents=paths.SEGMENTS_AUTO).to_arrow_table()
+    assert table.num_rows > 0
+    times = table.column(paths.TIMELINE).cast(pa.int64()).to_pylist()
+    assert len(times) >= 4, "two prods: a start and an end each"
