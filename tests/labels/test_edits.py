@@ -172,10 +172,8 @@ def test_every_edit_keeps_intervals_valid(segs: tuple[Segment, ...], t: int, op:
     if op == "flip_contact":
         args["bag_label"] = "leaf"
     try:
-        if op == "add":
-            out = add_interval(segs, time_s, time_s + 0.25, "trunk")
-        else:
-            out = fn(segs, time_s, **args)
+        out = (add_interval(segs, time_s, time_s + 0.25, "trunk") if op == "add"
+               else fn(segs, time_s, **args))
     except ParameterError:
         return
     assert segments_problem(out) is None
