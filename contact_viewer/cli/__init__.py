@@ -14,9 +14,9 @@ import sys
 from collections.abc import Sequence
 
 from contact_viewer import __version__
-from contact_viewer.cli import dataset, demo, info, labels, segment, tune, view
+from contact_viewer.cli import dataset, demo, evaluate, info, labels, segment, train, tune, view
 
-COMMANDS = (view, info, segment, demo, labels, dataset, tune)
+COMMANDS = (view, info, segment, demo, labels, dataset, tune, train, evaluate)
 
 
 def build_parser() -> argparse.ArgumentParser:

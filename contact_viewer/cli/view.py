@@ -20,6 +20,9 @@ def register(sub: Any) -> None:
     p.add_argument("bags", nargs="+", type=Path, metavar="BAG",
                    help="ROS 1 .bag, ROS 2 bag folder, .mcap or .db3")
     add_output_options(p)
+    p.add_argument("--model", type=Path, metavar="DIR",
+                   help="also show this trained model's predictions: predicted-class lane, "
+                        "class probabilities, and where it disagrees with the intervals")
     common.add_read_options(p)
     common.add_analysis_options(p)
     common.add_debug(p)
@@ -72,6 +75,18 @@ def resolve_blueprint(name: str, cameras: list[str], *, model: bool = False) -> 
                           f"{', '.join(blueprints.LAYOUTS)} or a .rbl file") from None
 
 
+def model_hook(args: argparse.Namespace) -> Any:
+    """The ``--model`` to show (a ``viewer.predictions.ModelHook``), or None; loading it
+    checks the directory before any bag is read."""
+    if getattr(args, "model", None) is None:
+        return None
+    from contact_viewer.model import ModelCache, load_model
+    from contact_viewer.segments.classes import CLASSES
+    from contact_viewer.viewer.predictions import ModelHook
+
+    return ModelHook(model=load_model(args.model, classes=CLASSES), cache=ModelCache())
+
+
 def view_bags(bags: list[Path], args: argparse.Namespace) -> int:
     """Open each bag in its own recording; failures are reported, the other bags still open."""
     from contact_viewer.bag.fingerprint import fingerprint
@@ -84,6 +99,7 @@ def view_bags(bags: list[Path], args: argparse.Namespace) -> int:
 
     config = common.load_app_config(args)
     read = common.read_options(args, config)
+    hook = model_hook(args)
     sinks = Sinks(output_from_args(args), len(bags))
     for note in sinks.notes:
         common.warn(note)
@@ -109,14 +125,14 @@ def view_bags(bags: list[Path], args: argparse.Namespace) -> int:
 
         def send_layout(roles: Any) -> None:
             cameras = [paths.camera(t) for t in roles.cameras]
-            blueprint = resolve_blueprint(args.blueprint, cameras)
+            blueprint = resolve_blueprint(args.blueprint, cameras, model=hook is not None)
             if blueprint is None:
                 rec.log_file_from_path(Path(args.blueprint))
             else:
                 rec.send_blueprint(blueprint, make_active=True, make_default=True)
 
         try:
-            view = log_bag(bag, rec, settings, on_roles=send_layout)
+            view = log_bag(bag, rec, settings, on_roles=send_layout, model=hook)
         except BagError:
             rec.disconnect()
             if sinks.saved and sinks.saved[-1].exists():
@@ -132,6 +148,12 @@ def view_bags(bags: list[Path], args: argparse.Namespace) -> int:
         print(f"{bag}: {view.data.duration_s:.1f} s, {view.frames_logged} frames, "
               f"{n_contact} contact intervals ({view.analysis.label}) in "
               f"{time.perf_counter() - started:.2f} s{where}")
+        if view.predictions is not None:
+            p = view.predictions
+            m = p.metrics()
+            print(f"{bag}: model: {len(p)} windows, {int(p.errors().sum())} disagree with the "
+                  f"intervals ({m.n} labelled, accuracy {m.accuracy:.2f})"
+                  + (" [cached]" if p.from_cache else ""))
 
     status = common.for_each_bag(bags, args, one)
     for note in sinks.notes:

@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
@@ -19,6 +20,10 @@ from contact_viewer.streams.read import read_bag
 from contact_viewer.streams.types import BagData
 from contact_viewer.viewer import log, paths
 from contact_viewer.viewer.info import info_markdown
+
+if TYPE_CHECKING:
+    from contact_viewer.model.bagpass import BagPredictions
+    from contact_viewer.viewer.predictions import ModelHook
 
 
 @dataclass(frozen=True)
@@ -40,21 +45,25 @@ class ViewSettings:
 
 @dataclass
 class BagView:
-    """What was logged: the decoded data and its analysis."""
+    """What was logged: the decoded data and its analysis (and a model's predictions)."""
 
     data: BagData
     analysis: Analysis
     frames_logged: int
     force: ForceCheck | None = None
+    predictions: BagPredictions | None = None
 
 
 def log_bag(path: Path, rec: rr.RecordingStream, settings: ViewSettings | None = None, *,
-            on_roles: Callable[[StreamRoles], None] | None = None) -> BagView:
+            on_roles: Callable[[StreamRoles], None] | None = None,
+            model: ModelHook | None = None) -> BagView:
     """Read ``path`` and log every stream, the analysis and the info panel into ``rec``.
 
     Camera frames and audio are logged while the bag is read (a long bag shows its first
     seconds early); envelope, thresholds, intervals, spectrograms and force follow.
     ``on_roles`` is told the chosen topics before the pass (the CLI sends its layout then).
+    With ``model``, its predictions follow (``viewer.predictions``), the shown intervals
+    being the truth.
     """
     settings = settings or ViewSettings()
     log.log_styles(rec)
@@ -86,5 +95,9 @@ def log_bag(path: Path, rec: rr.RecordingStream, settings: ViewSettings | None =
         log.log_force_lanes(rec, force_check.intervals, force_check.disagreement, data.start_ns,
                             analysis.label)
     log.log_info(rec, info_markdown(data, analysis, segments, force_check))
-    return BagView(data=data, analysis=analysis, frames_logged=frames.count,
-                   force=force_check)
+    view = BagView(data=data, analysis=analysis, frames_logged=frames.count, force=force_check)
+    if model is not None:
+        from contact_viewer.viewer.predictions import log_model_pass
+
+        view.predictions = log_model_pass(rec, view, segments, settings, model)
+    return view

@@ -1,0 +1,423 @@
+"""An evaluation report: metrics in the paper's layout, per-trial rows, files and pictures.
+
+Built from the :class:`~contact_viewer.model.bagpass.BagPredictions` of several bags (one
+trial each). No Rerun here (``viewer.predictions`` logs the report) and no matplotlib: the
+confusion-matrix picture is drawn with numpy and PIL.
+
+Tables (plain text, fixed width):
+
+- Table I (multiclass): macro F1, precision and recall over the model's classes (the four
+  of the paper; a class absent from the data counts 0, as the paper's four-class figure
+  does), then per class precision, recall, F1 and support;
+- Table II (binary): contact (leaf, twig or trunk) against no contact (ambient);
+- the confusion matrices (window counts, rows truth, columns prediction);
+- one row per trial and a pooled ``ALL`` row.
+
+Files (:func:`write_report`): ``predictions.csv`` (``bag,t_start_s,t_end_s,truth,
+prediction,confidence,p_<class>...``; times in seconds from the bag's first message, truth
+empty when unlabeled), ``report.json``, ``report.md`` (the tables), ``confusion.png`` and
+``confusion_binary.png``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import tempfile
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from contact_viewer.model.bagpass import BagPredictions
+from contact_viewer.model.metrics import (
+    ClassificationMetrics,
+    metrics_from_confusion,
+    per_trial_table,
+)
+from contact_viewer.segments.classes import AMBIENT, CLASS_COLORS
+
+PREDICTIONS_FILE = "predictions.csv"
+REPORT_FILE = "report.json"
+TABLES_FILE = "report.md"
+CONFUSION_FILE = "confusion.png"
+BINARY_CONFUSION_FILE = "confusion_binary.png"
+
+#: How many of the most confident errors a report lists.
+TOP_ERRORS = 10
+
+
+def trial_name(result: BagPredictions) -> str:
+    """The trial's name in tables: the bag's file or folder name."""
+    return result.bag.name
+
+
+def modality_name(config: Any) -> str:
+    """How the paper's tables name a model: ``Audio-only features``, ``Audio-image DualAudio``."""
+    if config.kind == "features":
+        return "Audio-image features" if config.features.image_stats else "Audio-only features"
+    named = config.encoders.named()
+    audio = [n.upper() for n in ("ast", "clap") if n in named]
+    if "vit" in named and not audio:
+        return "Image-only ViT"
+    audio_name = "DualAudio" if len(audio) == 2 else audio[0]
+    return f"Audio-image {audio_name}" if "vit" in named else f"Audio-only {audio_name}"
+
+
+def pooled_metrics(results: Sequence[BagPredictions], classes: Sequence[str]
+                   ) -> ClassificationMetrics:
+    """Metrics of every labelled window of every trial together."""
+    total = np.zeros((len(classes), len(classes)), dtype=np.int64)
+    unlabeled = 0
+    for r in results:
+        m = r.metrics()
+        total += m.confusion
+        unlabeled += m.n_unlabeled
+    return metrics_from_confusion(total, classes, ambient=AMBIENT, n_unlabeled=unlabeled)
+
+
+def summary_row(m: ClassificationMetrics) -> dict[str, float]:
+    """The paper's columns: F1, precision and recall, multiclass (macro) and binary."""
+    return {"f1": m.macro_f1, "precision": float(np.mean(m.precision)),
+            "recall": float(np.mean(m.recall)), "binary_f1": m.binary.f1,
+            "binary_precision": m.binary.precision, "binary_recall": m.binary.recall}
+
+
+@dataclass
+class EvaluationReport:
+    """Everything ``contact-viewer evaluate`` prints, writes and shows.
+
+    Attributes:
+        model: model description (directory, kind, id, classes, window and stride).
+        results: one per trial (bag), in the order evaluated.
+        metrics: pooled over every labelled window.
+        per_trial: rows of :func:`~contact_viewer.model.per_trial_table` (``ALL`` last).
+        failed: bags that could not be evaluated: ``{"bag", "error"}``.
+    """
+
+    model: dict[str, Any]
+    results: list[BagPredictions]
+    metrics: ClassificationMetrics
+    per_trial: list[dict[str, Any]]
+    failed: list[dict[str, str]] = field(default_factory=list)
+
+    @property
+    def classes(self) -> tuple[str, ...]:
+        return self.metrics.classes
+
+    def trials_by_errors(self) -> list[dict[str, Any]]:
+        """Trials, most misclassified windows first (ties: by name)."""
+        rows: list[dict[str, Any]] = []
+        for r in self.results:
+            m = r.metrics()
+            errors = int(r.errors().sum())
+            rows.append({"trial": trial_name(r), "errors": errors, "n": m.n,
+                         "error_rate": errors / m.n if m.n else 0.0,
+                         "macro_f1_present": m.macro_f1_present,
+                         "truth_source": r.truth_source})
+        return sorted(rows, key=lambda row: (-row["errors"], row["trial"]))
+
+    def confident_errors(self, k: int = TOP_ERRORS) -> list[dict[str, Any]]:
+        """The ``k`` misclassified windows with the highest confidence, with bag and time."""
+        rows: list[dict[str, Any]] = []
+        for r in self.results:
+            conf = r.predictions.confidence
+            pred = r.predicted
+            for i in np.flatnonzero(r.errors()).tolist():
+                w = r.windows[i]
+                rows.append({"trial": trial_name(r), "t_start_s": w.start_s + r.offset_s,
+                             "t_end_s": w.end_s + r.offset_s,
+                             "t_center_s": w.center_s + r.offset_s,
+                             "truth": r.truth[i], "prediction": pred[i],
+                             "confidence": float(conf[i])})
+        rows.sort(key=lambda row: (-row["confidence"], row["trial"], row["t_start_s"]))
+        return rows[:k]
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``report.json`` document."""
+        return {
+            "model": self.model,
+            "classes": list(self.classes),
+            "n_trials": len(self.results),
+            "n_windows": sum(len(r) for r in self.results),
+            "tables": {"multiclass": {k: v for k, v in summary_row(self.metrics).items()
+                                      if not k.startswith("binary")},
+                       "binary": {"f1": self.metrics.binary.f1,
+                                  "precision": self.metrics.binary.precision,
+                                  "recall": self.metrics.binary.recall}},
+            "metrics": self.metrics.to_dict(),
+            "per_trial": self.per_trial,
+            "trials_by_errors": self.trials_by_errors(),
+            "most_confident_errors": self.confident_errors(),
+            "trials": [{"trial": trial_name(r), "bag": str(r.bag), "windows": len(r),
+                        "truth_source": r.truth_source,
+                        "label_file": str(r.label_file) if r.label_file else None,
+                        "noise_ref": str(r.noise_ref) if r.noise_ref else None,
+                        "from_cache": r.from_cache} for r in self.results],
+            "failed": self.failed,
+        }
+
+
+def describe_model(model: Any, *, stride_s: float | None = None) -> dict[str, Any]:
+    """The ``model`` block of a report."""
+    cfg = model.config
+    return {"directory": str(model.directory) if model.directory else None, "kind": cfg.kind,
+            "modality": modality_name(cfg), "model_id": model.model_id,
+            "classes": list(cfg.classes), "window_s": cfg.window_s,
+            "stride_s": stride_s if stride_s is not None else cfg.stride_s}
+
+
+def build_report(results: Sequence[BagPredictions], model: dict[str, Any], *,
+                 failed: Sequence[dict[str, str]] = ()) -> EvaluationReport:
+    """Pool the trials' windows into one report (``model`` from :func:`describe_model`)."""
+    classes = tuple(model["classes"])
+    trials = {trial_name(r): (r.truth, r.predicted) for r in results}
+    if len(trials) != len(results):  # two bags of one name: keep both rows apart
+        trials = {f"{trial_name(r)} [{i}]": (r.truth, r.predicted) for i, r in enumerate(results)}
+    return EvaluationReport(model=model, results=list(results),
+                            metrics=pooled_metrics(results, classes),
+                            per_trial=per_trial_table(trials, classes, ambient=AMBIENT),
+                            failed=list(failed))
+
+
+# -- text tables --------------------------------------------------------------------------------
+
+
+def _table(header: Sequence[str], rows: Sequence[Sequence[Any]], *, first_width: int = 0
+           ) -> str:
+    def cell(v: Any) -> str:
+        return f"{v:.2f}" if isinstance(v, float) else str(v)
+
+    cells = [[cell(v) for v in row] for row in rows]
+    widths = [max([len(h), *(len(r[i]) for r in cells)]) for i, h in enumerate(header)]
+    widths[0] = max(widths[0], first_width)
+    # Text columns are left-aligned, numbers right-aligned (by the first row's types).
+    left = [i == 0 or (bool(rows) and isinstance(rows[0][i], str)) for i in range(len(header))]
+    lines = ["  ".join(h.ljust(w) if left[i] else h.rjust(w)
+                       for i, (h, w) in enumerate(zip(header, widths, strict=True))).rstrip()]
+    lines.append("  ".join("-" * w for w in widths))
+    for r in cells:
+        lines.append("  ".join(v.ljust(w) if left[i] else v.rjust(w)
+                               for i, (v, w) in enumerate(zip(r, widths, strict=True))).rstrip())
+    return "\n".join(lines)
+
+
+def metrics_tables(m: ClassificationMetrics, *, name: str) -> str:
+    """Tables I and II of the paper for one model (``name`` its row), per-class rows, and
+    both confusion matrices (counts)."""
+    s = summary_row(m)
+    parts = [
+        "Table I: multiclass classification (macro over "
+        f"{len(m.classes)} classes, {m.n} windows)",
+        _table(["Modality", "F-1", "Precision", "Recall"],
+               [[name, s["f1"], s["precision"], s["recall"]]]),
+        "",
+        "Table II: binary classification (contact vs no contact)",
+        _table(["Modality", "F-1", "Precision", "Recall"],
+               [[name, m.binary.f1, m.binary.precision, m.binary.recall]]),
+        "",
+        "Per class",
+        _table(["Class", "Precision", "Recall", "F-1", "Support"],
+               [[c, float(m.precision[i]), float(m.recall[i]), float(m.f1[i]),
+                 int(m.support[i])] for i, c in enumerate(m.classes)]
+               + [["macro", s["precision"], s["recall"], s["f1"], int(m.support.sum())]]),
+        "",
+        confusion_text(m.confusion, m.classes, title="Confusion matrix (rows truth, columns "
+                                                     "prediction; windows)"),
+        "",
+        confusion_text(m.binary.confusion, ("contact", "no_contact"),
+                       title="Binary confusion matrix (windows)"),
+    ]
+    if m.n_unlabeled:
+        parts.append(f"\n{m.n_unlabeled} unlabeled windows were predicted but not counted")
+    return "\n".join(parts)
+
+
+def confusion_text(confusion: npt.NDArray[np.int64], classes: Sequence[str], *, title: str
+                   ) -> str:
+    """A confusion matrix as a text table."""
+    rows = [[f"true {c}", *(int(v) for v in confusion[i])] for i, c in enumerate(classes)]
+    return title + "\n" + _table(["", *classes], rows)
+
+
+def per_trial_text(rows: Sequence[dict[str, Any]]) -> str:
+    """The per-trial table (``ALL`` last)."""
+    return "Per trial\n" + _table(
+        ["Trial", "Windows", "Unlabeled", "Accuracy", "Macro F-1", "F-1 (present)",
+         "Binary F-1", "Truth classes"],
+        [[r["trial"], r["n"], r["n_unlabeled"], r["accuracy"], r["macro_f1"],
+          r["macro_f1_present"], r["binary_f1"], ",".join(r["truth_classes"])] for r in rows])
+
+
+def report_text(report: EvaluationReport) -> str:
+    """Every table of a report, as printed by ``contact-viewer evaluate``."""
+    name = report.model.get("modality", report.model.get("kind", "model"))
+    parts = [metrics_tables(report.metrics, name=name), "", per_trial_text(report.per_trial)]
+    errors = report.confident_errors()
+    if errors:
+        parts += ["", "Most confident errors", _table(
+            ["Trial", "Time (s)", "Truth", "Prediction", "Confidence"],
+            [[e["trial"], f"{e['t_start_s']:.2f}-{e['t_end_s']:.2f}", e["truth"],
+              e["prediction"], e["confidence"]] for e in errors])]
+    for f in report.failed:
+        parts.append(f"not evaluated: {f['bag']}: {f['error']}")
+    return "\n".join(parts)
+
+
+def summary_markdown(report: EvaluationReport) -> str:
+    """The summary recording's document: the tables, trials ranked by errors, top errors."""
+    m = report.metrics
+    s = summary_row(m)
+    name = report.model.get("modality", "model")
+    lines = [f"# Evaluation: {name}", "",
+             f"Model `{report.model.get('directory')}` ({report.model.get('kind')}, "
+             f"{report.model.get('window_s')} s windows every {report.model.get('stride_s')} s), "
+             f"{len(report.results)} trials, {m.n} labelled windows.", "",
+             "## Table I: multiclass", "", "| Modality | F-1 | Precision | Recall |",
+             "|---|---:|---:|---:|", f"| {name} | {s['f1']:.2f} | {s['precision']:.2f} | "
+                                      f"{s['recall']:.2f} |", "",
+             "## Table II: binary (contact vs no contact)", "",
+             "| Modality | F-1 | Precision | Recall |", "|---|---:|---:|---:|",
+             f"| {name} | {m.binary.f1:.2f} | {m.binary.precision:.2f} | "
+             f"{m.binary.recall:.2f} |", "", "## Per class", "",
+             "| Class | Precision | Recall | F-1 | Support |", "|---|---:|---:|---:|---:|"]
+    for i, c in enumerate(m.classes):
+        lines.append(f"| {c} | {m.precision[i]:.2f} | {m.recall[i]:.2f} | {m.f1[i]:.2f} | "
+                     f"{int(m.support[i])} |")
+    lines += ["", "## Trials ranked by errors", "",
+              "| Trial | Errors | Windows | Error rate | F-1 (present) | Truth from |",
+              "|---|---:|---:|---:|---:|---|"]
+    for r in report.trials_by_errors():
+        lines.append(f"| {r['trial']} | {r['errors']} | {r['n']} | {r['error_rate']:.2f} | "
+                     f"{r['macro_f1_present']:.2f} | {r['truth_source']} |")
+    errors = report.confident_errors()
+    lines += ["", "## Most confident errors", ""]
+    if errors:
+        lines += ["| Trial | Time (s) | Truth -> prediction | Confidence |", "|---|---|---|---:|"]
+        for e in errors:
+            lines.append(f"| {e['trial']} | {e['t_start_s']:.2f}-{e['t_end_s']:.2f} | "
+                         f"{e['truth']} -> {e['prediction']} | {e['confidence']:.2f} |")
+        lines.append("\nOpen the trial's recording and go to that time (its `/events` log "
+                     "holds one entry per error; clicking it moves the time cursor there).")
+    else:
+        lines.append("None.")
+    for f in report.failed:
+        lines.append(f"\n**Not evaluated:** `{f['bag']}`: {f['error']}")
+    return "\n".join(lines) + "\n"
+
+
+# -- the confusion matrix picture ------------------------------------------------------------
+
+
+def confusion_picture(confusion: npt.ArrayLike, classes: Sequence[str], *, title: str = "",
+                      cell: int = 72) -> npt.NDArray[np.uint8]:
+    """The confusion matrix as an RGB picture (H, W, 3) uint8: counts in cells shaded by the
+    row-normalised rate (recall on the diagonal), class names on both axes."""
+    from PIL import Image, ImageDraw, ImageFont
+
+    cm = np.asarray(confusion, dtype=np.int64)
+    k = len(classes)
+    font = ImageFont.load_default(size=14)
+    small = ImageFont.load_default(size=12)
+    left, top = 110, 60 if title else 40
+    width, height = left + k * cell + 20, top + k * cell + 50
+    img = Image.new("RGB", (width, height), (24, 24, 28))
+    draw = ImageDraw.Draw(img)
+    if title:
+        draw.text((10, 8), title, fill=(235, 235, 235), font=font)
+    rows = cm.sum(axis=1, keepdims=True)
+    rate = np.divide(cm, rows, out=np.zeros(cm.shape, dtype=np.float64), where=rows > 0)
+    for i in range(k):
+        for j in range(k):
+            x0, y0 = left + j * cell, top + i * cell
+            base = np.array([60, 160, 90] if i == j else [220, 70, 60], dtype=np.float64)
+            colour = tuple(int(v) for v in (np.array([36, 36, 42]) * (1 - rate[i, j])
+                                            + base * rate[i, j]))
+            draw.rectangle([x0, y0, x0 + cell - 2, y0 + cell - 2], fill=colour)
+            text = str(int(cm[i, j]))
+            box = draw.textbbox((0, 0), text, font=font)
+            draw.text((x0 + (cell - box[2]) / 2, y0 + (cell - box[3]) / 2), text,
+                      fill=(255, 255, 255), font=font)
+    for i, c in enumerate(classes):
+        swatch = CLASS_COLORS.get(c, (200, 200, 200))
+        draw.text((8, top + i * cell + cell / 2 - 7), c, fill=swatch, font=small)
+        box = draw.textbbox((0, 0), c, font=small)
+        draw.text((left + i * cell + (cell - box[2]) / 2, top + k * cell + 4), c, fill=swatch,
+                  font=small)
+    draw.text((left, top - 18), "prediction ->", fill=(180, 180, 180), font=small)
+    draw.text((8, top - 18), "truth", fill=(180, 180, 180), font=small)
+    return np.asarray(img, dtype=np.uint8)
+
+
+# -- files ----------------------------------------------------------------------------------------
+
+
+def prediction_rows(results: Sequence[BagPredictions]) -> list[dict[str, Any]]:
+    """One dict per window of every trial, in the ``predictions.csv`` column order."""
+    rows = []
+    for r in results:
+        probs = r.predictions.probabilities
+        pred = r.predicted
+        conf = r.predictions.confidence
+        for i, w in enumerate(r.windows):
+            row: dict[str, Any] = {
+                "bag": trial_name(r), "t_start_s": round(w.start_s + r.offset_s, 6),
+                "t_end_s": round(w.end_s + r.offset_s, 6), "truth": r.truth[i] or "",
+                "prediction": pred[i], "confidence": round(float(conf[i]), 6)}
+            for j, c in enumerate(r.classes):
+                row[f"p_{c}"] = round(float(probs[i, j]), 6)
+            rows.append(row)
+    return rows
+
+
+def predictions_columns(classes: Sequence[str]) -> list[str]:
+    return ["bag", "t_start_s", "t_end_s", "truth", "prediction", "confidence",
+            *(f"p_{c}" for c in classes)]
+
+
+def _write_atomic(path: Path, data: bytes) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        Path(tmp).replace(path)
+    finally:
+        Path(tmp).unlink(missing_ok=True)
+
+
+def write_report(out_dir: Path, report: EvaluationReport) -> list[Path]:
+    """Write the report's files into ``out_dir`` (created; each file replaced atomically)."""
+    import io
+
+    from PIL import Image
+
+    out_dir = Path(out_dir)
+    written = []
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=predictions_columns(report.classes),
+                            lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(prediction_rows(report.results))
+    for name, data in (
+        (PREDICTIONS_FILE, buf.getvalue().encode()),
+        (REPORT_FILE, (json.dumps(report.to_dict(), indent=2) + "\n").encode()),
+        (TABLES_FILE, summary_markdown(report).encode()),
+    ):
+        _write_atomic(out_dir / name, data)
+        written.append(out_dir / name)
+    m = report.metrics
+    for name, picture in (
+        (CONFUSION_FILE, confusion_picture(m.confusion, m.classes, title="confusion (windows)")),
+        (BINARY_CONFUSION_FILE, confusion_picture(m.binary.confusion, ("contact", "no_contact"),
+                                                  title="binary confusion (windows)")),
+    ):
+        png = io.BytesIO()
+        Image.fromarray(picture).save(png, format="PNG")
+        _write_atomic(out_dir / name, png.getvalue())
+        written.append(out_dir / name)
+    return written

@@ -1,0 +1,185 @@
+"""A model's predictions in Rerun: per-bag lanes and series, and the evaluation summary.
+
+Per bag (``contact-viewer BAG --model DIR``), logged after the normal view pass:
+
+- ``paths.MODEL_PREDICTION``: the predicted class as a state lane beside the ground truth
+  (``paths.SEGMENTS_AUTO``). Windows overlap, so each window owns the slot of one stride
+  around its centre (``center ± min(stride, window) / 2``); equal neighbours merge.
+- ``paths.model_probability(c)``: one series per class, a point per window at its centre.
+- ``paths.MODEL_ERRORS``: a point at the centre of every window whose prediction differs
+  from its truth (value: the wrong prediction's confidence, on the probabilities' 0-1 axis).
+- ``paths.MODEL_ERROR_EVENTS``: a text-log entry per such window, ``truth -> prediction
+  (confidence 0.87)``, at its centre: selecting it in the log view moves the time cursor.
+
+The summary recording of ``contact-viewer evaluate`` holds the confusion matrices as
+pictures and the report as a Markdown document (:data:`SUMMARY_CONFUSION`,
+:data:`SUMMARY_BINARY_CONFUSION`, :data:`SUMMARY_REPORT`, under ``paths.MODEL_ROOT``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+import rerun as rr
+
+from contact_viewer.segments.classes import CLASS_COLORS
+from contact_viewer.segments.segment import Segment
+from contact_viewer.viewer import log, paths
+
+if TYPE_CHECKING:
+    import rerun.blueprint as rrb
+
+    from contact_viewer.model.bagpass import BagPredictions, TruthSource
+    from contact_viewer.model.base import Model
+    from contact_viewer.model.cache import ModelCache
+    from contact_viewer.model.report import EvaluationReport
+    from contact_viewer.viewer.bag_view import BagView, ViewSettings
+
+NS = 1_000_000_000
+ERROR_COLOR = (229, 57, 53)
+
+SUMMARY_ROOT = f"{paths.MODEL_ROOT}/summary"
+SUMMARY_CONFUSION = f"{SUMMARY_ROOT}/confusion"
+SUMMARY_BINARY_CONFUSION = f"{SUMMARY_ROOT}/confusion_binary"
+SUMMARY_REPORT = f"{SUMMARY_ROOT}/report"
+
+
+@dataclass(frozen=True)
+class ModelHook:
+    """What ``log_bag`` needs to add a model's predictions to a bag's recording.
+
+    Attributes:
+        model: the loaded model.
+        cache: prediction cache (None: none).
+        stride_s: hop between windows, seconds; None = the model's.
+    """
+
+    model: Model
+    cache: ModelCache | None = None
+    stride_s: float | None = None
+
+
+def prediction_segments(result: BagPredictions) -> list[Segment]:
+    """The predicted-class lane: one slot per window, equal neighbours merged.
+
+    Times are seconds from the bag's first message (as ``log.state_changes`` expects).
+    """
+    if not result.windows:
+        return []
+    w0 = result.windows[0]
+    length = w0.end_s - w0.start_s
+    stride = (result.windows[1].start_s - w0.start_s) if len(result.windows) > 1 else length
+    half = min(stride, length) / 2
+    out: list[Segment] = []
+    for w, label in zip(result.windows, result.predicted, strict=True):
+        a, b = w.center_s - half + result.offset_s, w.center_s + half + result.offset_s
+        if out and out[-1].label == label and abs(out[-1].end_s - a) < 1e-9:
+            out[-1] = Segment(out[-1].start_s, b, True, label, "auto")
+        else:
+            out.append(Segment(a, b, True, label, "auto"))
+    return out
+
+
+def error_text(truth: str, prediction: str, confidence: float, start_s: float, end_s: float
+               ) -> str:
+    """The text-log entry of one misclassified window (times: seconds from the bag's start)."""
+    return (f"{truth} -> {prediction} (confidence {confidence:.2f}), window "
+            f"{start_s:.2f}-{end_s:.2f} s")
+
+
+def log_predictions(rec: rr.RecordingStream, result: BagPredictions) -> None:
+    """Log one bag's predictions (see the module docstring for the entities).
+
+    Meant for a recording that holds no predictions yet (one per bag and model): nothing is
+    cleared first, so a Clear row never lands among the windows.
+    """
+    classes = result.classes
+    centres = result.centres_ns()
+    probs = result.predictions.probabilities
+    for c in classes:
+        rec.log(paths.model_probability(c), rr.SeriesLines(
+            names=f"P({c})", colors=CLASS_COLORS.get(c, log.UNKNOWN_COLOR), widths=1.5),
+            static=True)
+    rec.log(paths.MODEL_ERRORS, rr.SeriesPoints(names="misclassified (confidence)",
+                                                colors=ERROR_COLOR, markers="cross",
+                                                marker_sizes=6.0), static=True)
+    if not len(result):
+        return
+    index = [log.timestamps(centres)]
+    for j, c in enumerate(classes):
+        rec.send_columns(paths.model_probability(c), indexes=index,
+                         columns=rr.Scalars.columns(scalars=probs[:, j].astype(np.float64)))
+    times, states = log.state_changes(prediction_segments(result), result.start_ns)
+    rec.send_columns(paths.MODEL_PREDICTION, indexes=[log.timestamps(times)],
+                     columns=rr.StateChange.columns(state=states))
+    wrong = result.errors()
+    if not wrong.any():
+        return
+    conf = result.predictions.confidence
+    pred = result.predicted
+    idx = np.flatnonzero(wrong)
+    rec.send_columns(paths.MODEL_ERRORS, indexes=[log.timestamps(centres[idx])],
+                     columns=rr.Scalars.columns(scalars=conf[idx].astype(np.float64)))
+    texts = []
+    for i in idx.tolist():
+        w = result.windows[i]
+        truth = result.truth[i]
+        assert truth is not None
+        texts.append(error_text(truth, pred[i], float(conf[i]), w.start_s + result.offset_s,
+                                w.end_s + result.offset_s))
+    rec.send_columns(paths.MODEL_ERROR_EVENTS, indexes=[log.timestamps(centres[idx])],
+                     columns=rr.TextLog.columns(text=texts, level=["WARN"] * len(texts)))
+
+
+def log_model_pass(rec: rr.RecordingStream, view: BagView, segments: Sequence[Segment],
+                   settings: ViewSettings, hook: ModelHook) -> BagPredictions:
+    """Predict a bag just logged by ``log_bag`` and log the predictions into ``rec``.
+
+    The bag is not read again (``view.data``); camera frames are read (one more pass) only
+    for a model that uses images and only when its predictions are not cached. The truth is
+    the intervals the view shows (``segments``).
+    """
+    from contact_viewer.model.bagpass import PassSettings, predict_bag
+
+    source: TruthSource = "label_file" if settings.segments is not None else "segmentation"
+    result = predict_bag(view.data.path, hook.model,
+                         settings=PassSettings(read=settings.read, analysis=settings.analysis,
+                                               stride_s=hook.stride_s),
+                         cache=hook.cache, data=view.data, analysis=view.analysis,
+                         truth=segments)
+    result.truth_source = source
+    log_predictions(rec, result)
+    return result
+
+
+def summary_blueprint() -> rrb.Blueprint:
+    """The summary recording's layout: confusion pictures beside the report."""
+    import rerun.blueprint as rrb
+
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Vertical(rrb.Spatial2DView(origin=SUMMARY_CONFUSION, name="confusion"),
+                         rrb.Spatial2DView(origin=SUMMARY_BINARY_CONFUSION,
+                                           name="binary confusion")),
+            rrb.TextDocumentView(origin=SUMMARY_REPORT, name="report"),
+            column_shares=[2, 3],
+        ),
+        collapse_panels=True,
+    )
+
+
+def log_summary(rec: rr.RecordingStream, report: EvaluationReport) -> None:
+    """Log the evaluation summary: confusion matrices (pictures) and the Markdown report."""
+    from contact_viewer.model.report import confusion_picture, summary_markdown
+
+    m = report.metrics
+    rec.log(SUMMARY_CONFUSION, rr.Image(confusion_picture(
+        m.confusion, m.classes, title="confusion (windows; rows truth)")), static=True)
+    rec.log(SUMMARY_BINARY_CONFUSION, rr.Image(confusion_picture(
+        m.binary.confusion, ("contact", "no_contact"), title="binary confusion (windows)")),
+        static=True)
+    rec.log(SUMMARY_REPORT, rr.TextDocument(summary_markdown(report),
+                                            media_type=rr.MediaType.MARKDOWN), static=True)

@@ -1,0 +1,198 @@
+"""``contact-viewer train`` and ``contact-viewer evaluate`` on small generated probe / robot bags."""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import io
+import json
+import shutil
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from contact_viewer.cli import main
+from contact_viewer.segments.classes import CLASSES
+from contact_viewer.synthetic import write_demo_bags
+
+ROBOT_AUDIO = ["--audio-rate", "44100", "--audio-channels", "2", "--audio-format", "F32LE"]
+COLUMNS = ["bag", "t_start_s", "t_end_s", "truth", "prediction", "confidence",
+           "p_leaf", "p_twig", "p_trunk", "p_ambient"]
+
+
+def run(argv: list[Any]) -> tuple[int, str, str]:
+    """``contact-viewer ARGV`` in this process: (status, stdout, stderr)."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        status = main([str(a) for a in argv])
+    return status, out.getvalue(), err.getvalue()
+
+
+@pytest.fixture(scope="module", autouse=True)
+def private_cache(tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("CONTACT_VIEWER_CACHE", str(tmp_path_factory.mktemp("cache")))
+        yield
+
+
+@pytest.fixture(scope="module")
+def bags(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """Six 8 s probe bags (two per class) and two robot bags, in two folders."""
+    root = tmp_path_factory.mktemp("bags")
+    write_demo_bags(root / "probe", probe=6, duration_s=8.0, width=96, height=72)
+    write_demo_bags(root / "robot", robot=2, probe=0, seed=10, duration_s=8.0, width=96,
+                    height=72)
+    return {"probe": root / "probe", "robot": root / "robot"}
+
+
+@pytest.fixture(scope="module")
+def trained(bags: dict[str, Path], tmp_path_factory: pytest.TempPathFactory
+            ) -> tuple[Path, str]:
+    out = tmp_path_factory.mktemp("model") / "features"
+    status, stdout, stderr = run(["train", bags["probe"], "--kind", "features", "--out", out,
+                                  "--epochs", "60", "--val", "0.5", "--seed", "0"])
+    assert status == 0, stderr
+    return out, stdout
+
+
+def test_train_writes_the_model_and_validation_tables(trained: tuple[Path, str]) -> None:
+    out, stdout = trained
+    for name in ("config.json", "model.safetensors", "metrics.json", "metrics.txt",
+                 "training.json"):
+        assert (out / name).is_file(), name
+    assert "Table I: multiclass" in stdout and "Table II: binary" in stdout
+    assert "== val (" in stdout and "Per class" in stdout
+    assert (out / "metrics.txt").read_text().strip() in stdout
+    training = json.loads((out / "training.json").read_text())
+    assert len(training["bags"]) == 6 and {b["truth_source"] for b in training["bags"]} == {
+        "segmentation"}
+    assert len(training["val_bags"]) == 3 and not set(training["val_bags"]) & set(
+        training["train_bags"]), "validation is split by bag"
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert set(metrics["metrics"]) == {"train", "val"}
+
+
+def test_evaluate_writes_predictions_and_report(trained: tuple[Path, str], bags: dict[str, Path],
+                                                tmp_path: Path) -> None:
+    model, _ = trained
+    report = tmp_path / "report"
+    status, stdout, stderr = run(["evaluate", bags["robot"], "--model", model, *ROBOT_AUDIO,
+                                  "--no-viewer", "--out", report])
+    assert status == 0, stderr
+    assert "Traceback" not in stderr and "\r" not in stderr, "no progress bar off a terminal"
+    for title in ("Table I", "Table II", "Per class", "Confusion matrix", "Per trial"):
+        assert title in stdout
+    with (report / "predictions.csv").open() as f:
+        reader = csv.DictReader(f)
+        assert reader.fieldnames == COLUMNS
+        rows = list(reader)
+    doc = json.loads((report / "report.json").read_text())
+    assert {"model", "classes", "tables", "metrics", "per_trial", "trials_by_errors",
+            "most_confident_errors", "trials", "failed", "n_windows"} <= set(doc)
+    assert doc["n_windows"] == len(rows) == sum(t["windows"] for t in doc["trials"])
+    assert {r["bag"] for r in rows} == {t["trial"] for t in doc["trials"]} and len(doc["trials"]) == 2
+    assert doc["per_trial"][-1]["trial"] == "ALL"
+    assert doc["metrics"]["classes"] == list(CLASSES)
+    for key in ("f1", "precision", "recall"):
+        assert 0 <= doc["tables"]["multiclass"][key] <= 1 and 0 <= doc["tables"]["binary"][key] <= 1
+    for r in rows:
+        p = np.array([float(r[f"p_{c}"]) for c in CLASSES])
+        assert abs(p.sum() - 1) < 1e-4 and CLASSES[int(p.argmax())] == r["prediction"]
+        assert float(r["confidence"]) == pytest.approx(p.max(), abs=1e-6)
+        assert r["truth"] in (*CLASSES, "")
+        assert float(r["t_end_s"]) - float(r["t_start_s"]) == pytest.approx(0.8, abs=1e-5)
+    truth = [r["truth"] for r in rows if r["truth"]]
+    pred = [r["prediction"] for r in rows if r["truth"]]
+    confusion = np.array(doc["metrics"]["confusion"])
+    assert confusion.sum() == len(truth)
+    assert doc["metrics"]["accuracy"] == pytest.approx(np.mean(np.array(truth) == np.array(pred)))
+    # Probe -> robot transfer works on these bags (the demo's figure is measured on bigger ones).
+    assert doc["metrics"]["binary"]["f1"] > 0.8
+    for name in ("report.md", "confusion.png", "confusion_binary.png"):
+        assert (report / name).stat().st_size > 0
+
+
+def test_evaluate_saves_one_recording_per_trial_and_a_summary(
+        trained: tuple[Path, str], bags: dict[str, Path], tmp_path: Path) -> None:
+    from rerun.chunk import RrdReader
+
+    from contact_viewer.viewer import paths
+    from contact_viewer.viewer.predictions import SUMMARY_CONFUSION, SUMMARY_REPORT
+
+    model, _ = trained
+    robot = sorted(bags["robot"].glob("*.bag"))
+    out = tmp_path / "rrd"
+    status, _stdout, stderr = run(["evaluate", *robot, "--model", model, *ROBOT_AUDIO, "--save",
+                                  out])
+    assert status == 0, stderr
+    names = sorted(p.name for p in out.iterdir())
+    assert names == sorted([*(p.name.removesuffix(".bag") + ".rrd" for p in robot),
+                            "evaluation.rrd"])
+    summary = set(RrdReader(out / "evaluation.rrd").stream().collect().schema().entity_paths())
+    assert {SUMMARY_CONFUSION, SUMMARY_REPORT} <= summary
+    trial = set(RrdReader(out / names[0]).stream().collect().schema().entity_paths())
+    assert {paths.MODEL_PREDICTION, paths.model_probability("leaf"), paths.SEGMENTS_AUTO,
+            paths.AUDIO_WAVEFORM} <= trial
+    # Several recordings need a folder, not one .rrd file.
+    status, _, stderr = run(["evaluate", *robot, "--model", model, "--save", tmp_path / "x.rrd"])
+    assert status == 2 and "give a folder" in stderr
+
+
+def _incomplete(model: Path, tmp: Path) -> Path:
+    d = tmp / "incomplete"
+    d.mkdir()
+    shutil.copy(model / "config.json", d)
+    return d
+
+
+def _other_classes(model: Path, tmp: Path) -> Path:
+    d = tmp / "three"
+    shutil.copytree(model, d)
+    cfg = json.loads((d / "config.json").read_text())
+    cfg["classes"] = ["leaf", "twig", "trunk"]
+    (d / "config.json").write_text(json.dumps(cfg))
+    return d
+
+
+@pytest.mark.parametrize(("case", "message"), [
+    ("missing", "model directory not found"),
+    ("incomplete", "model.safetensors is missing"),
+    ("classes", "model predicts classes"),
+    ("window", "trained on 0.8 s windows, not the 1 s"),
+])
+def test_model_directory_errors_come_first_exit_4(
+        case: str, message: str, trained: tuple[Path, str], tmp_path: Path) -> None:
+    model, _ = trained
+    target = {"missing": lambda: tmp_path / "no_model",
+              "incomplete": lambda: _incomplete(model, tmp_path),
+              "classes": lambda: _other_classes(model, tmp_path),
+              "window": lambda: model}[case]()
+    extra = ["--window", "1.0"] if case == "window" else []
+    # The bag does not exist either: the model is checked before any bag is looked at.
+    status, stdout, stderr = run(["evaluate", tmp_path / "no_such.bag", "--model", target,
+                                  "--no-viewer", *extra])
+    assert status == 4, stderr
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("contact-viewer: error: ")
+    assert message in lines[0] and "Traceback" not in stderr and stdout == ""
+
+
+def test_view_with_a_bad_model_fails_before_reading(trained: tuple[Path, str],
+                                                   bags: dict[str, Path], tmp_path: Path) -> None:
+    bag = sorted(bags["probe"].glob("*.bag"))[0]
+    status, stdout, stderr = run([bag, "--model", tmp_path / "nope", "--save", tmp_path / "x.rrd"])
+    assert status == 4 and "model directory not found" in stderr and stdout == ""
+    assert not (tmp_path / "x.rrd").exists()
+
+
+def test_train_option_errors(bags: dict[str, Path], tmp_path: Path) -> None:
+    status, _, stderr = run(["train", bags["probe"], "--kind", "features", "--out",
+                             tmp_path / "m", "--ast", tmp_path])
+    assert status == 4 and "fusion encoders" in stderr and "Traceback" not in stderr
+    status, _, stderr = run(["train", tmp_path / "empty_dir_missing", "--kind", "features",
+                             "--out", tmp_path / "m"])
+    assert status == 2 and "Traceback" not in stderr
+    assert not (tmp_path / "m").exists()
