@@ -155,13 +155,16 @@ def view_bags(bags: list[Path], args: argparse.Namespace) -> int:
                   f"intervals ({m.n} labelled, accuracy {m.accuracy:.2f})"
                   + (" [cached]" if p.from_cache else ""))
 
-    status = common.for_each_bag(bags, args, one)
-    for note in sinks.notes:
-        if note.startswith("serving"):
-            print(note, flush=True)
-    if sinks.output.mode == "serve":
-        print("press Ctrl-C to stop serving", flush=True)
-        sinks.wait_and_close()
+    try:
+        status = common.for_each_bag(bags, args, one)
+        for note in sinks.notes:
+            if note.startswith("serving"):
+                print(note, flush=True)
+        if sinks.output.mode == "serve":
+            print("press Ctrl-C to stop serving", flush=True)
+            sinks.wait_and_close()
+    finally:
+        sinks.close()  # also on Ctrl-C / SIGTERM at any point: never leave the server behind
     for path in sinks.saved:
         print(f"saved {path}; open it with: rerun {path}")
     return status

@@ -136,11 +136,10 @@ class Sinks:
         return url
 
     def wait_and_close(self) -> None:
-        """Keep serving until Ctrl-C, then stop the server."""
-        if self._server_process is None:
-            return
+        """Keep serving until Ctrl-C (or SIGTERM), then stop the server."""
         try:
-            self._server_process.wait()
+            if self._server_process is not None:
+                self._server_process.wait()
         except KeyboardInterrupt:
             pass
         finally:
