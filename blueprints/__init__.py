@@ -54,11 +54,13 @@ def default(cameras: Sequence[str] = DEFAULT_CAMERAS, *, model: bool = False) ->
     import rerun.blueprint as rrb
 
     signals = rrb.Vertical(
-        rrb.TimeSeriesView(origin="/audio/waveform", name="waveform (±2 s)",
+        rrb.TimeSeriesView(origin=paths.AUDIO_WAVEFORM_ROOT, name="waveform (±2 s)",
                            time_ranges=_cursor_window(2.0)),
-        rrb.TimeSeriesView(origin="/audio/envelope", name="envelope E(t) and thresholds"),
+        rrb.TimeSeriesView(origin=paths.AUDIO_ENVELOPE_ROOT,
+                           name="envelope E(t) and thresholds"),
         rrb.TimeSeriesView(origin=paths.FORCE_ROOT, name="force-torque"),
-        *( [rrb.TimeSeriesView(origin=paths.MODEL_PROBABILITIES, name="class probabilities",
+        *( [rrb.TimeSeriesView(origin=paths.MODEL_ROOT, name="class probabilities and errors",
+                               contents=[f"{paths.MODEL_PROBABILITIES}/**", paths.MODEL_ERRORS],
                                axis_y=rrb.ScalarAxis(range=(0.0, 1.0)))] if model else []),
     )
     top = rrb.Horizontal(
@@ -72,7 +74,7 @@ def default(cameras: Sequence[str] = DEFAULT_CAMERAS, *, model: bool = False) ->
         rrb.Spatial2DView(origin=paths.MEL_FULL, name="mel (whole bag)"),
         rrb.AudioView(origin=paths.AUDIO_CLIP, name="audio"),
         rrb.Tabs(
-            rrb.TextLogView(origin="/events", name="events"),
+            rrb.TextLogView(origin=paths.EVENTS_ROOT, name="events"),
             rrb.TextDocumentView(origin=paths.INFO, name="info"),
         ),
         column_shares=[2, 2, 2],
@@ -94,12 +96,29 @@ def audio(cameras: Sequence[str] = DEFAULT_CAMERAS, *, model: bool = False) -> r
             rrb.Horizontal(_cameras(cameras),
                            rrb.Spatial2DView(origin=paths.MEL_FULL, name="mel (whole bag)"),
                            column_shares=[1, 3]),
-            rrb.TimeSeriesView(origin="/audio/envelope", name="envelope E(t) and thresholds"),
+            rrb.TimeSeriesView(origin=paths.AUDIO_ENVELOPE_ROOT,
+                           name="envelope E(t) and thresholds"),
             _lanes(model),
-            rrb.TimeSeriesView(origin="/audio/waveform", name="waveform"),
+            rrb.TimeSeriesView(origin=paths.AUDIO_WAVEFORM_ROOT, name="waveform"),
             row_shares=[2, 3, 1, 2],
         ),
         rrb.TimePanel(state="expanded"),
+        collapse_panels=True,
+    )
+
+
+def evaluation_summary() -> rrb.Blueprint:
+    """``contact-viewer evaluate``'s summary recording: confusion pictures beside the report."""
+    import rerun.blueprint as rrb
+
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Vertical(rrb.Spatial2DView(origin=paths.SUMMARY_CONFUSION, name="confusion"),
+                         rrb.Spatial2DView(origin=paths.SUMMARY_BINARY_CONFUSION,
+                                           name="binary confusion")),
+            rrb.TextDocumentView(origin=paths.SUMMARY_REPORT, name="report"),
+            column_shares=[2, 3],
+        ),
         collapse_panels=True,
     )
 

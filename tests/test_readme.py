@@ -32,7 +32,10 @@ def test_readme_lists_every_entity_path() -> None:
     for path, _ in paths.LAYOUT:
         if path.startswith(paths.CAMERA_ROOT):
             continue  # one per camera topic, documented as /camera/<topic>
+        if path.startswith(paths.MODEL_PROBABILITIES):
+            path = f"{paths.MODEL_PROBABILITIES}/<class>"
         assert f"`{path}`" in README, path
+    assert "`/audio/envelope/previous/*`" in README
 
 
 def test_readme_preset_table_matches_the_code() -> None:

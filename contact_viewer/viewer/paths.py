@@ -14,8 +14,10 @@ TIMELINE = "bag_time"
 CAMERA_ROOT = "/camera"
 
 AUDIO_ROOT = "/audio"
+AUDIO_WAVEFORM_ROOT = "/audio/waveform"
 AUDIO_WAVEFORM = "/audio/waveform/raw"
 AUDIO_DENOISED = "/audio/waveform/denoised"
+AUDIO_ENVELOPE_ROOT = "/audio/envelope"
 AUDIO_ENVELOPE = "/audio/envelope/E"
 AUDIO_T_CONTACT = "/audio/envelope/T_contact"
 AUDIO_T_NON_CONTACT = "/audio/envelope/T_non_contact"
@@ -34,6 +36,7 @@ SEGMENTS_AUTO = "/segments/labels"
 SEGMENTS_PREVIOUS = "/segments/previous"
 SEGMENTS_FORCE = "/segments/force"
 SEGMENTS_DISAGREEMENT = "/segments/force_disagreement"
+EVENTS_ROOT = "/events"
 SEGMENT_EVENTS = "/events/segments"
 
 MODEL_ROOT = "/model"
@@ -41,6 +44,12 @@ MODEL_PREDICTION = "/segments/prediction"
 MODEL_PROBABILITIES = "/model/probability"
 MODEL_ERRORS = "/model/errors"
 MODEL_ERROR_EVENTS = "/events/model_errors"
+
+#: The summary recording of ``contact-viewer evaluate``.
+SUMMARY_ROOT = "/model/summary"
+SUMMARY_CONFUSION = "/model/summary/confusion"
+SUMMARY_BINARY_CONFUSION = "/model/summary/confusion_binary"
+SUMMARY_REPORT = "/model/summary/report"
 
 INFO = "/info"
 
@@ -58,7 +67,7 @@ def model_probability(label: str) -> str:
     return f"{MODEL_PROBABILITIES}/{label}"
 
 
-#: (path, what it holds) for the README table; kept here so the table cannot drift.
+#: (path, what it holds) for the README table (tests/test_readme.py keeps the two in step).
 LAYOUT: tuple[tuple[str, str], ...] = (
     (camera("/camera1/color/image_raw"), "camera frames (one entity per camera topic)"),
     (AUDIO_WAVEFORM, "contact-mic waveform, mono mix"),
@@ -74,4 +83,10 @@ LAYOUT: tuple[tuple[str, str], ...] = (
     (SEGMENTS_AUTO, "contact / non-contact intervals as a state lane, by class"),
     (SEGMENT_EVENTS, "text log: one entry per interval start and end"),
     (INFO, "file, topics, rates, parameters, warnings"),
+    (MODEL_PREDICTION, "predicted class per window (with --model), under the truth lane"),
+    (model_probability("leaf"), "class probabilities per window, one series per class"),
+    (MODEL_ERRORS, "a marker (confidence) at each window where prediction and truth differ"),
+    (MODEL_ERROR_EVENTS, "text log: truth -> prediction (confidence) per misclassified window"),
+    (SUMMARY_CONFUSION, "evaluate's summary: confusion matrix picture (and _binary)"),
+    (SUMMARY_REPORT, "evaluate's summary: metrics, trials ranked by errors, confident errors"),
 )

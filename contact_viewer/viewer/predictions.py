@@ -41,10 +41,9 @@ if TYPE_CHECKING:
 NS = 1_000_000_000
 ERROR_COLOR = (229, 57, 53)
 
-SUMMARY_ROOT = f"{paths.MODEL_ROOT}/summary"
-SUMMARY_CONFUSION = f"{SUMMARY_ROOT}/confusion"
-SUMMARY_BINARY_CONFUSION = f"{SUMMARY_ROOT}/confusion_binary"
-SUMMARY_REPORT = f"{SUMMARY_ROOT}/report"
+SUMMARY_CONFUSION = paths.SUMMARY_CONFUSION
+SUMMARY_BINARY_CONFUSION = paths.SUMMARY_BINARY_CONFUSION
+SUMMARY_REPORT = paths.SUMMARY_REPORT
 
 
 @dataclass(frozen=True)
@@ -156,19 +155,10 @@ def log_model_pass(rec: rr.RecordingStream, view: BagView, segments: Sequence[Se
 
 
 def summary_blueprint() -> rrb.Blueprint:
-    """The summary recording's layout: confusion pictures beside the report."""
-    import rerun.blueprint as rrb
+    """The summary recording's layout (kept with every other layout in ``blueprints``)."""
+    import blueprints
 
-    return rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Vertical(rrb.Spatial2DView(origin=SUMMARY_CONFUSION, name="confusion"),
-                         rrb.Spatial2DView(origin=SUMMARY_BINARY_CONFUSION,
-                                           name="binary confusion")),
-            rrb.TextDocumentView(origin=SUMMARY_REPORT, name="report"),
-            column_shares=[2, 3],
-        ),
-        collapse_panels=True,
-    )
+    return blueprints.evaluation_summary()
 
 
 def log_summary(rec: rr.RecordingStream, report: EvaluationReport) -> None:
