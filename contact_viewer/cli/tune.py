@@ -65,7 +65,7 @@ def _run(args: argparse.Namespace) -> int:
 
     from contact_viewer.bag.open import check_path
     from contact_viewer.cli.tune_ui import run_ui
-    from contact_viewer.cli.view import resolve_blueprint
+    from contact_viewer.cli.view import layout_sender, resolve_blueprint
     from contact_viewer.errors import ParameterError, ViewerError
     from contact_viewer.viewer import paths
     from contact_viewer.viewer.bag_view import ViewSettings
@@ -113,14 +113,7 @@ def _run(args: argparse.Namespace) -> int:
         rec.send_recording_name(f"{bag.name} (tune)")
         rec.set_log_time_enabled(False)
 
-        def send_layout(roles: Any) -> None:
-            cameras = [paths.camera(t) for t in roles.cameras]
-            blueprint = resolve_blueprint(args.blueprint, cameras)
-            if blueprint is None:
-                rec.log_file_from_path(Path(args.blueprint))
-            else:
-                rec.send_blueprint(blueprint, make_active=True, make_default=True)
-
+        send_layout = layout_sender(rec, args.blueprint)
         session = TuneSession(bag, rec, settings=settings, labels_dir=args.labels_dir,
                               user=args.user, client=client, on_roles=send_layout)
         try:

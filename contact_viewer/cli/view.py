@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -87,13 +88,28 @@ def model_hook(args: argparse.Namespace) -> Any:
     return ModelHook(model=load_model(args.model, classes=CLASSES), cache=ModelCache())
 
 
+def layout_sender(rec: Any, blueprint: str, *, model: bool = False) -> Callable[[Any], None]:
+    """A ``roles_sink`` that sends the layout ``blueprint`` (a name or a .rbl file) for the
+    bag's cameras, once the reader knows them."""
+    from contact_viewer.viewer import paths
+
+    def send_layout(roles: Any) -> None:
+        cameras = [paths.camera(t) for t in roles.cameras]
+        layout = resolve_blueprint(blueprint, cameras, model=model)
+        if layout is None:
+            rec.log_file_from_path(Path(blueprint))
+        else:
+            rec.send_blueprint(layout, make_active=True, make_default=True)
+
+    return send_layout
+
+
 def view_bags(bags: list[Path], args: argparse.Namespace) -> int:
     """Open each bag in its own recording; failures are reported, the other bags still open."""
     from contact_viewer.bag.fingerprint import fingerprint
     from contact_viewer.bag.open import check_path
     from contact_viewer.errors import BagError, LabelFileError
     from contact_viewer.labels.bag_labels import read_bag_labels
-    from contact_viewer.viewer import paths
     from contact_viewer.viewer.bag_view import ViewSettings, log_bag
     from contact_viewer.viewer.sinks import Sinks
 
@@ -123,14 +139,7 @@ def view_bags(bags: list[Path], args: argparse.Namespace) -> int:
         resolve_blueprint(args.blueprint, [])  # a bad name fails before any work
         rec = sinks.open(bag, fp.recording_id, None)
 
-        def send_layout(roles: Any) -> None:
-            cameras = [paths.camera(t) for t in roles.cameras]
-            blueprint = resolve_blueprint(args.blueprint, cameras, model=hook is not None)
-            if blueprint is None:
-                rec.log_file_from_path(Path(args.blueprint))
-            else:
-                rec.send_blueprint(blueprint, make_active=True, make_default=True)
-
+        send_layout = layout_sender(rec, args.blueprint, model=hook is not None)
         try:
             view = log_bag(bag, rec, settings, on_roles=send_layout, model=hook)
         except BagError:
