@@ -29,7 +29,7 @@ def test_readme_has_two_setup_commands_and_ci_runs_the_test_one() -> None:
 
 
 def test_readme_lists_every_entity_path() -> None:
-    for path, _ in paths.LAYOUT:
+    for path, _ in paths.LAYOUT + paths.MODEL_LAYOUT:
         if path.startswith(paths.CAMERA_ROOT):
             continue  # one per camera topic, documented as /camera/<topic>
         if path.startswith(paths.MODEL_PROBABILITIES):

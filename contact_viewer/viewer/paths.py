@@ -83,6 +83,10 @@ LAYOUT: tuple[tuple[str, str], ...] = (
     (SEGMENTS_AUTO, "contact / non-contact intervals as a state lane, by class"),
     (SEGMENT_EVENTS, "text log: one entry per interval start and end"),
     (INFO, "file, topics, rates, parameters, warnings"),
+)
+
+#: What ``--model`` and ``contact-viewer evaluate`` add.
+MODEL_LAYOUT: tuple[tuple[str, str], ...] = (
     (MODEL_PREDICTION, "predicted class per window (with --model), under the truth lane"),
     (model_probability("leaf"), "class probabilities per window, one series per class"),
     (MODEL_ERRORS, "a marker (confidence) at each window where prediction and truth differ"),
