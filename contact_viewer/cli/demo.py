@@ -74,8 +74,10 @@ def run_model_demo(args: argparse.Namespace) -> int:
 
     from contact_viewer.cli import build_parser
     from contact_viewer.cli.common import run_guarded
+    from contact_viewer.model.base import require_model_extra
     from contact_viewer.synthetic import write_demo_bags
 
+    require_model_extra("training")  # before writing any bag
     folder = args.out / "model-demo"
     probe = [folder / f"demo_probe_{c}{n}.bag" for n in (1, 2) for c in ("leaf", "twig", "trunk")]
     robot = [folder / f"demo_robot_{c}1.bag" for c in ("leaf", "twig", "trunk")]

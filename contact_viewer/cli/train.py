@@ -135,8 +135,10 @@ def run(args: argparse.Namespace) -> int:
     from contact_viewer.cli.evaluate import Progress, find_bag_paths
     from contact_viewer.errors import ContactViewerError, ParameterError
     from contact_viewer.model.bagpass import PassSettings, prepare_bag, training_examples
+    from contact_viewer.model.base import require_model_extra
     from contact_viewer.model.report import metrics_tables, modality_name
 
+    require_model_extra("training" if args.kind == "features" else "the fusion model")
     cfg = model_config(args)  # every config problem before any bag is read
     if cfg.kind == "fusion":
         from contact_viewer.model.fusion import check_encoder_paths

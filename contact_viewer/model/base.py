@@ -11,6 +11,7 @@ from typing import Any, Protocol
 import numpy as np
 import numpy.typing as npt
 
+from contact_viewer.errors import ModelError
 from contact_viewer.model.config import ModelConfig
 from contact_viewer.segments.windows import Window
 
@@ -125,3 +126,22 @@ def softmax(logits: npt.NDArray[np.floating]) -> npt.NDArray[np.float32]:
     e = np.exp(z)
     out: npt.NDArray[np.float32] = (e / e.sum(axis=1, keepdims=True)).astype(np.float32)
     return out
+
+
+#: What each model task imports, beyond the core dependencies.
+_EXTRA_MODULES = {"training": ("torch",), "the fusion model": ("torch", "transformers", "timm")}
+
+
+def require_model_extra(task: str) -> None:
+    """Raise ModelError naming the extra to install when ``task``'s libraries are missing.
+
+    ``task`` is ``"training"`` or ``"the fusion model"``. Checked with ``find_spec``, so
+    nothing heavy is imported here.
+    """
+    import importlib.util
+
+    missing = [m for m in _EXTRA_MODULES[task] if importlib.util.find_spec(m) is None]
+    if missing:
+        raise ModelError(f"{task} needs {', '.join(missing)}, which is not installed: "
+                         "install the model extra, pip install -e '.[model]' "
+                         "(or pip install 'contact-viewer[model]')")

@@ -6,7 +6,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 from contact_viewer.errors import ModelError
-from contact_viewer.model.base import Model, digest, file_digest
+from contact_viewer.model.base import Model, digest, file_digest, require_model_extra
 from contact_viewer.model.config import CONFIG_FILE, ENCODER_NAMES, WEIGHTS_FILE, ModelConfig
 
 #: Two window lengths closer than this are the same (float noise in JSON), seconds.
@@ -65,6 +65,7 @@ def load_model(
 
         return FeaturesModel(config, weights, directory=d, model_id=model_id)
 
+    require_model_extra("the fusion model")
     from contact_viewer.model.fusion import FusionEncoders, FusionModel
 
     paths: dict[str, Path] = {}

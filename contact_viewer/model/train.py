@@ -29,7 +29,7 @@ import numpy as np
 import numpy.typing as npt
 
 from contact_viewer.errors import ModelError
-from contact_viewer.model.base import Embeddings, FrameSource
+from contact_viewer.model.base import Embeddings, FrameSource, require_model_extra
 from contact_viewer.model.cache import ModelCache
 from contact_viewer.model.config import METRICS_FILE, WEIGHTS_FILE, ModelConfig, ModelKind
 from contact_viewer.model.metrics import ClassificationMetrics, classification_metrics
@@ -178,8 +178,9 @@ def train_model(
 
     Raises:
         ModelError: no labelled windows, bad split settings, a missing encoder, images
-            needed but absent.
+            needed but absent, or PyTorch not installed (the ``model`` extra).
     """
+    require_model_extra("training")
     import torch
 
     bags = [b if isinstance(b, BagExamples) else BagExamples(*b) for b in examples_by_bag]
