@@ -80,7 +80,7 @@ def default(cameras: Sequence[str] = DEFAULT_CAMERAS, *, model: bool = False) ->
         column_shares=[2, 2, 2],
     )
     return rrb.Blueprint(
-        rrb.Vertical(top, _lanes(model), bottom, row_shares=[6, 1, 3]),
+        rrb.Vertical(top, _lanes(model), bottom, row_shares=[5, 2.5, 2.5]),
         rrb.BlueprintPanel(state="collapsed"),
         rrb.SelectionPanel(state="collapsed"),
         rrb.TimePanel(state="collapsed"),

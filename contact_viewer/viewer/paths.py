@@ -34,8 +34,9 @@ FORCE_MAGNITUDE = "/force/magnitude"
 SEGMENTS_ROOT = "/segments"
 SEGMENTS_AUTO = "/segments/labels"
 SEGMENTS_PREVIOUS = "/segments/previous"
-SEGMENTS_FORCE = "/segments/force"
-SEGMENTS_DISAGREEMENT = "/segments/force_disagreement"
+# Lanes show in name order: truth, prediction, previous, then the force check.
+SEGMENTS_FORCE = "/segments/verify/force"
+SEGMENTS_DISAGREEMENT = "/segments/verify/disagreement"
 EVENTS_ROOT = "/events"
 SEGMENT_EVENTS = "/events/segments"
 
