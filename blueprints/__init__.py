@@ -58,7 +58,11 @@ def default(cameras: Sequence[str] = DEFAULT_CAMERAS, *, model: bool = False) ->
                            time_ranges=_cursor_window(2.0)),
         rrb.TimeSeriesView(origin=paths.AUDIO_ENVELOPE_ROOT,
                            name="envelope E(t) and thresholds"),
-        rrb.TimeSeriesView(origin=paths.FORCE_ROOT, name="force-torque"),
+        rrb.Tabs(
+            rrb.TimeSeriesView(origin=paths.FORCE_ROOT, name="force (N)",
+                               contents=[paths.FORCE_XYZ, paths.FORCE_MAGNITUDE]),
+            rrb.TimeSeriesView(origin=paths.TORQUE_XYZ, name="torque (N m)"),
+        ),
         *( [rrb.TimeSeriesView(origin=paths.MODEL_ROOT, name="class probabilities and errors",
                                contents=[f"{paths.MODEL_PROBABILITIES}/**", paths.MODEL_ERRORS],
                                axis_y=rrb.ScalarAxis(range=(0.0, 1.0)))] if model else []),

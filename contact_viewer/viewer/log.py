@@ -147,10 +147,12 @@ def log_styles(rec: rr.RecordingStream) -> None:
             static=True)
     rec.log(paths.AUDIO_PREVIOUS_T_NON_CONTACT, rr.SeriesLines(
         names="T_non-contact (previous)", colors=(40, 100, 120), widths=1.0), static=True)
-    rec.log(paths.FORCE_WRENCH, rr.SeriesLines(
-        names=list(paths.WRENCH_NAMES),
-        colors=[(230, 80, 80), (80, 200, 80), (80, 120, 240), (240, 160, 160), (160, 230, 160),
-                (160, 180, 250)]), static=True)
+    rec.log(paths.FORCE_XYZ, rr.SeriesLines(names=list(paths.FORCE_NAMES),
+                                            colors=[(230, 80, 80), (80, 200, 80), (80, 120, 240)]),
+            static=True)
+    rec.log(paths.TORQUE_XYZ, rr.SeriesLines(names=list(paths.TORQUE_NAMES),
+                                             colors=[(240, 160, 160), (160, 230, 160),
+                                                     (160, 180, 250)]), static=True)
     rec.log(paths.FORCE_MAGNITUDE, rr.SeriesLines(names="|F|", colors=(255, 220, 0), widths=2.0),
             static=True)
     for lane in (paths.SEGMENTS_AUTO, paths.SEGMENTS_PREVIOUS, paths.SEGMENTS_FORCE,
@@ -293,9 +295,11 @@ def log_audio_clip(rec: rr.RecordingStream, y: npt.NDArray[np.floating], sample_
 
 
 def log_force(rec: rr.RecordingStream, wrench: WrenchStream) -> None:
-    """Six wrench series and |F|."""
-    rec.send_columns(paths.FORCE_WRENCH, indexes=[timestamps(wrench.t_ns)],
-                     columns=rr.Scalars.columns(scalars=wrench.values))
+    """Force x/y/z (N), torque x/y/z (N m) and |F| (N)."""
+    rec.send_columns(paths.FORCE_XYZ, indexes=[timestamps(wrench.t_ns)],
+                     columns=rr.Scalars.columns(scalars=wrench.values[:, :3]))
+    rec.send_columns(paths.TORQUE_XYZ, indexes=[timestamps(wrench.t_ns)],
+                     columns=rr.Scalars.columns(scalars=wrench.values[:, 3:]))
     rec.send_columns(paths.FORCE_MAGNITUDE, indexes=[timestamps(wrench.t_ns)],
                      columns=rr.Scalars.columns(scalars=wrench.force_magnitude))
 

@@ -28,7 +28,8 @@ MEL_FULL = "/audio/mel/full"
 MEL_LIVE = "/audio/mel/live"
 
 FORCE_ROOT = "/force"
-FORCE_WRENCH = "/force/wrench"
+FORCE_XYZ = "/force/force"
+TORQUE_XYZ = "/force/torque"
 FORCE_MAGNITUDE = "/force/magnitude"
 
 SEGMENTS_ROOT = "/segments"
@@ -54,7 +55,8 @@ SUMMARY_REPORT = "/model/summary/report"
 
 INFO = "/info"
 
-WRENCH_NAMES = ("force_x", "force_y", "force_z", "torque_x", "torque_y", "torque_z")
+FORCE_NAMES = ("force_x", "force_y", "force_z")
+TORQUE_NAMES = ("torque_x", "torque_y", "torque_z")
 
 
 def camera(topic: str) -> str:
@@ -79,7 +81,8 @@ LAYOUT: tuple[tuple[str, str], ...] = (
     (AUDIO_CLIP, "the audio as a playable WAV asset"),
     (MEL_FULL, "whole-bag mel spectrogram (static image)"),
     (MEL_LIVE, "mel spectrogram of the 2 s around the time cursor"),
-    (FORCE_WRENCH, "force x/y/z (N) and torque x/y/z (N m)"),
+    (FORCE_XYZ, "force x/y/z (N)"),
+    (TORQUE_XYZ, "torque x/y/z (N m)"),
     (FORCE_MAGNITUDE, "|F| (N)"),
     (SEGMENTS_AUTO, "contact / non-contact intervals as a state lane, by class"),
     (SEGMENT_EVENTS, "text log: one entry per interval start and end"),

@@ -45,7 +45,8 @@ MAIN_COMPONENT = {
     paths.AUDIO_CLIP: "AssetAudio:blob",
     paths.MEL_FULL: "DepthImage:buffer",
     paths.MEL_LIVE: "DepthImage:buffer",
-    paths.FORCE_WRENCH: "Scalars:scalars",
+    paths.FORCE_XYZ: "Scalars:scalars",
+    paths.TORQUE_XYZ: "Scalars:scalars",
     paths.FORCE_MAGNITUDE: "Scalars:scalars",
     paths.SEGMENTS_AUTO: "StateChange:state",
     paths.SEGMENT_EVENTS: "TextLog:text",
@@ -68,7 +69,7 @@ def expected_entities(truth: BagTruth) -> set[str]:
     if truth.image_topic is not None:
         out.add(paths.camera(truth.image_topic))
     if not truth.spec.wrench:
-        out -= {paths.FORCE_WRENCH, paths.FORCE_MAGNITUDE}
+        out -= {paths.FORCE_XYZ, paths.TORQUE_XYZ, paths.FORCE_MAGNITUDE}
     return out
 
 
@@ -252,7 +253,7 @@ def check_layout(rrd: Rrd, truth: BagTruth) -> None:
     if truth.image_topic is None:
         assert not any(e.startswith(paths.CAMERA_ROOT) for e in rrd.entities)
     if not truth.spec.wrench:
-        assert not rrd.has_data(paths.FORCE_WRENCH)
+        assert not rrd.has_data(paths.FORCE_XYZ) and not rrd.has_data(paths.TORQUE_XYZ)
 
 
 def check_audio(rrd: Rrd, truth: BagTruth) -> None:
@@ -315,7 +316,10 @@ def check_segments(rrd: Rrd, truth: BagTruth) -> None:
 
 
 def check_force(rrd: Rrd, truth: BagTruth) -> None:
-    t, w = rrd.scalars(paths.FORCE_WRENCH)
+    t, force = rrd.scalars(paths.FORCE_XYZ)
+    t_torque, torque = rrd.scalars(paths.TORQUE_XYZ)
+    np.testing.assert_array_equal(t_torque, t)
+    w = np.concatenate([force, torque], axis=1)
     assert w.shape == (truth.n_wrench, 6)
     assert t[0] == truth.start_ns
     tm, m = rrd.scalars(paths.FORCE_MAGNITUDE)
