@@ -79,7 +79,8 @@ def segment_document(bag: Path, args: argparse.Namespace, config: Any) -> dict[s
 
 
 def _job(bag: Path, args: argparse.Namespace, config: Any) -> SegmentJob:
-    from contact_viewer.labels.batch import DEFAULT_MIN_DISAGREEMENT_S, ForceSettings, SegmentJob
+    from contact_viewer.analysis import DEFAULT_MIN_DISAGREEMENT_S, ForceSettings
+    from contact_viewer.labels.batch import SegmentJob
 
     min_dis = args.min_disagreement if args.min_disagreement is not None else \
         DEFAULT_MIN_DISAGREEMENT_S

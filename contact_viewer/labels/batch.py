@@ -30,35 +30,30 @@ from __future__ import annotations
 
 import os
 import traceback
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
 
-from contact_viewer.analysis import AnalysisSettings, analyze
+from contact_viewer.analysis import (
+    AnalysisSettings,
+    ForceCheck,
+    ForceSettings,
+    analyze,
+    force_check,
+)
 from contact_viewer.config import ReadOptions
 from contact_viewer.errors import BagError, ContactViewerError
 from contact_viewer.labels.schema import LabelFile, utc_now
-from contact_viewer.segments.force import (
-    Disagreement,
-    disagreement,
-    force_contact,
-    force_magnitude,
-    force_threshold,
-)
-from contact_viewer.segments.intervals import Interval
 from contact_viewer.segments.segment import Segment
-from contact_viewer.streams.types import BagData
 
 Status = Literal["new", "unchanged", "updated", "kept", "error"]
 
 #: Every status, in the order a summary lists them.
 STATUSES: tuple[Status, ...] = ("new", "unchanged", "updated", "kept", "error")
 
-#: Disagreements shorter than this (seconds) are edge jitter between two sensors, ignored.
-DEFAULT_MIN_DISAGREEMENT_S = 0.2
 
 _ROS2_STORAGE = {".mcap", ".db3"}
 
@@ -124,87 +119,6 @@ def _search(folder: Path) -> list[Path]:
             if suffix == ".bag" or suffix in _ROS2_STORAGE:
                 bags.append(here / name)
     return sorted(bags, key=lambda p: str(p))
-
-
-# -- force as a second opinion ----------------------------------------------------------------
-
-@dataclass(frozen=True)
-class ForceSettings:
-    """How force contact is found and compared with audio contact.
-
-    Attributes:
-        threshold_n: contact when the bias-free force magnitude exceeds this, N; None
-            chooses it from the data (median + 5 MAD, at least 0.2 N).
-        min_disagreement_s: disagreements shorter than this, seconds, are ignored.
-    """
-
-    threshold_n: float | None = None
-    min_disagreement_s: float = DEFAULT_MIN_DISAGREEMENT_S
-
-
-@dataclass(frozen=True)
-class ForceCheck:
-    """Force contact of one bag and where it disagrees with the audio intervals.
-
-    Attributes:
-        threshold_n: the threshold used, N (given or automatic).
-        intervals: force contact, ``(start_s, end_s)`` seconds from the bag's first message.
-        disagreement: the comparison with the audio contact intervals.
-        topic: the force-torque topic.
-    """
-
-    threshold_n: float
-    intervals: tuple[Interval, ...]
-    disagreement: Disagreement
-    topic: str = ""
-
-    @property
-    def disagreement_s(self) -> float:
-        """Seconds where exactly one of audio and force says contact."""
-        return self.disagreement.seconds
-
-    def to_dict(self) -> dict[str, Any]:
-        """The ``"force"`` object of ``contact-viewer segment --json``."""
-        return {
-            "threshold_n": round(self.threshold_n, 6),
-            "intervals": [[round(s, 6), round(e, 6)] for s, e in self.intervals],
-            "disagreement_s": round(self.disagreement.seconds, 6),
-            "disagreements": [{"start_s": round(s, 6), "end_s": round(e, 6), "kind": kind}
-                              for s, e, kind in self.disagreement.intervals],
-        }
-
-
-def force_check(data: BagData, segments: Sequence[Segment],
-                settings: ForceSettings | None = None) -> ForceCheck | None:
-    """Force contact of ``data`` compared with the audio contact ``segments``.
-
-    Args:
-        data: the bag's streams (its ``wrench`` is used; frames are not needed).
-        segments: audio intervals, seconds from the bag's first message.
-        settings: threshold and minimum disagreement.
-
-    Returns:
-        None when the bag has no force-torque samples. The comparison covers the time where
-        both audio and force have data (all of the force when the bag has no audio).
-    """
-    settings = settings or ForceSettings()
-    wrench = data.wrench
-    if wrench is None or wrench.t_ns.size == 0:
-        return None
-    t_s = data.to_seconds(wrench.t_ns)
-    force_n = wrench.values[:, :3]
-    threshold = settings.threshold_n
-    if threshold is None:
-        threshold = force_threshold(force_magnitude(force_n))
-    intervals = force_contact(t_s, force_n, threshold_n=threshold)
-    lo, hi = float(t_s[0]), float(t_s[-1])
-    if data.audio is not None and data.audio.n_samples:
-        lo = max(lo, data.audio_offset_s)
-        hi = min(hi, data.audio_offset_s + data.audio.duration_s)
-    hi = max(hi, lo)
-    dis = disagreement(segments, intervals, span=(lo, hi),
-                       min_duration_s=settings.min_disagreement_s)
-    return ForceCheck(float(threshold), intervals, dis, wrench.topic)
 
 
 # -- one bag ----------------------------------------------------------------------------------

@@ -11,7 +11,7 @@ import numpy as np
 import numpy.typing as npt
 import rerun as rr
 
-from contact_viewer.analysis import Analysis, AnalysisSettings, ForceCheck, analyze, force_second_opinion
+from contact_viewer.analysis import Analysis, AnalysisSettings, ForceCheck, analyze, force_check
 from contact_viewer.bag.roles import StreamRoles
 from contact_viewer.config import ReadOptions
 from contact_viewer.segments.segment import Segment
@@ -88,14 +88,15 @@ def log_bag(path: Path, rec: rr.RecordingStream, settings: ViewSettings | None =
         log.log_mel(rec, mel_spectrogram(analysis.mono, audio.sample_rate), audio.t0_ns)
         log.log_audio_clip(rec, analysis.mono, audio.sample_rate, audio.t0_ns, data.start_ns)
     log.log_segments(rec, segments, data.start_ns)
-    force_check = None
+    check = None
     if data.wrench is not None:
         log.log_force(rec, data.wrench)
-        force_check = force_second_opinion(data, segments)
-        log.log_force_lanes(rec, force_check.intervals, force_check.disagreement, data.start_ns,
+        check = force_check(data, segments)
+    if check is not None:
+        log.log_force_lanes(rec, check.intervals, check.disagreement, data.start_ns,
                             analysis.label)
-    log.log_info(rec, info_markdown(data, analysis, segments, force_check))
-    view = BagView(data=data, analysis=analysis, frames_logged=frames.count, force=force_check)
+    log.log_info(rec, info_markdown(data, analysis, segments, check))
+    view = BagView(data=data, analysis=analysis, frames_logged=frames.count, force=check)
     if model is not None:
         from contact_viewer.viewer.predictions import log_model_pass
 
