@@ -57,6 +57,8 @@ from contact_viewer.config import ReadOptions
 from contact_viewer.errors import ContactViewerError, ParameterError
 from contact_viewer.segments.classes import AMBIENT
 from contact_viewer.segments.segment import Segment
+from contact_viewer.signals.resample import resample
+from contact_viewer.streams.frames import frame_jpeg
 from contact_viewer.streams.types import ImageFrame
 
 #: File name of the manifest inside the output folder.
@@ -236,39 +238,6 @@ def _bag_stem(bag: Path) -> str:
     return label_name(bag).removesuffix(LABEL_SUFFIX)
 
 
-def resample(y: npt.NDArray[np.floating], sr_in: int, sr_out: int) -> npt.NDArray[np.float32]:
-    """Mono ``y`` from ``sr_in`` to ``sr_out`` Hz (soxr, high quality)."""
-    if sr_in == sr_out:
-        return np.asarray(y, dtype=np.float32)
-    import soxr
-
-    return np.asarray(soxr.resample(np.asarray(y, np.float32), sr_in, sr_out), np.float32)
-
-
-def frame_to_jpeg(frame: ImageFrame, quality: int = 90) -> bytes:
-    """A camera frame as JPEG bytes (a JPEG frame is returned as it is, not re-encoded)."""
-    from PIL import Image
-
-    if frame.encoded is not None and frame.media_type == "image/jpeg":
-        return bytes(frame.encoded)
-    image: Image.Image
-    if frame.encoded is not None:
-        image = Image.open(io.BytesIO(frame.encoded))
-        image.load()
-    elif frame.pixels is not None:
-        pixels = np.asarray(frame.pixels)
-        if frame.color_model == "depth" or pixels.dtype == np.uint16:
-            pixels = (pixels >> 8).astype(np.uint8)
-        image = Image.fromarray(np.ascontiguousarray(pixels))
-    else:
-        raise ParameterError(f"frame at {frame.t_ns} ns on {frame.topic} holds no picture")
-    if image.mode not in ("RGB", "L"):
-        image = image.convert("RGB")
-    buf = io.BytesIO()
-    image.save(buf, format="JPEG", quality=quality)
-    return buf.getvalue()
-
-
 def export_bag(
     bag: Path,
     out_dir: Path,
@@ -397,7 +366,7 @@ def _write_frames(bag: Path, read: ReadOptions | None, topic: str | None,
         paths = wanted.pop(frame.t_ns, None)
         if paths is None:
             return
-        jpeg = frame_to_jpeg(frame, quality)
+        jpeg = frame_jpeg(frame, quality)
         for path in paths:
             path.write_bytes(jpeg)
 

@@ -32,7 +32,6 @@ loads its encoders on first use.
 
 from __future__ import annotations
 
-import io
 import math
 import time
 from collections.abc import Sequence
@@ -49,6 +48,7 @@ from contact_viewer.errors import BagError, ParameterError
 from contact_viewer.segments.classes import AMBIENT, CLASSES, class_from_filename
 from contact_viewer.segments.segment import Segment
 from contact_viewer.segments.windows import Window, plan_windows
+from contact_viewer.streams.frames import frame_rgb
 from contact_viewer.streams.types import BagData, ImageFrame
 
 if TYPE_CHECKING:
@@ -116,23 +116,6 @@ def bag_windows(data: BagData, segments: Sequence[Segment], *, window_s: float,
 
 
 # -- camera frames ------------------------------------------------------------------------------
-
-
-def frame_rgb(frame: ImageFrame) -> npt.NDArray[np.uint8]:
-    """A camera frame as (H, W, 3) uint8 RGB (JPEG / PNG decoded, mono repeated, depth >> 8)."""
-    if frame.encoded is not None:
-        from PIL import Image
-
-        with Image.open(io.BytesIO(frame.encoded)) as img:
-            return np.asarray(img.convert("RGB"), dtype=np.uint8)
-    if frame.pixels is None:
-        raise ParameterError(f"frame at {frame.t_ns} ns on {frame.topic} holds no picture")
-    px = np.asarray(frame.pixels)
-    if px.dtype == np.uint16:
-        px = (px >> 8).astype(np.uint8)
-    if px.ndim == 2:
-        px = np.repeat(px[:, :, None], 3, axis=2)
-    return np.ascontiguousarray(px[:, :, :3], dtype=np.uint8)
 
 
 @dataclass

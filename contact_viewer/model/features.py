@@ -38,6 +38,7 @@ import numpy.typing as npt
 from contact_viewer.errors import ModelError
 from contact_viewer.model.config import FeatureSettings, ModelConfig
 from contact_viewer.segments.windows import Window
+from contact_viewer.signals.resample import resample
 
 FloatArray = npt.NDArray[np.float32]
 FrameSource = Callable[[float], np.ndarray | None]
@@ -75,18 +76,6 @@ def _mel_basis(sr: int, n_fft: int, n_mels: int) -> FloatArray:
     # Slaney-normalised filters have unit area, so a flat spectrum gives equal mel energies.
     basis: FloatArray = librosa.filters.mel(sr=sr, n_fft=n_fft, n_mels=n_mels).astype(np.float32)
     return basis
-
-
-def resample(y: npt.NDArray[np.floating], sr: float, target_sr: int) -> FloatArray:
-    """``y`` (mono, shape (n,)) at ``target_sr`` Hz (soxr; a no-op when the rates agree)."""
-    y = np.ascontiguousarray(y, dtype=np.float32)
-    if round(sr) == target_sr:
-        return y
-    import librosa
-
-    out: FloatArray = librosa.resample(y, orig_sr=float(sr), target_sr=float(target_sr),
-                                       res_type="soxr_hq").astype(np.float32)
-    return out
 
 
 def _power_stft(y: FloatArray, settings: FeatureSettings) -> FloatArray:

@@ -40,8 +40,8 @@ import numpy.typing as npt
 from contact_viewer.errors import ModelError
 from contact_viewer.model.base import Embeddings, FrameSource, json_digest, sampled_tree_digest
 from contact_viewer.model.config import ENCODER_NAMES, ModelConfig
-from contact_viewer.model.features import resample
 from contact_viewer.segments.windows import Window
+from contact_viewer.signals.resample import resample
 
 #: Windows per encoder forward pass: large enough to amortise overhead, small enough that
 #: AST-base (1214 tokens a window) stays within ~1 GB of activations.

@@ -12,8 +12,9 @@ from contact_viewer.errors import ConfigError
 
 def load_noise_reference(path: Path, sr: int) -> npt.NDArray[np.float32]:
     """Read a noise reference WAV as mono float32 at ``sr`` Hz (resampled if needed)."""
-    import librosa
     import soundfile
+
+    from contact_viewer.signals.resample import resample
 
     try:
         data, file_sr = soundfile.read(str(path), dtype="float32", always_2d=True)
@@ -23,7 +24,7 @@ def load_noise_reference(path: Path, sr: int) -> npt.NDArray[np.float32]:
     if mono.size == 0:
         raise ConfigError("noise reference is empty", path=path)
     if file_sr != sr:
-        mono = librosa.resample(mono, orig_sr=file_sr, target_sr=sr)
+        mono = resample(mono, file_sr, sr)
     return np.ascontiguousarray(mono, dtype=np.float32)
 
 

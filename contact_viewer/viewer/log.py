@@ -22,6 +22,7 @@ from contact_viewer.segments.classes import AMBIENT, CLASS_COLORS, CLASSES
 from contact_viewer.segments.force import Disagreement
 from contact_viewer.segments.segment import Segment, SegmentationResult
 from contact_viewer.signals.spectrogram import MelSpectrogram, downsample_frames, to_uint8
+from contact_viewer.streams.frames import frame_jpeg
 from contact_viewer.streams.types import ImageFrame, WrenchStream
 from contact_viewer.viewer import paths
 
@@ -41,19 +42,6 @@ def timestamps(t_ns: npt.ArrayLike) -> rr.TimeColumn:
 
 def set_time(rec: rr.RecordingStream, t_ns: int) -> None:
     rec.set_time(paths.TIMELINE, timestamp=np.datetime64(int(t_ns), "ns"))
-
-
-def _encode_jpeg(frame: ImageFrame, quality: int) -> bytes:
-    from PIL import Image
-
-    assert frame.pixels is not None
-    pixels = frame.pixels
-    if frame.color_model == "RGBA":
-        pixels = pixels[..., :3]
-    buf = io.BytesIO()
-    # PIL releases the GIL while encoding, so worker threads really run in parallel.
-    Image.fromarray(np.ascontiguousarray(pixels)).save(buf, format="JPEG", quality=quality)
-    return buf.getvalue()
 
 
 class FrameLogger:
@@ -102,7 +90,7 @@ class FrameLogger:
             self._flush(all_done=False)
 
     def _compress(self, frame: ImageFrame) -> tuple[bytes, str]:
-        return _encode_jpeg(frame, self.quality), "image/jpeg"
+        return frame_jpeg(frame, self.quality), "image/jpeg"
 
     def _flush(self, *, all_done: bool) -> None:
         # Send the oldest full batch(es); wait on futures in order (bag order is kept).
