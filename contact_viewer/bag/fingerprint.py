@@ -14,7 +14,7 @@ _SAMPLE_BYTES = 1 << 20  # 1 MiB from the head, the middle and the tail
 class Fingerprint:
     """Size in bytes and a BLAKE2b hash of three 1 MiB samples (head, middle, tail).
 
-    Hashing a whole 400 MB bag costs ~0.7 s; the samples cost ~2 ms and still change with
+    Hashing a whole 416 MB bag costs 1.3 s here; the samples cost 9 ms and still change with
     any re-recording, re-indexing or truncation (the index sits at the tail). For a ROS 2
     folder the largest storage file is used.
     """

@@ -188,54 +188,51 @@ def run(args: argparse.Namespace) -> int:
             common.warn(n)
         sinks.notes.clear()
 
-    results: list[BagPredictions] = []
-    failed: list[dict[str, str]] = []
-    progress = Progress(len(bags), "evaluating")
-    for bag in bags:
-        progress.start(bag)
-        try:
-            settings = PassSettings(read=read, analysis=common.analysis_settings(args, config, bag),
-                                    stride_s=args.stride)
-            if sinks is None:
-                result = predict_bag(bag, model, settings=settings, labels_dir=args.labels_dir,
-                                     cache=cache)
-            else:
-                result = _view_trial(bag, model, settings, cache, sinks, args)
-        except ContactViewerError as err:
-            failed.append({"bag": str(bag), "error": str(err)})
-            status = max(status, progress.fail(bag, err, args))
-            continue
-        for w in result.warnings:
-            progress.note(f"contact-viewer: warning: {w if str(bag) in w else f'{bag}: {w}'}")
-        if not any(t is not None for t in result.truth):
-            progress.note(f"contact-viewer: warning: {bag}: no labelled window (no label file "
-                          "and no class in the file name?): predicted, not scored")
-        results.append(result)
-        progress.advance()
-    progress.close()
-    if not results:
-        return status or 1
+    try:
+        results: list[BagPredictions] = []
+        failed: list[dict[str, str]] = []
+        progress = Progress(len(bags), "evaluating")
+        for bag in bags:
+            progress.start(bag)
+            try:
+                settings = PassSettings(read=read, analysis=common.analysis_settings(args, config, bag),
+                                        stride_s=args.stride)
+                if sinks is None:
+                    result = predict_bag(bag, model, settings=settings, labels_dir=args.labels_dir,
+                                         cache=cache)
+                else:
+                    result = _view_trial(bag, model, settings, cache, sinks, args)
+            except ContactViewerError as err:
+                failed.append({"bag": str(bag), "error": str(err)})
+                status = max(status, progress.fail(bag, err, args))
+                continue
+            for w in result.warnings:
+                progress.note(f"contact-viewer: warning: {w if str(bag) in w else f'{bag}: {w}'}")
+            if not any(t is not None for t in result.truth):
+                progress.note(f"contact-viewer: warning: {bag}: no labelled window (no label file "
+                              "and no class in the file name?): predicted, not scored")
+            results.append(result)
+            progress.advance()
+        progress.close()
+        if not results:
+            return status or 1
 
-    report = build_report(results, describe_model(model, stride_s=args.stride), failed=failed)
-    print(report_text(report))
-    if args.out is not None:
-        for path in write_report(args.out, report):
-            print(f"wrote {path}")
-    if sinks is not None:
-        from contact_viewer.viewer.predictions import log_summary, summary_blueprint
+        report = build_report(results, describe_model(model, stride_s=args.stride), failed=failed)
+        print(report_text(report))
+        if args.out is not None:
+            for path in write_report(args.out, report):
+                print(f"wrote {path}")
+        if sinks is not None:
+            from contact_viewer.viewer.predictions import log_summary, summary_blueprint
 
-        rec = sinks.open(Path(SUMMARY_NAME), _summary_id(report), summary_blueprint())
-        log_summary(rec, report)
-        rec.flush()
-        for n in sinks.notes:
-            if n.startswith("serving"):
-                print(n, flush=True)
-        if sinks.output.mode == "serve":
-            print("press Ctrl-C to stop serving", flush=True)
-            sinks.wait_and_close()
-        for path in sinks.saved:
-            print(f"saved {path}; open it with: rerun {path}")
-    return status
+            rec = sinks.open(Path(SUMMARY_NAME), _summary_id(report), summary_blueprint())
+            log_summary(rec, report)
+            rec.flush()
+            view.finish_outputs(sinks)
+        return status
+    finally:
+        if sinks is not None:
+            sinks.close()  # Ctrl-C / SIGTERM mid-run: stop a server we started
 
 
 def _summary_id(report: Any) -> str:

@@ -166,17 +166,26 @@ def view_bags(bags: list[Path], args: argparse.Namespace) -> int:
 
     try:
         status = common.for_each_bag(bags, args, one)
-        for note in sinks.notes:
-            if note.startswith("serving"):
-                print(note, flush=True)
-        if sinks.output.mode == "serve":
-            print("press Ctrl-C to stop serving", flush=True)
-            sinks.wait_and_close()
+        finish_outputs(sinks)
     finally:
         sinks.close()  # also on Ctrl-C / SIGTERM at any point: never leave the server behind
+    return status
+
+
+def finish_outputs(sinks: Any) -> None:
+    """Say where the recordings went; when serving, keep serving until Ctrl-C / SIGTERM.
+
+    Callers still ``sinks.close()`` in a ``finally``, so an interrupt at any point (also
+    before this) stops a server the command started.
+    """
+    for note in sinks.notes:
+        if note.startswith("serving"):
+            print(note, flush=True)
+    if sinks.output.mode == "serve":
+        print("press Ctrl-C to stop serving", flush=True)
+        sinks.wait_and_close()
     for path in sinks.saved:
         print(f"saved {path}; open it with: rerun {path}")
-    return status
 
 
 def run(args: argparse.Namespace) -> int:
