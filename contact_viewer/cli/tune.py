@@ -127,8 +127,8 @@ def _run(args: argparse.Namespace) -> int:
                     print(session.set_params(changed).message, flush=True)
                 except ParameterError as err:
                     common.warn(err.message)
-            print(f"ready: {session.status_line()}\n(type help for the commands)", flush=True)
-            return run_ui(session)
+            return run_ui(session, ready=f"ready: {session.status_line()}\n"
+                                         "(type help for the commands)")
         finally:
             session.close()
     finally:

@@ -168,11 +168,13 @@ class _Terminal:
         return data.decode("utf-8", "replace") if data else "q"
 
 
-def run_keys(session: TuneSession, stdin: IO[str], stdout: IO[str]) -> int:
+def run_keys(session: TuneSession, stdin: IO[str], stdout: IO[str], ready: str = "") -> int:
     """The single-key terminal UI; returns 0 after ``q``."""
     term = _Terminal(stdin.fileno(), stdout)
     last = "ready"
     term.cbreak()
+    if ready:
+        print(ready, file=stdout, flush=True)
     try:
         term.message(KEY_HELP)
         term.show_status(f"{session.status_line()} | {last}")
@@ -212,8 +214,11 @@ def run_keys(session: TuneSession, stdin: IO[str], stdout: IO[str]) -> int:
 
 
 def run_ui(session: TuneSession, stdin: IO[str] | None = None,
-           stdout: IO[str] | None = None) -> int:
+           stdout: IO[str] | None = None, ready: str = "") -> int:
     """Drive ``session`` from ``stdin``: keys on a terminal, lines otherwise.
+
+    ``ready`` is printed once input is accepted: on a terminal only after it is switched
+    to single keys, so a key pressed on seeing it is not held in the line buffer.
 
     Returns the exit status: 0 after ``quit`` or the end of the input, 130 after Ctrl-C,
     143 after SIGTERM (the label file holds every change made before either).
@@ -222,7 +227,9 @@ def run_ui(session: TuneSession, stdin: IO[str] | None = None,
     stdout = stdout if stdout is not None else sys.stdout
     try:
         if stdin.isatty():
-            return run_keys(session, stdin, stdout)
+            return run_keys(session, stdin, stdout, ready)
+        if ready:
+            print(ready, file=stdout, flush=True)
         return run_lines(session, stdin, stdout)
     except KeyboardInterrupt:
         print(f"interrupted; labels saved in {session.label_path}", file=stdout, flush=True)
