@@ -2,7 +2,9 @@
 
 Compressed JPEG / PNG frames are passed through untouched (the viewer decodes them);
 raw frames become numpy arrays. ``compressedDepth`` (12-byte header + PNG) is decoded to
-a uint16 depth array because a viewer cannot read the header.
+a uint16 depth array because a viewer cannot read the header. QOI frames (the ``qoi``
+image_transport plugin, format ``"qoi; rgb8"``) are decoded with Pillow (>= 9.5 reads QOI)
+to RGB / RGBA pixels, since a viewer does not read QOI.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ RAW_ENCODINGS: dict[str, tuple[int, str, str]] = {
 
 _JPEG_MAGIC = b"\xff\xd8"
 _PNG_MAGIC = b"\x89PNG"
+_QOI_MAGIC = b"qoif"
 
 
 def decode_raw_image(
@@ -88,7 +91,8 @@ def decode_compressed_image(*, data: npt.NDArray[np.uint8] | bytes, fmt: str, t_
     """A ``sensor_msgs/CompressedImage`` to an ImageFrame.
 
     JPEG and PNG bytes are passed through (media type from the bytes' magic number, so a
-    wrong ``format`` string does no harm); ``compressedDepth`` is decoded to uint16 depth.
+    wrong ``format`` string does no harm); ``compressedDepth`` is decoded to uint16 depth;
+    QOI is decoded to (H, W, 3) RGB or (H, W, 4) RGBA uint8 pixels.
     """
     raw = bytes(data)
     encoding, codec = parse_compressed_format(fmt)
@@ -98,8 +102,26 @@ def decode_compressed_image(*, data: npt.NDArray[np.uint8] | bytes, fmt: str, t_
         return ImageFrame(t_ns=t_ns, topic=topic, encoded=raw, media_type="image/jpeg")
     if raw.startswith(_PNG_MAGIC):
         return ImageFrame(t_ns=t_ns, topic=topic, encoded=raw, media_type="image/png")
-    raise StreamError(f"compressed image on {topic} has format {fmt!r} and is neither JPEG nor "
-                      "PNG; not supported")
+    if raw.startswith(_QOI_MAGIC):
+        return _decode_qoi(raw, t_ns, topic)
+    raise StreamError(f"compressed image on {topic} has format {fmt!r} and is neither JPEG, "
+                      "PNG nor QOI; not supported")
+
+
+def _decode_qoi(raw: bytes, t_ns: int, topic: str) -> ImageFrame:
+    from PIL import Image, UnidentifiedImageError
+
+    try:
+        with Image.open(io.BytesIO(raw), formats=["QOI"]) as img:
+            img.load()
+            model = "RGBA" if img.mode == "RGBA" else "RGB"
+            pixels = np.asarray(img.convert(model), dtype=np.uint8)
+    except (UnidentifiedImageError, OSError, ValueError, SyntaxError) as err:
+        why = "not a readable QOI image" if isinstance(err, UnidentifiedImageError) else str(err)
+        raise StreamError(f"QOI image on {topic} at t={t_ns} ns cannot be decoded ({why}; "
+                          "Pillow >= 9.5 reads QOI)") from err
+    return ImageFrame(t_ns=t_ns, topic=topic, pixels=np.ascontiguousarray(pixels),
+                      color_model=model)
 
 
 def _decode_compressed_depth(raw: bytes, encoding: str, t_ns: int, topic: str) -> ImageFrame:

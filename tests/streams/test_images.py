@@ -1,4 +1,5 @@
-"""Camera frames read from real bags: raw encodings, JPEG / PNG passthrough, compressedDepth."""
+"""Camera frames read from real bags: raw encodings, JPEG / PNG passthrough, compressedDepth,
+QOI."""
 
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ from rosbags.rosbag1 import Writer
 from rosbags.typesys import Stores, get_typestore
 
 from contact_viewer.errors import StreamError
+from contact_viewer.streams.frames import frame_jpeg, frame_rgb
 from contact_viewer.streams.images import (
     decode_compressed_image,
     decode_raw_image,
@@ -234,8 +236,55 @@ def test_media_type_comes_from_the_bytes_not_the_format_string() -> None:
     assert frame.media_type == "image/jpeg" and frame.encoded == buf.getvalue()
 
 
-def test_qoi_is_refused_with_the_format_named() -> None:
-    with pytest.raises(StreamError, match="qoi"):
+def _qoi(array: np.ndarray) -> bytes:
+    buf = io.BytesIO()
+    Image.fromarray(array).save(buf, format="QOI")
+    return buf.getvalue()
+
+
+def test_qoi_frames_in_a_bag_decode_to_their_pixels(tmp_path: Path) -> None:
+    """QOI frames written by Pillow, as the qoi image_transport plugin names them."""
+    rng = np.random.default_rng(4)
+    rgb = rng.integers(0, 255, (H, W, 3), dtype=np.uint8, endpoint=True)
+    rgb[:40] = (10, 200, 30)  # runs, which QOI codes differently from noise
+    rgba = np.concatenate([rgb[::-1], rng.integers(0, 255, (H, W, 1), np.uint8)], axis=2)
+    qoi_rgb, qoi_rgba = _qoi(rgb), _qoi(rgba)
+    assert qoi_rgb[:4] == b"qoif" and len(qoi_rgb) < rgb.size  # really QOI, compressed
+    path = _write_camera_bag(tmp_path / "qoi_leaf1.bag", COMPRESSED, [
+        {"format": "qoi; rgb8", "data": np.frombuffer(qoi_rgb, np.uint8)},
+        {"format": "qoi; rgba8", "data": np.frombuffer(qoi_rgba, np.uint8)},
+    ])
+
+    frames: list[ImageFrame] = []
+    warnings = read_bag(path, frame_sink=frames.append).warnings
+
+    assert not [w for w in warnings if "skipped" in w]
+    first, second = frames
+    assert [first.t_ns, second.t_ns] == [T0, T0 + 33_333_333]
+    assert first.encoded is None and first.color_model == "RGB"
+    assert first.pixels is not None and first.pixels.dtype == np.uint8
+    np.testing.assert_array_equal(first.pixels, rgb)
+    assert second.color_model == "RGBA" and second.pixels is not None
+    np.testing.assert_array_equal(second.pixels, rgba)
+    # What the viewer logs: the RGB picture, and a JPEG of it.
+    np.testing.assert_array_equal(frame_rgb(second), rgba[..., :3])
+    with Image.open(io.BytesIO(frame_jpeg(first))) as img:
+        assert img.format == "JPEG" and img.size == (W, H)
+
+
+def test_damaged_qoi_frame_is_skipped_and_named(tmp_path: Path) -> None:
+    good = _qoi(np.full((H, W, 3), 90, np.uint8))
+    path = _write_camera_bag(tmp_path / "badqoi_leaf1.bag", COMPRESSED, [
+        {"format": "qoi; rgb8", "data": np.frombuffer(b"qoif\0\0\0\x10", np.uint8)},
+        {"format": "qoi; rgb8", "data": np.frombuffer(good, np.uint8)},
+    ])
+    frames: list[ImageFrame] = []
+    warnings = read_bag(path, frame_sink=frames.append).warnings
+    assert len(frames) == 1 and frames[0].pixels is not None
+    assert int(frames[0].pixels[0, 0, 0]) == 90
+    (note,) = [w for w in warnings if "skipped" in w]
+    assert "1 frame(s) of /camera/image_raw/compressed" in note and "QOI" in note
+    with pytest.raises(StreamError, match="QOI image on /c"):
         decode_compressed_image(data=b"qoif\0\0\0\x10", fmt="qoi; rgb8", t_ns=1, topic="/c")
 
 
