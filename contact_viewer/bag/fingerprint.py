@@ -7,6 +7,8 @@ import uuid
 from dataclasses import dataclass
 from pathlib import Path
 
+from contact_viewer.bag.discover import is_storage_file
+
 _SAMPLE_BYTES = 1 << 20  # 1 MiB from the head, the middle and the tail
 
 
@@ -34,7 +36,7 @@ class Fingerprint:
 def storage_file(path: Path) -> Path:
     """The file holding a bag's data (the largest .mcap/.db3 inside a ROS 2 folder)."""
     if path.is_dir():
-        files = [p for p in path.iterdir() if p.suffix in {".mcap", ".db3"}]
+        files = [p for p in path.iterdir() if is_storage_file(p)]
         if files:
             return max(files, key=lambda p: p.stat().st_size)
     return path

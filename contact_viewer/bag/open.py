@@ -8,9 +8,8 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from contact_viewer.bag.discover import bag_suffix, is_ros1_bag, is_ros2_folder
 from contact_viewer.errors import BagError
-
-_BAG_SUFFIXES = {".bag", ".mcap", ".db3"}
 
 
 @dataclass
@@ -35,16 +34,38 @@ def check_path(path: Path) -> None:
     if not path.exists():
         raise BagError("no such file or folder", path=path)
     if path.is_dir():
-        if not any(p.suffix in {".mcap", ".db3"} or p.name == "metadata.yaml"
-                   for p in path.iterdir()):
-            raise BagError("folder holds no ROS 2 bag (no metadata.yaml, .mcap or .db3)",
+        if not is_ros2_folder(path):
+            raise BagError("not a ROS 2 bag folder (it has no metadata.yaml); to open the bags "
+                           "inside it, name the folder to contact-viewer, info or segment",
                            path=path)
         return
     if path.stat().st_size == 0:
         raise BagError("file is empty", path=path)
-    if path.suffix not in _BAG_SUFFIXES:
+    if bag_suffix(path) is None:
         raise BagError(f"not a bag: expected a .bag, .mcap or .db3 file or a ROS 2 bag folder, "
                        f"got {path.suffix or 'no suffix'}", path=path)
+
+
+def _as_rosbags_reads_it(path: Path, stack: contextlib.ExitStack) -> Path:
+    """``path``, or a link to it that rosbags reads as what it is.
+
+    rosbags tells ROS 1 from ROS 2 by an exact, lower-case ``.bag`` suffix and picks a ROS 2
+    storage by the exact suffix, so ``RUN.BAG`` and ``take.MCAP`` (and a ROS 2 folder named
+    ``x.bag``) get a symbolic link with the suffix it expects, in a temporary folder.
+    """
+    suffix = bag_suffix(path)
+    if path.is_dir():
+        if suffix != ".bag":
+            return path
+        name = path.name[: -len(path.suffix)] or "bag"
+    elif suffix is None or path.suffix == suffix:
+        return path
+    else:
+        name = path.name[: -len(path.suffix)] + suffix
+    tmp = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="cv-bag-")))
+    link = tmp / name
+    link.symlink_to(path.resolve(), target_is_directory=path.is_dir())
+    return link
 
 
 def _describe(message: str) -> str:
@@ -71,9 +92,10 @@ def open_bag(path: Path) -> Iterator[OpenedBag]:
     check_path(path)
     warnings: list[str] = []
     # ROS 1 bags embed their definitions; only ROS 2 needs a store (importing one costs ~0.13 s).
-    store = typestore_with_audio(2) if path.suffix != ".bag" else None
+    ros1 = is_ros1_bag(path)
+    store = None if ros1 else typestore_with_audio(2)
     with contextlib.ExitStack() as stack:
-        reader = AnyReader([path], default_typestore=store)
+        reader = AnyReader([_as_rosbags_reads_it(path, stack)], default_typestore=store)
         recovered: Path | None = None
         failure: str | None = None
         try:
@@ -81,13 +103,13 @@ def open_bag(path: Path) -> Iterator[OpenedBag]:
         except AnyReaderError as err:
             failure = str(err)
             damaged = "index" in failure.lower()
-            if path.suffix != ".bag" or not damaged:
+            if not ros1 or not damaged:
                 raise BagError(_describe(failure), path=path) from err
         if failure is not None:
             from contact_viewer.bag.recovery import recover_ros1
 
             tmp = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="cv-recover-")))
-            recovered = tmp / path.name
+            recovered = tmp / (path.name[: -len(path.suffix)] + ".bag")
             report = recover_ros1(path, recovered)
             warnings.append(f"{path}: bag is damaged ({failure.rstrip('.')}); {report.summary()}")
             reader = AnyReader([recovered])

@@ -48,7 +48,7 @@ def register(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from contact_viewer.labels.batch import find_bags
+    from contact_viewer.bag.discover import find_bags
     from contact_viewer.labels.dataset import BagWindows, DatasetSettings, build_dataset
 
     settings = DatasetSettings(window_s=args.window, stride_s=args.stride, split=args.split,

@@ -127,8 +127,8 @@ def find_bag_paths(paths: list[Path], args: argparse.Namespace) -> tuple[list[Pa
     Raises:
         BagError: no bag at all.
     """
+    from contact_viewer.bag.discover import find_bags
     from contact_viewer.errors import BagError
-    from contact_viewer.labels.batch import find_bags
 
     bags, problems = find_bags(paths)
     status = 0

@@ -253,8 +253,8 @@ def _print_intervals(result: BagResult, out: IO[str]) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from contact_viewer.bag.discover import find_bags, is_ros2_folder
     from contact_viewer.labels.bag_labels import find_label_file
-    from contact_viewer.labels.batch import find_bags, is_ros2_folder
 
     config = common.load_app_config(args)
     workers = _jobs(args.jobs)

@@ -28,7 +28,6 @@ as the viewer and ``labels_from_analysis`` use them.
 
 from __future__ import annotations
 
-import os
 import traceback
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -44,8 +43,9 @@ from contact_viewer.analysis import (
     analyze,
     force_check,
 )
+from contact_viewer.bag.discover import find_bags as find_bags  # moved there; still importable
 from contact_viewer.config import ReadOptions
-from contact_viewer.errors import BagError, ContactViewerError
+from contact_viewer.errors import ContactViewerError
 from contact_viewer.labels.schema import LabelFile, utc_now
 from contact_viewer.segments.segment import Segment
 
@@ -53,72 +53,6 @@ Status = Literal["new", "unchanged", "updated", "kept", "error"]
 
 #: Every status, in the order a summary lists them.
 STATUSES: tuple[Status, ...] = ("new", "unchanged", "updated", "kept", "error")
-
-
-_ROS2_STORAGE = {".mcap", ".db3"}
-
-
-# -- finding bags -----------------------------------------------------------------------------
-
-def is_ros2_folder(path: Path) -> bool:
-    """Whether ``path`` is a ROS 2 bag folder (it holds a ``metadata.yaml``)."""
-    return path.is_dir() and (path / "metadata.yaml").is_file()
-
-
-def find_bags(paths: Iterable[Path]) -> tuple[list[Path], list[ContactViewerError]]:
-    """The bags named by ``paths``: bags themselves, or folders searched recursively.
-
-    A folder is searched for ROS 1 ``.bag`` files, ``.mcap`` / ``.db3`` files and ROS 2 bag
-    folders (with a ``metadata.yaml``; not searched further, their storage files belong to
-    them). Hidden files and folders (``.name``) are skipped. A named path that is a file or
-    a ROS 2 folder is taken as it is (reading it reports what is wrong with it).
-
-    Returns:
-        The bags, each once, folders' finds sorted by path; and a BagError for every named
-        folder that holds no bag (the other paths still count).
-    """
-    found: list[Path] = []
-    problems: list[ContactViewerError] = []
-    for path in paths:
-        path = Path(path)
-        if not path.is_dir() or is_ros2_folder(path):
-            found.append(path)
-            continue
-        inside = _search(path)
-        if not inside:
-            problems.append(BagError("no bags found in this folder (looked for .bag, .mcap, "
-                                     ".db3 and ROS 2 bag folders)", path=path))
-        found += inside
-    seen: set[Path] = set()
-    unique: list[Path] = []
-    for bag in found:
-        key = bag.resolve() if bag.exists() else bag
-        if key not in seen:
-            seen.add(key)
-            unique.append(bag)
-    return unique, problems
-
-
-def _search(folder: Path) -> list[Path]:
-    bags: list[Path] = []
-    for root, dirs, files in os.walk(folder):
-        here = Path(root)
-        keep = []
-        for name in sorted(dirs):
-            if name.startswith("."):
-                continue
-            if is_ros2_folder(here / name):
-                bags.append(here / name)
-            else:
-                keep.append(name)
-        dirs[:] = keep
-        for name in sorted(files):
-            if name.startswith("."):
-                continue
-            suffix = Path(name).suffix.lower()
-            if suffix == ".bag" or suffix in _ROS2_STORAGE:
-                bags.append(here / name)
-    return sorted(bags, key=lambda p: str(p))
 
 
 # -- one bag ----------------------------------------------------------------------------------

@@ -23,6 +23,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from contact_viewer.bag.discover import bag_stem
 from contact_viewer.errors import LabelFileError
 from contact_viewer.labels.schema import LabelFile
 
@@ -31,9 +32,6 @@ LABEL_SUFFIX = ".contact.json"
 
 #: Suffix added to the previous version kept by ``save_labels``.
 BACKUP_SUFFIX = ".bak"
-
-# File bags whose suffix is dropped from the label file's name (run.bag -> run.contact.json).
-_BAG_SUFFIXES = {".bag", ".mcap", ".db3"}
 
 
 def label_name(bag: Path) -> str:
@@ -44,11 +42,7 @@ def label_name(bag: Path) -> str:
     10.00.00`` -> ``rosbag2_2024_05_01-10.00.00.contact.json``) because folder names often
     hold dots that are not suffixes.
     """
-    bag = Path(bag)
-    name = bag.name
-    if not bag.is_dir() and bag.suffix.lower() in _BAG_SUFFIXES:
-        name = bag.stem
-    return name + LABEL_SUFFIX
+    return bag_stem(Path(bag)) + LABEL_SUFFIX
 
 
 def label_path(bag: Path, labels_dir: Path | None = None) -> Path:
