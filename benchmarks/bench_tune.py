@@ -63,12 +63,11 @@ def main(argv: list[str] | None = None) -> int:
         elif args.sink == "memory":
             rec.memory_recording()
         else:
-            from contact_viewer.viewer.screenshot import HeadlessViewer
+            from contact_viewer.viewer.process import ViewerProcess
 
-            viewer = HeadlessViewer([])
-            viewer.start()
+            viewer = ViewerProcess(headless=True).start()
             client = viewer.client
-            rec.connect_grpc(f"rerun+http://127.0.0.1:{viewer.port}/proxy")
+            rec.connect_grpc(viewer.url)
         try:
             started = time.perf_counter()
             session = TuneSession(truth.path, rec, labels_dir=tmp / "labels", user="bench",

@@ -69,8 +69,9 @@ def _run(args: argparse.Namespace) -> int:
     from contact_viewer.errors import ParameterError, ViewerError
     from contact_viewer.viewer import paths
     from contact_viewer.viewer.bag_view import ViewSettings
+    from contact_viewer.viewer.process import ViewerProcess, connect_client
     from contact_viewer.viewer.sinks import has_display
-    from contact_viewer.viewer.tune import TuneSession, ViewerProcess, connect_client
+    from contact_viewer.viewer.tune import TuneSession
 
     bag: Path = args.bag
     check_path(bag)
@@ -99,7 +100,8 @@ def _run(args: argparse.Namespace) -> int:
                 print("no display (DISPLAY and WAYLAND_DISPLAY are unset): starting the viewer "
                       "headless; connect to it with `rerun --connect URL` to look", flush=True)
             try:
-                viewer = ViewerProcess(headless=headless, bind=args.bind, port=args.port).start()
+                viewer = ViewerProcess(headless=headless, bind=args.bind, port=args.port,
+                                       detach=not headless).start()
             except ViewerError as err:
                 if not headless:
                     raise

@@ -19,7 +19,8 @@ def register(sub: Any) -> None:
                                    "spectrogram, force and contact intervals of each bag into "
                                    "a Rerun recording on the bag_time timeline.")
     p.add_argument("bags", nargs="+", type=Path, metavar="BAG",
-                   help="ROS 1 .bag, ROS 2 bag folder, .mcap or .db3")
+                   help="ROS 1 .bag, ROS 2 bag folder, .mcap or .db3; any other folder opens "
+                        "every bag found in it (recursively)")
     add_output_options(p)
     p.add_argument("--model", type=Path, metavar="DIR",
                    help="also show this trained model's predictions: predicted-class lane, "
@@ -40,7 +41,9 @@ def add_output_options(p: argparse.ArgumentParser) -> None:
     mode.add_argument("--connect", metavar="URL",
                       help="send to a running viewer, e.g. rerun+http://127.0.0.1:9876/proxy")
     g.add_argument("--bind", default="127.0.0.1", help="address for --serve (default 127.0.0.1)")
-    g.add_argument("--port", type=int, default=9876, help="gRPC port for --serve")
+    g.add_argument("--port", type=int, default=9876,
+                   help="gRPC port of the viewer started (or already running there) or of "
+                        "--serve (default 9876)")
     g.add_argument("--web-port", type=int, default=9090, help="web viewer port for --serve")
     g.add_argument("--blueprint", default="default",
                    help="layout name (default, audio) or a .rbl file")
@@ -57,7 +60,7 @@ def output_from_args(args: argparse.Namespace) -> Any:
         return Output(mode="serve", bind=args.bind, grpc_port=args.port, web_port=args.web_port)
     if args.connect:
         return Output(mode="connect", url=args.connect)
-    return Output(mode="spawn")
+    return Output(mode="spawn", grpc_port=args.port)
 
 
 def resolve_blueprint(name: str, cameras: list[str], *, model: bool = False) -> Any:
@@ -116,10 +119,8 @@ def view_bags(bags: list[Path], args: argparse.Namespace) -> int:
     config = common.load_app_config(args)
     read = common.read_options(args, config)
     hook = model_hook(args)
-    sinks = Sinks(output_from_args(args), len(bags))
-    for note in sinks.notes:
-        common.warn(note)
-    sinks.notes.clear()
+    resolve_blueprint(args.blueprint, [])  # a bad name fails before any work
+    sinks = Sinks(output_from_args(args), len(bags))  # a server or viewer that cannot start fails here
 
     def one(bag: Path) -> None:
         started = time.perf_counter()
@@ -165,6 +166,9 @@ def view_bags(bags: list[Path], args: argparse.Namespace) -> int:
                   + (" [cached]" if p.from_cache else ""))
 
     try:
+        for note in sinks.notes:
+            common.warn(note)
+        sinks.notes.clear()
         status = common.for_each_bag(bags, args, one)
         finish_outputs(sinks)
     finally:
@@ -178,9 +182,8 @@ def finish_outputs(sinks: Any) -> None:
     Callers still ``sinks.close()`` in a ``finally``, so an interrupt at any point (also
     before this) stops a server the command started.
     """
-    for note in sinks.notes:
-        if note.startswith("serving"):
-            print(note, flush=True)
+    if sinks.serving is not None:
+        print(sinks.serving, flush=True)
     if sinks.output.mode == "serve":
         print("press Ctrl-C to stop serving", flush=True)
         sinks.wait_and_close()
@@ -189,4 +192,14 @@ def finish_outputs(sinks: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    return view_bags(args.bags, args)
+    """Open the bags named, and every bag in the folders named (as ``segment`` finds them)."""
+    from contact_viewer.bag.discover import find_bags
+
+    bags, problems = find_bags(args.bags)
+    status = 0
+    for problem in problems:
+        common.error(str(problem))
+        status = max(status, problem.exit_code)
+    if not bags:
+        return status
+    return max(status, view_bags(bags, args))

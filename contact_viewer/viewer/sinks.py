@@ -1,21 +1,23 @@
-"""Where recordings go: a native viewer, an .rrd file, a local server, or a remote viewer."""
+"""Where recordings go: a native viewer, an .rrd file, a local server, or a remote viewer.
+
+The viewer and the server are started through :mod:`contact_viewer.viewer.process`, bound to
+127.0.0.1 (``--serve`` binds ``--bind``), before any bag is read: a port in use fails at once.
+"""
 
 from __future__ import annotations
 
-import contextlib
 import os
-import socket
-import subprocess
 import sys
-import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
 import rerun as rr
 
+from contact_viewer.bag.discover import bag_stem
 from contact_viewer.errors import ViewerError
 from contact_viewer.viewer.paths import APP_ID
+from contact_viewer.viewer.process import LOOPBACK, ViewerProcess, accepts
 
 Mode = Literal["spawn", "save", "serve", "connect"]
 
@@ -30,7 +32,9 @@ class Output:
         save_path: the .rrd file (one bag) or folder (several bags) for ``save``.
         url: gRPC URL for ``connect``.
         bind: address servers listen on (``serve``); 127.0.0.1 unless the user asks.
-        grpc_port, web_port: ports for ``serve``.
+        grpc_port: gRPC port of the viewer ``spawn`` starts (or finds running there) and of
+            the ``serve`` server.
+        web_port: the web viewer's port for ``serve``.
     """
 
     mode: Mode = "spawn"
@@ -55,7 +59,7 @@ def rrd_path_for(bag: Path, output: Output, n_bags: int, taken: set[Path] | None
     Two bags of the same name (``a/x.bag``, ``b/x.bag``) must not overwrite each other: a
     name already ``taken`` gets ``-<tag>`` (a short fingerprint) appended.
     """
-    stem = bag.name.removesuffix(".bag").removesuffix(".mcap").removesuffix(".db3")
+    stem = bag_stem(bag)
     if n_bags == 1 and output.save_path is not None and output.save_path.suffix == ".rrd":
         return output.save_path
     folder = Path.cwd() if output.save_path is None else output.save_path
@@ -68,20 +72,33 @@ def rrd_path_for(bag: Path, output: Output, n_bags: int, taken: set[Path] | None
 class Sinks:
     """Creates one recording per bag and wires it to the chosen output.
 
-    The first recording of ``serve`` starts the gRPC server (bound to ``output.bind``) and
-    the web viewer; later recordings connect to it. ``spawn`` starts one native viewer.
+    ``serve`` starts the viewer's gRPC server and web viewer (bound to ``output.bind``) here,
+    before any bag is read; ``spawn`` starts one native viewer on 127.0.0.1 port
+    ``output.grpc_port``, or uses the viewer already listening there, as ``rr.spawn()`` does.
+    Every recording connects to it. Call :meth:`close` in a ``finally``: it stops the server
+    (a native viewer window stays open, detached).
+
+    Raises:
+        ViewerError: the server or viewer could not start (a port in use is named).
     """
 
     def __init__(self, output: Output, n_bags: int) -> None:
         self.output = output
         self.n_bags = n_bags
-        self._server_process: subprocess.Popen[bytes] | None = None
         self.saved: list[Path] = []
         self.notes: list[str] = []
+        #: The line telling where the web viewer is (``serve``), else None.
+        self.serving: str | None = None
+        self.viewer: ViewerProcess | None = None
+        self._url: str | None = None
         if output.mode == "spawn" and not has_display():
             self.output = Output(mode="save", save_path=output.save_path)
             self.notes.append("no display found (DISPLAY and WAYLAND_DISPLAY are unset): "
                               "saving .rrd files instead of opening a viewer")
+        elif output.mode == "spawn":
+            self._spawn()
+        elif output.mode == "serve":
+            self._serve()
 
     def open(self, bag: Path, recording_id: str, blueprint: rr.blueprint.Blueprint | None
              ) -> rr.RecordingStream:
@@ -95,60 +112,65 @@ class Sinks:
                 target.parent.mkdir(parents=True, exist_ok=True)
                 rec.save(target, default_blueprint=blueprint)
                 self.saved.append(target)
-            elif mode == "spawn":
-                rec.spawn(default_blueprint=blueprint)
+            elif mode in ("spawn", "serve"):
+                rec.connect_grpc(self._url, default_blueprint=blueprint)
             elif mode == "connect":
                 rec.connect_grpc(self.output.url, default_blueprint=blueprint)
-            elif mode == "serve":
-                rec.connect_grpc(self._serve(bag), default_blueprint=blueprint)
         except (RuntimeError, OSError) as err:
             raise ViewerError(f"cannot open the {mode} output: {err}", path=bag) from err
         rec.set_log_time_enabled(False)
         return rec
 
-    def _serve(self, bag: Path) -> str:
-        """Start (once) the viewer's own gRPC + web server, bound to ``output.bind``.
+    def _spawn(self) -> None:
+        """Start the native viewer, detached, listening on 127.0.0.1 only."""
+        port = self.output.grpc_port
+        if accepts(LOOPBACK, port):
+            self._url = f"rerun+http://{LOOPBACK}:{port}/proxy"
+            self.notes.append(f"a viewer is already listening on {LOOPBACK}:{port}: sending the "
+                              "recordings to it")
+            return
+        # What rr.spawn() passes, but bound to loopback (its viewer listens on 0.0.0.0).
+        viewer = ViewerProcess(["--memory-limit", "75%", "--expect-data-soon"], bind=LOOPBACK,
+                               port=port, detach=True)
+        try:
+            viewer.start(connect=False)
+        except ViewerError as err:
+            raise ViewerError(f"cannot start the viewer: {err}") from err
+        self.viewer = viewer
+        self._url = viewer.url
+
+    def _serve(self) -> None:
+        """Start the viewer's own gRPC + web server, bound to ``output.bind``.
 
         The SDK's web server binds every interface with no option to change it, so the
-        ``rerun`` binary serves instead: ``--bind`` covers both of its ports.
+        ``rerun`` binary serves instead: ``--bind`` covers both of its ports. Both ports are
+        checked before it starts and waited for after; "serving" is said only once both
+        accept while the server runs.
         """
         out = self.output
-        url = f"rerun+http://{out.bind}:{out.grpc_port}/proxy"
-        if self._server_process is not None:
-            return url
-        from contact_viewer.viewer.screenshot import rerun_binary
-
-        cmd = [str(rerun_binary()), "--serve-web", "--bind", out.bind, "--port",
-               str(out.grpc_port), "--web-viewer-port", str(out.web_port)]
-        self._server_process = subprocess.Popen(cmd, stdout=subprocess.DEVNULL,
-                                                stderr=subprocess.PIPE, start_new_session=True)
-        deadline = time.monotonic() + 15.0
-        while time.monotonic() < deadline:
-            if self._server_process.poll() is not None:
-                err = self._server_process.stderr.read().decode(errors="replace")[-500:] \
-                    if self._server_process.stderr else ""
-                raise ViewerError(f"the web viewer server exited: {err.strip()}", path=bag)
-            with contextlib.suppress(OSError), socket.create_connection(
-                    (out.bind, out.grpc_port), timeout=0.2):
-                break
-            time.sleep(0.1)
-        self.notes.append(f"serving {url}; open http://{out.bind}:{out.web_port}/?url={url}")
-        return url
+        server = ViewerProcess(["--serve-web"], bind=out.bind, port=out.grpc_port,
+                               web_port=out.web_port, detach=False, timeout_s=15.0)
+        try:
+            server.start(connect=False)
+        except ViewerError as err:
+            raise ViewerError(f"cannot serve: {err}; choose free ports with --port (gRPC) and "
+                              "--web-port (web viewer)") from err
+        self.viewer = server
+        self._url = server.url
+        self.serving = (f"serving {server.url}; open "
+                        f"http://{server.host}:{out.web_port}/?url={server.url}")
 
     def wait_and_close(self) -> None:
         """Keep serving until Ctrl-C (or SIGTERM), then stop the server."""
         try:
-            if self._server_process is not None:
-                self._server_process.wait()
+            if self.viewer is not None:
+                self.viewer.wait()
         except KeyboardInterrupt:
             pass
         finally:
             self.close()
 
     def close(self) -> None:
-        if self._server_process is not None and self._server_process.poll() is None:
-            self._server_process.terminate()
-            try:
-                self._server_process.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                self._server_process.kill()
+        """Stop the server this started; a native viewer (detached) stays open."""
+        if self.viewer is not None:
+            self.viewer.close()

@@ -32,11 +32,7 @@ import bisect
 import contextlib
 import dataclasses
 import math
-import os
 import shlex
-import signal
-import subprocess
-import tempfile
 import time
 from collections import OrderedDict
 from collections.abc import Callable, Sequence
@@ -51,7 +47,7 @@ import rerun as rr
 from contact_viewer.bag.fingerprint import fingerprint
 from contact_viewer.bag.open import check_path
 from contact_viewer.bag.roles import StreamRoles
-from contact_viewer.errors import ContactViewerError, ParameterError, StreamError, ViewerError
+from contact_viewer.errors import ContactViewerError, ParameterError, StreamError
 from contact_viewer.labels.bag_labels import current_user, labels_from_analysis, read_bag_labels
 from contact_viewer.labels.edits import EditSession, index_at
 from contact_viewer.labels.schema import LabelFile, utc_now
@@ -749,109 +745,3 @@ def _direction(text: str) -> int:
         raise ParameterError("step 0 changes nothing: use +1 or -1")
     return value
 
-
-# -- a viewer process for the session ---------------------------------------------------------
-
-
-class ViewerProcess:
-    """A Rerun viewer started for a tune session, listening on ``bind:port`` (gRPC).
-
-    A native viewer (a display is there) is left running when the session ends, like
-    ``contact-viewer BAG``; a headless one is ended with its process group on ``close()``.
-
-    Args:
-        headless: start ``rerun --headless`` (software Vulkan is enough).
-        bind: address the viewer listens on (127.0.0.1 unless the user asks).
-        port: gRPC port; None picks a free one.
-        timeout_s: how long to wait for the viewer to answer.
-    """
-
-    def __init__(self, *, headless: bool, bind: str = "127.0.0.1", port: int | None = None,
-                 timeout_s: float = 30.0) -> None:
-        from contact_viewer.viewer.screenshot import free_port
-
-        self.headless = headless
-        self.bind = bind
-        self.port = port if port is not None else free_port()
-        self.timeout_s = timeout_s
-        self.client: Any = None
-        self._proc: subprocess.Popen[bytes] | None = None
-        self._tmp: tempfile.TemporaryDirectory[str] | None = None
-
-    @property
-    def url(self) -> str:
-        """The gRPC URL a recording and a ``ViewerClient`` connect to."""
-        host = "127.0.0.1" if self.bind in ("0.0.0.0", "::", "") else self.bind
-        return f"rerun+http://{host}:{self.port}/proxy"
-
-    @property
-    def pid(self) -> int | None:
-        """Process id of the viewer binary while it runs."""
-        return self._proc.pid if self._proc is not None else None
-
-    def start(self) -> ViewerProcess:
-        """Start the viewer and connect a ``ViewerClient``; raise ViewerError on failure."""
-        from contact_viewer.viewer.screenshot import VIEWER_RUST_LOG, rerun_binary, vulkan_missing
-
-        if self.headless:
-            missing = vulkan_missing()
-            if missing:
-                raise ViewerError(f"cannot start a headless viewer: {missing}")
-        env = dict(os.environ)
-        env.setdefault("RUST_LOG", VIEWER_RUST_LOG)
-        cmd = [str(rerun_binary()), "--bind", self.bind, "--port", str(self.port)]
-        if self.headless:
-            self._tmp = tempfile.TemporaryDirectory(prefix="contact-viewer-tune-")
-            runtime = Path(self._tmp.name) / "xdg-runtime"
-            runtime.mkdir(mode=0o700)
-            env.setdefault("XDG_RUNTIME_DIR", str(runtime))
-            cmd[1:1] = ["--headless", "--renderer", "vulkan", "--hide-welcome-screen"]
-        self._proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                      stderr=subprocess.DEVNULL, env=env, start_new_session=True)
-        try:
-            self.client = connect_client(self.url, timeout_s=self.timeout_s, proc=self._proc)
-        except ViewerError:
-            self.close(force=True)
-            raise
-        return self
-
-    def close(self, *, force: bool = False) -> None:
-        """End a headless viewer (or any viewer with ``force``); a native one stays open."""
-        self.client = None
-        proc, self._proc = self._proc, None
-        if proc is not None and (self.headless or force):
-            for sig in (signal.SIGTERM, signal.SIGKILL):
-                with contextlib.suppress(ProcessLookupError):
-                    os.killpg(proc.pid, sig)
-                try:
-                    proc.wait(timeout=5.0)
-                    break
-                except subprocess.TimeoutExpired:
-                    continue
-        if self._tmp is not None:
-            self._tmp.cleanup()
-            self._tmp = None
-
-
-def connect_client(url: str, *, timeout_s: float = 30.0,
-                   proc: subprocess.Popen[bytes] | None = None) -> Any:
-    """A ``ViewerClient`` connected to ``url`` once the viewer answers ``get_state``.
-
-    Raises:
-        ViewerError: no answer in ``timeout_s`` seconds, or ``proc`` exited.
-    """
-    from rerun.experimental import ViewerClient
-
-    deadline = time.monotonic() + timeout_s
-    last = ""
-    while time.monotonic() < deadline:
-        if proc is not None and proc.poll() is not None:
-            raise ViewerError(f"the viewer exited with status {proc.returncode}")
-        try:
-            client = ViewerClient.connect(url)
-            client.get_state()
-            return client
-        except Exception as err:  # not up yet
-            last = str(err)
-            time.sleep(0.1)
-    raise ViewerError(f"no answer from the viewer at {url} in {timeout_s:.0f} s ({last})")

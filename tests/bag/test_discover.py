@@ -94,7 +94,7 @@ def test_a_folder_without_metadata_is_not_a_ros2_bag(mcap_bag: BagTruth, tmp_pat
     mcap = loose / "clip_twig1.mcap"
     shutil.copy(next(mcap_bag.path.glob("*.mcap")), mcap)
     assert not is_ros2_folder(loose)
-    with pytest.raises(BagError, match="no metadata.yaml") as err:
+    with pytest.raises(BagError, match=r"no metadata\.yaml") as err:
         check_path(loose)
     assert err.value.path == loose and err.value.exit_code == 2
     assert find_bags([loose]) == ([mcap], [])

@@ -87,7 +87,7 @@ def test_missing_empty_and_wrong_suffix(tmp_path: Path) -> None:
     with pytest.raises(BagError, match=r"not a bag.*\.txt"):
         check_path(tmp_path / "notes.txt")
     (tmp_path / "folder").mkdir()
-    with pytest.raises(BagError, match="not a ROS 2 bag folder.*no metadata.yaml"):
+    with pytest.raises(BagError, match=r"not a ROS 2 bag folder.*no metadata\.yaml"):
         check_path(tmp_path / "folder")
 
 

@@ -74,6 +74,29 @@ def test_info_json_matches_the_truth(fixture: str, request: pytest.FixtureReques
     assert summary["warnings"] == []
 
 
+def test_upper_case_bag_named_and_in_a_folder(ros1_bag: BagTruth, tmp_path: Path) -> None:
+    """RUN.BAG is the same bag named or found in a folder, for info and segment alike."""
+    folder = tmp_path / "stick"
+    folder.mkdir()
+    upper = folder / "RUN_LEAF1.BAG"
+    shutil.copy(ros1_bag.path, upper)
+    proc, summary = _info_json(upper)
+    assert proc.returncode == 0, proc.stderr
+    _check_summary(summary, ros1_bag)
+    proc, summaries = _info_json(folder)  # a folder: a list, even of one bag
+    assert proc.returncode == 0, proc.stderr
+    assert [s["path"] for s in summaries] == [str(upper)]
+    _check_summary(summaries[0], ros1_bag)
+    proc = _run("segment", "--json", "--no-write", folder)
+    assert proc.returncode == 0, proc.stderr
+    docs = json.loads(proc.stdout)
+    assert isinstance(docs, list) and [d["bag"] for d in docs] == [str(upper)]
+    contacts = [(s["start_s"], s["end_s"]) for s in docs[0]["segments"] if s["contact"]]
+    assert len(contacts) == len(ros1_bag.contacts_s)
+    for (start, end), (t_start, t_end) in zip(contacts, ros1_bag.contacts_s, strict=True):
+        assert abs(start - t_start) < 0.1 and abs(end - t_end) < 0.1
+
+
 def test_info_text_mentions_the_roles(ros1_bag: BagTruth) -> None:
     proc = _run("info", ros1_bag.path)
     assert proc.returncode == 0, proc.stderr

@@ -25,6 +25,7 @@ import numpy as np
 import pyarrow as pa
 import pytest
 import rerun as rr
+from viewer_harness import HeadlessViewer, vulkan_missing
 
 from contact_viewer.bag.fingerprint import fingerprint
 from contact_viewer.cli import main
@@ -32,7 +33,6 @@ from contact_viewer.labels.schema import LabelFile
 from contact_viewer.labels.store import backup_path, label_path, load_labels
 from contact_viewer.synthetic import BagSpec, BagTruth, write_bag
 from contact_viewer.viewer import paths
-from contact_viewer.viewer.screenshot import HeadlessViewer, vulkan_missing
 from contact_viewer.viewer.tune import TuneSession
 
 _MISSING = vulkan_missing()

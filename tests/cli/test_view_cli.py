@@ -101,3 +101,34 @@ def test_demo_writes_a_bag_with_known_contacts_and_a_recording(tmp_path: Path) -
     assert table.num_rows > 0
     times = table.column(paths.TIMELINE).cast(pa.int64()).to_pylist()
     assert len(times) >= 4, "two prods: a start and an end each"
+
+
+def test_a_folder_of_ros1_bags_opens_every_bag(make_bag: Callable[..., BagTruth],
+                                               tmp_path: Path) -> None:
+    """`contact-viewer DIR --save OUT`: one .rrd per bag found, as `segment DIR` finds them."""
+    folder = tmp_path / "session"
+    planted: dict[str, BagTruth] = {}
+    for name, where, label, seconds in (("probe_leaf1.bag", ".", "leaf", 4.0),
+                                        ("probe_twig1.bag", "sub", "twig", 5.0),
+                                        ("RUN_TRUNK1.BAG", "sub/deeper", "trunk", 6.0)):
+        truth = make_bag(label=label, duration_s=seconds, contacts=((1.0, 2.5),),
+                         image_encoding=None)
+        target = folder / where / name  # RUN_TRUNK1.BAG: a copy renamed on a FAT stick
+        target.parent.mkdir(parents=True, exist_ok=True)
+        truth.path.rename(target)
+        planted[target.name[: -len(".bag")]] = truth
+    (folder / "notes.txt").write_text("not a bag")
+    out = tmp_path / "out"
+    done = _run(folder, "--save", out, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    saved = {p.stem: p for p in out.glob("*.rrd")}
+    assert set(saved) == set(planted)
+    for stem, truth in planted.items():
+        assert _rows(saved[stem], paths.AUDIO_WAVEFORM) == truth.n_audio_samples, stem
+
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    bad = _run(empty, "--save", tmp_path / "none", cwd=tmp_path)
+    assert bad.returncode == 2 and "Traceback" not in bad.stderr
+    assert str(empty) in bad.stderr and "no bags found" in bad.stderr
+    assert not (tmp_path / "none").exists()

@@ -15,8 +15,7 @@ import numpy as np
 import pytest
 import rerun as rr
 import rerun.blueprint as rrb
-
-from contact_viewer.viewer.screenshot import (
+from viewer_harness import (
     HeadlessViewer,
     capture_recording,
     looks_rendered,

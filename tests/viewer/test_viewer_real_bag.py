@@ -19,15 +19,15 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-
-from contact_viewer.synthetic import BagTruth
-from contact_viewer.viewer import paths
-from contact_viewer.viewer.screenshot import (
+from viewer_harness import (
     HeadlessViewer,
     LoadedRecording,
     looks_rendered,
     vulkan_missing,
 )
+
+from contact_viewer.synthetic import BagTruth
+from contact_viewer.viewer import paths
 
 _MISSING = vulkan_missing()
 pytestmark = pytest.mark.skipif(

@@ -1,93 +1,46 @@
-"""Screenshots of a recording in the real Rerun viewer, run headless.
+"""Test harness: a recording in the real Rerun viewer, run headless, and a check of its screenshot.
 
-This is the harness the tests use to prove that a recording actually renders, and the
-library side of a future ``contact-viewer screenshot`` command:
+Not part of the product (nothing in ``contact_viewer`` imports it); pytest puts this folder
+on ``sys.path`` (``pythonpath`` in ``pyproject.toml``).
 
-* :class:`HeadlessViewer` starts the native viewer with ``--headless`` on a free loopback port,
-  drives it through :class:`rerun.experimental.ViewerClient`, and always ends the viewer's own
-  process (its whole process group) on exit.
+* :class:`HeadlessViewer` starts the native viewer with ``--headless`` on a free loopback port
+  (a :class:`contact_viewer.viewer.process.ViewerProcess`, as the product starts it), drives it
+  through :class:`rerun.experimental.ViewerClient`, and always ends the viewer's process group
+  on exit.
 * :func:`screenshot_recording` opens one ``.rrd`` (optionally with an ``.rbl`` blueprint), waits
   until the viewer reports the recording fully loaded, pauses the time cursor at a known time and
   writes a PNG.
 * :func:`looks_rendered` tells a screenshot with data in its views from a blank viewer, the
-  welcome screen or a catalog table (see :data:`THRESHOLDS` for the calibration).
+  welcome screen or a catalog table (see :data:`THRESHOLDS` for the calibration, made on
+  Mesa's lavapipe).
 
 The viewer needs a Vulkan driver; without a GPU, Mesa's software one (Debian
-``mesa-vulkan-drivers``, "lavapipe") works. :func:`vulkan_missing` says why one is missing.
+``mesa-vulkan-drivers``, "lavapipe") works. ``vulkan_missing`` says why one is missing.
 """
 
 from __future__ import annotations
 
 import contextlib
-import ctypes
 import io
-import os
-import signal
-import socket
-import subprocess
 import tempfile
 import time
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import TracebackType
-from typing import IO, Any
+from typing import Any
 
 import numpy as np
 from PIL import Image
 
 from contact_viewer.errors import ViewerError
+from contact_viewer.viewer.process import ViewerProcess, free_port, vulkan_missing
 
-#: Log filter for the viewer: warnings and errors, except the two "software rasterizer" warnings
-#: lavapipe always triggers; every viewer log line is also shown as a toast over the views.
-VIEWER_RUST_LOG = "warn,re_renderer::context=error,egui_wgpu=error"
+__all__ = ["THRESHOLDS", "Capture", "HeadlessViewer", "LoadedRecording", "RenderMetrics",
+           "capture_recording", "free_port", "looks_rendered", "render_metrics",
+           "screenshot_recording", "vulkan_missing"]
 
 _POLL_S = 0.1
-_VULKAN_ICD_DIRS = (
-    Path("/usr/share/vulkan/icd.d"),
-    Path("/etc/vulkan/icd.d"),
-    Path("/usr/local/share/vulkan/icd.d"),
-)
-
-
-def rerun_binary() -> Path:
-    """Return the real viewer executable that the venv's ``rerun`` wrapper script runs.
-
-    The ``rerun`` on PATH is a Python script that runs this binary as a child process, so
-    signalling the script can leave the viewer running. ``RERUN_CLI_PATH`` overrides it, as it
-    does for the wrapper.
-    """
-    override = os.environ.get("RERUN_CLI_PATH")
-    if override:
-        return Path(override)
-    import rerun_cli
-
-    binary = Path(rerun_cli.__file__).with_name("rerun")
-    if not binary.is_file():
-        raise ViewerError("the rerun-sdk wheel has no viewer binary", path=binary)
-    return binary
-
-
-def vulkan_missing() -> str | None:
-    """Return why the viewer cannot render here (no Vulkan loader or driver), or None if it can."""
-    try:
-        ctypes.CDLL("libvulkan.so.1")
-    except OSError:
-        return "no Vulkan loader (libvulkan.so.1); install Debian libvulkan1 mesa-vulkan-drivers"
-    icd_env = os.environ.get("VK_ICD_FILENAMES") or os.environ.get("VK_DRIVER_FILES")
-    if icd_env:
-        return None
-    if any(any(d.glob("*.json")) for d in _VULKAN_ICD_DIRS if d.is_dir()):
-        return None
-    return "no Vulkan driver (ICD) installed; install Debian mesa-vulkan-drivers"
-
-
-def free_port() -> int:
-    """Return a TCP port on 127.0.0.1 that is free right now."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
-        sock.bind(("127.0.0.1", 0))
-        port: int = sock.getsockname()[1]
-        return port
 
 
 @dataclass
@@ -125,10 +78,7 @@ class HeadlessViewer:
         self.size = size
         self.timeout_s = timeout_s
         self.log_file = log_file
-        self.port: int | None = None
-        self._proc: subprocess.Popen[bytes] | None = None
-        self._client: Any = None
-        self._log: IO[bytes] | None = None
+        self._process: ViewerProcess | None = None
         self._tmp: tempfile.TemporaryDirectory[str] | None = None
         self._deadline = 0.0
 
@@ -149,37 +99,34 @@ class HeadlessViewer:
         self.close()
 
     def start(self) -> None:
-        """Start the viewer and wait until its control API answers (a few retries on port races)."""
+        """Start the viewer and wait until its control API answers (retries on port races)."""
         for path in self.paths:
             if not path.is_file():
                 raise ViewerError("no such file to open in the viewer", path=path)
-        missing = vulkan_missing()
-        if missing:
-            raise ViewerError(f"cannot start a headless viewer: {missing}")
         self._deadline = time.monotonic() + self.timeout_s
         self._tmp = tempfile.TemporaryDirectory(prefix="contact-viewer-headless-")
-        last_error = ""
-        for _attempt in range(3):
-            self._spawn()
-            try:
-                self._connect()
-                return
-            except ViewerError as err:
-                last_error = str(err)
-                exited = self._proc is not None and self._proc.poll() is not None
-                self._stop_process()
-                if not exited or time.monotonic() >= self._deadline:
-                    break
-        self.close()
-        raise ViewerError(f"headless viewer did not start: {last_error}")
+        tmp = Path(self._tmp.name)
+        width, height = self.size
+        # A private config/data home keeps a user's viewer settings (UI zoom, persisted
+        # blueprints, analytics prompts) out of the screenshots.
+        self._process = ViewerProcess(
+            ["--window-size", f"{width}x{height}", *(str(p) for p in self.paths)],
+            headless=True,
+            env={"XDG_CONFIG_HOME": str(tmp / "config"), "XDG_DATA_HOME": str(tmp / "data")},
+            log_path=self.log_file or tmp / "viewer.log",
+            timeout_s=self.timeout_s,
+        )
+        try:
+            self._process.start()
+        except ViewerError as err:
+            self.close()
+            raise ViewerError(f"headless viewer did not start: {err}") from err
 
     def close(self) -> None:
-        """End the viewer's process group and release the log file and temporary folder."""
-        self._client = None
-        self._stop_process()
-        if self._log is not None:
-            self._log.close()
-            self._log = None
+        """End the viewer's process group and release its temporary folder."""
+        if self._process is not None:
+            self._process.close()
+            self._process = None
         if self._tmp is not None:
             self._tmp.cleanup()
             self._tmp = None
@@ -187,104 +134,23 @@ class HeadlessViewer:
     @property
     def client(self) -> Any:
         """The connected ``rerun.experimental.ViewerClient``."""
-        if self._client is None:
+        if self._process is None or self._process.client is None:
             raise ViewerError("the headless viewer is not running")
-        return self._client
+        return self._process.client
+
+    @property
+    def port(self) -> int | None:
+        """The viewer's gRPC port on 127.0.0.1, while it runs."""
+        return self._process.port if self._process is not None else None
 
     @property
     def pid(self) -> int | None:
         """Process id of the viewer binary (also its process group id), while it runs."""
-        return self._proc.pid if self._proc is not None else None
+        return self._process.pid if self._process is not None else None
 
     def log_tail(self, max_chars: int = 2000) -> str:
         """Return the end of the viewer's stdout/stderr, for error messages."""
-        if self._log is None:
-            return ""
-        self._log.flush()
-        with Path(self._log.name).open("rb") as f:
-            text = f.read().decode("utf-8", "replace")
-        return text[-max_chars:]
-
-    def _spawn(self) -> None:
-        assert self._tmp is not None
-        tmp = Path(self._tmp.name)
-        self.port = free_port()
-        width, height = self.size
-        env = dict(os.environ)
-        env.setdefault("RUST_LOG", VIEWER_RUST_LOG)
-        runtime = tmp / "xdg-runtime"
-        runtime.mkdir(mode=0o700, exist_ok=True)
-        env.setdefault("XDG_RUNTIME_DIR", str(runtime))
-        # A private config/data home keeps a user's viewer settings (UI zoom, persisted
-        # blueprints, analytics prompts) out of the screenshots.
-        env["XDG_CONFIG_HOME"] = str(tmp / "config")
-        env["XDG_DATA_HOME"] = str(tmp / "data")
-        cmd = [
-            str(rerun_binary()),
-            "--headless",
-            # Vulkan only: the default also probes OpenGL through EGL, which needs more libraries.
-            "--renderer",
-            "vulkan",
-            "--bind",
-            "127.0.0.1",
-            "--port",
-            str(self.port),
-            "--window-size",
-            f"{width}x{height}",
-            "--hide-welcome-screen",
-            *(str(p) for p in self.paths),
-        ]
-        if self._log is not None:
-            self._log.close()
-        log_path = self.log_file or tmp / "viewer.log"
-        self._log = log_path.open("wb")
-        # Its own session and process group: close() signals the group, so nothing it starts
-        # outlives the harness either.
-        self._proc = subprocess.Popen(
-            cmd,
-            stdin=subprocess.DEVNULL,
-            stdout=self._log,
-            stderr=subprocess.STDOUT,
-            env=env,
-            start_new_session=True,
-        )
-
-    def _connect(self) -> None:
-        from rerun.experimental import ViewerClient
-
-        url = f"rerun+http://127.0.0.1:{self.port}/proxy"
-        last = ""
-        while time.monotonic() < self._deadline:
-            if self._proc is not None and self._proc.poll() is not None:
-                raise ViewerError(
-                    f"viewer exited with status {self._proc.returncode}:\n{self.log_tail()}"
-                )
-            try:
-                client = ViewerClient.connect(url)
-                client.get_state()
-            except Exception as err:  # the gRPC server is not up yet
-                last = str(err)
-                time.sleep(_POLL_S)
-                continue
-            self._client = client
-            return
-        raise ViewerError(f"no answer from {url} in {self.timeout_s:.0f} s ({last})")
-
-    def _stop_process(self) -> None:
-        proc, self._proc = self._proc, None
-        if proc is None:
-            return
-        for sig, grace_s in ((signal.SIGTERM, 5.0), (signal.SIGKILL, 5.0)):
-            with contextlib.suppress(ProcessLookupError):
-                os.killpg(proc.pid, sig)
-            try:
-                proc.wait(timeout=grace_s)
-                break
-            except subprocess.TimeoutExpired:
-                continue
-        # The group may hold children even after the leader exited.
-        with contextlib.suppress(ProcessLookupError):
-            os.killpg(proc.pid, signal.SIGKILL)
+        return self._process.log_tail(max_chars) if self._process is not None else ""
 
     # -- driving the viewer -------------------------------------------------------------
 
@@ -295,7 +161,7 @@ class HeadlessViewer:
     def _poll(self) -> Iterator[Any]:
         """Yield ``get_state()`` every 0.1 s until the timeout, then raise."""
         while True:
-            if self._proc is not None and self._proc.poll() is not None:
+            if self._process is None or not self._process.alive():
                 raise ViewerError(f"viewer exited while loading:\n{self.log_tail()}")
             yield self.client.get_state()
             if time.monotonic() >= self._deadline:
