@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from contact_viewer.errors import ConfigError
 from contact_viewer.segments.classes import class_from_filename
 from contact_viewer.segments.force import (
     Disagreement,
@@ -25,6 +26,7 @@ from contact_viewer.segments.force import (
 from contact_viewer.segments.intervals import Interval
 from contact_viewer.segments.params import SegmentationParams
 from contact_viewer.segments.segment import Segment, SegmentationResult, segment_audio
+from contact_viewer.signals.denoise import DENOISE_MODES, DenoiseMode
 from contact_viewer.streams.types import BagData
 
 UNKNOWN = "unknown"
@@ -43,13 +45,59 @@ class AnalysisSettings:
         params: segmentation parameters.
         preset: the preset they started from (for the record).
         label: class override (``--label``); None = from the file name.
-        noise_ref: noise reference WAV; None = no denoising.
+        noise_ref: noise reference WAV (the embodiment's noise alone), or None.
+        denoise: ``"reference"`` (spectral gating against ``noise_ref``'s spectrum),
+            ``"adaptive"`` (noisereduce non-stationary, no reference) or ``"off"``. Left
+            None it becomes ``"reference"`` when ``noise_ref`` is set, else ``"off"``; after
+            construction it is always one of the three. ``"reference"`` without a
+            ``noise_ref`` is a ConfigError.
     """
 
     params: SegmentationParams = field(default_factory=SegmentationParams)
     preset: str | None = "paper"
     label: str | None = None
     noise_ref: Path | None = None
+    denoise: DenoiseMode | None = None
+
+    def __post_init__(self) -> None:
+        if self.denoise is None:
+            object.__setattr__(self, "denoise", "reference" if self.noise_ref else "off")
+        if self.denoise not in DENOISE_MODES:
+            raise ConfigError(f"unknown denoise mode {self.denoise!r}; known: "
+                              f"{', '.join(DENOISE_MODES)}")
+        if self.denoise == "reference" and self.noise_ref is None:
+            raise ConfigError("denoise mode 'reference' needs a noise reference (--noise-ref "
+                              "WAV, or the bag's embodiment under [denoise] in the config)")
+
+    @property
+    def denoise_mode(self) -> DenoiseMode:
+        """The resolved mode: ``off``, ``reference`` or ``adaptive``."""
+        return self.denoise or "off"
+
+    def denoise_provenance(self) -> dict[str, Any]:
+        """How the segmented signal was denoised, for label files and ``info``.
+
+        ``{"mode": "off" | "reference" | "adaptive", "method": what that runs,
+        "reference": the reference WAV's absolute path or None, "reference_blake2b": the
+        hex BLAKE2b-128 digest of its bytes (None without a reference or when it cannot be
+        read)}``. The reference is only named in ``reference`` mode (the only one that uses
+        it).
+        """
+        from contact_viewer.signals.denoise import METHODS
+
+        mode = self.denoise_mode
+        ref = self.noise_ref if mode == "reference" else None
+        digest = None
+        if ref is not None:
+            import hashlib
+
+            try:
+                digest = hashlib.blake2b(Path(ref).read_bytes(), digest_size=16).hexdigest()
+            except OSError:
+                digest = None
+        return {"mode": mode, "method": METHODS[mode],
+                "reference": str(Path(ref).resolve()) if ref is not None else None,
+                "reference_blake2b": digest}
 
 
 @dataclass
@@ -61,6 +109,8 @@ class Analysis:
         embodiment: ``probe`` or ``robot``.
         mono: mono mix of the audio (empty without audio).
         denoised: the denoised mono signal, or None when denoising is off.
+        denoise: the mode that made ``denoised`` (``off``, ``reference``, ``adaptive``).
+        noise_ref: the reference WAV ``denoised`` was gated against (``reference`` mode).
         segmentation: the segmentation result (its own times are from the first sample).
         segments: the intervals, shifted to seconds from the bag's first message.
         warnings: what the analysis noticed.
@@ -73,6 +123,15 @@ class Analysis:
     segmentation: SegmentationResult | None
     segments: tuple[Segment, ...]
     warnings: list[str] = field(default_factory=list)
+    denoise: DenoiseMode = "off"
+    noise_ref: Path | None = None
+
+    @property
+    def denoise_text(self) -> str:
+        """The denoise mode in words: ``reference (FILE)``, ``adaptive (no reference)``, ``off``."""
+        if self.denoise == "reference":
+            return f"reference ({self.noise_ref.name if self.noise_ref else '?'})"
+        return "adaptive (no reference)" if self.denoise == "adaptive" else "off"
 
     @property
     def analysed(self) -> npt.NDArray[np.float32]:
@@ -94,17 +153,22 @@ def analyze(data: BagData, settings: AnalysisSettings | None = None) -> Analysis
         return Analysis(label, embodiment, np.zeros(0, np.float32), None, None, (), warnings)
     mono = data.audio.mono
     denoised = None
-    if settings.noise_ref is not None:
+    mode = settings.denoise_mode
+    if mode != "off":
         from contact_viewer.signals.denoise import denoise, load_noise_reference
 
-        noise = load_noise_reference(settings.noise_ref, data.audio.sample_rate)
-        denoised = denoise(mono, data.audio.sample_rate, noise)
+        sr = data.audio.sample_rate
+        noise = None
+        if mode == "reference" and settings.noise_ref is not None:
+            noise = load_noise_reference(settings.noise_ref, sr)
+        denoised = denoise(mono, sr, noise, mode=mode)
     signal = denoised if denoised is not None else mono
     result = segment_audio(signal, data.audio.sample_rate, params=settings.params, label=label)
     warnings += [f"{data.path}: {w}" for w in result.warnings]
     offset = data.audio_offset_s
     segments = tuple(s.shifted(offset) for s in result.segments)
-    return Analysis(label, embodiment, mono, denoised, result, segments, warnings)
+    return Analysis(label, embodiment, mono, denoised, result, segments, warnings, mode,
+                    settings.noise_ref if mode == "reference" else None)
 
 
 #: Force / audio disagreements shorter than this, seconds, are slivers at contact edges.

@@ -22,6 +22,7 @@ Example ``contact-viewer.toml``::
     [denoise]        # noise references per embodiment (relative to the config file)
     probe = "humming.wav"
     robot = "robo_humming.wav"
+    mode = "reference"   # optional: "reference" (default with a reference), "adaptive", "off"
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ from typing import Any, Literal
 from contact_viewer.bag.roles import TopicOverrides
 from contact_viewer.errors import ConfigError, ParameterError
 from contact_viewer.segments.params import SegmentationParams, preset
+from contact_viewer.signals.denoise import DENOISE_MODES, DenoiseMode
 
 Clock = Literal["receive", "header"]
 
@@ -59,13 +61,19 @@ class ReadOptions:
 
 @dataclass(frozen=True)
 class AppConfig:
-    """Everything a config file can set, with defaults."""
+    """Everything a config file can set, with defaults.
+
+    ``noise_refs`` maps an embodiment (``probe``, ``robot``) to its noise reference WAV;
+    ``denoise_mode`` is ``[denoise] mode`` (None: ``reference`` when the bag's embodiment has
+    a reference, else ``off``).
+    """
 
     read: ReadOptions = field(default_factory=ReadOptions)
     preset: str = "paper"
     params: SegmentationParams = field(default_factory=SegmentationParams)
     noise_refs: dict[str, Path] = field(default_factory=dict)
     source: Path | None = None
+    denoise_mode: DenoiseMode | None = None
 
 
 _SECTIONS = {"topics", "audio", "segmentation", "denoise"}
@@ -113,9 +121,18 @@ def load_config(path: Path | None) -> AppConfig:
         params = preset(preset_name).replace(**seg)
     except ParameterError as err:
         raise ConfigError(err.message, path=path) from err
-    refs = {name: (path.parent / value).resolve()
-            for name, value in data.get("denoise", {}).items() if isinstance(value, str)}
-    return AppConfig(read=read, preset=preset_name, params=params, noise_refs=refs, source=path)
+    denoise = dict(data.get("denoise", {}))
+    mode = denoise.pop("mode", None)
+    if mode is not None and mode not in DENOISE_MODES:
+        raise ConfigError(f"[denoise] mode = {mode!r} must be 'off', 'reference' or 'adaptive'",
+                          path=path)
+    for name, value in denoise.items():
+        if not isinstance(value, str):
+            raise ConfigError(f"[denoise] {name} = {value!r} must be a path (string) to the "
+                              f"noise reference WAV of embodiment {name!r}", path=path)
+    refs = {name: (path.parent / value).resolve() for name, value in denoise.items()}
+    return AppConfig(read=read, preset=preset_name, params=params, noise_refs=refs, source=path,
+                     denoise_mode=mode)
 
 
 def _check_keys(path: Path, section: str, table: dict[str, Any], known: dict[str, type]) -> None:

@@ -9,11 +9,12 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from contact_viewer.errors import ContactViewerError
+from contact_viewer.errors import ConfigError, ContactViewerError
 
 if TYPE_CHECKING:
     from contact_viewer.analysis import AnalysisSettings
     from contact_viewer.config import AppConfig, ReadOptions
+    from contact_viewer.signals.denoise import DenoiseMode
 
 PARAM_FLAGS = {
     "alpha_offset": "T_contact = F_noise + (F_signal - F_noise) * ALPHA, in [0, 1]",
@@ -21,7 +22,9 @@ PARAM_FLAGS = {
     "delta_min_s": "minimum interval duration, seconds",
     "gamma_squeeze_s": "merge contact intervals closer than this, seconds",
     "smoothing_s": "envelope moving-average window, seconds",
-    "min_contrast": "no contact when F_signal < MIN_CONTRAST * F_noise",
+    "min_contrast": "no contact when F_signal < MIN_CONTRAST * F_noise (1: off, the default)",
+    "noise_k": "contact must exceed the noise floor's median level by NOISE_K robust standard "
+               "deviations (dB) for delta_min in total (default 5)",
     "noise_percentile": "percentile of E giving F_noise",
     "signal_percentile": "percentile of E giving F_signal",
 }
@@ -64,9 +67,17 @@ def add_analysis_options(parser: argparse.ArgumentParser) -> None:
                        help=text)
     g.add_argument("--label", help="class of the bag (default: first of leaf, twig, trunk, "
                    "ambient in the file name)")
-    g.add_argument("--noise-ref", type=Path, help="noise reference WAV: denoise (spectral "
-                   "gating) and segment the denoised signal")
-    g.add_argument("--no-denoise", action="store_true", help="ignore configured noise references")
+    g.add_argument("--noise-ref", type=Path, help="noise reference WAV (the embodiment's noise "
+                   "alone): denoise against it and segment the denoised signal (overrides the "
+                   "config's per-embodiment references)")
+    g.add_argument("--denoise", choices=["reference", "adaptive", "off"], default=None,
+                   help="reference: stationary spectral gating against the noise reference's "
+                   "spectrum (the default when the bag has a reference); adaptive: noisereduce "
+                   "non-stationary gating that estimates the noise from the recording itself, no "
+                   "reference (what the authors' scripts ran); off: no denoising (the default "
+                   "without a reference)")
+    g.add_argument("--no-denoise", action="store_true", help="same as --denoise off: ignore "
+                   "configured noise references")
     g.add_argument("--labels-dir", type=Path, help="folder of label files (default: beside each "
                    "bag, or ~/.local/share/contact-viewer/labels when its folder is read-only)")
 
@@ -102,11 +113,22 @@ def analysis_settings(args: argparse.Namespace, config: AppConfig, bag: Path) ->
     changes = {k: getattr(args, k) for k in PARAM_FLAGS if getattr(args, k, None) is not None}
     if changes:
         params = params.replace(**changes)
+    mode: DenoiseMode | None = getattr(args, "denoise", None) or config.denoise_mode
+    if getattr(args, "no_denoise", False):
+        if getattr(args, "denoise", None) not in (None, "off"):
+            raise ConfigError(f"--no-denoise contradicts --denoise {args.denoise}")
+        mode = "off"
     noise = None
-    if not args.no_denoise:
-        noise = args.noise_ref or config.noise_refs.get(embodiment_from_filename(bag))
+    if mode != "off":
+        embodiment = embodiment_from_filename(bag)
+        noise = args.noise_ref or config.noise_refs.get(embodiment)
+        if mode == "reference" and noise is None:
+            raise ConfigError(f"--denoise reference: no noise reference for this {embodiment} "
+                              f"bag: pass --noise-ref WAV or set {embodiment} = \"WAV\" under "
+                              "[denoise] in the --config file", path=bag)
     return AnalysisSettings(params=params, preset=preset_name if not changes else
-                            f"{preset_name}+custom", label=args.label, noise_ref=noise)
+                            f"{preset_name}+custom", label=args.label, noise_ref=noise,
+                            denoise=mode)
 
 
 def run_guarded(func: Callable[[argparse.Namespace], int], args: argparse.Namespace) -> int:

@@ -9,7 +9,7 @@ from typing import Any
 from contact_viewer.errors import ParameterError
 
 #: Bumped whenever a change to the algorithm can move an interval; stored in label files.
-ALGORITHM_VERSION = 1
+ALGORITHM_VERSION = 2
 
 
 @dataclass(frozen=True)
@@ -26,8 +26,13 @@ class SegmentationParams:
         beta_factor: T_non-contact = beta_factor * T_contact, in (0, 1].
         delta_min_s: minimum duration of any interval, seconds.
         gamma_squeeze_s: contact runs separated by at most this gap are merged, seconds.
-        min_contrast: if F_signal < min_contrast * F_noise the envelope has too little
-            contrast to hold a contact, and no contact interval is reported (>= 1).
+        min_contrast: an optional fixed guard: if F_signal < min_contrast * F_noise no
+            contact interval is reported (>= 1; 1 turns it off, the default: the noise guard
+            decides).
+        noise_k: the noise guard: E counts as contact only above the noise floor's median
+            plus ``noise_k`` robust standard deviations, and a contact interval must be
+            above that for ``delta_min_s`` in total (>= 0; see
+            :func:`contact_viewer.segments.segment.noise_floor`).
     """
 
     frame_length: int = 512
@@ -39,7 +44,8 @@ class SegmentationParams:
     beta_factor: float = 0.5
     delta_min_s: float = 1.0
     gamma_squeeze_s: float = 0.3
-    min_contrast: float = 3.0
+    min_contrast: float = 1.0
+    noise_k: float = 5.0
 
     def __post_init__(self) -> None:
         self.validate()
@@ -59,6 +65,7 @@ class SegmentationParams:
             ("delta_min_s", self.delta_min_s >= 0, ">= 0 seconds"),
             ("gamma_squeeze_s", self.gamma_squeeze_s >= 0, ">= 0 seconds"),
             ("min_contrast", self.min_contrast >= 1, ">= 1"),
+            ("noise_k", self.noise_k >= 0, ">= 0 (robust standard deviations)"),
         ]
         for name, ok, allowed in checks:
             if not ok:

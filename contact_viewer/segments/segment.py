@@ -13,17 +13,27 @@ average of ``smoothing_s``; F_noise and F_signal are its ``noise_percentile`` an
 prod with brief silences in one piece, as the paper's text asks). Non-contact intervals are
 runs where E stays below T_non-contact for at least ``delta_min_s``. What lies between the
 two thresholds belongs to neither (a dead band).
+
+The thresholds are relative, so the equations alone find "contact" in noise alone. The noise
+guard separates the two from the envelope's own distribution: the noise part of E (iterative
+3-sigma clipping, started from its lowest ``2 * noise_percentile`` %) gives the noise floor's
+median and robust standard deviation (1.4826 MAD, at least 1 % of the median), and
+``T_noise = median + noise_k * std``. E counts as contact only above both T_contact and
+T_noise (T_contact is raised to T_noise when the paper's value lies inside the noise), and a
+contact interval is kept only if E is above that threshold for at least ``delta_min_s`` in
+total inside it.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
 
 from contact_viewer.segments.classes import AMBIENT
-from contact_viewer.segments.intervals import merge_gaps, runs, subtract_intervals
+from contact_viewer.segments.intervals import runs, subtract_intervals
 from contact_viewer.segments.params import SegmentationParams
 from contact_viewer.signals.envelope import smoothed_envelope
 
@@ -72,8 +82,15 @@ class SegmentationResult:
         envelope: smoothed RMS envelope E, one value per hop (same units as the signal).
         envelope_times_s: time of each envelope value, seconds from the first sample.
         f_noise, f_signal: the envelope percentiles.
-        t_contact, t_non_contact: the two thresholds.
-        contrast_ok: False when F_signal < min_contrast * F_noise (no contact reported).
+        t_contact, t_non_contact: the two thresholds applied (``t_contact`` is
+            ``max(t_contact_paper, t_noise)``, ``t_non_contact = beta_factor * t_contact``).
+        contrast_ok: False when no contact interval could be reported: nothing stands out
+            of the noise floor (or F_signal < min_contrast * F_noise).
+        noise_median: median of the envelope's noise part (same units as E).
+        noise_std_db: robust standard deviation of its level 20 log10 E, dB.
+        t_noise: the noise guard's level, ``noise_k * noise_std_db`` dB above
+            ``noise_median`` (same units as E).
+        t_contact_paper: the paper's T_contact, F_noise + (F_signal - F_noise) * alpha.
         segments: sorted, non-overlapping intervals, seconds from the first sample.
         warnings: human-readable notes (low contrast, too short a signal).
     """
@@ -89,6 +106,10 @@ class SegmentationResult:
     contrast_ok: bool
     segments: tuple[Segment, ...]
     warnings: tuple[str, ...] = field(default=())
+    noise_median: float = 0.0
+    noise_std_db: float = 0.0
+    t_noise: float = 0.0
+    t_contact_paper: float = 0.0
 
     @property
     def contrast(self) -> float:
@@ -103,6 +124,53 @@ def envelope(y: FloatArray, sr: float, *, params: SegmentationParams) -> FloatAr
     """
     return smoothed_envelope(y, sr, frame_length=params.frame_length,
                              hop_length=params.hop_length, smoothing_s=params.smoothing_s)
+
+
+#: The noise part of E: levels below its median + NOISE_CLIP_SIGMAS robust standard deviations.
+NOISE_CLIP_SIGMAS = 3.0
+#: The noise floor's robust standard deviation is taken as at least this, dB.
+MIN_NOISE_STD_DB = 0.1
+#: Envelope values are floored at this fraction of the largest before taking levels in dB.
+_LEVEL_FLOOR = 1e-9
+
+
+def level_db(env: FloatArray) -> npt.NDArray[np.float64]:
+    """20 log10 of an envelope, floored at 1e-9 of its largest value (dB, re 1 signal unit)."""
+    e = np.asarray(env, dtype=np.float64)
+    top = float(e.max()) if e.size else 0.0
+    floor = top * _LEVEL_FLOOR if top > 0 else 1e-30
+    return np.asarray(20.0 * np.log10(np.maximum(e, floor)), dtype=np.float64)
+
+
+def noise_floor(env: FloatArray, *, start_percentile: float = 20.0) -> tuple[float, float]:
+    """Median level and robust standard deviation of the noise part of an envelope, in dB.
+
+    Works on the level L = 20 log10 E (a steady noise's envelope is near-symmetric there,
+    and gated residual noise with rare bursts is not mistaken for a wide floor). Starts
+    from the levels at or below the ``start_percentile``-th percentile (noise in any
+    recording where at least that share is without contact), then repeats: median, robust
+    standard deviation (1.4826 times the median absolute deviation, at least
+    :data:`MIN_NOISE_STD_DB`), and the noise part becomes every level below median +
+    :data:`NOISE_CLIP_SIGMAS` standard deviations, until it stops changing.
+
+    Args:
+        env: envelope values, shape (n,), n >= 1, same units as the signal.
+        start_percentile: percentile of ``env`` bounding the first guess, in (0, 100].
+
+    Returns:
+        (median_db, std_db): dB re 1 signal unit, and dB.
+    """
+    levels = np.sort(level_db(env))
+    part = levels[levels <= np.percentile(levels, start_percentile)]
+    median = std = 0.0
+    for _ in range(200):
+        median = float(np.median(part))
+        std = max(1.4826 * float(np.median(np.abs(part - median))), MIN_NOISE_STD_DB)
+        count = max(1, int(np.searchsorted(levels, median + NOISE_CLIP_SIGMAS * std)))
+        if count == part.size:
+            break
+        part = levels[:count]
+    return median, std
 
 
 def segment_audio(
@@ -136,8 +204,14 @@ def segment_audio(
 
     f_noise = float(np.percentile(env, params.noise_percentile))
     f_signal = float(np.percentile(env, params.signal_percentile))
-    t_contact = f_noise + (f_signal - f_noise) * params.alpha_offset
+    t_contact_paper = f_noise + (f_signal - f_noise) * params.alpha_offset
+    noise_db, noise_std_db = noise_floor(env, start_percentile=min(
+        100.0, max(2 * params.noise_percentile, 1.0)))
+    noise_median = 10.0 ** (noise_db / 20.0)
+    t_noise = 10.0 ** ((noise_db + params.noise_k * noise_std_db) / 20.0)
+    t_contact = max(t_contact_paper, t_noise)
     t_non_contact = params.beta_factor * t_contact
+    contrast = f_signal / f_noise if f_noise > 0 else float("inf")
     contrast_ok = f_signal >= params.min_contrast * f_noise and f_signal > 0
     warnings: list[str] = []
 
@@ -151,13 +225,23 @@ def segment_audio(
         segments.append(Segment(0.0, duration_s, False, AMBIENT))
     else:
         if contrast_ok:
-            contact = merge_gaps(to_seconds(runs(env > t_contact)), params.gamma_squeeze_s)
-            segments += [Segment(float(s), float(e), True, label) for s, e in contact
-                         if e - s >= params.delta_min_s]
+            for s, e, above_s in _contact_candidates(env > t_contact, to_seconds, hop_s,
+                                                     params.gamma_squeeze_s):
+                # The noise guard: above the threshold for delta_min_s in total (one frame
+                # at least), not only spanning it.
+                if e - s >= params.delta_min_s and above_s >= max(params.delta_min_s, hop_s):
+                    segments.append(Segment(s, e, True, label))
+            contrast_ok = bool(segments)
+            if not contrast_ok:
+                warnings.append(
+                    f"no contact interval: the envelope never stands out of its noise floor "
+                    f"(median {noise_median:.4g}, robust std {noise_std_db:.2f} dB) by "
+                    f"noise_k = {params.noise_k:g} robust standard deviations "
+                    f"(T_noise = {t_noise:.4g}) for delta_min_s = {params.delta_min_s:g} s "
+                    f"(envelope contrast F_signal/F_noise = {contrast:.2f})")
         else:
-            ratio = f_signal / f_noise if f_noise > 0 else float("inf")
             warnings.append(
-                f"envelope contrast F_signal/F_noise = {ratio:.2f} is below "
+                f"envelope contrast F_signal/F_noise = {contrast:.2f} is below "
                 f"min_contrast = {params.min_contrast:g}: no contact interval reported"
             )
         # A quiet stretch inside a merged contact (gamma_squeeze_s >= delta_min_s) belongs
@@ -168,6 +252,9 @@ def segment_audio(
         segments += [Segment(float(s), float(e), False, AMBIENT) for s, e in quiet
                      if e - s >= params.delta_min_s]
         segments.sort(key=lambda seg: seg.start_s)
+        if t_non_contact < f_noise:
+            warnings.append(_below_floor_warning(params, t_contact, t_non_contact, f_noise,
+                                                 noise_db, noise_std_db))
 
     return SegmentationResult(
         params=params,
@@ -181,4 +268,41 @@ def segment_audio(
         contrast_ok=contrast_ok,
         segments=tuple(segments),
         warnings=tuple(warnings),
+        noise_median=noise_median,
+        noise_std_db=noise_std_db,
+        t_noise=t_noise,
+        t_contact_paper=t_contact_paper,
     )
+
+
+def _contact_candidates(above: npt.NDArray[np.bool_],
+                        to_seconds: Callable[[npt.NDArray[np.int64]], npt.NDArray[np.float64]],
+                        hop_s: float, gamma_s: float) -> list[tuple[float, float, float]]:
+    """Runs of ``above`` merged across gaps of at most ``gamma_s`` seconds.
+
+    Returns (start_s, end_s, seconds above the threshold inside) per merged run.
+    """
+    index_runs = runs(above)
+    bounds = to_seconds(index_runs)
+    out: list[tuple[float, float, float]] = []
+    for (s, e), (i0, i1) in zip(bounds, index_runs, strict=True):
+        length = float(i1 - i0) * hop_s
+        if out and s - out[-1][1] <= gamma_s:
+            out[-1] = (out[-1][0], max(out[-1][1], float(e)), out[-1][2] + length)
+        else:
+            out.append((float(s), float(e), length))
+    return out
+
+
+def _below_floor_warning(params: SegmentationParams, t_contact: float, t_non_contact: float,
+                         f_noise: float, noise_db: float, noise_std_db: float) -> str:
+    """The warning for a T_non-contact below the noise floor, naming the two fixes."""
+    # A beta_factor putting T_non-contact two robust std above the noise floor's median.
+    wanted = 10.0 ** ((noise_db + 2 * noise_std_db) / 20.0) / t_contact if t_contact > 0 else 1.0
+    step = float(np.ceil(wanted * 20 - 1e-9) / 20)
+    beta = (f"a larger beta_factor (about {step:.2f})" if step <= 1 else
+            "a larger beta_factor (none <= 1 is enough here)")
+    return (f"T_non-contact = {t_non_contact:.4g} (beta_factor {params.beta_factor:g} x "
+            f"T_contact {t_contact:.4g}) is below the noise floor F_noise = {f_noise:.4g}: "
+            f"little or no non-contact (ambient) interval can be found; denoise against a "
+            f"noise reference (--noise-ref WAV, or [denoise] in the config) or use {beta}")

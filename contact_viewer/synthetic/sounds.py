@@ -23,6 +23,7 @@ __all__ = [
     "background_noise",
     "contact_envelope",
     "contact_sound",
+    "planted_signal",
 ]
 
 Embodiment = Literal["probe", "robot"]
@@ -132,7 +133,12 @@ def _decaying_tone(sr: int, f0: float, tau_s: float, rng: np.random.Generator) -
 
 
 def background_noise(
-    n: int, sr: int, *, embodiment: Embodiment, rng: np.random.Generator
+    n: int,
+    sr: int,
+    *,
+    embodiment: Embodiment,
+    rng: np.random.Generator,
+    hum_gain: float = 1.0,
 ) -> FloatArray:
     """Background noise of a recording without contact.
 
@@ -143,9 +149,13 @@ def background_noise(
             ``"robot"`` (motor whine harmonics around 180 Hz to 2 kHz, generator rumble
             below ~120 Hz and a louder hiss).
         rng: random generator.
+        hum_gain: amplitude factor of the steady tonal part only (the probe's mains hum,
+            the robot's motor whine); 1 gives the nominal mix. The same generator state
+            gives the same hiss and rumble whatever the gain.
 
     Returns:
-        float32 array of shape (n,), RMS about :data:`NOISE_RMS` [embodiment].
+        float32 array of shape (n,), RMS about :data:`NOISE_RMS` [embodiment] at
+        ``hum_gain=1``.
     """
     _check(n, sr)
     t = np.arange(n) / sr
@@ -155,7 +165,7 @@ def background_noise(
             a * np.sin(2 * np.pi * f * t + rng.uniform(0, 2 * np.pi))
             for f, a in ((50.0, 1.0), (100.0, 0.35), (150.0, 0.5), (250.0, 0.15))
         )
-        y = 0.0025 * hiss + 0.0035 * _unit_rms(np.asarray(hum, dtype=np.float64))
+        y = 0.0025 * hiss + 0.0035 * hum_gain * _unit_rms(np.asarray(hum, dtype=np.float64))
     elif embodiment == "robot":
         hiss = _shaped_noise(n, sr, rng, 100.0, 12_000.0)
         rumble = _shaped_noise(n, sr, rng, 20.0, 120.0)
@@ -169,7 +179,7 @@ def background_noise(
             table += np.sin(k * theta + rng.uniform(0, 2 * np.pi)) / k
         cycles = np.cumsum(f0) / sr
         whine = table[((cycles - np.floor(cycles)) * table_size).astype(np.intp) % table_size]
-        y = 0.006 * hiss + 0.009 * rumble + 0.009 * _unit_rms(whine)
+        y = 0.006 * hiss + 0.009 * rumble + 0.009 * hum_gain * _unit_rms(whine)
     else:
         msg = f"embodiment={embodiment!r} must be 'probe' or 'robot'"
         raise ValueError(msg)
@@ -268,4 +278,50 @@ def contact_sound(label: str, n: int, sr: int, rng: np.random.Generator) -> Floa
     y = CONTACT_RMS[label] * _unit_rms(texture(n, sr, rng))
     y = y * contact_envelope(n, sr, rng)
     y = 0.95 * np.tanh(y / 0.95)
+    return np.asarray(y, dtype=np.float32)
+
+
+def planted_signal(
+    label: str,
+    contacts_s: tuple[tuple[float, float], ...],
+    duration_s: float,
+    sr: int,
+    *,
+    rng: np.random.Generator,
+    embodiment: Embodiment = "probe",
+    snr_db: float | None = None,
+    hum_gain: float = 1.0,
+) -> FloatArray:
+    """A mono recording: steady background noise with contacts planted at known times.
+
+    Args:
+        label: class of the contacts (``"leaf"``, ``"twig"``, ``"trunk"``); ignored when
+            ``contacts_s`` is empty (ambient noise alone).
+        contacts_s: planted contacts, (start, end) seconds from the first sample; contact
+            ``(s, e)`` occupies samples ``round(s * sr)`` up to ``round(e * sr)``.
+        duration_s: length, seconds.
+        sr: sample rate, Hz.
+        rng: random generator.
+        embodiment: which :func:`background_noise`.
+        snr_db: contact level above the noise floor, dB: ``20 log10(contact RMS / noise
+            RMS)`` with the contact's sustained RMS (full envelope) and the RMS of the
+            generated noise. None keeps the nominal :data:`CONTACT_RMS` level.
+        hum_gain: see :func:`background_noise`.
+
+    Returns:
+        float32 array of shape (round(duration_s * sr),), not clipped.
+    """
+    _check(round(duration_s * sr), sr)
+    n = round(duration_s * sr)
+    noise = background_noise(n, sr, embodiment=embodiment, rng=rng, hum_gain=hum_gain)
+    y = noise.astype(np.float64)
+    noise_rms = float(np.sqrt(np.mean(y * y))) if n else 0.0
+    for start, end in contacts_s:
+        i0, i1 = (min(n, max(0, round(t * sr))) for t in (start, end))
+        if i1 <= i0:
+            continue
+        sound = contact_sound(label, i1 - i0, sr, rng).astype(np.float64)
+        if snr_db is not None:
+            sound *= noise_rms * 10.0 ** (snr_db / 20.0) / CONTACT_RMS[label]
+        y[i0:i1] += sound
     return np.asarray(y, dtype=np.float32)

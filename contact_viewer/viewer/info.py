@@ -31,7 +31,7 @@ def info_markdown(data: BagData, analysis: Analysis, segments: Sequence[Segment]
         out += [f"| {k} | {v:g} |" for k, v in seg.params.to_dict().items()]
         out += [f"| F_noise | {seg.f_noise:.4g} |", f"| F_signal | {seg.f_signal:.4g} |",
                 f"| T_contact | {seg.t_contact:.4g} |", f"| T_non-contact | {seg.t_non_contact:.4g} |",
-                f"| denoised | {'yes' if analysis.denoised is not None else 'no'} |"]
+                f"| denoise | {analysis.denoise_text} |"]
     contact_s = sum(x.duration_s for x in segments if x.contact)
     out += ["", f"**intervals** {len(segments)} ({sum(x.contact for x in segments)} contact, "
                 f"{contact_s:.2f} s of contact)"]
