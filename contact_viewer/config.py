@@ -14,6 +14,7 @@ Example ``contact-viewer.toml``::
     rate = 22050
     channels = 1
     format = "S16LE"
+    stamp = "end"    # always used: an audio message's time marks its buffer's "end" / "start"
 
     [segmentation]
     preset = "paper"
@@ -38,6 +39,8 @@ from contact_viewer.segments.params import SegmentationParams, preset
 from contact_viewer.signals.denoise import DENOISE_MODES, DenoiseMode
 
 Clock = Literal["receive", "header"]
+#: What an audio message's time marks: its buffer's first sample or the buffer's end.
+AudioStampOption = Literal["start", "end"]
 
 
 @dataclass(frozen=True)
@@ -50,6 +53,11 @@ class ReadOptions:
         audio_channels: used when the bag has no AudioInfo (default 1).
         audio_format: sample coding used when the bag has no AudioInfo (default S16LE).
         clock: ``receive`` (bag receive time, default) or ``header`` (message header stamps).
+        audio_stamp: what the audio messages' times mark: ``end`` (the end of the message's
+            buffer: sample 0 is one buffer before the first message) or ``start`` (its first
+            sample). None: by convention, ``end`` for receive times (recorders publish a
+            full buffer), ``start`` for ``AudioDataStamped`` header stamps (audio_capture
+            stamps the buffer's first sample).
     """
 
     topics: TopicOverrides = field(default_factory=TopicOverrides)
@@ -57,6 +65,7 @@ class ReadOptions:
     audio_channels: int | None = None
     audio_format: str | None = None
     clock: Clock = "receive"
+    audio_stamp: AudioStampOption | None = None
 
 
 @dataclass(frozen=True)
@@ -101,12 +110,15 @@ def load_config(path: Path | None) -> AppConfig:
     seg = dict(data.get("segmentation", {}))
     _check_keys(path, "topics", topics, {"audio": str, "image": str, "wrench": str})
     _check_keys(path, "audio", audio, {"rate": int, "channels": int, "format": str,
-                                       "clock": str})
+                                       "clock": str, "stamp": str})
     for key in ("rate", "channels"):
         if key in audio and audio[key] < 1:
             raise ConfigError(f"[audio] {key} = {audio[key]} must be >= 1", path=path)
     if audio.get("clock", "receive") not in ("receive", "header"):
         raise ConfigError(f"[audio] clock = {audio['clock']!r} must be 'receive' or 'header'",
+                          path=path)
+    if audio.get("stamp", "end") not in ("start", "end"):
+        raise ConfigError(f"[audio] stamp = {audio['stamp']!r} must be 'start' or 'end'",
                           path=path)
     try:
         read = ReadOptions(
@@ -116,6 +128,7 @@ def load_config(path: Path | None) -> AppConfig:
             audio_channels=audio.get("channels"),
             audio_format=audio.get("format"),
             clock=audio.get("clock", "receive"),
+            audio_stamp=audio.get("stamp"),
         )
         preset_name = seg.pop("preset", "paper")
         params = preset(preset_name).replace(**seg)

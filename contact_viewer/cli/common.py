@@ -56,6 +56,9 @@ def add_read_options(parser: argparse.ArgumentParser) -> None:
                    "S16LE (default), F32LE, S32LE, S24LE, U8, ...")
     g.add_argument("--clock", choices=["receive", "header"], default=None,
                    help="time base: bag receive time (default) or header stamps")
+    g.add_argument("--audio-stamp", choices=["start", "end"], default=None,
+                   help="what an audio message's time marks: its buffer's first sample or "
+                   "the buffer's end (default: end for receive times, start for header stamps)")
 
 
 def add_analysis_options(parser: argparse.ArgumentParser) -> None:
@@ -101,7 +104,8 @@ def read_options(args: argparse.Namespace, config: AppConfig) -> ReadOptions:
                    audio_rate=args.audio_rate or base.audio_rate,
                    audio_channels=args.audio_channels or base.audio_channels,
                    audio_format=args.audio_format or base.audio_format,
-                   clock=args.clock or base.clock)
+                   clock=args.clock or base.clock,
+                   audio_stamp=getattr(args, "audio_stamp", None) or base.audio_stamp)
 
 
 def analysis_settings(args: argparse.Namespace, config: AppConfig, bag: Path) -> AnalysisSettings:

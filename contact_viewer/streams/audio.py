@@ -3,11 +3,26 @@
 The format (sample coding, rate, channels) comes from an ``AudioInfo`` message when the bag
 has one, else from options. Sample times come from the sample count and the first message's
 time, never from per-message receive times: real recorders publish in bursts.
+
+Stamp conventions (what the first message's time marks; ``n0`` = samples a channel in the
+first message, ``rate`` in Hz):
+
+* ``end``: the END of the message's buffer. A recorder publishes a buffer when it is full
+  (audio_common's ``audio_capture``, and any node that fills a block and then publishes it),
+  so a receive time marks the buffer's last sample: sample 0 is at ``t_first - n0 / rate``
+  (the buffer's end is taken as one sample period after its last sample). The default for
+  receive times.
+* ``start``: the buffer's FIRST sample: sample 0 is at ``t_first``. ``audio_capture`` stamps
+  ``AudioDataStamped`` headers with the buffer's GStreamer PTS, its first sample: the
+  default for header stamps.
+
+Either way sample ``i`` is at ``t0 + i / rate``.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -42,6 +57,10 @@ PCM_CODINGS = {"", "wave", "wav", "raw", "pcm"}
 DEFAULT_SAMPLE_RATE = 22050
 DEFAULT_CHANNELS = 1
 DEFAULT_FORMAT = "S16LE"
+
+#: What an audio message's time marks: its buffer's first sample, or the buffer's end.
+AudioStamp = Literal["start", "end"]
+AUDIO_STAMPS: tuple[AudioStamp, ...] = ("start", "end")
 
 _COMMON_RATES = (8000, 11025, 16000, 22050, 24000, 32000, 44100, 48000, 88200, 96000)
 
@@ -119,6 +138,24 @@ def decode_pcm(raw: bytes | npt.NDArray[np.uint8], fmt: AudioFormat) -> npt.NDAr
     return values.reshape(-1, fmt.channels)
 
 
+def samples_ns(n: int, sample_rate: int) -> int:
+    """Duration of ``n`` samples at ``sample_rate`` Hz, in ns rounded half up."""
+    return (2 * n * 1_000_000_000 + sample_rate) // (2 * sample_rate)
+
+
+def first_sample_ns(t_first_ns: int, n_first: int, sample_rate: int, stamp: AudioStamp) -> int:
+    """Time of sample 0 (ns) from the first message's time and its sample count.
+
+    Args:
+        t_first_ns: the first audio message's time (receive time or header stamp), ns.
+        n_first: samples a channel in that message.
+        sample_rate: Hz.
+        stamp: ``end``: the time marks the end of the message's buffer, so sample 0 is
+            ``n_first / sample_rate`` seconds earlier; ``start``: it marks sample 0.
+    """
+    return t_first_ns - samples_ns(n_first, sample_rate) if stamp == "end" else t_first_ns
+
+
 def suggest_formats(n_bytes: int, span_s: float, fmt: AudioFormat) -> list[str]:
     """Rates / channel counts that would make ``n_bytes`` last ``span_s`` seconds (within 5 %)."""
     if span_s <= 0:
@@ -145,13 +182,22 @@ class AudioAssembler:
     Payloads are kept as bytes until the format is known (AudioInfo may arrive after the
     first audio message); ``decode_new()`` hands out the samples decoded since its last call
     so a viewer can stream them while the bag is still being read.
+
+    Attributes:
+        stamp: what the times given to :meth:`add` mark (see the module docstring); the
+            caller may set it until the first :meth:`add`.
+        time_source: ``receive`` or ``header``: where those times came from (for reports).
     """
 
-    def __init__(self, topic: str, fallback: AudioFormat) -> None:
+    def __init__(self, topic: str, fallback: AudioFormat, *, stamp: AudioStamp = "end",
+                 time_source: str = "receive") -> None:
         self.topic = topic
         self.fallback = fallback
+        self.stamp: AudioStamp = stamp
+        self.time_source = time_source
         self.info_format: AudioFormat | None = None
         self.first_ns: int | None = None
+        self.first_bytes = 0
         self.last_ns: int | None = None
         self.n_messages = 0
         self._n_bytes = 0
@@ -171,9 +217,20 @@ class AudioAssembler:
         """Add one message's bytes, received (or stamped) at ``t_ns``."""
         if self.first_ns is None:
             self.first_ns = t_ns
+            self.first_bytes = len(payload)
         self.last_ns = t_ns
         self.n_messages += 1
         self._pending += bytes(payload)
+
+    @property
+    def t0_ns(self) -> int | None:
+        """Time of sample 0 (ns) under :attr:`stamp` and the current format; None before any
+        message."""
+        if self.first_ns is None:
+            return None
+        fmt = self.format
+        return first_sample_ns(self.first_ns, self.first_bytes // fmt.frame_bytes,
+                               fmt.sample_rate, self.stamp)
 
     def decode_new(self) -> tuple[int, npt.NDArray[np.float32]]:
         """Decode complete frames received since the last call.
@@ -211,9 +268,12 @@ class AudioAssembler:
                 f"{self.topic}: no AudioInfo; assuming {fmt.sample_format}, {fmt.sample_rate} Hz, "
                 f"{fmt.channels} ch (set --audio-format/--audio-rate/--audio-channels)"
             )
+        t0_ns = self.t0_ns
+        assert t0_ns is not None
         stream = AudioStream(samples=samples, sample_rate=fmt.sample_rate,
-                             format=fmt.sample_format, t0_ns=self.first_ns, topic=self.topic,
-                             warnings=warnings)
+                             format=fmt.sample_format, t0_ns=t0_ns, topic=self.topic,
+                             warnings=warnings, time_source=self.time_source,
+                             stamp=self.stamp)
         self._check_duration(stream)
         return stream
 

@@ -3,6 +3,13 @@
 Frames are never all held in memory: each is handed to ``frame_sink`` as it is read (the
 viewer compresses and logs it). Audio samples are handed to ``audio_sink`` in blocks as soon
 as their format is known, so a viewer can show the first seconds of a long bag early.
+
+Time bases (``ReadOptions.clock``): bag receive times, or header stamps. Audio sample ``i``
+is at ``t0 + i / rate`` with ``t0`` from the first audio message (see
+:mod:`contact_viewer.streams.audio` for what that time marks). Header stamps more than
+:data:`FOREIGN_CLOCK_S` from their messages' receive times are on another clock (e.g.
+``audio_capture``'s GStreamer pipeline clock, seconds since boot): they are anchored to the
+bag clock at the stream's first receive time, keeping their spacing, with a warning.
 """
 
 from __future__ import annotations
@@ -19,6 +26,7 @@ from contact_viewer.bag.roles import AUDIO_INFO_TYPES, StreamRoles, detect_roles
 from contact_viewer.config import ReadOptions
 from contact_viewer.errors import BagError, StreamError
 from contact_viewer.streams.audio import (
+    AUDIO_STAMPS,
     DEFAULT_CHANNELS,
     DEFAULT_FORMAT,
     DEFAULT_SAMPLE_RATE,
@@ -37,6 +45,17 @@ FrameSink = Callable[[ImageFrame], None]
 AudioSink = Callable[[int, npt.NDArray[np.float32], int, int], None]
 
 _AUDIO_BLOCK_MESSAGES = 64  # hand audio on every ~1.5-3 s (typical 1024-sample messages)
+
+#: Seconds between a header stamp and its receive time beyond which the stamp is taken to be
+#: on another clock. Buffering and transport delay a message by well under a second (an
+#: 8192-sample buffer at 8 kHz lasts 1 s); a monotonic or unset clock is off by years.
+FOREIGN_CLOCK_S = 5.0
+
+
+def _foreign_clock_note(what: str, offset_ns: int, anchor: str) -> str:
+    return (f"{what}: header stamps are {offset_ns / 1e9:+.3f} s from the receive times, not "
+            f"on the bag's clock (more than {FOREIGN_CLOCK_S:g} s off; a monotonic clock?); "
+            f"{anchor}")
 
 
 def _stamp_ns(msg: Any) -> int | None:
@@ -111,6 +130,12 @@ def read_bag(
         wanted = [c for c in connections if c.topic in wanted_topics]
         audio = AudioAssembler(roles.audio, _fallback_format(options)) if roles.audio else None
         use_header = options.clock == "header"
+        if options.audio_stamp is not None and options.audio_stamp not in AUDIO_STAMPS:
+            raise StreamError(f"audio stamp {options.audio_stamp!r} must be one of "
+                              f"{', '.join(AUDIO_STAMPS)}")
+        audio_use_header = use_header  # until the first audio message says otherwise
+        # Per topic: bag clock minus header clock, for header stamps on another clock.
+        anchors: dict[str, int] = {}
         image_times: dict[str, list[int]] = {t: [] for t in roles.cameras}
         image_recv: list[int] = []
         image_hdr: list[int] = []
@@ -132,9 +157,23 @@ def read_bag(
             if audio_sink is None or (roles.audio_info and audio.info_format is None):
                 return  # the AudioInfo has not arrived yet: do not guess the format
             first_index, block = audio.decode_new()
-            if block.size:
-                assert audio.first_ns is not None
-                audio_sink(first_index, block, audio.format.sample_rate, audio.first_ns)
+            t0_ns = audio.t0_ns
+            if block.size and t0_ns is not None:
+                audio_sink(first_index, block, audio.format.sample_rate, t0_ns)
+
+        def on_bag_clock(topic: str, what: str, t_ns: int, stamp: int | None) -> int | None:
+            """A header stamp on the bag clock: anchored when the topic's clock is foreign
+            (warned about when the stamps are used, under --clock header)."""
+            if stamp is None:
+                return None
+            if topic not in anchors:
+                offset = t_ns - stamp
+                anchors[topic] = offset if abs(offset) > FOREIGN_CLOCK_S * 1e9 else 0
+                if anchors[topic] and use_header:
+                    warnings.append(_foreign_clock_note(
+                        what, offset, "placed on the bag clock at the first message's receive "
+                        "time, keeping the stamps' spacing"))
+            return stamp + anchors[topic]
 
         messages = reader.messages(connections=wanted)
         while True:
@@ -161,8 +200,12 @@ def read_bag(
                     msg = reader.deserialize(raw, conn.msgtype)
                     stamped = hasattr(msg, "audio")
                     payload = msg.audio.data if stamped else msg.data
-                    stamp = _stamp_ns(msg) if (use_header and stamped) else None
-                    audio.add(stamp if stamp is not None else t_ns, payload)
+                    stamp = _stamp_ns(msg) if (audio_use_header and stamped) else None
+                    if audio.first_ns is None:
+                        audio_use_header = _audio_time_base(audio, options, topic, stamped,
+                                                            t_ns, stamp, warnings)
+                    audio.add(stamp if (audio_use_header and stamp is not None) else t_ns,
+                              payload)
                     pending_blocks += 1
                     if pending_blocks >= _AUDIO_BLOCK_MESSAGES:
                         pending_blocks = 0
@@ -179,6 +222,7 @@ def read_bag(
                     stamp = (_stamp_ns(msg) if msg is not None else
                              header_stamp_ns(raw, is2) if (use_header or topic == roles.image)
                              else None)
+                    stamp = on_bag_clock(topic, f"camera {topic}", t_ns, stamp)
                     frame_ns = stamp if (use_header and stamp is not None) else t_ns
                     image_times[topic].append(frame_ns)
                     if topic == roles.image and stamp is not None:
@@ -201,6 +245,7 @@ def read_bag(
                         parsed = (_stamp_ns(msg), (w.force.x, w.force.y, w.force.z,
                                                    w.torque.x, w.torque.y, w.torque.z))
                     stamp, values = parsed
+                    stamp = on_bag_clock(topic, f"force {topic}", t_ns, stamp)
                     wrench_t.append(stamp if (use_header and stamp is not None) else t_ns)
                     if stamp is not None:
                         wrench_recv.append(t_ns)
@@ -270,6 +315,31 @@ def read_bag(
             roles=roles,
             warnings=warnings,
         )
+
+
+def _audio_time_base(audio: AudioAssembler, options: ReadOptions, topic: str, stamped: bool,
+                     t_ns: int, stamp: int | None, warnings: list[str]) -> bool:
+    """Choose the audio's time base at its first message; True: header stamps.
+
+    Sets the assembler's stamp convention (``--audio-stamp`` or by convention: ``end`` for
+    receive times, ``start`` for header stamps) and warns when ``--clock header`` cannot be
+    honoured: plain ``AudioData`` has no stamp, and stamps on another clock than the bag's
+    fall back to the receive times (sample 0 anchored one buffer before the first receive
+    time, the sample count doing the rest).
+    """
+    use_header = options.clock == "header"
+    if use_header and not stamped:
+        warnings.append(f"{topic}: AudioData has no header stamp; the audio keeps its "
+                        "receive time under --clock header")
+        use_header = False
+    elif use_header and stamp is not None and abs(t_ns - stamp) > FOREIGN_CLOCK_S * 1e9:
+        warnings.append(_foreign_clock_note(
+            f"audio {topic}", t_ns - stamp, "audio time taken from the receive times "
+            "(sample 0 one buffer before the first message)"))
+        use_header = False
+    audio.time_source = "header" if use_header else "receive"
+    audio.stamp = options.audio_stamp or ("start" if use_header else "end")
+    return use_header
 
 
 def _decode_frame(msg: Any, msgtype: str, t_ns: int, topic: str) -> ImageFrame:

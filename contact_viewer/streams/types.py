@@ -23,9 +23,13 @@ class AudioStream:
         samples: shape (n, channels), float32, full scale [-1, 1] for integer codings.
         sample_rate: Hz.
         format: the decoded coding, e.g. ``S16LE`` or ``F32LE``.
-        t0_ns: bag time of the first sample (the first audio message's time).
+        t0_ns: bag time of the first sample (ns): the first audio message's time, minus its
+            buffer's duration when that time marks the buffer's end (``stamp == "end"``).
         topic: the topic it came from.
         warnings: what decoding noticed (NaN samples zeroed, duration mismatch, ...).
+        time_source: ``receive`` (bag receive times) or ``header`` (header stamps).
+        stamp: what the first message's time was taken to mark: ``end`` (its buffer's end)
+            or ``start`` (its first sample).
     """
 
     samples: npt.NDArray[np.float32]
@@ -34,6 +38,8 @@ class AudioStream:
     t0_ns: int
     topic: str
     warnings: list[str] = field(default_factory=list)
+    time_source: str = "receive"
+    stamp: str = "end"
 
     @property
     def channels(self) -> int:
@@ -158,5 +164,9 @@ class BagData:
 
     @property
     def audio_offset_s(self) -> float:
-        """Seconds from the bag's first message to the first audio sample (0 without audio)."""
+        """Seconds from the bag's first message to the first audio sample (0 without audio).
+
+        Negative when the audio is the bag's first topic: its first message arrives when
+        its buffer is full, one buffer after the buffer's first sample.
+        """
         return (self.audio.t0_ns - self.start_ns) / 1e9 if self.audio else 0.0

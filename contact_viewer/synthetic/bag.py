@@ -13,19 +13,32 @@ Time conventions (all integers are nanoseconds on the bag clock):
 * The bag's first message is at ``spec.start_ns``: the AudioInfo (and the first wrench), or,
   with neither, the first audio message. ``BagSpec.contacts`` and ``BagTruth.contacts_s`` are
   seconds relative to that first message.
-* ``audio_t0_ns`` = receive time of the first audio message = ``start_ns + 5 ms`` (or
-  ``start_ns`` when it is the first message). Sample ``i`` of the waveform is at
+* ``audio_t0_ns`` = time of audio sample 0 = ``start_ns + 5 ms`` when an AudioInfo or a
+  wrench is the bag's first message. Sample ``i`` of the waveform is at
   ``audio_t0_ns + i / sample_rate``: a contact from ``s`` to ``e`` seconds occupies samples
   ``round((s * 1e9 + start_ns - audio_t0_ns) * sample_rate / 1e9)`` up to the same for ``e``
   (:attr:`BagTruth.contact_samples`).
-* Audio message ``k`` (``samples_per_message`` samples a channel, interleaved) is received at
-  ``audio_t0_ns + round(k * samples_per_message * 1e9 / sample_rate)``, i.e. exactly the
-  time of its first sample under the convention above. In bursty mode groups of 8 messages
-  are received 2 µs apart at the time of the group's first message; the content stays
-  continuous, so only the sample count gives audio time.
+* Audio message ``k`` (``samples_per_message`` = ``n`` samples a channel, interleaved) is
+  received the way ``audio_capture`` publishes: when its buffer is full, i.e. at the END of
+  its buffer, ``audio_t0_ns + round((k + 1) * n * 1e9 / sample_rate) + audio_latency_ns``
+  (``audio_receive="end"``, the default; the end of a buffer is one sample period after
+  its last sample). ``audio_receive="start"`` receives it at the time of its first sample,
+  ``audio_t0_ns + round(k * n * 1e9 / sample_rate) + audio_latency_ns``. When the first
+  audio message is the bag's first message it is received at ``start_ns``, so sample 0 lies
+  one buffer (plus the latency) before the bag's first message. In bursty mode groups of 8
+  messages are received 2 µs apart at the time of the group's first message; the content
+  stays continuous, so only the sample count gives audio time.
+* ``AudioDataStamped`` header stamps mark the buffer's FIRST sample (as ``audio_capture``
+  stamps its GStreamer PTS): ``audio_t0_ns + round(k * n * 1e9 / sample_rate)`` minus
+  ``audio_header_offset_ns`` (default ``header_offset_ns``); a large offset puts them on
+  another clock (e.g. the monotonic clock, seconds since boot).
+* ``flashes_s``: at each time the audio has a click (a 0.8 full-scale pulse decaying over
+  ~2 ms, its onset at sample :attr:`BagTruth.flash_samples`) and the camera frame received
+  nearest that time (:attr:`BagTruth.flash_frames`) is all white.
 * Wrench ``k`` at ``start_ns + round(k * 1e9 / wrench_rate)``; image ``k`` at
-  ``start_ns + 10 ms + round(k * 1e9 / fps)``; every message is before
-  ``start_ns + duration_s``. Header stamps are receive time minus ``header_offset_ns``.
+  ``start_ns + 10 ms + round(k * 1e9 / fps)`` (the picture shows the scene at that time);
+  every message is before ``start_ns + duration_s``. Image and wrench header stamps are
+  receive time minus ``header_offset_ns``.
 * Messages are written in time order across all topics (ties: info, audio, wrench, image).
 """
 
@@ -85,6 +98,10 @@ IMAGE_OFFSET_NS: Final = 10_000_000
 BURST_SIZE: Final = 8
 BURST_SPACING_NS: Final = 2_000
 
+#: Flash click: peak (full scale) and decay time constant (s).
+FLASH_CLICK_PEAK: Final = 0.8
+_FLASH_CLICK_TAU_S: Final = 0.0004
+
 #: Peak extra force (N, along z) of each class when pressed.
 PEAK_FORCE_N: Final[dict[str, float]] = {"leaf": 1.5, "twig": 4.0, "trunk": 12.0}
 
@@ -124,7 +141,15 @@ class BagSpec:
         wrench_stamped: ``WrenchStamped`` (True) or header-less ``Wrench`` (False).
         compression: None or ``"lz4"`` (ROS 1 chunk compression only).
         start_ns: bag time of the first message (ns).
-        header_offset_ns: header stamps are receive time minus this (ns).
+        header_offset_ns: image and wrench header stamps are receive time minus this (ns).
+        audio_receive: ``"end"``: an audio message is received when its buffer is full (at
+            the end of its buffer, as real recorders publish); ``"start"``: at the time of
+            its first sample.
+        audio_latency_ns: transport latency added to every audio receive time (ns, >= 0).
+        audio_header_offset_ns: ``AudioDataStamped`` stamps are the time of the buffer's
+            first sample minus this (ns); None: ``header_offset_ns``.
+        flashes_s: times (seconds from the bag's first message) of a click in the audio and
+            an all-white camera frame.
     """
 
     label: str = "leaf"
@@ -150,6 +175,10 @@ class BagSpec:
     compression: Literal["lz4"] | None = None
     start_ns: int = 1_700_000_000_000_000_000
     header_offset_ns: int = 0
+    audio_receive: Literal["end", "start"] = "end"
+    audio_latency_ns: int = 0
+    audio_header_offset_ns: int | None = None
+    flashes_s: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         problems: list[str] = []
@@ -185,6 +214,20 @@ class BagSpec:
             problems.append("compression='lz4' is only supported for ROS 1 bags")
         if self.start_ns - self.header_offset_ns < 0:
             problems.append(f"header_offset_ns={self.header_offset_ns} exceeds start_ns")
+        if self.audio_receive not in ("end", "start"):
+            problems.append(f"audio_receive={self.audio_receive!r} must be 'end' or 'start'")
+        if self.audio_latency_ns < 0:
+            problems.append(f"audio_latency_ns={self.audio_latency_ns} must be >= 0")
+        if self.sample_rate > 0 and self.samples_per_message > 0 and (
+            self.start_ns - self.audio_latency_ns - _samples_ns(self.samples_per_message,
+                                                                self.sample_rate)
+            - (self.header_offset_ns if self.audio_header_offset_ns is None
+               else self.audio_header_offset_ns) < 0
+        ):
+            problems.append("audio header stamps would be negative: "
+                            f"audio_header_offset_ns={self.audio_header_offset_ns} is too large")
+        if any(not 0 <= t < self.duration_s for t in self.flashes_s):
+            problems.append(f"flashes_s={self.flashes_s} must lie in [0, {self.duration_s}) s")
         prev_end = 0.0
         for start, end in self.contacts:
             if not (prev_end <= start < end <= self.duration_s):
@@ -209,7 +252,8 @@ class BagTruth:
         contact_samples: the same as [start, end) sample indices of the audio waveform.
         start_ns: bag time of the first message (ns).
         end_ns: bag time of the last message (ns).
-        audio_t0_ns: receive time of the first audio message = time of sample 0 (ns).
+        audio_t0_ns: bag time of audio sample 0 (ns); the first audio message is received
+            one buffer plus ``audio_latency_ns`` later (``audio_receive="end"``).
         n_audio_samples: audio samples a channel in the whole bag.
         n_audio_messages: number of ``/audio`` messages.
         sample_rate: Hz.
@@ -221,6 +265,9 @@ class BagTruth:
             mono16 that times 257; jpeg is lossy); None without camera.
         n_wrench: number of ``/ft_sensor`` messages.
         topics: topic -> message type (``pkg/msg/Name``) of every topic written.
+        flash_samples: audio sample index of each flash's click onset.
+        flash_frames: index (into ``image_times_ns``) of each flash's white frame; empty
+            without camera.
     """
 
     path: Path
@@ -240,6 +287,8 @@ class BagTruth:
     first_image: npt.NDArray[np.uint8] | None
     n_wrench: int
     topics: dict[str, str] = field(default_factory=dict)
+    flash_samples: tuple[int, ...] = ()
+    flash_frames: tuple[int, ...] = ()
 
     @property
     def image_topic(self) -> str | None:
@@ -291,22 +340,35 @@ class _Plan:
     audio_t0_ns: int
 
 
+def _samples_ns(n: int | npt.NDArray[np.int64], rate: int) -> Any:
+    """Duration of ``n`` samples at ``rate`` Hz in ns, rounded half up (integer arithmetic)."""
+    return (2 * n * _NS + rate) // (2 * rate)
+
+
+def _audio_times(spec: BagSpec, audio_t0: int, k: npt.NDArray[np.int64]) -> npt.NDArray[np.int64]:
+    """Receive times (ns) of audio messages ``k`` (see the module docstring)."""
+    spm, rate = spec.samples_per_message, spec.sample_rate
+    msg_ns = spm * _NS / rate
+    first = (k // BURST_SIZE) * BURST_SIZE if spec.bursty else k
+    if spec.audio_receive == "start":
+        t = audio_t0 + np.round(first * msg_ns).astype(np.int64)
+    else:
+        t = audio_t0 + _samples_ns((first + 1) * spm, rate).astype(np.int64)
+    if spec.bursty:
+        t = t + (k % BURST_SIZE) * BURST_SPACING_NS
+    return np.asarray(t + spec.audio_latency_ns, dtype=np.int64)
+
+
 def _plan(spec: BagSpec) -> _Plan:
     start = spec.start_ns
     limit = start + round(spec.duration_s * _NS)  # every message strictly before this
-    audio_t0 = start + (AUDIO_OFFSET_NS if (spec.audio_info or spec.wrench) else 0)
+    if spec.audio_info or spec.wrench:
+        audio_t0 = start + AUDIO_OFFSET_NS
+    else:  # the first audio message is the bag's first message
+        audio_t0 = start - int(_audio_times(spec, 0, np.zeros(1, np.int64))[0])
     msg_ns = spec.samples_per_message * _NS / spec.sample_rate
     n_audio = max(1, int(np.ceil((limit - audio_t0) / msg_ns)))
-    k = np.arange(n_audio, dtype=np.int64)
-    if spec.bursty:
-        burst = k // BURST_SIZE
-        audio_ns = (
-            audio_t0
-            + np.round(burst * BURST_SIZE * msg_ns).astype(np.int64)
-            + (k % BURST_SIZE) * BURST_SPACING_NS
-        )
-    else:
-        audio_ns = audio_t0 + np.round(k * msg_ns).astype(np.int64)
+    audio_ns = _audio_times(spec, audio_t0, np.arange(n_audio, dtype=np.int64))
     audio_ns = audio_ns[audio_ns < limit]
     wrench_ns = np.zeros(0, dtype=np.int64)
     if spec.wrench:
@@ -322,10 +384,16 @@ def _plan(spec: BagSpec) -> _Plan:
     return _Plan([start] if spec.audio_info else [], audio_ns, wrench_ns, image_ns, audio_t0)
 
 
+def _sample_at(spec: BagSpec, t_s: float, audio_t0_ns: int) -> int:
+    """Index of the sample at ``t_s`` seconds from the bag's first message."""
+    return round((t_s * _NS + spec.start_ns - audio_t0_ns) * spec.sample_rate / _NS)
+
+
 def _audio_waveform(
     spec: BagSpec, n: int, audio_t0_ns: int
-) -> tuple[npt.NDArray[np.float32], tuple[tuple[int, int], ...]]:
-    """The whole recording, (n, channels) float32, and the planted [start, end) samples."""
+) -> tuple[npt.NDArray[np.float32], tuple[tuple[int, int], ...], tuple[int, ...]]:
+    """The whole recording, (n, channels) float32, the planted [start, end) samples and the
+    flash clicks' onset samples."""
     rng = np.random.default_rng([spec.seed, 0])
     y = np.stack(
         [
@@ -336,17 +404,23 @@ def _audio_waveform(
     )
     planted: list[tuple[int, int]] = []
     for start_s, end_s in spec.contacts:
-        i0, i1 = (
-            min(n, max(0, round((s * _NS + spec.start_ns - audio_t0_ns) * spec.sample_rate / _NS)))
-            for s in (start_s, end_s)
-        )
+        i0, i1 = (min(n, max(0, _sample_at(spec, s, audio_t0_ns))) for s in (start_s, end_s))
         if i1 <= i0:
             continue
         sound = contact_sound(spec.label, i1 - i0, spec.sample_rate, rng)
         for ch in range(spec.channels):
             y[i0:i1, ch] += sound * (1.0 if ch == 0 else 0.85)
         planted.append((i0, i1))
-    return np.clip(y, -1.0, 1.0), tuple(planted)
+    clicks: list[int] = []
+    width = max(1, round(6 * _FLASH_CLICK_TAU_S * spec.sample_rate))
+    click = FLASH_CLICK_PEAK * np.exp(-np.arange(width) / (_FLASH_CLICK_TAU_S * spec.sample_rate))
+    for t_s in spec.flashes_s:
+        i = _sample_at(spec, t_s, audio_t0_ns)
+        if 0 <= i < n:
+            m = min(width, n - i)
+            y[i : i + m] += click[:m, None]
+            clicks.append(i)
+    return np.clip(y, -1.0, 1.0), tuple(planted), tuple(clicks)
 
 
 def _encode_audio(y: npt.NDArray[np.float32], audio_format: str) -> npt.NDArray[np.uint8]:
@@ -444,7 +518,7 @@ def write_bag(path: Path, spec: BagSpec) -> BagTruth:
     plan = _plan(spec)
     spm = spec.samples_per_message
     n_samples = plan.audio_ns.size * spm
-    wave, planted = _audio_waveform(spec, n_samples, plan.audio_t0_ns)
+    wave, planted, clicks = _audio_waveform(spec, n_samples, plan.audio_t0_ns)
     audio_bytes = _encode_audio(wave, spec.audio_format)
     bytes_per_msg = spm * spec.channels * _SAMPLE_BYTES[spec.audio_format]
     del wave
@@ -472,6 +546,12 @@ def write_bag(path: Path, spec: BagSpec) -> BagTruth:
     wrench_rng = np.random.default_rng([spec.seed, 1])
     first_image: npt.NDArray[np.uint8] | None = None
     off = spec.header_offset_ns
+    audio_off = off if spec.audio_header_offset_ns is None else spec.audio_header_offset_ns
+    msg_ns = spm * _NS / spec.sample_rate
+    flash_frames = tuple(
+        int(np.argmin(np.abs(plan.image_ns - (spec.start_ns + round(t_s * _NS)))))
+        for t_s in spec.flashes_s
+    ) if plan.image_ns.size else ()
 
     # Wrench values, vectorised: (n, 6) force xyz (N) and torque xyz (N m).
     wrench_s = (plan.wrench_ns - spec.start_ns) / _NS
@@ -524,8 +604,11 @@ def write_bag(path: Path, spec: BagSpec) -> BagTruth:
             elif stream == 1:
                 data = t[AUDIO_DATA](data=audio_bytes[k * bytes_per_msg : (k + 1) * bytes_per_msg])
                 if spec.audio_stamped:
+                    first_sample_ns = plan.audio_t0_ns + round(k * msg_ns)
                     data = t[AUDIO_DATA_STAMPED](
-                        header=out.header(k, t_ns - off, out.frame_id[AUDIO_TOPIC]), audio=data
+                        header=out.header(k, first_sample_ns - audio_off,
+                                          out.frame_id[AUDIO_TOPIC]),
+                        audio=data,
                     )
                 yield AUDIO_TOPIC, t_ns, data
             elif stream == 2:
@@ -547,6 +630,8 @@ def write_bag(path: Path, spec: BagSpec) -> BagTruth:
                 )
                 if first_image is None:
                     first_image = frame.copy()
+                if k in flash_frames:
+                    frame = np.full_like(frame, 255)
                 header = out.header(k, t_ns - off, "camera1_color_optical_frame")
                 if compressed:
                     yield (
@@ -598,7 +683,7 @@ def write_bag(path: Path, spec: BagSpec) -> BagTruth:
         contact_samples=planted,
         start_ns=int(times.min()),
         end_ns=end_ns,
-        audio_t0_ns=int(plan.audio_ns[0]),
+        audio_t0_ns=plan.audio_t0_ns,
         n_audio_samples=n_samples,
         n_audio_messages=int(plan.audio_ns.size),
         sample_rate=spec.sample_rate,
@@ -608,4 +693,6 @@ def write_bag(path: Path, spec: BagSpec) -> BagTruth:
         first_image=first_image,
         n_wrench=int(plan.wrench_ns.size),
         topics=topics,
+        flash_samples=clicks,
+        flash_frames=flash_frames,
     )

@@ -58,10 +58,12 @@ def _audio_messages(
     chunks: list[np.ndarray], *, info: dict[str, Any] | None, info_after: int = 0,
     t0_ns: int = 1_000_000_000, sample_rate: int = 16000, spm: int = 256,
 ) -> list[tuple[str, str, int, Any]]:
+    """Messages as a recorder publishes them: sample 0 at ``t0_ns``, message k received when
+    its buffer is full (``t0_ns + (k + 1) * spm / sample_rate``) plus 1 ns of latency."""
     store = typestore_with_audio(1)
     msgs: list[tuple[str, str, int, Any]] = []
     for k, chunk in enumerate(chunks):
-        t_ns = t0_ns + round(k * spm * 1e9 / sample_rate)
+        t_ns = t0_ns + round((k + 1) * spm * 1e9 / sample_rate)
         if info is not None and k == info_after:
             msgs.append(("/audio_info", AUDIO_INFO, t_ns, store.types[AUDIO_INFO](**info)))
         data = np.ascontiguousarray(chunk).reshape(-1).view(np.uint8)
@@ -125,7 +127,8 @@ def test_bursty_receive_times_sample_times_from_sample_count(stereo_f32_bag: Bag
 
     # The bag really is bursty: the second message arrives microseconds after the first.
     assert 0 < receive[1] - receive[0] < 1_000_000
-    assert audio.t0_ns == truth.audio_t0_ns == receive[0]
+    # The first message is received when its buffer is full: sample 0 is one buffer earlier.
+    assert audio.t0_ns == truth.audio_t0_ns == receive[0] - round(spm * 1e9 / truth.sample_rate)
 
     times = audio.times_ns()
     assert times.shape == (truth.n_audio_samples,)
@@ -135,7 +138,9 @@ def test_bursty_receive_times_sample_times_from_sample_count(stereo_f32_bag: Bag
     k = np.arange(truth.n_audio_messages)
     expected = truth.audio_t0_ns + np.round(k * spm * 1e9 / truth.sample_rate).astype(np.int64)
     np.testing.assert_allclose(times[k * spm], expected, atol=1)
-    assert abs(int(times[spm]) - receive[1]) > 10_000_000
+    # Message 7 arrives in the first burst, 2 µs after message 0, but its first sample is
+    # 7 buffers in.
+    assert abs(int(times[7 * spm]) - receive[7]) > 5 * spm * 1e9 / truth.sample_rate
     assert times[-1] == truth.audio_t0_ns + (truth.n_audio_samples - 1) * 10**9 // 44100
 
 
@@ -231,7 +236,9 @@ def test_audio_info_after_the_first_audio_messages(tmp_path: Path) -> None:
     assert audio is not None
     assert (audio.channels, audio.format, audio.sample_rate) == (2, "F32LE", 16000)
     np.testing.assert_array_equal(audio.samples, np.concatenate(chunks))
-    assert audio.t0_ns == messages[0][2]
+    # Sample 0 is planted at 1 s (+1 ns latency); the first buffer's length comes from the
+    # AudioInfo's format (256 stereo F32 frames = 16 ms), not the fallback (S16LE mono: 64 ms).
+    assert audio.t0_ns == 1_000_000_001
     assert not [w for w in data.warnings if "no AudioInfo" in w]
     assert blocks and all(sr == 16000 and t0 == audio.t0_ns for _, _, sr, t0 in blocks)
 

@@ -115,7 +115,7 @@ def test_no_drift_warning_within_a_frame_period(make_bag: Callable[..., BagTruth
     truth = make_bag(header_offset_ns=10_000_000, duration_s=1.0, contacts=((0.3, 0.7),))
     data = read_bag(truth.path, ReadOptions(clock="header"))
     np.testing.assert_array_equal(data.image_times_ns, truth.image_times_ns - 10_000_000)
-    assert not [w for w in data.warnings if "header stamp" in w]
+    assert not [w for w in data.warnings if "vary by" in w or "s from the receive" in w]
 
 
 def test_header_clock_on_audio_data_without_header_uses_receive_time(

@@ -158,12 +158,19 @@ def test_audio_sample_count_and_duration(fixture: str, request: pytest.FixtureRe
     assert abs(truth.n_audio_samples / truth.sample_rate - span_s) < 2 * msg_s
 
 
-def test_audio_receive_times_follow_sample_count(ros1_bag: BagTruth) -> None:
+def test_audio_receive_times_follow_sample_count(ros1_bag: BagTruth, make_bag: MakeBag) -> None:
+    """A message is received when its buffer is full: at the end of its buffer."""
     audio_t = [t for t, _ in topic_messages(ros1_bag.path, AUDIO_TOPIC)]
-    assert audio_t[0] == ros1_bag.audio_t0_ns == ros1_bag.start_ns + 5_000_000
+    assert ros1_bag.audio_t0_ns == ros1_bag.start_ns + 5_000_000
     k = np.arange(len(audio_t))
-    expected = ros1_bag.audio_t0_ns + np.round(k * 1024 * 1e9 / 22050).astype(np.int64)
+    expected = ros1_bag.audio_t0_ns + np.round((k + 1) * 1024 * 1e9 / 22050).astype(np.int64)
     np.testing.assert_array_equal(audio_t, expected)
+    # At the buffer's first sample instead, plus a transport latency.
+    start = make_bag(audio_receive="start", audio_latency_ns=2_000_000, **SHORT)
+    start_t = np.array([t for t, _ in topic_messages(start.path, AUDIO_TOPIC)])
+    k = np.arange(start_t.size)
+    np.testing.assert_array_equal(
+        start_t, start.audio_t0_ns + 2_000_000 + np.round(k * 1024 * 1e9 / 22050).astype(np.int64))
 
 
 def test_audio_info_precedes_audio_and_matches(
@@ -184,7 +191,7 @@ def test_bursty_receive_times(stereo_f32_bag: BagTruth) -> None:
     msg_ns = 1024 / 44100 * 1e9
     assert np.mean(gaps < 10_000) > 0.8  # most messages arrive microseconds apart
     assert np.all(gaps[7::8] > 5 * msg_ns)  # then a gap of a whole burst
-    assert audio_t[0] == stereo_f32_bag.audio_t0_ns
+    assert audio_t[0] == stereo_f32_bag.audio_t0_ns + round(msg_ns)  # its buffer's end
 
 
 def test_image_times_match_truth(ros1_bag: BagTruth) -> None:
@@ -198,13 +205,19 @@ def test_header_offset_and_stamped_audio(make_bag: MakeBag) -> None:
     truth = make_bag(audio_stamped=True, header_offset_ns=offset, **SHORT)
     assert truth.topics[AUDIO_TOPIC] == AUDIO_DATA_STAMPED
     checked = 0
+    n_audio = 0
     for topic, t_ns, msg in read_all(truth.path):
         if topic == AUDIO_INFO_TOPIC:
             continue
         stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
-        assert stamp == t_ns - offset, topic
+        if topic == AUDIO_TOPIC:  # audio_capture stamps the buffer's first sample
+            first_sample = truth.audio_t0_ns + round(n_audio * 1024 * 1e9 / 22050)
+            assert stamp == first_sample - offset
+            n_audio += 1
+        else:
+            assert stamp == t_ns - offset, topic
         checked += 1
-    assert checked > 100
+    assert checked > 100 and n_audio == truth.n_audio_messages
     assert read_audio(truth).shape == (truth.n_audio_samples, 1)
 
 
@@ -229,7 +242,9 @@ def test_lz4_bag_reads_back(make_bag: MakeBag) -> None:
 def test_no_extra_topics_gives_audio_first(make_bag: MakeBag) -> None:
     truth = make_bag(audio_info=False, wrench=False, image_encoding=None, **SHORT)
     assert set(truth.topics) == {AUDIO_TOPIC}
-    assert truth.audio_t0_ns == truth.start_ns
+    # The first message is received at the bag's start, when its buffer is full.
+    assert topic_messages(truth.path, AUDIO_TOPIC)[0][0] == truth.start_ns
+    assert truth.audio_t0_ns == truth.start_ns - round(1024 * 1e9 / 22050)
 
 
 # --- pictures -----------------------------------------------------------------------------
