@@ -310,29 +310,45 @@ def _wait_for(predicate: Callable[[], bool], timeout_s: float) -> bool:
 
 
 @pytest.mark.skipif(os.name != "posix", reason="sends SIGINT")
-def test_ctrl_c_stops_workers_and_leaves_complete_files(
-        tmp_path: Path, originals: dict[str, BagTruth]) -> None:
+def test_ctrl_c_stops_workers_and_leaves_complete_files(tmp_path: Path) -> None:
+    # Why this test once failed in 2 of 3 full-suite runs: with 40 copies of an 8 s bag the
+    # workers had ~0.9 s of work left when "[2/" appeared, and the parent reports results as
+    # it drains them, so a stall of the parent or of pytest (a slow first import, a full
+    # garbage collection in the big test process) let every bag finish before the signal was
+    # sent: the child then exited 0 having done all 40. Now the bags are hard links of one
+    # 30 s bag (no disk cost) and there are 200 of them: ~10 s of work remain at the signal,
+    # and a child that finished first is reported as such instead of as a wrong exit status.
+    source = write_bag(tmp_path / "probe_leaf1.bag",
+                       BagSpec(label="leaf", seed=1, **{**SMALL, "duration_s": 30.0}))
     many = tmp_path / "many"
     many.mkdir()
-    n = 40
+    n = 200
     for i in range(n):
-        shutil.copy(originals["leaf"].path, many / f"copy{i:02d}_leaf1.bag")
+        os.link(source.path, many / f"copy{i:03d}_leaf1.bag")
     log = tmp_path / "stderr.txt"
-    with log.open("w") as err:
-        proc = subprocess.Popen(
-            [sys.executable, "-m", "contact_viewer", "segment", str(many), "--jobs", "2"],
-            stdout=subprocess.DEVNULL, stderr=err, env={**os.environ})
-        try:
-            assert _wait_for(lambda: "segment [2/" in log.read_text(), 120), log.read_text()
-            proc.send_signal(signal.SIGINT)
-            code = proc.wait(timeout=30)
-        finally:
-            if proc.poll() is None:
-                proc.kill()
+    # The child must see Ctrl-C as a terminal user's shell delivers it (default action, so
+    # Python raises KeyboardInterrupt). Only an *ignored* SIGINT is inherited across exec, so
+    # a Python handler here guarantees that, whatever the runner that started pytest set.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with log.open("w") as err:
+            proc = subprocess.Popen(
+                [sys.executable, "-m", "contact_viewer", "segment", str(many), "--jobs", "2"],
+                stdout=subprocess.DEVNULL, stderr=err, env={**os.environ})
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    try:
+        assert _wait_for(lambda: "segment [2/" in log.read_text(), 120), log.read_text()
+        assert proc.poll() is None, "the batch finished before the signal could be sent"
+        proc.send_signal(signal.SIGINT)
+        code = proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
     assert code == 130, log.read_text()
     assert "interrupted" in log.read_text()
     written = list(many.glob("*.contact.json"))
     assert 2 <= len(written) < n
-    fp = fingerprint(many / "copy00_leaf1.bag").to_dict()
+    fp = fingerprint(many / "copy000_leaf1.bag").to_dict()
     for path in written:  # every file there is complete and valid
         assert load_labels(path, expected_fingerprint=fp) is not None
