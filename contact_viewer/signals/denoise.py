@@ -121,6 +121,7 @@ def spectral_gate(
     freq_smooth_hz: float = 500.0,
     time_smooth_ms: float = 50.0,
     prop_decrease: float = 1.0,
+    block_frames: int = _BLOCK_FRAMES,
 ) -> npt.NDArray[np.float32]:
     """Stationary spectral gating of ``y`` against the spectrum of ``noise``.
 
@@ -137,6 +138,8 @@ def spectral_gate(
             convention: ``int(freq_smooth_hz / (sr / (n_fft / 2)))`` bins each side).
         time_smooth_ms: and over about this many milliseconds (frames each side).
         prop_decrease: 1 removes gated bins completely, 0 leaves the signal unchanged.
+        block_frames: STFT frames processed at once (memory; the result does not depend
+            on it).
 
     Returns:
         The gated signal, float32, shape (n,).
@@ -153,6 +156,8 @@ def spectral_gate(
     if n_fft < 2 or not 1 <= hop_length <= n_fft:
         raise ValueError(f"n_fft={n_fft}, hop_length={hop_length}: need n_fft >= 2 and "
                          "1 <= hop_length <= n_fft")
+    if block_frames < 1:
+        raise ValueError(f"block_frames={block_frames} must be >= 1")
     if not 0.0 <= prop_decrease <= 1.0:
         raise ValueError(f"prop_decrease={prop_decrease} must be in [0, 1]")
     window = np.hanning(n_fft + 1)[:-1]  # periodic Hann: overlap-adds to a constant
@@ -162,8 +167,8 @@ def spectral_gate(
     ref_pad = np.pad(ref, (half, half + max(0, n_fft - ref.size)))
     n_ref = 1 + (ref_pad.size - n_fft) // hop_length
     ref_db = np.empty((half + 1, n_ref))
-    for first in range(0, n_ref, _BLOCK_FRAMES):
-        count = min(_BLOCK_FRAMES, n_ref - first)
+    for first in range(0, n_ref, block_frames):
+        count = min(block_frames, n_ref - first)
         ref_db[:, first:first + count] = _level_db(
             _frames_stft(ref_pad, first, count, n_fft, hop_length, window))
     threshold = (ref_db.mean(axis=1) + n_std * ref_db.std(axis=1))[:, None]
@@ -179,8 +184,8 @@ def spectral_gate(
     out = np.zeros(padded.size)
     norm = np.zeros(padded.size)
     win_sq = window * window
-    for first in range(0, n_frames, _BLOCK_FRAMES):
-        count = min(_BLOCK_FRAMES, n_frames - first)
+    for first in range(0, n_frames, block_frames):
+        count = min(block_frames, n_frames - first)
         lo = max(0, first - margin)
         hi = min(n_frames, first + count + margin)
         spec = _frames_stft(padded, lo, hi - lo, n_fft, hop_length, window)

@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 from contact_viewer.analysis import AnalysisSettings, analyze
@@ -201,3 +202,78 @@ def test_out_of_range_parameters_are_refused(flags: list[str], message: str,
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1, proc.stderr
     assert lines[0].startswith("contact-viewer: error: ") and message in lines[0]
+
+
+def test_help_names_the_three_denoise_modes() -> None:
+    proc = _cli("segment", "--help")
+    assert proc.returncode == 0
+    text = " ".join(proc.stdout.split())
+    assert "--denoise {reference,adaptive,off}" in text
+    assert "reference: stationary spectral gating against the noise reference's spectrum" in text
+    assert "adaptive: noisereduce non-stationary gating" in text and "no reference" in text
+
+
+@pytest.mark.parametrize(
+    ("flags", "message"),
+    [
+        (["--denoise", "reference"], "--denoise reference: no noise reference for this probe bag"),
+        (["--no-denoise", "--denoise", "adaptive"], "--no-denoise contradicts --denoise adaptive"),
+    ],
+)
+def test_impossible_denoise_requests_are_one_line_errors(flags: list[str], message: str,
+                                                         ros1_bag: BagTruth) -> None:
+    proc = _cli("segment", "--json", ros1_bag.path, *flags)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
+    assert lines[0].startswith("contact-viewer: error: ") and message in lines[0]
+
+
+def test_config_references_are_chosen_by_embodiment_and_each_one_matters(
+        tmp_path: Path, ros1_bag: BagTruth, stereo_f32_bag: BagTruth) -> None:
+    from contact_viewer.cli import build_parser
+    from contact_viewer.cli.common import analysis_settings, load_app_config
+    from contact_viewer.synthetic.demo import write_noise_references
+    from contact_viewer.viewer.info import info_markdown
+
+    probe_ref, robot_ref = write_noise_references(tmp_path / "refs")
+    config = tmp_path / "lab.toml"
+    config.write_text('[denoise]\nprobe = "refs/humming.wav"\nrobot = "refs/robo_humming.wav"\n')
+    parser = build_parser()
+
+    def settings(bag: Path, *flags: str) -> AnalysisSettings:
+        args = parser.parse_args(["segment", str(bag), "--config", str(config), *flags])
+        return analysis_settings(args, load_app_config(args), bag)
+
+    robot_bag = stereo_f32_bag.path  # robot_trunk1.bag
+    assert (settings(ros1_bag.path).noise_ref, settings(robot_bag).noise_ref) == (
+        probe_ref.resolve(), robot_ref.resolve())
+    assert settings(robot_bag).denoise == "reference"
+    assert settings(robot_bag, "--noise-ref", str(probe_ref)).noise_ref == probe_ref
+    assert settings(robot_bag, "--denoise", "adaptive").denoise == "adaptive"
+    assert settings(robot_bag, "--no-denoise").denoise == "off"
+    assert settings(robot_bag, "--no-denoise").noise_ref is None
+
+    provenance = settings(robot_bag).denoise_provenance()
+    assert provenance["mode"] == "reference"
+    assert provenance["reference"] == str(robot_ref.resolve())
+    assert isinstance(provenance["reference_blake2b"], str)
+    assert settings(robot_bag, "--denoise", "adaptive").denoise_provenance()["reference"] is None
+
+    # The robot bag gated against its own reference and against the probe's: different.
+    options = ReadOptions(audio_rate=44100, audio_channels=2, audio_format="F32LE")
+    data = read_bag(robot_bag, options)
+    own = analyze(data, settings(robot_bag))
+    other = analyze(data, settings(robot_bag, "--noise-ref", str(probe_ref)))
+    assert own.denoised is not None and other.denoised is not None
+    assert not np.allclose(own.denoised, other.denoised, atol=1e-4)
+    # The robot's own reference removes more of its noise between the contacts.
+    quiet = slice(0, int(1.5 * 44100))
+    assert np.std(own.denoised[quiet]) < np.std(other.denoised[quiet])
+    _assert_matches([(s.start_s, s.end_s) for s in own.segments if s.contact],
+                    stereo_f32_bag.contacts_s)
+    assert "| denoise | reference (robo_humming.wav) |" in info_markdown(data, own, own.segments)
+    adaptive = analyze(data, settings(robot_bag, "--denoise", "adaptive"))
+    assert adaptive.denoise == "adaptive" and adaptive.denoised is not None
+    assert "| denoise | adaptive (no reference) |" in info_markdown(data, adaptive,
+                                                                    adaptive.segments)
