@@ -8,6 +8,13 @@ matrices, and a per-trial table, printed on stdout. ``--out DIR`` writes them as
 recording (the normal view plus the model's lanes) with a summary recording beside them;
 ``--save DIR`` writes those recordings as ``DIR/<bag>.rrd`` and ``DIR/evaluation.rrd``.
 
+Nothing is overwritten silently: when a recording (``--save DIR``, or the current folder
+when there is no display) or a report file (``--out DIR``) already exists, evaluate stops
+before any work, naming the files; ``--overwrite`` replaces them. A bag none of whose
+windows is labelled (its intervals miss the decoded audio, carry no class of the model, or
+come from a label file made from another reading) is an error naming the cause, not a
+trial scored 0: it is left out of the metrics and the exit status is non-zero.
+
 Model directory problems (missing, incomplete, other classes, another window length than
 ``--window``) are reported before any bag is read, exit status 4.
 """
@@ -52,6 +59,9 @@ def register(sub: Any) -> None:
                    help="hop between windows, seconds (default: the model's)")
     p.add_argument("--no-cache", action="store_true",
                    help="neither read nor write the prediction cache")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace recordings (--save) and report files (--out) that already "
+                        "exist (default: refuse, naming them, before any work)")
     from contact_viewer.cli.train import add_encoder_options
 
     add_encoder_options(p)
@@ -189,6 +199,7 @@ def run(args: argparse.Namespace) -> int:
         sinks.notes.clear()
 
     try:
+        _refuse_overwrite(args, bags, sinks)
         results: list[BagPredictions] = []
         failed: list[dict[str, str]] = []
         progress = Progress(len(bags), "evaluating")
@@ -209,8 +220,10 @@ def run(args: argparse.Namespace) -> int:
             for w in result.warnings:
                 progress.note(f"contact-viewer: warning: {w if str(bag) in w else f'{bag}: {w}'}")
             if not any(t is not None for t in result.truth):
-                progress.note(f"contact-viewer: warning: {bag}: no labelled window (no label file "
-                              "and no class in the file name?): predicted, not scored")
+                unlabelled = _no_labelled_window(result, model)
+                failed.append({"bag": str(bag), "error": str(unlabelled)})
+                status = max(status, progress.fail(bag, unlabelled, args))
+                continue
             results.append(result)
             progress.advance()
         progress.close()
@@ -235,6 +248,49 @@ def run(args: argparse.Namespace) -> int:
             sinks.close()  # Ctrl-C / SIGTERM mid-run: stop a server we started
 
 
+def _no_labelled_window(result: BagPredictions, model: Any) -> ContactViewerError:
+    """The error for a bag none of whose windows is labelled, naming why (a LabelFileError
+    when its truth came from a label file, else a ConfigError)."""
+    from contact_viewer.errors import ConfigError, LabelFileError
+    from contact_viewer.labels.bag_labels import unlabelled_cause
+
+    label_file = result.labels.path if result.labels is not None else result.label_file
+    cause = unlabelled_cause(result.segments, result.reading, window_s=model.config.window_s,
+                             classes=result.classes, labels=result.labels,
+                             label_file=label_file)
+    kind = LabelFileError if label_file is not None else ConfigError
+    return kind(f"{cause}; nothing of it was scored", path=result.bag)
+
+
+def _refuse_overwrite(args: argparse.Namespace, bags: list[Path], sinks: Any) -> None:
+    """Refuse, before any work, to replace existing recordings or report files unless
+    ``--overwrite`` (ConfigError naming them)."""
+    from contact_viewer.errors import ConfigError
+    from contact_viewer.model.report import REPORT_FILES
+
+    existing: list[Path] = []
+    if sinks is not None and sinks.output.mode == "save":
+        folder = Path(sinks.output.save_path) if sinks.output.save_path else Path.cwd()
+        stems = [SUMMARY_NAME] + [b.name.removesuffix(".bag").removesuffix(".mcap")
+                                  .removesuffix(".db3") for b in bags]
+        existing += [folder / f"{stem}.rrd" for stem in dict.fromkeys(stems)
+                     if (folder / f"{stem}.rrd").exists()]
+    if args.out is not None:
+        existing += [Path(args.out) / name for name in REPORT_FILES
+                     if (Path(args.out) / name).exists()]
+    if not existing:
+        return
+    if args.overwrite:
+        common.warn(f"replacing {len(existing)} existing file(s) (--overwrite): "
+                    + ", ".join(str(p) for p in existing[:5])
+                    + (", ..." if len(existing) > 5 else ""))
+        return
+    shown = ", ".join(str(p) for p in existing[:5]) + (
+        f" and {len(existing) - 5} more" if len(existing) > 5 else "")
+    raise ConfigError(f"would overwrite {shown}: nothing was done; pass --overwrite to "
+                      "replace them, or choose another --save / --out folder")
+
+
 def _summary_id(report: Any) -> str:
     import uuid
 
@@ -248,7 +304,7 @@ def _view_trial(bag: Path, model: Any, settings: Any, cache: Any, sinks: Any,
     """One trial's recording: the normal view of the bag plus the model's predictions."""
     from contact_viewer.bag.fingerprint import fingerprint
     from contact_viewer.bag.open import check_path
-    from contact_viewer.labels.bag_labels import read_bag_labels
+    from contact_viewer.labels.bag_labels import StoredLabels, read_bag_labels
     from contact_viewer.viewer import paths
     from contact_viewer.viewer.bag_view import ViewSettings, log_bag
     from contact_viewer.viewer.predictions import ModelHook
@@ -256,8 +312,10 @@ def _view_trial(bag: Path, model: Any, settings: Any, cache: Any, sinks: Any,
     check_path(bag)
     fp = fingerprint(bag)
     label_file, doc = read_bag_labels(bag, fp, args.labels_dir)  # a bad file is an error here
+    # log_bag checks the file against this reading (recomputed when made from another one).
     vs = ViewSettings(read=settings.read, analysis=settings.analysis,
-                      raw_images=args.raw_images, segments=doc.segments if doc else None)
+                      raw_images=args.raw_images,
+                      labels=StoredLabels(label_file, doc) if doc else None)
     view.resolve_blueprint(args.blueprint, [], model=True)
     rec = sinks.open(bag, fp.recording_id, None)
 
@@ -278,5 +336,7 @@ def _view_trial(bag: Path, model: Any, settings: Any, cache: Any, sinks: Any,
     result = shown.predictions
     if doc is not None:
         result.label_file = label_file
-    result.warnings = shown.data.warnings + shown.analysis.warnings
+        result.labels = shown.labels
+    result.warnings = [*shown.data.warnings, *shown.analysis.warnings,
+                       *(shown.labels.warnings if shown.labels else ())]
     return result

@@ -112,7 +112,7 @@ def view_bags(bags: list[Path], args: argparse.Namespace) -> int:
     from contact_viewer.bag.fingerprint import fingerprint
     from contact_viewer.bag.open import check_path
     from contact_viewer.errors import BagError, LabelFileError
-    from contact_viewer.labels.bag_labels import read_bag_labels
+    from contact_viewer.labels.bag_labels import StoredLabels, read_bag_labels
     from contact_viewer.viewer.bag_view import ViewSettings, log_bag
     from contact_viewer.viewer.sinks import Sinks
 
@@ -126,17 +126,17 @@ def view_bags(bags: list[Path], args: argparse.Namespace) -> int:
         started = time.perf_counter()
         check_path(bag)
         fp = fingerprint(bag)
-        segments = None
+        labels = None
         try:
             label_file, doc = read_bag_labels(bag, fp, args.labels_dir)
         except LabelFileError as err:
             common.warn(f"{err}; showing the automatic intervals (the file is left as it is)")
             doc = None
         if doc is not None:
-            segments = doc.segments
+            labels = StoredLabels(label_file, doc)  # checked against the reading by log_bag
             print(f"{bag}: intervals from {label_file}")
         settings = ViewSettings(read=read, analysis=common.analysis_settings(args, config, bag),
-                                raw_images=args.raw_images, segments=segments)
+                                raw_images=args.raw_images, labels=labels)
         resolve_blueprint(args.blueprint, [])  # a bad name fails before any work
         rec = sinks.open(bag, fp.recording_id, None)
 
@@ -150,9 +150,10 @@ def view_bags(bags: list[Path], args: argparse.Namespace) -> int:
             raise
         finally:
             rec.flush()
-        for w in view.data.warnings + view.analysis.warnings:
+        for w in [*view.data.warnings, *view.analysis.warnings,
+                  *(view.labels.warnings if view.labels else ())]:
             common.warn(w)
-        shown = segments if segments is not None else view.analysis.segments
+        shown = view.labels.segments if view.labels else view.analysis.segments
         n_contact = sum(s.contact for s in shown)
         where = f" -> {sinks.saved[-1]}" if sinks.output.mode == "save" else ""
         print(f"{bag}: {view.data.duration_s:.1f} s, {view.frames_logged} frames, "

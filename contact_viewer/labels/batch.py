@@ -12,10 +12,14 @@ What happens to the label file (``BagResult.status``):
 new         there was none; one is written with the automatic intervals
 unchanged   it holds exactly what this run would write (intervals, class, preset,
             parameters, algorithm version); it is not touched
-updated     it held only automatic intervals and something changed: rewritten, the old
-            version kept as ``.bak``; also used when ``overwrite`` replaced manual edits
+updated     it held only automatic intervals and something changed (also the reading it
+            records): rewritten, the old version kept as ``.bak``; also used when
+            ``overwrite`` replaced manual edits, and when a file with manual edits was made
+            from another reading of the audio (its automatic intervals are recomputed with
+            its own parameters, its manual ones kept: ``bag_labels.check_labels``)
 kept        it has manual edits (an interval with ``source="manual"`` or a non-empty
-            history); not touched unless ``overwrite``, and its intervals are reported
+            history) and was made from this reading of the audio (or records none);
+            not touched unless ``overwrite``, and its intervals are reported
 error       the bag or its label file could not be used (a corrupt, foreign or newer
             label file is reported and left as it is)
 ==========  ===========================================================================
@@ -102,14 +106,14 @@ class BagResult:
         return None if self.force is None else self.force.disagreement_s
 
 
-def has_manual_edits(doc: LabelFile) -> bool:
-    """Whether a person touched ``doc``: a manual interval or any history entry."""
-    return bool(doc.history) or any(s.source == "manual" for s in doc.segments)
-
-
 def _same_content(a: LabelFile, b: LabelFile) -> bool:
+    if a.reading is None or b.reading is None:
+        same_reading = a.reading is b.reading
+    else:
+        same_reading = not a.reading.changes_to(b.reading)
     return (a.segments == b.segments and a.label == b.label and a.preset == b.preset
-            and dict(a.params) == dict(b.params) and a.algorithm_version == b.algorithm_version)
+            and dict(a.params) == dict(b.params) and a.algorithm_version == b.algorithm_version
+            and same_reading)
 
 
 def error_result(bag: Path, err: BaseException, *, label_file: Path | None = None) -> BagResult:
@@ -152,7 +156,12 @@ def segment_one(
         bag does not stop a batch. KeyboardInterrupt is not caught.
     """
     from contact_viewer.bag.fingerprint import fingerprint
-    from contact_viewer.labels.bag_labels import find_label_file, labels_from_analysis
+    from contact_viewer.labels.bag_labels import (
+        check_labels,
+        find_label_file,
+        has_manual_edits,
+        labels_from_analysis,
+    )
     from contact_viewer.labels.store import load_labels, save_labels
     from contact_viewer.streams.read import read_bag
 
@@ -165,24 +174,40 @@ def segment_one(
         # A corrupt, foreign or newer file raises here and is left as it is.
         existing = load_labels(path, expected_fingerprint=fp.to_dict())
         analysis = analyze(data, settings)
-        fresh = labels_from_analysis(bag, fp, analysis, settings)
+        fresh = labels_from_analysis(bag, fp, analysis, settings, data)
         reported = fresh
+        notes: list[str] = []
+        from_file = False  # the intervals reported are the label file's (manual work kept)
         if existing is None:
             status: Status = "new"
             to_write: LabelFile | None = fresh
         elif has_manual_edits(existing) and not overwrite:
-            status, to_write, reported = "kept", None, existing
+            # Manual work is kept; automatic intervals of another reading are not.
+            checked = check_labels(path, existing, data, settings, analysis=analysis,
+                                   saves=write)
+            notes += checked.warnings
+            from_file = True
+            if checked.recomputed:
+                status, to_write, reported = "updated", checked.doc, checked.doc
+            else:
+                status, to_write, reported = "kept", None, existing
         elif _same_content(existing, fresh) and not has_manual_edits(existing):
             status, to_write, reported = "unchanged", None, existing
         else:
             status = "updated"
             to_write = fresh.replace(created_by=existing.created_by,
                                      created_at=existing.created_at, updated_at=utc_now())
+            if existing.reading is not None and fresh.reading is not None:
+                changes = existing.reading.changes_to(fresh.reading)
+                if changes:
+                    notes.append(f"{path}: made from another reading of the audio "
+                                 f"({', '.join(changes)}): its automatic intervals were "
+                                 "recomputed for this reading")
         if write and to_write is not None:
             save_labels(path, to_write)
         segments = reported.segments
         check = force_check(data, segments, force)
-        warnings = data.warnings + analysis.warnings
+        warnings = data.warnings + analysis.warnings + notes
         seg = analysis.segmentation
         document: dict[str, Any] = {
             "bag": str(bag),
@@ -195,9 +220,10 @@ def segment_one(
             "segments": [{k: v for k, v in s.to_dict().items() if k != "source"}
                          for s in segments],
             "warnings": warnings,
+            "reading": None if reported.reading is None else reported.reading.to_dict(),
             "label_file": str(path),
             "status": status,
-            "intervals_from": "label_file" if status == "kept" else "analysis",
+            "intervals_from": "label_file" if from_file else "analysis",
             "force": None if check is None else check.to_dict(),
         }
         return BagResult(bag=bag, status=status, label_file=path, document=document,

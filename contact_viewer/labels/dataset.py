@@ -271,7 +271,7 @@ def export_bag(
     import soundfile
 
     from contact_viewer.bag.fingerprint import fingerprint
-    from contact_viewer.labels.bag_labels import read_bag_labels
+    from contact_viewer.labels.bag_labels import check_labels, read_bag_labels
     from contact_viewer.segments.windows import plan_windows
     from contact_viewer.streams.read import read_bag
 
@@ -279,9 +279,12 @@ def export_bag(
     bag = Path(bag)
     name = name or _bag_stem(bag)
     data = read_bag(bag, read)  # pass 1: no frames, only their times
-    label_file, doc = read_bag_labels(bag, fingerprint(bag), labels_dir)
+    label_file, stored = read_bag_labels(bag, fingerprint(bag), labels_dir)
     analysis = analyze(data, analysis_settings)  # denoises once when a reference is set
-    warnings = data.warnings + analysis.warnings
+    # Checked against this reading: recomputed when the file was made from another one.
+    doc = None if stored is None else check_labels(label_file, stored, data, analysis_settings,
+                                                   analysis=analysis)
+    warnings = data.warnings + analysis.warnings + list(doc.warnings if doc else ())
     segments: tuple[Segment, ...] = doc.segments if doc is not None else analysis.segments
     result = BagWindows(bag, [], "label_file" if doc is not None else "analysis",
                         label_file if doc is not None else None, warnings)

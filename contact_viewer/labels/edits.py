@@ -20,7 +20,7 @@ from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
 from contact_viewer.errors import ParameterError
-from contact_viewer.labels.schema import Edit, LabelFile, label_problem, utc_now
+from contact_viewer.labels.schema import Edit, LabelFile, Reading, label_problem, utc_now
 from contact_viewer.segments.classes import AMBIENT
 from contact_viewer.segments.intervals import subtract_intervals
 from contact_viewer.segments.params import ALGORITHM_VERSION, SegmentationParams
@@ -346,20 +346,24 @@ class EditSession:
         new_auto_segments: Iterable[Segment],
         params: SegmentationParams,
         preset: str | None,
+        *,
+        reading: Reading | None = None,
     ) -> LabelFile:
         """Swap in a new segmentation (after the thresholds changed), keeping manual work.
 
         New auto intervals replace the old auto ones; manual intervals are kept and win
         where they overlap (see ``replace_auto_segments``). The parameters, preset and
-        algorithm version are stored, and the change is one undoable edit.
+        algorithm version are stored (and ``reading``, the reading of the audio the new
+        intervals come from, when given), and the change is one undoable edit.
         """
         segments = replace_auto_segments(
             self._doc.segments, new_auto_segments, min_duration_s=params.delta_min_s
         )
+        changes: dict[str, Any] = {} if reading is None else {"reading": reading}
         return self._push(
             "replace_auto", {"preset": preset, "params": params.to_dict()},
             segments=segments, preset=preset, params=params.to_dict(),
-            algorithm_version=ALGORITHM_VERSION,
+            algorithm_version=ALGORITHM_VERSION, **changes,
         )
 
     def undo(self) -> LabelFile:

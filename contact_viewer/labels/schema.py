@@ -1,16 +1,20 @@
 """The label file: one JSON document per bag, versioned and validated on every read.
 
 A label file (``BAG.contact.json``) records the intervals of one bag, how they were made
-(preset, parameters, algorithm version) and every edit a person made to them::
+(preset, parameters, algorithm version, and the reading of the audio they were made from)
+and every edit a person made to them::
 
     {
-      "schema_version": 1,
+      "schema_version": 2,
       "bag_name": "umass_tree1_robot_leaf2.bag",
       "fingerprint": {"size": 412345678, "blake2b_sampled": "9f2c...e1"},
       "label": "leaf",
       "preset": "paper",
       "params": {"frame_length": 512, "hop_length": 128, ...},
       "algorithm_version": 1,
+      "reading": {"audio_topic": "/audio", "format": "F32LE", "sample_rate_hz": 44100,
+                  "channels": 2, "clock": "receive", "stamp": "end", "audio_offset_s": 0.005,
+                  "duration_s": 12.345678, "denoise": "off", "noise_ref": null},
       "segments": [
         {"start_s": 0.0, "end_s": 3.2, "contact": false, "label": "ambient", "source": "auto"},
         {"start_s": 3.2, "end_s": 7.85, "contact": true, "label": "leaf", "source": "manual"}
@@ -28,6 +32,13 @@ Times of intervals are seconds from the bag's first message, stored to the micro
 renaming or re-typing a field means bumping ``SCHEMA_VERSION``: a file from a newer schema
 is refused rather than half-read, and unknown fields are refused rather than dropped on the
 next save.
+
+``reading`` (new in schema 2, see :class:`Reading`) says how the audio was decoded when the
+automatic intervals were made: the same bytes read with another rate, channel count or
+sample coding are another signal, and intervals made from it do not fit this one. It is
+``null`` when that is not known: a schema-1 file loads as schema 2 with ``reading`` null
+(its intervals are kept as they are; ``labels.bag_labels.check_labels`` says it cannot
+check them).
 """
 
 from __future__ import annotations
@@ -46,8 +57,8 @@ from contact_viewer import __version__
 from contact_viewer.errors import LabelFileError
 from contact_viewer.segments.segment import Segment
 
-#: The schema this version of the tool writes and the newest it reads.
-SCHEMA_VERSION = 1
+#: The schema this version of the tool writes and the newest it reads. 2 added ``reading``.
+SCHEMA_VERSION = 2
 
 #: Where an interval came from: the segmentation, or a person's edit or import.
 SOURCES: tuple[str, ...] = ("auto", "manual")
@@ -61,8 +72,23 @@ _BAD_LABEL_RE = re.compile(r"[\x00-\x1f\x7f]")
 
 _FIELDS = (
     "schema_version", "bag_name", "fingerprint", "label", "preset", "params",
-    "algorithm_version", "segments", "history", "created_by", "created_at", "updated_at",
+    "algorithm_version", "reading", "segments", "history", "created_by", "created_at",
+    "updated_at",
 )
+#: The fields of each schema version a file may have (version 1 had no ``reading``).
+_FIELDS_OF = {1: tuple(f for f in _FIELDS if f != "reading"), 2: _FIELDS}
+
+#: Modes of ``Reading.denoise``: none, spectral gating against a noise reference, or
+#: noisereduce's adaptive (non-stationary) gate without a reference.
+DENOISE_MODES: tuple[str, ...] = ("off", "reference", "adaptive")
+
+#: ``Reading.stamp``: the audio message time marks the first sample of its buffer
+#: (``start``) or the last (``end``); ``unknown`` when the reader did not say.
+STAMPS: tuple[str, ...] = ("start", "end", "unknown")
+
+#: Times in ``Reading`` that differ by less than this are equal, seconds (the file keeps
+#: microseconds).
+READING_TIME_TOLERANCE_S = 2e-6
 
 
 def utc_now() -> str:
@@ -101,6 +127,140 @@ class Edit:
 
 
 @dataclass(frozen=True, kw_only=True)
+class Reading:
+    """How a bag's audio was decoded: what the automatic intervals were computed from.
+
+    Attributes:
+        audio_topic: the contact-mic topic.
+        format: the sample coding used (``S16LE``, ``F32LE``, ...), from the bag's AudioInfo
+            or the reading options.
+        sample_rate_hz: sample rate used, Hz.
+        channels: channel count used (the analysis mixes them to mono).
+        clock: time base, ``receive`` (bag receive times) or ``header`` (header stamps).
+        stamp: which sample of a message its time marks, ``start``, ``end`` or ``unknown``
+            (see ``STAMPS``).
+        audio_offset_s: seconds from the bag's first message to the first audio sample.
+        duration_s: decoded audio duration, seconds (sample count / rate).
+        denoise: ``off``, ``reference`` or ``adaptive`` (see ``DENOISE_MODES``).
+        noise_ref: the noise reference for ``reference``: ``{"name": file name, "blake2b":
+            hex digest of its bytes}``; None otherwise.
+    """
+
+    audio_topic: str
+    format: str
+    sample_rate_hz: int
+    channels: int
+    clock: str
+    stamp: str
+    audio_offset_s: float
+    duration_s: float
+    denoise: str = "off"
+    noise_ref: Mapping[str, str] | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("audio_offset_s", "duration_s"):
+            value = getattr(self, name)
+            if _is_number(value) and math.isfinite(value):
+                object.__setattr__(self, name, round(float(value), TIME_DECIMALS) + 0.0)
+        if isinstance(self.noise_ref, Mapping):
+            object.__setattr__(self, "noise_ref", dict(self.noise_ref))
+        problem = self.problem()
+        if problem is not None:
+            raise LabelFileError(f"reading: {problem}")
+
+    def problem(self) -> str | None:
+        """The first thing wrong with this reading, or None."""
+        for name in ("audio_topic", "format", "clock"):
+            value = getattr(self, name)
+            if not isinstance(value, str) or not value:
+                return f"{name} must be a non-empty string, found {value!r}"
+        for name in ("sample_rate_hz", "channels"):
+            value = getattr(self, name)
+            if not _is_int(value) or value < 1:
+                return f"{name} must be a positive integer, found {value!r}"
+        if self.stamp not in STAMPS:
+            return f"stamp={self.stamp!r} is not one of {', '.join(STAMPS)}"
+        for name in ("audio_offset_s", "duration_s"):
+            value = getattr(self, name)
+            if not _is_number(value) or not math.isfinite(value):
+                return f"{name} must be a finite number of seconds, found {value!r}"
+        if self.duration_s < 0:
+            return f"duration_s must be >= 0 seconds, found {self.duration_s!r}"
+        if not isinstance(self.denoise, str) or not self.denoise:
+            return f"denoise must be a mode name, found {self.denoise!r}"
+        ref = self.noise_ref
+        if ref is not None and (not isinstance(ref, Mapping) or set(ref) != {"name", "blake2b"}
+                                or not all(isinstance(v, str) and v for v in ref.values())):
+            return f"noise_ref must be null or {{name, blake2b}} strings, found {ref!r}"
+        return None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "audio_topic": self.audio_topic, "format": self.format,
+            "sample_rate_hz": self.sample_rate_hz, "channels": self.channels,
+            "clock": self.clock, "stamp": self.stamp, "audio_offset_s": self.audio_offset_s,
+            "duration_s": self.duration_s, "denoise": self.denoise,
+            "noise_ref": None if self.noise_ref is None else dict(self.noise_ref),
+        }
+
+    @classmethod
+    def from_dict(cls, data: Any, path: Path | str | None = None) -> Reading:
+        """Validate the ``reading`` object of a label file (LabelFileError naming it)."""
+        keys = {f.name for f in dataclasses.fields(cls)}
+        if not isinstance(data, dict) or set(data) != keys:
+            found = ", ".join(sorted(data)) if isinstance(data, dict) else type(data).__name__
+            raise LabelFileError(f"reading must be null or an object with exactly the keys "
+                                 f"{', '.join(sorted(keys))}, found {found}", path=path)
+        try:
+            return cls(**data)
+        except LabelFileError as err:
+            raise LabelFileError(err.message, path=path) from err
+
+    def describe(self) -> str:
+        """One line for people, e.g. ``F32LE 44100 Hz 2 ch from /audio, receive clock (stamp
+        end), 12.35 s, denoise off``."""
+        ref = f" ({self.noise_ref['name']})" if self.noise_ref else ""
+        return (f"{self.format} {self.sample_rate_hz} Hz {self.channels} ch from "
+                f"{self.audio_topic}, {self.clock} clock (stamp {self.stamp}), "
+                f"{self.duration_s:.2f} s, denoise {self.denoise}{ref}")
+
+    def changes_to(self, other: Reading) -> list[str]:
+        """What differs from this reading to ``other``, one phrase each, e.g.
+        ``rate 22050 -> 44100 Hz``; empty when they are the same reading."""
+        out: list[str] = []
+
+        def differs(a: Any, b: Any) -> bool:
+            if _is_number(a) and _is_number(b) and not (_is_int(a) and _is_int(b)):
+                return abs(float(a) - float(b)) > READING_TIME_TOLERANCE_S
+            return bool(a != b)
+
+        phrases = (
+            ("audio_topic", "audio topic {} -> {}"),
+            ("format", "format {} -> {}"),
+            ("sample_rate_hz", "rate {} -> {} Hz"),
+            ("channels", "channels {} -> {}"),
+            ("clock", "clock {} -> {}"),
+            ("stamp", "stamp {} -> {}"),
+            ("denoise", "denoise {} -> {}"),
+        )
+        for name, phrase in phrases:
+            a, b = getattr(self, name), getattr(other, name)
+            if differs(a, b):
+                out.append(phrase.format(a, b))
+        if self.noise_ref != other.noise_ref and self.denoise == other.denoise:
+            names = [r["name"] if r else "none" for r in (self.noise_ref, other.noise_ref)]
+            same = names[0] == names[1]
+            out.append(f"noise reference {names[0]} -> {names[1]}"
+                       + (" (its contents changed)" if same else ""))
+        if differs(self.duration_s, other.duration_s):
+            out.append(f"decoded duration {self.duration_s:.6g} -> {other.duration_s:.6g} s")
+        if differs(self.audio_offset_s, other.audio_offset_s):
+            out.append(f"first sample at {self.audio_offset_s:.6f} -> "
+                       f"{other.audio_offset_s:.6f} s")
+        return out
+
+
+@dataclass(frozen=True, kw_only=True)
 class LabelFile:
     """The contents of one label file (see the module docstring for the JSON form).
 
@@ -116,6 +276,8 @@ class LabelFile:
         params: segmentation parameters (``SegmentationParams.to_dict()``), numbers only.
         algorithm_version: ``ALGORITHM_VERSION`` of the segmentation that made the auto
             intervals.
+        reading: how the audio was decoded when the auto intervals were made, or None
+            when that is not known (files of schema 1).
         segments: sorted, non-overlapping intervals, seconds from the bag's first message.
         history: edits in the order they were applied.
         created_by: tool and version that first wrote the file.
@@ -129,6 +291,7 @@ class LabelFile:
     params: Mapping[str, float | int]
     algorithm_version: int
     segments: tuple[Segment, ...]
+    reading: Reading | None = None
     history: tuple[Edit, ...] = ()
     created_by: str = f"contact-viewer {__version__}"
     created_at: str = field(default_factory=utc_now)
@@ -161,6 +324,7 @@ class LabelFile:
             "preset": self.preset,
             "params": dict(self.params),
             "algorithm_version": self.algorithm_version,
+            "reading": None if self.reading is None else self.reading.to_dict(),
             "segments": [seg.to_dict() for seg in self.segments],
             "history": [edit.to_dict() for edit in self.history],
             "created_by": self.created_by,
@@ -228,8 +392,9 @@ class LabelFile:
                 f"the file has schema version {version}; this contact-viewer ({__version__}) "
                 f"reads version {SCHEMA_VERSION} at most: upgrade contact-viewer", path=path
             )
-        missing = [name for name in _FIELDS if name not in data]
-        unknown = sorted(set(data) - set(_FIELDS))
+        fields = _FIELDS_OF[version]
+        missing = [name for name in fields if name not in data]
+        unknown = sorted(set(data) - set(fields))
         if missing:
             raise LabelFileError(f"missing field(s): {', '.join(missing)}", path=path)
         if unknown:
@@ -249,15 +414,20 @@ class LabelFile:
         for name in ("fingerprint", "params"):
             if not isinstance(data[name], dict):
                 raise LabelFileError(f"{name} must be an object", path=path)
+        # Schema 1 had no reading: it loads as the current schema with the reading unknown.
+        reading = data.get("reading")
+        if reading is not None:
+            reading = Reading.from_dict(reading, path)
         try:
             return cls(
-                schema_version=version,
+                schema_version=SCHEMA_VERSION,
                 bag_name=data["bag_name"],
                 fingerprint=data["fingerprint"],
                 label=data["label"],
                 preset=data["preset"],
                 params=data["params"],
                 algorithm_version=data["algorithm_version"],
+                reading=reading,
                 segments=segments,
                 history=history,
                 created_by=data["created_by"],
@@ -371,6 +541,8 @@ def _problem(doc: LabelFile) -> str | None:
             return f"params.{key} must be a finite number, found {value!r}"
     if not _is_int(doc.algorithm_version) or doc.algorithm_version < 1:
         return f"algorithm_version must be a positive integer, found {doc.algorithm_version!r}"
+    if doc.reading is not None and not isinstance(doc.reading, Reading):
+        return f"reading must be a Reading or None, found {type(doc.reading).__name__}"
     for name in ("created_at", "updated_at"):
         problem = time_problem(getattr(doc, name), name)
         if problem is not None:

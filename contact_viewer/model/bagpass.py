@@ -54,6 +54,8 @@ from contact_viewer.streams.types import BagData, ImageFrame
 if TYPE_CHECKING:
     from contact_viewer.bag.fingerprint import Fingerprint
     from contact_viewer.bag.roles import StreamRoles
+    from contact_viewer.labels.bag_labels import CheckedLabels
+    from contact_viewer.labels.schema import Reading
     from contact_viewer.model.base import Model
     from contact_viewer.model.cache import ModelCache
     from contact_viewer.model.metrics import ClassificationMetrics
@@ -276,6 +278,7 @@ class BagInput:
         label: the bag's class (file name or ``--label``), or None.
         embodiment: ``probe`` or ``robot`` (file name).
         warnings: what was noticed.
+        labels: the label file as checked against this reading (``check_labels``), or None.
     """
 
     bag: Path
@@ -294,6 +297,7 @@ class BagInput:
     label: str | None
     embodiment: str
     warnings: list[str] = field(default_factory=list)
+    labels: CheckedLabels | None = None
 
     @property
     def t0_ns(self) -> int:
@@ -355,15 +359,19 @@ def prepare_bag(
                        path=bag)
     fp = bag_fingerprint(bag)
     label_file: Path | None = None
+    checked: CheckedLabels | None = None
     source: TruthSource
     if truth is not None:
         segments, source = tuple(truth), "given"
     else:
-        from contact_viewer.labels.bag_labels import read_bag_labels
+        from contact_viewer.labels.bag_labels import check_labels, read_bag_labels
 
         path, doc = read_bag_labels(bag, fp, labels_dir)
         if doc is not None:
-            segments, source, label_file = doc.segments, "label_file", path
+            # Checked against this reading: recomputed when made from another one.
+            checked = check_labels(path, doc, data, settings.analysis, analysis=analysis)
+            warnings += checked.warnings
+            segments, source, label_file = checked.segments, "label_file", path
         else:
             if analysis is None:
                 analysis = analyze(data, settings.analysis)
@@ -395,7 +403,8 @@ def prepare_bag(
     return BagInput(bag=bag, data=data, fingerprint=fp, windows=windows, segments=segments,
                     truth_source=source, label_file=label_file, audio=data.audio.mono, sr=sr,
                     noise_ref=noise, noise_ref_path=ref_path, frame_at=frame_at, cache_key=key,
-                    label=label, embodiment=embodiment_from_filename(bag), warnings=warnings)
+                    label=label, embodiment=embodiment_from_filename(bag), warnings=warnings,
+                    labels=checked if source == "label_file" else None)
 
 
 # -- predictions ------------------------------------------------------------------------------
@@ -420,6 +429,9 @@ class BagPredictions:
             audio-only model).
         seconds: wall time of the prediction stage (embedding, head, cache), s.
         warnings: what was noticed.
+        segments: the truth intervals, seconds from the bag's first message.
+        reading: how the audio was read (decoded duration, first sample), or None.
+        labels: the label file as checked against that reading, or None.
     """
 
     bag: Path
@@ -434,6 +446,9 @@ class BagPredictions:
     frames_read: bool = False
     seconds: float = 0.0
     warnings: list[str] = field(default_factory=list)
+    segments: tuple[Segment, ...] = ()
+    reading: Reading | None = None
+    labels: CheckedLabels | None = None
 
     def __len__(self) -> int:
         return len(self.windows)
@@ -506,6 +521,7 @@ def predict_bag(
         BagError, StreamError, LabelFileError, ConfigError: the bag, its label file or the
             noise reference cannot be used.
     """
+    from contact_viewer.labels.bag_labels import reading_of
     from contact_viewer.model.predict import predict_windows
 
     settings = settings or PassSettings()
@@ -528,7 +544,8 @@ def predict_bag(
         predictions=predictions, t0_ns=prepared.t0_ns, start_ns=prepared.data.start_ns,
         truth_source=prepared.truth_source, label_file=prepared.label_file,
         noise_ref=prepared.noise_ref_path, frames_read=frames_read, seconds=seconds,
-        warnings=prepared.warnings)
+        warnings=prepared.warnings, segments=prepared.segments,
+        reading=reading_of(prepared.data, settings.analysis), labels=prepared.labels)
 
 
 def training_examples(prepared: BagInput, bag_id: str) -> BagExamples:

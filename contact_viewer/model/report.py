@@ -390,6 +390,12 @@ def _write_atomic(path: Path, data: bytes) -> None:
         Path(tmp).unlink(missing_ok=True)
 
 
+#: Every file ``write_report`` writes (``evaluate`` refuses to replace them without
+#: ``--overwrite``).
+REPORT_FILES: tuple[str, ...] = (PREDICTIONS_FILE, REPORT_FILE, TABLES_FILE, CONFUSION_FILE,
+                                 BINARY_CONFUSION_FILE)
+
+
 def write_report(out_dir: Path, report: EvaluationReport) -> list[Path]:
     """Write the report's files into ``out_dir`` (created; each file replaced atomically)."""
     import io

@@ -22,6 +22,7 @@ from contact_viewer.viewer import log, paths
 from contact_viewer.viewer.info import info_markdown
 
 if TYPE_CHECKING:
+    from contact_viewer.labels.bag_labels import CheckedLabels, StoredLabels
     from contact_viewer.model.bagpass import BagPredictions
     from contact_viewer.viewer.predictions import ModelHook
 
@@ -34,24 +35,30 @@ class ViewSettings:
         read: topics, fallback audio format, clock.
         analysis: segmentation parameters, class label, noise reference.
         raw_images: log raw frames uncompressed instead of JPEG.
-        segments: intervals to show instead of the automatic ones (a label file's).
+        segments: intervals to show instead of the automatic ones, as they are.
+        labels: the bag's label file: its intervals are shown instead of the automatic
+            ones once checked against this reading of the audio (``check_labels``:
+            recomputed when the file was made from another reading).
     """
 
     read: ReadOptions = field(default_factory=ReadOptions)
     analysis: AnalysisSettings = field(default_factory=AnalysisSettings)
     raw_images: bool = False
     segments: tuple[Segment, ...] | None = None
+    labels: StoredLabels | None = None
 
 
 @dataclass
 class BagView:
-    """What was logged: the decoded data and its analysis (and a model's predictions)."""
+    """What was logged: the decoded data and its analysis (and a model's predictions), and
+    the label file as checked (its ``warnings`` are the caller's to print)."""
 
     data: BagData
     analysis: Analysis
     frames_logged: int
     force: ForceCheck | None = None
     predictions: BagPredictions | None = None
+    labels: CheckedLabels | None = None
 
 
 def log_bag(path: Path, rec: rr.RecordingStream, settings: ViewSettings | None = None, *,
@@ -79,6 +86,10 @@ def log_bag(path: Path, rec: rr.RecordingStream, settings: ViewSettings | None =
         frames.close()
     analysis = analyze(data, settings.analysis)
     segments = settings.segments if settings.segments is not None else analysis.segments
+    checked = None
+    if settings.labels is not None:
+        checked = settings.labels.check(data, settings.analysis, analysis=analysis)
+        segments = checked.segments
     audio = data.audio
     if audio is not None and analysis.segmentation is not None:
         if analysis.denoised is not None:
@@ -96,7 +107,8 @@ def log_bag(path: Path, rec: rr.RecordingStream, settings: ViewSettings | None =
         log.log_force_lanes(rec, check.intervals, check.disagreement, data.start_ns,
                             analysis.label)
     log.log_info(rec, info_markdown(data, analysis, segments, check))
-    view = BagView(data=data, analysis=analysis, frames_logged=frames.count, force=check)
+    view = BagView(data=data, analysis=analysis, frames_logged=frames.count, force=check,
+                   labels=checked)
     if model is not None:
         from contact_viewer.viewer.predictions import log_model_pass
 

@@ -48,7 +48,13 @@ from contact_viewer.bag.fingerprint import fingerprint
 from contact_viewer.bag.open import check_path
 from contact_viewer.bag.roles import StreamRoles
 from contact_viewer.errors import ContactViewerError, ParameterError, StreamError
-from contact_viewer.labels.bag_labels import current_user, labels_from_analysis, read_bag_labels
+from contact_viewer.labels.bag_labels import (
+    StoredLabels,
+    current_user,
+    labels_from_analysis,
+    read_bag_labels,
+    reading_of,
+)
 from contact_viewer.labels.edits import EditSession, index_at
 from contact_viewer.labels.schema import LabelFile, utc_now
 from contact_viewer.labels.store import save_labels
@@ -381,9 +387,12 @@ class TuneSession:
                                   "starting from the command line's")
             analysis_settings = dataclasses.replace(analysis_settings, params=params,
                                                     preset=doc.preset, label=doc.label)
+        # log_bag checks the file against this reading of the audio (recomputing its
+        # automatic intervals when it was made from another one).
         view = log_bag(self.bag, rec, dataclasses.replace(
             settings, analysis=analysis_settings,
-            segments=doc.segments if doc is not None else None), on_roles=on_roles)
+            labels=StoredLabels(self.label_path, doc, saves=True) if doc is not None else None),
+            on_roles=on_roles)
         audio = view.data.audio
         if audio is None or view.analysis.segmentation is None:
             raise StreamError("the bag has no audio: there is nothing to tune", path=self.bag)
@@ -394,11 +403,17 @@ class TuneSession:
         self.audio_offset_s = view.data.audio_offset_s
         self.duration_s = view.data.duration_s
         self.signal: npt.NDArray[np.float32] = view.analysis.analysed
+        self.reading = reading_of(view.data, analysis_settings)
+        if view.labels is not None:
+            self.notes += view.labels.warnings
+            doc = view.labels.doc
+            if view.labels.recomputed:
+                save_labels(self.label_path, doc)  # the file holds what is shown
         # What log_bag put on the lane (a new document rounds times to the microsecond).
         logged = doc.segments if doc is not None else view.analysis.segments
         if doc is None:
             doc = labels_from_analysis(self.bag, self.fingerprint, view.analysis,
-                                       analysis_settings)
+                                       analysis_settings, view.data)
             save_labels(self.label_path, doc)
             self.notes.append(f"created {self.label_path} from the automatic intervals")
         else:
@@ -585,7 +600,7 @@ class TuneSession:
         result = self._result(new)
         auto = tuple(s.shifted(self.audio_offset_s) for s in result.segments)
         before = self._shown
-        self.edits.replace_auto(auto, new, preset_label)
+        self.edits.replace_auto(auto, new, preset_label, reading=self.reading)
         self._show(before)
         latency = (time.perf_counter() - started) * 1e3
         save_ms = self._save()
@@ -744,4 +759,3 @@ def _direction(text: str) -> int:
     if value == 0:
         raise ParameterError("step 0 changes nothing: use +1 or -1")
     return value
-

@@ -70,7 +70,9 @@ def test_export_then_import_gives_the_same_intervals(
         fmt: str, bag: Path, twin: Path, tmp_path: Path,
         capsys: pytest.CaptureFixture[str]) -> None:
     original = load_labels(label_path(bag), expected_fingerprint=None)
-    assert original is not None and len(original.segments) == 6
+    # The planted contacts, the first split in two by hand.
+    assert original is not None
+    assert sum(s.contact for s in original.segments) == len(SPEC["contacts"]) + 1
     out = tmp_path / "exported"
     assert main(["labels", "export", str(bag), "--format", fmt, "--out", f"{out}/"]) == 0
     exported = out / f"probe_twig2{SUFFIX[fmt]}"
@@ -85,7 +87,7 @@ def test_export_then_import_gives_the_same_intervals(
     assert created.label == "twig" and created.bag_name == "probe_twig2.bag"
     assert [e.op for e in created.history] == ["import"]
     assert created.history[0].args["format"] == fmt
-    assert created.history[0].args["intervals"] == 6
+    assert created.history[0].args["intervals"] == len(original.segments)
     assert not backup_path(label_path(twin)).exists()
 
     # Importing again into the existing file appends to its history and keeps a .bak.
@@ -107,7 +109,10 @@ def test_export_to_stdout_and_from_a_label_file(
     assert main(["labels", "export", str(bag), "--format", "csv"]) == 0
     from_bag = capsys.readouterr().out
     assert from_bag.splitlines()[0] == "onset,duration,label,contact,source"
-    assert len(from_bag.splitlines()) == 7
+    doc = load_labels(label_path(bag), expected_fingerprint=None)
+    assert doc is not None
+    assert len(from_bag.splitlines()) == 1 + len(doc.segments)  # a header, a row an interval
+    assert sum(",1," in line for line in from_bag.splitlines()) == len(SPEC["contacts"]) + 1
     assert main(["labels", "export", str(label_path(bag)), "-f", "csv"]) == 0
     assert capsys.readouterr().out == from_bag
 

@@ -29,7 +29,7 @@ from viewer_harness import HeadlessViewer, vulkan_missing
 
 from contact_viewer.bag.fingerprint import fingerprint
 from contact_viewer.cli import main
-from contact_viewer.labels.schema import LabelFile
+from contact_viewer.labels.schema import SCHEMA_VERSION, LabelFile
 from contact_viewer.labels.store import backup_path, label_path, load_labels
 from contact_viewer.synthetic import BagSpec, BagTruth, write_bag
 from contact_viewer.viewer import paths
@@ -324,7 +324,7 @@ def test_tune_kill_right_after_a_command_leaves_a_loadable_file(
     doc = load(path, bag.path)  # complete: the old or the new document, never half of one
     assert doc.history and all(e.op == "replace_auto" for e in doc.history)
     assert 0.2 <= doc.params["alpha_offset"] <= 0.3
-    assert json.loads(path.read_text())["schema_version"] == 1
+    assert json.loads(path.read_text())["schema_version"] == SCHEMA_VERSION
 
 
 def test_tune_refuses_a_corrupt_label_file_and_leaves_it(
