@@ -270,11 +270,11 @@ def _refuse_overwrite(args: argparse.Namespace, bags: list[Path], sinks: Any) ->
 
     existing: list[Path] = []
     if sinks is not None and sinks.output.mode == "save":
-        folder = Path(sinks.output.save_path) if sinks.output.save_path else Path.cwd()
-        stems = [SUMMARY_NAME] + [b.name.removesuffix(".bag").removesuffix(".mcap")
-                                  .removesuffix(".db3") for b in bags]
-        existing += [folder / f"{stem}.rrd" for stem in dict.fromkeys(stems)
-                     if (folder / f"{stem}.rrd").exists()]
+        from contact_viewer.viewer.sinks import rrd_path_for
+
+        # The names Sinks.open gives (a second bag of the same name would get a tag).
+        targets = [rrd_path_for(b, sinks.output, sinks.n_bags) for b in [*bags, Path(SUMMARY_NAME)]]
+        existing += [t for t in dict.fromkeys(targets) if t.exists()]
     if args.out is not None:
         existing += [Path(args.out) / name for name in REPORT_FILES
                      if (Path(args.out) / name).exists()]
