@@ -1,9 +1,10 @@
 """Label files: the schema, safe storage, hand edits with undo, and other tools' formats.
 
-``schema`` defines the versioned JSON document (``LabelFile``); ``store`` finds, loads and
-atomically saves it; ``edits`` holds the pure interval edits and the undoable
-``EditSession``; ``formats`` exports to and imports from CSV, TSV, JSON, Audacity label
-tracks and Praat TextGrids.
+``schema`` defines the versioned JSON document (``LabelFile``, with the ``Reading`` of the
+audio it was made from); ``store`` finds, loads and atomically saves it; ``bag_labels``
+checks it against the current reading (``check_labels``); ``edits`` holds the pure interval
+edits and the undoable ``EditSession``; ``formats`` exports to and imports from CSV, TSV,
+JSON, Audacity label tracks and Praat TextGrids.
 """
 
 from contact_viewer.labels.edits import (
@@ -20,7 +21,7 @@ from contact_viewer.labels.edits import (
     split_at,
 )
 from contact_viewer.labels.formats import FORMATS, export_labels, format_from_path, import_labels
-from contact_viewer.labels.schema import SCHEMA_VERSION, Edit, LabelFile
+from contact_viewer.labels.schema import SCHEMA_VERSION, Edit, LabelFile, Reading
 from contact_viewer.labels.store import (
     default_label_path,
     default_labels_dir,
@@ -36,6 +37,7 @@ __all__ = [
     "Edit",
     "EditSession",
     "LabelFile",
+    "Reading",
     "add_interval",
     "default_label_path",
     "default_labels_dir",
