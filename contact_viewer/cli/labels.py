@@ -229,14 +229,16 @@ def run_import(args: argparse.Namespace) -> int:
     bag_label = args.label or (doc.label if doc is not None else None) or \
         class_from_filename(bag) or "unknown"
     try:
-        text = args.file.read_bytes().decode("utf-8")
+        raw = args.file.read_bytes()
     except FileNotFoundError:
         raise LabelFileError("no such file", path=args.file) from None
     except OSError as err:
         raise LabelFileError(f"cannot be read: {err.strerror or err}", path=args.file) from err
-    except UnicodeDecodeError as err:
-        raise LabelFileError(f"is not UTF-8 text (byte {err.start})", path=args.file) from err
-    segments = import_labels(text, fmt, bag_label=bag_label, path=args.file)
+    # Bytes: UTF-8, or UTF-16 as Praat saves a TextGrid with non-ASCII text.
+    skipped: list[str] = []
+    segments = import_labels(raw, fmt, bag_label=bag_label, path=args.file, warnings=skipped)
+    for message in skipped:
+        common.warn(message)
 
     span = bag_span_s(bag)
     if span is not None and segments and segments[-1].end_s > span + 0.5:

@@ -23,10 +23,28 @@ Where a format has no contact column, contact is ``label != "ambient"``. An empt
 ``ambient``. CSV and TSV also accept ``start,end`` (or ``start_s,end_s``) instead of
 ``onset,duration``, and JSON also accepts a bare list of intervals or a whole label file.
 Malformed input raises LabelFileError with the line number.
+
+Reading what the tools write (``decode_label_text`` for the bytes, then ``import_labels``):
+
+- Text is UTF-8 (a byte-order mark is ignored) or UTF-16 with a byte-order mark, either byte
+  order: Praat saves a TextGrid holding non-ASCII text as UTF-16 (big-endian, with a BOM).
+  Line ends may be LF or CRLF (Windows Audacity and Praat write CRLF).
+- A TextGrid may be in Praat's long or short text format, with any number of interval and
+  point tiers: the tier named ``contact`` is read, else the first interval tier; its empty
+  intervals are the gaps.
+- An Audacity label track's spectral-selection lines (``\\<TAB>f_low<TAB>f_high``, after the
+  label they belong to) are skipped, and so are point labels (start == end, or Audacity's
+  old one-time ``time<TAB>label`` line), with a warning: they mark an instant, not an
+  interval. A track of point labels only is an error. Times may use a decimal comma, as old
+  Audacity versions wrote in some locales.
+
+Exported times are rounded to 1 µs; an interval shorter than that after rounding cannot be
+exported (it would be a zero-length interval) and a gap shorter than that is dropped.
 """
 
 from __future__ import annotations
 
+import codecs
 import csv
 import io
 import itertools
@@ -102,14 +120,20 @@ def export_labels(segments: Sequence[Segment], fmt: str, *, duration_s: float | 
             (default: the last interval's end); JSON stores it; the others ignore it.
 
     Raises:
-        ParameterError: unknown format, intervals not sorted and disjoint, or an interval
-            ends after ``duration_s``.
+        ParameterError: unknown format, intervals not sorted and disjoint, an interval
+            shorter than 1 µs once its ends are rounded to 1 µs, or an interval ends after
+            ``duration_s``.
     """
     fmt = _check_format(fmt)
     segments = tuple(segments)
     problem = segments_problem(segments)
     if problem is not None:
         raise ParameterError(f"cannot export: {problem}")
+    for i, s in enumerate(segments):
+        if _num(s.start_s) == _num(s.end_s):
+            raise ParameterError(
+                f"cannot export: segments[{i}] [{s.start_s}, {s.end_s}] s is shorter than the "
+                f"formats' resolution (1 µs)")
     if duration_s is not None:
         if not math.isfinite(duration_s) or duration_s < 0:
             raise ParameterError(f"duration_s={duration_s!r} must be a finite time >= 0 s")
@@ -159,12 +183,15 @@ def _export_textgrid(segments: Sequence[Segment], duration_s: float | None) -> s
     if not xmax > xmin:
         raise ParameterError("cannot export a TextGrid of zero length: pass duration_s")
     # Praat needs the tier tiled from xmin to xmax: fill every gap with an empty interval.
+    # Gaps are judged on the times as written (1 µs): a shorter one would be an interval of
+    # zero length, which Praat refuses.
     tiles: list[tuple[float, float, str]] = []
     cursor = xmin
     for s in segments:
-        if s.start_s > cursor:
+        if s.start_s > cursor and _num(s.start_s) != _num(cursor):
             tiles.append((cursor, s.start_s, ""))
-        tiles.append((s.start_s, s.end_s, s.label))
+            cursor = s.start_s
+        tiles.append((cursor, s.end_s, s.label))
         cursor = s.end_s
     if xmax > cursor and _num(xmax) != _num(cursor):
         tiles.append((cursor, xmax, ""))
@@ -197,6 +224,43 @@ def _export_textgrid(segments: Sequence[Segment], duration_s: float | None) -> s
 
 # -- import --------------------------------------------------------------------------------
 
+_BOMS: tuple[tuple[bytes, str], ...] = (
+    (codecs.BOM_UTF8, "utf-8"),
+    (codecs.BOM_UTF16_BE, "utf-16-be"),
+    (codecs.BOM_UTF16_LE, "utf-16-le"),
+)
+
+
+def decode_label_text(raw: bytes, path: Path | str | None = None) -> str:
+    """The text of a label file as the tools write it, from its bytes.
+
+    UTF-8, with or without a byte-order mark, or UTF-16 with one (either byte order; Praat
+    writes big-endian). UTF-16 without a mark is recognised by its zero bytes.
+
+    Raises:
+        LabelFileError: a binary Praat file, or text in neither encoding.
+    """
+    if raw.startswith(b"ooBinaryFile"):
+        raise LabelFileError("binary Praat file: save it from Praat as a text file", path=path)
+    encoding, skipped = "utf-8", 0
+    for bom, name in _BOMS:
+        if raw.startswith(bom):
+            encoding, skipped = name, len(bom)
+            break
+    else:
+        # UTF-16 without a mark: ASCII characters leave every other byte zero.
+        head = raw[:512]
+        if len(head) >= 4 and head.count(0) * 3 >= len(head):
+            zeros_odd = head[1::2].count(0) > head[0::2].count(0)
+            encoding = "utf-16-le" if zeros_odd else "utf-16-be"
+    try:
+        return raw[skipped:].decode(encoding)
+    except UnicodeDecodeError as err:
+        what = "UTF-8" if encoding == "utf-8" else encoding.upper()
+        raise LabelFileError(f"is not {what} text (byte {skipped + err.start}); save it as "
+                             "UTF-8 or UTF-16", path=path) from err
+
+
 class _Reader:
     """Collects intervals with the line each came from, and checks them as a whole."""
 
@@ -207,6 +271,8 @@ class _Reader:
         self.bag_label = bag_label
         self.path = path
         self.items: list[tuple[int, Segment]] = []
+        #: What was read but not imported, for the caller's warnings.
+        self.notes: list[str] = []
 
     def fail(self, line: int | None, message: str) -> LabelFileError:
         where = f"line {line}: " if line is not None else ""
@@ -261,15 +327,19 @@ class _Reader:
 
 
 def import_labels(
-    text: str, fmt: str, *, bag_label: str, path: Path | str | None = None
+    text: str | bytes, fmt: str, *, bag_label: str, path: Path | str | None = None,
+    warnings: list[str] | None = None,
 ) -> tuple[Segment, ...]:
     """Read intervals written by another tool (or by ``export_labels``).
 
     Args:
-        text: the file's contents (decoded; a leading byte-order mark is ignored).
+        text: the file's contents: text (a leading byte-order mark is ignored), or its bytes
+            (decoded by ``decode_label_text``: UTF-8, or UTF-16 as Praat writes it).
         fmt: one of ``FORMATS``.
         bag_label: the bag's class, for intervals labelled ``contact`` or left empty.
         path: the file, named in error messages.
+        warnings: where to append a note on what was skipped (an Audacity track's point
+            labels), naming the file and the lines.
 
     Returns:
         Sorted intervals, seconds, all ``source="manual"``.
@@ -281,6 +351,8 @@ def import_labels(
     """
     fmt = _check_format(fmt)
     reader = _Reader(bag_label, path)
+    if isinstance(text, bytes):
+        text = decode_label_text(text, path)
     text = text.removeprefix("\ufeff")
     if fmt in ("csv", "tsv"):
         _import_table(text, "," if fmt == "csv" else "\t", reader)
@@ -290,6 +362,9 @@ def import_labels(
         _import_audacity(text, reader)
     else:
         _import_textgrid(text, reader)
+    if reader.notes and warnings is not None:
+        where = f"{path}: " if path is not None else ""
+        warnings.extend(where + note for note in reader.notes)
     return reader.result()
 
 
@@ -355,21 +430,46 @@ def _import_json(text: str, reader: _Reader) -> None:
             raise reader.fail(None, f"segments[{i}]: {err.message}") from err
 
 
+#: A time in seconds as Audacity writes it (after ``_audacity_time``).
+_TIME = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
+
+
+def _audacity_time(text: str) -> str:
+    """A time as Audacity reads it: a decimal point or (old versions, some locales) comma."""
+    return text.strip().replace(",", ".")
+
+
 def _import_audacity(text: str, reader: _Reader) -> None:
+    points: list[int] = []
     for line, raw in enumerate(text.splitlines(), start=1):
         if not raw.strip():
             continue
-        # Audacity writes a spectral selection as an extra line "\t<f_low>\t<f_high>".
+        # Audacity writes a label's spectral selection as an extra line
+        # "\<TAB>f_low<TAB>f_high" (a backslash cannot start a label's line).
         if raw.startswith("\\"):
             continue
         fields = raw.split("\t")
         if len(fields) < 2:
             raise reader.fail(line, f"expected start<TAB>end<TAB>label, found {raw!r}")
-        start, end = fields[0], fields[1]
-        label = "\t".join(fields[2:])
-        if reader.time(line, start, "start") == reader.time(line, end, "end"):
-            raise reader.fail(line, "a point label (start == end) is not an interval")
-        reader.add(line, start, end, label)
+        start_s = reader.time(line, _audacity_time(fields[0]), "start")
+        if len(fields) == 2 and _TIME.fullmatch(_audacity_time(fields[1])) is None:
+            # Audacity's old one-time label "time<TAB>label": a point, as Audacity reads it.
+            points.append(line)
+            continue
+        end_s = reader.time(line, _audacity_time(fields[1]), "end")
+        if start_s == end_s:
+            points.append(line)
+            continue
+        reader.add(line, start_s, end_s, "\t".join(fields[2:]))
+    if points:
+        n = len(points)
+        lines = ("line " if n == 1 else "lines ") + ", ".join(map(str, points[:10])) + \
+            (", ..." if n > 10 else "")
+        if not reader.items:
+            raise reader.fail(None, f"only point labels (start == end, {lines}): no interval "
+                                    "to import")
+        reader.notes.append(f"{n} point label{'s' * (n > 1)} (start == end) skipped, {lines}: "
+                            "only intervals are imported")
 
 
 _TG_TOKEN = re.compile(
