@@ -161,27 +161,54 @@ def interval_lists(draw: st.DrawFn) -> tuple[Segment, ...]:
     return tuple(out)
 
 
-@settings(max_examples=300, deadline=None)
-@given(segs=interval_lists(), t=st.integers(-500, 10_500), op=st.sampled_from(sorted(OPS)))
-def test_every_edit_keeps_intervals_valid(segs: tuple[Segment, ...], t: int, op: str) -> None:
-    fn = OPS[op]
-    time_s = t / 1000
-    args: dict[str, object] = {}
-    if op == "relabel":
-        args["label"] = "trunk"
-    if op == "flip_contact":
-        args["bag_label"] = "leaf"
-    try:
-        out = (add_interval(segs, time_s, time_s + 0.25, "trunk") if op == "add"
-               else fn(segs, time_s, **args))
-    except ParameterError:
-        return
-    assert segments_problem(out) is None
-    assert out != segs
-    assert all(seg.end_s - seg.start_s >= MIN_DURATION_S - 1e-12 for seg in out
-               if seg not in segs)
-    # Edited intervals are marked manual; untouched ones are kept as they were.
-    assert all(seg.source == "manual" for seg in out if seg not in segs)
+#: Generated cases per edit, and how many of them at least must apply the edit (not be
+#: refused) for the checks to mean something: half the cases put the time where the edit
+#: acts, and typically a third to four fifths of them apply.
+EDIT_CASES, EDIT_MIN_APPLIED = 60, 5
+
+
+@pytest.mark.parametrize("op", sorted(OPS))
+def test_every_edit_keeps_intervals_valid(op: str) -> None:
+    """Any edit at any time either is refused with a ParameterError or gives valid intervals,
+    and enough generated cases apply it that the checks cannot pass by every case being
+    refused."""
+    applied: list[int] = []
+    refused: list[str] = []
+
+    @settings(max_examples=EDIT_CASES, deadline=None)
+    @given(segs=interval_lists(), data=st.data())
+    def check(segs: tuple[Segment, ...], data: st.DataObject) -> None:
+        # Half the times fall where the edit acts (inside an interval; for ``add``, at an
+        # interval's end, where a gap may begin), half anywhere.
+        if segs and data.draw(st.booleans(), label="where it acts"):
+            seg = data.draw(st.sampled_from(segs), label="interval")
+            time_s = seg.end_s if op == "add" else data.draw(st.floats(seg.start_s, seg.end_s),
+                                                             label="t")
+        else:
+            time_s = data.draw(st.integers(-500, 10_500), label="t_ms") / 1000
+        length_s = data.draw(st.sampled_from([0.25, 0.01]), label="length") if op == "add" else 0.0
+        args: dict[str, object] = {}
+        if op == "relabel":
+            args["label"] = "trunk"
+        if op == "flip_contact":
+            args["bag_label"] = "leaf"
+        try:
+            out = (add_interval(segs, time_s, time_s + length_s, "trunk") if op == "add"
+                   else OPS[op](segs, time_s, **args))
+        except ParameterError as err:
+            refused.append(str(err))
+            return
+        applied.append(len(out))
+        assert segments_problem(out) is None
+        assert out != segs
+        assert all(seg.end_s - seg.start_s >= MIN_DURATION_S - 1e-12 for seg in out
+                   if seg not in segs)
+        # Edited intervals are marked manual; untouched ones are kept as they were.
+        assert all(seg.source == "manual" for seg in out if seg not in segs)
+
+    check()
+    assert len(applied) >= EDIT_MIN_APPLIED, (
+        f"{op}: applied in {len(applied)} cases, refused in {len(refused)}: {refused[:5]}")
 
 
 # -- session ------------------------------------------------------------------------------
