@@ -248,7 +248,9 @@ def test_tune_session_edits_at_the_viewers_cursor(bag: BagTruth, tmp_path: Path)
             # A parameter change keeps both manual intervals and replaces the auto ones.
             before_auto = [s for s in session.doc.segments if s.source == "auto"]
             out = session.execute("step alpha +1")
-            assert out.ok and out.latency_ms is not None and out.latency_ms < 1000
+            # A latency is measured and reported (its size is benchmarks/bench_tune.py's job).
+            assert out.ok and out.latency_ms is not None and out.latency_ms > 0
+            assert f"[re-logged in {out.latency_ms:.1f} ms]" in out.message
             manual = [s for s in session.doc.segments if s.source == "manual"]
             assert [(s.start_s, s.end_s) for s in manual] == [(9.5, 10.0), (10.0, manual[1].end_s)]
             assert session.params.alpha_offset == pytest.approx(0.16)
