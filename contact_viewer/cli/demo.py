@@ -35,6 +35,10 @@ def register(sub: Any) -> None:
                         "it on the robot bags and open them with their predictions")
     p.add_argument("--no-viewer", action="store_true",
                    help="with --model-demo: print the evaluation only, open no recording")
+    p.add_argument("--config", type=Path, default=None,
+                   help="with --model-demo: a config file for training and evaluation, e.g. "
+                        "OUT/model-demo/contact-viewer.toml (written with the bags): each bag "
+                        "denoised against its embodiment's noise reference")
     view.add_output_options(p)
     common.add_debug(p)
     p.set_defaults(func=run)
@@ -76,6 +80,7 @@ def run_model_demo(args: argparse.Namespace) -> int:
     from contact_viewer.cli.common import run_guarded
     from contact_viewer.model.base import require_model_extra
     from contact_viewer.synthetic import write_demo_bags
+    from contact_viewer.synthetic.demo import DEMO_CONFIG
 
     require_model_extra("training")  # before writing any bag
     folder = args.out / "model-demo"
@@ -85,7 +90,9 @@ def run_model_demo(args: argparse.Namespace) -> int:
         truths = write_demo_bags(folder, probe=MODEL_DEMO_BAGS["probe"],
                                  robot=MODEL_DEMO_BAGS["robot"], seed=args.seed, width=160,
                                  height=120, overwrite=True)
-        print(f"wrote {len(truths)} demo bags into {folder}")
+        print(f"wrote {len(truths)} demo bags into {folder}, with the noise references and "
+              f"{folder / DEMO_CONFIG} (rerun with --config to denoise against them)")
+    config = ["--config", str(args.config)] if args.config is not None else []
     model_dir = folder / "model"
     output: list[str] = []
     if args.no_viewer:
@@ -101,9 +108,9 @@ def run_model_demo(args: argparse.Namespace) -> int:
         output.append("--raw-images")
     steps = [
         ["train", *map(str, probe), "--kind", "features", "--out", str(model_dir), "--seed",
-         str(args.seed)],
+         str(args.seed), *config],
         ["evaluate", *map(str, robot), "--model", str(model_dir), *ROBOT_AUDIO, "--out",
-         str(folder / "report"), "--blueprint", args.blueprint, *output],
+         str(folder / "report"), "--blueprint", args.blueprint, *config, *output],
     ]
     parser = build_parser()
     for argv in steps:

@@ -11,13 +11,23 @@ import soundfile as sf
 from contact_viewer.synthetic.bag import BagSpec, BagTruth, ImageEncoding, write_bag
 from contact_viewer.synthetic.sounds import background_noise
 
-__all__ = ["DEMO_CLASSES", "demo_contacts", "write_demo_bags", "write_noise_references"]
+__all__ = [
+    "DEMO_CLASSES",
+    "DEMO_CONFIG",
+    "demo_contacts",
+    "write_demo_bags",
+    "write_demo_config",
+    "write_noise_references",
+]
 
 #: Classes cycled through by the demo bags, in order.
 DEMO_CLASSES: Final = ("leaf", "twig", "trunk")
 
 #: Noise reference file name and sample rate (Hz) per embodiment.
 _NOISE_REFS: Final = {"probe": ("humming.wav", 22050), "robot": ("robo_humming.wav", 44100)}
+
+#: The config file :func:`write_demo_bags` writes beside the bags (``--config`` it).
+DEMO_CONFIG: Final = "contact-viewer.toml"
 
 
 def demo_contacts(duration_s: float, rng: np.random.Generator) -> tuple[tuple[float, float], ...]:
@@ -54,6 +64,23 @@ def write_noise_references(out_dir: Path, *, seed: int = 0, duration_s: float = 
     return paths
 
 
+def write_demo_config(out_dir: Path) -> Path:
+    """Write ``contact-viewer.toml`` naming the two noise references per embodiment.
+
+    With it (``--config OUT_DIR/contact-viewer.toml``) probe bags are denoised against
+    ``humming.wav`` and robot bags against ``robo_humming.wav`` (the robot's motor noise
+    recorded alone), both relative to the config file. Replaces an existing file.
+    """
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / DEMO_CONFIG
+    lines = ["# The demo's noise references: each embodiment's noise recorded without contact.",
+             "# Bags are denoised against their embodiment's reference (spectral gating).",
+             "[denoise]"]
+    lines += [f'{embodiment} = "{name}"' for embodiment, (name, _) in _NOISE_REFS.items()]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
 def write_demo_bags(
     out_dir: Path,
     *,
@@ -66,13 +93,14 @@ def write_demo_bags(
     image_encoding: ImageEncoding = "rgb8",
     overwrite: bool = False,
 ) -> list[BagTruth]:
-    """Write ``probe`` hand-held and ``robot`` robot bags plus the noise references.
+    """Write ``probe`` hand-held and ``robot`` robot bags, the noise references and a config.
 
     Classes cycle leaf, twig, trunk; files are named ``demo_probe_leaf1.bag``,
     ``demo_probe_twig1.bag``, ..., ``demo_robot_trunk2.bag`` (the class in the name, as the
     authors' tools expect). Probe bags: 22050 Hz mono S16LE with AudioInfo. Robot bags:
     44100 Hz stereo F32LE, robot noise, bursty receive times, no AudioInfo. Contacts are
-    drawn at random (seeded) per bag.
+    drawn at random (seeded) per bag. The noise references (:func:`write_noise_references`)
+    and ``contact-viewer.toml`` naming them (:func:`write_demo_config`) go beside the bags.
 
     Args:
         out_dir: folder to write into (created if missing).
@@ -102,6 +130,7 @@ def write_demo_bags(
         raise FileExistsError(msg)
     out_dir.mkdir(parents=True, exist_ok=True)
     write_noise_references(out_dir, seed=seed)
+    write_demo_config(out_dir)
     truths: list[BagTruth] = []
     for path, embodiment, bag_seed, label in plan:
         if path.exists():
