@@ -19,7 +19,7 @@ NAMES = ("dataset",)
 def register(sub: Any) -> None:
     p = sub.add_parser(
         "dataset", help="cut labelled bags into a training set (WAV + JPEG + dataset.csv)",
-        description="For windows lying entirely inside labelled intervals (the label file's, "
+        description="For windows labelled by the window rule (the label file's intervals, "
                     "else the automatic ones), write the audio as 16 kHz mono WAV (denoised "
                     "once per bag when a noise reference is set), the camera frame nearest "
                     "the window's centre as JPEG, and DIR/dataset.csv with columns "
@@ -38,7 +38,11 @@ def register(sub: Any) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the split (default 0)")
     p.add_argument("--group", choices=["bag", "specimen"], default="bag",
                    help="what stays on one side of the split: bag (default) or specimen "
-                        "(the bag name without a trailing _split_N or _N / .N index)")
+                        "(the bag name without a trailing _split_N or _N / .N index); "
+                        "train splits its validation the same way")
+    from contact_viewer.cli.train import add_window_rule_option
+
+    add_window_rule_option(p, "the windows exported")
     p.add_argument("--overwrite", action="store_true",
                    help="replace a dataset already in --out (the files its manifest lists)")
     common.add_read_options(p)
@@ -52,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
     from contact_viewer.labels.dataset import BagWindows, DatasetSettings, build_dataset
 
     settings = DatasetSettings(window_s=args.window, stride_s=args.stride, split=args.split,
-                               seed=args.seed, group=args.group)
+                               seed=args.seed, group=args.group, window_rule=args.window_rule)
     config = common.load_app_config(args)
     read = common.read_options(args, config)
     bags, problems = find_bags(args.bags)
@@ -82,7 +86,9 @@ def run(args: argparse.Namespace) -> int:
         line += " (" + ", ".join(f"{c} {n}" for c, n in sorted(counts.items())) + ")"
     if settings.split is not None:
         splits = Counter(r.split for r in result.rows)
-        line += f"; train {splits.get('train', 0)}, val {splits.get('val', 0)}"
+        line += (f"; train {splits.get('train', 0)}, val {splits.get('val', 0)} "
+                 f"(by {settings.group})")
+    line += f"; window rule {settings.window_rule}"
     print(line)
     for _bag, _message, code in result.errors:
         status = max(status, code)

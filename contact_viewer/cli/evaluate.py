@@ -17,6 +17,10 @@ trial scored 0: it is left out of the metrics and the exit status is non-zero.
 
 Model directory problems (missing, incomplete, other classes, another window length than
 ``--window``) are reported before any bag is read, exit status 4.
+
+A bag whose fingerprint the model directory's ``training.json`` lists as a training or
+validation bag is named in a warning (its figures are no test of the model) and marked in
+``report.json``; ``--strict`` refuses to evaluate such bags (exit status 4).
 """
 
 from __future__ import annotations
@@ -62,8 +66,13 @@ def register(sub: Any) -> None:
     p.add_argument("--overwrite", action="store_true",
                    help="replace recordings (--save) and report files (--out) that already "
                         "exist (default: refuse, naming them, before any work)")
-    from contact_viewer.cli.train import add_encoder_options
+    p.add_argument("--strict", action="store_true",
+                   help="refuse (exit 4) when a bag was one the model was trained or "
+                        "validated on (its fingerprint is in the model's training.json); "
+                        "without it such a bag is named in a warning")
+    from contact_viewer.cli.train import add_encoder_options, add_window_rule_option
 
+    add_window_rule_option(p, "the windows scored")
     add_encoder_options(p)
     g = p.add_argument_group("viewer")
     g.add_argument("--no-viewer", action="store_true",
@@ -176,6 +185,7 @@ def run(args: argparse.Namespace) -> int:
         raise ParameterError(f"--stride {args.stride} must be > 0 seconds")
     model = load_model_checked(args)  # every model-directory problem before any work
     bags, status = find_bag_paths(args.bags, args)
+    training, seen = _seen_in_training(args, bags)
 
     from contact_viewer.model import ModelCache
     from contact_viewer.model.bagpass import PassSettings, predict_bag
@@ -207,7 +217,7 @@ def run(args: argparse.Namespace) -> int:
             progress.start(bag)
             try:
                 settings = PassSettings(read=read, analysis=common.analysis_settings(args, config, bag),
-                                        stride_s=args.stride)
+                                        stride_s=args.stride, window_rule=args.window_rule)
                 if sinks is None:
                     result = predict_bag(bag, model, settings=settings, labels_dir=args.labels_dir,
                                          cache=cache)
@@ -230,7 +240,8 @@ def run(args: argparse.Namespace) -> int:
         if not results:
             return status or 1
 
-        report = build_report(results, describe_model(model, stride_s=args.stride), failed=failed)
+        report = build_report(results, describe_model(model, stride_s=args.stride), failed=failed,
+                              training=training, seen_in_training=seen)
         print(report_text(report))
         if args.out is not None:
             for path in write_report(args.out, report):
@@ -291,6 +302,43 @@ def _refuse_overwrite(args: argparse.Namespace, bags: list[Path], sinks: Any) ->
                       "replace them, or choose another --save / --out folder")
 
 
+def _seen_in_training(args: argparse.Namespace, bags: list[Path]
+                      ) -> tuple[dict[str, Any] | None, dict[str, str]]:
+    """The model's training record (file, window rule, grouping) and, per bag it trained or
+    validated on (same fingerprint), that side; warns naming each such bag.
+
+    Raises:
+        ModelError: with ``--strict`` when there is such a bag, or an unreadable record.
+    """
+    from contact_viewer.bag.fingerprint import fingerprint
+    from contact_viewer.errors import ModelError
+    from contact_viewer.model.train import TRAINING_FILE, read_training_record, trained_on
+
+    record = read_training_record(args.model)
+    if record is None:
+        return None, {}
+    path = Path(args.model) / TRAINING_FILE
+    summary = {"file": str(path), "window_rule": record.get("window_rule"),
+               "group": record.get("group"),
+               "bags": len([b for b in record.get("bags", []) if isinstance(b, dict)])}
+    seen: dict[str, str] = {}
+    for bag in bags:
+        try:
+            fp = fingerprint(bag)
+        except OSError:
+            continue  # reported when the bag is evaluated
+        entry = trained_on(record, fp.size, fp.sha)
+        if entry is not None:
+            seen[str(bag)] = str(entry["split"])
+            common.warn(f"{bag}: the model was trained on this bag ({entry['split']} bag "
+                        f"{entry.get('bag_id', '?')} in {path}, same fingerprint): its figures "
+                        "are no test of the model")
+    if seen and args.strict:
+        raise ModelError(f"--strict: not evaluating on {len(seen)} bag(s) the model was "
+                         f"trained on: {', '.join(seen)}", path=path)
+    return summary, seen
+
+
 def _summary_id(report: Any) -> str:
     import uuid
 
@@ -329,7 +377,8 @@ def _view_trial(bag: Path, model: Any, settings: Any, cache: Any, sinks: Any,
 
     try:
         shown = log_bag(bag, rec, vs, on_roles=send_layout,
-                        model=ModelHook(model=model, cache=cache, stride_s=settings.stride_s))
+                        model=ModelHook(model=model, cache=cache, stride_s=settings.stride_s,
+                                        window_rule=settings.window_rule))
     finally:
         rec.flush()
     assert shown.predictions is not None

@@ -1,11 +1,13 @@
 """``contact-viewer train BAGS_OR_DIRS... --kind features|fusion --out DIR``: train a model.
 
-Each bag's windows (``--window`` long, every ``--stride``) are labelled by the majority rule
+Each bag's windows (``--window`` long, every ``--stride``) are labelled by ``--window-rule``
 from its label file's intervals, or from the automatic segmentation when it has none (see
-``contact_viewer.model.bagpass``). Validation is split by bag (``--val``), stratified by
-the bags' contact class. The model directory gets ``config.json``, ``model.safetensors``,
-``metrics.json`` (the library's), ``metrics.txt`` (the printed tables) and
-``training.json`` (which bags, windows and truth sources were used).
+``contact_viewer.model.bagpass``). Validation is split by specimen (``--val``, ``--group``;
+the rule of ``contact-viewer dataset --split``), stratified by contact class. The model
+directory gets ``config.json``, ``model.safetensors``, ``metrics.json`` (the library's),
+``metrics.txt`` (the printed tables) and ``training.json``: the window rule, the split
+grouping, and per bag its fingerprint, group, side, windows and truth source
+(``evaluate`` warns about bags whose fingerprint is listed there).
 """
 
 from __future__ import annotations
@@ -21,8 +23,13 @@ if TYPE_CHECKING:
     from contact_viewer.model.config import ModelConfig
 
 NAMES = ("train",)
-TRAINING_FILE = "training.json"
 TABLES_FILE = "metrics.txt"
+
+#: ``--window-rule`` choices and default of ``dataset``, ``train`` and ``evaluate`` (the
+#: library's ``segments.windows.WINDOW_RULES`` / ``DEFAULT_WINDOW_RULE``, written out so
+#: that ``--help`` imports no numpy; a test keeps them equal).
+WINDOW_RULES = ("majority", "inside")
+DEFAULT_WINDOW_RULE = "majority"
 
 
 def register(sub: Any) -> None:
@@ -33,8 +40,9 @@ def register(sub: Any) -> None:
                     "transformer; local encoder checkpoints) on windows of the given bags. "
                     "Truth: each bag's label file, else its automatic segmentation with the "
                     "class from the file name. Folders are searched for bags recursively. "
-                    "Validation is split by bag; its metrics are printed in the paper's "
-                    "layout and saved in the model directory.")
+                    "Validation is split by specimen (no recording on both sides); its "
+                    "metrics are printed in the paper's layout and saved in the model "
+                    "directory.")
     p.add_argument("bags", nargs="+", type=Path, metavar="BAG_OR_DIR")
     p.add_argument("--kind", choices=["features", "fusion"], required=True,
                    help="features (numpy at prediction time) or fusion (AST/CLAP/ViT)")
@@ -44,8 +52,13 @@ def register(sub: Any) -> None:
     p.add_argument("--stride", type=float, metavar="S",
                    help="hop between windows, seconds (default 0.4, or --model-config's)")
     p.add_argument("--val", type=float, default=0.2, metavar="FRACTION",
-                   help="fraction of bags (per contact class) held out for validation "
-                        "(default 0.2; 0 = none)")
+                   help="share of labelled windows (per contact class) held out for "
+                        "validation, whole specimens to one side (default 0.2; 0 = none)")
+    p.add_argument("--group", choices=["specimen", "bag"], default="specimen",
+                   help="what stays on one side of the validation split: specimen (default; "
+                        "the bag name without a trailing _split_N or _N / .N index, as "
+                        "dataset --group specimen) or bag")
+    add_window_rule_option(p, "the windows trained and validated on")
     p.add_argument("--seed", type=int, default=0, help="seed of split, weights, batches")
     p.add_argument("--epochs", type=int, metavar="N", help="maximum epochs (default 200; "
                    "training stops 30 epochs after the best validation F1)")
@@ -57,6 +70,15 @@ def register(sub: Any) -> None:
     common.add_analysis_options(p)
     common.add_debug(p)
     p.set_defaults(func=run)
+
+
+def add_window_rule_option(p: argparse.ArgumentParser, what: str) -> None:
+    """``--window-rule majority|inside``: which windows get a class (``what`` they are for)."""
+    p.add_argument("--window-rule", choices=WINDOW_RULES, default=DEFAULT_WINDOW_RULE,
+                   help=f"which windows get a class ({what}): majority = at least half of the "
+                        "window in one class, inside = all of it; coverage is summed over "
+                        f"all intervals of a class (default {DEFAULT_WINDOW_RULE}, the rule "
+                        "training was measured to work best with)")
 
 
 def add_encoder_options(p: argparse.ArgumentParser) -> None:
@@ -134,9 +156,11 @@ def bag_id(bag: Path, taken: set[str], fingerprint_hex: str) -> str:
 def run(args: argparse.Namespace) -> int:
     from contact_viewer.cli.evaluate import Progress, find_bag_paths
     from contact_viewer.errors import ContactViewerError, ParameterError
+    from contact_viewer.labels.split import specimen_of
     from contact_viewer.model.bagpass import PassSettings, prepare_bag, training_examples
     from contact_viewer.model.base import require_model_extra
     from contact_viewer.model.report import metrics_tables, modality_name
+    from contact_viewer.model.train import TRAINING_FILE
 
     require_model_extra("training" if args.kind == "features" else "the fusion model")
     cfg = model_config(args)  # every config problem before any bag is read
@@ -162,7 +186,8 @@ def run(args: argparse.Namespace) -> int:
     for bag in bags:
         progress.start(bag)
         try:
-            settings = PassSettings(read=read, analysis=common.analysis_settings(args, config, bag))
+            settings = PassSettings(read=read, analysis=common.analysis_settings(args, config, bag),
+                                    window_rule=args.window_rule)
             prepared = prepare_bag(bag, window_s=cfg.window_s, stride_s=cfg.stride_s,
                                    settings=settings, labels_dir=args.labels_dir,
                                    needs_images=images)
@@ -170,11 +195,14 @@ def run(args: argparse.Namespace) -> int:
             status = max(status, progress.fail(bag, err, args))
             continue
         name = bag_id(bag, taken, prepared.fingerprint.sha)
-        examples.append(training_examples(prepared, name))
+        group = name if args.group == "bag" else specimen_of(bag)
+        examples.append(training_examples(prepared, name, group=group))
         cache_keys[name] = prepared.cache_key
         labelled = sum(w.truth is not None for w in prepared.windows)
         classes = sorted({w.truth for w in prepared.windows if w.truth is not None})
-        provenance.append({"bag_id": name, "bag": str(bag), "windows": len(prepared.windows),
+        provenance.append({"bag_id": name, "bag": str(bag), "group": group,
+                           "fingerprint": prepared.fingerprint.to_dict(),
+                           "windows": len(prepared.windows),
                            "labelled": labelled, "classes": classes,
                            "truth_source": prepared.truth_source,
                            "label_file": str(prepared.label_file) if prepared.label_file
@@ -202,8 +230,14 @@ def run(args: argparse.Namespace) -> int:
                          seed=args.seed, config=cfg, **kwargs)
 
     name = modality_name(result.config)
-    parts = [f"trained {cfg.kind} on {len(result.train_bags)} bags, validated on "
-             f"{len(result.val_bags)} (best epoch {result.best_epoch})"]
+    sides = {**dict.fromkeys(result.train_bags, "train"), **dict.fromkeys(result.val_bags, "val")}
+    for entry in provenance:
+        entry["split"] = sides.get(entry["bag_id"])  # None: no labelled window, not used
+    n_groups = {side: len({e["group"] for e in provenance if e["split"] == side})
+                for side in ("train", "val")}
+    parts = [f"trained {cfg.kind} on {len(result.train_bags)} bags ({n_groups['train']} "
+             f"{args.group}s), validated on {len(result.val_bags)} ({n_groups['val']} "
+             f"{args.group}s; best epoch {result.best_epoch}); window rule {args.window_rule}"]
     for split in ("val", "train"):
         if split in result.metrics:
             parts += ["", f"== {split} ({', '.join(getattr(result, f'{split}_bags'))}) ==",
@@ -217,7 +251,8 @@ def run(args: argparse.Namespace) -> int:
     (out / TABLES_FILE).write_text(text + "\n")
     (out / TRAINING_FILE).write_text(json.dumps(
         {"kind": cfg.kind, "window_s": cfg.window_s, "stride_s": cfg.stride_s,
-         "val_fraction": args.val, "seed": args.seed, "bags": provenance,
+         "window_rule": args.window_rule, "val_fraction": args.val, "group": args.group,
+         "seed": args.seed, "bags": provenance,
          "train_bags": result.train_bags, "val_bags": result.val_bags}, indent=2) + "\n")
     print(f"saved {out} (open predictions with: contact-viewer BAG --model {out})")
     return 0

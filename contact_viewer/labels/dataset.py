@@ -1,7 +1,9 @@
 """Training data from labelled bags: fixed windows of audio with the matching camera frame.
 
-For every bag, fixed windows (``window_s`` long, every ``stride_s``) lying entirely inside
-one labelled interval are cut (``segments.windows.plan_windows`` with ``rule="inside"``): the
+For every bag, fixed windows (``window_s`` long, every ``stride_s``) that get a class under
+the window rule (``window_rule``: ``majority``, at least half of the window in one class, or
+``inside``, all of it; counted per class, see ``segments.windows``) are cut, placed and
+labelled by ``model.bagpass.bag_windows``, the function ``train`` and ``evaluate`` use: the
 label file's intervals when the bag has one, else the automatic ones. Each window gives
 
 * ``audio/NAME_segment_I_window_K_{contact|ambient}.wav``: the window's audio, mono,
@@ -18,7 +20,8 @@ label file's intervals when the bag has one, else the automatic ones. Each windo
 fingerprint when two bags share a name. ``I`` indexes the bag's intervals, ``K`` the
 window's place on the stride grid (``t = K * stride_s`` from the first audio sample).
 ``t_start_s`` / ``t_end_s`` are seconds from the bag's first message (the label file's time
-base), ``segment`` is ``I`` and ``source`` the interval's ``auto`` / ``manual``.
+base), ``segment`` is ``I`` (the interval of the window's class that overlaps it most) and
+``source`` that interval's ``auto`` / ``manual``.
 
 Frames are read in two passes so that no more than one frame is ever held: the first pass
 reads audio, force and frame *times* only; the nearest frame of each window is found from
@@ -30,9 +33,11 @@ Everything is deterministic: the same bags and settings give a byte-identical ma
 
 Split (``split`` = fraction for validation): whole groups go to one side, so overlapping
 windows of one recording never end up on both sides. A group is a bag (``group="bag"``)
-or a specimen (``group="specimen"``, :func:`specimen_of`). Groups are shuffled with
-``seed`` and moved to validation in that order while that brings the validation share of
-windows closer to ``split``; with two or more groups each side gets at least one.
+or a specimen (``group="specimen"``, :func:`specimen_of`). The rule is
+``labels.split.split_groups``, the one ``train`` splits its validation with: stratified by
+each group's contact class, groups shuffled with ``seed`` and moved to validation while
+that brings the validation share of windows closer to ``split``; with two or more groups
+each side gets at least one.
 """
 
 from __future__ import annotations
@@ -42,12 +47,10 @@ import csv
 import io
 import math
 import os
-import re
 import tempfile
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -55,8 +58,10 @@ import numpy.typing as npt
 from contact_viewer.analysis import AnalysisSettings, analyze
 from contact_viewer.config import ReadOptions
 from contact_viewer.errors import ContactViewerError, ParameterError
+from contact_viewer.labels.split import GROUPS, Group, specimen_of, split_groups, stratum_of
 from contact_viewer.segments.classes import AMBIENT
 from contact_viewer.segments.segment import Segment
+from contact_viewer.segments.windows import DEFAULT_WINDOW_RULE, WINDOW_RULES, WindowRule
 from contact_viewer.signals.resample import resample
 from contact_viewer.streams.frames import frame_jpeg
 from contact_viewer.streams.types import ImageFrame
@@ -67,12 +72,6 @@ MANIFEST = "dataset.csv"
 #: Manifest columns, in order (``split`` is appended when a split is made).
 COLUMNS: tuple[str, ...] = ("audio_file", "image_file", "category", "bag", "embodiment",
                             "t_start_s", "t_end_s", "segment", "source")
-
-Group = Literal["bag", "specimen"]
-
-_SPLIT_SUFFIX = re.compile(r"[_\-.](?:split|part|chunk)[_\-.]?\d+$", re.IGNORECASE)
-_INDEX_SUFFIX = re.compile(r"[_\-.]\d+$")
-_BAG_SUFFIXES = (".bag", ".mcap", ".db3")
 
 
 @dataclass(frozen=True)
@@ -89,6 +88,7 @@ class DatasetSettings:
         jpeg_quality: JPEG quality for raw camera frames (1-95).
         max_image_gap_s: no image when the nearest frame is farther than this from the
             window's centre, seconds.
+        window_rule: which windows are cut: ``majority`` or ``inside``.
     """
 
     window_s: float = 0.8
@@ -99,6 +99,7 @@ class DatasetSettings:
     group: Group = "bag"
     jpeg_quality: int = 90
     max_image_gap_s: float = 0.5
+    window_rule: WindowRule = DEFAULT_WINDOW_RULE
 
     def __post_init__(self) -> None:
         problems = []
@@ -110,8 +111,11 @@ class DatasetSettings:
             problems.append(f"sample_rate={self.sample_rate!r} must be > 0 Hz")
         if self.split is not None and not 0 < self.split < 1:
             problems.append(f"split={self.split!r} must be a fraction in (0, 1)")
-        if self.group not in ("bag", "specimen"):
+        if self.group not in GROUPS:
             problems.append(f"group={self.group!r} must be bag or specimen")
+        if self.window_rule not in WINDOW_RULES:
+            problems.append(f"window_rule={self.window_rule!r} must be one of "
+                            f"{', '.join(WINDOW_RULES)}")
         if not 1 <= self.jpeg_quality <= 95:
             problems.append(f"jpeg_quality={self.jpeg_quality!r} must be in [1, 95]")
         if not self.max_image_gap_s >= 0:
@@ -194,30 +198,6 @@ class DatasetResult:
     errors: list[tuple[Path, str, int]] = field(default_factory=list)
 
 
-def specimen_of(bag: Path | str) -> str:
-    """The specimen a bag records, from its file name, for ``group="specimen"``.
-
-    Rule: the name without its ``.bag`` / ``.mcap`` / ``.db3`` suffix, then without one
-    trailing suffix: a split suffix (``_split_3``, ``-part2``, ``_chunk_1``) if there is
-    one, else an index suffix of a separator and digits (``_2``, ``-04``, ``.4``). Digits
-    glued to a word are part of the name, they number specimens::
-
-        umass_tree1_robot_leaf2_split_3.bag -> umass_tree1_robot_leaf2
-        umass_tree1_robot_leaf2.bag         -> umass_tree1_robot_leaf2
-        letwig1.4.bag                       -> letwig1
-        orchard_trunk3_02.bag               -> orchard_trunk3
-    """
-    name = Path(bag).name
-    for suffix in _BAG_SUFFIXES:
-        if name.lower().endswith(suffix):
-            name = name[: -len(suffix)]
-            break
-    stripped = _SPLIT_SUFFIX.sub("", name)
-    if stripped == name:
-        stripped = _INDEX_SUFFIX.sub("", name)
-    return stripped or name
-
-
 def nearest_indices(times_ns: npt.NDArray[np.int64], targets_ns: npt.ArrayLike
                     ) -> npt.NDArray[np.int64]:
     """Index of the element of sorted ``times_ns`` nearest each target (ties: the earlier).
@@ -272,7 +252,7 @@ def export_bag(
 
     from contact_viewer.bag.fingerprint import fingerprint
     from contact_viewer.labels.bag_labels import check_labels, read_bag_labels
-    from contact_viewer.segments.windows import plan_windows
+    from contact_viewer.model.bagpass import bag_windows
     from contact_viewer.streams.read import read_bag
 
     settings = settings or DatasetSettings()
@@ -295,9 +275,9 @@ def export_bag(
     sr = settings.sample_rate
     audio = resample(analysis.analysed, data.audio.sample_rate, sr)
     offset_s = data.audio_offset_s
-    windows = plan_windows(audio.size / sr, [s.shifted(-offset_s) for s in segments],
-                           window_s=settings.window_s, stride_s=settings.stride_s,
-                           rule="inside")
+    windows = [w for w in bag_windows(data, segments, window_s=settings.window_s,
+                                      stride_s=settings.stride_s, rule=settings.window_rule)
+               if w.truth is not None]
     skipped = {s.label for s in segments} - {segments[w.segment].label for w in windows
                                              if w.segment is not None}
     if "unknown" in skipped:
@@ -329,11 +309,14 @@ def export_bag(
     image_dir.mkdir(parents=True, exist_ok=True)
     wanted: dict[int, list[Path]] = {}
     for k, w in enumerate(windows):
-        assert w.segment is not None and w.truth is not None  # rule="inside"
+        assert w.segment is not None and w.truth is not None  # labelled windows only
         seg = segments[w.segment]
         tag = AMBIENT if not seg.contact else "contact"
         stem = f"{name}_segment_{w.segment}_window_{w.index}_{tag}"
         start, stop = w.sample_range(sr)
+        # A window ending at the last sample can end one 16 kHz sample after the resampled
+        # audio (both ends are rounded): take the window's length ending there.
+        start, stop = min(start, audio.size - (stop - start)), min(stop, audio.size)
         soundfile.write(str(audio_dir / f"{stem}.wav"), np.clip(audio[start:stop], -1.0, 1.0),
                         sr, subtype="PCM_16", format="WAV")
         image_file = ""
@@ -380,27 +363,20 @@ def assign_splits(rows: Sequence[DatasetRow], fraction: float, seed: int = 0
                   ) -> list[DatasetRow]:
     """Rows with ``split`` set to ``train`` or ``val``, whole groups to one side.
 
-    See the module docstring for the rule. Deterministic for the same rows and seed.
+    The rule is :func:`~contact_viewer.labels.split.split_groups` (``train`` uses it too),
+    each group stratified by the contact class of its windows. Deterministic for the same
+    rows and seed.
     """
     if not 0 < fraction < 1:
         raise ParameterError(f"split={fraction!r} must be a fraction in (0, 1)")
     counts: dict[str, int] = {}
+    classes: dict[str, dict[str, int]] = {}
     for row in rows:
         counts[row.group] = counts.get(row.group, 0) + 1
-    groups = sorted(counts)
-    order = [groups[i] for i in np.random.default_rng(seed).permutation(len(groups))]
-    total = sum(counts.values())
-    target = fraction * total
-    val: set[str] = set()
-    n_val = 0
-    for g in order:
-        if len(val) == len(groups) - 1:
-            break  # keep one group for training
-        if not val or abs(n_val + counts[g] - target) < abs(n_val - target):
-            val.add(g)
-            n_val += counts[g]
-    if len(groups) < 2:
-        val = set()  # one group cannot be split without leaking
+        per_class = classes.setdefault(row.group, {})
+        per_class[row.category] = per_class.get(row.category, 0) + 1
+    strata = {g: stratum_of(c, AMBIENT) for g, c in classes.items()}
+    val = split_groups(counts, fraction, seed, strata=strata)
     return [replace(r, split="val" if r.group in val else "train") for r in rows]
 
 

@@ -15,10 +15,13 @@ Time bases (all on the bag's clock chosen by ``ReadOptions.clock``):
 - camera frames and Rerun timestamps: integer nanoseconds; a window's centre is at
   ``t0_ns + center_s * 1e9`` with ``t0_ns`` the first audio sample's time.
 
-Windows use the ``majority`` rule: every window on the stride grid is predicted; its truth
-is the interval covering at least half of it, else None (unlabeled, left out of metrics).
-Windows that would run past the end of the audio are skipped, never padded, so the last
-``< window_s`` seconds of a bag are not classified.
+Every window on the stride grid is predicted; its truth follows the window rule
+(``PassSettings.window_rule``, ``--window-rule``: ``majority`` or ``inside``, counted per
+class, see ``contact_viewer.segments.windows``), else None (unlabeled, left out of
+training and metrics). :func:`bag_windows` is the one function that places and labels
+windows for ``dataset``, ``train`` and ``evaluate``. Windows that would run past the end of
+the audio are skipped, never padded, so the last ``< window_s`` seconds of a bag are not
+classified.
 
 The cache key of a bag's predictions is the bag's fingerprint, the audio topic, clock and
 fallback audio format (they change the samples), the window grid (length, stride and every
@@ -47,7 +50,13 @@ from contact_viewer.config import ReadOptions
 from contact_viewer.errors import BagError, ParameterError
 from contact_viewer.segments.classes import AMBIENT, CLASSES, class_from_filename
 from contact_viewer.segments.segment import Segment
-from contact_viewer.segments.windows import Window, plan_windows
+from contact_viewer.segments.windows import (
+    DEFAULT_WINDOW_RULE,
+    WINDOW_RULES,
+    Window,
+    WindowRule,
+    plan_windows,
+)
 from contact_viewer.streams.frames import frame_rgb
 from contact_viewer.streams.types import BagData, ImageFrame
 
@@ -82,20 +91,30 @@ class PassSettings:
         stride_s: hop between windows, seconds; None = the model's ``stride_s``.
         max_frame_gap_s: a window whose nearest camera frame is farther than this from its
             centre gets no image, seconds.
+        window_rule: which windows get a truth, ``majority`` or ``inside`` (see
+            ``contact_viewer.segments.windows``).
     """
 
     read: ReadOptions = field(default_factory=ReadOptions)
     analysis: AnalysisSettings = field(default_factory=AnalysisSettings)
     stride_s: float | None = None
     max_frame_gap_s: float = DEFAULT_MAX_FRAME_GAP_S
+    window_rule: WindowRule = DEFAULT_WINDOW_RULE
+
+    def __post_init__(self) -> None:
+        if self.window_rule not in WINDOW_RULES:
+            raise ParameterError(f"window rule {self.window_rule!r} is unknown; known: "
+                                 f"{', '.join(WINDOW_RULES)}")
 
 
 # -- windows and truth ------------------------------------------------------------------------
 
 
 def bag_windows(data: BagData, segments: Sequence[Segment], *, window_s: float,
-                stride_s: float, classes: Sequence[str] | None = CLASSES) -> list[Window]:
-    """Windows over a bag's audio, labelled by the majority rule.
+                stride_s: float, rule: WindowRule = DEFAULT_WINDOW_RULE,
+                classes: Sequence[str] | None = CLASSES) -> list[Window]:
+    """Windows over a bag's audio, labelled by ``rule``: the one function ``dataset``,
+    ``train`` and ``evaluate`` place and label windows with.
 
     Args:
         data: the bag as read (its audio and the time of its first sample).
@@ -103,18 +122,20 @@ def bag_windows(data: BagData, segments: Sequence[Segment], *, window_s: float,
             files, ``Analysis.segments``); shifted here to the audio's time base.
         window_s: window length, seconds (> 0).
         stride_s: hop between window starts, seconds (> 0).
+        rule: ``majority`` or ``inside`` (``contact_viewer.segments.windows``).
         classes: labels accepted as truth (others, e.g. ``unknown``, label nothing).
 
     Returns:
-        Windows in order, seconds from the first audio sample; windows that would run past
-        the last sample are skipped (no padding). Empty without audio.
+        Every grid window in order, seconds from the first audio sample, truth None where
+        the rule gives none; windows that would run past the last sample are skipped (no
+        padding). Empty without audio.
     """
     audio = data.audio
     if audio is None or audio.n_samples == 0:
         return []
     offset = data.audio_offset_s
     return plan_windows(audio.duration_s, [s.shifted(-offset) for s in segments],
-                        window_s=window_s, stride_s=stride_s, rule="majority", classes=classes)
+                        window_s=window_s, stride_s=stride_s, rule=rule, classes=classes)
 
 
 # -- camera frames ------------------------------------------------------------------------------
@@ -265,7 +286,7 @@ class BagInput:
         bag: the bag.
         data: what reading it gave (no frames).
         fingerprint: its identity.
-        windows: the windows (seconds from the first audio sample), majority truth.
+        windows: the windows (seconds from the first audio sample), truth by the rule.
         segments: the ground-truth intervals, seconds from the bag's first message.
         truth_source: ``label_file``, ``segmentation`` or ``given`` (by the caller).
         label_file: the label file used, or None.
@@ -377,7 +398,8 @@ def prepare_bag(
                 analysis = analyze(data, settings.analysis)
                 warnings += analysis.warnings
             segments, source = analysis.segments, "segmentation"
-    windows = bag_windows(data, segments, window_s=window_s, stride_s=stride_s)
+    windows = bag_windows(data, segments, window_s=window_s, stride_s=stride_s,
+                          rule=settings.window_rule)
 
     sr = data.audio.sample_rate
     ref_path = settings.analysis.noise_ref
@@ -429,6 +451,8 @@ class BagPredictions:
             audio-only model).
         seconds: wall time of the prediction stage (embedding, head, cache), s.
         warnings: what was noticed.
+        window_rule: the rule that gave ``truth``.
+        fingerprint: the bag's fingerprint, or None when not known.
         segments: the truth intervals, seconds from the bag's first message.
         reading: how the audio was read (decoded duration, first sample), or None.
         labels: the label file as checked against that reading, or None.
@@ -446,6 +470,8 @@ class BagPredictions:
     frames_read: bool = False
     seconds: float = 0.0
     warnings: list[str] = field(default_factory=list)
+    window_rule: WindowRule = DEFAULT_WINDOW_RULE
+    fingerprint: Fingerprint | None = None
     segments: tuple[Segment, ...] = ()
     reading: Reading | None = None
     labels: CheckedLabels | None = None
@@ -544,13 +570,19 @@ def predict_bag(
         predictions=predictions, t0_ns=prepared.t0_ns, start_ns=prepared.data.start_ns,
         truth_source=prepared.truth_source, label_file=prepared.label_file,
         noise_ref=prepared.noise_ref_path, frames_read=frames_read, seconds=seconds,
-        warnings=prepared.warnings, segments=prepared.segments,
+        warnings=prepared.warnings, window_rule=settings.window_rule,
+        fingerprint=prepared.fingerprint, segments=prepared.segments,
         reading=reading_of(prepared.data, settings.analysis), labels=prepared.labels)
 
 
-def training_examples(prepared: BagInput, bag_id: str) -> BagExamples:
-    """The :class:`~contact_viewer.model.BagExamples` of a prepared bag (for ``train_model``)."""
+def training_examples(prepared: BagInput, bag_id: str, group: str | None = None
+                      ) -> BagExamples:
+    """The :class:`~contact_viewer.model.BagExamples` of a prepared bag (for ``train_model``).
+
+    ``group`` is what stays on one side of the validation split with it (None: the
+    specimen of ``bag_id``).
+    """
     from contact_viewer.model.train import BagExamples
 
     return BagExamples(bag_id, prepared.audio, float(prepared.sr), prepared.windows,
-                       prepared.frame_at, prepared.noise_ref)
+                       prepared.frame_at, prepared.noise_ref, group)

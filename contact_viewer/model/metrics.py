@@ -1,4 +1,12 @@
-"""Classification metrics in pure numpy: confusion matrix, per-class P/R/F1, macro and binary F1.
+"""Classification metrics in pure numpy: confusion matrix, per-class P/R/F1, averages, binary.
+
+The figures are those of scikit-learn's ``classification_report`` (what the paper's tables
+come from) with its defaults: the averages run over the classes **present** in the truth or
+the prediction (sklearn takes its labels from the data), ``macro`` unweighted and
+``weighted`` by each class's true support. A class of the model that neither occurs nor is
+predicted is listed with zeros and left out of both averages, so a perfect trial of one
+contact class and ambient has macro F1 1.0, not 0.5. scikit-learn itself is never imported
+(a test compares against it).
 
 Conventions: rows of a confusion matrix are the truth, columns the prediction. A class with no
 true window has an undefined recall, and one never predicted an undefined precision; both are
@@ -70,7 +78,8 @@ class BinaryMetrics:
 
     Attributes:
         confusion: shape (2, 2), rows truth, columns prediction, order (contact, no contact).
-        precision, recall, f1: of the contact class (0 with a flag when undefined).
+        precision, recall, f1: of the contact class, the positive one (0 with a flag when
+            undefined); sklearn's ``pos_label="contact"``.
         undefined: names of the quantities that had a zero denominator.
     """
 
@@ -80,9 +89,16 @@ class BinaryMetrics:
     f1: float
     undefined: tuple[str, ...]
 
+    @property
+    def support(self) -> int:
+        """True contact windows."""
+        return int(self.confusion[0].sum())
+
     def to_dict(self) -> dict[str, Any]:
         return {"confusion": self.confusion.tolist(), "order": ["contact", "no_contact"],
-                "precision": self.precision, "recall": self.recall, "f1": self.f1,
+                "positive": "contact", "precision": self.precision, "recall": self.recall,
+                "f1": self.f1, "support": self.support,
+                "support_no_contact": int(self.confusion[1].sum()),
                 "undefined": list(self.undefined)}
 
 
@@ -97,10 +113,12 @@ class ClassificationMetrics:
         support: shape (C,), true windows per class.
         precision_undefined: shape (C,) bool, the class was never predicted.
         recall_undefined: shape (C,) bool, the class has no true window.
-        macro_f1: mean F1 over all ``classes`` (absent classes count 0, as the paper's
-            four-class figure does).
-        macro_f1_present: mean F1 over the classes that occur in truth or prediction (fairer
-            for one trial, which holds one contact class and ambient).
+        present: shape (C,) bool, the class occurs in truth or prediction: the classes the
+            averages run over (sklearn's labels from the data).
+        macro_precision, macro_recall, macro_f1: unweighted means over the present
+            classes (sklearn's ``macro avg``; 0 without any).
+        weighted_precision, weighted_recall, weighted_f1: means over the present classes
+            weighted by true support (sklearn's ``weighted avg``; 0 without support).
         accuracy: fraction of labelled windows predicted right (0 with none).
         binary: contact / no-contact metrics.
         n: labelled windows counted.
@@ -115,26 +133,62 @@ class ClassificationMetrics:
     support: npt.NDArray[np.int64]
     precision_undefined: npt.NDArray[np.bool_]
     recall_undefined: npt.NDArray[np.bool_]
+    present: npt.NDArray[np.bool_]
+    macro_precision: float
+    macro_recall: float
     macro_f1: float
-    macro_f1_present: float
+    weighted_precision: float
+    weighted_recall: float
+    weighted_f1: float
     accuracy: float
     binary: BinaryMetrics
     n: int
     n_unlabeled: int = 0
 
+    @property
+    def present_classes(self) -> tuple[str, ...]:
+        """The classes the averages run over (in truth or prediction), in class order."""
+        return tuple(c for c, p in zip(self.classes, self.present, strict=True) if p)
+
+    @property
+    def absent_classes(self) -> tuple[str, ...]:
+        """The model's classes neither in truth nor predicted (left out of the averages)."""
+        return tuple(c for c, p in zip(self.classes, self.present, strict=True) if not p)
+
+    def averages_over(self) -> str:
+        """What the averages run over, for table titles: ``3 of 4 classes (trunk absent)``."""
+        text = f"{int(self.present.sum())} of {len(self.classes)} classes"
+        if self.absent_classes:
+            text += f" ({', '.join(self.absent_classes)} absent)"
+        return text
+
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready dict (plain floats, ints and lists)."""
+        """JSON-ready dict (plain floats, ints and lists).
+
+        ``per_class``, ``macro_avg``, ``weighted_avg`` and ``accuracy`` hold the numbers of
+        scikit-learn's ``classification_report(output_dict=True)`` (``f1`` for its
+        ``f1-score``); ``per_class[c]["present"]`` says which classes it would list.
+        """
         per_class = {
             c: {"precision": float(self.precision[i]), "recall": float(self.recall[i]),
                 "f1": float(self.f1[i]), "support": int(self.support[i]),
+                "present": bool(self.present[i]),
                 "precision_undefined": bool(self.precision_undefined[i]),
                 "recall_undefined": bool(self.recall_undefined[i])}
             for i, c in enumerate(self.classes)
         }
+        support = int(self.support.sum())
         return {"classes": list(self.classes), "confusion": self.confusion.tolist(),
-                "per_class": per_class, "macro_f1": self.macro_f1,
-                "macro_f1_present": self.macro_f1_present, "accuracy": self.accuracy,
-                "binary": self.binary.to_dict(), "n": self.n, "n_unlabeled": self.n_unlabeled}
+                "per_class": per_class,
+                "averages_over": list(self.present_classes),
+                "macro_avg": {"precision": self.macro_precision, "recall": self.macro_recall,
+                              "f1": self.macro_f1, "support": support},
+                "weighted_avg": {"precision": self.weighted_precision,
+                                 "recall": self.weighted_recall, "f1": self.weighted_f1,
+                                 "support": support},
+                "macro_f1": self.macro_f1, "weighted_f1": self.weighted_f1,
+                "accuracy": self.accuracy, "binary": self.binary.to_dict(), "n": self.n,
+                "n_unlabeled": self.n_unlabeled}
 
 
 def metrics_from_confusion(confusion: npt.ArrayLike, classes: Sequence[str] = CLASSES, *,
@@ -156,6 +210,12 @@ def metrics_from_confusion(confusion: npt.ArrayLike, classes: Sequence[str] = CL
     f1 = _ratio(2 * precision * recall, precision + recall)
     present = (support > 0) | (predicted > 0)
     n = int(cm.sum())
+
+    def macro(values: npt.NDArray[np.float64]) -> float:
+        return float(values[present].mean()) if present.any() else 0.0
+
+    def weighted(values: npt.NDArray[np.float64]) -> float:
+        return float(np.sum(values * support) / n) if n else 0.0
 
     contact = np.array([cls != ambient for cls in classes])
     b = np.array([[cm[np.ix_(contact, contact)].sum(), cm[np.ix_(contact, ~contact)].sum()],
@@ -182,8 +242,13 @@ def metrics_from_confusion(confusion: npt.ArrayLike, classes: Sequence[str] = CL
         support=support,
         precision_undefined=predicted == 0,
         recall_undefined=support == 0,
-        macro_f1=float(f1.mean()) if c else 0.0,
-        macro_f1_present=float(f1[present].mean()) if present.any() else 0.0,
+        present=present,
+        macro_precision=macro(precision),
+        macro_recall=macro(recall),
+        macro_f1=macro(f1),
+        weighted_precision=weighted(precision),
+        weighted_recall=weighted(recall),
+        weighted_f1=weighted(f1),
         accuracy=float(tp.sum() / n) if n else 0.0,
         binary=BinaryMetrics(b, float(bp), float(br), float(bf), tuple(undefined)),
         n=n,
@@ -213,8 +278,10 @@ def per_trial_table(
         trials: trial name -> (truths, predictions) of its windows.
 
     Returns:
-        Rows with ``trial``, ``n``, ``n_unlabeled``, ``accuracy``, ``macro_f1``,
-        ``macro_f1_present``, ``binary_f1`` and ``truth_classes`` (classes present in truth).
+        Rows with ``trial``, ``n``, ``n_unlabeled``, ``accuracy``, ``macro_f1`` and
+        ``weighted_f1`` (over the classes present in the trial's truth or prediction),
+        ``binary_f1`` (contact positive), ``truth_classes`` (classes present in truth) and
+        ``averaged_classes`` (those the averages ran over).
     """
     rows: list[dict[str, Any]] = []
     total = np.zeros((len(classes), len(classes)), dtype=np.int64)
@@ -222,9 +289,10 @@ def per_trial_table(
 
     def row(name: str, m: ClassificationMetrics) -> dict[str, Any]:
         return {"trial": name, "n": m.n, "n_unlabeled": m.n_unlabeled,
-                "accuracy": m.accuracy, "macro_f1": m.macro_f1,
-                "macro_f1_present": m.macro_f1_present, "binary_f1": m.binary.f1,
-                "truth_classes": [c for c, s in zip(m.classes, m.support, strict=True) if s]}
+                "accuracy": m.accuracy, "macro_f1": m.macro_f1, "weighted_f1": m.weighted_f1,
+                "binary_f1": m.binary.f1,
+                "truth_classes": [c for c, s in zip(m.classes, m.support, strict=True) if s],
+                "averaged_classes": list(m.present_classes)}
 
     for name, (truth, predicted) in trials.items():
         m = classification_metrics(truth, predicted, classes, ambient=ambient)

@@ -6,10 +6,13 @@ confusion-matrix picture is drawn with numpy and PIL.
 
 Tables (plain text, fixed width):
 
-- Table I (multiclass): macro F1, precision and recall over the model's classes (the four
-  of the paper; a class absent from the data counts 0, as the paper's four-class figure
-  does), then per class precision, recall, F1 and support;
-- Table II (binary): contact (leaf, twig or trunk) against no contact (ambient);
+- Table I (multiclass): macro F1, precision and recall, averaged as scikit-learn's
+  ``classification_report`` does by default: over the classes present in the truth or the
+  prediction (the title names them and the absent ones); then per class precision, recall,
+  F1 and support with sklearn's ``accuracy``, ``macro avg`` and ``weighted avg`` rows (the
+  weighted one by true support);
+- Table II (binary): contact (leaf, twig or trunk; the positive class) against no contact
+  (ambient);
 - the confusion matrices (window counts, rows truth, columns prediction);
 - one row per trial and a pooled ``ALL`` row.
 
@@ -40,6 +43,7 @@ from contact_viewer.model.metrics import (
     per_trial_table,
 )
 from contact_viewer.segments.classes import AMBIENT, CLASS_COLORS
+from contact_viewer.segments.windows import DEFAULT_WINDOW_RULE
 
 PREDICTIONS_FILE = "predictions.csv"
 REPORT_FILE = "report.json"
@@ -81,10 +85,11 @@ def pooled_metrics(results: Sequence[BagPredictions], classes: Sequence[str]
 
 
 def summary_row(m: ClassificationMetrics) -> dict[str, float]:
-    """The paper's columns: F1, precision and recall, multiclass (macro) and binary."""
-    return {"f1": m.macro_f1, "precision": float(np.mean(m.precision)),
-            "recall": float(np.mean(m.recall)), "binary_f1": m.binary.f1,
-            "binary_precision": m.binary.precision, "binary_recall": m.binary.recall}
+    """The paper's columns: F1, precision and recall, multiclass (macro over the classes
+    present in truth or prediction, sklearn's default) and binary (contact positive)."""
+    return {"f1": m.macro_f1, "precision": m.macro_precision, "recall": m.macro_recall,
+            "binary_f1": m.binary.f1, "binary_precision": m.binary.precision,
+            "binary_recall": m.binary.recall}
 
 
 @dataclass
@@ -97,6 +102,11 @@ class EvaluationReport:
         metrics: pooled over every labelled window.
         per_trial: rows of :func:`~contact_viewer.model.per_trial_table` (``ALL`` last).
         failed: bags that could not be evaluated: ``{"bag", "error"}``.
+        window_rule: the rule that gave the truth (``majority`` or ``inside``).
+        training: what the model directory's ``training.json`` says (its file, window
+            rule, grouping), or None without one.
+        seen_in_training: bag path -> the side (``train`` / ``val``) of the training run
+            whose bag had the same fingerprint: those trials are no test of the model.
     """
 
     model: dict[str, Any]
@@ -104,6 +114,9 @@ class EvaluationReport:
     metrics: ClassificationMetrics
     per_trial: list[dict[str, Any]]
     failed: list[dict[str, str]] = field(default_factory=list)
+    window_rule: str = DEFAULT_WINDOW_RULE
+    training: dict[str, Any] | None = None
+    seen_in_training: dict[str, str] = field(default_factory=dict)
 
     @property
     def classes(self) -> tuple[str, ...]:
@@ -117,8 +130,7 @@ class EvaluationReport:
             errors = int(r.errors().sum())
             rows.append({"trial": trial_name(r), "errors": errors, "n": m.n,
                          "error_rate": errors / m.n if m.n else 0.0,
-                         "macro_f1_present": m.macro_f1_present,
-                         "truth_source": r.truth_source})
+                         "macro_f1": m.macro_f1, "truth_source": r.truth_source})
         return sorted(rows, key=lambda row: (-row["errors"], row["trial"]))
 
     def confident_errors(self, k: int = TOP_ERRORS) -> list[dict[str, Any]]:
@@ -139,16 +151,24 @@ class EvaluationReport:
 
     def to_dict(self) -> dict[str, Any]:
         """The ``report.json`` document."""
+        m = self.metrics
         return {
             "model": self.model,
             "classes": list(self.classes),
+            "window_rule": self.window_rule,
+            "training": self.training,
             "n_trials": len(self.results),
             "n_windows": sum(len(r) for r in self.results),
-            "tables": {"multiclass": {k: v for k, v in summary_row(self.metrics).items()
-                                      if not k.startswith("binary")},
-                       "binary": {"f1": self.metrics.binary.f1,
-                                  "precision": self.metrics.binary.precision,
-                                  "recall": self.metrics.binary.recall}},
+            "tables": {"multiclass": {"f1": m.macro_f1, "precision": m.macro_precision,
+                                      "recall": m.macro_recall, "average": "macro",
+                                      "averaged_classes": list(m.present_classes),
+                                      "weighted_f1": m.weighted_f1,
+                                      "weighted_precision": m.weighted_precision,
+                                      "weighted_recall": m.weighted_recall,
+                                      "accuracy": m.accuracy},
+                       "binary": {"positive": "contact", "f1": m.binary.f1,
+                                  "precision": m.binary.precision,
+                                  "recall": m.binary.recall, "support": m.binary.support}},
             "metrics": self.metrics.to_dict(),
             "per_trial": self.per_trial,
             "trials_by_errors": self.trials_by_errors(),
@@ -157,6 +177,8 @@ class EvaluationReport:
                         "truth_source": r.truth_source,
                         "label_file": str(r.label_file) if r.label_file else None,
                         "noise_ref": str(r.noise_ref) if r.noise_ref else None,
+                        "fingerprint": r.fingerprint.to_dict() if r.fingerprint else None,
+                        "seen_in_training": self.seen_in_training.get(str(r.bag)),
                         "from_cache": r.from_cache} for r in self.results],
             "failed": self.failed,
         }
@@ -172,16 +194,23 @@ def describe_model(model: Any, *, stride_s: float | None = None) -> dict[str, An
 
 
 def build_report(results: Sequence[BagPredictions], model: dict[str, Any], *,
-                 failed: Sequence[dict[str, str]] = ()) -> EvaluationReport:
-    """Pool the trials' windows into one report (``model`` from :func:`describe_model`)."""
+                 failed: Sequence[dict[str, str]] = (),
+                 training: dict[str, Any] | None = None,
+                 seen_in_training: dict[str, str] | None = None) -> EvaluationReport:
+    """Pool the trials' windows into one report (``model`` from :func:`describe_model`).
+
+    ``training`` and ``seen_in_training``: see :class:`EvaluationReport`.
+    """
     classes = tuple(model["classes"])
     trials = {trial_name(r): (r.truth, r.predicted) for r in results}
     if len(trials) != len(results):  # two bags of one name: keep both rows apart
         trials = {f"{trial_name(r)} [{i}]": (r.truth, r.predicted) for i, r in enumerate(results)}
+    rules = sorted({r.window_rule for r in results})
     return EvaluationReport(model=model, results=list(results),
                             metrics=pooled_metrics(results, classes),
                             per_trial=per_trial_table(trials, classes, ambient=AMBIENT),
-                            failed=list(failed))
+                            failed=list(failed), window_rule="+".join(rules) or DEFAULT_WINDOW_RULE,
+                            training=training, seen_in_training=dict(seen_in_training or {}))
 
 
 # -- text tables --------------------------------------------------------------------------------
@@ -207,24 +236,35 @@ def _table(header: Sequence[str], rows: Sequence[Sequence[Any]], *, first_width:
 
 
 def metrics_tables(m: ClassificationMetrics, *, name: str) -> str:
-    """Tables I and II of the paper for one model (``name`` its row), per-class rows, and
-    both confusion matrices (counts)."""
+    """Tables I and II of the paper for one model (``name`` its row), per-class rows with
+    scikit-learn's accuracy / macro / weighted rows, and both confusion matrices (counts).
+
+    Averages run over the classes present in truth or prediction (sklearn's default); the
+    titles say which, so a figure is never read as covering classes it does not.
+    """
     s = summary_row(m)
+    over = m.averages_over()
+    per_class = [[c if m.present[i] else f"{c} (absent)", float(m.precision[i]),
+                  float(m.recall[i]), float(m.f1[i]), int(m.support[i])]
+                 for i, c in enumerate(m.classes)]
+    n = int(m.support.sum())
     parts = [
-        "Table I: multiclass classification (macro over "
-        f"{len(m.classes)} classes, {m.n} windows)",
+        f"Table I: multiclass classification (macro average over {over} present in truth "
+        f"or prediction, scikit-learn's default; {m.n} windows)",
         _table(["Modality", "F-1", "Precision", "Recall"],
                [[name, s["f1"], s["precision"], s["recall"]]]),
         "",
-        "Table II: binary classification (contact vs no contact)",
+        "Table II: binary classification (contact = leaf, twig or trunk, the positive class, "
+        f"vs no contact; {m.binary.support} contact windows)",
         _table(["Modality", "F-1", "Precision", "Recall"],
                [[name, m.binary.f1, m.binary.precision, m.binary.recall]]),
         "",
-        "Per class",
+        f"Per class (as scikit-learn's classification_report; averages over {over})",
         _table(["Class", "Precision", "Recall", "F-1", "Support"],
-               [[c, float(m.precision[i]), float(m.recall[i]), float(m.f1[i]),
-                 int(m.support[i])] for i, c in enumerate(m.classes)]
-               + [["macro", s["precision"], s["recall"], s["f1"], int(m.support.sum())]]),
+               [*per_class,
+                ["accuracy", "", "", m.accuracy, n],
+                ["macro avg", m.macro_precision, m.macro_recall, m.macro_f1, n],
+                ["weighted avg", m.weighted_precision, m.weighted_recall, m.weighted_f1, n]]),
         "",
         confusion_text(m.confusion, m.classes, title="Confusion matrix (rows truth, columns "
                                                      "prediction; windows)"),
@@ -246,23 +286,28 @@ def confusion_text(confusion: npt.NDArray[np.int64], classes: Sequence[str], *, 
 
 def per_trial_text(rows: Sequence[dict[str, Any]]) -> str:
     """The per-trial table (``ALL`` last)."""
-    return "Per trial\n" + _table(
-        ["Trial", "Windows", "Unlabeled", "Accuracy", "Macro F-1", "F-1 (present)",
+    return ("Per trial (macro and weighted F-1 over the classes in each trial's truth or "
+            "prediction; binary F-1: contact positive)\n" + _table(
+        ["Trial", "Windows", "Unlabeled", "Accuracy", "Macro F-1", "Weighted F-1",
          "Binary F-1", "Truth classes"],
         [[r["trial"], r["n"], r["n_unlabeled"], r["accuracy"], r["macro_f1"],
-          r["macro_f1_present"], r["binary_f1"], ",".join(r["truth_classes"])] for r in rows])
+          r["weighted_f1"], r["binary_f1"], ",".join(r["truth_classes"])] for r in rows]))
 
 
 def report_text(report: EvaluationReport) -> str:
     """Every table of a report, as printed by ``contact-viewer evaluate``."""
     name = report.model.get("modality", report.model.get("kind", "model"))
-    parts = [metrics_tables(report.metrics, name=name), "", per_trial_text(report.per_trial)]
+    parts = [f"Window rule: {report.window_rule} (which windows have a truth)", "",
+             metrics_tables(report.metrics, name=name), "", per_trial_text(report.per_trial)]
     errors = report.confident_errors()
     if errors:
         parts += ["", "Most confident errors", _table(
             ["Trial", "Time (s)", "Truth", "Prediction", "Confidence"],
             [[e["trial"], f"{e['t_start_s']:.2f}-{e['t_end_s']:.2f}", e["truth"],
               e["prediction"], e["confidence"]] for e in errors])]
+    for bag, side in sorted(report.seen_in_training.items()):
+        parts.append(f"seen in training: {bag} was a {side} bag of this model (its figures "
+                     "are no test)")
     for f in report.failed:
         parts.append(f"not evaluated: {f['bag']}: {f['error']}")
     return "\n".join(parts)
@@ -273,27 +318,42 @@ def summary_markdown(report: EvaluationReport) -> str:
     m = report.metrics
     s = summary_row(m)
     name = report.model.get("modality", "model")
+    over = m.averages_over()
+    n = int(m.support.sum())
     lines = [f"# Evaluation: {name}", "",
              f"Model `{report.model.get('directory')}` ({report.model.get('kind')}, "
              f"{report.model.get('window_s')} s windows every {report.model.get('stride_s')} s), "
-             f"{len(report.results)} trials, {m.n} labelled windows.", "",
-             "## Table I: multiclass", "", "| Modality | F-1 | Precision | Recall |",
-             "|---|---:|---:|---:|", f"| {name} | {s['f1']:.2f} | {s['precision']:.2f} | "
-                                      f"{s['recall']:.2f} |", "",
-             "## Table II: binary (contact vs no contact)", "",
-             "| Modality | F-1 | Precision | Recall |", "|---|---:|---:|---:|",
-             f"| {name} | {m.binary.f1:.2f} | {m.binary.precision:.2f} | "
-             f"{m.binary.recall:.2f} |", "", "## Per class", "",
-             "| Class | Precision | Recall | F-1 | Support |", "|---|---:|---:|---:|---:|"]
+             f"{len(report.results)} trials, {m.n} labelled windows (window rule "
+             f"`{report.window_rule}`).", ""]
+    for bag, side in sorted(report.seen_in_training.items()):
+        lines.append(f"**Seen in training:** `{bag}` was a {side} bag of this model: its "
+                     "figures are no test of the model.")
+    if report.seen_in_training:
+        lines.append("")
+    lines += [f"## Table I: multiclass (macro over {over}, scikit-learn's default)", "",
+              "| Modality | F-1 | Precision | Recall |",
+              "|---|---:|---:|---:|", f"| {name} | {s['f1']:.2f} | {s['precision']:.2f} | "
+                                       f"{s['recall']:.2f} |", "",
+              "## Table II: binary (contact, the positive class, vs no contact)", "",
+              "| Modality | F-1 | Precision | Recall |", "|---|---:|---:|---:|",
+              f"| {name} | {m.binary.f1:.2f} | {m.binary.precision:.2f} | "
+              f"{m.binary.recall:.2f} |", "", f"## Per class (averages over {over})", "",
+              "| Class | Precision | Recall | F-1 | Support |", "|---|---:|---:|---:|---:|"]
     for i, c in enumerate(m.classes):
-        lines.append(f"| {c} | {m.precision[i]:.2f} | {m.recall[i]:.2f} | {m.f1[i]:.2f} | "
+        label = c if m.present[i] else f"{c} (absent)"
+        lines.append(f"| {label} | {m.precision[i]:.2f} | {m.recall[i]:.2f} | {m.f1[i]:.2f} | "
                      f"{int(m.support[i])} |")
+    lines += [f"| accuracy | | | {m.accuracy:.2f} | {n} |",
+              f"| macro avg | {m.macro_precision:.2f} | {m.macro_recall:.2f} | "
+              f"{m.macro_f1:.2f} | {n} |",
+              f"| weighted avg | {m.weighted_precision:.2f} | {m.weighted_recall:.2f} | "
+              f"{m.weighted_f1:.2f} | {n} |"]
     lines += ["", "## Trials ranked by errors", "",
-              "| Trial | Errors | Windows | Error rate | F-1 (present) | Truth from |",
+              "| Trial | Errors | Windows | Error rate | Macro F-1 (its classes) | Truth from |",
               "|---|---:|---:|---:|---:|---|"]
     for r in report.trials_by_errors():
         lines.append(f"| {r['trial']} | {r['errors']} | {r['n']} | {r['error_rate']:.2f} | "
-                     f"{r['macro_f1_present']:.2f} | {r['truth_source']} |")
+                     f"{r['macro_f1']:.2f} | {r['truth_source']} |")
     errors = report.confident_errors()
     lines += ["", "## Most confident errors", ""]
     if errors:

@@ -1,9 +1,12 @@
 """Training either model kind on labelled windows of several bags.
 
-Validation is split by bag, never by window: 50 %-overlapping windows of one bag share half
-their audio, so a window-level split (the authors' scripts) leaks training audio into
-validation. Bags are grouped by their contact class and the split is drawn per group, so
-every class is validated when there are enough bags.
+Validation is split by specimen, never by window: 50 %-overlapping windows of one bag share
+half their audio, so a window-level split (the authors' scripts) leaks training audio into
+validation, and the ``_split_N`` chunks of one recording are one specimen, so a split by bag
+leaks too. Each bag's group is :attr:`BagExamples.group` (default: the specimen of its id,
+``labels.split.specimen_of``) and the split is ``labels.split.split_groups``, the rule of
+``contact-viewer dataset --split``: stratified by contact class, so every class is validated
+when there are enough specimens.
 
 Class balance: the loss is weighted by inverse class frequency of the training windows
 (ambient windows outnumber each contact class ~2:1 in the authors' data).
@@ -36,6 +39,40 @@ from contact_viewer.model.metrics import ClassificationMetrics, classification_m
 from contact_viewer.segments.classes import AMBIENT
 from contact_viewer.segments.windows import Window
 
+#: ``contact-viewer train``'s record of a run in the model directory: the window rule, the
+#: split grouping and every bag with its fingerprint, group and side (``train``/``val``).
+TRAINING_FILE = "training.json"
+
+
+def read_training_record(model_dir: Path | str) -> dict[str, Any] | None:
+    """The model directory's ``training.json``, or None when it has none.
+
+    Raises:
+        ModelError: the file exists but is not a JSON object (a check that silently did not
+            run would be worse than a clear failure).
+    """
+    path = Path(model_dir) / TRAINING_FILE
+    try:
+        record = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        return None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise ModelError(f"cannot be read: {err}", path=path) from err
+    if not isinstance(record, dict) or not isinstance(record.get("bags", []), list):
+        raise ModelError("is not a training record (a JSON object with a bags list)", path=path)
+    return record
+
+
+def trained_on(record: Mapping[str, Any], size: int, sha: str) -> dict[str, Any] | None:
+    """The entry of the bag with this fingerprint that a training run used (its ``split``
+    is ``train`` or ``val``), or None. Bags listed without a side gave no labelled window."""
+    for entry in record.get("bags", []):
+        fp = entry.get("fingerprint") if isinstance(entry, dict) else None
+        if (isinstance(fp, dict) and fp.get("size") == size and fp.get("blake2b_sampled") == sha
+                and entry.get("split") in ("train", "val")):
+            return dict(entry)
+    return None
+
 
 class BagExamples(NamedTuple):
     """The labelled windows of one bag (a plain tuple in this order works too).
@@ -45,12 +82,14 @@ class BagExamples(NamedTuple):
         audio: mono samples, shape (n,).
         sr: sample rate of ``audio`` and ``noise_ref``, Hz.
         windows: windows with ``truth``; those with None or a class the model lacks are
-            skipped. Train on the windows you will evaluate on (``plan_windows(...,
-            rule="majority")``): a model that only saw windows wholly inside one interval
-            (``rule="inside"``) calls every window straddling an onset contact. On the
-            synthetic probe -> robot test this was macro F1 0.76 against 0.96-0.98.
+            skipped. Train on ``majority`` windows (``plan_windows``' default): a model
+            that only saw windows wholly inside one class (``rule="inside"``) did far worse
+            on generated robot bags, macro F1 0.480 against 0.969
+            (``benchmarks/window_rule.py``, see ``segments.windows.DEFAULT_WINDOW_RULE``).
         frame_at: camera frame at a time in seconds, or None (no camera).
         noise_ref: noise-only recording of the bag's embodiment, shape (m,), or None.
+        group: what must stay on one side of the validation split with this bag (its
+            specimen); None = ``specimen_of(bag_id)``.
     """
 
     bag_id: str
@@ -59,6 +98,14 @@ class BagExamples(NamedTuple):
     windows: Sequence[Window]
     frame_at: FrameSource | None = None
     noise_ref: npt.NDArray[np.floating] | None = None
+    group: str | None = None
+
+    @property
+    def split_group(self) -> str:
+        """The bag's split group: :attr:`group`, else the specimen of its id."""
+        from contact_viewer.labels.split import specimen_of
+
+        return self.group if self.group is not None else specimen_of(self.bag_id)
 
 
 @dataclass
@@ -70,9 +117,10 @@ class TrainResult:
         config: the saved config.
         metrics: ``train`` and ``val`` :class:`ClassificationMetrics` (val absent without
             validation bags), of the kept (best) epoch.
-        train_bags, val_bags: the split.
+        train_bags, val_bags: the split (bag ids).
         best_epoch: epoch whose weights were kept (1-based).
         history: per epoch: train loss, val loss, val macro F1.
+        groups: bag id -> its split group (specimen).
     """
 
     out_dir: Path
@@ -82,44 +130,44 @@ class TrainResult:
     val_bags: list[str]
     best_epoch: int
     history: list[dict[str, float]] = field(default_factory=list)
+    groups: dict[str, str] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         return {"metrics": {k: m.to_dict() for k, m in self.metrics.items()},
                 "train_bags": self.train_bags, "val_bags": self.val_bags,
-                "best_epoch": self.best_epoch, "history": self.history}
+                "groups": self.groups, "best_epoch": self.best_epoch, "history": self.history}
 
 
 def split_bags(bags: Sequence[BagExamples], val_fraction: float, seed: int,
                ) -> tuple[list[str], list[str]]:
-    """Bag ids for training and validation, stratified by each bag's contact class.
+    """Bag ids for training and validation, whole groups (specimens) to one side.
 
-    A bag's group is its most frequent non-ambient truth (``ambient`` when it has none).
-    Each group gives ``round(val_fraction * size)`` bags to validation, at least one when
-    the group has two or more; at least one bag always stays in training.
+    The rule of ``contact-viewer dataset --split`` (``labels.split.split_groups``): each
+    group weighs its labelled windows and is stratified by its most frequent non-ambient
+    truth (``ambient`` when it has none); ``val_fraction`` is the wanted share of windows.
     """
+    from contact_viewer.labels.split import split_groups, stratum_of
+
     if not 0 <= val_fraction < 1:
         raise ModelError(f"val_fraction={val_fraction} must be in [0, 1)")
     ids = [b.bag_id for b in bags]
     if len(set(ids)) != len(ids):
         raise ModelError("bag ids must be unique (the validation split is by bag)")
-    groups: dict[str, list[str]] = {}
+    sizes: dict[str, int] = {}
+    counts: dict[str, dict[str, int]] = {}
     for b in bags:
-        labels = [w.truth for w in b.windows if w.truth not in (None, AMBIENT)]
-        key = max(set(labels), key=labels.count) if labels else AMBIENT
-        groups.setdefault(str(key), []).append(b.bag_id)
-    rng = np.random.default_rng(seed)
-    val: list[str] = []
-    for key in sorted(groups):
-        members = sorted(groups[key])
-        rng.shuffle(members)
-        k = round(val_fraction * len(members))
-        if val_fraction > 0 and len(members) >= 2:
-            k = max(k, 1)
-        val += members[:min(k, len(members) - 1)]
-    if len(val) >= len(ids):
-        val = val[:-1]
+        g = b.split_group
+        per_class = counts.setdefault(g, {})
+        sizes.setdefault(g, 0)
+        for w in b.windows:
+            if w.truth is not None:
+                sizes[g] += 1
+                per_class[w.truth] = per_class.get(w.truth, 0) + 1
+    strata = {g: stratum_of(c, AMBIENT) for g, c in counts.items()}
+    val_groups = split_groups(sizes, val_fraction, seed, strata=strata)
+    val = sorted(b.bag_id for b in bags if b.split_group in val_groups)
     train = [i for i in ids if i not in set(val)]
-    return train, sorted(val)
+    return train, val
 
 
 def _labelled(windows: Sequence[Window], classes: Sequence[str]) -> tuple[list[int], list[int]]:
@@ -156,7 +204,8 @@ def train_model(
         kind: ``features`` or ``fusion``.
         examples_by_bag: one :class:`BagExamples` (or equal tuple) per bag.
         out_dir: model directory to write (created; existing files replaced).
-        val_fraction: fraction of bags (per contact class) held out for validation.
+        val_fraction: share of labelled windows (per contact class) held out for validation,
+            whole specimens (:attr:`BagExamples.group`) to one side; 0 = none.
         seed: seed of the split, initialisation and batch order.
         epochs: maximum epochs.
         config: starting config (window length, feature / fusion settings, encoder paths);
@@ -251,7 +300,8 @@ def train_model(
     tensors |= extra
     cfg.save(out)
     save_file(tensors, str(out / WEIGHTS_FILE), metadata={"kind": kind})
-    result = TrainResult(out, cfg, metrics, train_ids, val_ids, best_epoch, history)
+    result = TrainResult(out, cfg, metrics, train_ids, val_ids, best_epoch, history,
+                         groups={b.bag_id: b.split_group for b in bags})
     (out / METRICS_FILE).write_text(json.dumps({**result.to_dict(), "seed": seed}, indent=2) + "\n")
     return result
 

@@ -6,24 +6,31 @@ past the end of the audio is skipped, never padded: padding would feed the model
 silence (which looks like ``ambient``) and give the window a label the audio does not support.
 The last ``< window_s`` seconds of a bag are therefore never classified.
 
-Two labelling rules:
+Every grid window is returned; the rule only decides which of them get a ``truth`` (the
+others are unlabeled: predicted, but neither trained on, exported nor scored). Coverage is
+counted **per class**: the seconds of the window covered by the union of all intervals of
+that class, so a window split over two adjacent fragments of one class (an interval split by
+an edit, two label-file entries) counts the fragments together.
 
 ``majority``
-    every grid window is returned; ``truth`` is the label of the interval covering at least
-    half of the window, else None (unlabeled: in a dead band, a gap, or split evenly between
-    intervals). Unlabeled windows are still predicted but excluded from metrics.
+    ``truth`` is the class covering at least half of the window, unless another class also
+    covers half (an even split: no majority). Dead bands and gaps count for no class.
 ``inside``
-    only windows lying entirely inside one labelled interval are returned (training-data
-    export: no window straddles a contact onset).
+    ``truth`` is the class covering the whole window (no onset, dead band or gap in it).
+
+``dataset``, ``train`` and ``evaluate`` all label windows with this one function (through
+``model.bagpass.bag_windows``) and take the rule from ``--window-rule``;
+:data:`DEFAULT_WINDOW_RULE` is the default of all three.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Literal
+from typing import Final, Literal
 
 import numpy as np
+import numpy.typing as npt
 
 from contact_viewer.errors import ParameterError
 from contact_viewer.segments.classes import CLASSES
@@ -34,21 +41,31 @@ _EPS_S = 1e-9
 
 WindowRule = Literal["majority", "inside"]
 
+#: The rules, in the order the command line lists them.
+WINDOW_RULES: Final[tuple[WindowRule, ...]] = ("majority", "inside")
+
+#: The default rule of ``dataset``, ``train`` and ``evaluate``. Measured with
+#: ``benchmarks/window_rule.py`` (``features`` model trained on 12 generated probe bags,
+#: evaluated on 6 generated robot bags, 3 seeds): macro F1 on the robot bags 0.969 trained
+#: with ``majority`` against 0.480 trained with ``inside`` (scored by ``majority``), 1.000
+#: against 0.564 scored by ``inside``. A model that never saw a window across an onset calls
+#: the robot's ambient windows contact.
+DEFAULT_WINDOW_RULE: Final[WindowRule] = "majority"
+
 
 @dataclass(frozen=True)
 class Window:
     """One analysis window.
 
     Attributes:
-        index: position on the stride grid (``start_s == index * stride_s``); stable across
-            rules, so an ``inside`` window and a ``majority`` window with the same index are
-            the same stretch of audio.
+        index: position on the stride grid (``start_s == index * stride_s``); the same for
+            every rule.
         start_s: start, seconds from the first audio sample.
         end_s: end (exclusive), seconds; ``end_s - start_s == window_s``.
         center_s: the window's timestamp, seconds.
         truth: ground-truth class, or None when unlabeled.
-        segment: index into the ``segments`` given to :func:`plan_windows` of the interval
-            that supplied ``truth``, or None.
+        segment: index into the ``segments`` given to :func:`plan_windows` of the interval of
+            class ``truth`` that overlaps the window most, or None when unlabeled.
     """
 
     index: int
@@ -67,29 +84,53 @@ class Window:
         return start, start + round((self.end_s - self.start_s) * sr)
 
 
+def _union(starts: npt.NDArray[np.float64], ends: npt.NDArray[np.float64]
+           ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """Sorted, merged intervals covering the same time as the given ones."""
+    order = np.argsort(starts, kind="stable")
+    out_s: list[float] = []
+    out_e: list[float] = []
+    for s, e in zip(starts[order].tolist(), ends[order].tolist(), strict=True):
+        if out_e and s <= out_e[-1]:
+            out_e[-1] = max(out_e[-1], e)
+        else:
+            out_s.append(s)
+            out_e.append(e)
+    return np.array(out_s), np.array(out_e)
+
+
+def _overlap(starts: npt.NDArray[np.float64], ends: npt.NDArray[np.float64],
+             seg_start: npt.NDArray[np.float64], seg_end: npt.NDArray[np.float64]
+             ) -> npt.NDArray[np.float64]:
+    """Seconds of overlap of every window with every interval, shape (n, K)."""
+    return np.clip(np.minimum(ends[:, None], seg_end[None, :])
+                   - np.maximum(starts[:, None], seg_start[None, :]), 0.0, None)
+
+
 def plan_windows(
     duration_s: float,
     segments: Sequence[Segment],
     *,
     window_s: float = 0.8,
     stride_s: float = 0.4,
-    rule: WindowRule = "majority",
+    rule: WindowRule = DEFAULT_WINDOW_RULE,
     classes: Sequence[str] | None = CLASSES,
 ) -> list[Window]:
     """Place fixed windows over ``duration_s`` seconds of audio and label them.
 
     Args:
         duration_s: audio length, seconds (>= 0).
-        segments: labelled intervals, seconds from the first audio sample; any order, should
-            not overlap (if they do, the one covering more of a window wins).
+        segments: labelled intervals, seconds from the first audio sample; any order.
+            Overlapping intervals of one class are counted once (their union).
         window_s: window length, seconds (> 0; the paper uses 0.8).
         stride_s: hop between window starts, seconds (> 0; 0.4 = 50 % overlap).
         rule: ``majority`` or ``inside`` (see the module docstring).
         classes: labels accepted as truth; an interval with any other label (e.g.
-            ``unknown``) labels nothing. None accepts every label.
+            ``unknown``) labels nothing and covers nothing. None accepts every label.
 
     Returns:
-        Windows sorted by start. Those running past ``duration_s`` are skipped.
+        Every grid window, sorted by start, with its truth or None. Those running past
+        ``duration_s`` are skipped.
 
     Raises:
         ParameterError: for a non-positive window or stride, a negative duration or an
@@ -101,8 +142,8 @@ def plan_windows(
         raise ParameterError(f"stride_s={stride_s!r} must be > 0 seconds")
     if not duration_s >= 0:
         raise ParameterError(f"duration_s={duration_s!r} must be >= 0 seconds")
-    if rule not in ("majority", "inside"):
-        raise ParameterError(f"rule={rule!r} is unknown; known: majority, inside")
+    if rule not in WINDOW_RULES:
+        raise ParameterError(f"rule={rule!r} is unknown; known: {', '.join(WINDOW_RULES)}")
 
     n = int(np.floor((duration_s - window_s + _EPS_S) / stride_s)) + 1
     if n <= 0:
@@ -113,41 +154,43 @@ def plan_windows(
     accepted = set(classes) if classes is not None else None
     usable = [(i, s) for i, s in enumerate(segments)
               if accepted is None or s.label in accepted]
+    labels = sorted({s.label for _, s in usable})
 
-    # Overlap of every window with every usable interval, shape (n, K): vectorised because a
-    # long bag has thousands of windows and this runs on every edit of the labels.
-    best_seg = np.full(n, -1, dtype=np.int64)
-    if usable:
-        seg_start = np.array([s.start_s for _, s in usable])
-        seg_end = np.array([s.end_s for _, s in usable])
-        overlap = np.clip(np.minimum(ends[:, None], seg_end[None, :])
-                          - np.maximum(starts[:, None], seg_start[None, :]), 0.0, None)
-        best = np.argmax(overlap, axis=1)
-        best_overlap = overlap[np.arange(n), best]
+    # Per class: seconds of each window covered by the class's intervals (their union), and
+    # the class's interval overlapping each window most. Vectorised over windows because a
+    # long bag has thousands of them and this runs on every edit of the labels.
+    cover = np.zeros((n, len(labels)), dtype=np.float64)
+    nearest = np.full((n, len(labels)), -1, dtype=np.int64)
+    for c, label in enumerate(labels):
+        members = [(i, s) for i, s in usable if s.label == label]
+        seg_start = np.array([s.start_s for _, s in members], dtype=np.float64)
+        seg_end = np.array([s.end_s for _, s in members], dtype=np.float64)
+        overlap = _overlap(starts, ends, seg_start, seg_end)
+        nearest[:, c] = np.array([i for i, _ in members])[np.argmax(overlap, axis=1)]
+        cover[:, c] = _overlap(starts, ends, *_union(seg_start, seg_end)).sum(axis=1)
+
+    winner = np.full(n, -1, dtype=np.int64)
+    if labels:
+        best = np.argmax(cover, axis=1)
+        best_cover = cover[np.arange(n), best]
         if rule == "majority":
-            half = overlap >= window_s / 2 - _EPS_S
-            ok = best_overlap >= window_s / 2 - _EPS_S
-            # Split exactly in half between two different labels: no majority, unlabeled.
-            labels = np.array([s.label for _, s in usable])
-            other = half & (labels[None, :] != labels[best][:, None])
-            ok &= ~other.any(axis=1)
+            # At least half, and no other class with half as well (an exact even split).
+            halves = (cover >= window_s / 2 - _EPS_S).sum(axis=1)
+            ok = (best_cover >= window_s / 2 - _EPS_S) & (halves == 1)
         else:
-            ok = (seg_start[best] <= starts + _EPS_S) & (seg_end[best] >= ends - _EPS_S)
-        best_seg = np.where(ok, best, -1)
+            ok = best_cover >= window_s - _EPS_S
+        winner = np.where(ok, best, -1)
 
     windows: list[Window] = []
     for k in range(n):
-        j = int(best_seg[k])
-        if rule == "inside" and j < 0:
-            continue
-        seg_index, seg = usable[j] if j >= 0 else (None, None)
+        c = int(winner[k])
         start = float(starts[k])
         windows.append(Window(
             index=k,
             start_s=start,
             end_s=start + window_s,
             center_s=start + window_s / 2,
-            truth=seg.label if seg is not None else None,
-            segment=seg_index,
+            truth=labels[c] if c >= 0 else None,
+            segment=int(nearest[k, c]) if c >= 0 else None,
         ))
     return windows

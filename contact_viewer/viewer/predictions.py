@@ -27,6 +27,7 @@ import rerun as rr
 
 from contact_viewer.segments.classes import CLASS_COLORS
 from contact_viewer.segments.segment import Segment
+from contact_viewer.segments.windows import DEFAULT_WINDOW_RULE, WindowRule
 from contact_viewer.viewer import log, paths
 
 if TYPE_CHECKING:
@@ -54,11 +55,13 @@ class ModelHook:
         model: the loaded model.
         cache: prediction cache (None: none).
         stride_s: hop between windows, seconds; None = the model's.
+        window_rule: which windows get a truth (``majority`` or ``inside``).
     """
 
     model: Model
     cache: ModelCache | None = None
     stride_s: float | None = None
+    window_rule: WindowRule = DEFAULT_WINDOW_RULE
 
 
 def prediction_segments(result: BagPredictions) -> list[Segment]:
@@ -146,7 +149,8 @@ def log_model_pass(rec: rr.RecordingStream, view: BagView, segments: Sequence[Se
     source: TruthSource = "label_file" if settings.segments is not None else "segmentation"
     result = predict_bag(view.data.path, hook.model,
                          settings=PassSettings(read=settings.read, analysis=settings.analysis,
-                                               stride_s=hook.stride_s),
+                                               stride_s=hook.stride_s,
+                                               window_rule=hook.window_rule),
                          cache=hook.cache, data=view.data, analysis=view.analysis,
                          truth=segments)
     result.truth_source = source

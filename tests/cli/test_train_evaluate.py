@@ -14,9 +14,10 @@ from typing import Any
 import numpy as np
 import pytest
 
+from contact_viewer.bag.fingerprint import fingerprint
 from contact_viewer.cli import main
 from contact_viewer.segments.classes import CLASSES
-from contact_viewer.synthetic import write_demo_bags
+from contact_viewer.synthetic import BagSpec, write_bag, write_demo_bags
 
 ROBOT_AUDIO = ["--audio-rate", "44100", "--audio-channels", "2", "--audio-format", "F32LE"]
 COLUMNS = ["bag", "t_start_s", "t_end_s", "truth", "prediction", "confidence",
@@ -70,7 +71,12 @@ def test_train_writes_the_model_and_validation_tables(trained: tuple[Path, str])
     assert len(training["bags"]) == 6 and {b["truth_source"] for b in training["bags"]} == {
         "segmentation"}
     assert len(training["val_bags"]) == 3 and not set(training["val_bags"]) & set(
-        training["train_bags"]), "validation is split by bag"
+        training["train_bags"]), "validation is split by specimen"
+    assert training["window_rule"] == "majority" and training["group"] == "specimen"
+    # Each bag's fingerprint, as evaluate compares it.
+    for entry in training["bags"]:
+        assert entry["fingerprint"] == fingerprint(Path(entry["bag"])).to_dict()
+        assert entry["split"] == ("val" if entry["bag_id"] in training["val_bags"] else "train")
     metrics = json.loads((out / "metrics.json").read_text())
     assert set(metrics["metrics"]) == {"train", "val"}
 
@@ -109,6 +115,10 @@ def test_evaluate_writes_predictions_and_report(trained: tuple[Path, str], bags:
     confusion = np.array(doc["metrics"]["confusion"])
     assert confusion.sum() == len(truth)
     assert doc["metrics"]["accuracy"] == pytest.approx(np.mean(np.array(truth) == np.array(pred)))
+    assert doc["window_rule"] == "majority"
+    assert doc["training"]["window_rule"] == "majority"
+    assert all(t["seen_in_training"] is None for t in doc["trials"])
+    assert "trained on this bag" not in stderr
     # Probe -> robot transfer works on these bags (the demo's figure is measured on bigger ones).
     assert doc["metrics"]["binary"]["f1"] > 0.8
     for name in ("report.md", "confusion.png", "confusion_binary.png"):
@@ -196,3 +206,157 @@ def test_train_option_errors(bags: dict[str, Path], tmp_path: Path) -> None:
                              "--out", tmp_path / "m"])
     assert status == 2 and "Traceback" not in stderr
     assert not (tmp_path / "m").exists()
+
+
+def test_report_equals_scikit_learn_on_predictions_csv(trained: tuple[Path, str],
+                                                      bags: dict[str, Path],
+                                                      tmp_path: Path) -> None:
+    """report.json's per-class, macro and weighted figures are sklearn's classification_report
+    of predictions.csv (its labelled rows), and the binary ones sklearn's with contact
+    positive; the printed tables show them."""
+    from sklearn.metrics import classification_report
+
+    model, _ = trained
+    report = tmp_path / "report"
+    status, stdout, stderr = run(["evaluate", bags["robot"], "--model", model, *ROBOT_AUDIO,
+                                  "--no-viewer", "--out", report])
+    assert status == 0, stderr
+    with (report / "predictions.csv").open() as f:
+        rows = [r for r in csv.DictReader(f) if r["truth"]]
+    truth = [r["truth"] for r in rows]
+    pred = [r["prediction"] for r in rows]
+    ref = classification_report(truth, pred, output_dict=True, zero_division=0)
+    doc = json.loads((report / "report.json").read_text())
+    m = doc["metrics"]
+    listed = [c for c in ref if c in CLASSES]
+    assert sorted(listed) == sorted(m["averages_over"])
+    assert sorted(doc["tables"]["multiclass"]["averaged_classes"]) == sorted(listed)
+    for c in listed:
+        for ours, theirs in (("precision", "precision"), ("recall", "recall"),
+                             ("f1", "f1-score"), ("support", "support")):
+            assert abs(m["per_class"][c][ours] - ref[c][theirs]) <= 1e-9, (c, ours)
+    for ours, theirs in (("macro_avg", "macro avg"), ("weighted_avg", "weighted avg")):
+        for key, their_key in (("precision", "precision"), ("recall", "recall"),
+                               ("f1", "f1-score"), ("support", "support")):
+            assert abs(m[ours][key] - ref[theirs][their_key]) <= 1e-9, (ours, key)
+    assert abs(m["accuracy"] - ref["accuracy"]) <= 1e-9
+    table = doc["tables"]["multiclass"]
+    assert abs(table["f1"] - ref["macro avg"]["f1-score"]) <= 1e-9
+    assert abs(table["weighted_f1"] - ref["weighted avg"]["f1-score"]) <= 1e-9
+    binary = [("contact" if v != "ambient" else "no_contact") for v in truth]
+    binary_pred = [("contact" if v != "ambient" else "no_contact") for v in pred]
+    bref = classification_report(binary, binary_pred, labels=["contact", "no_contact"],
+                                 output_dict=True, zero_division=0)["contact"]
+    for key, their_key in (("precision", "precision"), ("recall", "recall"),
+                           ("f1", "f1-score"), ("support", "support")):
+        assert abs(doc["tables"]["binary"][key] - bref[their_key]) <= 1e-9, key
+    # The printed tables say what the averages run over and hold sklearn's rows.
+    assert "scikit-learn's default" in stdout and "positive class" in stdout
+    weighted = next(line for line in stdout.splitlines() if line.startswith("weighted avg"))
+    assert weighted.split()[-2] == f"{ref['weighted avg']['f1-score']:.2f}"
+
+
+def test_inside_rule_scores_only_whole_windows(trained: tuple[Path, str], bags: dict[str, Path],
+                                               tmp_path: Path) -> None:
+    model, _ = trained
+    labelled = {}
+    for rule in ("majority", "inside"):
+        out = tmp_path / rule
+        status, _, stderr = run(["evaluate", bags["robot"], "--model", model, *ROBOT_AUDIO,
+                                 "--no-viewer", "--out", out, "--window-rule", rule])
+        assert status == 0, stderr
+        assert json.loads((out / "report.json").read_text())["window_rule"] == rule
+        with (out / "predictions.csv").open() as f:
+            rows = list(csv.DictReader(f))
+        labelled[rule] = {(r["bag"], r["t_start_s"]): r["truth"] for r in rows if r["truth"]}
+    # The same windows are predicted; inside labels a strict subset, with the same classes.
+    assert set(labelled["inside"]) < set(labelled["majority"])
+    assert all(labelled["majority"][k] == v for k, v in labelled["inside"].items())
+
+
+def test_evaluate_names_a_training_bag_and_strict_refuses(
+        trained: tuple[Path, str], bags: dict[str, Path], tmp_path: Path) -> None:
+    model, _ = trained
+    training = json.loads((model / "training.json").read_text())
+    seen = Path(training["bags"][0]["bag"])
+    side = training["bags"][0]["split"]
+    robot = sorted(bags["robot"].glob("*.bag"))[0]
+    out = tmp_path / "report"
+    # (The robot bag has no AudioInfo: ROBOT_AUDIO; the probe bag's AudioInfo wins for it.)
+    status, stdout, stderr = run(["evaluate", seen, robot, "--model", model, *ROBOT_AUDIO,
+                                  "--no-viewer", "--out", out])
+    assert status == 0, stderr
+    warnings = [line for line in stderr.splitlines() if "trained on this bag" in line]
+    assert len(warnings) == 1 and str(seen) in warnings[0] and side in warnings[0]
+    assert str(robot) not in warnings[0]
+    doc = json.loads((out / "report.json").read_text())
+    marks = {t["bag"]: t["seen_in_training"] for t in doc["trials"]}
+    assert marks == {str(seen): side, str(robot): None}
+    assert f"seen in training: {seen}" in stdout
+
+    # A copy of the bag under another name is the same recording: still caught.
+    copy = tmp_path / "renamed_copy.bag"
+    shutil.copy(seen, copy)
+    status, stdout, stderr = run(["evaluate", copy, robot, "--model", model, *ROBOT_AUDIO,
+                                  "--no-viewer", "--strict", "--out", tmp_path / "strict"])
+    assert status == 4 and "Traceback" not in stderr
+    errors = [line for line in stderr.splitlines() if line.startswith("contact-viewer: error:")]
+    assert len(errors) == 1 and str(copy) in errors[0] and "--strict" in errors[0]
+    assert stdout == "" and not (tmp_path / "strict").exists()
+    # Bags it never saw pass --strict.
+    status, _, stderr = run(["evaluate", robot, "--model", model, *ROBOT_AUDIO, "--no-viewer",
+                             "--strict"])
+    assert status == 0, stderr
+
+
+SPECIMENS = ("tree1_leaf_split_1.bag", "tree1_leaf_split_2.bag", "tree2_leaf.bag",
+             "tree3_twig_split_1.bag", "tree3_twig_split_2.bag", "tree4_twig.bag")
+
+
+@pytest.fixture(scope="module")
+def specimen_bags(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Robot-like bags (no AudioInfo, 4096-sample buffers received at their ends): two
+    specimens recorded as two _split_N chunks each, two recorded whole."""
+    root = tmp_path_factory.mktemp("specimens")
+    for i, name in enumerate(SPECIMENS):
+        label = "leaf" if "leaf" in name else "twig"
+        write_bag(root / name, BagSpec(label=label, duration_s=6.0, contacts=((1.5, 3.5),),
+                                       seed=40 + i, audio_info=False, samples_per_message=4096,
+                                       width=32, height=24, wrench=False))
+    return root
+
+
+def test_train_never_splits_a_specimen(specimen_bags: Path, tmp_path: Path) -> None:
+    from contact_viewer.model.bagpass import prepare_bag, training_examples
+    from contact_viewer.model.train import split_bags
+
+    # The command: the chunks of one specimen are on one side, recorded as one group.
+    out = tmp_path / "model"
+    status, stdout, stderr = run(["train", specimen_bags, "--kind", "features", "--out", out,
+                                  "--epochs", "2", "--val", "0.5"])
+    assert status == 0, stderr
+    training = json.loads((out / "training.json").read_text())
+    side = {e["bag_id"]: e["split"] for e in training["bags"]}
+    group = {e["bag_id"]: e["group"] for e in training["bags"]}
+    assert group["tree1_leaf_split_1.bag"] == group["tree1_leaf_split_2.bag"] == "tree1_leaf"
+    assert side["tree1_leaf_split_1.bag"] == side["tree1_leaf_split_2.bag"]
+    assert side["tree3_twig_split_1.bag"] == side["tree3_twig_split_2.bag"]
+    assert {side[n] for n in SPECIMENS} == {"train", "val"}
+    assert "specimens" in stdout
+
+    # The library's split over many seeds, on the same bags as the command read them.
+    examples = [training_examples(prepare_bag(specimen_bags / n, window_s=0.8, stride_s=0.4), n)
+                for n in SPECIMENS]
+    apart_by_bag = 0
+    for seed in range(20):
+        train, val = split_bags(examples, 0.5, seed)
+        for chunks in (SPECIMENS[:2], SPECIMENS[3:5]):
+            assert len({c in val for c in chunks}) == 1, (seed, train, val)
+        # Each class is validated (two specimens per class) and trained on.
+        for cls in ("leaf", "twig"):
+            assert any(cls in v for v in val) and any(cls in t for t in train)
+        # Grouped by bag instead, the chunks do land apart for some seeds: the test can fail.
+        by_bag = [e._replace(group=e.bag_id) for e in examples]
+        _, val_by_bag = split_bags(by_bag, 0.5, seed)
+        apart_by_bag += len({c in val_by_bag for c in SPECIMENS[:2]}) == 2
+    assert apart_by_bag > 0

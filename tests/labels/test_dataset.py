@@ -1,4 +1,4 @@
-"""Dataset export: windows inside intervals, nearest frames, 16 kHz WAVs, leak-free splits."""
+"""Dataset export: the window rule, nearest frames, 16 kHz WAVs, leak-free splits."""
 
 from __future__ import annotations
 
@@ -71,7 +71,7 @@ def bags(tmp_path_factory: pytest.TempPathFactory) -> dict[str, BagTruth]:
 def built(bags: dict[str, BagTruth], tmp_path_factory: pytest.TempPathFactory
           ) -> tuple[Path, list[dict[str, str]]]:
     out = tmp_path_factory.mktemp("dataset") / "ds"
-    settings = DatasetSettings(split=0.5, seed=0, group="bag")
+    settings = DatasetSettings(split=0.5, seed=0, group="bag", window_rule="inside")
     result = build_dataset([b.path for b in bags.values()], out, AnalysisSettings(),
                            settings=settings)
     assert result.errors == []
@@ -141,6 +141,59 @@ def test_windows_lie_inside_one_interval(bags: dict[str, BagTruth],
     assert {r["source"] for r in leaf} == {"auto", "manual"}  # the label file was used
     manual = [r for r in leaf if r["source"] == "manual" and r["category"] == "leaf"]
     assert manual and max(float(r["t_end_s"]) for r in manual) <= 3.05  # shortened contact
+
+
+def _cover(segments: tuple[Segment, ...], label: str, start: float, end: float) -> float:
+    """Seconds of [start, end) inside intervals labelled ``label`` (they do not overlap)."""
+    return sum(max(0.0, min(end, s.end_s) - max(start, s.start_s)) for s in segments
+               if s.label == label)
+
+
+@pytest.fixture(scope="module")
+def majority(bags: dict[str, BagTruth], tmp_path_factory: pytest.TempPathFactory
+             ) -> list[dict[str, str]]:
+    out = tmp_path_factory.mktemp("dataset_majority") / "ds"
+    result = build_dataset([b.path for b in bags.values()], out, AnalysisSettings())
+    assert result.errors == [] and DatasetSettings().window_rule == "majority"
+    return _rows(out)
+
+
+def test_majority_windows_hold_half_of_their_class(
+        bags: dict[str, BagTruth], built: tuple[Path, list[dict[str, str]]],
+        majority: list[dict[str, str]]) -> None:
+    _, inside = built
+    straddling = 0
+    for truth in bags.values():
+        segments = _segments_of(truth)
+        mine = [r for r in majority if r["bag"] == truth.path.name]
+        for r in mine:
+            start, end = float(r["t_start_s"]), float(r["t_end_s"])
+            here = _cover(segments, r["category"], start, end)
+            assert here >= 0.4 - 1e-6, r
+            others = {s.label for s in segments} - {r["category"]}
+            assert all(_cover(segments, c, start, end) < 0.4 - 1e-6 for c in others), r
+            seg = segments[int(r["segment"])]
+            straddling += not (seg.start_s - 1e-6 <= start and end <= seg.end_s + 1e-6)
+        # Every window the inside rule exports, the majority rule exports with the same class.
+        pairs = {(r["t_start_s"], r["category"]) for r in mine}
+        assert {(r["t_start_s"], r["category"]) for r in inside
+                if r["bag"] == truth.path.name} <= pairs
+    assert straddling > 0, "majority also exports windows across an onset"
+
+
+def test_dataset_train_and_evaluate_label_the_same_windows(
+        bags: dict[str, BagTruth], majority: list[dict[str, str]], tmp_path: Path) -> None:
+    """One rule: the windows ``dataset`` exports are those ``train`` learns from and
+    ``evaluate`` scores, with the same class."""
+    from contact_viewer.model.bagpass import prepare_bag
+
+    for truth in bags.values():
+        prepared = prepare_bag(truth.path, window_s=0.8, stride_s=0.4)
+        trained = {(f"{w.start_s + prepared.offset_s:.6f}", w.truth) for w in prepared.windows
+                   if w.truth is not None}
+        exported = {(r["t_start_s"], r["category"]) for r in majority
+                    if r["bag"] == truth.path.name}
+        assert exported == trained, truth.path.name
 
 
 def test_each_image_is_the_frame_nearest_the_window_centre(

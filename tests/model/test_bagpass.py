@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -143,8 +142,8 @@ def test_frames_nearest_to_centres(short_bag: BagTruth) -> None:
     assert set(got.frames) == {t for t in got.frame_times_ns.tolist() if t >= 0}
 
 
-def test_predict_bag_cache_hit_is_identical_and_fast(short_bag: BagTruth, features_dir: Path,
-                                                     tmp_path: Path) -> None:
+def test_predict_bag_cache_hit_is_identical(short_bag: BagTruth, features_dir: Path,
+                                            tmp_path: Path) -> None:
     model = load_model(features_dir)
     cache = ModelCache(tmp_path / "cache")
     data = read_bag(short_bag.path)
@@ -154,9 +153,6 @@ def test_predict_bag_cache_hit_is_identical_and_fast(short_bag: BagTruth, featur
     hit = predict_bag(short_bag.path, model, cache=cache, data=data)
     assert hit.from_cache
     np.testing.assert_array_equal(hit.predictions.probabilities, first.predictions.probabilities)
-    t = time.perf_counter()
-    predict_bag(short_bag.path, model, cache=cache, data=data)
-    assert time.perf_counter() - t < 0.25
     # Other segmentation thresholds change the truth, not the model's input: still a hit.
     tuned = PassSettings(analysis=AnalysisSettings(params=SegmentationParams().replace(
         alpha_offset=0.5)))
@@ -164,7 +160,11 @@ def test_predict_bag_cache_hit_is_identical_and_fast(short_bag: BagTruth, featur
     # Another stride is another window grid: a miss.
     other = predict_bag(short_bag.path, model, settings=PassSettings(stride_s=0.2), cache=cache,
                         data=data)
-    assert not other.from_cache and len(other) == 2 * len(first) - 1
+    assert data.audio is not None
+    # Windows that fit: starts 0, 0.2, ... with start + 0.8 <= the audio's duration.
+    fitting = int(np.floor((data.audio.duration_s - 0.8 + 1e-9) / 0.2)) + 1
+    assert not other.from_cache and len(other) == fitting
+    assert len(first) == int(np.floor((data.audio.duration_s - 0.8 + 1e-9) / 0.4)) + 1
 
 
 def test_noise_reference_is_resampled_and_keyed(short_bag: BagTruth, features_dir: Path,

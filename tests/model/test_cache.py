@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -24,8 +23,9 @@ def model_dir(tmp_path_factory: pytest.TempPathFactory,
     return out
 
 
-def test_hit_is_identical_and_fast(model_dir: Path, tmp_path: Path,
-                                   synth_audio: Callable[..., object]) -> None:
+def test_hit_is_identical(model_dir: Path, tmp_path: Path,
+                          synth_audio: Callable[..., object]) -> None:
+    # How fast a hit is: benchmarks/bench_model.py (features_model_cached_rerun_15s_ms).
     s = synth_audio("twig", "robot", 22050, 5, duration_s=15.0)
     wins = plan_windows(s.duration_s, s.segments)
     model = load_model(model_dir)
@@ -33,13 +33,10 @@ def test_hit_is_identical_and_fast(model_dir: Path, tmp_path: Path,
     key = {"bag": {"size": 123, "blake2b_sampled": "abc"}}
     first = predict_windows(model, s.audio, s.sr, wins, cache_key=key, cache=cache)
     assert not first.from_cache
-    t = time.perf_counter()
     again = predict_windows(model, s.audio, s.sr, wins, cache_key=key, cache=cache)
-    elapsed = time.perf_counter() - t
     assert again.from_cache
     np.testing.assert_array_equal(again.probabilities, first.probabilities)
     np.testing.assert_array_equal(again.predicted, first.predicted)
-    assert elapsed < 0.05, f"cached re-run took {elapsed * 1000:.1f} ms"
 
 
 def test_changes_miss(model_dir: Path, tmp_path: Path,

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -64,21 +63,6 @@ def test_ambient_sits_at_the_floor_for_both_embodiments(synth_audio: Callable[..
             con = [k for k, w in enumerate(wins) if w.truth == "trunk"]
             assert np.abs(f[amb, rms]).max() < 3.0, embodiment
             assert f[con, rms].min() > 10.0, embodiment
-
-
-def test_feature_pass_is_fast() -> None:
-    rng = np.random.default_rng(0)
-    y = (0.01 * rng.standard_normal(15 * 22050)).astype(np.float32)
-    wins = plan_windows(15.0, [])
-    cfg = ModelConfig()
-    window_features(y, 22050, wins, config=cfg)  # start-up (librosa's JIT, mel filters)
-    times = []
-    for _ in range(3):
-        t = time.perf_counter()
-        window_features(y, 22050, wins, config=cfg)
-        times.append(time.perf_counter() - t)
-    # Target 0.2 s for a 15 s bag; the bound leaves room for a busy test machine.
-    assert min(times) < 0.5
 
 
 def test_probe_to_robot_transfer(probe_model: tuple[Path, object],

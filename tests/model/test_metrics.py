@@ -45,6 +45,11 @@ def test_hand_computed_metrics() -> None:
     f1 = 2 * m.precision * m.recall / (m.precision + m.recall)
     np.testing.assert_allclose(m.f1, f1)
     assert m.macro_f1 == pytest.approx(f1.mean())
+    assert m.macro_precision == pytest.approx(np.mean([8 / 11, 5 / 6, 9 / 10, 19 / 23]))
+    assert m.macro_recall == pytest.approx((0.8 + 0.5 + 0.9 + 0.95) / 4)
+    # Weighted by true support 10, 10, 10, 20 of 50.
+    assert m.weighted_f1 == pytest.approx(float(np.dot(f1, [10, 10, 10, 20]) / 50))
+    assert m.weighted_recall == pytest.approx(41 / 50)  # = accuracy, as always
     assert m.accuracy == pytest.approx(41 / 50)
     # Binary: contact = leaf + twig + trunk. TP = 26 (contact rows/cols minus their 4 ambient
     # predictions), FN = 4, FP = 1, TN = 19.
@@ -65,10 +70,58 @@ def test_empty_classes_are_zero_with_flags_not_nan() -> None:
     assert m.f1[2] == 0 and m.recall_undefined[2] and m.precision_undefined[2]      # trunk
     f_twig = 2 * 0.75 * 0.75 / 1.5
     f_amb = 2 * 1.0 * 0.75 / 1.75
-    assert m.macro_f1 == pytest.approx((f_twig + f_amb) / 4)
-    # Over the classes present (leaf was predicted, so it counts).
-    assert m.macro_f1_present == pytest.approx((0 + f_twig + f_amb) / 3)
+    # Averages over the classes present in truth or prediction (leaf was predicted, so it
+    # counts; trunk neither occurs nor is predicted, so it does not), as scikit-learn does.
+    assert m.present.tolist() == [True, True, False, True]
+    assert m.macro_f1 == pytest.approx((0 + f_twig + f_amb) / 3)
+    assert m.weighted_f1 == pytest.approx((4 * f_twig + 4 * f_amb) / 8)
+    assert m.averages_over() == "3 of 4 classes (trunk absent)"
     json.dumps(m.to_dict())  # plain JSON, no NaN
+
+
+def test_a_perfect_trial_scores_one() -> None:
+    # One contact class and ambient, all right: 1.0 everywhere, not 0.5 (two of four).
+    m = classification_metrics(["leaf"] * 3 + ["ambient"] * 5, ["leaf"] * 3 + ["ambient"] * 5,
+                               CLASSES)
+    assert m.macro_f1 == 1 and m.weighted_f1 == 1 and m.binary.f1 == 1
+    assert m.present_classes == ("leaf", "ambient")
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_equal_to_scikit_learn_classification_report(seed: int) -> None:
+    from sklearn.metrics import classification_report
+
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(5, 80))
+    # Some seeds leave classes out of the truth, the prediction or both.
+    pool_t = list(rng.choice(CLASSES, size=int(rng.integers(1, 5)), replace=False))
+    pool_p = list(rng.choice(CLASSES, size=int(rng.integers(1, 5)), replace=False))
+    truth = [str(rng.choice(pool_t)) for _ in range(n)]
+    pred = [t if rng.random() < 0.6 else str(rng.choice(pool_p)) for t in truth]
+    m = classification_metrics(truth, pred, CLASSES)
+    ref = classification_report(truth, pred, output_dict=True, zero_division=0)
+    doc = m.to_dict()
+    listed = [c for c in ref if c not in ("accuracy", "macro avg", "weighted avg", "micro avg")]
+    assert sorted(listed) == sorted(doc["averages_over"])
+    for c in listed:
+        for key, theirs in (("precision", "precision"), ("recall", "recall"), ("f1", "f1-score"),
+                            ("support", "support")):
+            assert abs(doc["per_class"][c][key] - ref[c][theirs]) <= 1e-9, (c, key)
+    for ours, theirs in (("macro_avg", "macro avg"), ("weighted_avg", "weighted avg")):
+        for key, their_key in (("precision", "precision"), ("recall", "recall"),
+                               ("f1", "f1-score"), ("support", "support")):
+            assert abs(doc[ours][key] - ref[theirs][their_key]) <= 1e-9, (ours, key)
+    if "accuracy" in ref:
+        assert abs(doc["accuracy"] - ref["accuracy"]) <= 1e-9
+    # Binary, contact positive.
+    bt = ["contact" if t != "ambient" else "no_contact" for t in truth]
+    bp = ["contact" if p != "ambient" else "no_contact" for p in pred]
+    bref = classification_report(bt, bp, labels=["contact", "no_contact"], output_dict=True,
+                                 zero_division=0)["contact"]
+    assert abs(m.binary.precision - bref["precision"]) <= 1e-9
+    assert abs(m.binary.recall - bref["recall"]) <= 1e-9
+    assert abs(m.binary.f1 - bref["f1-score"]) <= 1e-9
+    assert m.binary.support == bref["support"]
 
 
 def test_no_windows_at_all() -> None:
@@ -96,6 +149,7 @@ def test_per_trial_table_pools_into_all() -> None:
     }, CLASSES)
     assert [r["trial"] for r in rows] == ["bag_a", "bag_b", "ALL"]
     assert rows[0]["accuracy"] == 1 and rows[0]["truth_classes"] == ["leaf", "ambient"]
+    assert rows[0]["macro_f1"] == 1 and rows[0]["weighted_f1"] == 1
     assert rows[1]["n"] == 2 and rows[1]["n_unlabeled"] == 1
     assert rows[2]["n"] == 4 and rows[2]["accuracy"] == pytest.approx(0.75)
     assert rows[2]["binary_f1"] == pytest.approx(1.0)

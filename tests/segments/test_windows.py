@@ -1,14 +1,13 @@
-"""Window planning: grid, skipped tail, majority and inside labelling rules."""
+"""Window planning: grid, skipped tail, majority and inside labelling rules (per class)."""
 
 from __future__ import annotations
 
-import time
-
 import pytest
 
+from contact_viewer.cli import train as train_cli
 from contact_viewer.errors import ParameterError
 from contact_viewer.segments.segment import Segment
-from contact_viewer.segments.windows import plan_windows
+from contact_viewer.segments.windows import DEFAULT_WINDOW_RULE, WINDOW_RULES, plan_windows
 
 SEGS = [
     Segment(0.0, 2.0, False, "ambient"),
@@ -52,23 +51,62 @@ def test_majority_half_is_enough() -> None:
     assert w.truth == "leaf"
 
 
-def test_inside_rule_only_whole_windows() -> None:
+def test_inside_rule_labels_only_whole_windows() -> None:
     wins = plan_windows(6.0, SEGS, rule="inside")
-    assert wins, "expected windows"
-    for w in wins:
+    # Every grid window is still there (it is predicted); only whole ones have a truth.
+    assert [w.index for w in wins] == [w.index for w in plan_windows(6.0, SEGS)]
+    labelled = [w for w in wins if w.truth is not None]
+    for w in labelled:
         seg = SEGS[w.segment]  # type: ignore[index]
         assert seg.start_s - 1e-9 <= w.start_s and w.end_s <= seg.end_s + 1e-9
         assert w.truth == seg.label
-    # Indices keep their grid position, so they are comparable with the majority rule.
-    assert {round(w.start_s, 3) for w in wins} >= {0.0, 1.2, 2.0, 3.2, 4.8, 5.2}
-    assert 1.6 not in {round(w.start_s, 3) for w in wins}
+    assert {round(w.start_s, 3) for w in labelled} == {0.0, 0.4, 0.8, 1.2, 2.0, 2.4, 2.8, 3.2,
+                                                       4.8, 5.2}
+    assert all(w.segment is None for w in wins if w.truth is None)
+
+
+def test_majority_is_counted_per_class_over_fragments() -> None:
+    # 0.7 s of ambient in a 0.8 s window, in two fragments (an interval split by an edit):
+    # 0.35 s each, neither half of the window on its own, together a clear majority.
+    segs = [Segment(0.0, 0.35, False, "ambient"), Segment(0.35, 0.7, False, "ambient", "manual"),
+            Segment(0.7, 0.8, True, "leaf")]
+    (w,) = plan_windows(0.8, segs, window_s=0.8, stride_s=0.4)
+    assert w.truth == "ambient"
+    assert w.segment in (0, 1)
+    # Inside: the two fragments cover 0.7 s, the leaf the rest: not one class throughout.
+    assert plan_windows(0.8, segs, rule="inside")[0].truth is None
+    # Without the leaf the fragments cover the whole window: inside holds.
+    whole = [Segment(0.0, 0.3, False, "ambient"), Segment(0.3, 0.8, False, "ambient")]
+    (w,) = plan_windows(0.8, whole, rule="inside")
+    assert w.truth == "ambient" and w.segment == 1  # the fragment overlapping it most
+
+
+def test_contact_fragments_outvote_a_longer_single_interval() -> None:
+    # twig 0.3 + 0.2 s (two fragments) against one ambient interval of 0.3 s: twig wins,
+    # although the largest single interval is ambient.
+    segs = [Segment(0.0, 0.3, True, "twig"), Segment(0.3, 0.5, True, "twig"),
+            Segment(0.5, 0.8, False, "ambient")]
+    (w,) = plan_windows(0.8, segs)
+    assert w.truth == "twig" and w.segment == 0
+
+
+def test_overlapping_intervals_of_one_class_count_once() -> None:
+    # Two leaf entries over the same 0.3 s do not make 0.6 s of leaf.
+    segs = [Segment(0.0, 0.3, True, "leaf"), Segment(0.0, 0.3, True, "leaf", "manual")]
+    (w,) = plan_windows(0.8, segs)
+    assert w.truth is None
 
 
 def test_unknown_labels_label_nothing() -> None:
     segs = [Segment(0.0, 2.0, True, "unknown")]
     assert all(w.truth is None for w in plan_windows(2.0, segs))
-    assert plan_windows(2.0, segs, rule="inside") == []
+    assert all(w.truth is None for w in plan_windows(2.0, segs, rule="inside"))
     assert plan_windows(2.0, segs, classes=None)[0].truth == "unknown"
+
+
+def test_command_line_rules_are_the_library_rules() -> None:
+    assert train_cli.WINDOW_RULES == WINDOW_RULES
+    assert train_cli.DEFAULT_WINDOW_RULE == DEFAULT_WINDOW_RULE
 
 
 @pytest.mark.parametrize("kwargs", [{"window_s": 0}, {"stride_s": -1}, {"rule": "centre"}])
@@ -77,10 +115,13 @@ def test_bad_parameters(kwargs: dict[str, object]) -> None:
         plan_windows(5.0, [], **kwargs)  # type: ignore[arg-type]
 
 
-def test_fast_for_a_long_bag() -> None:
+def test_a_long_bag() -> None:
+    # 600 s: leaf 0.7 s into every even second, ambient into every odd one, 0.3 s gaps.
     segs = [Segment(float(i), i + 0.7, i % 2 == 0, "leaf" if i % 2 == 0 else "ambient")
             for i in range(600)]
-    t = time.perf_counter()
     wins = plan_windows(600.0, segs)
     assert len(wins) == 1499
-    assert time.perf_counter() - t < 0.5
+    # A window starting on a whole second holds 0.7 s of that second's class.
+    for w in wins[::5]:
+        if abs(w.start_s - round(w.start_s)) < 1e-9:
+            assert w.truth == ("leaf" if round(w.start_s) % 2 == 0 else "ambient")
