@@ -32,6 +32,7 @@ from rosbags.rosbag1 import Writer
 from rosbags.typesys.msg import normalize_msgtype
 
 from contact_viewer.errors import BagError
+from contact_viewer.units import NS_PER_S
 
 __all__ = ["RecoveryReport", "recover_ros1"]
 
@@ -253,7 +254,7 @@ def _parse_chunk(data: bytes) -> tuple[list[tuple[int, _ConnInfo]], list[_Messag
                 dend = dstart + dlen
                 if dend > end:
                     raise _CorruptError("a record inside a chunk is cut off")
-                msgs.append((conn_id, sec * 1_000_000_000 + nsec, view[dstart:dend]))
+                msgs.append((conn_id, sec * NS_PER_S + nsec, view[dstart:dend]))
                 pos = dend
                 continue
         fields = _parse_fields(data, hstart, hend)
@@ -268,7 +269,7 @@ def _parse_chunk(data: bytes) -> tuple[list[tuple[int, _ConnInfo]], list[_Messag
             if time is None or len(time) != 8:
                 raise _CorruptError("a message has no valid time")
             sec, nsec = _TIME.unpack(time)
-            msgs.append((_u32(fields, b"conn"), sec * 1_000_000_000 + nsec, view[dstart:dend]))
+            msgs.append((_u32(fields, b"conn"), sec * NS_PER_S + nsec, view[dstart:dend]))
         elif op == _OP_CONNECTION:
             conns.append(_parse_connection(fields, data, dstart, dend))
         else:
@@ -355,7 +356,7 @@ class _FastWriter(Writer):
                 start = timestamp
             if timestamp > end:
                 end = timestamp
-            sec, nsec = divmod(timestamp, 1_000_000_000)
+            sec, nsec = divmod(timestamp, NS_PER_S)
             buf.write(pack(_MSG_HEADER_LEN, _OP_CONN, out_id, _TIME_FIELD, sec, nsec, len(data)))
             buf.write(data)
             if buf.tell() > threshold:

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from contact_viewer.cli import common
+from contact_viewer.units import NS_PER_S
 
 NAMES = ("labels",)
 
@@ -117,7 +118,7 @@ def bag_span_s(bag: Path) -> float | None:
     try:
         with open_bag(bag) as opened:
             reader: Any = opened.reader
-            return (int(reader.end_time) - int(reader.start_time)) / 1e9
+            return (int(reader.end_time) - int(reader.start_time)) / NS_PER_S
     except BagError:
         return None
 

@@ -65,6 +65,7 @@ from contact_viewer.segments.windows import DEFAULT_WINDOW_RULE, WINDOW_RULES, W
 from contact_viewer.signals.resample import resample
 from contact_viewer.streams.frames import frame_jpeg
 from contact_viewer.streams.types import ImageFrame
+from contact_viewer.units import NS_PER_S
 
 #: File name of the manifest inside the output folder.
 MANIFEST = "dataset.csv"
@@ -286,12 +287,12 @@ def export_bag(
 
     # Nearest frame of every window from the frame times alone.
     t0_ns = data.audio.t0_ns
-    centres_ns = np.array([t0_ns + round(w.center_s * 1e9) for w in windows], np.int64)
+    centres_ns = np.array([t0_ns + round(w.center_s * NS_PER_S) for w in windows], np.int64)
     frame_of: list[int | None] = [None] * len(windows)
     if data.image_times_ns.size and windows:
         idx = nearest_indices(data.image_times_ns, centres_ns)
         picked = data.image_times_ns[idx]
-        gap_ns = settings.max_image_gap_s * 1e9
+        gap_ns = settings.max_image_gap_s * NS_PER_S
         far = 0
         for k, (t, c) in enumerate(zip(picked.tolist(), centres_ns.tolist(), strict=True)):
             if abs(t - c) <= gap_ns:

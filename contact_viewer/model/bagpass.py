@@ -59,6 +59,7 @@ from contact_viewer.segments.windows import (
 )
 from contact_viewer.streams.frames import frame_rgb
 from contact_viewer.streams.types import BagData, ImageFrame
+from contact_viewer.units import NS_PER_S
 
 if TYPE_CHECKING:
     from contact_viewer.bag.fingerprint import Fingerprint
@@ -71,7 +72,6 @@ if TYPE_CHECKING:
     from contact_viewer.model.predict import Predictions
     from contact_viewer.model.train import BagExamples
 
-NS = 1_000_000_000
 #: A window with no camera frame closer than this to its centre has no image, seconds.
 DEFAULT_MAX_FRAME_GAP_S = 0.5
 
@@ -200,7 +200,7 @@ def frames_for(bag: Path, times_ns: npt.ArrayLike, *, read: ReadOptions | None =
     big = np.iinfo(np.int64).max
     best_dt = np.full(n, big, dtype=np.int64)
     best_t = np.full(n, -1, dtype=np.int64)
-    gap_ns = big if max_gap_s is None else round(max_gap_s * NS)
+    gap_ns = big if max_gap_s is None else round(max_gap_s * NS_PER_S)
     kept: dict[int, ImageFrame] = {}
     users: dict[int, int] = {}  # frame time -> how many requests it is the nearest of
     chosen: list[str | None] = [topic]
@@ -251,7 +251,7 @@ class WindowFrames:
         self.bag = bag
         self.read = read
         self.t0_ns = t0_ns
-        self.centres_ns = np.array([t0_ns + round(c * NS) for c in centres_s], dtype=np.int64)
+        self.centres_ns = np.array([t0_ns + round(c * NS_PER_S) for c in centres_s], dtype=np.int64)
         self.max_gap_s = max_gap_s
         self.frames: NearestFrames | None = None
         self._index = {int(t): i for i, t in enumerate(self.centres_ns)}
@@ -266,7 +266,7 @@ class WindowFrames:
         if self.frames is None:
             self.frames = frames_for(self.bag, self.centres_ns, read=self.read,
                                      max_gap_s=self.max_gap_s)
-        t_ns = self.t0_ns + round(t_s * NS)
+        t_ns = self.t0_ns + round(t_s * NS_PER_S)
         i = self._index.get(t_ns)
         if i is None:  # not a window centre: the nearest requested one
             if not len(self.centres_ns):
@@ -486,7 +486,7 @@ class BagPredictions:
     @property
     def offset_s(self) -> float:
         """Seconds from the bag's first message to the first audio sample."""
-        return (self.t0_ns - self.start_ns) / NS
+        return (self.t0_ns - self.start_ns) / NS_PER_S
 
     @property
     def from_cache(self) -> bool:
@@ -499,7 +499,7 @@ class BagPredictions:
 
     def centres_ns(self) -> npt.NDArray[np.int64]:
         """Window centres on the bag's clock, int64 ns."""
-        return np.array([self.t0_ns + round(w.center_s * NS) for w in self.windows],
+        return np.array([self.t0_ns + round(w.center_s * NS_PER_S) for w in self.windows],
                         dtype=np.int64)
 
     def errors(self) -> npt.NDArray[np.bool_]:

@@ -29,6 +29,7 @@ import numpy.typing as npt
 
 from contact_viewer.errors import StreamError
 from contact_viewer.streams.types import AudioStream
+from contact_viewer.units import NS_PER_S
 
 #: Sample codings we decode: numpy dtype and full-scale divisor (None: already float).
 SAMPLE_FORMATS: dict[str, tuple[str, float | None]] = {
@@ -140,7 +141,7 @@ def decode_pcm(raw: bytes | npt.NDArray[np.uint8], fmt: AudioFormat) -> npt.NDAr
 
 def samples_ns(n: int, sample_rate: int) -> int:
     """Duration of ``n`` samples at ``sample_rate`` Hz, in ns rounded half up."""
-    return (2 * n * 1_000_000_000 + sample_rate) // (2 * sample_rate)
+    return (2 * n * NS_PER_S + sample_rate) // (2 * sample_rate)
 
 
 def first_sample_ns(t_first_ns: int, n_first: int, sample_rate: int, stamp: AudioStamp) -> int:
@@ -283,7 +284,7 @@ class AudioAssembler:
         if self.n_messages < 2:
             return
         per_msg_s = stream.duration_s / self.n_messages
-        span_s = (self.last_ns - self.first_ns) / 1e9 + per_msg_s
+        span_s = (self.last_ns - self.first_ns) / NS_PER_S + per_msg_s
         if span_s <= 0 or abs(stream.duration_s - span_s) <= 0.05 * span_s:
             return
         hints = suggest_formats(self._n_bytes, span_s, self.format)

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import struct
 
+from contact_viewer.units import NS_PER_S
+
 _U32 = struct.Struct("<I")
 _STAMP1 = struct.Struct("<II")  # ROS 1 time: secs, nsecs (after the uint32 seq)
 _STAMP2 = struct.Struct("<iI")  # ROS 2 builtin_interfaces/Time: sec, nanosec
@@ -26,10 +28,10 @@ def _header_end(raw: bytes | memoryview, is2: bool) -> tuple[int, int] | None:
                 return None
             sec, nsec = _STAMP2.unpack_from(raw, 4)
             (length,) = _U32.unpack_from(raw, 12)
-            return sec * 1_000_000_000 + nsec, 16 + length
+            return sec * NS_PER_S + nsec, 16 + length
         sec, nsec = _STAMP1.unpack_from(raw, 4)
         (length,) = _U32.unpack_from(raw, 12)
-        return sec * 1_000_000_000 + nsec, 16 + length
+        return sec * NS_PER_S + nsec, 16 + length
     except struct.error:
         return None
 

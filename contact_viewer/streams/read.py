@@ -39,6 +39,7 @@ from contact_viewer.streams.audio import (
 from contact_viewer.streams.images import decode_compressed_image, decode_raw_image
 from contact_viewer.streams.raw import header_stamp_ns, wrench_values
 from contact_viewer.streams.types import BagData, ImageFrame, TopicStats, WrenchStream
+from contact_viewer.units import NS_PER_S
 
 FrameSink = Callable[[ImageFrame], None]
 #: Called with (index of the block's first sample, samples (k, channels), sample rate Hz, t0 ns).
@@ -53,7 +54,7 @@ FOREIGN_CLOCK_S = 5.0
 
 
 def _foreign_clock_note(what: str, offset_ns: int, anchor: str) -> str:
-    return (f"{what}: header stamps are {offset_ns / 1e9:+.3f} s from the receive times, not "
+    return (f"{what}: header stamps are {offset_ns / NS_PER_S:+.3f} s from the receive times, not "
             f"on the bag's clock (more than {FOREIGN_CLOCK_S:g} s off; a monotonic clock?); "
             f"{anchor}")
 
@@ -62,7 +63,7 @@ def _stamp_ns(msg: Any) -> int | None:
     header = getattr(msg, "header", None)
     if header is None:
         return None
-    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+    return int(header.stamp.sec) * NS_PER_S + int(header.stamp.nanosec)
 
 
 def _fallback_format(options: ReadOptions) -> AudioFormat:
@@ -79,7 +80,7 @@ def _drift_warning(kind: str, receive: list[int], header: list[int], period_s: f
     """Warn when receive time minus header stamp varies by more than one frame period."""
     if len(receive) < 2 or period_s <= 0:
         return None
-    offsets = (np.asarray(receive, np.int64) - np.asarray(header, np.int64)) / 1e9
+    offsets = (np.asarray(receive, np.int64) - np.asarray(header, np.int64)) / NS_PER_S
     spread = float(offsets.max() - offsets.min())
     median = float(np.median(offsets))
     if spread > period_s or abs(median) > period_s:
@@ -168,7 +169,7 @@ def read_bag(
                 return None
             if topic not in anchors:
                 offset = t_ns - stamp
-                anchors[topic] = offset if abs(offset) > FOREIGN_CLOCK_S * 1e9 else 0
+                anchors[topic] = offset if abs(offset) > FOREIGN_CLOCK_S * NS_PER_S else 0
                 if anchors[topic] and use_header:
                     warnings.append(_foreign_clock_note(
                         what, offset, "placed on the bag clock at the first message's receive "
@@ -278,7 +279,7 @@ def read_bag(
         primary = np.asarray(image_times.get(roles.image, []) if roles.image else [], np.int64)
         order = np.argsort(primary, kind="stable")
         primary = primary[order]
-        period_s = float(np.median(np.diff(primary)) / 1e9) if primary.size > 1 else 0.0
+        period_s = float(np.median(np.diff(primary)) / NS_PER_S) if primary.size > 1 else 0.0
         for kind, recv, hdr, period in (
             (f"camera {roles.image}", image_recv, image_hdr, period_s),
             (f"force {roles.wrench}", wrench_recv, wrench_hdr, period_s),
@@ -298,8 +299,8 @@ def read_bag(
         topics = []
         for conn in connections:
             count = counts.get(conn.topic, conn.msgcount)
-            span = (last_seen[conn.topic] - first_seen[conn.topic]) / 1e9 if (
-                conn.topic in first_seen) else (end_ns - start_ns) / 1e9
+            span = (last_seen[conn.topic] - first_seen[conn.topic]) / NS_PER_S if (
+                conn.topic in first_seen) else (end_ns - start_ns) / NS_PER_S
             rate = (count - 1) / span if count > 1 and span > 0 else 0.0
             topics.append(TopicStats(conn.topic, conn.msgtype, count, rate))
 
@@ -332,7 +333,7 @@ def _audio_time_base(audio: AudioAssembler, options: ReadOptions, topic: str, st
         warnings.append(f"{topic}: AudioData has no header stamp; the audio keeps its "
                         "receive time under --clock header")
         use_header = False
-    elif use_header and stamp is not None and abs(t_ns - stamp) > FOREIGN_CLOCK_S * 1e9:
+    elif use_header and stamp is not None and abs(t_ns - stamp) > FOREIGN_CLOCK_S * NS_PER_S:
         warnings.append(_foreign_clock_note(
             f"audio {topic}", t_ns - stamp, "audio time taken from the receive times "
             "(sample 0 one buffer before the first message)"))

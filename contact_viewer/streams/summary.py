@@ -7,12 +7,13 @@ from typing import Any
 import numpy as np
 
 from contact_viewer.streams.types import BagData
+from contact_viewer.units import NS_PER_S
 
 
 def _rate(times_ns: np.ndarray) -> float:
     if times_ns.size < 2:
         return 0.0
-    span = (int(times_ns[-1]) - int(times_ns[0])) / 1e9
+    span = (int(times_ns[-1]) - int(times_ns[0])) / NS_PER_S
     return (times_ns.size - 1) / span if span > 0 else 0.0
 
 

@@ -13,6 +13,7 @@ import numpy as np
 import numpy.typing as npt
 
 from contact_viewer.bag.roles import StreamRoles
+from contact_viewer.units import NS_PER_S
 
 
 @dataclass
@@ -62,7 +63,7 @@ class AudioStream:
 
     def times_ns(self) -> npt.NDArray[np.int64]:
         """Bag time of every sample: t0 + i / sample_rate (from the sample count)."""
-        offsets = np.arange(self.n_samples, dtype=np.int64) * 1_000_000_000 // self.sample_rate
+        offsets = np.arange(self.n_samples, dtype=np.int64) * NS_PER_S // self.sample_rate
         return self.t0_ns + offsets
 
 
@@ -156,11 +157,11 @@ class BagData:
 
     @property
     def duration_s(self) -> float:
-        return (self.end_ns - self.start_ns) / 1e9
+        return (self.end_ns - self.start_ns) / NS_PER_S
 
     def to_seconds(self, t_ns: npt.ArrayLike) -> npt.NDArray[np.float64]:
         """Bag times (ns) to seconds from the bag's first message."""
-        return (np.asarray(t_ns, dtype=np.int64) - self.start_ns) / 1e9
+        return (np.asarray(t_ns, dtype=np.int64) - self.start_ns) / NS_PER_S
 
     @property
     def audio_offset_s(self) -> float:
@@ -169,4 +170,4 @@ class BagData:
         Negative when the audio is the bag's first topic: its first message arrives when
         its buffer is full, one buffer after the buffer's first sample.
         """
-        return (self.audio.t0_ns - self.start_ns) / 1e9 if self.audio else 0.0
+        return (self.audio.t0_ns - self.start_ns) / NS_PER_S if self.audio else 0.0

@@ -65,6 +65,7 @@ from contact_viewer.bag.msgdefs import (
 )
 from contact_viewer.synthetic.scene import SceneRenderer, to_mono8
 from contact_viewer.synthetic.sounds import background_noise, contact_sound
+from contact_viewer.units import NS_PER_S
 
 __all__ = [
     "AUDIO_INFO_TOPIC",
@@ -109,7 +110,6 @@ ImageEncoding = Literal["rgb8", "bgr8", "rgba8", "bgra8", "mono8", "mono16", "jp
 _RAW_ENCODINGS: Final = ("rgb8", "bgr8", "rgba8", "bgra8", "mono8", "mono16")
 _COMPRESSED_FORMATS: Final = {"jpeg": "rgb8; jpeg compressed bgr8", "png": "rgb8; png compressed"}
 _SAMPLE_BYTES: Final = {"S16LE": 2, "F32LE": 4}
-_NS: Final = 1_000_000_000
 
 
 @dataclass(frozen=True)
@@ -342,13 +342,13 @@ class _Plan:
 
 def _samples_ns(n: int | npt.NDArray[np.int64], rate: int) -> Any:
     """Duration of ``n`` samples at ``rate`` Hz in ns, rounded half up (integer arithmetic)."""
-    return (2 * n * _NS + rate) // (2 * rate)
+    return (2 * n * NS_PER_S + rate) // (2 * rate)
 
 
 def _audio_times(spec: BagSpec, audio_t0: int, k: npt.NDArray[np.int64]) -> npt.NDArray[np.int64]:
     """Receive times (ns) of audio messages ``k`` (see the module docstring)."""
     spm, rate = spec.samples_per_message, spec.sample_rate
-    msg_ns = spm * _NS / rate
+    msg_ns = spm * NS_PER_S / rate
     first = (k // BURST_SIZE) * BURST_SIZE if spec.bursty else k
     if spec.audio_receive == "start":
         t = audio_t0 + np.round(first * msg_ns).astype(np.int64)
@@ -361,32 +361,32 @@ def _audio_times(spec: BagSpec, audio_t0: int, k: npt.NDArray[np.int64]) -> npt.
 
 def _plan(spec: BagSpec) -> _Plan:
     start = spec.start_ns
-    limit = start + round(spec.duration_s * _NS)  # every message strictly before this
+    limit = start + round(spec.duration_s * NS_PER_S)  # every message strictly before this
     if spec.audio_info or spec.wrench:
         audio_t0 = start + AUDIO_OFFSET_NS
     else:  # the first audio message is the bag's first message
         audio_t0 = start - int(_audio_times(spec, 0, np.zeros(1, np.int64))[0])
-    msg_ns = spec.samples_per_message * _NS / spec.sample_rate
+    msg_ns = spec.samples_per_message * NS_PER_S / spec.sample_rate
     n_audio = max(1, int(np.ceil((limit - audio_t0) / msg_ns)))
     audio_ns = _audio_times(spec, audio_t0, np.arange(n_audio, dtype=np.int64))
     audio_ns = audio_ns[audio_ns < limit]
     wrench_ns = np.zeros(0, dtype=np.int64)
     if spec.wrench:
-        n = int(np.ceil((limit - start) * spec.wrench_rate / _NS))
-        wrench_ns = start + np.round(np.arange(n) * _NS / spec.wrench_rate).astype(np.int64)
+        n = int(np.ceil((limit - start) * spec.wrench_rate / NS_PER_S))
+        wrench_ns = start + np.round(np.arange(n) * NS_PER_S / spec.wrench_rate).astype(np.int64)
         wrench_ns = wrench_ns[wrench_ns < limit]
     image_ns = np.zeros(0, dtype=np.int64)
     if spec.image_encoding is not None:
         first = start + IMAGE_OFFSET_NS
-        n = max(0, int(np.ceil((limit - first) * spec.fps / _NS)))
-        image_ns = first + np.round(np.arange(n) * _NS / spec.fps).astype(np.int64)
+        n = max(0, int(np.ceil((limit - first) * spec.fps / NS_PER_S)))
+        image_ns = first + np.round(np.arange(n) * NS_PER_S / spec.fps).astype(np.int64)
         image_ns = image_ns[image_ns < limit]
     return _Plan([start] if spec.audio_info else [], audio_ns, wrench_ns, image_ns, audio_t0)
 
 
 def _sample_at(spec: BagSpec, t_s: float, audio_t0_ns: int) -> int:
     """Index of the sample at ``t_s`` seconds from the bag's first message."""
-    return round((t_s * _NS + spec.start_ns - audio_t0_ns) * spec.sample_rate / _NS)
+    return round((t_s * NS_PER_S + spec.start_ns - audio_t0_ns) * spec.sample_rate / NS_PER_S)
 
 
 def _audio_waveform(
@@ -483,7 +483,7 @@ class _Output:
 
     def header(self, seq: int, stamp_ns: int, frame_id: str) -> Any:
         stamp = self.types["builtin_interfaces/msg/Time"](
-            sec=stamp_ns // _NS, nanosec=stamp_ns % _NS
+            sec=stamp_ns // NS_PER_S, nanosec=stamp_ns % NS_PER_S
         )
         header_type = self.types["std_msgs/msg/Header"]
         if self.ros_version == 1:
@@ -547,20 +547,20 @@ def write_bag(path: Path, spec: BagSpec) -> BagTruth:
     first_image: npt.NDArray[np.uint8] | None = None
     off = spec.header_offset_ns
     audio_off = off if spec.audio_header_offset_ns is None else spec.audio_header_offset_ns
-    msg_ns = spm * _NS / spec.sample_rate
+    msg_ns = spm * NS_PER_S / spec.sample_rate
     flash_frames = tuple(
-        int(np.argmin(np.abs(plan.image_ns - (spec.start_ns + round(t_s * _NS)))))
+        int(np.argmin(np.abs(plan.image_ns - (spec.start_ns + round(t_s * NS_PER_S)))))
         for t_s in spec.flashes_s
     ) if plan.image_ns.size else ()
 
     # Wrench values, vectorised: (n, 6) force xyz (N) and torque xyz (N m).
-    wrench_s = (plan.wrench_ns - spec.start_ns) / _NS
+    wrench_s = (plan.wrench_ns - spec.start_ns) / NS_PER_S
     press = force_level(wrench_s, spec.contacts) * PEAK_FORCE_N[spec.label]
     wrench_vals = wrench_rng.normal(0.0, 0.03, size=(wrench_s.size, 6))
     wrench_vals[:, 2] += 0.2 + press
     wrench_vals[:, 3:5] += 0.02 * press[:, None]
 
-    image_level = contact_level((plan.image_ns - spec.start_ns) / _NS, spec.contacts)
+    image_level = contact_level((plan.image_ns - spec.start_ns) / NS_PER_S, spec.contacts)
 
     # Stream id per message: 0 info, 1 audio, 2 wrench, 3 image; merged by (time, stream).
     times = np.concatenate(
@@ -626,7 +626,7 @@ def write_bag(path: Path, spec: BagSpec) -> BagTruth:
             else:
                 assert renderer is not None and spec.image_encoding is not None
                 frame = renderer.render(
-                    float(image_level[k]), (t_ns - spec.start_ns) / _NS, image_rng
+                    float(image_level[k]), (t_ns - spec.start_ns) / NS_PER_S, image_rng
                 )
                 if first_image is None:
                     first_image = frame.copy()
@@ -670,8 +670,8 @@ def write_bag(path: Path, spec: BagSpec) -> BagTruth:
 
     contacts_s = tuple(
         (
-            (plan.audio_t0_ns - spec.start_ns + i0 * _NS / spec.sample_rate) / _NS,
-            (plan.audio_t0_ns - spec.start_ns + i1 * _NS / spec.sample_rate) / _NS,
+            (plan.audio_t0_ns - spec.start_ns + i0 * NS_PER_S / spec.sample_rate) / NS_PER_S,
+            (plan.audio_t0_ns - spec.start_ns + i1 * NS_PER_S / spec.sample_rate) / NS_PER_S,
         )
         for i0, i1 in planted
     )

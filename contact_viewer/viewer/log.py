@@ -24,9 +24,9 @@ from contact_viewer.segments.segment import Segment, SegmentationResult
 from contact_viewer.signals.spectrogram import MelSpectrogram, downsample_frames, to_uint8
 from contact_viewer.streams.frames import frame_jpeg
 from contact_viewer.streams.types import ImageFrame, WrenchStream
+from contact_viewer.units import NS_PER_S
 from contact_viewer.viewer import paths
 
-NS = 1_000_000_000
 UNKNOWN_COLOR = (158, 158, 158)
 MEL_LIVE_RATE_HZ = 5.0
 MEL_LIVE_BATCH = 300
@@ -163,7 +163,7 @@ def log_audio_block(rec: rr.RecordingStream, first_index: int, block: npt.NDArra
         return
     mono = block.mean(axis=1) if block.ndim == 2 else block
     index = np.arange(first_index, first_index + mono.shape[0], dtype=np.int64)
-    t_ns = t0_ns + index * NS // sample_rate
+    t_ns = t0_ns + index * NS_PER_S // sample_rate
     rec.send_columns(entity, indexes=[timestamps(t_ns)],
                      columns=rr.Scalars.columns(scalars=np.asarray(mono, np.float64)))
 
@@ -174,10 +174,10 @@ def log_envelope(rec: rr.RecordingStream, result: SegmentationResult, t0_ns: int
     t_contact_path = paths.AUDIO_PREVIOUS_T_CONTACT if previous else paths.AUDIO_T_CONTACT
     t_non_path = paths.AUDIO_PREVIOUS_T_NON_CONTACT if previous else paths.AUDIO_T_NON_CONTACT
     if not previous:
-        env_ns = t0_ns + (result.envelope_times_s * NS).astype(np.int64)
+        env_ns = t0_ns + (result.envelope_times_s * NS_PER_S).astype(np.int64)
         rec.send_columns(paths.AUDIO_ENVELOPE, indexes=[timestamps(env_ns)],
                          columns=rr.Scalars.columns(scalars=result.envelope.astype(np.float64)))
-    end_ns = t0_ns + int(result.envelope_times_s[-1] * NS) if result.envelope.size else t0_ns
+    end_ns = t0_ns + int(result.envelope_times_s[-1] * NS_PER_S) if result.envelope.size else t0_ns
     for entity, value in ((t_contact_path, result.t_contact), (t_non_path, result.t_non_contact)):
         rec.send_columns(entity, indexes=[timestamps([t0_ns, end_ns])],
                          columns=rr.Scalars.columns(scalars=[value, value]))
@@ -189,14 +189,14 @@ def state_changes(segments: Sequence[Segment], start_ns: int) -> tuple[list[int]
     states: list[str] = []
     ordered = sorted(segments, key=lambda s: s.start_s)
     for i, seg in enumerate(ordered):
-        t_start = start_ns + round(seg.start_s * NS)
+        t_start = start_ns + round(seg.start_s * NS_PER_S)
         if times and times[-1] == t_start:
             states[-1] = seg.label  # the previous interval ends where this one starts
         else:
             times.append(t_start)
             states.append(seg.label)
-        t_end = start_ns + round(seg.end_s * NS)
-        next_start = (start_ns + round(ordered[i + 1].start_s * NS)) if i + 1 < len(ordered) else None
+        t_end = start_ns + round(seg.end_s * NS_PER_S)
+        next_start = (start_ns + round(ordered[i + 1].start_s * NS_PER_S)) if i + 1 < len(ordered) else None
         if next_start != t_end:
             times.append(t_end)
             states.append("")
@@ -219,7 +219,7 @@ def log_segments(rec: rr.RecordingStream, segments: Sequence[Segment], start_ns:
     for i, seg in enumerate(segments):
         kind = "contact" if seg.contact else "non-contact"
         for t, what in ((seg.start_s, "start"), (seg.end_s, "end")):
-            ev_times.append(start_ns + round(t * NS))
+            ev_times.append(start_ns + round(t * NS_PER_S))
             texts.append(f"interval {i} {what}: {kind} {seg.label} "
                          f"[{seg.start_s:.3f} s, {seg.end_s:.3f} s] ({seg.source})")
             levels.append("INFO" if seg.contact else "DEBUG")
@@ -249,7 +249,7 @@ def log_mel(rec: rr.RecordingStream, mel: MelSpectrogram, t0_ns: int) -> None:
     centres = np.arange(0, mel.n_frames, step)
     for batch in np.array_split(centres, max(1, int(np.ceil(centres.size / MEL_LIVE_BATCH)))):
         windows = np.stack([padded[:, c:c + 2 * half].ravel() for c in batch])
-        t_ns = t0_ns + (batch * mel.hop_s * NS).astype(np.int64)
+        t_ns = t0_ns + (batch * mel.hop_s * NS_PER_S).astype(np.int64)
         rec.send_columns(paths.MEL_LIVE, indexes=[timestamps(t_ns)],
                          columns=rr.DepthImage.columns(buffer=windows, format=[fmt] * len(batch)))
 
@@ -275,7 +275,7 @@ def log_audio_clip(rec: rr.RecordingStream, y: npt.NDArray[np.floating], sample_
     Logged at the first audio sample instead, the audio view would have no data (and show an
     error) whenever the cursor sits before it, e.g. at the start of the timeline.
     """
-    lead = max(0, round((t0_ns - start_ns) * sample_rate / NS))
+    lead = max(0, round((t0_ns - start_ns) * sample_rate / NS_PER_S))
     padded = np.concatenate((np.zeros(lead, np.float32), np.asarray(y, np.float32)))
     set_time(rec, min(start_ns, t0_ns))
     rec.log(paths.AUDIO_CLIP, rr.AssetAudio(contents=wav_bytes(padded, sample_rate),

@@ -39,7 +39,6 @@ if TYPE_CHECKING:
     from contact_viewer.model.report import EvaluationReport
     from contact_viewer.viewer.bag_view import BagView, ViewSettings
 
-NS = 1_000_000_000
 ERROR_COLOR = (229, 57, 53)
 
 SUMMARY_CONFUSION = paths.SUMMARY_CONFUSION

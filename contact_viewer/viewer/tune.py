@@ -60,10 +60,9 @@ from contact_viewer.labels.schema import LabelFile, utc_now
 from contact_viewer.labels.store import save_labels
 from contact_viewer.segments.params import PRESETS, SegmentationParams, preset
 from contact_viewer.segments.segment import Segment, SegmentationResult, segment_audio
+from contact_viewer.units import NS_PER_S
 from contact_viewer.viewer import log, paths
 from contact_viewer.viewer.bag_view import ViewSettings, log_bag
-
-NS = 1_000_000_000
 
 #: Tunable parameters and the step of ``step PARAM +1|-1`` (in the parameter's unit).
 STEPS: dict[str, float] = {
@@ -209,8 +208,8 @@ class LaneLogger:
         """Show ``segments`` (seconds from the bag's first message) on the lane."""
         times, states = log.state_changes(segments, self.start_ns)
         ordered = sorted(segments, key=lambda s: s.start_s)
-        starts = [self.start_ns + round(s.start_s * NS) for s in ordered]
-        ends = [self.start_ns + round(s.end_s * NS) for s in ordered]
+        starts = [self.start_ns + round(s.start_s * NS_PER_S) for s in ordered]
+        ends = [self.start_ns + round(s.end_s * NS_PER_S) for s in ordered]
         own = set(times)
         rows = dict(zip(times, states, strict=True))
         for t in self._logged - own:
@@ -303,11 +302,11 @@ class ViewerCursor:
         rec = self._recording()
         if rec is None or rec.current_timeline != paths.TIMELINE or rec.current_time is None:
             return None
-        return (int(rec.current_time) - self.start_ns) / NS
+        return (int(rec.current_time) - self.start_ns) / NS_PER_S
 
     def seek(self, t_s: float, *, timeout_s: float = 2.0) -> bool:
         """Pause the cursor at ``t_s`` seconds; True once the viewer reports it there."""
-        target = self.start_ns + round(t_s * NS)
+        target = self.start_ns + round(t_s * NS_PER_S)
         try:
             self.client.set_time(paths.TIMELINE, timestamp=np.datetime64(target, "ns"),
                                  play_state="paused", recording=self.store_id)
@@ -689,7 +688,7 @@ class TuneSession:
         """Re-log thresholds, E(t) (when smoothing changed) and the lanes; flush."""
         result = self.result
         now = _Shown(self.doc.segments, result)
-        end_ns = self.audio_t0_ns + (int(result.envelope_times_s[-1] * NS)
+        end_ns = self.audio_t0_ns + (int(result.envelope_times_s[-1] * NS_PER_S)
                                      if result.envelope.size else 0)
         self._lines[paths.AUDIO_T_CONTACT].log(result.t_contact, self.audio_t0_ns, end_ns)
         self._lines[paths.AUDIO_T_NON_CONTACT].log(result.t_non_contact, self.audio_t0_ns, end_ns)
@@ -714,7 +713,7 @@ class TuneSession:
             entity = envelope_entity(smoothing)
             self.rec.log(entity, rr.SeriesLines(names=f"E(t), smoothing {smoothing * 1e3:g} ms",
                                                 colors=(255, 255, 255), widths=1.5), static=True)
-            env_ns = self.audio_t0_ns + (result.envelope_times_s * NS).astype(np.int64)
+            env_ns = self.audio_t0_ns + (result.envelope_times_s * NS_PER_S).astype(np.int64)
             self.rec.send_columns(entity, indexes=[log.timestamps(env_ns)],
                                   columns=rr.Scalars.columns(
                                       scalars=result.envelope.astype(np.float64)))

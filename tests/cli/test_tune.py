@@ -32,6 +32,7 @@ from contact_viewer.cli import main
 from contact_viewer.labels.schema import SCHEMA_VERSION, LabelFile
 from contact_viewer.labels.store import backup_path, label_path, load_labels
 from contact_viewer.synthetic import BagSpec, BagTruth, write_bag
+from contact_viewer.units import NS_PER_S
 from contact_viewer.viewer import paths
 from contact_viewer.viewer.tune import TuneSession
 
@@ -41,7 +42,6 @@ needs_viewer = pytest.mark.skipif(
     reason=f"headless viewer cannot render: {_MISSING}",
 )
 
-NS = 1_000_000_000
 USER = "ana"
 
 
@@ -172,7 +172,7 @@ def test_tune_cli_session_with_a_headless_viewer(bag: BagTruth, env: dict[str, s
         assert t.send("goto 4.0").startswith("cursor at 4.000 s (viewer)")
         rec = tune_recording(client)
         assert rec.current_timeline == paths.TIMELINE  # type: ignore[attr-defined]
-        assert rec.current_time == start_ns + 4 * NS  # type: ignore[attr-defined]
+        assert rec.current_time == start_ns + 4 * NS_PER_S  # type: ignore[attr-defined]
         timeline = next(tl for tl in rec.timelines  # type: ignore[attr-defined]
                         if tl.name == paths.TIMELINE)
         assert timeline.start == start_ns  # the whole bag is in the viewer
@@ -228,7 +228,7 @@ def test_tune_session_edits_at_the_viewers_cursor(bag: BagTruth, tmp_path: Path)
             assert session.cursor_s() == 0.0  # the session paused the viewer at the start
             # The user scrubs in the viewer: the next edit acts there, not at the last goto.
             viewer.client.set_time(paths.TIMELINE,
-                                   timestamp=np.datetime64(bag.spec.start_ns + 10 * NS, "ns"),
+                                   timestamp=np.datetime64(bag.spec.start_ns + 10 * NS_PER_S, "ns"),
                                    play_state="paused")
             deadline = time.monotonic() + 5
             while session.cursor_s() != 10.0 and time.monotonic() < deadline:
@@ -283,9 +283,9 @@ def test_tune_session_edits_at_the_viewers_cursor(bag: BagTruth, tmp_path: Path)
     start_ns = bag.spec.start_ns
     for t_ns, state in lane.items():
         here = [s for s in doc.segments
-                if start_ns + round(s.start_s * NS) <= t_ns < start_ns + round(s.end_s * NS)]
-        assert state == (here[0].label if here else ""), f"lane at {(t_ns - start_ns) / NS} s"
-    assert {start_ns + round(s.start_s * NS) for s in doc.segments} <= set(lane)
+                if start_ns + round(s.start_s * NS_PER_S) <= t_ns < start_ns + round(s.end_s * NS_PER_S)]
+        assert state == (here[0].label if here else ""), f"lane at {(t_ns - start_ns) / NS_PER_S} s"
+    assert {start_ns + round(s.start_s * NS_PER_S) for s in doc.segments} <= set(lane)
 
 
 def _lane_at(rrd: Path, entity: str) -> dict[int, str]:

@@ -30,8 +30,7 @@ from contact_viewer.segments.segment import Segment
 from contact_viewer.streams.read import read_bag
 from contact_viewer.streams.types import ImageFrame
 from contact_viewer.synthetic import BagTruth
-
-NS = 1_000_000_000
+from contact_viewer.units import NS_PER_S
 
 
 def random_features_model(directory: Path, seed: int = 0, **config: Any) -> Path:
@@ -89,7 +88,7 @@ def test_windows_truth_from_the_label_file_intervals(short_bag: BagTruth, tmp_pa
                                 algorithm_version=1, segments=tuple(segments)))
     prepared = prepare_bag(short_bag.path, window_s=0.8, stride_s=0.4, labels_dir=labels_dir)
     assert prepared.truth_source == "label_file" and prepared.label_file == path
-    offset = (short_bag.audio_t0_ns - short_bag.start_ns) / NS
+    offset = (short_bag.audio_t0_ns - short_bag.start_ns) / NS_PER_S
     assert offset == pytest.approx(prepared.offset_s) and offset > 0
     duration = short_bag.n_audio_samples / short_bag.sample_rate
     wins = prepared.windows
@@ -125,12 +124,12 @@ def test_frames_nearest_to_centres(short_bag: BagTruth) -> None:
     read_bag(short_bag.path, frame_sink=keep)
     times = np.sort(np.fromiter(every, np.int64))
     rng = np.random.default_rng(0)
-    targets = short_bag.start_ns + rng.integers(0, int(5.9 * NS), size=25)
-    targets = np.append(targets, [times[3], (times[3] + times[4]) // 2, times[-1] + 10 * NS])
+    targets = short_bag.start_ns + rng.integers(0, int(5.9 * NS_PER_S), size=25)
+    targets = np.append(targets, [times[3], (times[3] + times[4]) // 2, times[-1] + 10 * NS_PER_S])
     got = frames_for(short_bag.path, targets, max_gap_s=0.5)
     for i, t in enumerate(targets.tolist()):
         d = np.abs(times - t)
-        if d.min() > 0.5 * NS:
+        if d.min() > 0.5 * NS_PER_S:
             assert got.frame_times_ns[i] == -1 and got.rgb(i) is None
             continue
         nearest = int(times[np.flatnonzero(d == d.min())[0]])  # ties: the earlier frame

@@ -26,10 +26,10 @@ import rerun as rr
 from rerun.chunk import RrdReader
 
 from contact_viewer.synthetic import BagTruth
+from contact_viewer.units import NS_PER_S
 from contact_viewer.viewer import bag_view, paths
 from contact_viewer.viewer.bag_view import ViewSettings, log_bag
 
-NS = 1_000_000_000
 #: The installed console script, as a user runs it.
 CLI = [str(Path(sys.executable).with_name("contact-viewer"))]
 #: Stereo F32 fixture (no AudioInfo): what a user must tell the CLI about its audio.
@@ -262,7 +262,7 @@ def check_audio(rrd: Rrd, truth: BagTruth) -> None:
     assert np.all(np.diff(t) > 0), "waveform times strictly increase"
     assert t[0] == truth.audio_t0_ns
     duration_s = truth.n_audio_samples / truth.sample_rate
-    span_s = (t[-1] - t[0]) / NS + 1 / truth.sample_rate
+    span_s = (t[-1] - t[0]) / NS_PER_S + 1 / truth.sample_rate
     assert abs(span_s - duration_s) < 1e-3, (span_s, duration_s)
     assert np.abs(y).max() <= 1.0 and np.abs(y).max() > 0.05, "full-scale floats, not silence"
     # Envelope and thresholds cover the audio; T_contact is above T_non-contact.
@@ -276,7 +276,7 @@ def check_audio(rrd: Rrd, truth: BagTruth) -> None:
     import wave
 
     (clip,) = rrd.values(paths.AUDIO_CLIP)
-    lead = round((truth.audio_t0_ns - truth.start_ns) * truth.sample_rate / NS)
+    lead = round((truth.audio_t0_ns - truth.start_ns) * truth.sample_rate / NS_PER_S)
     with wave.open(io.BytesIO(bytes(clip))) as w:
         assert w.getframerate() == truth.sample_rate
         assert w.getnframes() == truth.n_audio_samples + lead
@@ -289,7 +289,7 @@ def check_camera_times(rrd: Rrd, truth: BagTruth) -> None:
     entity = paths.camera(truth.image_topic)
     t = rrd.times_ns(entity)
     assert t.size == truth.image_times_ns.size, "one row per frame"
-    period_ns = NS / truth.spec.fps
+    period_ns = NS_PER_S / truth.spec.fps
     assert abs(int(t[0]) - int(truth.image_times_ns[0])) <= period_ns
     np.testing.assert_array_equal(t, truth.image_times_ns)  # receive clock, exactly
 
@@ -303,8 +303,8 @@ def check_segments(rrd: Rrd, truth: BagTruth) -> None:
                                                   truth.contacts_s)
     tol_ns = 50_000_000
     for (s, e), t_start in zip(truth.contacts_s, starts, strict=True):
-        planted_start = truth.start_ns + round(s * NS)
-        planted_end = truth.start_ns + round(e * NS)
+        planted_start = truth.start_ns + round(s * NS_PER_S)
+        planted_end = truth.start_ns + round(e * NS_PER_S)
         assert abs(t_start - planted_start) <= tol_ns, (t_start - planted_start) / 1e6
         # The first change after the start leaves the contact class, at the planted end.
         i = int(np.searchsorted(times, t_start, side="right"))
@@ -327,7 +327,7 @@ def check_force(rrd: Rrd, truth: BagTruth) -> None:
     np.testing.assert_allclose(m[:, 0], np.linalg.norm(w[:, :3], axis=1), rtol=1e-9)
     # Pressing shows: |F| in a contact is well above |F| before the first one.
     s, e = truth.contacts_s[0]
-    rel = (t - truth.start_ns) / NS
+    rel = (t - truth.start_ns) / NS_PER_S
     assert m[(rel > s + 0.3) & (rel < e - 0.3), 0].mean() > m[rel < s - 0.5, 0].mean() + 0.5
 
 

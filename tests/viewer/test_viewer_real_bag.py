@@ -27,6 +27,7 @@ from viewer_harness import (
 )
 
 from contact_viewer.synthetic import BagTruth
+from contact_viewer.units import NS_PER_S
 from contact_viewer.viewer import paths
 
 _MISSING = vulkan_missing()
@@ -36,7 +37,6 @@ pytestmark = pytest.mark.skipif(
 )
 
 SIZE = (1600, 1000)
-NS = 1_000_000_000
 #: What a machine without a sound card makes the audio view report (and log): environmental,
 #: not a problem of the recording. Any other view report fails the test.
 NO_SOUND_CARD = ("audio: warning: No audio output device available",)
@@ -126,7 +126,7 @@ def test_cli_recording_of_a_bag_renders_in_the_viewer(session: Session,
     assert first == ros1_bag.start_ns
     assert last is not None and last >= ros1_bag.end_ns
     start_s, end_s = ros1_bag.contacts_s[0]
-    assert session.cursor == ros1_bag.start_ns + round((start_s + end_s) / 2 * NS)
+    assert session.cursor == ros1_bag.start_ns + round((start_s + end_s) / 2 * NS_PER_S)
 
     # The layout in use is the CLI's default blueprint for this bag's camera, all of it.
     expected = blueprints.build("default", [paths.camera(ros1_bag.image_topic)])
