@@ -72,6 +72,7 @@ STEPS: dict[str, float] = {
     "gamma_squeeze_s": 0.05,
     "smoothing_s": 0.005,
     "min_contrast": 0.5,
+    "noise_k": 0.5,
     "noise_percentile": 1.0,
     "signal_percentile": 1.0,
 }
@@ -103,8 +104,8 @@ EDIT_COMMANDS: dict[str, tuple[str, str]] = {
 
 HELP = """commands (times in seconds from the bag's first message):
   set PARAM VALUE     set a parameter (alpha_offset, beta_factor, delta_min_s, gamma_squeeze_s,
-                      smoothing_s, min_contrast, noise_percentile, signal_percentile; short
-                      names alpha, beta, delta_min, gamma, smoothing work too)
+                      smoothing_s, min_contrast, noise_k, noise_percentile, signal_percentile;
+                      short names alpha, beta, delta_min, gamma, smoothing work too)
   step PARAM +1|-1    change a parameter by one step (alpha 0.01, beta 0.05, delta_min 0.05 s,
                       gamma 0.05 s, smoothing 0.005 s)
   preset NAME         load a parameter preset (paper, tree_classifier)
