@@ -126,7 +126,7 @@ class FusionSettings:
         input_dims: embedding size per encoder, filled from the loaded encoders' configs at
             training time and checked against them when the model is used.
         rms_target: RMS each window is scaled to before the encoders (authors: 0.1), or None.
-        denoise: spectral gating (noisereduce, non-stationary) against the noise reference
+        denoise: spectral gating against the noise reference (signals.denoise, reference mode)
             when one is given, as in the authors' preprocessing.
         ast_sample_rate, clap_sample_rate: what the encoders' feature extractors expect, Hz.
     """

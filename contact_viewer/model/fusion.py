@@ -328,10 +328,11 @@ class FusionEncoders:
         y = np.ascontiguousarray(audio, dtype=np.float32)
         fs = self.config.fusion
         if fs.denoise and noise_ref is not None and len(noise_ref) > 0:
-            import noisereduce
+            # The same reference gate as the segmentation's (noisereduce's non-stationary mode,
+            # used here before, ignores the reference entirely).
+            from contact_viewer.signals.denoise import denoise
 
-            y = noisereduce.reduce_noise(y=y, sr=sr, y_noise=np.asarray(noise_ref, np.float32),
-                                         prop_decrease=1.0, stationary=False).astype(np.float32)
+            y = denoise(y, sr, np.asarray(noise_ref, np.float32), mode="reference")
         out: dict[str, list[npt.NDArray[np.float32]]] = {n: [] for n in self.paths}
         clips: dict[str, list[npt.NDArray[np.float32]]] = {}
         if "ast" in self.paths:
