@@ -34,8 +34,17 @@ def test_require_model_extra_names_the_extra(no_torch: None) -> None:
         require_model_extra("the fusion model")
 
 
-def test_present_libraries_pass() -> None:
-    require_model_extra("training")
+def test_the_message_names_exactly_the_missing_library(monkeypatch: pytest.MonkeyPatch) -> None:
+    real = importlib.util.find_spec
+
+    def find_spec(name: str, *args: Any, **kwargs: Any) -> Any:
+        return None if name.split(".")[0] == "timm" else real(name, *args, **kwargs)
+
+    require_model_extra("training")  # everything installed here: no error
+    monkeypatch.setattr(importlib.util, "find_spec", find_spec)
+    with pytest.raises(ModelError) as caught:
+        require_model_extra("the fusion model")
+    assert "needs timm," in str(caught.value) and "torch" not in str(caught.value).split("needs")[1]
 
 
 def test_train_without_torch_fails_before_reading_any_bag(
