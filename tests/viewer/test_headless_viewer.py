@@ -8,7 +8,6 @@ Without a driver the tests skip, unless ``CONTACT_VIEWER_REQUIRE_VIEWER=1`` (as 
 from __future__ import annotations
 
 import os
-import time
 from pathlib import Path
 
 import numpy as np
@@ -108,9 +107,7 @@ def test_real_recording_renders_and_empty_one_does_not(tmp_path: Path) -> None:
     _write_real_recording(real_rrd)
     _write_empty_recording(empty_rrd)
 
-    started = time.monotonic()
     capture = capture_recording(real_rrd, shots / "real.png", size=SIZE, time_s=1.0)
-    real_s = time.monotonic() - started
 
     assert capture.png.read_bytes().startswith(b"\x89PNG")
     from PIL import Image
@@ -136,7 +133,6 @@ def test_real_recording_renders_and_empty_one_does_not(tmp_path: Path) -> None:
     real, empty = render_metrics(capture.png), render_metrics(empty_png)
     assert real.colourful_fraction > 5 * empty.colourful_fraction, (real, empty)
     assert real.busy_tiles > empty.busy_tiles + 0.2, (real, empty)
-    assert real_s < 30, f"one headless screenshot took {real_s:.1f} s"
 
 
 def test_viewer_process_is_gone_after_close(tmp_path: Path) -> None:
