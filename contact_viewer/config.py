@@ -1,4 +1,4 @@
-"""Options for reading a bag and the optional TOML config file.
+"""The optional TOML config file; the reading options it sets are :mod:`contact_viewer.streams.options`.
 
 The config file holds what a lab sets once for its recorder (topics, audio format, the
 noise references per embodiment, segmentation parameters). Command-line options override it.
@@ -31,41 +31,13 @@ from __future__ import annotations
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 from contact_viewer.bag.roles import TopicOverrides
 from contact_viewer.errors import ConfigError, ParameterError
 from contact_viewer.segments.params import SegmentationParams, preset
 from contact_viewer.signals.denoise import DENOISE_MODES, DenoiseMode
-
-Clock = Literal["receive", "header"]
-#: What an audio message's time marks: its buffer's first sample or the buffer's end.
-AudioStampOption = Literal["start", "end"]
-
-
-@dataclass(frozen=True)
-class ReadOptions:
-    """How to read a bag.
-
-    Attributes:
-        topics: topic overrides per role.
-        audio_rate: Hz, used when the bag has no AudioInfo (default 22050).
-        audio_channels: used when the bag has no AudioInfo (default 1).
-        audio_format: sample coding used when the bag has no AudioInfo (default S16LE).
-        clock: ``receive`` (bag receive time, default) or ``header`` (message header stamps).
-        audio_stamp: what the audio messages' times mark: ``end`` (the end of the message's
-            buffer: sample 0 is one buffer before the first message) or ``start`` (its first
-            sample). None: by convention, ``end`` for receive times (recorders publish a
-            full buffer), ``start`` for ``AudioDataStamped`` header stamps (audio_capture
-            stamps the buffer's first sample).
-    """
-
-    topics: TopicOverrides = field(default_factory=TopicOverrides)
-    audio_rate: int | None = None
-    audio_channels: int | None = None
-    audio_format: str | None = None
-    clock: Clock = "receive"
-    audio_stamp: AudioStampOption | None = None
+from contact_viewer.streams.options import ReadOptions
 
 
 @dataclass(frozen=True)

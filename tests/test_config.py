@@ -9,9 +9,10 @@ from pathlib import Path
 
 import pytest
 
-from contact_viewer.config import AppConfig, ReadOptions, load_config
+from contact_viewer.config import AppConfig, load_config
 from contact_viewer.errors import ConfigError
 from contact_viewer.segments.params import PRESETS
+from contact_viewer.streams.options import ReadOptions
 from contact_viewer.synthetic import BagTruth
 
 CLI = str(Path(sys.executable).with_name("contact-viewer"))

@@ -13,8 +13,9 @@ from contact_viewer.errors import ConfigError, ContactViewerError
 
 if TYPE_CHECKING:
     from contact_viewer.analysis import AnalysisSettings
-    from contact_viewer.config import AppConfig, ReadOptions
+    from contact_viewer.config import AppConfig
     from contact_viewer.signals.denoise import DenoiseMode
+    from contact_viewer.streams.options import ReadOptions
 
 PARAM_FLAGS = {
     "alpha_offset": "T_contact = F_noise + (F_signal - F_noise) * ALPHA, in [0, 1]",

@@ -48,10 +48,10 @@ from contact_viewer.analysis import (
     force_check,
 )
 from contact_viewer.bag.discover import find_bags as find_bags  # moved there; still importable
-from contact_viewer.config import ReadOptions
 from contact_viewer.errors import ContactViewerError
 from contact_viewer.labels.schema import LabelFile, utc_now
 from contact_viewer.segments.segment import Segment
+from contact_viewer.streams.options import ReadOptions
 
 Status = Literal["new", "unchanged", "updated", "kept", "error"]
 

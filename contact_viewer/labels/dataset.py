@@ -56,7 +56,6 @@ import numpy as np
 import numpy.typing as npt
 
 from contact_viewer.analysis import AnalysisSettings, analyze
-from contact_viewer.config import ReadOptions
 from contact_viewer.errors import ContactViewerError, ParameterError
 from contact_viewer.labels.split import GROUPS, Group, specimen_of, split_groups, stratum_of
 from contact_viewer.segments.classes import AMBIENT
@@ -64,6 +63,7 @@ from contact_viewer.segments.segment import Segment
 from contact_viewer.segments.windows import DEFAULT_WINDOW_RULE, WINDOW_RULES, WindowRule
 from contact_viewer.signals.resample import resample
 from contact_viewer.streams.frames import frame_jpeg
+from contact_viewer.streams.options import ReadOptions
 from contact_viewer.streams.types import ImageFrame
 from contact_viewer.units import NS_PER_S
 

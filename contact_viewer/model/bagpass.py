@@ -46,7 +46,6 @@ import numpy as np
 import numpy.typing as npt
 
 from contact_viewer.analysis import Analysis, AnalysisSettings, analyze, embodiment_from_filename
-from contact_viewer.config import ReadOptions
 from contact_viewer.errors import BagError, ParameterError
 from contact_viewer.segments.classes import AMBIENT, CLASSES, class_from_filename
 from contact_viewer.segments.segment import Segment
@@ -58,6 +57,7 @@ from contact_viewer.segments.windows import (
     plan_windows,
 )
 from contact_viewer.streams.frames import frame_rgb
+from contact_viewer.streams.options import ReadOptions
 from contact_viewer.streams.types import BagData, ImageFrame
 from contact_viewer.units import NS_PER_S
 

@@ -23,10 +23,8 @@ import numpy.typing as npt
 
 from contact_viewer.bag.open import open_bag
 from contact_viewer.bag.roles import AUDIO_INFO_TYPES, StreamRoles, detect_roles
-from contact_viewer.config import ReadOptions
 from contact_viewer.errors import BagError, StreamError
 from contact_viewer.streams.audio import (
-    AUDIO_STAMPS,
     DEFAULT_CHANNELS,
     DEFAULT_FORMAT,
     DEFAULT_SAMPLE_RATE,
@@ -37,6 +35,7 @@ from contact_viewer.streams.audio import (
     normalize_format_name,
 )
 from contact_viewer.streams.images import decode_compressed_image, decode_raw_image
+from contact_viewer.streams.options import AUDIO_STAMPS, ReadOptions
 from contact_viewer.streams.raw import header_stamp_ns, wrench_values
 from contact_viewer.streams.types import BagData, ImageFrame, TopicStats, WrenchStream
 from contact_viewer.units import NS_PER_S

@@ -13,9 +13,9 @@ import rerun as rr
 
 from contact_viewer.analysis import Analysis, AnalysisSettings, ForceCheck, analyze, force_check
 from contact_viewer.bag.roles import StreamRoles
-from contact_viewer.config import ReadOptions
 from contact_viewer.segments.segment import Segment
 from contact_viewer.signals.spectrogram import mel_spectrogram
+from contact_viewer.streams.options import ReadOptions
 from contact_viewer.streams.read import read_bag
 from contact_viewer.streams.types import BagData
 from contact_viewer.viewer import log, paths

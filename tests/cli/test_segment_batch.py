@@ -17,10 +17,10 @@ import pytest
 
 from contact_viewer.bag.fingerprint import fingerprint
 from contact_viewer.cli import main
-from contact_viewer.config import ReadOptions
 from contact_viewer.labels.batch import find_bags, force_check, segment_one
 from contact_viewer.labels.edits import EditSession
 from contact_viewer.labels.store import backup_path, label_path, load_labels, save_labels
+from contact_viewer.streams.options import ReadOptions
 from contact_viewer.streams.read import read_bag
 from contact_viewer.synthetic import BagSpec, BagTruth, write_bag
 

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from contact_viewer.analysis import AnalysisSettings, analyze
-from contact_viewer.config import ReadOptions
 from contact_viewer.segments.params import PRESETS, SegmentationParams
+from contact_viewer.streams.options import ReadOptions
 from contact_viewer.streams.read import read_bag
 from contact_viewer.synthetic import BagSpec, BagTruth, write_bag
 

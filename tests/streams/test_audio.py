@@ -13,7 +13,6 @@ from rosbags.highlevel import AnyReader
 from rosbags.rosbag1 import Writer
 
 from contact_viewer.bag.msgdefs import AUDIO_DATA, AUDIO_INFO, typestore_with_audio
-from contact_viewer.config import ReadOptions
 from contact_viewer.errors import StreamError
 from contact_viewer.streams.audio import (
     SAMPLE_FORMATS,
@@ -22,6 +21,7 @@ from contact_viewer.streams.audio import (
     format_from_info,
     normalize_format_name,
 )
+from contact_viewer.streams.options import ReadOptions
 from contact_viewer.streams.read import read_bag
 from contact_viewer.synthetic import BagTruth
 

@@ -19,8 +19,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-from contact_viewer.config import ReadOptions, load_config
+from contact_viewer.config import load_config
 from contact_viewer.errors import ConfigError
+from contact_viewer.streams.options import ReadOptions
 from contact_viewer.streams.read import read_bag
 from contact_viewer.streams.types import BagData, ImageFrame
 from contact_viewer.synthetic import BagTruth

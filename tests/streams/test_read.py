@@ -12,7 +12,7 @@ from rosbags.rosbag1 import Reader
 
 from contact_viewer.bag.msgdefs import typestore_with_audio
 from contact_viewer.bag.roles import StreamRoles
-from contact_viewer.config import ReadOptions
+from contact_viewer.streams.options import ReadOptions
 from contact_viewer.streams.read import read_bag
 from contact_viewer.streams.types import ImageFrame
 from contact_viewer.synthetic import BagTruth
