@@ -12,8 +12,8 @@ from typing import TYPE_CHECKING
 from contact_viewer.errors import ConfigError, ContactViewerError
 
 if TYPE_CHECKING:
-    from contact_viewer.analysis import AnalysisSettings
     from contact_viewer.config import AppConfig
+    from contact_viewer.session.analysis import AnalysisSettings
     from contact_viewer.signals.denoise import DenoiseMode
     from contact_viewer.streams.options import ReadOptions
 
@@ -110,8 +110,8 @@ def read_options(args: argparse.Namespace, config: AppConfig) -> ReadOptions:
 
 
 def analysis_settings(args: argparse.Namespace, config: AppConfig, bag: Path) -> AnalysisSettings:
-    from contact_viewer.analysis import AnalysisSettings, embodiment_from_filename
     from contact_viewer.segments.params import preset
+    from contact_viewer.session.analysis import AnalysisSettings, embodiment_from_filename
 
     preset_name = args.preset or config.preset
     params = preset(preset_name) if args.preset else config.params

@@ -263,7 +263,7 @@ def _no_labelled_window(result: BagPredictions, model: Any) -> ContactViewerErro
     """The error for a bag none of whose windows is labelled, naming why (a LabelFileError
     when its truth came from a label file, else a ConfigError)."""
     from contact_viewer.errors import ConfigError, LabelFileError
-    from contact_viewer.labels.bag_labels import unlabelled_cause
+    from contact_viewer.session.label_file import unlabelled_cause
 
     label_file = result.labels.path if result.labels is not None else result.label_file
     cause = unlabelled_cause(result.segments, result.reading, window_s=model.config.window_s,
@@ -352,7 +352,7 @@ def _view_trial(bag: Path, model: Any, settings: Any, cache: Any, sinks: Any,
     """One trial's recording: the normal view of the bag plus the model's predictions."""
     from contact_viewer.bag.fingerprint import fingerprint
     from contact_viewer.bag.open import check_path
-    from contact_viewer.labels.bag_labels import StoredLabels, read_bag_labels
+    from contact_viewer.session.label_file import StoredLabels, read_bag_labels
     from contact_viewer.viewer import paths
     from contact_viewer.viewer.bag_view import ViewSettings, log_bag
     from contact_viewer.viewer.predictions import ModelHook

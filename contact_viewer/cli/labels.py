@@ -126,8 +126,8 @@ def bag_span_s(bag: Path) -> float | None:
 def _exportable(path: Path, args: argparse.Namespace, config: Any) -> Exportable:
     from contact_viewer.bag.fingerprint import fingerprint
     from contact_viewer.bag.open import check_path
-    from contact_viewer.labels.bag_labels import read_bag_labels
     from contact_viewer.labels.store import LABEL_SUFFIX, label_name, load_labels
+    from contact_viewer.session.label_file import read_bag_labels
 
     if _is_label_file(path):
         doc = load_labels(path, expected_fingerprint=None)
@@ -139,7 +139,7 @@ def _exportable(path: Path, args: argparse.Namespace, config: Any) -> Exportable
     label_file, doc = read_bag_labels(path, fingerprint(path), args.labels_dir)
     if doc is not None:
         return Exportable(name, doc.segments, bag_span_s(path), str(label_file))
-    from contact_viewer.analysis import analyze
+    from contact_viewer.session.analysis import analyze
     from contact_viewer.streams.read import read_bag
 
     data = read_bag(path, common.read_options(args, config))
@@ -214,12 +214,12 @@ def run_import(args: argparse.Namespace) -> int:
     from contact_viewer.bag.fingerprint import fingerprint
     from contact_viewer.bag.open import check_path
     from contact_viewer.errors import LabelFileError
-    from contact_viewer.labels.bag_labels import current_user, read_bag_labels
     from contact_viewer.labels.formats import format_from_path, import_labels
     from contact_viewer.labels.schema import Edit, LabelFile, utc_now
     from contact_viewer.labels.store import save_labels
     from contact_viewer.segments.classes import class_from_filename
     from contact_viewer.segments.params import ALGORITHM_VERSION, preset
+    from contact_viewer.session.label_file import current_user, read_bag_labels
 
     fmt = args.format or format_from_path(args.file)
     bag: Path = args.bag

@@ -79,8 +79,8 @@ def segment_document(bag: Path, args: argparse.Namespace, config: Any) -> dict[s
 
 
 def _job(bag: Path, args: argparse.Namespace, config: Any) -> SegmentJob:
-    from contact_viewer.analysis import DEFAULT_MIN_DISAGREEMENT_S, ForceSettings
     from contact_viewer.labels.batch import SegmentJob
+    from contact_viewer.session.analysis import DEFAULT_MIN_DISAGREEMENT_S, ForceSettings
 
     min_dis = args.min_disagreement if args.min_disagreement is not None else \
         DEFAULT_MIN_DISAGREEMENT_S
@@ -254,7 +254,7 @@ def _print_intervals(result: BagResult, out: IO[str]) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from contact_viewer.bag.discover import find_bags, is_ros2_folder
-    from contact_viewer.labels.bag_labels import find_label_file
+    from contact_viewer.session.label_file import find_label_file
 
     config = common.load_app_config(args)
     workers = _jobs(args.jobs)

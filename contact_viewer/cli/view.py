@@ -112,7 +112,7 @@ def view_bags(bags: list[Path], args: argparse.Namespace) -> int:
     from contact_viewer.bag.fingerprint import fingerprint
     from contact_viewer.bag.open import check_path
     from contact_viewer.errors import BagError, LabelFileError
-    from contact_viewer.labels.bag_labels import StoredLabels, read_bag_labels
+    from contact_viewer.session.label_file import StoredLabels, read_bag_labels
     from contact_viewer.viewer.bag_view import ViewSettings, log_bag
     from contact_viewer.viewer.sinks import Sinks
 

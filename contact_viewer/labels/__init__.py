@@ -1,7 +1,7 @@
 """Label files: the schema, safe storage, hand edits with undo, and other tools' formats.
 
 ``schema`` defines the versioned JSON document (``LabelFile``, with the ``Reading`` of the
-audio it was made from); ``store`` finds, loads and atomically saves it; ``bag_labels``
+audio it was made from); ``store`` finds, loads and atomically saves it; ``session.label_file``
 checks it against the current reading (``check_labels``); ``edits`` holds the pure interval
 edits and the undoable ``EditSession``; ``formats`` exports to and imports from CSV, TSV,
 JSON, Audacity label tracks and Praat TextGrids.

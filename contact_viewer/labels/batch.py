@@ -16,7 +16,7 @@ updated     it held only automatic intervals and something changed (also the rea
             records): rewritten, the old version kept as ``.bak``; also used when
             ``overwrite`` replaced manual edits, and when a file with manual edits was made
             from another reading of the audio (its automatic intervals are recomputed with
-            its own parameters, its manual ones kept: ``bag_labels.check_labels``)
+            its own parameters, its manual ones kept: ``session.label_file.check_labels``)
 kept        it has manual edits (an interval with ``source="manual"`` or a non-empty
             history) and was made from this reading of the audio (or records none);
             not touched unless ``overwrite``, and its intervals are reported
@@ -40,17 +40,17 @@ from typing import Any, Literal
 
 import numpy as np
 
-from contact_viewer.analysis import (
+from contact_viewer.bag.discover import find_bags as find_bags  # moved there; still importable
+from contact_viewer.errors import ContactViewerError
+from contact_viewer.labels.schema import LabelFile, utc_now
+from contact_viewer.segments.segment import Segment
+from contact_viewer.session.analysis import (
     AnalysisSettings,
     ForceCheck,
     ForceSettings,
     analyze,
     force_check,
 )
-from contact_viewer.bag.discover import find_bags as find_bags  # moved there; still importable
-from contact_viewer.errors import ContactViewerError
-from contact_viewer.labels.schema import LabelFile, utc_now
-from contact_viewer.segments.segment import Segment
 from contact_viewer.streams.options import ReadOptions
 
 Status = Literal["new", "unchanged", "updated", "kept", "error"]
@@ -145,7 +145,7 @@ def segment_one(
         bag: ROS 1 .bag, ROS 2 bag folder, .mcap or .db3.
         settings: segmentation parameters, class override and noise reference.
         read: topics, fallback audio format and clock.
-        labels_dir: folder of label files (see ``bag_labels.find_label_file``).
+        labels_dir: folder of label files (see ``session.label_file.find_label_file``).
         overwrite: replace a label file even when it holds manual edits (``--force``);
             the previous version is kept as ``.bak``.
         force: force-sensor settings; None uses the defaults (automatic threshold).
@@ -156,13 +156,13 @@ def segment_one(
         bag does not stop a batch. KeyboardInterrupt is not caught.
     """
     from contact_viewer.bag.fingerprint import fingerprint
-    from contact_viewer.labels.bag_labels import (
+    from contact_viewer.labels.store import load_labels, save_labels
+    from contact_viewer.session.label_file import (
         check_labels,
         find_label_file,
         has_manual_edits,
         labels_from_analysis,
     )
-    from contact_viewer.labels.store import load_labels, save_labels
     from contact_viewer.streams.read import read_bag
 
     bag = Path(bag)

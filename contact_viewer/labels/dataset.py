@@ -55,12 +55,12 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
-from contact_viewer.analysis import AnalysisSettings, analyze
 from contact_viewer.errors import ContactViewerError, ParameterError
 from contact_viewer.labels.split import GROUPS, Group, specimen_of, split_groups, stratum_of
 from contact_viewer.segments.classes import AMBIENT
 from contact_viewer.segments.segment import Segment
 from contact_viewer.segments.windows import DEFAULT_WINDOW_RULE, WINDOW_RULES, WindowRule
+from contact_viewer.session.analysis import AnalysisSettings, analyze
 from contact_viewer.signals.resample import resample
 from contact_viewer.streams.frames import frame_jpeg
 from contact_viewer.streams.options import ReadOptions
@@ -252,8 +252,8 @@ def export_bag(
     import soundfile
 
     from contact_viewer.bag.fingerprint import fingerprint
-    from contact_viewer.labels.bag_labels import check_labels, read_bag_labels
     from contact_viewer.model.bagpass import bag_windows
+    from contact_viewer.session.label_file import check_labels, read_bag_labels
     from contact_viewer.streams.read import read_bag
 
     settings = settings or DatasetSettings()

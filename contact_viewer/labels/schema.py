@@ -37,7 +37,7 @@ next save.
 automatic intervals were made: the same bytes read with another rate, channel count or
 sample coding are another signal, and intervals made from it do not fit this one. It is
 ``null`` when that is not known: a schema-1 file loads as schema 2 with ``reading`` null
-(its intervals are kept as they are; ``labels.bag_labels.check_labels`` says it cannot
+(its intervals are kept as they are; ``session.label_file.check_labels`` says it cannot
 check them).
 """
 

@@ -45,7 +45,6 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 import numpy.typing as npt
 
-from contact_viewer.analysis import Analysis, AnalysisSettings, analyze, embodiment_from_filename
 from contact_viewer.errors import BagError, ParameterError
 from contact_viewer.segments.classes import AMBIENT, CLASSES, class_from_filename
 from contact_viewer.segments.segment import Segment
@@ -56,6 +55,7 @@ from contact_viewer.segments.windows import (
     WindowRule,
     plan_windows,
 )
+from contact_viewer.session.analysis import Analysis, AnalysisSettings, analyze, embodiment_from_filename
 from contact_viewer.streams.frames import frame_rgb
 from contact_viewer.streams.options import ReadOptions
 from contact_viewer.streams.types import BagData, ImageFrame
@@ -64,13 +64,13 @@ from contact_viewer.units import NS_PER_S
 if TYPE_CHECKING:
     from contact_viewer.bag.fingerprint import Fingerprint
     from contact_viewer.bag.roles import StreamRoles
-    from contact_viewer.labels.bag_labels import CheckedLabels
     from contact_viewer.labels.schema import Reading
     from contact_viewer.model.base import Model
     from contact_viewer.model.cache import ModelCache
     from contact_viewer.model.metrics import ClassificationMetrics
     from contact_viewer.model.predict import Predictions
     from contact_viewer.model.train import BagExamples
+    from contact_viewer.session.label_file import CheckedLabels
 
 #: A window with no camera frame closer than this to its centre has no image, seconds.
 DEFAULT_MAX_FRAME_GAP_S = 0.5
@@ -355,7 +355,7 @@ def prepare_bag(
         bag: the bag.
         window_s, stride_s: the window grid, seconds.
         settings: reading, segmentation and noise reference.
-        labels_dir: folder of label files (see ``labels.bag_labels.find_label_file``).
+        labels_dir: folder of label files (see ``session.label_file.find_label_file``).
         needs_images: give a frame source (the model uses camera frames).
         data: the bag as already read with ``settings.read`` (the viewer has), or None.
         analysis: its analysis with ``settings.analysis``, or None.
@@ -385,7 +385,7 @@ def prepare_bag(
     if truth is not None:
         segments, source = tuple(truth), "given"
     else:
-        from contact_viewer.labels.bag_labels import check_labels, read_bag_labels
+        from contact_viewer.session.label_file import check_labels, read_bag_labels
 
         path, doc = read_bag_labels(bag, fp, labels_dir)
         if doc is not None:
@@ -547,8 +547,8 @@ def predict_bag(
         BagError, StreamError, LabelFileError, ConfigError: the bag, its label file or the
             noise reference cannot be used.
     """
-    from contact_viewer.labels.bag_labels import reading_of
     from contact_viewer.model.predict import predict_windows
+    from contact_viewer.session.label_file import reading_of
 
     settings = settings or PassSettings()
     stride = settings.stride_s if settings.stride_s is not None else model.config.stride_s

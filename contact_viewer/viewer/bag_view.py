@@ -11,9 +11,9 @@ import numpy as np
 import numpy.typing as npt
 import rerun as rr
 
-from contact_viewer.analysis import Analysis, AnalysisSettings, ForceCheck, analyze, force_check
 from contact_viewer.bag.roles import StreamRoles
 from contact_viewer.segments.segment import Segment
+from contact_viewer.session.analysis import Analysis, AnalysisSettings, ForceCheck, analyze, force_check
 from contact_viewer.signals.spectrogram import mel_spectrogram
 from contact_viewer.streams.options import ReadOptions
 from contact_viewer.streams.read import read_bag
@@ -22,8 +22,8 @@ from contact_viewer.viewer import log, paths
 from contact_viewer.viewer.info import info_markdown
 
 if TYPE_CHECKING:
-    from contact_viewer.labels.bag_labels import CheckedLabels, StoredLabels
     from contact_viewer.model.bagpass import BagPredictions
+    from contact_viewer.session.label_file import CheckedLabels, StoredLabels
     from contact_viewer.viewer.predictions import ModelHook
 
 

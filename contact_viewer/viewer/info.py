@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from contact_viewer.analysis import Analysis, ForceCheck
 from contact_viewer.segments.segment import Segment
+from contact_viewer.session.analysis import Analysis, ForceCheck
 from contact_viewer.streams.summary import bag_summary
 from contact_viewer.streams.types import BagData
 

@@ -48,18 +48,18 @@ from contact_viewer.bag.fingerprint import fingerprint
 from contact_viewer.bag.open import check_path
 from contact_viewer.bag.roles import StreamRoles
 from contact_viewer.errors import ContactViewerError, ParameterError, StreamError
-from contact_viewer.labels.bag_labels import (
+from contact_viewer.labels.edits import EditSession, index_at
+from contact_viewer.labels.schema import LabelFile, utc_now
+from contact_viewer.labels.store import save_labels
+from contact_viewer.segments.params import PRESETS, SegmentationParams, preset
+from contact_viewer.segments.segment import Segment, SegmentationResult, segment_audio
+from contact_viewer.session.label_file import (
     StoredLabels,
     current_user,
     labels_from_analysis,
     read_bag_labels,
     reading_of,
 )
-from contact_viewer.labels.edits import EditSession, index_at
-from contact_viewer.labels.schema import LabelFile, utc_now
-from contact_viewer.labels.store import save_labels
-from contact_viewer.segments.params import PRESETS, SegmentationParams, preset
-from contact_viewer.segments.segment import Segment, SegmentationResult, segment_audio
 from contact_viewer.units import NS_PER_S
 from contact_viewer.viewer import log, paths
 from contact_viewer.viewer.bag_view import ViewSettings, log_bag

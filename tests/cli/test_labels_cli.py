@@ -9,13 +9,13 @@ from typing import Any
 
 import pytest
 
-from contact_viewer.analysis import analyze
 from contact_viewer.bag.fingerprint import fingerprint
 from contact_viewer.cli import main
 from contact_viewer.labels.edits import EditSession
 from contact_viewer.labels.formats import FORMATS
 from contact_viewer.labels.store import backup_path, label_path, load_labels, save_labels
 from contact_viewer.segments.segment import Segment
+from contact_viewer.session.analysis import analyze
 from contact_viewer.streams.read import read_bag
 from contact_viewer.synthetic import BagSpec, BagTruth, write_bag
 

@@ -253,7 +253,7 @@ def test_json_for_several_bags_and_force_opinion(
 
 
 def test_force_check_is_a_library_function(originals: dict[str, BagTruth]) -> None:
-    from contact_viewer.analysis import analyze
+    from contact_viewer.session.analysis import analyze
 
     data = read_bag(originals["leaf"].path, ReadOptions())
     analysis = analyze(data)
@@ -287,7 +287,7 @@ def test_label_file_shared_by_two_bags_is_refused(
 
 
 def test_segment_one_result(folder: Path) -> None:
-    from contact_viewer.analysis import AnalysisSettings
+    from contact_viewer.session.analysis import AnalysisSettings
 
     leaf = _bags(folder)["leaf"]
     result = segment_one(leaf, AnalysisSettings(), write=False)

@@ -12,7 +12,7 @@ import numpy as np
 import pyarrow as pa
 from rerun.chunk import RrdReader
 
-from contact_viewer.analysis import AnalysisSettings, analyze
+from contact_viewer.session.analysis import AnalysisSettings, analyze
 from contact_viewer.streams.read import read_bag
 from contact_viewer.synthetic import BagTruth
 from contact_viewer.synthetic.demo import write_noise_references

@@ -13,7 +13,6 @@ import pytest
 import soundfile as sf
 from PIL import Image
 
-from contact_viewer.analysis import AnalysisSettings, analyze
 from contact_viewer.cli import main
 from contact_viewer.labels.dataset import (
     COLUMNS,
@@ -27,6 +26,7 @@ from contact_viewer.labels.dataset import (
 from contact_viewer.labels.edits import EditSession
 from contact_viewer.labels.store import label_path, load_labels, save_labels
 from contact_viewer.segments.segment import Segment
+from contact_viewer.session.analysis import AnalysisSettings, analyze
 from contact_viewer.signals.denoise import denoise, load_noise_reference
 from contact_viewer.streams.read import read_bag
 from contact_viewer.streams.types import ImageFrame

@@ -14,14 +14,14 @@ from typing import Any
 
 import pytest
 
-from contact_viewer.analysis import AnalysisSettings, analyze
 from contact_viewer.bag.fingerprint import fingerprint
 from contact_viewer.errors import LabelFileError
-from contact_viewer.labels.bag_labels import check_labels, labels_from_analysis, reading_of
 from contact_viewer.labels.edits import EditSession
 from contact_viewer.labels.schema import SCHEMA_VERSION, LabelFile, Reading
 from contact_viewer.labels.store import label_path, load_labels, save_labels
 from contact_viewer.segments.segment import Segment
+from contact_viewer.session.analysis import AnalysisSettings, analyze
+from contact_viewer.session.label_file import check_labels, labels_from_analysis, reading_of
 from contact_viewer.streams.options import ReadOptions
 from contact_viewer.streams.read import read_bag
 from contact_viewer.synthetic import BagSpec, BagTruth, write_bag

@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 import soundfile as sf
 
-from contact_viewer.analysis import AnalysisSettings
 from contact_viewer.bag.fingerprint import fingerprint
 from contact_viewer.errors import ModelError
 from contact_viewer.labels.schema import LabelFile
@@ -27,6 +26,7 @@ from contact_viewer.model.bagpass import (
 from contact_viewer.model.features import feature_names
 from contact_viewer.segments.params import SegmentationParams
 from contact_viewer.segments.segment import Segment
+from contact_viewer.session.analysis import AnalysisSettings
 from contact_viewer.streams.read import read_bag
 from contact_viewer.streams.types import ImageFrame
 from contact_viewer.synthetic import BagTruth

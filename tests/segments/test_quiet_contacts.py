@@ -13,9 +13,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-from contact_viewer.analysis import AnalysisSettings, analyze
 from contact_viewer.segments.params import PRESETS, SegmentationParams
 from contact_viewer.segments.segment import SegmentationResult, segment_audio
+from contact_viewer.session.analysis import AnalysisSettings, analyze
 from contact_viewer.signals.denoise import spectral_gate
 from contact_viewer.streams.read import read_bag
 from contact_viewer.synthetic import BagSpec, write_bag

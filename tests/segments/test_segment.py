@@ -12,8 +12,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from contact_viewer.analysis import AnalysisSettings, analyze
 from contact_viewer.segments.params import PRESETS, SegmentationParams
+from contact_viewer.session.analysis import AnalysisSettings, analyze
 from contact_viewer.streams.options import ReadOptions
 from contact_viewer.streams.read import read_bag
 from contact_viewer.synthetic import BagSpec, BagTruth, write_bag

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 import soundfile as sf
 
-from contact_viewer.analysis import AnalysisSettings, analyze, embodiment_from_filename
 from contact_viewer.config import load_config
+from contact_viewer.session.analysis import AnalysisSettings, analyze, embodiment_from_filename
 from contact_viewer.streams.options import ReadOptions
 from contact_viewer.streams.read import read_bag
 from contact_viewer.synthetic.demo import DEMO_CONFIG, write_demo_bags
