@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from blueprints import LAYOUTS
+from contact_viewer.fsio import atomic_write_file
 from contact_viewer.viewer.paths import APP_ID
 
 
@@ -12,7 +13,8 @@ def main() -> None:
     here = Path(__file__).parent
     for name, layout in LAYOUTS.items():
         out = here / f"{name}.rbl"
-        layout().save(APP_ID, str(out))
+        blueprint = layout()
+        atomic_write_file(out, lambda tmp, bp=blueprint: bp.save(APP_ID, str(tmp)))
         print(out)
 
 

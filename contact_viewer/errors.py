@@ -55,6 +55,10 @@ class ModelError(ContactViewerError):
     exit_code = 4
 
 
+class OutputError(ContactViewerError):
+    """An output file or folder cannot be written (permissions, a full disk, a missing drive)."""
+
+
 class ViewerError(ContactViewerError):
     """The Rerun viewer or sink could not be started."""
 

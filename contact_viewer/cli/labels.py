@@ -10,15 +10,14 @@ history (so ``contact-viewer segment`` keeps them).
 from __future__ import annotations
 
 import argparse
-import contextlib
 import os
 import sys
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from contact_viewer.cli import common
+from contact_viewer.fsio import atomic_write_text
 from contact_viewer.units import NS_PER_S
 
 NAMES = ("labels",)
@@ -150,24 +149,6 @@ def _exportable(path: Path, args: argparse.Namespace, config: Any) -> Exportable
                       "automatic intervals (the bag has no label file yet)")
 
 
-def write_text_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file and one rename."""
-    from contact_viewer.errors import ContactViewerError
-
-    folder = path.parent
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
-            f.write(text)
-        Path(tmp).chmod(0o644)
-        Path(tmp).replace(path)
-    except OSError as err:
-        with contextlib.suppress(OSError, UnboundLocalError):
-            Path(tmp).unlink()
-        raise ContactViewerError(f"cannot be written: {err.strerror or err}", path=path) from err
-
-
 def run_export(args: argparse.Namespace) -> int:
     from contact_viewer.errors import ConfigError
     from contact_viewer.labels.formats import export_labels, format_from_path
@@ -192,7 +173,7 @@ def run_export(args: argparse.Namespace) -> int:
             sys.stdout.write(text)
             return
         target = out / (item.name + EXPORT_SUFFIXES[fmt]) if to_dir else out
-        write_text_atomic(target, text)
+        atomic_write_text(target, text)
         print(f"{path}: {len(item.segments)} intervals from {item.origin} -> {target}",
               file=sys.stderr)
 

@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from contact_viewer.cli import common
+from contact_viewer.fsio import atomic_write_text
 
 if TYPE_CHECKING:
     from contact_viewer.model.config import ModelConfig
@@ -248,8 +249,8 @@ def run(args: argparse.Namespace) -> int:
     text = "\n".join(parts)
     print(text)
     out = Path(args.out)
-    (out / TABLES_FILE).write_text(text + "\n")
-    (out / TRAINING_FILE).write_text(json.dumps(
+    atomic_write_text(out / TABLES_FILE, text + "\n")
+    atomic_write_text(out / TRAINING_FILE, json.dumps(
         {"kind": cfg.kind, "window_s": cfg.window_s, "stride_s": cfg.stride_s,
          "window_rule": args.window_rule, "val_fraction": args.val, "group": args.group,
          "seed": args.seed, "bags": provenance,

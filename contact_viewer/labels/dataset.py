@@ -46,8 +46,6 @@ import contextlib
 import csv
 import io
 import math
-import os
-import tempfile
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -56,6 +54,7 @@ import numpy as np
 import numpy.typing as npt
 
 from contact_viewer.errors import ContactViewerError, ParameterError
+from contact_viewer.fsio import atomic_write_text
 from contact_viewer.labels.split import GROUPS, Group, specimen_of, split_groups, stratum_of
 from contact_viewer.segments.classes import AMBIENT
 from contact_viewer.segments.segment import Segment
@@ -391,19 +390,6 @@ def manifest_text(rows: Iterable[DatasetRow], *, with_split: bool) -> str:
     return out.getvalue()
 
 
-def _write_atomic(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
-            f.write(text)
-        Path(tmp).chmod(0o644)
-        Path(tmp).replace(path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            Path(tmp).unlink()
-        raise
-
-
 def _remove_previous(out_dir: Path) -> None:
     """Delete the files an earlier manifest in ``out_dir`` lists, then the manifest."""
     manifest = out_dir / MANIFEST
@@ -491,6 +477,6 @@ def build_dataset(
     if settings.split is not None:
         result.rows = assign_splits(result.rows, settings.split, settings.seed)
     manifest = out_dir / MANIFEST
-    _write_atomic(manifest, manifest_text(result.rows, with_split=settings.split is not None))
+    atomic_write_text(manifest, manifest_text(result.rows, with_split=settings.split is not None))
     result.manifest = manifest
     return result

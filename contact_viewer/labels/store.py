@@ -1,13 +1,13 @@
 """Where label files live, and reading and writing them without ever losing one.
 
-Saving is atomic. ``save_labels`` writes the new document to a temporary file in the
-target's folder, flushes and fsyncs it, hard-links (or, where links are not supported,
-copies) the current file to ``BAG.contact.json.bak``, renames the temporary file onto the
-target with ``os.replace`` and fsyncs the folder. Each step either leaves the target as it
-was or swaps it in one rename, so a crash, a SIGKILL or a power cut at any point leaves
-``BAG.contact.json`` holding either the complete old document or the complete new one
-(at worst a stray ``.BAG.contact.json.*.tmp`` remains beside it). The ``.bak`` always holds
-a previous version that parsed and belonged to the same bag.
+Saving is atomic (:mod:`contact_viewer.fsio`). ``save_labels`` writes the new document to a
+temporary file in the target's folder, flushes and fsyncs it, hard-links (or, where links are
+not supported, copies) the current file to ``BAG.contact.json.bak``, renames the temporary
+file onto the target with ``os.replace`` and fsyncs the folder. Each step either leaves the
+target as it was or swaps it in one rename, so a crash, a SIGKILL or a power cut at any point
+leaves ``BAG.contact.json`` holding either the complete old document or the complete new one
+(at worst a stray ``.BAG.contact.json.*.tmp`` remains beside it). The ``.bak`` always holds a
+previous version that parsed and belonged to the same bag.
 
 A file that cannot be read, or that belongs to another bag, is never overwritten: the user
 has to move it away first, so a damaged file that might still be repaired by hand is kept.
@@ -15,16 +15,15 @@ has to move it away first, so a damaged file that might still be repaired by han
 
 from __future__ import annotations
 
-import contextlib
 import os
 import shutil
-import tempfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 from contact_viewer.bag.discover import bag_stem
-from contact_viewer.errors import LabelFileError
+from contact_viewer.errors import LabelFileError, OutputError
+from contact_viewer.fsio import atomic_write_file, atomic_write_text
 from contact_viewer.labels.schema import LabelFile
 
 #: Suffix of a label file, after the bag's name.
@@ -152,82 +151,25 @@ def save_labels(path: Path, doc: LabelFile) -> None:
         has_previous = True
     else:
         has_previous = False
-    folder = path.parent
+    # Streamed: a long history is never held in memory twice.
     try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise LabelFileError(f"cannot create the folder {folder}: {err.strerror or err}",
-                             path=path) from err
-    tmp = _write_temp(folder, path.name, doc, path)
-    try:
-        if has_previous:
-            _keep_backup(path)
-        # The one step that changes what `path` holds: a rename, atomic on POSIX and Windows.
-        tmp.replace(path)
-    except OSError as err:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
-        raise LabelFileError(f"cannot be written: {err.strerror or err}", path=path) from err
-    _fsync_dir(folder)
-
-
-def _write_temp(folder: Path, name: str, doc: LabelFile, path: Path) -> Path:
-    """Write ``doc`` to a new hidden file in ``folder`` and fsync it; return its path."""
-    try:
-        fd, tmp_name = tempfile.mkstemp(prefix=f".{name}.", suffix=".tmp", dir=folder)
-    except OSError as err:
-        raise LabelFileError(f"cannot be written: {err.strerror or err}", path=path) from err
-    tmp = Path(tmp_name)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
-            # Streamed: a long history is never held in memory twice.
-            for piece in doc.iter_json():
-                f.write(piece)
-            f.flush()
-            # Without fsync a power cut after the rename can leave a renamed but empty file.
-            os.fsync(f.fileno())
-        # mkstemp creates 0600; a label file is shared like the bag, so use the usual mode.
-        mode = path.stat().st_mode & 0o777 if path.exists() else 0o644
-        tmp.chmod(mode)
-    except OSError as err:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
-        raise LabelFileError(f"cannot be written: {err.strerror or err}", path=path) from err
-    return tmp
+        atomic_write_text(path, doc.iter_json(),
+                          before_replace=(lambda: _keep_backup(path)) if has_previous else None)
+    except OutputError as err:  # the label file's own, or its backup's (named then)
+        where = "" if err.path == path else f"its backup {err.path} "
+        raise LabelFileError(f"{where}{err.message}", path=path) from err
 
 
 def _keep_backup(path: Path) -> None:
     """Make ``BAG.contact.json.bak`` a copy of the current ``path``, atomically."""
-    bak = backup_path(path)
-    fd, bak_tmp_name = tempfile.mkstemp(prefix=f".{bak.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    bak_tmp = Path(bak_tmp_name)
-    try:
-        bak_tmp.unlink()
+
+    def link_or_copy(tmp: Path) -> None:
+        tmp.unlink()
         try:
             # A hard link costs nothing and cannot be half-written.
-            os.link(path, bak_tmp)
+            os.link(path, tmp)
         except OSError:
             # Some filesystems (FAT, some network shares) have no hard links: copy instead.
-            shutil.copy2(path, bak_tmp)
-            with bak_tmp.open("rb+") as f:
-                os.fsync(f.fileno())
-        bak_tmp.replace(bak)
-    except OSError:
-        with contextlib.suppress(OSError):
-            bak_tmp.unlink()
-        raise
+            shutil.copy2(path, tmp)
 
-
-def _fsync_dir(folder: Path) -> None:
-    """Make the renames durable (POSIX; a no-op where folders cannot be opened)."""
-    try:
-        fd = os.open(folder, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
+    atomic_write_file(backup_path(path), link_or_copy, set_mode=False)

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -22,6 +21,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from contact_viewer.errors import OutputError
+from contact_viewer.fsio import atomic_write_file
 from contact_viewer.model.base import digest
 
 ENV_VAR = "CONTACT_VIEWER_CACHE"
@@ -82,16 +83,12 @@ class ModelCache:
         from safetensors.numpy import save_file
 
         path = self.path_for(kind, key)
+
+        def write(tmp: Path) -> None:
+            save_file({k: np.ascontiguousarray(v) for k, v in arrays.items()}, str(tmp),
+                      metadata={"key": canonical_key(key)})
+
         try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-            os.close(fd)
-            try:
-                save_file({k: np.ascontiguousarray(v) for k, v in arrays.items()}, tmp,
-                          metadata={"key": canonical_key(key)})
-                Path(tmp).replace(path)
-            finally:
-                Path(tmp).unlink(missing_ok=True)
-        except OSError:
+            return atomic_write_file(path, write)
+        except OutputError:
             return None
-        return path

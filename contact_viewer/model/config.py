@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from contact_viewer.errors import ModelError
+from contact_viewer.fsio import atomic_write_text
 from contact_viewer.segments.classes import CLASSES
 
 CONFIG_FILE = "config.json"
@@ -262,10 +263,8 @@ class ModelConfig:
         if problems:
             raise ModelError("refusing to save an invalid model config: " + "; ".join(problems),
                              path=directory)
-        path = Path(directory) / CONFIG_FILE
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(self.to_dict(), indent=2, sort_keys=True) + "\n")
-        return path
+        return atomic_write_text(Path(directory) / CONFIG_FILE,
+                                 json.dumps(self.to_dict(), indent=2, sort_keys=True) + "\n")
 
     @classmethod
     def load(cls, path: Path | str) -> ModelConfig:

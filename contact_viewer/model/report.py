@@ -26,8 +26,6 @@ from __future__ import annotations
 
 import csv
 import json
-import os
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,6 +34,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from contact_viewer.fsio import atomic_write_bytes
 from contact_viewer.model.bagpass import BagPredictions
 from contact_viewer.model.metrics import (
     ClassificationMetrics,
@@ -439,17 +438,6 @@ def predictions_columns(classes: Sequence[str]) -> list[str]:
             *(f"p_{c}" for c in classes)]
 
 
-def _write_atomic(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        Path(tmp).replace(path)
-    finally:
-        Path(tmp).unlink(missing_ok=True)
-
-
 #: Every file ``write_report`` writes (``evaluate`` refuses to replace them without
 #: ``--overwrite``).
 REPORT_FILES: tuple[str, ...] = (PREDICTIONS_FILE, REPORT_FILE, TABLES_FILE, CONFUSION_FILE,
@@ -474,7 +462,7 @@ def write_report(out_dir: Path, report: EvaluationReport) -> list[Path]:
         (REPORT_FILE, (json.dumps(report.to_dict(), indent=2) + "\n").encode()),
         (TABLES_FILE, summary_markdown(report).encode()),
     ):
-        _write_atomic(out_dir / name, data)
+        atomic_write_bytes(out_dir / name, data)
         written.append(out_dir / name)
     m = report.metrics
     for name, picture in (
@@ -484,6 +472,6 @@ def write_report(out_dir: Path, report: EvaluationReport) -> list[Path]:
     ):
         png = io.BytesIO()
         Image.fromarray(picture).save(png, format="PNG")
-        _write_atomic(out_dir / name, png.getvalue())
+        atomic_write_bytes(out_dir / name, png.getvalue())
         written.append(out_dir / name)
     return written

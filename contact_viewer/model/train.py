@@ -32,6 +32,7 @@ import numpy as np
 import numpy.typing as npt
 
 from contact_viewer.errors import ModelError
+from contact_viewer.fsio import atomic_write_file, atomic_write_text
 from contact_viewer.model.base import Embeddings, FrameSource, require_model_extra
 from contact_viewer.model.cache import ModelCache
 from contact_viewer.model.config import METRICS_FILE, WEIGHTS_FILE, ModelConfig, ModelKind
@@ -299,10 +300,12 @@ def train_model(
     tensors = {k: v.detach().cpu().numpy().astype(np.float32) for k, v in net.state_dict().items()}
     tensors |= extra
     cfg.save(out)
-    save_file(tensors, str(out / WEIGHTS_FILE), metadata={"kind": kind})
+    atomic_write_file(out / WEIGHTS_FILE,
+                      lambda tmp: save_file(tensors, str(tmp), metadata={"kind": kind}))
     result = TrainResult(out, cfg, metrics, train_ids, val_ids, best_epoch, history,
                          groups={b.bag_id: b.split_group for b in bags})
-    (out / METRICS_FILE).write_text(json.dumps({**result.to_dict(), "seed": seed}, indent=2) + "\n")
+    atomic_write_text(out / METRICS_FILE,
+                      json.dumps({**result.to_dict(), "seed": seed}, indent=2) + "\n")
     return result
 
 

@@ -8,6 +8,7 @@ from typing import Any, Final, Literal
 import numpy as np
 import soundfile as sf
 
+from contact_viewer.fsio import atomic_write_text
 from contact_viewer.synthetic.bag import BagSpec, BagTruth, ImageEncoding, write_bag
 from contact_viewer.synthetic.sounds import background_noise
 
@@ -77,8 +78,7 @@ def write_demo_config(out_dir: Path) -> Path:
              "# Bags are denoised against their embodiment's reference (spectral gating).",
              "[denoise]"]
     lines += [f'{embodiment} = "{name}"' for embodiment, (name, _) in _NOISE_REFS.items()]
-    path.write_text("\n".join(lines) + "\n")
-    return path
+    return atomic_write_text(path, "\n".join(lines) + "\n")
 
 
 def write_demo_bags(

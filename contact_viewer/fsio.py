@@ -1,0 +1,112 @@
+"""Atomic file writes: the one place the package replaces a file (bottom floor: imports errors).
+
+Every file the package writes as a whole (label files, the dataset manifest, model config and
+weights, training and evaluation reports, the feature cache, saved layouts) goes through
+:func:`atomic_write_bytes`, :func:`atomic_write_text` or :func:`atomic_write_file`. Each writes
+a new hidden file in the target's folder (``.NAME.XXXX.tmp``), flushes and fsyncs it, gives it
+the target's permissions (an existing file's mode, else 0644), renames it onto the target with
+one ``os.replace`` (atomic on POSIX and Windows) and fsyncs the folder. A crash, a SIGKILL or a
+power cut at any point leaves the target holding the complete old content or the complete new
+one (at worst a stray ``.NAME.*.tmp`` beside it); an error removes the temporary file.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from collections.abc import Callable, Iterable
+from pathlib import Path
+
+from contact_viewer.errors import OutputError
+
+__all__ = ["atomic_write_bytes", "atomic_write_file", "atomic_write_text", "fsync_dir"]
+
+#: Mode of a new file (mkstemp creates 0600; outputs are shared like the bags they come from).
+NEW_FILE_MODE = 0o644
+
+
+def atomic_write_bytes(path: Path | str, data: bytes | Iterable[bytes], *,
+                       before_replace: Callable[[], None] | None = None) -> Path:
+    """Replace ``path`` with ``data`` (bytes, or pieces written in turn) in one rename.
+
+    ``before_replace`` runs after the new content is durable and before the rename (the label
+    store keeps its backup there). Returns ``path``. Raises OutputError naming the file.
+    """
+    def write(tmp: Path) -> None:
+        with tmp.open("wb") as f:
+            for piece in [data] if isinstance(data, bytes | bytearray | memoryview) else data:
+                f.write(piece)
+
+    return atomic_write_file(path, write, before_replace=before_replace)
+
+
+def atomic_write_text(path: Path | str, text: str | Iterable[str], *,
+                      before_replace: Callable[[], None] | None = None) -> Path:
+    """Replace ``path`` with UTF-8 ``text`` (a string, or pieces streamed in turn), ``\\n``
+    line ends kept as given. See :func:`atomic_write_bytes`."""
+    def write(tmp: Path) -> None:
+        with tmp.open("w", encoding="utf-8", newline="\n") as f:
+            for piece in [text] if isinstance(text, str) else text:
+                f.write(piece)
+
+    return atomic_write_file(path, write, before_replace=before_replace)
+
+
+def atomic_write_file(path: Path | str, write: Callable[[Path], None], *,
+                      before_replace: Callable[[], None] | None = None,
+                      set_mode: bool = True) -> Path:
+    """Replace ``path`` with the file ``write(tmp)`` writes at ``tmp`` (an empty file in the
+    same folder; for libraries that write to a path: safetensors, Rerun blueprints).
+
+    ``set_mode=False`` keeps the mode ``write`` gave the file (a hard link ``write`` made
+    shares its mode with the file it links to, which must not change).
+
+    The folder is created. Returns ``path``. Raises OutputError naming the file when the folder
+    or the file cannot be written; an exception from ``write`` or ``before_replace`` that is
+    not an OSError propagates unchanged (the temporary file is removed either way).
+    """
+    path = Path(path)
+    folder = path.parent
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+        os.close(fd)
+    except OSError as err:
+        raise OutputError(f"cannot be written: {err.strerror or err}", path=path) from err
+    tmp = Path(tmp_name)
+    replaced = False
+    try:
+        write(tmp)
+        # Without fsync a power cut after the rename can leave a renamed but empty file.
+        with tmp.open("rb+") as f:
+            os.fsync(f.fileno())
+        if set_mode:
+            tmp.chmod(path.stat().st_mode & 0o777 if path.exists() else NEW_FILE_MODE)
+        if before_replace is not None:
+            before_replace()
+        # The one step that changes what `path` holds.
+        tmp.replace(path)
+        replaced = True
+    except OSError as err:
+        raise OutputError(f"cannot be written: {err.strerror or err}", path=path) from err
+    finally:
+        if not replaced:
+            with contextlib.suppress(OSError):
+                tmp.unlink(missing_ok=True)
+    fsync_dir(folder)
+    return path
+
+
+def fsync_dir(folder: Path) -> None:
+    """Make the renames in ``folder`` durable (POSIX; a no-op where folders cannot be opened)."""
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)

@@ -1,0 +1,140 @@
+"""The one atomic write (contact_viewer/fsio.py): content, modes, failures, and a SIGKILL
+in the middle of a write never leaving a partial file."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+from contact_viewer.errors import OutputError
+from contact_viewer.fsio import atomic_write_bytes, atomic_write_file, atomic_write_text
+
+
+def _strays(folder: Path) -> list[Path]:
+    return sorted(folder.glob(".*.tmp"))
+
+
+def test_writes_bytes_text_and_pieces(tmp_path: Path) -> None:
+    assert atomic_write_bytes(tmp_path / "a.bin", b"\x00\x01\xff") == tmp_path / "a.bin"
+    assert (tmp_path / "a.bin").read_bytes() == b"\x00\x01\xff"
+    atomic_write_bytes(tmp_path / "b.bin", (bytes([i]) * 3 for i in range(4)))
+    assert (tmp_path / "b.bin").read_bytes() == b"\x00\x00\x00\x01\x01\x01\x02\x02\x02\x03\x03\x03"
+    atomic_write_text(tmp_path / "c.txt", "µs\nline 2\n")
+    assert (tmp_path / "c.txt").read_bytes() == "µs\nline 2\n".encode()
+    atomic_write_text(tmp_path / "d.txt", iter(["one,", "two\n"]))
+    assert (tmp_path / "d.txt").read_text(encoding="utf-8") == "one,two\n"
+    # The folder is created.
+    atomic_write_text(tmp_path / "new" / "deeper" / "e.txt", "x")
+    assert (tmp_path / "new" / "deeper" / "e.txt").read_text() == "x"
+    assert _strays(tmp_path) == []
+
+
+def test_mode_new_files_0644_existing_kept(tmp_path: Path) -> None:
+    new = atomic_write_text(tmp_path / "new.txt", "a")
+    assert new.stat().st_mode & 0o777 == 0o644  # not mkstemp's 0600
+    kept = tmp_path / "kept.txt"
+    kept.write_text("old")
+    kept.chmod(0o600)
+    atomic_write_text(kept, "new")
+    assert kept.read_text() == "new"
+    assert kept.stat().st_mode & 0o777 == 0o600
+
+
+def test_library_writes_at_a_path(tmp_path: Path) -> None:
+    target = tmp_path / "weights.bin"
+    seen: list[Path] = []
+
+    def write(tmp: Path) -> None:
+        assert tmp.parent == tmp_path and tmp != target and tmp.exists()
+        seen.append(tmp)
+        tmp.write_bytes(b"weights")
+
+    atomic_write_file(target, write)
+    assert target.read_bytes() == b"weights"
+    assert not seen[0].exists(), "the temporary file became the target"
+
+
+def test_before_replace_sees_new_content_durable_and_old_target(tmp_path: Path) -> None:
+    target = tmp_path / "labels.json"
+    target.write_text("old")
+    observed: list[tuple[str, list[str]]] = []
+
+    def before() -> None:
+        observed.append((target.read_text(), [p.read_text() for p in _strays(tmp_path)]))
+
+    atomic_write_text(target, "new", before_replace=before)
+    assert observed == [("old", ["new"])]
+    assert target.read_text() == "new"
+
+
+def test_failing_writer_leaves_target_and_no_stray(tmp_path: Path) -> None:
+    target = tmp_path / "report.json"
+    target.write_text("complete old report")
+
+    def half_then_fail(tmp: Path) -> None:
+        tmp.write_text("half of the new")
+        raise RuntimeError("encoder failed")
+
+    with pytest.raises(RuntimeError, match="encoder failed"):
+        atomic_write_file(target, half_then_fail)
+    assert target.read_text() == "complete old report"
+    assert _strays(tmp_path) == []
+
+    def before() -> None:
+        raise OSError(28, "No space left on device")
+
+    with pytest.raises(OutputError, match="No space left on device") as info:
+        atomic_write_text(target, "new", before_replace=before)
+    assert info.value.path == target and isinstance(info.value.__cause__, OSError)
+    assert target.read_text() == "complete old report"
+    assert _strays(tmp_path) == []
+
+
+def test_unwritable_folder_is_one_error_naming_the_file(tmp_path: Path) -> None:
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder")
+    target = blocker / "sub" / "out.csv"
+    with pytest.raises(OutputError) as info:
+        atomic_write_text(target, "x")
+    assert str(info.value).startswith(f"{target}: cannot be written")
+    assert isinstance(info.value.__cause__, OSError)
+
+
+_WRITER = textwrap.dedent("""
+    import sys
+    from pathlib import Path
+    from contact_viewer.fsio import atomic_write_bytes
+    target, size = Path(sys.argv[1]), int(sys.argv[2])
+    k = 0
+    print("ready", flush=True)
+    while True:
+        fill = b"ab"[k % 2:k % 2 + 1]
+        atomic_write_bytes(target, (fill * (size // 16) for _ in range(16)))
+        k += 1
+""")
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="SIGKILL")
+def test_sigkill_mid_write_leaves_old_or_new_complete(tmp_path: Path) -> None:
+    """A writer replaces a 4 MiB file over and over, in 16 pieces; killed at some moment, the
+    target is always one complete version (all 'a' or all 'b', full length)."""
+    size = 4 << 20
+    target = tmp_path / "big.bin"
+    target.write_bytes(b"a" * size)
+    for delay in (0.05, 0.13, 0.31):
+        child = subprocess.Popen([sys.executable, "-c", _WRITER, str(target), str(size)],
+                                 stdout=subprocess.PIPE, env={**os.environ})
+        assert child.stdout is not None and child.stdout.readline() == b"ready\n"
+        time.sleep(delay)
+        child.send_signal(signal.SIGKILL)
+        child.wait()
+        data = target.read_bytes()
+        assert len(data) == size
+        assert data in (b"a" * size, b"b" * size)
