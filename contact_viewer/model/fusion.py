@@ -332,7 +332,7 @@ class FusionEncoders:
             # used here before, ignores the reference entirely).
             from contact_viewer.signals.denoise import denoise
 
-            y = denoise(y, sr, np.asarray(noise_ref, np.float32), mode="reference")
+            y = denoise(y, round(sr), np.asarray(noise_ref, np.float32), mode="reference")
         out: dict[str, list[npt.NDArray[np.float32]]] = {n: [] for n in self.paths}
         clips: dict[str, list[npt.NDArray[np.float32]]] = {}
         if "ast" in self.paths:
