@@ -1,9 +1,10 @@
 """Handcrafted audio features per window, normalised against each bag's own noise floor.
 
-One STFT is computed over the whole bag; per-frame features are reduced to a mean and a
-standard deviation per window with cumulative sums, so the cost per window is a few
-subtractions. Frame ``t`` is centred on sample ``t * hop_length`` (``center=True``); a window
-``[s0, s1)`` takes the frames centred inside it (their tails reach half an FFT beyond).
+One STFT is computed over the whole bag (:mod:`contact_viewer.signals.spectrogram`, the
+viewer's too); per-frame features are reduced to a mean and a standard deviation per window
+with cumulative sums, so the cost per window is a few subtractions. Frame ``t`` is centred on
+sample ``t * hop_length`` (``center=True``); a window ``[s0, s1)`` takes the frames centred
+inside it (their tails reach half an FFT beyond).
 
 Why the floor normalisation: the probe and the robot hear different stationary noise (static
 and hand motion versus motors and a generator), so raw levels and spectral shapes move
@@ -39,6 +40,7 @@ from contact_viewer.errors import ModelError
 from contact_viewer.model.config import FeatureSettings, ModelConfig
 from contact_viewer.segments.windows import Window
 from contact_viewer.signals.resample import resample
+from contact_viewer.signals.spectrogram import mel_filterbank, power_spectrogram
 
 FloatArray = npt.NDArray[np.float32]
 FrameSource = Callable[[float], np.ndarray | None]
@@ -71,19 +73,12 @@ def _band_edges(settings: FeatureSettings, sample_rate: int) -> list[float]:
 
 @lru_cache(maxsize=8)
 def _mel_basis(sr: int, n_fft: int, n_mels: int) -> FloatArray:
-    import librosa
-
     # Slaney-normalised filters have unit area, so a flat spectrum gives equal mel energies.
-    basis: FloatArray = librosa.filters.mel(sr=sr, n_fft=n_fft, n_mels=n_mels).astype(np.float32)
-    return basis
+    return mel_filterbank(sr=sr, n_fft=n_fft, n_mels=n_mels)
 
 
 def _power_stft(y: FloatArray, settings: FeatureSettings) -> FloatArray:
-    import librosa
-
-    spec = librosa.stft(y, n_fft=settings.n_fft, hop_length=settings.hop_length, center=True)
-    power: FloatArray = (spec.real**2 + spec.imag**2).astype(np.float32)
-    return power
+    return power_spectrogram(y, n_fft=settings.n_fft, hop_length=settings.hop_length)
 
 
 def noise_floor(power: FloatArray, settings: FeatureSettings,

@@ -1,7 +1,14 @@
-"""Mel spectrogram for display."""
+"""The one short-time spectrum of the package: power spectrogram, mel filters, mel spectrogram.
+
+The viewer's mel spectrogram and the model's handcrafted features share :func:`power_blocks`
+(centred, zero-padded frames, periodic Hann window: ``librosa.stft``'s defaults) and
+:func:`mel_filterbank` (``librosa.filters.mel``'s Slaney filters); the tests check both
+against librosa.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -70,6 +77,43 @@ def power_to_db(power: npt.NDArray[np.floating], *, top_db: float = 80.0,
     return np.maximum(db, -top_db).astype(np.float32)
 
 
+def stft_frames(n: int, *, n_fft: int, hop_length: int) -> int:
+    """Frames :func:`power_blocks` gives for ``n`` samples."""
+    return 1 + (max(n + 2 * (n_fft // 2), n_fft) - n_fft) // hop_length
+
+
+def power_blocks(y: npt.NDArray[np.floating], *, n_fft: int, hop_length: int,
+                 block_frames: int = 4096) -> Iterator[tuple[int, npt.NDArray[np.float32]]]:
+    """Power spectrum |STFT|^2 of ``y`` in blocks of at most ``block_frames`` frames.
+
+    Frame ``t`` is centred on sample ``t * hop_length`` (``y`` zero-padded by ``n_fft // 2``
+    on both sides, and to one FFT when shorter), periodic Hann window, ``1 + len(y) //
+    hop_length`` frames (one FFT's worth for very short ``y``), as ``librosa.stft(y,
+    n_fft=n_fft, hop_length=hop_length)``.
+
+    Yields:
+        (index of the block's first frame, power of shape (frames in block, 1 + n_fft // 2),
+        float32, signal units squared).
+    """
+    y32 = np.asarray(y, dtype=np.float32)
+    pad = n_fft // 2
+    padded = np.pad(y32, (pad, max(pad, n_fft - pad - y32.size)))
+    n_frames = stft_frames(y32.size, n_fft=n_fft, hop_length=hop_length)
+    window = (0.5 - 0.5 * np.cos(2 * np.pi * np.arange(n_fft) / n_fft)).astype(np.float32)
+    frames = np.lib.stride_tricks.sliding_window_view(padded, n_fft)[::hop_length]
+    for start in range(0, n_frames, block_frames):
+        spectrum = np.fft.rfft(frames[start:start + block_frames] * window, axis=1)
+        yield start, (spectrum.real**2 + spectrum.imag**2).astype(np.float32)
+
+
+def power_spectrogram(y: npt.NDArray[np.floating], *, n_fft: int,
+                      hop_length: int) -> npt.NDArray[np.float32]:
+    """Power spectrogram |STFT|^2 of ``y``, shape (1 + n_fft // 2, frames), float32, signal
+    units squared; frames as :func:`power_blocks` (``librosa.stft``'s)."""
+    blocks = [p for _, p in power_blocks(y, n_fft=n_fft, hop_length=hop_length)]
+    return np.ascontiguousarray(np.concatenate(blocks, axis=0).T)
+
+
 def mel_spectrogram(y: npt.NDArray[np.floating], sr: float, *, n_mels: int = 128,
                     n_fft: int = 1024, hop_length: int = 256, top_db: float = 80.0,
                     block_frames: int = 4096) -> MelSpectrogram:
@@ -88,22 +132,13 @@ def mel_spectrogram(y: npt.NDArray[np.floating], sr: float, *, n_mels: int = 128
         hop_length: hop, samples.
         top_db: dynamic range kept below the peak, dB.
     """
-    y32 = np.asarray(y, dtype=np.float32)
-    pad = n_fft // 2
-    padded = np.pad(y32, (pad, pad))
-    if padded.size < n_fft:
-        padded = np.pad(padded, (0, n_fft - padded.size))
-    n_frames = 1 + (padded.size - n_fft) // hop_length
-    window = (0.5 - 0.5 * np.cos(2 * np.pi * np.arange(n_fft) / n_fft)).astype(np.float32)
     filters = mel_filterbank(sr=sr, n_fft=n_fft, n_mels=n_mels)
-    frames = np.lib.stride_tricks.sliding_window_view(padded, n_fft)[::hop_length]
-    power = np.empty((n_mels, n_frames), dtype=np.float32)
-    for start in range(0, n_frames, block_frames):
-        block = frames[start:start + block_frames] * window
-        spectrum = np.fft.rfft(block, axis=1)
-        magnitude = (spectrum.real**2 + spectrum.imag**2).astype(np.float32)
-        power[:, start:start + block.shape[0]] = filters @ magnitude.T
-    return MelSpectrogram(db=power_to_db(power, top_db=top_db), hop_s=hop_length / sr,
+    mel = np.empty((n_mels, stft_frames(len(y), n_fft=n_fft, hop_length=hop_length)),
+                   dtype=np.float32)
+    for start, power in power_blocks(y, n_fft=n_fft, hop_length=hop_length,
+                                     block_frames=block_frames):
+        mel[:, start:start + power.shape[0]] = filters @ power.T
+    return MelSpectrogram(db=power_to_db(mel, top_db=top_db), hop_s=hop_length / sr,
                           sample_rate=sr)
 
 

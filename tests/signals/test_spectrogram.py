@@ -1,6 +1,10 @@
-"""The numpy mel filterbank and mel spectrogram equal librosa's on random signals."""
+"""The numpy power spectrogram, mel filterbank and mel spectrogram equal librosa's on random
+signals; the model's features use them (no librosa imported)."""
 
 from __future__ import annotations
+
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -13,7 +17,10 @@ from contact_viewer.signals.spectrogram import (  # noqa: E402
     mel_filterbank,
     mel_spectrogram,
     mel_to_hz,
+    power_blocks,
+    power_spectrogram,
     power_to_db,
+    stft_frames,
 )
 
 
@@ -84,3 +91,37 @@ def test_downsample_frames_averages_groups() -> None:
     np.testing.assert_allclose(out[:, -1], db[:, (out.shape[1] - 1) * factor:].mean(axis=1),
                                rtol=1e-6)
     assert downsample_frames(db, 100) is db
+
+
+@pytest.mark.filterwarnings("ignore:n_fft=.*is too large")
+@pytest.mark.parametrize(("n", "n_fft", "hop_length"),
+                         [(16000, 1024, 256), (9001, 512, 128), (700, 1024, 256), (1, 64, 16)])
+def test_power_spectrogram_equals_librosa_stft(n: int, n_fft: int, hop_length: int) -> None:
+    rng = np.random.default_rng(n)
+    y = rng.normal(0.0, 0.3, n).astype(np.float32)
+    ref = np.abs(librosa.stft(y.astype(np.float64), n_fft=n_fft, hop_length=hop_length)) ** 2
+    ours = power_spectrogram(y, n_fft=n_fft, hop_length=hop_length)
+    assert ours.shape == ref.shape == (1 + n_fft // 2, stft_frames(n, n_fft=n_fft,
+                                                                   hop_length=hop_length))
+    assert ours.dtype == np.float32
+    np.testing.assert_allclose(ours, ref, rtol=1e-3, atol=1e-5 * float(ref.max()))
+    # Blocks tile the frames in order.
+    starts = [(start, p.shape[0]) for start, p in
+              power_blocks(y, n_fft=n_fft, hop_length=hop_length, block_frames=5)]
+    assert [s for s, _ in starts] == list(range(0, ours.shape[1], 5))
+    assert sum(k for _, k in starts) == ours.shape[1]
+
+
+def test_model_features_use_this_spectrogram_without_librosa() -> None:
+    """Predicting with a features model computes its STFT and mel here: librosa never loads."""
+    code = (
+        "import sys, numpy as np\n"
+        "from contact_viewer.model.config import ModelConfig\n"
+        "from contact_viewer.model.features import frame_features\n"
+        "y = np.random.default_rng(0).normal(0, 0.1, 22050 * 2)\n"
+        "f = frame_features(y, 22050, config=ModelConfig())\n"
+        "assert f.shape[0] > 0 and np.isfinite(f).all()\n"
+        "print(sorted(m for m in ('librosa', 'numba') if m in sys.modules))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
