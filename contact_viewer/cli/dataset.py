@@ -1,6 +1,6 @@
 """``contact-viewer dataset BAGS... --out DIR``: windows of labelled audio plus camera frames.
 
-See ``contact_viewer.labels.dataset`` for the layout, the naming and the split rule.
+See ``contact_viewer.commands.dataset`` for the layout, the naming and the split rule.
 """
 
 from __future__ import annotations
@@ -53,7 +53,7 @@ def register(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from contact_viewer.bag.discover import find_bags
-    from contact_viewer.labels.dataset import BagWindows, DatasetSettings, build_dataset
+    from contact_viewer.commands.dataset import BagWindows, DatasetSettings, build_dataset
 
     settings = DatasetSettings(window_s=args.window, stride_s=args.stride, split=args.split,
                                seed=args.seed, group=args.group, window_rule=args.window_rule)

@@ -1,7 +1,7 @@
 """``contact-viewer segment DIR_OR_BAGS...``: automatic intervals into label files, in batch.
 
 Each bag is segmented and its label file brought up to date (see
-``contact_viewer.labels.batch`` for what new / unchanged / updated / kept / error mean);
+``contact_viewer.commands.segment_batch`` for what new / unchanged / updated / kept / error mean);
 manual corrections are never overwritten without ``--force``. Force contact from the
 force-torque sensor is compared with the audio contact and the seconds where they disagree
 are shown. A summary table goes to stdout (with ``--json`` the per-bag documents instead);
@@ -21,7 +21,7 @@ from typing import IO, TYPE_CHECKING, Any
 from contact_viewer.cli import common
 
 if TYPE_CHECKING:
-    from contact_viewer.labels.batch import BagResult, SegmentJob
+    from contact_viewer.commands.segment_batch import BagResult, SegmentJob
 
 NAMES = ("segment",)
 
@@ -62,13 +62,13 @@ def register(sub: Any) -> None:
 
 
 def segment_document(bag: Path, args: argparse.Namespace, config: Any) -> dict[str, Any]:
-    """The ``--json`` object of one bag (see ``labels.batch.segment_one``).
+    """The ``--json`` object of one bag (see ``commands.segment_batch.segment_one``).
 
     Raises:
         ContactViewerError: the bag or its label file cannot be used.
     """
     from contact_viewer.errors import ContactViewerError
-    from contact_viewer.labels.batch import run_job
+    from contact_viewer.commands.segment_batch import run_job
 
     result = run_job(_job(bag, args, config))
     if result.status == "error" or result.document is None:
@@ -79,7 +79,7 @@ def segment_document(bag: Path, args: argparse.Namespace, config: Any) -> dict[s
 
 
 def _job(bag: Path, args: argparse.Namespace, config: Any) -> SegmentJob:
-    from contact_viewer.labels.batch import SegmentJob
+    from contact_viewer.commands.segment_batch import SegmentJob
     from contact_viewer.session.analysis import DEFAULT_MIN_DISAGREEMENT_S, ForceSettings
 
     min_dis = args.min_disagreement if args.min_disagreement is not None else \
@@ -162,7 +162,7 @@ def run_jobs(jobs: Sequence[SegmentJob], n_workers: int,
     atomically, so each holds its old or its new document, complete) and KeyboardInterrupt
     is raised again.
     """
-    from contact_viewer.labels.batch import ignore_sigint, run_job
+    from contact_viewer.commands.segment_batch import ignore_sigint, run_job
 
     if n_workers <= 1 or len(jobs) <= 1:
         for i, job in enumerate(jobs):
@@ -171,7 +171,7 @@ def run_jobs(jobs: Sequence[SegmentJob], n_workers: int,
     import multiprocessing
     from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 
-    from contact_viewer.labels.batch import error_result
+    from contact_viewer.commands.segment_batch import error_result
 
     executor = ProcessPoolExecutor(max_workers=min(n_workers, len(jobs)),
                                    mp_context=multiprocessing.get_context("spawn"),
@@ -211,7 +211,7 @@ def _fmt_s(x: float | None) -> str:
 
 def summary_table(results: Sequence[BagResult], *, dry_run: bool = False) -> str:
     """The per-bag table and a one-line total, as printed by ``contact-viewer segment``."""
-    from contact_viewer.labels.batch import STATUSES
+    from contact_viewer.commands.segment_batch import STATUSES
 
     header = ("bag", "intervals", "contact s", "disagree s", "warnings", "status")
     rows = []
@@ -276,7 +276,7 @@ def run(args: argparse.Namespace) -> int:
         key = target.resolve()
         if key in owners:
             from contact_viewer.errors import LabelFileError
-            from contact_viewer.labels.batch import error_result
+            from contact_viewer.commands.segment_batch import error_result
 
             early[i] = error_result(bag, LabelFileError(
                 f"its label file {target} is also that of {owners[key]} (same name): "

@@ -157,7 +157,7 @@ def bag_id(bag: Path, taken: set[str], fingerprint_hex: str) -> str:
 def run(args: argparse.Namespace) -> int:
     from contact_viewer.cli.evaluate import Progress, find_bag_paths
     from contact_viewer.errors import ContactViewerError, ParameterError
-    from contact_viewer.labels.split import specimen_of
+    from contact_viewer.session.split import specimen_of
     from contact_viewer.model.bagpass import PassSettings, prepare_bag, training_examples
     from contact_viewer.model.base import require_model_extra
     from contact_viewer.model.report import metrics_tables, modality_name

@@ -4,7 +4,7 @@ Validation is split by specimen, never by window: 50 %-overlapping windows of on
 half their audio, so a window-level split (the authors' scripts) leaks training audio into
 validation, and the ``_split_N`` chunks of one recording are one specimen, so a split by bag
 leaks too. Each bag's group is :attr:`BagExamples.group` (default: the specimen of its id,
-``labels.split.specimen_of``) and the split is ``labels.split.split_groups``, the rule of
+``session.split.specimen_of``) and the split is ``session.split.split_groups``, the rule of
 ``contact-viewer dataset --split``: stratified by contact class, so every class is validated
 when there are enough specimens.
 
@@ -104,7 +104,7 @@ class BagExamples(NamedTuple):
     @property
     def split_group(self) -> str:
         """The bag's split group: :attr:`group`, else the specimen of its id."""
-        from contact_viewer.labels.split import specimen_of
+        from contact_viewer.session.split import specimen_of
 
         return self.group if self.group is not None else specimen_of(self.bag_id)
 
@@ -143,11 +143,11 @@ def split_bags(bags: Sequence[BagExamples], val_fraction: float, seed: int,
                ) -> tuple[list[str], list[str]]:
     """Bag ids for training and validation, whole groups (specimens) to one side.
 
-    The rule of ``contact-viewer dataset --split`` (``labels.split.split_groups``): each
+    The rule of ``contact-viewer dataset --split`` (``session.split.split_groups``): each
     group weighs its labelled windows and is stratified by its most frequent non-ambient
     truth (``ambient`` when it has none); ``val_fraction`` is the wanted share of windows.
     """
-    from contact_viewer.labels.split import split_groups, stratum_of
+    from contact_viewer.session.split import split_groups, stratum_of
 
     if not 0 <= val_fraction < 1:
         raise ModelError(f"val_fraction={val_fraction} must be in [0, 1)")

@@ -108,16 +108,18 @@ class BagSession:
             BagError, StreamError: the bag cannot be read.
             LabelFileError: (policy ``use``) its label file cannot be used.
         """
+        from contact_viewer.bag.open import check_path
         from contact_viewer.streams.read import read_bag
 
         settings = settings or SessionSettings()
         path = Path(path)
+        check_path(path)  # missing, empty or not a bag: BagError
         stored, label_path, notes = None, None, list[str]()
         fp = None
         if settings.label_policy != "ignore":
             from contact_viewer.bag.fingerprint import fingerprint
 
-            fp = fingerprint(path)  # raises BagError for a missing bag
+            fp = fingerprint(path)
             stored, label_path, notes = _load_stored(path, fp, settings)
         data = read_bag(path, settings.read, frame_sink=frame_sink, audio_sink=audio_sink,
                         roles_sink=roles_sink)

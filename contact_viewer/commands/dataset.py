@@ -3,8 +3,9 @@
 For every bag, fixed windows (``window_s`` long, every ``stride_s``) that get a class under
 the window rule (``window_rule``: ``majority``, at least half of the window in one class, or
 ``inside``, all of it; counted per class, see ``segments.windows``) are cut, placed and
-labelled by ``model.bagpass.bag_windows``, the function ``train`` and ``evaluate`` use: the
-label file's intervals when the bag has one, else the automatic ones. Each window gives
+labelled by the bag's window plan (``BagSession.window_plan``, the one ``train`` and
+``evaluate`` use) from the label file's intervals when the bag has one, else the automatic
+ones. Each window gives
 
 * ``audio/NAME_segment_I_window_K_{contact|ambient}.wav``: the window's audio, mono,
   resampled to 16 kHz (soxr), 16-bit PCM. When a noise reference is configured the whole
@@ -34,7 +35,7 @@ Everything is deterministic: the same bags and settings give a byte-identical ma
 Split (``split`` = fraction for validation): whole groups go to one side, so overlapping
 windows of one recording never end up on both sides. A group is a bag (``group="bag"``)
 or a specimen (``group="specimen"``, :func:`specimen_of`). The rule is
-``labels.split.split_groups``, the one ``train`` splits its validation with: stratified by
+``session.split.split_groups``, the one ``train`` splits its validation with: stratified by
 each group's contact class, groups shuffled with ``seed`` and moved to validation while
 that brings the validation share of windows closer to ``split``; with two or more groups
 each side gets at least one.
@@ -51,20 +52,18 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
-import numpy.typing as npt
 
 from contact_viewer.errors import ContactViewerError, ParameterError
 from contact_viewer.fsio import atomic_write_text
-from contact_viewer.labels.split import GROUPS, Group, specimen_of, split_groups, stratum_of
 from contact_viewer.segments.classes import AMBIENT
-from contact_viewer.segments.segment import Segment
 from contact_viewer.segments.windows import DEFAULT_WINDOW_RULE, WINDOW_RULES, WindowRule
-from contact_viewer.session.analysis import AnalysisSettings, analyze
+from contact_viewer.session.analysis import AnalysisSettings
+from contact_viewer.session.split import GROUPS, Group, specimen_of, split_groups, stratum_of
+from contact_viewer.session.windows import NO_FRAME
 from contact_viewer.signals.resample import resample
 from contact_viewer.streams.frames import frame_jpeg
 from contact_viewer.streams.options import ReadOptions
 from contact_viewer.streams.types import ImageFrame
-from contact_viewer.units import NS_PER_S
 
 #: File name of the manifest inside the output folder.
 MANIFEST = "dataset.csv"
@@ -198,20 +197,6 @@ class DatasetResult:
     errors: list[tuple[Path, str, int]] = field(default_factory=list)
 
 
-def nearest_indices(times_ns: npt.NDArray[np.int64], targets_ns: npt.ArrayLike
-                    ) -> npt.NDArray[np.int64]:
-    """Index of the element of sorted ``times_ns`` nearest each target (ties: the earlier).
-
-    ``times_ns`` must be non-empty and sorted; integer nanoseconds avoid float ties.
-    """
-    times = np.asarray(times_ns, dtype=np.int64)
-    targets = np.asarray(targets_ns, dtype=np.int64)
-    right = np.clip(np.searchsorted(times, targets, side="left"), 0, times.size - 1)
-    left = np.clip(right - 1, 0, times.size - 1)
-    use_left = np.abs(targets - times[left]) <= np.abs(times[right] - targets)
-    return np.where(use_left, left, right).astype(np.int64)
-
-
 def _bag_stem(bag: Path) -> str:
     from contact_viewer.labels.store import LABEL_SUFFIX, label_name
 
@@ -250,54 +235,45 @@ def export_bag(
     """
     import soundfile
 
-    from contact_viewer.bag.fingerprint import fingerprint
-    from contact_viewer.model.bagpass import bag_windows
-    from contact_viewer.session.label_file import check_labels, read_bag_labels
-    from contact_viewer.streams.read import read_bag
+    from contact_viewer.session.bag_session import BagSession
+    from contact_viewer.session.settings import SessionSettings
 
     settings = settings or DatasetSettings()
     bag = Path(bag)
     name = name or _bag_stem(bag)
-    data = read_bag(bag, read)  # pass 1: no frames, only their times
-    label_file, stored = read_bag_labels(bag, fingerprint(bag), labels_dir)
-    analysis = analyze(data, analysis_settings)  # denoises once when a reference is set
-    # Checked against this reading: recomputed when the file was made from another one.
-    doc = None if stored is None else check_labels(label_file, stored, data, analysis_settings,
-                                                   analysis=analysis)
+    # Pass 1: no frames, only their times. A label file that cannot be used is an error.
+    session = BagSession.open(bag, SessionSettings(read=read or ReadOptions(),
+                                                   analysis=analysis_settings,
+                                                   labels_dir=labels_dir))
+    data = session.data
+    analysis = session.analysis  # denoises once when a reference is set
+    # Checked against this reading (reusing the analysis): recomputed when the file was
+    # made from another one.
+    doc = session.labels
     warnings = data.warnings + analysis.warnings + list(doc.warnings if doc else ())
-    segments: tuple[Segment, ...] = doc.segments if doc is not None else analysis.segments
+    segments = session.segments
     result = BagWindows(bag, [], "label_file" if doc is not None else "analysis",
-                        label_file if doc is not None else None, warnings)
+                        session.label_file if doc is not None else None, warnings)
     if data.audio is None or data.audio.n_samples == 0:
         warnings.append(f"{bag}: no audio, no windows")
         return result
 
     sr = settings.sample_rate
     audio = resample(analysis.analysed, data.audio.sample_rate, sr)
-    offset_s = data.audio_offset_s
-    windows = [w for w in bag_windows(data, segments, window_s=settings.window_s,
-                                      stride_s=settings.stride_s, rule=settings.window_rule)
-               if w.truth is not None]
+    plan = session.window_plan(settings.window_s, settings.stride_s, settings.window_rule,
+                               max_frame_gap_s=settings.max_image_gap_s)
+    labelled = plan.labelled
+    windows = [plan.windows[i] for i in labelled]
     skipped = {s.label for s in segments} - {segments[w.segment].label for w in windows
                                              if w.segment is not None}
     if "unknown" in skipped:
         warnings.append(f"{bag}: intervals labelled 'unknown' give no windows (name the class "
                         "with --label)")
-
-    # Nearest frame of every window from the frame times alone.
-    t0_ns = data.audio.t0_ns
-    centres_ns = np.array([t0_ns + round(w.center_s * NS_PER_S) for w in windows], np.int64)
-    frame_of: list[int | None] = [None] * len(windows)
+    # The nearest frame of every window, from the frame times alone (the session's rule).
+    frame_of: list[int | None] = [None if t == NO_FRAME else int(t)
+                                  for t in plan.frame_times_ns[labelled].tolist()]
     if data.image_times_ns.size and windows:
-        idx = nearest_indices(data.image_times_ns, centres_ns)
-        picked = data.image_times_ns[idx]
-        gap_ns = settings.max_image_gap_s * NS_PER_S
-        far = 0
-        for k, (t, c) in enumerate(zip(picked.tolist(), centres_ns.tolist(), strict=True)):
-            if abs(t - c) <= gap_ns:
-                frame_of[k] = int(t)
-            else:
-                far += 1
+        far = frame_of.count(None)
         if far:
             warnings.append(f"{bag}: {far} windows have no frame within "
                             f"{settings.max_image_gap_s:g} s of their centre (no image)")
@@ -308,7 +284,7 @@ def export_bag(
     audio_dir.mkdir(parents=True, exist_ok=True)
     image_dir.mkdir(parents=True, exist_ok=True)
     wanted: dict[int, list[Path]] = {}
-    for k, w in enumerate(windows):
+    for k, (i, w) in enumerate(zip(labelled, windows, strict=True)):
         assert w.segment is not None and w.truth is not None  # labelled windows only
         seg = segments[w.segment]
         tag = AMBIENT if not seg.contact else "contact"
@@ -324,46 +300,37 @@ def export_bag(
         if t_frame is not None:
             image_file = f"images/{stem}.jpg"
             wanted.setdefault(t_frame, []).append(out_dir / image_file)
+        t_start_s, t_end_s = plan.bag_span_s(i)
         result.rows.append(DatasetRow(
             audio_file=f"audio/{stem}.wav", image_file=image_file, category=w.truth,
             bag=bag.name, embodiment=analysis.embodiment,
-            t_start_s=round(w.start_s + offset_s, 6), t_end_s=round(w.end_s + offset_s, 6),
+            t_start_s=round(t_start_s, 6), t_end_s=round(t_end_s, 6),
             segment=w.segment, source=seg.source, group=name, frame_ns=t_frame))
 
     if wanted:
-        _write_frames(bag, read, data.image_topic, wanted, settings.jpeg_quality)
-        if wanted:  # frames pass 1 listed but pass 2 did not deliver (a damaged tail?)
-            missing = {p.relative_to(out_dir).as_posix() for ps in wanted.values() for p in ps}
+        quality = settings.jpeg_quality
+
+        def write(t_ns: int, frame: ImageFrame) -> None:  # pass 2: only the wanted frames
+            jpeg = frame_jpeg(frame, quality)
+            for path in wanted[t_ns]:
+                path.write_bytes(jpeg)
+
+        missing_times = plan.stream_frames(write, labelled)
+        if missing_times:  # frames pass 1 listed but pass 2 did not deliver (a damaged tail?)
+            missing = {p.relative_to(out_dir).as_posix() for t in missing_times
+                       for p in wanted[t]}
             result.rows = [replace(r, image_file="", frame_ns=None)
                            if r.image_file in missing else r for r in result.rows]
-            warnings.append(f"{bag}: {len(wanted)} frames were not found on the second pass; "
-                            "their windows have no image")
+            warnings.append(f"{bag}: {len(missing_times)} frames were not found on the second "
+                            "pass; their windows have no image")
     return result
-
-
-def _write_frames(bag: Path, read: ReadOptions | None, topic: str | None,
-                  wanted: dict[int, list[Path]], quality: int) -> None:
-    """Pass 2: stream the frames, encode and write only those in ``wanted`` (popped)."""
-    from contact_viewer.streams.read import read_bag
-
-    def sink(frame: ImageFrame) -> None:
-        if frame.topic != topic:
-            return
-        paths = wanted.pop(frame.t_ns, None)
-        if paths is None:
-            return
-        jpeg = frame_jpeg(frame, quality)
-        for path in paths:
-            path.write_bytes(jpeg)
-
-    read_bag(bag, read, frame_sink=sink)
 
 
 def assign_splits(rows: Sequence[DatasetRow], fraction: float, seed: int = 0
                   ) -> list[DatasetRow]:
     """Rows with ``split`` set to ``train`` or ``val``, whole groups to one side.
 
-    The rule is :func:`~contact_viewer.labels.split.split_groups` (``train`` uses it too),
+    The rule is :func:`~contact_viewer.session.split.split_groups` (``train`` uses it too),
     each group stratified by the contact class of its windows. Deterministic for the same
     rows and seed.
     """

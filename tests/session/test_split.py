@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from contact_viewer.errors import ParameterError
-from contact_viewer.labels.split import group_of, specimen_of, split_groups, stratum_of
+from contact_viewer.session.split import group_of, specimen_of, split_groups, stratum_of
 
 
 def test_split_chunks_are_one_specimen() -> None:

@@ -14,13 +14,12 @@ import soundfile as sf
 from PIL import Image
 
 from contact_viewer.cli import main
-from contact_viewer.labels.dataset import (
+from contact_viewer.commands.dataset import (
     COLUMNS,
     MANIFEST,
     DatasetSettings,
     assign_splits,
     build_dataset,
-    nearest_indices,
     specimen_of,
 )
 from contact_viewer.labels.edits import EditSession
@@ -263,7 +262,7 @@ def test_specimen_groups(bags: dict[str, BagTruth], tmp_path: Path) -> None:
 
 
 def test_assign_splits_is_deterministic_and_balanced() -> None:
-    from contact_viewer.labels.dataset import DatasetRow
+    from contact_viewer.commands.dataset import DatasetRow
 
     rows = [DatasetRow(f"a{i}", "", "leaf", f"bag{i % 10}", "probe", 0.0, 0.8, 0, "auto",
                        group=f"bag{i % 10}") for i in range(100)]
@@ -315,11 +314,6 @@ def test_noise_reference_denoises_the_whole_recording_once(
             assert np.abs(got - raw).max() > 1e-3  # and it did change the audio
             checked += 1
     assert checked
-
-
-def test_nearest_indices_ties_go_to_the_earlier() -> None:
-    times = np.array([0, 10, 20], np.int64)
-    assert nearest_indices(times, [-5, 4, 5, 6, 25, 15]).tolist() == [0, 0, 0, 1, 2, 1]
 
 
 def test_cli_writes_and_refuses_to_overwrite(bags: dict[str, BagTruth], tmp_path: Path,

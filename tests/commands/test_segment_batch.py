@@ -15,9 +15,10 @@ from typing import Any
 
 import pytest
 
+from contact_viewer.bag.discover import find_bags
 from contact_viewer.bag.fingerprint import fingerprint
 from contact_viewer.cli import main
-from contact_viewer.labels.batch import find_bags, force_check, segment_one
+from contact_viewer.commands.segment_batch import segment_one
 from contact_viewer.labels.edits import EditSession
 from contact_viewer.labels.store import backup_path, label_path, load_labels, save_labels
 from contact_viewer.streams.options import ReadOptions
@@ -253,7 +254,7 @@ def test_json_for_several_bags_and_force_opinion(
 
 
 def test_force_check_is_a_library_function(originals: dict[str, BagTruth]) -> None:
-    from contact_viewer.session.analysis import analyze
+    from contact_viewer.session.analysis import analyze, force_check
 
     data = read_bag(originals["leaf"].path, ReadOptions())
     analysis = analyze(data)

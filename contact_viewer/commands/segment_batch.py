@@ -4,7 +4,8 @@
 frames), segment the audio, compare with the force sensor, and bring the bag's label file
 up to date without ever losing a person's corrections. It returns a picklable
 :class:`BagResult`, so ``contact-viewer segment --jobs N`` can run it in worker processes.
-:func:`force_check` is the force part on its own, for the viewer.
+The bag is a ``session.BagSession`` (its label file, analysis and force check); the force
+part on its own is ``BagSession.force`` (``session.analysis.force_check``).
 
 What happens to the label file (``BagResult.status``):
 
@@ -40,17 +41,10 @@ from typing import Any, Literal
 
 import numpy as np
 
-from contact_viewer.bag.discover import find_bags as find_bags  # moved there; still importable
 from contact_viewer.errors import ContactViewerError
 from contact_viewer.labels.schema import LabelFile, utc_now
 from contact_viewer.segments.segment import Segment
-from contact_viewer.session.analysis import (
-    AnalysisSettings,
-    ForceCheck,
-    ForceSettings,
-    analyze,
-    force_check,
-)
+from contact_viewer.session.analysis import AnalysisSettings, ForceCheck, ForceSettings
 from contact_viewer.streams.options import ReadOptions
 
 Status = Literal["new", "unchanged", "updated", "kept", "error"]
@@ -155,26 +149,23 @@ def segment_one(
         A BagResult; failures are returned as ``status="error"`` (never raised), so one bad
         bag does not stop a batch. KeyboardInterrupt is not caught.
     """
-    from contact_viewer.bag.fingerprint import fingerprint
-    from contact_viewer.labels.store import load_labels, save_labels
-    from contact_viewer.session.label_file import (
-        check_labels,
-        find_label_file,
-        has_manual_edits,
-        labels_from_analysis,
-    )
-    from contact_viewer.streams.read import read_bag
+    from contact_viewer.session.bag_session import BagSession
+    from contact_viewer.session.label_file import find_label_file, has_manual_edits
+    from contact_viewer.session.settings import SessionSettings
 
     bag = Path(bag)
     path: Path | None = None
     try:
         path = find_label_file(bag, labels_dir)
-        data = read_bag(bag, read)  # no frame_sink: frames are skipped, not decoded
-        fp = fingerprint(bag)
-        # A corrupt, foreign or newer file raises here and is left as it is.
-        existing = load_labels(path, expected_fingerprint=fp.to_dict())
-        analysis = analyze(data, settings)
-        fresh = labels_from_analysis(bag, fp, analysis, settings, data)
+        # No frame_sink: frames are skipped, not decoded. A corrupt, foreign or newer label
+        # file raises here and is left as it is.
+        session = BagSession.open(bag, SessionSettings(
+            read=read or ReadOptions(), analysis=settings, labels_dir=labels_dir,
+            saves_labels=write, force=force or ForceSettings()))
+        data = session.data
+        existing = session.stored_labels
+        analysis = session.analysis
+        fresh = session.new_labels()
         reported = fresh
         notes: list[str] = []
         from_file = False  # the intervals reported are the label file's (manual work kept)
@@ -183,8 +174,8 @@ def segment_one(
             to_write: LabelFile | None = fresh
         elif has_manual_edits(existing) and not overwrite:
             # Manual work is kept; automatic intervals of another reading are not.
-            checked = check_labels(path, existing, data, settings, analysis=analysis,
-                                   saves=write)
+            checked = session.labels
+            assert checked is not None  # existing is not None
             notes += checked.warnings
             from_file = True
             if checked.recomputed:
@@ -204,9 +195,10 @@ def segment_one(
                                  f"({', '.join(changes)}): its automatic intervals were "
                                  "recomputed for this reading")
         if write and to_write is not None:
-            save_labels(path, to_write)
-        segments = reported.segments
-        check = force_check(data, segments, force)
+            session.save_labels(to_write)
+        session.use_segments(reported.segments)  # force is checked on what is reported
+        segments = session.segments
+        check = session.force
         warnings = data.warnings + analysis.warnings + notes
         seg = analysis.segmentation
         document: dict[str, Any] = {
