@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import re
 import tempfile
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -68,13 +69,56 @@ def _as_rosbags_reads_it(path: Path, stack: contextlib.ExitStack) -> Path:
     return link
 
 
-def _describe(message: str) -> str:
-    lowered = message.lower()
-    if "magic" in lowered:
-        return "not a bag (its first bytes are not a ROS bag header)"
-    if "hash" in lowered or "md5" in lowered or "definition" in lowered or "parse" in lowered:
-        return f"a message definition in the bag is broken: {message}"
-    return message
+#: First bytes of each kind of bag file (ROS 1 bag: its version line; MCAP; SQLite 3).
+_MCAP_MAGIC = b"\x89MCAP0\r\n"
+_SQLITE_MAGIC = b"SQLite format 3\x00"
+_ROS1_MAGIC = re.compile(rb"#ROSBAG V(\d+)\.(\d+)\n")
+
+
+def _not_a_bag(path: Path) -> str | None:
+    """Why the file ``path`` is no bag of its kind, from its first bytes; None when they fit."""
+    if path.is_dir():
+        return None
+    with path.open("rb") as f:
+        head = f.readline(64)
+    suffix = bag_suffix(path)
+    if suffix == ".bag":
+        version = _ROS1_MAGIC.fullmatch(head)
+        if version is None:
+            return "not a bag (its first bytes are not a ROS bag header)"
+        major, minor = int(version[1]), int(version[2])
+        if (major, minor) != (2, 0):
+            return (f"ROS bag format V{major}.{minor} (version {major * 100 + minor}) is not "
+                    "supported; only V2.0 bags are")
+    elif suffix == ".mcap" and not head.startswith(_MCAP_MAGIC):
+        return "not a bag (its first bytes are not an MCAP header)"
+    elif suffix == ".db3" and not head.startswith(_SQLITE_MAGIC):
+        return "not a bag (its first bytes are not an SQLite database header)"
+    return None
+
+
+def _storage_opens(path: Path, ros1: bool) -> bool:
+    """Whether the storage reader alone (no message types) opens ``path``: when it does, an
+    AnyReader failure lies in the message definitions. AnyReader re-raises every reader and
+    type-system error as AnyReaderError without its cause, so the storage reader's own
+    exception class is what tells the two apart."""
+    if ros1:
+        from rosbags.rosbag1 import Reader as Ros1Reader
+        from rosbags.rosbag1 import ReaderError as Ros1ReaderError
+
+        try:
+            with Ros1Reader(path):
+                return True
+        except Ros1ReaderError:
+            return False
+    from rosbags.rosbag2 import Reader as Ros2Reader
+    from rosbags.rosbag2 import ReaderError as Ros2ReaderError
+
+    try:
+        with Ros2Reader(path):
+            return True
+    except Ros2ReaderError:
+        return False
 
 
 @contextlib.contextmanager
@@ -95,16 +139,24 @@ def open_bag(path: Path) -> Iterator[OpenedBag]:
     ros1 = is_ros1_bag(path)
     store = None if ros1 else typestore_with_audio(2)
     with contextlib.ExitStack() as stack:
-        reader = AnyReader([_as_rosbags_reads_it(path, stack)], default_typestore=store)
+        readable = _as_rosbags_reads_it(path, stack)
         recovered: Path | None = None
         failure: str | None = None
         try:
+            reader = AnyReader([readable], default_typestore=store)  # ROS 2 reads metadata here
             reader.open()
         except AnyReaderError as err:
             failure = str(err)
-            damaged = "index" in failure.lower()
-            if not ros1 or not damaged:
-                raise BagError(_describe(failure), path=path) from err
+            problem = _not_a_bag(path)
+            if problem is not None:
+                raise BagError(problem, path=path) from err
+            if _storage_opens(readable, ros1):
+                raise BagError(f"a message definition in the bag is broken: {failure}",
+                               path=path) from err
+            if not ros1:  # only ROS 1 bags are recovered
+                raise BagError(failure, path=path) from err
+        except OSError as err:  # e.g. no permission to read it
+            raise BagError(f"cannot be read: {err.strerror or err}", path=path) from err
         if failure is not None:
             from contact_viewer.bag.recovery import recover_ros1
 

@@ -111,6 +111,9 @@ def read_bag(
         BagError: the bag cannot be opened or holds no messages.
         StreamError: a stream cannot be decoded (e.g. mp3-coded audio).
     """
+    from rosbags.rosbag1 import ReaderError as Ros1ReaderError
+    from rosbags.rosbag2 import ReaderError as Ros2ReaderError
+
     options = options or ReadOptions()
     with open_bag(Path(path)) as opened:
         reader: Any = opened.reader
@@ -181,13 +184,9 @@ def read_bag(
                 conn, t_ns, raw = next(messages)
             except StopIteration:
                 break
-            except (RuntimeError, OSError, ValueError) as err:
-                warnings.append(f"{path}: stopped reading at a damaged chunk ({err}); "
-                                "showing the messages before it")
-                break
-            except Exception as err:  # rosbags' ReaderError classes have no common base
-                if type(err).__name__ != "ReaderError":
-                    raise
+            # A damaged chunk: the storage readers' own errors (ROS 1 and ROS 2 have no common
+            # base), or the decompressor's (lz4: RuntimeError, bz2: OSError, zstd: ValueError).
+            except (Ros1ReaderError, Ros2ReaderError, RuntimeError, OSError, ValueError) as err:
                 warnings.append(f"{path}: stopped reading at a damaged chunk ({err}); "
                                 "showing the messages before it")
                 break

@@ -105,6 +105,35 @@ def test_not_a_bag(content: bytes, problem: str, tmp_path: Path) -> None:
     assert problem in err.value.message
 
 
+@pytest.mark.parametrize(
+    ("name", "content", "problem"),
+    [("x.mcap", b"hello, this is text\n" * 20, "not an MCAP header"),
+     ("TAKE.MCAP", b"PK\x03\x04 a zip file" * 10, "not an MCAP header"),
+     ("x.db3", b"hello, this is text\n" * 20, "not an SQLite database header")],
+)
+def test_not_a_ros2_storage_file(name: str, content: bytes, problem: str, tmp_path: Path) -> None:
+    path = tmp_path / name
+    path.write_bytes(content)
+    with pytest.raises(BagError) as err, open_bag(path):
+        pass
+    assert err.value.path == path and problem in err.value.message
+    assert err.value.__cause__ is not None  # rosbags' own error is kept
+
+
+def test_definition_error_told_by_the_storage_reader_not_its_text(tmp_path: Path) -> None:
+    """A bag whose storage is intact but one of whose message definitions names an unknown
+    type: rosbags' message ("Type ... is unknown") says nothing of definitions, yet it is one."""
+    path = tmp_path / "unknown_field_type_leaf1.bag"
+    with Writer(path) as writer:
+        conn = writer.add_connection("/thing", "my_pkg/msg/Thing", md5sum="0" * 32,
+                                     msgdef="uint8[] data\nnot_a_pkg/Missing other\n")
+        writer.write(conn, 1_000, bytes(8))
+    with pytest.raises(BagError, match="message definition in the bag is broken") as err, \
+            open_bag(path):
+        pass
+    assert "not_a_pkg/msg/Missing" in err.value.message and err.value.path == path
+
+
 def test_broken_message_definition(tmp_path: Path) -> None:
     store = typestore_with_audio(1)
     path = tmp_path / "badmd5_leaf1.bag"
