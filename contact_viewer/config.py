@@ -66,8 +66,8 @@ def load_config(path: Path | None) -> AppConfig:
         return AppConfig()
     try:
         data: dict[str, Any] = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise ConfigError("config file not found", path=path) from None
+    except FileNotFoundError as err:
+        raise ConfigError("config file not found", path=path) from err
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
         raise ConfigError(f"config file is not valid TOML: {err}", path=path) from err
     unknown = set(data) - _SECTIONS

@@ -180,8 +180,8 @@ def _text(fields: dict[bytes, bytes], name: bytes) -> str:
         raise _CorruptError(f"a connection has no {name.decode()!r} field")
     try:
         return value.decode()
-    except UnicodeDecodeError:
-        raise _CorruptError(f"a connection's {name.decode()!r} field is not UTF-8") from None
+    except UnicodeDecodeError as err:
+        raise _CorruptError(f"a connection's {name.decode()!r} field is not UTF-8") from err
 
 
 def _parse_connection(
@@ -292,10 +292,10 @@ def _decompress(fields: dict[bytes, bytes], data: bytes, at: int) -> bytes:
     label = name.decode(errors="replace")
     try:
         decompress = _DECOMPRESSORS[name]
-    except KeyError:
+    except KeyError as err:
         raise _CorruptError(
             f"the chunk at byte {at:,} uses unsupported compression {label!r}"
-        ) from None
+        ) from err
     try:
         raw = decompress(data)
     # lz4 raises RuntimeError on a corrupt frame, bz2 OSError ("Invalid data stream") or
@@ -303,7 +303,7 @@ def _decompress(fields: dict[bytes, bytes], data: bytes, at: int) -> bytes:
     except (RuntimeError, OSError, ValueError, EOFError) as err:
         raise _CorruptError(
             f"the {label} chunk at byte {at:,} does not decompress ({err})"
-        ) from None
+        ) from err
     # A wrong length is the one check that catches corruption lz4 cannot see (no checksums).
     if len(raw) != size:
         raise _CorruptError(
@@ -498,7 +498,7 @@ def _scan(f: BinaryIO, path: Path, out: _Output) -> RecoveryReport:
                 try:
                     conns, msgs = _parse_chunk(raw)
                 except _CorruptError as err:
-                    raise _CorruptError(f"the chunk at byte {pos:,} is corrupt: {err}") from None
+                    raise _CorruptError(f"the chunk at byte {pos:,} is corrupt: {err}") from err
                 new = dict(conns)
                 known = infos | new
                 # Check the whole chunk before writing any of it: a chunk is copied entirely

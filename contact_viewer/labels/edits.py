@@ -319,10 +319,10 @@ class EditSession:
         """
         try:
             fn = OPS[op_name]
-        except KeyError:
+        except KeyError as err:
             raise ParameterError(
                 f"unknown edit {op_name!r}; known: {', '.join(OPS)}"
-            ) from None
+            ) from err
         wanted = [name for name in inspect.signature(fn).parameters if name not in _IMPLICIT_ARGS]
         unknown = sorted(set(args) - set(wanted))
         missing = [name for name in wanted if name not in args]

@@ -83,11 +83,11 @@ def format_from_path(path: Path | str) -> str:
     suffix = Path(path).suffix.lower()
     try:
         return SUFFIXES[suffix]
-    except KeyError:
+    except KeyError as err:
         raise ParameterError(
             f"cannot tell the label format of {Path(path).name!r} from its suffix; known: "
             f"{', '.join(SUFFIXES)} (or name the format)"
-        ) from None
+        ) from err
 
 
 def _check_format(fmt: str) -> str:
@@ -301,8 +301,8 @@ class _Reader:
             if isinstance(value, bool):
                 raise ValueError
             x = float(value)
-        except (TypeError, ValueError):
-            raise self.fail(line, f"{name} time {value!r} is not a number of seconds") from None
+        except (TypeError, ValueError) as err:
+            raise self.fail(line, f"{name} time {value!r} is not a number of seconds") from err
         if not math.isfinite(x):
             raise self.fail(line, f"{name} time {value!r} is not finite")
         return round(x, TIME_DECIMALS) + 0.0
@@ -518,8 +518,8 @@ def _import_textgrid(text: str, reader: _Reader) -> None:
         line, value = take("num", what)
         try:
             n = int(value)
-        except ValueError:
-            raise reader.fail(line, f"{what} must be a whole number, found {value!r}") from None
+        except ValueError as err:
+            raise reader.fail(line, f"{what} must be a whole number, found {value!r}") from err
         if n < 0:
             raise reader.fail(line, f"{what} must be >= 0, found {n}")
         return n

@@ -274,8 +274,8 @@ class ModelConfig:
             path = path / CONFIG_FILE
         try:
             text = path.read_text()
-        except FileNotFoundError:
-            raise ModelError("model config not found", path=path) from None
+        except FileNotFoundError as err:
+            raise ModelError("model config not found", path=path) from err
         except OSError as err:
             raise ModelError(f"model config cannot be read: {err}", path=path) from err
         try:

@@ -93,8 +93,8 @@ def _coerce(name: str, value: Any, kind: type) -> Any:
                 raise ValueError
             return int(value)
         return float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name}={value!r} is not a valid {kind.__name__}") from None
+    except (TypeError, ValueError) as err:
+        raise ParameterError(f"{name}={value!r} is not a valid {kind.__name__}") from err
 
 
 #: The paper's text (0.15, 0.5, 0.3 s, 1 s) and the authors' committed config
@@ -109,5 +109,5 @@ def preset(name: str) -> SegmentationParams:
     """Return a preset by name, or raise ParameterError listing the known ones."""
     try:
         return PRESETS[name]
-    except KeyError:
-        raise ParameterError(f"unknown preset {name!r}; known: {', '.join(PRESETS)}") from None
+    except KeyError as err:
+        raise ParameterError(f"unknown preset {name!r}; known: {', '.join(PRESETS)}") from err

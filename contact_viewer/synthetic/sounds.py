@@ -270,9 +270,9 @@ def contact_sound(label: str, n: int, sr: int, rng: np.random.Generator) -> Floa
     _check(n, sr)
     try:
         texture = _TEXTURES[label]
-    except KeyError:
+    except KeyError as err:
         msg = f"label={label!r} must be one of {sorted(_TEXTURES)}"
-        raise ValueError(msg) from None
+        raise ValueError(msg) from err
     if n == 0:
         return np.zeros(0, dtype=np.float32)
     y = CONTACT_RMS[label] * _unit_rms(texture(n, sr, rng))
