@@ -34,12 +34,9 @@ as the viewer and ``labels_from_analysis`` use them.
 from __future__ import annotations
 
 import traceback
-from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
-
-import numpy as np
 
 from contact_viewer.errors import ContactViewerError
 from contact_viewer.labels.schema import LabelFile, utc_now
@@ -251,8 +248,3 @@ def ignore_sigint() -> None:
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-def total_contact_s(results: Iterable[BagResult]) -> float:
-    """Contact seconds summed over results."""
-    return float(np.sum([r.contact_s for r in results], dtype=np.float64))
