@@ -1,11 +1,14 @@
 """Latency of ``contact-viewer tune``: a parameter change -> intervals and thresholds re-logged.
 
-In-process: a synthetic bag (15 s by default) is opened in a :class:`TuneSession` whose
-recording goes to an .rrd file (default), to memory, or to a real headless viewer over gRPC;
-then parameters are stepped up and down (alpha, beta, delta_min, gamma; smoothing on request)
-and each command's latency is taken from the session: from the command to the new intervals,
-threshold lines and previous-run lane logged *and flushed* to the sink. The atomic save of the
-label file that follows each change is timed separately.
+In-process, as ``contact-viewer tune`` runs: a synthetic bag (15 s by default) is opened with
+``viewer.tune.open_live_tune`` and the CLI's layout (``cli.tune.TuneLayout``, sent after every
+change; ``--no-layout`` leaves it out), its recording going to an .rrd file (default), to
+memory, or to a real headless viewer over gRPC; then parameters are stepped up and down
+(alpha, beta, delta_min, gamma; smoothing on request) through the command front end
+(``cli.tune_commands.TuneCommands``) and each change's latency is taken from the session
+model: from the command to the new generation (threshold lines and interval lane on their own
+entities) logged, the layout sent and the recording *flushed* to the sink. The atomic save of
+the label file that follows each change is timed separately.
 
     .venv/bin/python benchmarks/bench_tune.py            # 15 s bag, .rrd sink, 60 changes
     .venv/bin/python benchmarks/bench_tune.py --sink viewer --smoothing
@@ -22,10 +25,13 @@ from pathlib import Path
 
 import rerun as rr
 
+from contact_viewer.cli.tune import TuneLayout
+from contact_viewer.cli.tune_commands import TuneCommands
 from contact_viewer.segments.segment import segment_audio
+from contact_viewer.session.settings import SessionSettings
 from contact_viewer.synthetic import BagSpec, write_bag
 from contact_viewer.viewer import paths
-from contact_viewer.viewer.tune import TuneSession
+from contact_viewer.viewer.tune import open_live_tune
 
 TARGET_MS = 100.0
 
@@ -46,6 +52,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="where the recording goes (viewer: a real headless viewer)")
     parser.add_argument("--smoothing", action="store_true",
                         help="also step smoothing_s (a new E(t) entity is logged each new value)")
+    parser.add_argument("--no-layout", action="store_true",
+                        help="send no layout after the changes (every generation stays visible)")
     args = parser.parse_args(argv)
 
     with tempfile.TemporaryDirectory(prefix="bench-tune-") as tmp_name:
@@ -69,22 +77,28 @@ def main(argv: list[str] | None = None) -> int:
             client = viewer.client
             rec.connect_grpc(viewer.url)
         try:
+            layout = None if args.no_layout else TuneLayout("audio")
             started = time.perf_counter()
-            session = TuneSession(truth.path, rec, labels_dir=tmp / "labels", user="bench",
-                                  client=client)
+            live = open_live_tune(truth.path, rec,
+                                  settings=SessionSettings(labels_dir=tmp / "labels"), user="bench",
+                                  client=client, layout=layout,
+                                  on_roles=(lambda roles: layout.send_first(rec, roles))
+                                  if layout is not None else None)
             open_s = time.perf_counter() - started
+            commands = TuneCommands(live)
+            session = live.session
             params = ["alpha_offset", "beta_factor", "delta_min_s", "gamma_squeeze_s"]
             if args.smoothing:
                 params.append("smoothing_s")
             for _ in range(3):  # warm-up (first calls allocate, import lazily)
-                session.execute("step alpha_offset +1")
-                session.execute("step alpha_offset -1")
+                commands.execute("step alpha_offset +1")
+                commands.execute("step alpha_offset -1")
             session.stats.latencies_ms.clear()
             session.stats.save_ms.clear()
-            commands = [f"step {params[(i // 2) % len(params)]} {'+1' if i % 2 == 0 else '-1'}"
+            steps = [f"step {params[(i // 2) % len(params)]} {'+1' if i % 2 == 0 else '-1'}"
                         for i in range(args.changes)]
-            for command in commands:
-                out = session.execute(command)
+            for command in steps:
+                out = commands.execute(command)
                 if not out.ok:
                     print(f"refused: {command}: {out.message}", file=sys.stderr)
             latencies = list(session.stats.latencies_ms)
@@ -101,8 +115,9 @@ def main(argv: list[str] | None = None) -> int:
             if viewer is not None:
                 viewer.close()
 
-    print(f"bag: {args.duration:g} s, {session.sample_rate:g} Hz; sink: {args.sink}; "
-          f"session opened (bag read + logged) in {open_s:.2f} s")
+    print(f"bag: {args.duration:g} s, {session.sample_rate:g} Hz; sink: {args.sink}; layout "
+          f"{'not sent' if args.no_layout else 'sent after each change'}; session opened "
+          f"(bag read + logged) in {open_s:.2f} s; {session.generation.number} generations")
     print(_summary("change -> re-logged + flushed", latencies))
     print(_summary("  of which segment_audio", seg_ms))
     print(_summary("atomic save of the label file", saves))

@@ -2,19 +2,24 @@
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
+from typing import Any
 
 from blueprints import LAYOUTS
 from contact_viewer.fsio import atomic_write_file
 from contact_viewer.viewer.paths import APP_ID
 
 
+def _save(blueprint: Any, path: Path) -> None:
+    blueprint.save(APP_ID, str(path))
+
+
 def main() -> None:
     here = Path(__file__).parent
     for name, layout in LAYOUTS.items():
         out = here / f"{name}.rbl"
-        blueprint = layout()
-        atomic_write_file(out, lambda tmp, bp=blueprint: bp.save(APP_ID, str(tmp)))
+        atomic_write_file(out, functools.partial(_save, layout()))
         print(out)
 
 

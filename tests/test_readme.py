@@ -35,7 +35,8 @@ def test_readme_lists_every_entity_path() -> None:
         if path.startswith(paths.MODEL_PROBABILITIES):
             path = f"{paths.MODEL_PROBABILITIES}/<class>"
         assert f"`{path}`" in README, path
-    assert "`/audio/envelope/previous/*`" in README
+    for path, _ in paths.TUNE_LAYOUT:
+        assert f"`{path}`" in README, path
 
 
 def test_readme_preset_table_matches_the_code() -> None:

@@ -3,8 +3,10 @@
 The bag is read once into a recording shown in a viewer: by default a native viewer started
 on a known port (127.0.0.1 unless ``--bind``), headless when there is no display; or a
 running viewer (``--connect URL``); or none (``--save OUT.rrd``). Commands come from stdin
-(see ``contact_viewer.cli.tune_ui``); every change re-segments, re-logs the thresholds and
-intervals (the previous run's beside them) and saves the label file atomically.
+(see ``contact_viewer.cli.tune_ui``, ``contact_viewer.cli.tune_commands``); every change
+re-segments, logs the new generation of thresholds and intervals on entities of its own,
+sends the layout that shows it (the previous one dimmed beside it) and saves the label file
+atomically (``contact_viewer.viewer.tune``).
 """
 
 from __future__ import annotations
@@ -41,7 +43,8 @@ def register(sub: Any) -> None:
                    help="address the started viewer listens on (default 127.0.0.1)")
     g.add_argument("--port", type=int, help="gRPC port of the started viewer (default: a free one)")
     g.add_argument("--blueprint", default="audio",
-                   help="layout name (audio, default) or a .rbl file (default: audio)")
+                   help="layout name: audio or default (default: audio); tune sends it again "
+                        "after every change, showing the current and the previous generation")
     p.add_argument("--user", help="name recorded with each edit (default: the login name)")
     common.add_read_options(p)
     common.add_analysis_options(p)
@@ -64,22 +67,23 @@ def _run(args: argparse.Namespace) -> int:
     import rerun as rr
 
     from contact_viewer.bag.open import check_path
+    from contact_viewer.cli.tune_commands import TuneCommands
     from contact_viewer.cli.tune_ui import run_ui
-    from contact_viewer.cli.view import layout_sender, resolve_blueprint
-    from contact_viewer.errors import ParameterError, ViewerError
+    from contact_viewer.errors import ViewerError
+    from contact_viewer.session.settings import SessionSettings
     from contact_viewer.viewer import paths
-    from contact_viewer.viewer.bag_view import ViewSettings
     from contact_viewer.viewer.process import ViewerProcess, connect_client
     from contact_viewer.viewer.sinks import has_display
-    from contact_viewer.viewer.tune import TuneSession
+    from contact_viewer.viewer.tune import open_live_tune
 
     bag: Path = args.bag
     check_path(bag)
     config = common.load_app_config(args)
-    settings = ViewSettings(read=common.read_options(args, config),
-                            analysis=common.analysis_settings(args, config, bag))
+    settings = SessionSettings(read=common.read_options(args, config),
+                               analysis=common.analysis_settings(args, config, bag),
+                               labels_dir=args.labels_dir)
     explicit = {k: getattr(args, k) for k in common.PARAM_FLAGS if getattr(args, k, None) is not None}
-    resolve_blueprint(args.blueprint, [])  # a bad name fails before any work
+    layout = TuneLayout(args.blueprint)  # a bad name fails before any work
 
     rec = rr.RecordingStream(paths.APP_ID, recording_id=f"tune-{uuid.uuid4()}")
     viewer: ViewerProcess | None = None
@@ -115,26 +119,65 @@ def _run(args: argparse.Namespace) -> int:
         rec.send_recording_name(f"{bag.name} (tune)")
         rec.set_log_time_enabled(False)
 
-        send_layout = layout_sender(rec, args.blueprint)
-        session = TuneSession(bag, rec, settings=settings, labels_dir=args.labels_dir,
-                              user=args.user, client=client, on_roles=send_layout)
+        live = open_live_tune(bag, rec, settings=settings, user=args.user, client=client,
+                              on_roles=lambda roles: layout.send_first(rec, roles),
+                              layout=layout)
+        commands = TuneCommands(live)
         try:
-            for w in session.view.data.warnings + session.view.analysis.warnings:
+            for w in live.session.warnings:  # reading, analysis, the label file's check
                 common.warn(w)
-            for note in session.notes:
+            for note in live.notes:
                 print(note, flush=True)
+            session = live.session
             changed = {k: v for k, v in explicit.items() if getattr(session.params, k) != v}
             if changed:  # the label file's parameters win, unless given on the command line
-                try:
-                    print(session.set_params(changed).message, flush=True)
-                except ParameterError as err:
-                    common.warn(err.message)
-            return run_ui(session, ready=f"ready: {session.status_line()}\n"
-                                         "(type help for the commands)")
+                outcome = commands.set_params(changed)
+                if outcome.ok:
+                    print(outcome.message, flush=True)
+                else:
+                    common.warn(outcome.message)
+            return run_ui(commands, ready=f"ready: {commands.status_line()}\n"
+                                          "(type help for the commands)")
         finally:
-            session.close()
+            commands.close()
     finally:
         rec.flush(timeout_sec=5.0)
         rec.disconnect()
         if viewer is not None:
             viewer.close()
+
+
+class TuneLayout:
+    """The layout ``name`` for ``tune``, made for the generations shown (``blueprints.build(...,
+    tune=...)``); a ``viewer.generations.LayoutMaker``.
+
+    Raises:
+        ConfigError: ``name`` is not a layout name (a ``.rbl`` file cannot show the current
+            generation: tune sends its layout again after every change).
+    """
+
+    def __init__(self, name: str) -> None:
+        import blueprints
+        from contact_viewer.errors import ConfigError
+
+        if name not in blueprints.LAYOUTS:
+            why = (" (tune sends its layout again after every change, to show the current "
+                   "generation of thresholds and intervals; a .rbl file cannot do that)"
+                   if name.endswith(".rbl") else "")
+            raise ConfigError(f"unknown blueprint {name!r} for tune; known: "
+                              f"{', '.join(blueprints.LAYOUTS)}{why}")
+        self.name = name
+        self.cameras: list[str] = []
+
+    def send_first(self, rec: Any, roles: Any) -> None:
+        """A roles sink: the layout for the bag's cameras, sent before the bag is read."""
+        from contact_viewer.viewer import paths
+
+        self.cameras = [paths.camera(t) for t in roles.cameras]
+        rec.send_blueprint(self(0, None), make_active=True, make_default=True)
+
+    def __call__(self, current: int, previous: int | None) -> Any:
+        import blueprints
+
+        return blueprints.build(self.name, self.cameras,
+                                tune=blueprints.TuneGenerations(current, previous))

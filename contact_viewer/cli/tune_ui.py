@@ -3,7 +3,7 @@
 Two modes, picked by what stdin is:
 
 * **Lines** (stdin is a pipe or file, e.g. a script or a test): one command a line (see
-  ``contact_viewer.viewer.tune.HELP``); each is echoed as ``> command`` followed by its
+  ``contact_viewer.cli.tune_commands.HELP``); each is echoed as ``> command`` followed by its
   message (``error: ...`` when refused). Ends at ``quit`` or at the end of the input.
 * **Keys** (stdin is a terminal): single-key shortcuts (:data:`KEYS`), ``:`` for a command
   line, ``r`` to relabel (asks for the class), and a status line (parameters, time cursor,
@@ -25,7 +25,7 @@ from collections.abc import Iterator
 from types import FrameType
 from typing import IO, Any
 
-from contact_viewer.viewer.tune import Outcome, TuneSession
+from contact_viewer.cli.tune_commands import Outcome, TuneCommands
 
 #: Single-key shortcuts (terminal mode) -> command. ``r`` and ``:`` prompt; ``,``/``.`` and
 #: ``<``/``>`` move the cursor by 0.1 s / 1 s.
@@ -94,13 +94,13 @@ def format_outcome(line: str, outcome: Outcome) -> str:
     return text
 
 
-def run_lines(session: TuneSession, stdin: IO[str], stdout: IO[str]) -> int:
+def run_lines(commands: TuneCommands, stdin: IO[str], stdout: IO[str]) -> int:
     """Read commands line by line until ``quit`` or the end of ``stdin``; return 0."""
     for raw in iter(stdin.readline, ""):
         line = raw.strip()
         if not line:
             continue
-        outcome = session.execute(line)
+        outcome = commands.execute(line)
         print(format_outcome(line, outcome), file=stdout, flush=True)
         if outcome.quit:
             break
@@ -168,7 +168,7 @@ class _Terminal:
         return data.decode("utf-8", "replace") if data else "q"
 
 
-def run_keys(session: TuneSession, stdin: IO[str], stdout: IO[str], ready: str = "") -> int:
+def run_keys(commands: TuneCommands, stdin: IO[str], stdout: IO[str], ready: str = "") -> int:
     """The single-key terminal UI; returns 0 after ``q``."""
     term = _Terminal(stdin.fileno(), stdout)
     last = "ready"
@@ -177,17 +177,17 @@ def run_keys(session: TuneSession, stdin: IO[str], stdout: IO[str], ready: str =
         print(ready, file=stdout, flush=True)
     try:
         term.message(KEY_HELP)
-        term.show_status(f"{session.status_line()} | {last}")
+        term.show_status(f"{commands.status_line()} | {last}")
         while True:
             key = term.key(REFRESH_S)
             if key is None:
-                status = f"{session.status_line()} | {last}"
+                status = f"{commands.status_line()} | {last}"
                 if status != term.status:
                     term.show_status(status)
                 continue
             command: str | None = KEYS.get(key)
             if key in NUDGES:
-                t = min(max(session.cursor_s() + NUDGES[key], 0.0), session.duration_s)
+                t = min(max(commands.cursor_s() + NUDGES[key], 0.0), commands.duration_s)
                 command = f"goto {t:.3f}"
             elif key == "r":
                 label = term.prompt("relabel the interval at the cursor as: ")
@@ -196,14 +196,14 @@ def run_keys(session: TuneSession, stdin: IO[str], stdout: IO[str], ready: str =
                 command = term.prompt(": ")
             if not command:
                 continue
-            outcome = session.execute(command)
+            outcome = commands.execute(command)
             if outcome.message and (not outcome.ok or "\n" in outcome.message
                                     or command in ("help", "intervals")):
                 term.message(("error: " if not outcome.ok else "") + outcome.message)
             last = outcome.message.splitlines()[0] if outcome.message else command
             if not outcome.ok:
                 last = "error: " + last
-            term.show_status(f"{session.status_line()} | {last}")
+            term.show_status(f"{commands.status_line()} | {last}")
             if outcome.quit:
                 term.message(outcome.message)
                 return 0
@@ -213,9 +213,9 @@ def run_keys(session: TuneSession, stdin: IO[str], stdout: IO[str], ready: str =
         stdout.flush()
 
 
-def run_ui(session: TuneSession, stdin: IO[str] | None = None,
+def run_ui(commands: TuneCommands, stdin: IO[str] | None = None,
            stdout: IO[str] | None = None, ready: str = "") -> int:
-    """Drive ``session`` from ``stdin``: keys on a terminal, lines otherwise.
+    """Drive ``commands`` from ``stdin``: keys on a terminal, lines otherwise.
 
     ``ready`` is printed once input is accepted: on a terminal only after it is switched
     to single keys, so a key pressed on seeing it is not held in the line buffer.
@@ -227,13 +227,13 @@ def run_ui(session: TuneSession, stdin: IO[str] | None = None,
     stdout = stdout if stdout is not None else sys.stdout
     try:
         if stdin.isatty():
-            return run_keys(session, stdin, stdout, ready)
+            return run_keys(commands, stdin, stdout, ready)
         if ready:
             print(ready, file=stdout, flush=True)
-        return run_lines(session, stdin, stdout)
+        return run_lines(commands, stdin, stdout)
     except KeyboardInterrupt:
-        print(f"interrupted; labels saved in {session.label_path}", file=stdout, flush=True)
+        print(f"interrupted; labels saved in {commands.label_path}", file=stdout, flush=True)
         return 130
     except TerminatedError:
-        print(f"terminated; labels saved in {session.label_path}", file=stdout, flush=True)
+        print(f"terminated; labels saved in {commands.label_path}", file=stdout, flush=True)
         return 143

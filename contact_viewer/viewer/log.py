@@ -130,11 +130,6 @@ def log_styles(rec: rr.RecordingStream) -> None:
     rec.log(paths.AUDIO_T_NON_CONTACT, rr.SeriesLines(names="T_non-contact",
                                                       colors=(60, 200, 230), widths=1.5),
             static=True)
-    rec.log(paths.AUDIO_PREVIOUS_T_CONTACT, rr.SeriesLines(names="T_contact (previous)",
-                                                           colors=(120, 40, 40), widths=1.0),
-            static=True)
-    rec.log(paths.AUDIO_PREVIOUS_T_NON_CONTACT, rr.SeriesLines(
-        names="T_non-contact (previous)", colors=(40, 100, 120), widths=1.0), static=True)
     rec.log(paths.FORCE_XYZ, rr.SeriesLines(names=list(paths.FORCE_NAMES),
                                             colors=[(230, 80, 80), (80, 200, 80), (80, 120, 240)]),
             static=True)
@@ -143,8 +138,7 @@ def log_styles(rec: rr.RecordingStream) -> None:
                                                      (160, 180, 250)]), static=True)
     rec.log(paths.FORCE_MAGNITUDE, rr.SeriesLines(names="|F|", colors=(255, 220, 0), widths=2.0),
             static=True)
-    for lane in (paths.SEGMENTS_AUTO, paths.SEGMENTS_PREVIOUS, paths.SEGMENTS_FORCE,
-                 paths.MODEL_PREDICTION):
+    for lane in (paths.SEGMENTS_AUTO, paths.SEGMENTS_FORCE, paths.MODEL_PREDICTION):
         log_state_configuration(rec, lane)
 
 
@@ -168,17 +162,14 @@ def log_audio_block(rec: rr.RecordingStream, first_index: int, block: npt.NDArra
                      columns=rr.Scalars.columns(scalars=np.asarray(mono, np.float64)))
 
 
-def log_envelope(rec: rr.RecordingStream, result: SegmentationResult, t0_ns: int, *,
-                 previous: bool = False) -> None:
+def log_envelope(rec: rr.RecordingStream, result: SegmentationResult, t0_ns: int) -> None:
     """E(t) and the two threshold lines (each a two-point line over the whole signal)."""
-    t_contact_path = paths.AUDIO_PREVIOUS_T_CONTACT if previous else paths.AUDIO_T_CONTACT
-    t_non_path = paths.AUDIO_PREVIOUS_T_NON_CONTACT if previous else paths.AUDIO_T_NON_CONTACT
-    if not previous:
-        env_ns = t0_ns + (result.envelope_times_s * NS_PER_S).astype(np.int64)
-        rec.send_columns(paths.AUDIO_ENVELOPE, indexes=[timestamps(env_ns)],
-                         columns=rr.Scalars.columns(scalars=result.envelope.astype(np.float64)))
+    env_ns = t0_ns + (result.envelope_times_s * NS_PER_S).astype(np.int64)
+    rec.send_columns(paths.AUDIO_ENVELOPE, indexes=[timestamps(env_ns)],
+                     columns=rr.Scalars.columns(scalars=result.envelope.astype(np.float64)))
     end_ns = t0_ns + int(result.envelope_times_s[-1] * NS_PER_S) if result.envelope.size else t0_ns
-    for entity, value in ((t_contact_path, result.t_contact), (t_non_path, result.t_non_contact)):
+    for entity, value in ((paths.AUDIO_T_CONTACT, result.t_contact),
+                          (paths.AUDIO_T_NON_CONTACT, result.t_non_contact)):
         rec.send_columns(entity, indexes=[timestamps([t0_ns, end_ns])],
                          columns=rr.Scalars.columns(scalars=[value, value]))
 

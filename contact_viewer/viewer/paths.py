@@ -21,8 +21,6 @@ AUDIO_ENVELOPE_ROOT = "/audio/envelope"
 AUDIO_ENVELOPE = "/audio/envelope/E"
 AUDIO_T_CONTACT = "/audio/envelope/T_contact"
 AUDIO_T_NON_CONTACT = "/audio/envelope/T_non_contact"
-AUDIO_PREVIOUS_T_CONTACT = "/audio/envelope/previous/T_contact"
-AUDIO_PREVIOUS_T_NON_CONTACT = "/audio/envelope/previous/T_non_contact"
 AUDIO_CLIP = "/audio/clip"
 MEL_FULL = "/audio/mel/full"
 MEL_LIVE = "/audio/mel/live"
@@ -34,8 +32,7 @@ FORCE_MAGNITUDE = "/force/magnitude"
 
 SEGMENTS_ROOT = "/segments"
 SEGMENTS_AUTO = "/segments/labels"
-SEGMENTS_PREVIOUS = "/segments/previous"
-# Lanes show in name order: truth, prediction, previous, then the force check.
+# Lanes show in name order: truth, prediction, then the force check.
 SEGMENTS_FORCE = "/segments/verify/force"
 SEGMENTS_DISAGREEMENT = "/segments/verify/disagreement"
 EVENTS_ROOT = "/events"
@@ -70,6 +67,36 @@ def model_probability(label: str) -> str:
     return f"{MODEL_PROBABILITIES}/{label}"
 
 
+# -- ``contact-viewer tune``: each generation (the state between two changes) on its own
+# entities, logged once (``viewer.generations``); the layout shows the current and the
+# previous generation and leaves the others out (``blueprints``).
+TUNE_THRESHOLDS_ROOT = "/audio/envelope/generations"
+TUNE_LANES_ROOT = "/segments/generations"
+#: Threshold entity names below a generation (``T_contact``, ``T_non_contact``).
+THRESHOLD_NAMES = ("T_contact", "T_non_contact")
+
+
+def envelope(smoothing_s: float) -> str:
+    """E(t) for one smoothing window (seconds) other than the first: ``/audio/envelope/E_<us>us``."""
+    return f"{AUDIO_ENVELOPE}_{round(smoothing_s * 1e6)}us"
+
+
+def tune_generation(number: int) -> str:
+    """The thresholds of one tune generation: ``/audio/envelope/generations/0007``."""
+    return f"{TUNE_THRESHOLDS_ROOT}/{number:04d}"
+
+
+def tune_threshold(number: int, name: str) -> str:
+    """One threshold line of a generation (``name`` one of :data:`THRESHOLD_NAMES`):
+    ``/audio/envelope/generations/0007/T_contact``."""
+    return f"{tune_generation(number)}/{name}"
+
+
+def tune_lane(number: int) -> str:
+    """The interval lane of one tune generation: ``/segments/generations/0007``."""
+    return f"{TUNE_LANES_ROOT}/{number:04d}"
+
+
 #: (path, what it holds) for the README table (tests/test_readme.py keeps the two in step).
 LAYOUT: tuple[tuple[str, str], ...] = (
     (camera("/camera1/color/image_raw"), "camera frames (one entity per camera topic)"),
@@ -87,6 +114,14 @@ LAYOUT: tuple[tuple[str, str], ...] = (
     (SEGMENTS_AUTO, "contact / non-contact intervals as a state lane, by class"),
     (SEGMENT_EVENTS, "text log: one entry per interval start and end"),
     (INFO, "file, topics, rates, parameters, warnings"),
+)
+
+#: What ``contact-viewer tune`` adds (``<g>``: the generation, 4 digits).
+TUNE_LAYOUT: tuple[tuple[str, str], ...] = (
+    (f"{TUNE_THRESHOLDS_ROOT}/<g>/T_contact", "T_contact of generation g (tune)"),
+    (f"{TUNE_THRESHOLDS_ROOT}/<g>/T_non_contact", "T_non-contact of generation g (tune)"),
+    (f"{TUNE_LANES_ROOT}/<g>", "the intervals of generation g as a state lane (tune)"),
+    (f"{AUDIO_ENVELOPE}_<us>us", "E(t) for another smoothing window (tune)"),
 )
 
 #: What ``--model`` and ``contact-viewer evaluate`` add.

@@ -29,12 +29,14 @@ from viewer_harness import HeadlessViewer, vulkan_missing
 
 from contact_viewer.bag.fingerprint import fingerprint
 from contact_viewer.cli import main
+from contact_viewer.cli.tune_commands import TuneCommands
 from contact_viewer.labels.schema import SCHEMA_VERSION, LabelFile
 from contact_viewer.labels.store import backup_path, label_path, load_labels
+from contact_viewer.session.settings import SessionSettings
 from contact_viewer.synthetic import BagSpec, BagTruth, write_bag
 from contact_viewer.units import NS_PER_S
 from contact_viewer.viewer import paths
-from contact_viewer.viewer.tune import TuneSession
+from contact_viewer.viewer.tune import open_live_tune
 
 _MISSING = vulkan_missing()
 needs_viewer = pytest.mark.skipif(
@@ -213,8 +215,8 @@ def _alive(pid: int) -> bool:
 
 @needs_viewer
 def test_tune_session_edits_at_the_viewers_cursor(bag: BagTruth, tmp_path: Path) -> None:
-    """TuneSession in a real headless viewer: edits act where the user put the viewer's time
-    cursor, and the lane re-logged after each change shows exactly the label file's intervals
+    """A live tune in a real headless viewer: edits act where the user put the viewer's time
+    cursor, and the current generation's lane shows exactly the label file's intervals
     (checked in a copy of the recording written beside the viewer's)."""
     rrd = tmp_path / "tune.rrd"
     with HeadlessViewer([]) as viewer:
@@ -223,8 +225,10 @@ def test_tune_session_edits_at_the_viewers_cursor(bag: BagTruth, tmp_path: Path)
                       rr.GrpcSink(f"rerun+http://127.0.0.1:{viewer.port}/proxy"))
         rec.set_log_time_enabled(False)
         try:
-            session = TuneSession(bag.path, rec, labels_dir=tmp_path, user=USER,
-                                  client=viewer.client)
+            session = TuneCommands(open_live_tune(
+                bag.path, rec, settings=SessionSettings(labels_dir=tmp_path), user=USER,
+                client=viewer.client))
+            tuning = session.session
             assert session.cursor_s() == 0.0  # the session paused the viewer at the start
             # The user scrubs in the viewer: the next edit acts there, not at the last goto.
             viewer.client.set_time(paths.TIMELINE,
@@ -236,29 +240,29 @@ def test_tune_session_edits_at_the_viewers_cursor(bag: BagTruth, tmp_path: Path)
             assert session.cursor_s() == 10.0
             out = session.execute("split")
             assert out.ok and out.changed, out.message
-            assert any(s.end_s == 10.0 and s.source == "manual" for s in session.doc.segments)
+            assert any(s.end_s == 10.0 and s.source == "manual" for s in tuning.doc.segments)
             viewer.client.set_time(paths.TIMELINE,
                                    timestamp=np.datetime64(bag.spec.start_ns + 9_500_000_000, "ns"),
                                    play_state="paused")
             while session.cursor_s() != 9.5 and time.monotonic() < deadline:
                 time.sleep(0.02)
             assert session.execute("start").ok  # the first half now starts at 9.5 s
-            assert any(s.start_s == 9.5 and s.end_s == 10.0 for s in session.doc.segments)
+            assert any(s.start_s == 9.5 and s.end_s == 10.0 for s in tuning.doc.segments)
 
             # A parameter change keeps both manual intervals and replaces the auto ones.
-            before_auto = [s for s in session.doc.segments if s.source == "auto"]
+            before_auto = [s for s in tuning.doc.segments if s.source == "auto"]
             out = session.execute("step alpha +1")
             # A latency is measured and reported (its size is benchmarks/bench_tune.py's job).
             assert out.ok and out.latency_ms is not None and out.latency_ms > 0
             assert f"[re-logged in {out.latency_ms:.1f} ms]" in out.message
-            manual = [s for s in session.doc.segments if s.source == "manual"]
+            manual = [s for s in tuning.doc.segments if s.source == "manual"]
             assert [(s.start_s, s.end_s) for s in manual] == [(9.5, 10.0), (10.0, manual[1].end_s)]
-            assert session.params.alpha_offset == pytest.approx(0.16)
-            assert [s for s in session.doc.segments if s.source == "auto"] != [] and before_auto
+            assert tuning.params.alpha_offset == pytest.approx(0.16)
+            assert [s for s in tuning.doc.segments if s.source == "auto"] != [] and before_auto
             refused = session.execute("set beta 0")
             assert not refused.ok and "(0, 1]" in refused.message
             saved = load(session.label_path, bag.path)
-            assert saved == session.doc  # every change saved at once
+            assert saved == tuning.doc  # every change saved at once
             assert [e.op for e in saved.history] == ["split", "set_start", "replace_auto"]
             state = viewer.client.get_state()
             assert any(r.store_id.endswith(":tune-library-test") for r in state.recordings)
@@ -269,17 +273,17 @@ def test_tune_session_edits_at_the_viewers_cursor(bag: BagTruth, tmp_path: Path)
                 assert out.ok, f"{command}: {out.message}"
             out = session.execute("goto 99")
             assert not out.ok and out.message.startswith("goto 99: must be in [0, ")
-            assert session.doc.preset == "tree_classifier" and session.params.beta_factor == 0.1
-            assert [e.op for e in session.doc.history] == [
+            assert tuning.doc.preset == "tree_classifier" and tuning.params.beta_factor == 0.1
+            assert [e.op for e in tuning.doc.history] == [
                 "split", "set_start", "replace_auto", "replace_auto", "replace_auto"]
             session.close()
         finally:
             rec.flush()
             rec.disconnect()
     doc = load(session.label_path, bag.path)
-    assert doc == session.doc
-    # What the lane shows after all re-logs is exactly the label file's intervals.
-    lane = _lane_at(rrd, paths.SEGMENTS_AUTO)
+    assert doc == tuning.doc
+    # What the current generation's lane shows is exactly the label file's intervals.
+    lane = _lane_at(rrd, paths.tune_lane(tuning.generation.number))
     start_ns = bag.spec.start_ns
     for t_ns, state in lane.items():
         here = [s for s in doc.segments

@@ -1,0 +1,82 @@
+"""The live viewer's time cursor on ``bag_time``, read and moved through a ``ViewerClient``.
+
+``contact-viewer tune`` edits intervals where the user put the cursor in the viewer.
+Times here are seconds from the bag's first message.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from contact_viewer.session.timebase import Timebase
+from contact_viewer.viewer import paths
+
+
+class ViewerCursor:
+    """The viewer's time cursor on ``bag_time`` for one recording, via a ``ViewerClient``.
+
+    Args:
+        client: a connected ``rerun.experimental.ViewerClient``.
+        recording_id: the recording's id (``rec.get_recording_id()``).
+        timebase: the bag's; cursor times are seconds from its first message.
+    """
+
+    def __init__(self, client: Any, recording_id: str, timebase: Timebase) -> None:
+        self.client = client
+        self.recording_id = recording_id
+        self.timebase = timebase
+        self.store_id: str | None = None
+        self.last_error: str | None = None
+
+    def _recording(self) -> Any | None:
+        try:
+            state = self.client.get_state()
+        except Exception as err:  # the viewer was closed, or does not answer
+            self.last_error = f"viewer not reachable: {err}"
+            return None
+        self.last_error = None
+        for rec in state.recordings:
+            if rec.store_id == self.store_id or str(rec.store_id).endswith(
+                    f":{self.recording_id}"):
+                self.store_id = rec.store_id
+                return rec
+        return None
+
+    def wait_for_recording(self, timeout_s: float = 10.0) -> bool:
+        """Wait until the viewer lists the recording; False after ``timeout_s`` seconds."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            if self._recording() is not None:
+                return True
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(0.05)
+
+    def time_s(self) -> float | None:
+        """The cursor in seconds from the bag's first message, or None (no viewer, other
+        timeline, no cursor yet)."""
+        rec = self._recording()
+        if rec is None or rec.current_timeline != paths.TIMELINE or rec.current_time is None:
+            return None
+        return self.timebase.to_s(int(rec.current_time))
+
+    def seek(self, t_s: float, *, timeout_s: float = 2.0) -> bool:
+        """Pause the cursor at ``t_s`` seconds; True once the viewer reports it there."""
+        target = self.timebase.to_ns(t_s)
+        try:
+            self.client.set_time(paths.TIMELINE, timestamp=np.datetime64(target, "ns"),
+                                 play_state="paused", recording=self.store_id)
+        except Exception as err:
+            self.last_error = f"viewer not reachable: {err}"
+            return False
+        deadline = time.monotonic() + timeout_s
+        while True:
+            rec = self._recording()
+            if rec is not None and rec.current_time == target:
+                return True
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(0.02)

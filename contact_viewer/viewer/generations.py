@@ -1,0 +1,118 @@
+"""The generations of a tune session in the viewer: each on its own entities, logged once.
+
+A generation (``session.tuning.Generation``) is what ``contact-viewer tune`` shows between
+two changes: the two threshold lines and the interval lane. :class:`GenerationLogger` logs
+generation g once, when it first becomes current, on entities of its own
+(``paths.tune_threshold(g, "T_contact")``, ``paths.tune_threshold(g, "T_non_contact")``,
+``paths.tune_lane(g)``), at the true times (the threshold lines from the audio's first
+sample to its last envelope value). What is seen is the layout's job: after each change the
+logger sends the layout made by ``layout(current, previous)`` (``blueprints.build(...,
+tune=...)``), whose views show the current generation, the previous one dimmed and marked
+``(previous)``, and leave every other generation out. Nothing is logged again, nothing at
+shifted times: the recording holds each generation exactly as it was shown.
+
+E(t) depends only on ``smoothing_s``: each smoothing window gets one entity
+(``paths.envelope(smoothing_s)``; the first is ``log_bag``'s ``/audio/envelope/E``), logged
+once, and only the current one is visible (static ``SeriesLines(visible_series=...)``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import rerun as rr
+
+from contact_viewer.session.timebase import Timebase
+from contact_viewer.session.tuning import Generation, TuneChange
+from contact_viewer.viewer import log, paths
+
+#: Style of the current generation's threshold lines: (legend name, colour).
+THRESHOLD_STYLE: dict[str, tuple[str, tuple[int, int, int]]] = {
+    "T_contact": ("T_contact", (230, 60, 60)),
+    "T_non_contact": ("T_non-contact", (60, 200, 230)),
+}
+
+#: Makes the layout for (current generation, previous generation or None).
+LayoutMaker = Callable[[int, int | None], Any]
+
+
+class GenerationLogger:
+    """Logs each generation once on its own entities and sends the layout that shows it.
+
+    Args:
+        rec: the recording (``log_bag`` has logged the bag into it).
+        timebase: the bag's (interval times are seconds from its first message, envelope
+            times seconds from the audio's first sample).
+        smoothing_s: the smoothing window of the E(t) ``log_bag`` logged on
+            ``paths.AUDIO_ENVELOPE``, seconds.
+        layout: makes the layout to send after each change (None: send none; every
+            generation then stays visible).
+    """
+
+    def __init__(self, rec: rr.RecordingStream, timebase: Timebase, *, smoothing_s: float,
+                 layout: LayoutMaker | None = None) -> None:
+        self.rec = rec
+        self.timebase = timebase
+        self.layout = layout
+        self.logged: set[int] = set()
+        self._envelopes: dict[float, str] = {smoothing_s: paths.AUDIO_ENVELOPE}
+        self._visible_envelope = smoothing_s
+
+    def __call__(self, change: TuneChange) -> None:
+        """Show a change (a ``TuningSession`` listener)."""
+        self.show(change.current, change.previous)
+
+    def show(self, current: Generation, previous: Generation | None = None) -> None:
+        """Show ``current`` (logged now unless it was before), ``previous`` beside it."""
+        if current.number not in self.logged:
+            self._log_generation(current)
+        if previous is not None and previous.number not in self.logged:
+            self._log_generation(previous)
+        self._show_envelope(current)
+        if self.layout is not None:
+            self.rec.send_blueprint(
+                self.layout(current.number, previous.number if previous is not None else None),
+                make_active=True, make_default=True)
+        self.rec.flush()
+
+    def _log_generation(self, generation: Generation) -> None:
+        result = generation.result
+        last_s = float(result.envelope_times_s[-1]) if result.envelope.size else 0.0
+        span = log.timestamps(self.timebase.audio_s_to_ns([0.0, last_s]))
+        for name, value in (("T_contact", result.t_contact),
+                            ("T_non_contact", result.t_non_contact)):
+            entity = paths.tune_threshold(generation.number, name)
+            label, color = THRESHOLD_STYLE[name]
+            self.rec.log(entity, rr.SeriesLines(names=label, colors=color, widths=1.5),
+                         static=True)
+            self.rec.send_columns(entity, indexes=[span],
+                                  columns=rr.Scalars.columns(scalars=[value, value]))
+        lane = paths.tune_lane(generation.number)
+        log.log_state_configuration(self.rec, lane)
+        times, states = log.state_changes(generation.segments, self.timebase.start_ns)
+        if times:
+            self.rec.send_columns(lane, indexes=[log.timestamps(times)],
+                                  columns=rr.StateChange.columns(state=states))
+        self.logged.add(generation.number)
+
+    def _show_envelope(self, generation: Generation) -> None:
+        result = generation.result
+        smoothing = result.params.smoothing_s
+        if smoothing == self._visible_envelope:
+            return
+        entity = self._envelopes.get(smoothing)
+        if entity is None:
+            entity = paths.envelope(smoothing)
+            self.rec.log(entity, rr.SeriesLines(names=f"E(t), smoothing {smoothing * 1e3:g} ms",
+                                                colors=(255, 255, 255), widths=1.5), static=True)
+            env_ns = self.timebase.audio_s_to_ns(result.envelope_times_s)
+            self.rec.send_columns(entity, indexes=[log.timestamps(env_ns)],
+                                  columns=rr.Scalars.columns(
+                                      scalars=result.envelope.astype(np.float64)))
+            self._envelopes[smoothing] = entity
+        self.rec.log(self._envelopes[self._visible_envelope],
+                     rr.SeriesLines(visible_series=[False]), static=True)
+        self.rec.log(entity, rr.SeriesLines(visible_series=[True]), static=True)
+        self._visible_envelope = smoothing
