@@ -14,6 +14,7 @@ through :attr:`BagSession.timebase` only.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Protocol
@@ -41,6 +42,7 @@ if TYPE_CHECKING:
     from contact_viewer.bag.fingerprint import Fingerprint
     from contact_viewer.bag.roles import StreamRoles
     from contact_viewer.labels.schema import LabelFile, Reading
+    from contact_viewer.session.label_file import StoredLabels
     from contact_viewer.streams.read import AudioSink, FrameSink
 
 
@@ -98,11 +100,14 @@ class BagSession:
     @classmethod
     def open(cls, path: Path, settings: SessionSettings | None = None, *,
              frame_sink: FrameSink | None = None, audio_sink: AudioSink | None = None,
-             roles_sink: Callable[[StreamRoles], None] | None = None) -> BagSession:
+             roles_sink: Callable[[StreamRoles], None] | None = None,
+             labels: StoredLabels | None = None) -> BagSession:
         """Read ``path`` (one pass; see ``streams.read.read_bag`` for the sinks).
 
         The label file is found and loaded first (a JSON file), so under the ``use``
-        policy a corrupt, foreign or newer one fails before the bag is read.
+        policy a corrupt, foreign or newer one fails before the bag is read. ``labels``: the
+        label file as the caller already loaded it (``tune`` reads its parameters first);
+        it is used instead (``labels.saves`` sets ``saves_labels``).
 
         Raises:
             BagError, StreamError: the bag cannot be read.
@@ -116,7 +121,11 @@ class BagSession:
         check_path(path)  # missing, empty or not a bag: BagError
         stored, label_path, notes = None, None, list[str]()
         fp = None
-        if settings.label_policy != "ignore":
+        if labels is not None:
+            stored, label_path = labels.doc, labels.path
+            if labels.saves and not settings.saves_labels:
+                settings = dataclasses.replace(settings, saves_labels=True)
+        elif settings.label_policy != "ignore":
             from contact_viewer.bag.fingerprint import fingerprint
 
             fp = fingerprint(path)

@@ -1,9 +1,16 @@
-"""The main job: one bag into one Rerun recording, streamed while the bag is read."""
+"""The main job: one bag session into one Rerun recording, streamed while the bag is read.
+
+:func:`open_logged` reads a bag into a :class:`~contact_viewer.session.BagSession` while its
+camera frames and audio go into the recording (a long bag shows its first seconds early);
+:func:`log_session` logs what the session derives: envelope, thresholds, intervals,
+spectrograms, force and the info panel. :func:`log_bag` is the two together. A model's
+predictions are not this module's: the command adds them (``viewer.predictions``).
+"""
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -13,10 +20,10 @@ import rerun as rr
 
 from contact_viewer.bag.roles import StreamRoles
 from contact_viewer.segments.segment import Segment
-from contact_viewer.session.analysis import Analysis, AnalysisSettings, ForceCheck, analyze, force_check
+from contact_viewer.session.analysis import Analysis, ForceCheck
+from contact_viewer.session.bag_session import BagSession
+from contact_viewer.session.settings import SessionSettings
 from contact_viewer.signals.spectrogram import mel_spectrogram
-from contact_viewer.streams.options import ReadOptions
-from contact_viewer.streams.read import read_bag
 from contact_viewer.streams.types import BagData
 from contact_viewer.viewer import log, paths
 from contact_viewer.viewer.info import info_markdown
@@ -24,93 +31,109 @@ from contact_viewer.viewer.info import info_markdown
 if TYPE_CHECKING:
     from contact_viewer.model.bagpass import BagPredictions
     from contact_viewer.session.label_file import CheckedLabels, StoredLabels
-    from contact_viewer.viewer.predictions import ModelHook
-
-
-@dataclass(frozen=True)
-class ViewSettings:
-    """How to read, analyse and show one bag.
-
-    Attributes:
-        read: topics, fallback audio format, clock.
-        analysis: segmentation parameters, class label, noise reference.
-        raw_images: log raw frames uncompressed instead of JPEG.
-        segments: intervals to show instead of the automatic ones, as they are.
-        labels: the bag's label file: its intervals are shown instead of the automatic
-            ones once checked against this reading of the audio (``check_labels``:
-            recomputed when the file was made from another reading).
-    """
-
-    read: ReadOptions = field(default_factory=ReadOptions)
-    analysis: AnalysisSettings = field(default_factory=AnalysisSettings)
-    raw_images: bool = False
-    segments: tuple[Segment, ...] | None = None
-    labels: StoredLabels | None = None
 
 
 @dataclass
 class BagView:
-    """What was logged: the decoded data and its analysis (and a model's predictions), and
-    the label file as checked (its ``warnings`` are the caller's to print)."""
+    """What was logged: a bag's session, the number of camera frames logged, and a model's
+    predictions when the command added them (``viewer.predictions.log_model_pass``).
 
-    data: BagData
-    analysis: Analysis
-    frames_logged: int
-    force: ForceCheck | None = None
-    predictions: BagPredictions | None = None
-    labels: CheckedLabels | None = None
-
-
-def log_bag(path: Path, rec: rr.RecordingStream, settings: ViewSettings | None = None, *,
-            on_roles: Callable[[StreamRoles], None] | None = None,
-            model: ModelHook | None = None) -> BagView:
-    """Read ``path`` and log every stream, the analysis and the info panel into ``rec``.
-
-    Camera frames and audio are logged while the bag is read (a long bag shows its first
-    seconds early); envelope, thresholds, intervals, spectrograms and force follow.
-    ``on_roles`` is told the chosen topics before the pass (the CLI sends its layout then).
-    With ``model``, its predictions follow (``viewer.predictions``), the shown intervals
-    being the truth.
+    The session's warnings (``session.warnings``) are the caller's to print.
     """
-    settings = settings or ViewSettings()
-    log.log_styles(rec)
-    frames = log.FrameLogger(rec, raw=settings.raw_images)
 
-    def audio_block(first: int, block: npt.NDArray[np.float32], sample_rate: int, t0_ns: int) -> None:
+    session: BagSession
+    frames_logged: int = 0
+    predictions: BagPredictions | None = None
+
+    @property
+    def data(self) -> BagData:
+        return self.session.data
+
+    @property
+    def analysis(self) -> Analysis:
+        return self.session.analysis
+
+    @property
+    def segments(self) -> tuple[Segment, ...]:
+        """The intervals shown, seconds from the bag's first message."""
+        return self.session.segments
+
+    @property
+    def labels(self) -> CheckedLabels | None:
+        """The label file as checked against this reading, or None (automatic intervals)."""
+        return self.session.labels
+
+    @property
+    def force(self) -> ForceCheck | None:
+        return self.session.force
+
+
+def open_logged(path: Path, rec: rr.RecordingStream, settings: SessionSettings | None = None,
+                *, raw_images: bool = False,
+                on_roles: Callable[[StreamRoles], None] | None = None,
+                labels: StoredLabels | None = None) -> tuple[BagSession, int]:
+    """Read ``path`` into a session, logging camera frames and audio into ``rec`` as they
+    are read; returns (session, frames logged).
+
+    Args:
+        path: the bag.
+        rec: the recording.
+        settings: reading, analysis, label files.
+        raw_images: log raw frames uncompressed instead of JPEG.
+        on_roles: told the chosen topics before the pass (the command sends its layout then).
+        labels: the bag's label file, already loaded by the caller (``tune``), or None (the
+            session finds it under its ``label_policy``).
+    """
+    log.log_styles(rec)
+    frames = log.FrameLogger(rec, raw=raw_images)
+
+    def audio_block(first: int, block: npt.NDArray[np.float32], sample_rate: int,
+                    t0_ns: int) -> None:
         log.log_audio_block(rec, first, block, sample_rate, t0_ns)
 
     try:
-        data = read_bag(path, settings.read, frame_sink=frames, audio_sink=audio_block,
-                        roles_sink=on_roles)
+        session = BagSession.open(path, settings, frame_sink=frames, audio_sink=audio_block,
+                                  roles_sink=on_roles, labels=labels)
     finally:
         frames.close()
-    analysis = analyze(data, settings.analysis)
-    segments = settings.segments if settings.segments is not None else analysis.segments
-    checked = None
-    if settings.labels is not None:
-        checked = settings.labels.check(data, settings.analysis, analysis=analysis)
-        segments = checked.segments
+    return session, frames.count
+
+
+def log_session(session: BagSession, rec: rr.RecordingStream, *,
+                frames_logged: int = 0) -> BagView:
+    """Log what ``session`` derives into ``rec``: the denoised waveform, E(t) and the
+    thresholds, the mel spectrogram, the playable clip, the intervals (``session.segments``),
+    force and its check, and the info panel."""
+    data = session.data
+    analysis = session.analysis  # first, so the label file's check reuses it
+    segments = session.segments
     audio = data.audio
+    tb = session.timebase
     if audio is not None and analysis.segmentation is not None:
         if analysis.denoised is not None:
-            log.log_audio_block(rec, 0, analysis.denoised, audio.sample_rate, audio.t0_ns,
+            log.log_audio_block(rec, 0, analysis.denoised, audio.sample_rate, tb.audio_start_ns,
                                 entity=paths.AUDIO_DENOISED)
-        log.log_envelope(rec, analysis.segmentation, audio.t0_ns)
-        log.log_mel(rec, mel_spectrogram(analysis.mono, audio.sample_rate), audio.t0_ns)
-        log.log_audio_clip(rec, analysis.mono, audio.sample_rate, audio.t0_ns, data.start_ns)
-    log.log_segments(rec, segments, data.start_ns)
+        log.log_envelope(rec, analysis.segmentation, tb.audio_start_ns)
+        log.log_mel(rec, mel_spectrogram(analysis.mono, audio.sample_rate), tb.audio_start_ns)
+        log.log_audio_clip(rec, analysis.mono, audio.sample_rate, tb.audio_start_ns,
+                           tb.start_ns)
+    log.log_segments(rec, segments, tb.start_ns)
     check = None
     if data.wrench is not None:
         log.log_force(rec, data.wrench)
-        check = force_check(data, segments)
+        check = session.force
     if check is not None:
-        log.log_force_lanes(rec, check.intervals, check.disagreement, data.start_ns,
+        log.log_force_lanes(rec, check.intervals, check.disagreement, tb.start_ns,
                             analysis.label)
     log.log_info(rec, info_markdown(data, analysis, segments, check))
-    view = BagView(data=data, analysis=analysis, frames_logged=frames.count, force=check,
-                   labels=checked)
-    if model is not None:
-        from contact_viewer.viewer.predictions import log_model_pass
+    return BagView(session=session, frames_logged=frames_logged)
 
-        view.predictions = log_model_pass(rec, view, segments, settings, model)
-    return view
+
+def log_bag(path: Path, rec: rr.RecordingStream, settings: SessionSettings | None = None, *,
+            raw_images: bool = False, on_roles: Callable[[StreamRoles], None] | None = None,
+            labels: StoredLabels | None = None) -> BagView:
+    """Read ``path`` and log every stream, the analysis and the info panel into ``rec``
+    (:func:`open_logged` then :func:`log_session`)."""
+    session, frames = open_logged(path, rec, settings, raw_images=raw_images,
+                                  on_roles=on_roles, labels=labels)
+    return log_session(session, rec, frames_logged=frames)

@@ -18,7 +18,6 @@ pictures and the report as a Markdown document (:data:`SUMMARY_CONFUSION`,
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -33,11 +32,11 @@ from contact_viewer.viewer import log, paths
 if TYPE_CHECKING:
     import rerun.blueprint as rrb
 
-    from contact_viewer.model.bagpass import BagPredictions, TruthSource
+    from contact_viewer.model.bagpass import BagPredictions
     from contact_viewer.model.base import Model
     from contact_viewer.model.cache import ModelCache
     from contact_viewer.model.report import EvaluationReport
-    from contact_viewer.viewer.bag_view import BagView, ViewSettings
+    from contact_viewer.session.bag_session import BagSession
 
 ERROR_COLOR = (229, 57, 53)
 
@@ -48,7 +47,7 @@ SUMMARY_REPORT = paths.SUMMARY_REPORT
 
 @dataclass(frozen=True)
 class ModelHook:
-    """What ``log_bag`` needs to add a model's predictions to a bag's recording.
+    """What a command needs to add a model's predictions to a bag's recording.
 
     Attributes:
         model: the loaded model.
@@ -76,7 +75,8 @@ def prediction_segments(result: BagPredictions) -> list[Segment]:
     half = min(stride, length) / 2
     out: list[Segment] = []
     for w, label in zip(result.windows, result.predicted, strict=True):
-        a, b = w.center_s - half + result.offset_s, w.center_s + half + result.offset_s
+        a = result.timebase.audio_s_to_s(w.center_s - half)
+        b = result.timebase.audio_s_to_s(w.center_s + half)
         if out and out[-1].label == label and abs(out[-1].end_s - a) < 1e-9:
             out[-1] = Segment(out[-1].start_s, b, True, label, "auto")
         else:
@@ -126,33 +126,26 @@ def log_predictions(rec: rr.RecordingStream, result: BagPredictions) -> None:
                      columns=rr.Scalars.columns(scalars=conf[idx].astype(np.float64)))
     texts = []
     for i in idx.tolist():
-        w = result.windows[i]
         truth = result.truth[i]
         assert truth is not None
-        texts.append(error_text(truth, pred[i], float(conf[i]), w.start_s + result.offset_s,
-                                w.end_s + result.offset_s))
+        texts.append(error_text(truth, pred[i], float(conf[i]), *result.span_s(i)))
     rec.send_columns(paths.MODEL_ERROR_EVENTS, indexes=[log.timestamps(centres[idx])],
                      columns=rr.TextLog.columns(text=texts, level=["WARN"] * len(texts)))
 
 
-def log_model_pass(rec: rr.RecordingStream, view: BagView, segments: Sequence[Segment],
-                   settings: ViewSettings, hook: ModelHook) -> BagPredictions:
-    """Predict a bag just logged by ``log_bag`` and log the predictions into ``rec``.
+def log_model_pass(rec: rr.RecordingStream, session: BagSession, hook: ModelHook
+                   ) -> BagPredictions:
+    """Predict a bag session's windows and log the predictions into ``rec`` (the recording
+    ``viewer.bag_view.log_session`` logged the session into).
 
-    The bag is not read again (``view.data``); camera frames are read (one more pass) only
-    for a model that uses images and only when its predictions are not cached. The truth is
-    the intervals the view shows (``segments``).
+    The bag is not read again; camera frames are read (one more pass) only for a model that
+    uses images and only when its predictions are not cached. The truth is the intervals the
+    view shows (``session.segments``); the predictions are attached to the session.
     """
-    from contact_viewer.model.bagpass import PassSettings, predict_bag
+    from contact_viewer.model.bagpass import predict_session
 
-    source: TruthSource = "label_file" if settings.segments is not None else "segmentation"
-    result = predict_bag(view.data.path, hook.model,
-                         settings=PassSettings(read=settings.read, analysis=settings.analysis,
-                                               stride_s=hook.stride_s,
-                                               window_rule=hook.window_rule),
-                         cache=hook.cache, data=view.data, analysis=view.analysis,
-                         truth=segments)
-    result.truth_source = source
+    result = predict_session(session, hook.model, cache=hook.cache, stride_s=hook.stride_s,
+                             window_rule=hook.window_rule)
     log_predictions(rec, result)
     return result
 

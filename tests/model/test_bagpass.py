@@ -17,18 +17,18 @@ from contact_viewer.labels.schema import LabelFile
 from contact_viewer.labels.store import label_path, save_labels
 from contact_viewer.model import ModelCache, ModelConfig, load_model
 from contact_viewer.model.bagpass import (
-    PassSettings,
-    bag_windows,
-    frames_for,
     predict_bag,
+    predict_session,
     prepare_bag,
+    prepare_session,
 )
 from contact_viewer.model.features import feature_names
 from contact_viewer.segments.params import SegmentationParams
 from contact_viewer.segments.segment import Segment
+from contact_viewer.segments.windows import plan_windows
 from contact_viewer.session.analysis import AnalysisSettings
-from contact_viewer.streams.read import read_bag
-from contact_viewer.streams.types import ImageFrame
+from contact_viewer.session.bag_session import BagSession
+from contact_viewer.session.settings import SessionSettings
 from contact_viewer.synthetic import BagTruth
 from contact_viewer.units import NS_PER_S
 
@@ -110,55 +110,33 @@ def test_truth_from_segmentation_without_a_label_file(short_bag: BagTruth) -> No
     a, b = short_bag.contacts_s[0]
     offset = prepared.offset_s
     assert contact and all(a - 0.4 <= w.center_s + offset <= b + 0.4 for w in contact)
-    # The same windows as bag_windows on the analysis' intervals.
-    again = bag_windows(prepared.data, prepared.segments, window_s=0.8, stride_s=0.4)
+    # The windows plan_windows gives on the analysis' intervals, on the audio's time base.
+    assert prepared.data.audio is not None
+    again = plan_windows(prepared.data.audio.duration_s,
+                         [s.shifted(-offset) for s in prepared.segments], window_s=0.8,
+                         stride_s=0.4)
     assert again == prepared.windows
-
-
-def test_frames_nearest_to_centres(short_bag: BagTruth) -> None:
-    every: dict[int, ImageFrame] = {}
-
-    def keep(frame: ImageFrame) -> None:
-        every[frame.t_ns] = frame
-
-    read_bag(short_bag.path, frame_sink=keep)
-    times = np.sort(np.fromiter(every, np.int64))
-    rng = np.random.default_rng(0)
-    targets = short_bag.start_ns + rng.integers(0, int(5.9 * NS_PER_S), size=25)
-    targets = np.append(targets, [times[3], (times[3] + times[4]) // 2, times[-1] + 10 * NS_PER_S])
-    got = frames_for(short_bag.path, targets, max_gap_s=0.5)
-    for i, t in enumerate(targets.tolist()):
-        d = np.abs(times - t)
-        if d.min() > 0.5 * NS_PER_S:
-            assert got.frame_times_ns[i] == -1 and got.rgb(i) is None
-            continue
-        nearest = int(times[np.flatnonzero(d == d.min())[0]])  # ties: the earlier frame
-        assert got.frame_times_ns[i] == nearest
-        px = every[nearest].pixels
-        assert px is not None
-        np.testing.assert_array_equal(got.rgb(i), px)
-    # Only the picked frames are kept.
-    assert set(got.frames) == {t for t in got.frame_times_ns.tolist() if t >= 0}
 
 
 def test_predict_bag_cache_hit_is_identical(short_bag: BagTruth, features_dir: Path,
                                             tmp_path: Path) -> None:
     model = load_model(features_dir)
     cache = ModelCache(tmp_path / "cache")
-    data = read_bag(short_bag.path)
-    first = predict_bag(short_bag.path, model, cache=cache, data=data)
+    session = BagSession.open(short_bag.path)
+    data = session.data
+    first = predict_session(session, model, cache=cache)
+    assert session.predictions is first
     assert not first.from_cache and len(first) == len(first.truth) > 10
     assert first.predictions.probabilities.shape == (len(first), 4)
-    hit = predict_bag(short_bag.path, model, cache=cache, data=data)
+    hit = predict_bag(short_bag.path, model, cache=cache)
     assert hit.from_cache
     np.testing.assert_array_equal(hit.predictions.probabilities, first.predictions.probabilities)
     # Other segmentation thresholds change the truth, not the model's input: still a hit.
-    tuned = PassSettings(analysis=AnalysisSettings(params=SegmentationParams().replace(
+    tuned = SessionSettings(analysis=AnalysisSettings(params=SegmentationParams().replace(
         alpha_offset=0.5)))
-    assert predict_bag(short_bag.path, model, settings=tuned, cache=cache, data=data).from_cache
+    assert predict_session(BagSession(data, tuned), model, cache=cache).from_cache
     # Another stride is another window grid: a miss.
-    other = predict_bag(short_bag.path, model, settings=PassSettings(stride_s=0.2), cache=cache,
-                        data=data)
+    other = predict_session(BagSession(data), model, cache=cache, stride_s=0.2)
     assert data.audio is not None
     # Windows that fit: starts 0, 0.2, ... with start + 0.8 <= the audio's duration.
     fitting = int(np.floor((data.audio.duration_s - 0.8 + 1e-9) / 0.2)) + 1
@@ -175,14 +153,18 @@ def test_noise_reference_is_resampled_and_keyed(short_bag: BagTruth, features_di
              8000)
     model = load_model(features_dir)
     cache = ModelCache(tmp_path / "cache")
-    # truth=() skips the segmentation (which would denoise with the reference too).
-    plain = predict_bag(short_bag.path, model, cache=cache, truth=())
-    settings = PassSettings(analysis=AnalysisSettings(noise_ref=ref))
-    prepared = prepare_bag(short_bag.path, window_s=0.8, stride_s=0.4, settings=settings,
-                           truth=())
+    # Given (empty) intervals skip the segmentation (which would denoise with the reference).
+    plain_session = BagSession.open(short_bag.path)
+    plain_session.use_segments(())
+    plain = predict_session(plain_session, model, cache=cache)
+    with_ref_session = BagSession(plain_session.data, SessionSettings(
+        analysis=AnalysisSettings(noise_ref=ref)))
+    with_ref_session.use_segments(())
+    prepared = prepare_session(with_ref_session, window_s=0.8, stride_s=0.4)
     assert prepared.noise_ref is not None and len(prepared.noise_ref) == pytest.approx(
         2 * short_bag.sample_rate, abs=2)
-    with_ref = predict_bag(short_bag.path, model, settings=settings, cache=cache, truth=())
+    with_ref = predict_session(with_ref_session, model, cache=cache)
+    assert not with_ref_session.analysed and not plain_session.analysed
     assert not with_ref.from_cache and with_ref.noise_ref == ref
     assert not np.allclose(with_ref.predictions.probabilities, plain.predictions.probabilities)
 

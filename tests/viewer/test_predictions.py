@@ -22,6 +22,7 @@ from contact_viewer.model import ModelCache, ModelConfig, load_model
 from contact_viewer.model.bagpass import BagPredictions, predict_bag
 from contact_viewer.model.features import feature_names
 from contact_viewer.model.report import build_report, describe_model
+from contact_viewer.session.timebase import Timebase
 from contact_viewer.synthetic import BagTruth
 from contact_viewer.units import NS_PER_S
 from contact_viewer.viewer import paths
@@ -178,7 +179,8 @@ def test_lane_slots_touch_and_merge() -> None:
     probs = np.eye(4, dtype=np.float32)[[0, 0, 1, 3, 3, 3]]
     result = BagPredictions(bag=Path("x.bag"), windows=wins, truth=[None] * 6,
                             predictions=Predictions(("leaf", "twig", "trunk", "ambient"), probs),
-                            t0_ns=NS_PER_S, start_ns=0, truth_source="given")
+                            timebase=Timebase(start_ns=0, audio_start_ns=NS_PER_S,
+                                              sample_rate=16000), truth_source="given")
     segs = prediction_segments(result)
     assert [s.label for s in segs] == ["leaf", "twig", "ambient"]
     # Slots: centre (0.4 ... 2.4 s after the first sample, which is 1 s into the bag) ± 0.2 s.

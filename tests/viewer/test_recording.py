@@ -25,10 +25,11 @@ import pytest
 import rerun as rr
 from rerun.chunk import RrdReader
 
+from contact_viewer.session.settings import SessionSettings
 from contact_viewer.synthetic import BagTruth
 from contact_viewer.units import NS_PER_S
 from contact_viewer.viewer import bag_view, paths
-from contact_viewer.viewer.bag_view import ViewSettings, log_bag
+from contact_viewer.viewer.bag_view import log_bag
 
 #: The installed console script, as a user runs it.
 CLI = [str(Path(sys.executable).with_name("contact-viewer"))]
@@ -164,7 +165,7 @@ def run_cli(*args: str | Path, timeout: float = 120) -> subprocess.CompletedProc
     return proc
 
 
-def save_with_library(bag: Path, out: Path, settings: ViewSettings | None = None,
+def save_with_library(bag: Path, out: Path, settings: SessionSettings | None = None,
                       **kwargs: Any) -> bag_view.BagView:
     """``log_bag`` into ``rec.save(out)``, with the CLI's recording id."""
     from contact_viewer.bag.fingerprint import fingerprint
@@ -568,7 +569,9 @@ def test_frames_and_audio_leave_while_the_bag_is_read(ros1_bag: BagTruth, tmp_pa
     progress: dict[str, Any] = {"frames_read": 0, "reading": False, "roles_at": None}
     out = tmp_path / "stream.rrd"
     size_at_end: dict[str, int] = {}
-    real_read_bag = bag_view.read_bag
+    import contact_viewer.streams.read as read_module
+
+    real_read_bag = read_module.read_bag
 
     def counting_read_bag(path: Path, options: Any = None, *, frame_sink: Any = None,
                           **kw: Any) -> Any:
@@ -584,7 +587,7 @@ def test_frames_and_audio_leave_while_the_bag_is_read(ros1_bag: BagTruth, tmp_pa
             time.sleep(0.3)  # let the file sink's writer catch up with what was sent
             size_at_end["bytes"] = out.stat().st_size
 
-    monkeypatch.setattr(bag_view, "read_bag", counting_read_bag)
+    monkeypatch.setattr(read_module, "read_bag", counting_read_bag)  # the session's reader
     rec = rr.RecordingStream(paths.APP_ID, recording_id="streaming-test")
     rec.save(out)
     rec.set_log_time_enabled(False)
