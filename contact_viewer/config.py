@@ -28,13 +28,15 @@ Example ``contact-viewer.toml``::
 
 from __future__ import annotations
 
+import contextlib
 import tomllib
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from contact_viewer.bag.roles import TopicOverrides
-from contact_viewer.errors import ConfigError, ParameterError
+from contact_viewer.errors import ConfigError, ParameterError, check_parameters, one_of
 from contact_viewer.segments.params import SegmentationParams, preset
 from contact_viewer.signals.denoise import DENOISE_MODES, DenoiseMode
 from contact_viewer.streams.options import ReadOptions
@@ -83,16 +85,9 @@ def load_config(path: Path | None) -> AppConfig:
     _check_keys(path, "topics", topics, {"audio": str, "image": str, "wrench": str})
     _check_keys(path, "audio", audio, {"rate": int, "channels": int, "format": str,
                                        "clock": str, "stamp": str})
-    for key in ("rate", "channels"):
-        if key in audio and audio[key] < 1:
-            raise ConfigError(f"[audio] {key} = {audio[key]} must be >= 1", path=path)
-    if audio.get("clock", "receive") not in ("receive", "header"):
-        raise ConfigError(f"[audio] clock = {audio['clock']!r} must be 'receive' or 'header'",
-                          path=path)
-    if audio.get("stamp", "end") not in ("start", "end"):
-        raise ConfigError(f"[audio] stamp = {audio['stamp']!r} must be 'start' or 'end'",
-                          path=path)
-    try:
+    # Values are checked where they are defined (ReadOptions, SegmentationParams, the denoise
+    # modes), with the one idiom (errors.check_parameters); here they get the file's context.
+    with _section(path, "audio"):
         read = ReadOptions(
             topics=TopicOverrides(audio=topics.get("audio"), image=topics.get("image"),
                                   wrench=topics.get("wrench")),
@@ -102,15 +97,14 @@ def load_config(path: Path | None) -> AppConfig:
             clock=audio.get("clock", "receive"),
             audio_stamp=audio.get("stamp"),
         )
+    with _section(path, "segmentation"):
         preset_name = seg.pop("preset", "paper")
         params = preset(preset_name).replace(**seg)
-    except ParameterError as err:
-        raise ConfigError(err.message, path=path) from err
     denoise = dict(data.get("denoise", {}))
     mode = denoise.pop("mode", None)
-    if mode is not None and mode not in DENOISE_MODES:
-        raise ConfigError(f"[denoise] mode = {mode!r} must be 'off', 'reference' or 'adaptive'",
-                          path=path)
+    with _section(path, "denoise"):
+        check_parameters([("mode", mode, mode is None or mode in DENOISE_MODES,
+                           one_of(DENOISE_MODES))])
     for name, value in denoise.items():
         if not isinstance(value, str):
             raise ConfigError(f"[denoise] {name} = {value!r} must be a path (string) to the "
@@ -118,6 +112,15 @@ def load_config(path: Path | None) -> AppConfig:
     refs = {name: (path.parent / value).resolve() for name, value in denoise.items()}
     return AppConfig(read=read, preset=preset_name, params=params, noise_refs=refs, source=path,
                      denoise_mode=mode)
+
+
+@contextlib.contextmanager
+def _section(path: Path, section: str) -> Iterator[None]:
+    """ParameterError from the values of ``[section]`` as a ConfigError naming the file."""
+    try:
+        yield
+    except ParameterError as err:
+        raise ConfigError(f"[{section}] {err.message}", path=path) from err
 
 
 def _check_keys(path: Path, section: str, table: dict[str, Any], known: dict[str, type]) -> None:

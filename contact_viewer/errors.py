@@ -6,6 +6,7 @@ turns them into one-line messages and exit codes. Causes are kept (``raise ... f
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from pathlib import Path
 
 
@@ -40,7 +41,7 @@ class ConfigError(ContactViewerError):
 
 
 class ParameterError(ConfigError):
-    """A numeric parameter is outside its allowed range."""
+    """A parameter (a number, a choice) is outside its allowed values."""
 
 
 class LabelFileError(ContactViewerError):
@@ -63,3 +64,20 @@ class ViewerError(ContactViewerError):
     """The Rerun viewer or sink could not be started."""
 
     exit_code = 5
+
+
+def check_parameters(checks: Iterable[tuple[str, object, bool, str]]) -> None:
+    """The one way inputs are checked at entry: raise ParameterError for the first ``(name,
+    value, ok, allowed)`` whose ``ok`` is false, as ``name=value is out of range: must be
+    allowed`` with the value quoted (``repr``), e.g. ``alpha_offset=2.0 is out of range: must be
+    in [0, 1]``. Callers that know where the value came from (a config file's section, a
+    command-line flag) re-raise it with that context.
+    """
+    for name, value, ok, allowed in checks:
+        if not ok:
+            raise ParameterError(f"{name}={value!r} is out of range: must be {allowed}")
+
+
+def one_of(choices: Iterable[object]) -> str:
+    """``one of 'a', 'b', 'c'``: the ``allowed`` text of a choice for :func:`check_parameters`."""
+    return "one of " + ", ".join(repr(c) for c in choices)

@@ -14,6 +14,8 @@ from typing import TYPE_CHECKING, Final
 
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
+from contact_viewer.errors import check_parameters
+
 if TYPE_CHECKING:
     from rosbags.typesys.store import Typestore
 
@@ -64,15 +66,13 @@ def typestore_with_audio(ros_version: int) -> Typestore:
         A new typestore (not shared: registering more types in it affects no other caller).
 
     Raises:
-        ValueError: ``ros_version`` is neither 1 nor 2.
+        ParameterError: ``ros_version`` is neither 1 nor 2.
     """
     if ros_version == 1:
         store = get_typestore(Stores.ROS1_NOETIC)
-    elif ros_version == 2:
-        store = get_typestore(Stores.ROS2_HUMBLE)
     else:
-        msg = f"ros_version={ros_version!r} must be 1 or 2"
-        raise ValueError(msg)
+        check_parameters([("ros_version", ros_version, ros_version == 2, "1 or 2")])
+        store = get_typestore(Stores.ROS2_HUMBLE)
     types = {}
     for name, text in AUDIO_MSGDEFS.items():
         types.update(get_types_from_msg(text, name))

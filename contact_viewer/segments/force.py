@@ -23,7 +23,7 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
-from contact_viewer.errors import ParameterError
+from contact_viewer.errors import ParameterError, check_parameters
 from contact_viewer.segments.intervals import (
     Interval,
     merge_gaps,
@@ -113,12 +113,14 @@ def force_contact(
         raise ParameterError(
             f"t_s has {t.shape[0]} samples but force_n has {magnitude.shape[0]}"
         )
-    for name, value in (("min_duration_s", min_duration_s), ("gap_s", gap_s), ("k", k),
-                        ("floor_n", floor_n)):
-        if not value >= 0:
-            raise ParameterError(f"{name}={value!r} must be >= 0")
-    if threshold_n is not None and not np.isfinite(threshold_n):
-        raise ParameterError(f"threshold_n={threshold_n!r} must be a finite force in N")
+    check_parameters([
+        ("min_duration_s", min_duration_s, min_duration_s >= 0, ">= 0 seconds"),
+        ("gap_s", gap_s, gap_s >= 0, ">= 0 seconds"),
+        ("k", k, k >= 0, ">= 0 (robust standard deviations)"),
+        ("floor_n", floor_n, floor_n >= 0, ">= 0 N"),
+        ("threshold_n", threshold_n, threshold_n is None or bool(np.isfinite(threshold_n)),
+         "a finite force in N (or None)"),
+    ])
     if t.size == 0:
         return ()
     if not np.isfinite(t).all() or np.any(np.diff(t) < 0):
@@ -188,8 +190,7 @@ def disagreement(
             disagreement worth reviewing.
     """
     lo, hi = float(span[0]), float(span[1])
-    if not hi >= lo:
-        raise ParameterError(f"span={span!r} must have end >= start")
+    check_parameters([("span", span, hi >= lo, "(start_s, end_s) with end >= start")])
     audio = _clip(((s.start_s, s.end_s) for s in audio_segments if s.contact), (lo, hi))
     force = _clip(force_intervals, (lo, hi))
     pieces: list[tuple[float, float, DisagreementKind]] = [

@@ -6,7 +6,7 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
-from contact_viewer.errors import ParameterError
+from contact_viewer.errors import ParameterError, check_parameters
 
 #: Bumped whenever a change to the algorithm can move an interval; stored in label files.
 ALGORITHM_VERSION = 2
@@ -67,9 +67,7 @@ class SegmentationParams:
             ("min_contrast", self.min_contrast >= 1, ">= 1"),
             ("noise_k", self.noise_k >= 0, ">= 0 (robust standard deviations)"),
         ]
-        for name, ok, allowed in checks:
-            if not ok:
-                raise ParameterError(f"{name}={getattr(self, name)!r} is out of range: must be {allowed}")
+        check_parameters((name, getattr(self, name), ok, allowed) for name, ok, allowed in checks)
 
     def replace(self, **changes: Any) -> SegmentationParams:
         """Return a copy with some fields changed (validated; unknown names refused)."""

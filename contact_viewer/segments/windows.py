@@ -32,7 +32,7 @@ from typing import Final, Literal
 import numpy as np
 import numpy.typing as npt
 
-from contact_viewer.errors import ParameterError
+from contact_viewer.errors import check_parameters, one_of
 from contact_viewer.segments.classes import CLASSES
 from contact_viewer.segments.segment import Segment
 
@@ -136,14 +136,12 @@ def plan_windows(
         ParameterError: for a non-positive window or stride, a negative duration or an
             unknown rule.
     """
-    if not window_s > 0:
-        raise ParameterError(f"window_s={window_s!r} must be > 0 seconds")
-    if not stride_s > 0:
-        raise ParameterError(f"stride_s={stride_s!r} must be > 0 seconds")
-    if not duration_s >= 0:
-        raise ParameterError(f"duration_s={duration_s!r} must be >= 0 seconds")
-    if rule not in WINDOW_RULES:
-        raise ParameterError(f"rule={rule!r} is unknown; known: {', '.join(WINDOW_RULES)}")
+    check_parameters([
+        ("window_s", window_s, window_s > 0, "> 0 seconds"),
+        ("stride_s", stride_s, stride_s > 0, "> 0 seconds"),
+        ("duration_s", duration_s, duration_s >= 0, ">= 0 seconds"),
+        ("rule", rule, rule in WINDOW_RULES, one_of(WINDOW_RULES)),
+    ])
 
     n = int(np.floor((duration_s - window_s + _EPS_S) / stride_s)) + 1
     if n <= 0:

@@ -24,7 +24,7 @@ from typing import Final, Literal, get_args
 import numpy as np
 import numpy.typing as npt
 
-from contact_viewer.errors import ConfigError
+from contact_viewer.errors import ConfigError, check_parameters, one_of
 
 DenoiseMode = Literal["off", "reference", "adaptive"]
 
@@ -144,22 +144,23 @@ def spectral_gate(
     Returns:
         The gated signal, float32, shape (n,).
 
+    Raises:
+        ParameterError: an empty noise reference or a parameter out of range.
+
     Defaults are noisereduce 3's (``n_fft=1024``, hop ``n_fft // 4``, ``n_std_thresh_stationary
     = 1.5``, 500 Hz, 50 ms).
     """
     y64 = np.asarray(y, dtype=np.float64).reshape(-1)
     ref = np.asarray(noise, dtype=np.float64).reshape(-1)
+    check_parameters([
+        ("noise reference samples", ref.size, ref.size >= 1, ">= 1"),
+        ("n_fft", n_fft, n_fft >= 2, "an integer >= 2 (samples)"),
+        ("hop_length", hop_length, 1 <= hop_length <= n_fft, "in [1, n_fft] (samples)"),
+        ("block_frames", block_frames, block_frames >= 1, ">= 1"),
+        ("prop_decrease", prop_decrease, 0.0 <= prop_decrease <= 1.0, "in [0, 1]"),
+    ])
     if y64.size == 0:
         return np.zeros(0, np.float32)
-    if ref.size == 0:
-        raise ValueError("noise reference must hold at least one sample")
-    if n_fft < 2 or not 1 <= hop_length <= n_fft:
-        raise ValueError(f"n_fft={n_fft}, hop_length={hop_length}: need n_fft >= 2 and "
-                         "1 <= hop_length <= n_fft")
-    if block_frames < 1:
-        raise ValueError(f"block_frames={block_frames} must be >= 1")
-    if not 0.0 <= prop_decrease <= 1.0:
-        raise ValueError(f"prop_decrease={prop_decrease} must be in [0, 1]")
     window = np.hanning(n_fft + 1)[:-1]  # periodic Hann: overlap-adds to a constant
     half = n_fft // 2
 
@@ -220,6 +221,7 @@ def denoise(y: npt.NDArray[np.floating], sr: int, noise: npt.NDArray[np.floating
     Returns:
         float32, shape (n,).
     """
+    check_parameters([("denoise mode", mode, mode in DENOISE_MODES, one_of(DENOISE_MODES))])
     if mode == "reference":
         if noise is None:
             raise ConfigError("denoise mode 'reference' needs a noise reference")
@@ -230,6 +232,4 @@ def denoise(y: npt.NDArray[np.floating], sr: int, noise: npt.NDArray[np.floating
         out = noisereduce.reduce_noise(y=np.asarray(y, np.float32), sr=sr, stationary=False,
                                        prop_decrease=1.0)
         return np.asarray(out, dtype=np.float32)
-    if mode == "off":
-        return np.array(y, dtype=np.float32)
-    raise ConfigError(f"unknown denoise mode {mode!r}; known: {', '.join(DENOISE_MODES)}")
+    return np.array(y, dtype=np.float32)  # off

@@ -22,12 +22,12 @@ Either way sample ``i`` is at ``t0 + i / rate``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
 
 from contact_viewer.errors import StreamError
-from contact_viewer.streams.options import AudioStamp
 from contact_viewer.streams.types import AudioStream
 from contact_viewer.units import NS_PER_S
 
@@ -58,6 +58,10 @@ PCM_CODINGS = {"", "wave", "wav", "raw", "pcm"}
 DEFAULT_SAMPLE_RATE = 22050
 DEFAULT_CHANNELS = 1
 DEFAULT_FORMAT = "S16LE"
+
+#: What an audio message's time marks: its buffer's first sample, or the buffer's end.
+AudioStamp = Literal["start", "end"]
+AUDIO_STAMPS: tuple[AudioStamp, ...] = ("start", "end")
 
 _COMMON_RATES = (8000, 11025, 16000, 22050, 24000, 32000, 44100, 48000, 88200, 96000)
 

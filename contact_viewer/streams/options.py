@@ -11,19 +11,26 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from contact_viewer.bag.roles import TopicOverrides
+from contact_viewer.errors import check_parameters, one_of
+from contact_viewer.streams.audio import (
+    AUDIO_STAMPS,
+    SAMPLE_FORMATS,
+    AudioStamp,
+    normalize_format_name,
+)
+
+__all__ = ["AUDIO_STAMPS", "CLOCKS", "AudioStamp", "Clock", "ReadOptions"]
 
 #: Time base: bag receive times, or the messages' header stamps.
 Clock = Literal["receive", "header"]
 CLOCKS: tuple[Clock, ...] = ("receive", "header")
 
-#: What an audio message's time marks: its buffer's first sample, or the buffer's end.
-AudioStamp = Literal["start", "end"]
-AUDIO_STAMPS: tuple[AudioStamp, ...] = ("start", "end")
-
 
 @dataclass(frozen=True)
 class ReadOptions:
     """How to read a bag.
+
+    Checked when made (also by ``dataclasses.replace``): ParameterError names the bad value.
 
     Attributes:
         topics: topic overrides per role.
@@ -44,3 +51,21 @@ class ReadOptions:
     audio_format: str | None = None
     clock: Clock = "receive"
     audio_stamp: AudioStamp | None = None
+
+    def __post_init__(self) -> None:
+        rate, channels, fmt = self.audio_rate, self.audio_channels, self.audio_format
+        check_parameters([
+            ("audio_rate", rate, rate is None or (_whole(rate) and rate >= 1), "an integer >= 1 (Hz)"),
+            ("audio_channels", channels, channels is None or (_whole(channels) and channels >= 1),
+             "an integer >= 1"),
+            ("audio_format", fmt, fmt is None or (isinstance(fmt, str)
+             and normalize_format_name(fmt) in SAMPLE_FORMATS),
+             one_of(SAMPLE_FORMATS)),
+            ("clock", self.clock, self.clock in CLOCKS, one_of(CLOCKS)),
+            ("audio_stamp", self.audio_stamp, self.audio_stamp is None
+             or self.audio_stamp in AUDIO_STAMPS, one_of(AUDIO_STAMPS)),
+        ])
+
+
+def _whole(value: object) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)

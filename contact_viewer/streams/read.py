@@ -28,14 +28,13 @@ from contact_viewer.streams.audio import (
     DEFAULT_CHANNELS,
     DEFAULT_FORMAT,
     DEFAULT_SAMPLE_RATE,
-    SAMPLE_FORMATS,
     AudioAssembler,
     AudioFormat,
     format_from_info,
     normalize_format_name,
 )
 from contact_viewer.streams.images import decode_compressed_image, decode_raw_image
-from contact_viewer.streams.options import AUDIO_STAMPS, ReadOptions
+from contact_viewer.streams.options import ReadOptions
 from contact_viewer.streams.raw import header_stamp_ns, wrench_values
 from contact_viewer.streams.types import BagData, ImageFrame, TopicStats, WrenchStream
 from contact_viewer.units import NS_PER_S
@@ -66,10 +65,7 @@ def _stamp_ns(msg: Any) -> int | None:
 
 
 def _fallback_format(options: ReadOptions) -> AudioFormat:
-    fmt = normalize_format_name(options.audio_format or DEFAULT_FORMAT)
-    if fmt not in SAMPLE_FORMATS:
-        raise StreamError(f"--audio-format {options.audio_format!r} is not supported; "
-                          f"supported: {', '.join(SAMPLE_FORMATS)}")
+    fmt = normalize_format_name(options.audio_format or DEFAULT_FORMAT)  # checked by ReadOptions
     return AudioFormat(options.audio_rate or DEFAULT_SAMPLE_RATE,
                        options.audio_channels or DEFAULT_CHANNELS, fmt, source="options")
 
@@ -133,9 +129,6 @@ def read_bag(
         wanted = [c for c in connections if c.topic in wanted_topics]
         audio = AudioAssembler(roles.audio, _fallback_format(options)) if roles.audio else None
         use_header = options.clock == "header"
-        if options.audio_stamp is not None and options.audio_stamp not in AUDIO_STAMPS:
-            raise StreamError(f"audio stamp {options.audio_stamp!r} must be one of "
-                              f"{', '.join(AUDIO_STAMPS)}")
         audio_use_header = use_header  # until the first audio message says otherwise
         # Per topic: bag clock minus header clock, for header stamps on another clock.
         anchors: dict[str, int] = {}

@@ -88,7 +88,8 @@ def test_denoise_modes(scene: dict) -> None:
     np.testing.assert_array_equal(denoise(y, SR, ref, mode="off"), y)
     with pytest.raises(ConfigError, match="needs a noise reference"):
         denoise(y, SR, None, mode="reference")
-    with pytest.raises(ConfigError, match="unknown denoise mode 'loud'"):
+    with pytest.raises(ConfigError, match="denoise mode='loud' is out of range: must be one of "
+                                          "'off', 'reference', 'adaptive'"):
         denoise(y, SR, ref, mode="loud")  # type: ignore[arg-type]
 
 

@@ -13,7 +13,7 @@ from rosbags.highlevel import AnyReader
 from rosbags.rosbag1 import Writer
 
 from contact_viewer.bag.msgdefs import AUDIO_DATA, AUDIO_INFO, typestore_with_audio
-from contact_viewer.errors import StreamError
+from contact_viewer.errors import ParameterError, StreamError
 from contact_viewer.streams.audio import (
     SAMPLE_FORMATS,
     AudioFormat,
@@ -323,5 +323,9 @@ def test_format_from_info_refuses_bad_values() -> None:
 
 
 def test_unsupported_audio_format_option(ros1_bag: BagTruth) -> None:
-    with pytest.raises(StreamError, match="--audio-format"):
-        read_bag(ros1_bag.path, ReadOptions(audio_format="mulaw"))
+    """Refused where the option is made, before any bag is read, naming the value."""
+    with pytest.raises(ParameterError, match="audio_format='mulaw' is out of range: must be "
+                                             "one of 'S8', 'U8', 'S16LE'"):
+        ReadOptions(audio_format="mulaw")
+    # Aliases the decoder knows are accepted.
+    assert read_bag(ros1_bag.path, ReadOptions(audio_format="int16")).audio is not None
