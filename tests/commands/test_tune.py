@@ -1,0 +1,54 @@
+"""``commands.tune.open_tune``: the tune session in its viewer, from typed settings.
+
+Robot bags as the recorder writes them (44.1 kHz stereo float, 8192-sample buffers in
+bursts, no AudioInfo: the reader is told the format); the recording goes to an .rrd file.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from command_bags import ROBOT_READ, assert_planted
+
+from contact_viewer.commands.settings import BagSettings
+from contact_viewer.commands.tune import TuneSettings, TuneViewer, open_tune
+from contact_viewer.errors import ConfigError
+from contact_viewer.segments.params import PRESETS
+from contact_viewer.synthetic import BagTruth
+
+
+def settings(tmp_path: Path, explicit: dict[str, float] | None = None) -> TuneSettings:
+    return TuneSettings(bags=BagSettings(read=ROBOT_READ, labels_dir=tmp_path / "labels"),
+                        viewer=TuneViewer(save=tmp_path / "tune.rrd"), user="ana",
+                        explicit=explicit or {})
+
+
+def test_open_tune_reads_the_bag_and_the_label_file_wins(robot_bag: BagTruth,
+                                                         tmp_path: Path) -> None:
+    with open_tune(robot_bag.path, settings(tmp_path)) as run:
+        session = run.live.session
+        assert run.viewer is None and run.live.cursor is None and run.pending == {}
+        assert_planted([(s.start_s, s.end_s) for s in session.generation.segments if s.contact])
+        session.set_param("alpha", 0.3)
+    assert (tmp_path / "tune.rrd").stat().st_size > 0
+
+    # The label file's alpha (0.3) wins over the default; one given explicitly is pending,
+    # for the front end to set as one change; one equal to the file's is not.
+    explicit = {"alpha_offset": 0.2, "beta_factor": PRESETS["paper"].beta_factor}
+    with open_tune(robot_bag.path, settings(tmp_path, explicit=explicit)) as run:
+        assert run.live.session.params.alpha_offset == 0.3
+        assert run.pending == {"alpha_offset": 0.2}
+
+
+def test_a_rbl_layout_or_two_viewers_are_refused_before_any_work(robot_bag: BagTruth,
+                                                                tmp_path: Path) -> None:
+    layout = tmp_path / "mine.rbl"
+    layout.write_bytes(b"")
+    bad = TuneSettings(bags=BagSettings(read=ROBOT_READ, labels_dir=tmp_path / "labels"),
+                       viewer=TuneViewer(save=tmp_path / "x.rrd", blueprint=str(layout)))
+    with pytest.raises(ConfigError, match=r"a \.rbl file cannot do that"):
+        open_tune(robot_bag.path, bad)
+    assert not (tmp_path / "labels").exists() and not (tmp_path / "x.rrd").exists()
+    with pytest.raises(ConfigError, match="choose one viewer, not headless and save"):
+        TuneViewer(headless=True, save=tmp_path / "x.rrd")
