@@ -1,4 +1,8 @@
-"""Options shared by several commands, and the error handling at the CLI edge."""
+"""Options shared by several commands, turning them into the commands' typed settings, and
+the error handling at the CLI edge (the only place a ContactViewerError becomes a message).
+
+Nothing here imports numpy or Rerun at module level: ``--help`` stays light.
+"""
 
 from __future__ import annotations
 
@@ -9,13 +13,21 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from contact_viewer.errors import ConfigError, ContactViewerError
+from contact_viewer.errors import ContactViewerError
 
 if TYPE_CHECKING:
+    from contact_viewer.commands.progress import Progress
+    from contact_viewer.commands.settings import AnalysisChoice, BagSettings
+    from contact_viewer.commands.view import ViewerOutput
     from contact_viewer.config import AppConfig
     from contact_viewer.session.analysis import AnalysisSettings
-    from contact_viewer.signals.denoise import DenoiseMode
     from contact_viewer.streams.options import ReadOptions
+
+#: ``--window-rule`` choices and default of ``dataset``, ``train`` and ``evaluate`` (the
+#: library's ``segments.windows.WINDOW_RULES`` / ``DEFAULT_WINDOW_RULE``, written out so
+#: that ``--help`` imports no numpy; a test keeps them equal).
+WINDOW_RULES = ("majority", "inside")
+DEFAULT_WINDOW_RULE = "majority"
 
 PARAM_FLAGS = {
     "alpha_offset": "T_contact = F_noise + (F_signal - F_noise) * ALPHA, in [0, 1]",
@@ -86,6 +98,48 @@ def add_analysis_options(parser: argparse.ArgumentParser) -> None:
                    "bag, or ~/.local/share/contact-viewer/labels when its folder is read-only)")
 
 
+def add_window_rule_option(p: argparse.ArgumentParser, what: str) -> None:
+    """``--window-rule majority|inside``: which windows get a class (``what`` they are for)."""
+    p.add_argument("--window-rule", choices=WINDOW_RULES, default=DEFAULT_WINDOW_RULE,
+                   help=f"which windows get a class ({what}): majority = at least half of the "
+                        "window in one class, inside = all of it; coverage is summed over "
+                        f"all intervals of a class (default {DEFAULT_WINDOW_RULE}, the rule "
+                        "training was measured to work best with)")
+
+
+def add_encoder_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("fusion encoders (local checkpoints; nothing is downloaded)")
+    g.add_argument("--ast", type=Path, metavar="DIR", help="transformers AST checkpoint folder")
+    g.add_argument("--clap", type=Path, metavar="DIR",
+                   help="transformers CLAP checkpoint folder (with preprocessor_config.json)")
+    g.add_argument("--vit", type=Path, metavar="FILE",
+                   help="timm ViT-B/16 weights (.safetensors, or a folder holding "
+                        "model.safetensors); leave out for an audio-only model")
+
+
+def add_output_options(p: argparse.ArgumentParser) -> None:
+    """Where recordings go (``view``, ``evaluate``, ``demo``): see ``ViewerOutput``."""
+    g = p.add_argument_group("output (default: spawn the native viewer)")
+    mode = g.add_mutually_exclusive_group()
+    mode.add_argument("--save", type=Path, metavar="OUT.rrd",
+                      help="write an .rrd (a folder of them for several bags)")
+    mode.add_argument("--serve", action="store_true",
+                      help="serve a web viewer (bound to --bind, 127.0.0.1 by default)")
+    mode.add_argument("--connect", metavar="URL",
+                      help="send to a running viewer, e.g. rerun+http://127.0.0.1:9876/proxy")
+    g.add_argument("--bind", default="127.0.0.1", help="address for --serve (default 127.0.0.1)")
+    g.add_argument("--port", type=int, default=9876,
+                   help="gRPC port of the viewer started (or already running there) or of "
+                        "--serve (default 9876)")
+    g.add_argument("--web-port", type=int, default=9090, help="web viewer port for --serve")
+    g.add_argument("--blueprint", default="default",
+                   help="layout name (default, audio) or a .rbl file")
+    g.add_argument("--raw-images", action="store_true",
+                   help="log raw frames uncompressed (default: JPEG, quality 85)")
+
+
+# -- argparse -> typed settings -------------------------------------------------------------
+
 def load_app_config(args: argparse.Namespace) -> AppConfig:
     from contact_viewer.config import load_config
 
@@ -93,6 +147,7 @@ def load_app_config(args: argparse.Namespace) -> AppConfig:
 
 
 def read_options(args: argparse.Namespace, config: AppConfig) -> ReadOptions:
+    """The config file's reading options with the command line's on top."""
     from dataclasses import replace
 
     from contact_viewer.bag.roles import TopicOverrides
@@ -109,31 +164,59 @@ def read_options(args: argparse.Namespace, config: AppConfig) -> ReadOptions:
                    audio_stamp=getattr(args, "audio_stamp", None) or base.audio_stamp)
 
 
-def analysis_settings(args: argparse.Namespace, config: AppConfig, bag: Path) -> AnalysisSettings:
-    from contact_viewer.segments.params import preset
-    from contact_viewer.session.analysis import AnalysisSettings, embodiment_from_filename
+def analysis_choice(args: argparse.Namespace, config: AppConfig) -> AnalysisChoice:
+    """The config file's segmentation and denoising with the command line's on top."""
+    from contact_viewer.commands.settings import AnalysisChoice
 
-    preset_name = args.preset or config.preset
-    params = preset(preset_name) if args.preset else config.params
     changes = {k: getattr(args, k) for k in PARAM_FLAGS if getattr(args, k, None) is not None}
-    if changes:
-        params = params.replace(**changes)
-    mode: DenoiseMode | None = getattr(args, "denoise", None) or config.denoise_mode
-    if getattr(args, "no_denoise", False):
-        if getattr(args, "denoise", None) not in (None, "off"):
-            raise ConfigError(f"--no-denoise contradicts --denoise {args.denoise}")
-        mode = "off"
-    noise = None
-    if mode != "off":
-        embodiment = embodiment_from_filename(bag)
-        noise = args.noise_ref or config.noise_refs.get(embodiment)
-        if mode == "reference" and noise is None:
-            raise ConfigError(f"--denoise reference: no noise reference for this {embodiment} "
-                              f"bag: pass --noise-ref WAV or set {embodiment} = \"WAV\" under "
-                              "[denoise] in the --config file", path=bag)
-    return AnalysisSettings(params=params, preset=preset_name if not changes else
-                            f"{preset_name}+custom", label=args.label, noise_ref=noise,
-                            denoise=mode)
+    return AnalysisChoice.from_config(
+        config, preset_name=getattr(args, "preset", None), changes=changes,
+        label=getattr(args, "label", None), denoise=getattr(args, "denoise", None),
+        no_denoise=getattr(args, "no_denoise", False), noise_ref=getattr(args, "noise_ref", None))
+
+
+def analysis_settings(args: argparse.Namespace, config: AppConfig, bag: Path) -> AnalysisSettings:
+    """One bag's analysis settings from the command line and the config file."""
+    return analysis_choice(args, config).for_bag(bag)
+
+
+def bag_settings(args: argparse.Namespace) -> BagSettings:
+    """Reading (``--config`` and the reading options), segmentation and ``--labels-dir``."""
+    from contact_viewer.commands.settings import BagSettings
+
+    config = load_app_config(args)
+    return BagSettings(read=read_options(args, config), analysis=analysis_choice(args, config),
+                       labels_dir=getattr(args, "labels_dir", None))
+
+
+def viewer_output(args: argparse.Namespace) -> ViewerOutput:
+    """The output options (:func:`add_output_options`)."""
+    from contact_viewer.commands.view import ViewerOutput
+
+    return ViewerOutput(save=args.save, serve=args.serve, connect=args.connect, bind=args.bind,
+                        port=args.port, web_port=args.web_port, blueprint=args.blueprint,
+                        raw_images=args.raw_images)
+
+
+def encoder_overrides(args: argparse.Namespace) -> dict[str, Path]:
+    """``--ast/--clap/--vit`` as encoder name -> path."""
+    return {n: Path(getattr(args, n)) for n in ("ast", "clap", "vit")
+            if getattr(args, n, None) is not None}
+
+
+def progress(args: argparse.Namespace, *, lines: bool = False, warnings: bool = True
+             ) -> Progress:
+    """The reporter commands print through: bar and messages on stderr, notes on stdout."""
+    from contact_viewer.commands.progress import Progress
+
+    return Progress.console(lines=lines, debug=getattr(args, "debug", False),
+                            warnings=warnings)
+
+
+def print_recordings(paths: list[Path]) -> None:
+    """Say where the recordings were saved and how to open them."""
+    for path in paths:
+        print(f"saved {path}; open it with: rerun {path}")
 
 
 def run_guarded(func: Callable[[argparse.Namespace], int], args: argparse.Namespace) -> int:
@@ -148,21 +231,3 @@ def run_guarded(func: Callable[[argparse.Namespace], int], args: argparse.Namesp
     except KeyboardInterrupt:
         error("interrupted")
         return 130
-
-
-def for_each_bag(bags: list[Path], args: argparse.Namespace,
-                 func: Callable[[Path], None]) -> int:
-    """Call ``func`` per bag; a failing bag is reported and the others still run.
-
-    Returns the highest exit status of the failures (0 if none failed).
-    """
-    status = 0
-    for bag in bags:
-        try:
-            func(bag)
-        except ContactViewerError as err:
-            if args.debug:
-                traceback.print_exc()
-            error(str(err) if err.path is not None else f"{bag}: {err}")
-            status = max(status, err.exit_code)
-    return status

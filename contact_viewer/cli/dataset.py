@@ -40,9 +40,7 @@ def register(sub: Any) -> None:
                    help="what stays on one side of the split: bag (default) or specimen "
                         "(the bag name without a trailing _split_N or _N / .N index); "
                         "train splits its validation the same way")
-    from contact_viewer.cli.train import add_window_rule_option
-
-    add_window_rule_option(p, "the windows exported")
+    common.add_window_rule_option(p, "the windows exported")
     p.add_argument("--overwrite", action="store_true",
                    help="replace a dataset already in --out (the files its manifest lists)")
     common.add_read_options(p)
@@ -52,33 +50,28 @@ def register(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from contact_viewer.bag.discover import find_bags
+    from contact_viewer.commands.common import discover, worst_status
     from contact_viewer.commands.dataset import BagWindows, DatasetSettings, build_dataset
 
     settings = DatasetSettings(window_s=args.window, stride_s=args.stride, split=args.split,
                                seed=args.seed, group=args.group, window_rule=args.window_rule)
-    config = common.load_app_config(args)
-    read = common.read_options(args, config)
-    bags, problems = find_bags(args.bags)
-    status = 0
-    for problem in problems:
-        common.error(str(problem))
-        status = max(status, problem.exit_code)
+    session = common.bag_settings(args)
+    progress = common.progress(args)
+    bags, failures = discover(args.bags, progress)
 
     def on_bag(bag: Path, windows: BagWindows | None, error: str | None) -> None:
         if windows is None:
-            common.error(error or f"{bag}: failed")
+            progress.error(error or f"{bag}: failed")
             return
         for w in windows.warnings:
-            common.warn(w)
+            progress.warn(w)
         counts = Counter(r.category for r in windows.rows)
         what = ", ".join(f"{n} {c}" for c, n in sorted(counts.items())) or "no windows"
         print(f"{bag}: {what} (intervals from "
               f"{windows.label_file or 'the automatic segmentation'})", file=sys.stderr)
 
-    result = build_dataset(bags, args.out,
-                           lambda bag: common.analysis_settings(args, config, bag), read,
-                           settings, labels_dir=args.labels_dir, overwrite=args.overwrite,
+    result = build_dataset(bags, args.out, session.analysis_for, session.read, settings,
+                           labels_dir=session.labels_dir, overwrite=args.overwrite,
                            on_bag=on_bag)
     counts = Counter(r.category for r in result.rows)
     line = f"{result.manifest}: {len(result.rows)} windows from {len(result.bags)} bags"
@@ -90,6 +83,4 @@ def run(args: argparse.Namespace) -> int:
                  f"(by {settings.group})")
     line += f"; window rule {settings.window_rule}"
     print(line)
-    for _bag, _message, code in result.errors:
-        status = max(status, code)
-    return status
+    return max([worst_status(failures), *(code for _bag, _message, code in result.errors)])

@@ -1,4 +1,5 @@
-"""``contact-viewer info BAG...``: topics, rates, roles and the decoded audio format."""
+"""``contact-viewer info BAG...``: topics, rates, roles and the decoded audio format
+(``commands.info.bag_info``)."""
 
 from __future__ import annotations
 
@@ -26,32 +27,18 @@ def register(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from contact_viewer.bag.discover import find_bags, is_ros2_folder
-    from contact_viewer.segments.classes import class_from_filename
-    from contact_viewer.streams.read import read_bag
-    from contact_viewer.streams.summary import bag_summary, format_summary
+    from contact_viewer.commands.info import InfoSettings, bag_info
+    from contact_viewer.streams.summary import format_summary
 
     config = common.load_app_config(args)
-    read = common.read_options(args, config)
-    summaries: list[dict[str, Any]] = []
-
-    def one(bag: Path) -> None:
-        data = read_bag(bag, read)
-        summary = bag_summary(data, args.label or class_from_filename(bag))
-        summaries.append(summary)
-        if not args.json:
+    settings = InfoSettings(read=common.read_options(args, config), label=args.label)
+    result = bag_info(args.bags, settings, common.progress(args))
+    if args.json:
+        if result.summaries:
+            print(json.dumps(result.summaries[0] if result.single else result.summaries,
+                             indent=2))
+    else:
+        for summary in result.summaries:
             print(format_summary(summary))
             print()
-
-    bags, problems = find_bags(args.bags)
-    status = 0
-    for problem in problems:
-        common.error(str(problem))
-        status = max(status, problem.exit_code)
-    # One bag named (not found in a folder): one object; otherwise a list.
-    single = len(args.bags) == 1 and len(bags) == 1 and (
-        not args.bags[0].is_dir() or is_ros2_folder(args.bags[0]))
-    status = max(status, common.for_each_bag(bags, args, one))
-    if args.json and summaries:
-        print(json.dumps(summaries[0] if single else summaries, indent=2))
-    return status
+    return result.exit_status

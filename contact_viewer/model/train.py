@@ -43,6 +43,39 @@ from contact_viewer.segments.windows import Window
 #: ``contact-viewer train``'s record of a run in the model directory: the window rule, the
 #: split grouping and every bag with its fingerprint, group and side (``train``/``val``).
 TRAINING_FILE = "training.json"
+#: The metrics tables ``contact-viewer train`` printed, in the model directory.
+TABLES_FILE = "metrics.txt"
+
+
+def training_record(result: TrainResult, bags: Sequence[Mapping[str, Any]], *,
+                    window_rule: str, val_fraction: float, group: str, seed: int
+                    ) -> dict[str, Any]:
+    """The ``training.json`` of a run: its settings, and every bag offered with its side.
+
+    Args:
+        result: what :func:`train_model` returned.
+        bags: one entry per bag read, with at least ``bag_id`` (the id given to
+            :class:`BagExamples`) and ``fingerprint`` (``Fingerprint.to_dict()``); each gets
+            ``split``: ``train``, ``val``, or None (no labelled window: not used).
+        window_rule: the rule that labelled the windows.
+        val_fraction: the wanted share of validation windows.
+        group: what was kept on one side of the split (``specimen`` or ``bag``).
+        seed: the run's seed.
+    """
+    sides = {**dict.fromkeys(result.train_bags, "train"),
+             **dict.fromkeys(result.val_bags, "val")}
+    cfg = result.config
+    return {"kind": cfg.kind, "window_s": cfg.window_s, "stride_s": cfg.stride_s,
+            "window_rule": window_rule, "val_fraction": val_fraction, "group": group,
+            "seed": seed, "bags": [{**b, "split": sides.get(str(b["bag_id"]))} for b in bags],
+            "train_bags": result.train_bags, "val_bags": result.val_bags}
+
+
+def write_training_record(model_dir: Path | str, record: Mapping[str, Any]) -> Path:
+    """Write ``record`` (see :func:`training_record`) as the model directory's
+    ``training.json`` (atomically); returns its path. Raises OutputError naming it."""
+    return atomic_write_text(Path(model_dir) / TRAINING_FILE,
+                             json.dumps(record, indent=2) + "\n")
 
 
 def read_training_record(model_dir: Path | str) -> dict[str, Any] | None:

@@ -5,8 +5,11 @@ from __future__ import annotations
 import subprocess
 import sys
 
+from contact_viewer.cli import common as cli_common
 from contact_viewer.cli import labels as labels_cli
+from contact_viewer.commands.labels_io import EXPORT_SUFFIXES
 from contact_viewer.labels.formats import FORMATS
+from contact_viewer.segments.windows import DEFAULT_WINDOW_RULE, WINDOW_RULES
 
 HEAVY = ("numpy", "rerun", "librosa", "torch", "transformers", "timm", "rosbags", "scipy")
 
@@ -33,5 +36,9 @@ def test_every_subcommand_help_is_light() -> None:
     assert out == "[]", f"subcommand --help imported {out}"
 
 
-def test_cli_format_names_match_the_library() -> None:
+def test_cli_names_match_the_library() -> None:
+    """The names the CLI writes out for ``--help`` (no numpy there) are the library's."""
     assert labels_cli.FORMATS == FORMATS
+    assert labels_cli.EXPORT_SUFFIXES == EXPORT_SUFFIXES
+    assert cli_common.WINDOW_RULES == WINDOW_RULES
+    assert cli_common.DEFAULT_WINDOW_RULE == DEFAULT_WINDOW_RULE

@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from contact_viewer.cli import train as train_cli
 from contact_viewer.errors import ParameterError
 from contact_viewer.segments.segment import Segment
-from contact_viewer.segments.windows import DEFAULT_WINDOW_RULE, WINDOW_RULES, plan_windows
+from contact_viewer.segments.windows import plan_windows
 
 SEGS = [
     Segment(0.0, 2.0, False, "ambient"),
@@ -102,11 +101,6 @@ def test_unknown_labels_label_nothing() -> None:
     assert all(w.truth is None for w in plan_windows(2.0, segs))
     assert all(w.truth is None for w in plan_windows(2.0, segs, rule="inside"))
     assert plan_windows(2.0, segs, classes=None)[0].truth == "unknown"
-
-
-def test_command_line_rules_are_the_library_rules() -> None:
-    assert train_cli.WINDOW_RULES == WINDOW_RULES
-    assert train_cli.DEFAULT_WINDOW_RULE == DEFAULT_WINDOW_RULE
 
 
 @pytest.mark.parametrize("kwargs", [{"window_s": 0}, {"stride_s": -1}, {"rule": "centre"}])

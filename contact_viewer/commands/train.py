@@ -1,0 +1,285 @@
+"""``train``: a model directory from labelled bags.
+
+Each bag's windows (``window_s`` long, every ``stride_s``) are labelled by the window rule
+from its label file's intervals, or from the automatic segmentation when it has none (see
+``contact_viewer.model.bagpass``). Validation is split by specimen (``val``, ``group``; the
+rule of ``dataset --split``), stratified by contact class. The model directory gets
+``config.json``, ``model.safetensors``, ``metrics.json`` (the library's), ``metrics.txt``
+(the tables of :attr:`TrainRun.text`) and ``training.json``: the window rule, the split
+grouping, and per bag its fingerprint, group, side, windows and truth source (``evaluate``
+warns about bags whose fingerprint is listed there).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+from typing import TYPE_CHECKING, Any, Literal
+
+from contact_viewer.commands.common import Failure, discover, worst_status
+from contact_viewer.commands.progress import Progress
+from contact_viewer.commands.settings import BagSettings
+from contact_viewer.errors import BagError, ContactViewerError, ModelError, ParameterError
+from contact_viewer.segments.windows import DEFAULT_WINDOW_RULE, WINDOW_RULES, WindowRule
+
+if TYPE_CHECKING:
+    from contact_viewer.model.config import ModelConfig, ModelKind
+    from contact_viewer.model.train import TrainResult
+
+#: The encoders a fusion model names (``--ast``, ``--clap``, ``--vit``).
+ENCODERS = ("ast", "clap", "vit")
+
+
+@dataclass(frozen=True)
+class TrainSettings:
+    """What ``train`` needs besides the bags.
+
+    Attributes:
+        kind: ``features`` (handcrafted features + MLP) or ``fusion`` (AST / CLAP / ViT).
+        out: the model directory to write.
+        session: reading, segmentation, noise references, label files.
+        window_s: window length, seconds; None = 0.8 or ``model_config``'s.
+        stride_s: hop between windows, seconds; None = 0.4 or ``model_config``'s.
+        val: share of labelled windows (per contact class) held out for validation, whole
+            groups to one side, in [0, 1) (0: none).
+        group: what stays on one side of the split: ``specimen`` (the bag name without a
+            trailing ``_split_N`` or ``_N`` / ``.N``) or ``bag``.
+        window_rule: which windows get a class, ``majority`` or ``inside``.
+        seed: seed of split, weights and batches.
+        epochs: maximum epochs; None = the library's (200, stopping 30 after the best).
+        model_config: a starting ``config.json`` (its sizes, encoder paths); the fields
+            above override it.
+        encoders: fusion encoder checkpoints, name (``ast``, ``clap``, ``vit``) -> path.
+    """
+
+    kind: ModelKind
+    out: Path
+    session: BagSettings = field(default_factory=BagSettings)
+    window_s: float | None = None
+    stride_s: float | None = None
+    val: float = 0.2
+    group: Literal["specimen", "bag"] = "specimen"
+    window_rule: WindowRule = DEFAULT_WINDOW_RULE
+    seed: int = 0
+    epochs: int | None = None
+    model_config: Path | None = None
+    encoders: Mapping[str, Path] = field(default_factory=lambda: MappingProxyType({}))
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "encoders", MappingProxyType(
+            {n: Path(p).expanduser().resolve() for n, p in self.encoders.items()}))
+        unknown = set(self.encoders) - set(ENCODERS)
+        if unknown:
+            raise ModelError(f"unknown encoder(s) {', '.join(sorted(unknown))}; known: "
+                             f"{', '.join(ENCODERS)}")
+        if not 0 <= self.val < 1:
+            raise ParameterError(f"--val {self.val} must be a fraction in [0, 1)")
+        if self.epochs is not None and self.epochs < 1:
+            raise ParameterError(f"--epochs {self.epochs} must be >= 1")
+        if self.window_rule not in WINDOW_RULES:
+            raise ParameterError(f"window rule {self.window_rule!r} is unknown; known: "
+                                 f"{', '.join(WINDOW_RULES)}")
+        if self.group not in ("specimen", "bag"):
+            raise ParameterError(f"group {self.group!r} must be specimen or bag")
+
+
+@dataclass
+class TrainRun:
+    """What ``train`` made.
+
+    Attributes:
+        out_dir: the model directory.
+        result: the library's training result (config, metrics, split, history).
+        text: the tables printed (also ``metrics.txt``).
+        record: ``training.json``'s content.
+        failures: always empty (a bag that cannot be read stops training); kept for the
+            same shape as the other commands.
+    """
+
+    out_dir: Path
+    result: TrainResult
+    text: str
+    record: dict[str, Any]
+    failures: list[Failure] = field(default_factory=list)
+
+    @property
+    def exit_status(self) -> int:
+        return worst_status(self.failures)
+
+
+def model_config(settings: TrainSettings) -> ModelConfig:
+    """The starting config: ``model_config`` (if any) with the settings on top.
+
+    Raises:
+        ModelError: unreadable or invalid config, a kind mismatch, encoders for features.
+    """
+    from contact_viewer.model.config import ModelConfig
+
+    data: dict[str, Any] = {}
+    source = settings.model_config
+    if source is not None:
+        try:
+            loaded = json.loads(Path(source).read_text())
+        except FileNotFoundError as err:
+            raise ModelError("model config not found", path=source) from err
+        except (OSError, json.JSONDecodeError, UnicodeDecodeError) as err:
+            raise ModelError(f"model config cannot be read: {err}", path=source) from err
+        if not isinstance(loaded, dict):
+            raise ModelError("model config must be a JSON object", path=source)
+        data = loaded
+        if data.get("kind", settings.kind) != settings.kind:
+            raise ModelError(f"config is of kind {data['kind']!r} but --kind is "
+                             f"{settings.kind}", path=source)
+    data["kind"] = settings.kind
+    if settings.window_s is not None:
+        data["window_s"] = settings.window_s
+    if settings.stride_s is not None:
+        data["stride_s"] = settings.stride_s
+    overrides = dict(settings.encoders)
+    if overrides and settings.kind != "fusion":
+        raise ModelError(f"--{'/--'.join(overrides)} name fusion encoders; --kind is "
+                         f"{settings.kind}")
+    if overrides:
+        encoders = dict(data.get("encoders") or {})
+        encoders.update({n: str(p) for n, p in overrides.items()})
+        data["encoders"] = encoders
+    return ModelConfig.from_dict(data, source=source or "command line")
+
+
+def needs_images(config: ModelConfig) -> bool:
+    """Whether a model of this config reads camera frames."""
+    if config.kind == "fusion":
+        return config.encoders.vit is not None
+    return config.features.image_stats
+
+
+def bag_id(bag: Path, taken: set[str], fingerprint_hex: str) -> str:
+    """A unique name for a bag (the split unit): its name, plus a short fingerprint on a
+    clash."""
+    name = bag.name
+    if name in taken:
+        name = f"{name}-{fingerprint_hex[:8]}"
+    taken.add(name)
+    return name
+
+
+def train(bags: Sequence[Path], settings: TrainSettings,
+          progress: Progress | None = None) -> TrainRun:
+    """Train a model on the windows of ``bags`` (folders: every bag found in them) and save
+    it in ``settings.out``.
+
+    Every bag is read before training starts; if any cannot be (or a folder holds none),
+    each is reported and nothing is trained.
+
+    Raises:
+        ModelError: the model extra is missing, the model config is unusable, an encoder
+            path does not exist (all before any bag is read).
+        BagError: no bag at all.
+        ContactViewerError: some bags could not be read (exit status: the worst of theirs).
+    """
+    from contact_viewer.model.bagpass import prepare_session, training_examples
+    from contact_viewer.model.base import require_model_extra
+    from contact_viewer.session.bag_session import BagSession
+    from contact_viewer.session.split import specimen_of
+
+    progress = progress or Progress()
+    require_model_extra("training" if settings.kind == "features" else "the fusion model")
+    cfg = model_config(settings)  # every config problem before any bag is read
+    if cfg.kind == "fusion":
+        from contact_viewer.model.fusion import check_encoder_paths
+
+        check_encoder_paths({n: p for n in ENCODERS
+                             if (p := cfg.resolve_encoder(n, None)) is not None})
+    found, failures = discover(bags, progress)
+    if not found:
+        raise BagError("no bags to work on")
+    images = needs_images(cfg)
+    session = settings.session
+
+    examples = []
+    cache_keys: dict[str, dict[str, Any]] = {}
+    provenance: list[dict[str, Any]] = []
+    taken: set[str] = set()
+    progress.begin(len(found), "reading")
+    for bag in found:
+        progress.start(bag.name)
+        try:
+            prepared = prepare_session(BagSession.open(bag, session.session_for(bag)),
+                                       window_s=cfg.window_s, stride_s=cfg.stride_s,
+                                       window_rule=settings.window_rule, needs_images=images)
+        except ContactViewerError as err:
+            failures.append(progress.fail(bag, err))
+            continue
+        name = bag_id(bag, taken, prepared.fingerprint.sha)
+        group = name if settings.group == "bag" else specimen_of(bag)
+        examples.append(training_examples(prepared, name, group=group))
+        cache_keys[name] = prepared.cache_key
+        labelled = sum(w.truth is not None for w in prepared.windows)
+        classes = sorted({w.truth for w in prepared.windows if w.truth is not None})
+        provenance.append({"bag_id": name, "bag": str(bag), "group": group,
+                           "fingerprint": prepared.fingerprint.to_dict(),
+                           "windows": len(prepared.windows),
+                           "labelled": labelled, "classes": classes,
+                           "truth_source": prepared.truth_source,
+                           "label_file": str(prepared.label_file) if prepared.label_file
+                           else None, "noise_ref": str(prepared.noise_ref_path)
+                           if prepared.noise_ref_path else None})
+        for w in prepared.warnings:
+            progress.warn(w if str(bag) in w else f"{bag}: {w}")
+        progress.note(f"{bag}: {len(prepared.windows)} windows, {labelled} labelled "
+                      f"({', '.join(classes) or 'none'}), truth from "
+                      f"{prepared.truth_source.replace('_', ' ')}")
+        progress.advance()
+    progress.close()
+    if failures:
+        stop = ContactViewerError("not training: some bags could not be read (fix them or "
+                                  "leave them out)")
+        stop.exit_code = worst_status(failures)
+        raise stop
+
+    from contact_viewer.fsio import atomic_write_text
+    from contact_viewer.model import ModelCache, train_model
+    from contact_viewer.model.train import TABLES_FILE, training_record, write_training_record
+
+    kwargs: dict[str, Any] = {}
+    if settings.epochs is not None:
+        kwargs["epochs"] = settings.epochs
+    if cfg.kind == "fusion":
+        kwargs |= {"cache": ModelCache(), "cache_keys": cache_keys}
+    result = train_model(cfg.kind, examples, out_dir=settings.out, val_fraction=settings.val,
+                         seed=settings.seed, config=cfg, **kwargs)
+    record = training_record(result, provenance, window_rule=settings.window_rule,
+                             val_fraction=settings.val, group=settings.group,
+                             seed=settings.seed)
+    text = training_text(result, record)
+    out = Path(settings.out)
+    atomic_write_text(out / TABLES_FILE, text + "\n")
+    write_training_record(out, record)
+    return TrainRun(out_dir=out, result=result, text=text, record=record)
+
+
+def training_text(result: TrainResult, record: Mapping[str, Any]) -> str:
+    """The tables ``train`` prints and saves as ``metrics.txt``: the split, then the
+    validation and training metrics in the paper's layout."""
+    from contact_viewer.model.report import metrics_tables, modality_name
+
+    name = modality_name(result.config)
+    group = record["group"]
+    bags = record["bags"]
+    n_groups = {side: len({e["group"] for e in bags if e["split"] == side})
+                for side in ("train", "val")}
+    parts = [f"trained {result.config.kind} on {len(result.train_bags)} bags "
+             f"({n_groups['train']} {group}s), validated on {len(result.val_bags)} "
+             f"({n_groups['val']} {group}s; best epoch {result.best_epoch}); window rule "
+             f"{record['window_rule']}"]
+    for split in ("val", "train"):
+        if split in result.metrics:
+            parts += ["", f"== {split} ({', '.join(getattr(result, f'{split}_bags'))}) ==",
+                      metrics_tables(result.metrics[split], name=name)]
+    if "val" not in result.metrics:
+        parts.append("\nno validation bags (--val 0 or too few bags): the figures above are "
+                     "on the training windows")
+    return "\n".join(parts)
