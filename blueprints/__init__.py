@@ -3,7 +3,7 @@
 ``build(name, cameras=...)`` gives a ``rerun.blueprint.Blueprint`` for the CLI
 (``contact-viewer BAG --blueprint NAME``); ``python -m blueprints`` saves each layout as
 ``blueprints/NAME.rbl`` for a plain ``rerun recording.rrd blueprints/NAME.rbl``.
-Entity paths come from ``contact_viewer.viewer.paths``.
+Entity paths come from ``blueprints.paths``.
 
 ``build(name, cameras, tune=TuneGenerations(current, previous))`` is the same layout for
 ``contact-viewer tune``, sent again after every change: the envelope view shows the current
@@ -20,8 +20,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
+from blueprints import paths
 from contact_viewer.segments.classes import CLASS_COLORS, CLASSES
-from contact_viewer.viewer import paths
 
 if TYPE_CHECKING:
     import rerun.blueprint as rrb

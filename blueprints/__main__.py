@@ -7,8 +7,8 @@ from pathlib import Path
 from typing import Any
 
 from blueprints import LAYOUTS
+from blueprints.paths import APP_ID
 from contact_viewer.fsio import atomic_write_file
-from contact_viewer.viewer.paths import APP_ID
 
 
 def _save(blueprint: Any, path: Path) -> None:

@@ -5,8 +5,8 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+from blueprints import paths
 from contact_viewer.segments.params import PRESETS
-from contact_viewer.viewer import paths
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()

@@ -18,6 +18,7 @@ import numpy as np
 import numpy.typing as npt
 import rerun as rr
 
+from blueprints import paths
 from contact_viewer.bag.roles import StreamRoles
 from contact_viewer.segments.segment import Segment
 from contact_viewer.session.analysis import Analysis, ForceCheck
@@ -25,7 +26,7 @@ from contact_viewer.session.bag_session import BagSession
 from contact_viewer.session.settings import SessionSettings
 from contact_viewer.signals.spectrogram import mel_spectrogram
 from contact_viewer.streams.types import BagData
-from contact_viewer.viewer import log, paths
+from contact_viewer.viewer import log
 from contact_viewer.viewer.info import info_markdown
 
 if TYPE_CHECKING:

@@ -11,8 +11,8 @@ from typing import Any
 
 import numpy as np
 
+from blueprints import paths
 from contact_viewer.session.timebase import Timebase
-from contact_viewer.viewer import paths
 
 
 class ViewerCursor:

@@ -24,9 +24,10 @@ from typing import Any
 import numpy as np
 import rerun as rr
 
+from blueprints import paths
 from contact_viewer.session.timebase import Timebase
 from contact_viewer.session.tuning import Generation, TuneChange
-from contact_viewer.viewer import log, paths
+from contact_viewer.viewer import log
 
 #: Style of the current generation's threshold lines: (legend name, colour).
 THRESHOLD_STYLE: dict[str, tuple[str, tuple[int, int, int]]] = {

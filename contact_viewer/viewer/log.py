@@ -18,6 +18,7 @@ import numpy.typing as npt
 import rerun as rr
 from rerun.encodings import ChannelDatatype
 
+from blueprints import paths
 from contact_viewer.segments.classes import AMBIENT, CLASS_COLORS, CLASSES
 from contact_viewer.segments.force import Disagreement
 from contact_viewer.segments.segment import Segment, SegmentationResult
@@ -25,7 +26,6 @@ from contact_viewer.signals.spectrogram import MelSpectrogram, downsample_frames
 from contact_viewer.streams.frames import frame_jpeg
 from contact_viewer.streams.types import ImageFrame, WrenchStream
 from contact_viewer.units import NS_PER_S
-from contact_viewer.viewer import paths
 
 UNKNOWN_COLOR = (158, 158, 158)
 MEL_LIVE_RATE_HZ = 5.0

@@ -24,10 +24,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 import rerun as rr
 
+from blueprints import paths
 from contact_viewer.segments.classes import CLASS_COLORS
 from contact_viewer.segments.segment import Segment
 from contact_viewer.segments.windows import DEFAULT_WINDOW_RULE, WindowRule
-from contact_viewer.viewer import log, paths
+from contact_viewer.viewer import log
 
 if TYPE_CHECKING:
     import rerun.blueprint as rrb

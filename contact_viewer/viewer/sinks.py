@@ -14,9 +14,9 @@ from typing import Literal
 
 import rerun as rr
 
+from blueprints.paths import APP_ID
 from contact_viewer.bag.discover import bag_stem
 from contact_viewer.errors import ViewerError
-from contact_viewer.viewer.paths import APP_ID
 from contact_viewer.viewer.process import LOOPBACK, ViewerProcess, accepts
 
 Mode = Literal["spawn", "save", "serve", "connect"]

@@ -122,7 +122,7 @@ def test_segment_with_the_right_reading_recomputes_auto_keeps_manual(
 def _lane(rrd: Path) -> list[tuple[float, str]]:
     from rerun.chunk import RrdReader
 
-    from contact_viewer.viewer import paths
+    from blueprints import paths
 
     store = RrdReader(rrd).stream().collect()
     table = store.reader(index=paths.TIMELINE, contents=paths.SEGMENTS_AUTO).to_arrow_table()

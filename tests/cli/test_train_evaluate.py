@@ -129,7 +129,7 @@ def test_evaluate_saves_one_recording_per_trial_and_a_summary(
         trained: tuple[Path, str], bags: dict[str, Path], tmp_path: Path) -> None:
     from rerun.chunk import RrdReader
 
-    from contact_viewer.viewer import paths
+    from blueprints import paths
     from contact_viewer.viewer.predictions import SUMMARY_CONFUSION, SUMMARY_REPORT
 
     model, _ = trained

@@ -27,6 +27,7 @@ import pytest
 import rerun as rr
 from viewer_harness import HeadlessViewer, vulkan_missing
 
+from blueprints import paths
 from contact_viewer.bag.fingerprint import fingerprint
 from contact_viewer.cli import main
 from contact_viewer.cli.tune_commands import TuneCommands
@@ -35,7 +36,6 @@ from contact_viewer.labels.store import backup_path, label_path, load_labels
 from contact_viewer.session.settings import SessionSettings
 from contact_viewer.synthetic import BagSpec, BagTruth, write_bag
 from contact_viewer.units import NS_PER_S
-from contact_viewer.viewer import paths
 from contact_viewer.viewer.tune import open_live_tune
 
 _MISSING = vulkan_missing()

@@ -12,11 +12,11 @@ import numpy as np
 import pyarrow as pa
 from rerun.chunk import RrdReader
 
+from blueprints import paths
 from contact_viewer.session.analysis import AnalysisSettings, analyze
 from contact_viewer.streams.read import read_bag
 from contact_viewer.synthetic import BagTruth
 from contact_viewer.synthetic.demo import write_noise_references
-from contact_viewer.viewer import paths
 
 CLI = [sys.executable, "-m", "contact_viewer"]
 

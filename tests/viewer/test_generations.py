@@ -26,12 +26,12 @@ import pytest
 from rerun.chunk import RrdReader
 from viewer_harness import HeadlessViewer, looks_rendered, vulkan_missing
 
+from blueprints import paths
 from contact_viewer.bag.fingerprint import fingerprint
 from contact_viewer.cli import main
 from contact_viewer.labels.store import label_path, load_labels
 from contact_viewer.synthetic import BagSpec, BagTruth, write_bag
 from contact_viewer.units import NS_PER_S
-from contact_viewer.viewer import paths
 
 _MISSING = vulkan_missing()
 needs_viewer = pytest.mark.skipif(

@@ -18,6 +18,7 @@ import pytest
 import rerun as rr
 from rerun.chunk import RrdReader
 
+from blueprints import paths
 from contact_viewer.model import ModelCache, ModelConfig, load_model
 from contact_viewer.model.bagpass import BagPredictions, predict_bag
 from contact_viewer.model.features import feature_names
@@ -25,7 +26,6 @@ from contact_viewer.model.report import build_report, describe_model
 from contact_viewer.session.timebase import Timebase
 from contact_viewer.synthetic import BagTruth
 from contact_viewer.units import NS_PER_S
-from contact_viewer.viewer import paths
 from contact_viewer.viewer.predictions import (
     SUMMARY_BINARY_CONFUSION,
     SUMMARY_CONFUSION,

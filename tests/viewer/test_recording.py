@@ -25,10 +25,11 @@ import pytest
 import rerun as rr
 from rerun.chunk import RrdReader
 
+from blueprints import paths
 from contact_viewer.session.settings import SessionSettings
 from contact_viewer.synthetic import BagTruth
 from contact_viewer.units import NS_PER_S
-from contact_viewer.viewer import bag_view, paths
+from contact_viewer.viewer import bag_view
 from contact_viewer.viewer.bag_view import log_bag
 
 #: The installed console script, as a user runs it.

@@ -26,9 +26,9 @@ from viewer_harness import (
     vulkan_missing,
 )
 
+from blueprints import paths
 from contact_viewer.synthetic import BagTruth
 from contact_viewer.units import NS_PER_S
-from contact_viewer.viewer import paths
 
 _MISSING = vulkan_missing()
 pytestmark = pytest.mark.skipif(

@@ -1,7 +1,9 @@
 """Every Rerun entity path and timeline name the project logs to, in one place.
 
-The README's "Entity layout" table is this module. Blueprints, the logger, the model pass
-and the tests all take their paths from here.
+The README's "Entity layout" table is this module. The layouts (this package) name the
+entities the viewer (``contact_viewer.viewer``) logs to, so the names live here, beside the
+layouts: the viewer imports ``blueprints``, ``blueprints`` never imports the viewer. The
+logger, the model pass, the layouts and the tests all take their paths from here.
 """
 
 from __future__ import annotations
