@@ -77,7 +77,8 @@ def main(argv: list[str] | None = None) -> int:
             client = viewer.client
             rec.connect_grpc(viewer.url)
         try:
-            layout = None if args.no_layout else TuneLayout("audio")
+            # A recording kept in memory takes no layout (as in tune without a viewer).
+            layout = None if args.no_layout or args.sink == "memory" else TuneLayout("audio")
             started = time.perf_counter()
             live = open_live_tune(truth.path, rec,
                                   settings=SessionSettings(labels_dir=tmp / "labels"), user="bench",
@@ -116,7 +117,7 @@ def main(argv: list[str] | None = None) -> int:
                 viewer.close()
 
     print(f"bag: {args.duration:g} s, {session.sample_rate:g} Hz; sink: {args.sink}; layout "
-          f"{'not sent' if args.no_layout else 'sent after each change'}; session opened "
+          f"{'not sent' if layout is None else 'sent after each change'}; session opened "
           f"(bag read + logged) in {open_s:.2f} s; {session.generation.number} generations")
     print(_summary("change -> re-logged + flushed", latencies))
     print(_summary("  of which segment_audio", seg_ms))

@@ -167,12 +167,13 @@ def open_tune(bag: Path, settings: TuneSettings | None = None, *,
     rec = rr.RecordingStream(paths.APP_ID, recording_id=f"tune-{uuid.uuid4()}")
     viewer, client = None, None
     try:
-        viewer, client = _open_viewer(rec, settings.viewer, progress)
+        viewer, client, shown = _open_viewer(rec, settings.viewer, progress)
         rec.send_recording_name(f"{bag.name} (tune)")
         rec.set_log_time_enabled(False)
         live = open_live_tune(bag, rec, settings=session_settings, user=settings.user,
-                              client=client, layout=layout,
-                              on_roles=lambda roles: layout.send_first(rec, roles))
+                              client=client, layout=layout if shown else None,
+                              on_roles=(lambda roles: layout.send_first(rec, roles))
+                              if shown else None)
     except BaseException:
         close_recording(rec, viewer)
         raise
@@ -195,8 +196,9 @@ def close_recording(rec: rr.RecordingStream, viewer: ViewerProcess | None) -> No
 
 
 def _open_viewer(rec: rr.RecordingStream, choice: TuneViewer, progress: Progress
-                 ) -> tuple[ViewerProcess | None, Any]:
-    """Point ``rec`` where ``choice`` says; (viewer started, ``ViewerClient`` or None)."""
+                 ) -> tuple[ViewerProcess | None, Any, bool]:
+    """Point ``rec`` where ``choice`` says; (viewer started, ``ViewerClient`` or None,
+    whether the recording is shown or saved: a recording kept in memory takes no layout)."""
     from contact_viewer.viewer.process import ViewerProcess, connect_client
     from contact_viewer.viewer.sinks import has_display
 
@@ -204,12 +206,12 @@ def _open_viewer(rec: rr.RecordingStream, choice: TuneViewer, progress: Progress
         choice.save.parent.mkdir(parents=True, exist_ok=True)
         rec.save(choice.save)
         progress.note(f"no viewer: recording to {choice.save}; the time cursor is the last goto")
-        return None, None
+        return None, None, True
     if choice.connect:
         client = connect_client(choice.connect, timeout_s=15.0)
         rec.connect_grpc(choice.connect)
         progress.note(f"viewer at {choice.connect}")
-        return None, client
+        return None, client, True
     headless = choice.headless or not has_display()
     if headless and not choice.headless:
         progress.note("no display (DISPLAY and WAYLAND_DISPLAY are unset): starting the viewer "
@@ -222,8 +224,8 @@ def _open_viewer(rec: rr.RecordingStream, choice: TuneViewer, progress: Progress
             raise
         progress.warn(f"{err}; tuning without a viewer (the time cursor is the last goto)")
         rec.memory_recording()
-        return None, None
+        return None, None, False
     rec.connect_grpc(viewer.url)
     kind = "headless viewer" if headless else "viewer"
     progress.note(f"{kind} at {viewer.url} (pid {viewer.pid})")
-    return viewer, viewer.client
+    return viewer, viewer.client, True
