@@ -109,7 +109,8 @@ def _format_bytes(n: int) -> str:
     """``n`` bytes in decimal units ("512 bytes", "12.3 kB", "1.2 MB", "3.4 GB")."""
     if n < 1000:
         return f"{n} byte" + ("" if n == 1 else "s")
-    for unit, scale in (("kB", 1e3), ("MB", 1e6), ("GB", 1e9)):
+    for power, unit in enumerate(("kB", "MB", "GB"), start=1):
+        scale = 1000.0**power
         if n < scale * 1000 or unit == "GB":
             return f"{n / scale:.1f} {unit}"
     raise AssertionError("unreachable")  # pragma: no cover
