@@ -139,10 +139,9 @@ class EvaluationReport:
             conf = r.predictions.confidence
             pred = r.predicted
             for i in np.flatnonzero(r.errors()).tolist():
-                w = r.windows[i]
-                rows.append({"trial": trial_name(r), "t_start_s": w.start_s + r.offset_s,
-                             "t_end_s": w.end_s + r.offset_s,
-                             "t_center_s": w.center_s + r.offset_s,
+                start_s, end_s = r.span_s(i)
+                rows.append({"trial": trial_name(r), "t_start_s": start_s, "t_end_s": end_s,
+                             "t_center_s": r.timebase.audio_s_to_s(r.windows[i].center_s),
                              "truth": r.truth[i], "prediction": pred[i],
                              "confidence": float(conf[i])})
         rows.sort(key=lambda row: (-row["confidence"], row["trial"], row["t_start_s"]))
@@ -422,10 +421,11 @@ def prediction_rows(results: Sequence[BagPredictions]) -> list[dict[str, Any]]:
         probs = r.predictions.probabilities
         pred = r.predicted
         conf = r.predictions.confidence
-        for i, w in enumerate(r.windows):
+        for i in range(len(r.windows)):
+            start_s, end_s = r.span_s(i)
             row: dict[str, Any] = {
-                "bag": trial_name(r), "t_start_s": round(w.start_s + r.offset_s, 6),
-                "t_end_s": round(w.end_s + r.offset_s, 6), "truth": r.truth[i] or "",
+                "bag": trial_name(r), "t_start_s": round(start_s, 6),
+                "t_end_s": round(end_s, 6), "truth": r.truth[i] or "",
                 "prediction": pred[i], "confidence": round(float(conf[i]), 6)}
             for j, c in enumerate(r.classes):
                 row[f"p_{c}"] = round(float(probs[i, j]), 6)

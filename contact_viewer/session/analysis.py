@@ -26,6 +26,7 @@ from contact_viewer.segments.force import (
 from contact_viewer.segments.intervals import Interval
 from contact_viewer.segments.params import SegmentationParams
 from contact_viewer.segments.segment import Segment, SegmentationResult, segment_audio
+from contact_viewer.session.timebase import Timebase
 from contact_viewer.signals.denoise import DENOISE_MODES, DenoiseMode
 from contact_viewer.streams.types import BagData
 
@@ -165,8 +166,7 @@ def analyze(data: BagData, settings: AnalysisSettings | None = None) -> Analysis
     signal = denoised if denoised is not None else mono
     result = segment_audio(signal, data.audio.sample_rate, params=settings.params, label=label)
     warnings += [f"{data.path}: {w}" for w in result.warnings]
-    offset = data.audio_offset_s
-    segments = tuple(s.shifted(offset) for s in result.segments)
+    segments = Timebase.of(data).segments_to_s(result.segments)
     return Analysis(label, embodiment, mono, denoised, result, segments, warnings, mode,
                     settings.noise_ref if mode == "reference" else None)
 
@@ -238,7 +238,8 @@ def force_check(data: BagData, segments: Sequence[Segment],
     wrench = data.wrench
     if wrench is None or wrench.t_ns.size == 0:
         return None
-    t_s = data.to_seconds(wrench.t_ns)
+    tb = Timebase.of(data)
+    t_s = tb.to_s(wrench.t_ns)
     force_n = wrench.values[:, :3]
     threshold = settings.threshold_n
     if threshold is None:
@@ -246,8 +247,8 @@ def force_check(data: BagData, segments: Sequence[Segment],
     intervals = force_contact(t_s, force_n, threshold_n=threshold)
     lo, hi = float(t_s[0]), float(t_s[-1])
     if data.audio is not None and data.audio.n_samples:
-        lo = max(lo, data.audio_offset_s)
-        hi = min(hi, data.audio_offset_s + data.audio.duration_s)
+        lo = max(lo, tb.audio_offset_s)
+        hi = min(hi, tb.sample_to_s(data.audio.n_samples))  # just after the last sample
     hi = max(hi, lo)
     dis = disagreement(segments, intervals, span=(lo, hi),
                        min_duration_s=settings.min_disagreement_s)

@@ -29,6 +29,7 @@ from contact_viewer.labels.store import default_label_path, default_labels_dir, 
 from contact_viewer.segments.params import ALGORITHM_VERSION, SegmentationParams
 from contact_viewer.segments.segment import Segment, segment_audio
 from contact_viewer.session.analysis import Analysis, AnalysisSettings, analyze
+from contact_viewer.session.timebase import Timebase
 from contact_viewer.streams.types import BagData
 
 #: What :func:`check_labels` found: the readings agree; they differ (automatic intervals
@@ -106,7 +107,7 @@ def reading_of(data: BagData, settings: AnalysisSettings | None = None) -> Readi
     return Reading(audio_topic=audio.topic, format=audio.format,
                    sample_rate_hz=int(audio.sample_rate), channels=audio.channels,
                    clock=audio.time_source, stamp=audio.stamp,
-                   audio_offset_s=data.audio_offset_s, duration_s=audio.duration_s,
+                   audio_offset_s=Timebase.of(data).audio_offset_s, duration_s=audio.duration_s,
                    denoise=mode, noise_ref=ref)
 
 
@@ -226,7 +227,7 @@ def _recomputed(stored: LabelFile, data: BagData, settings: AnalysisSettings,
         assert data.audio is not None  # current is not None
         result = segment_audio(analysis.analysed, data.audio.sample_rate, params=params,
                                label=stored.label)
-        new_auto = tuple(s.shifted(data.audio_offset_s) for s in result.segments)
+        new_auto = Timebase.of(data).segments_to_s(result.segments)
     segments = replace_auto_segments(stored.segments, new_auto,
                                      min_duration_s=params.delta_min_s)
     now = utc_now()

@@ -1,7 +1,8 @@
 """Value types shared by every stage after the bag reader.
 
 Every time is an integer of nanoseconds on the bag's clock (``int64``); seconds relative to
-the bag's first message are derived with :meth:`BagData.to_seconds`.
+the bag's first message and audio sample indices convert through the bag session's
+``Timebase`` (``contact_viewer.session.timebase``).
 """
 
 from __future__ import annotations
@@ -158,10 +159,6 @@ class BagData:
     @property
     def duration_s(self) -> float:
         return (self.end_ns - self.start_ns) / NS_PER_S
-
-    def to_seconds(self, t_ns: npt.ArrayLike) -> npt.NDArray[np.float64]:
-        """Bag times (ns) to seconds from the bag's first message."""
-        return (np.asarray(t_ns, dtype=np.int64) - self.start_ns) / NS_PER_S
 
     @property
     def audio_offset_s(self) -> float:

@@ -24,6 +24,7 @@ from contact_viewer.segments.segment import Segment
 from contact_viewer.session.analysis import Analysis, ForceCheck
 from contact_viewer.session.bag_session import BagSession
 from contact_viewer.session.settings import SessionSettings
+from contact_viewer.session.timebase import Timebase
 from contact_viewer.signals.spectrogram import mel_spectrogram
 from contact_viewer.streams.types import BagData
 from contact_viewer.viewer import log
@@ -90,7 +91,8 @@ def open_logged(path: Path, rec: rr.RecordingStream, settings: SessionSettings |
 
     def audio_block(first: int, block: npt.NDArray[np.float32], sample_rate: int,
                     t0_ns: int) -> None:
-        log.log_audio_block(rec, first, block, sample_rate, t0_ns)
+        # While the bag is read only the audio's clock matters (sample -> bag ns).
+        log.log_audio_block(rec, first, block, Timebase.of_audio(t0_ns, sample_rate))
 
     try:
         session = BagSession.open(path, settings, frame_sink=frames, audio_sink=audio_block,
@@ -112,20 +114,17 @@ def log_session(session: BagSession, rec: rr.RecordingStream, *,
     tb = session.timebase
     if audio is not None and analysis.segmentation is not None:
         if analysis.denoised is not None:
-            log.log_audio_block(rec, 0, analysis.denoised, audio.sample_rate, tb.audio_start_ns,
-                                entity=paths.AUDIO_DENOISED)
-        log.log_envelope(rec, analysis.segmentation, tb.audio_start_ns)
-        log.log_mel(rec, mel_spectrogram(analysis.mono, audio.sample_rate), tb.audio_start_ns)
-        log.log_audio_clip(rec, analysis.mono, audio.sample_rate, tb.audio_start_ns,
-                           tb.start_ns)
-    log.log_segments(rec, segments, tb.start_ns)
+            log.log_audio_block(rec, 0, analysis.denoised, tb, entity=paths.AUDIO_DENOISED)
+        log.log_envelope(rec, analysis.segmentation, tb)
+        log.log_mel(rec, mel_spectrogram(analysis.mono, audio.sample_rate), tb)
+        log.log_audio_clip(rec, analysis.mono, tb)
+    log.log_segments(rec, segments, tb)
     check = None
     if data.wrench is not None:
         log.log_force(rec, data.wrench)
         check = session.force
     if check is not None:
-        log.log_force_lanes(rec, check.intervals, check.disagreement, tb.start_ns,
-                            analysis.label)
+        log.log_force_lanes(rec, check.intervals, check.disagreement, tb, analysis.label)
     log.log_info(rec, info_markdown(data, analysis, segments, check))
     return BagView(session=session, frames_logged=frames_logged)
 

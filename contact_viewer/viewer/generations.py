@@ -92,7 +92,7 @@ class GenerationLogger:
                                   columns=rr.Scalars.columns(scalars=[value, value]))
         lane = paths.tune_lane(generation.number)
         log.log_state_configuration(self.rec, lane)
-        times, states = log.state_changes(generation.segments, self.timebase.start_ns)
+        times, states = log.state_changes(generation.segments, self.timebase)
         if times:
             self.rec.send_columns(lane, indexes=[log.timestamps(times)],
                                   columns=rr.StateChange.columns(state=states))

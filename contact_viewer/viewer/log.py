@@ -22,10 +22,10 @@ from blueprints import paths
 from contact_viewer.segments.classes import AMBIENT, CLASS_COLORS, CLASSES
 from contact_viewer.segments.force import Disagreement
 from contact_viewer.segments.segment import Segment, SegmentationResult
+from contact_viewer.session.timebase import Timebase
 from contact_viewer.signals.spectrogram import MelSpectrogram, downsample_frames, to_uint8
 from contact_viewer.streams.frames import frame_jpeg
 from contact_viewer.streams.types import ImageFrame, WrenchStream
-from contact_viewer.units import NS_PER_S
 
 UNKNOWN_COLOR = (158, 158, 158)
 MEL_LIVE_RATE_HZ = 5.0
@@ -151,54 +151,62 @@ def log_state_configuration(rec: rr.RecordingStream, entity: str) -> None:
 
 
 def log_audio_block(rec: rr.RecordingStream, first_index: int, block: npt.NDArray[np.float32],
-                    sample_rate: int, t0_ns: int, entity: str = paths.AUDIO_WAVEFORM) -> None:
-    """Log samples ``first_index ...`` of the mono mix at t0 + i / sample_rate."""
+                    tb: Timebase, entity: str = paths.AUDIO_WAVEFORM) -> None:
+    """Log samples ``first_index ...`` of the mono mix at their bag times
+    (``tb.sample_to_ns``: first sample + i / sample_rate)."""
     if block.size == 0:
         return
     mono = block.mean(axis=1) if block.ndim == 2 else block
     index = np.arange(first_index, first_index + mono.shape[0], dtype=np.int64)
-    t_ns = t0_ns + index * NS_PER_S // sample_rate
+    t_ns = tb.sample_to_ns(index)
     rec.send_columns(entity, indexes=[timestamps(t_ns)],
                      columns=rr.Scalars.columns(scalars=np.asarray(mono, np.float64)))
 
 
-def log_envelope(rec: rr.RecordingStream, result: SegmentationResult, t0_ns: int) -> None:
-    """E(t) and the two threshold lines (each a two-point line over the whole signal)."""
-    env_ns = t0_ns + (result.envelope_times_s * NS_PER_S).astype(np.int64)
+def log_envelope(rec: rr.RecordingStream, result: SegmentationResult, tb: Timebase) -> None:
+    """E(t) and the two threshold lines (each a two-point line over the whole signal);
+    ``result``'s times are seconds from the first audio sample."""
+    env_ns = tb.audio_s_to_ns(result.envelope_times_s)
     rec.send_columns(paths.AUDIO_ENVELOPE, indexes=[timestamps(env_ns)],
                      columns=rr.Scalars.columns(scalars=result.envelope.astype(np.float64)))
-    end_ns = t0_ns + int(result.envelope_times_s[-1] * NS_PER_S) if result.envelope.size else t0_ns
+    t0_ns = tb.audio_start_ns
+    end_ns = int(env_ns[-1]) if result.envelope.size else t0_ns
     for entity, value in ((paths.AUDIO_T_CONTACT, result.t_contact),
                           (paths.AUDIO_T_NON_CONTACT, result.t_non_contact)):
         rec.send_columns(entity, indexes=[timestamps([t0_ns, end_ns])],
                          columns=rr.Scalars.columns(scalars=[value, value]))
 
 
-def state_changes(segments: Sequence[Segment], start_ns: int) -> tuple[list[int], list[str]]:
-    """State-lane changes: the label at each start, "" (a reset) at ends not followed at once."""
+def state_changes(segments: Sequence[Segment], tb: Timebase) -> tuple[list[int], list[str]]:
+    """State-lane changes: the label at each start, "" (a reset) at ends not followed at once.
+
+    ``segments`` are seconds from the bag's first message; the times are bag ns.
+    """
     times: list[int] = []
     states: list[str] = []
     ordered = sorted(segments, key=lambda s: s.start_s)
+    starts = tb.to_ns([s.start_s for s in ordered]).tolist()
+    ends = tb.to_ns([s.end_s for s in ordered]).tolist()
     for i, seg in enumerate(ordered):
-        t_start = start_ns + round(seg.start_s * NS_PER_S)
+        t_start = starts[i]
         if times and times[-1] == t_start:
             states[-1] = seg.label  # the previous interval ends where this one starts
         else:
             times.append(t_start)
             states.append(seg.label)
-        t_end = start_ns + round(seg.end_s * NS_PER_S)
-        next_start = (start_ns + round(ordered[i + 1].start_s * NS_PER_S)) if i + 1 < len(ordered) else None
+        t_end = ends[i]
+        next_start = starts[i + 1] if i + 1 < len(ordered) else None
         if next_start != t_end:
             times.append(t_end)
             states.append("")
     return times, states
 
 
-def log_segments(rec: rr.RecordingStream, segments: Sequence[Segment], start_ns: int, *,
+def log_segments(rec: rr.RecordingStream, segments: Sequence[Segment], tb: Timebase, *,
                  entity: str = paths.SEGMENTS_AUTO, events: bool = True) -> None:
     """Intervals as a state lane (class colours) plus one text-log entry per start and end."""
     rec.log(entity, rr.Clear(recursive=False))  # a re-log replaces the previous lane
-    times, states = state_changes(segments, start_ns)
+    times, states = state_changes(segments, tb)
     if times:
         rec.send_columns(entity, indexes=[timestamps(times)],
                          columns=rr.StateChange.columns(state=states))
@@ -210,7 +218,7 @@ def log_segments(rec: rr.RecordingStream, segments: Sequence[Segment], start_ns:
     for i, seg in enumerate(segments):
         kind = "contact" if seg.contact else "non-contact"
         for t, what in ((seg.start_s, "start"), (seg.end_s, "end")):
-            ev_times.append(start_ns + round(t * NS_PER_S))
+            ev_times.append(tb.to_ns(t))
             texts.append(f"interval {i} {what}: {kind} {seg.label} "
                          f"[{seg.start_s:.3f} s, {seg.end_s:.3f} s] ({seg.source})")
             levels.append("INFO" if seg.contact else "DEBUG")
@@ -220,7 +228,7 @@ def log_segments(rec: rr.RecordingStream, segments: Sequence[Segment], start_ns:
                                                 level=[levels[i] for i in order]))
 
 
-def log_mel(rec: rr.RecordingStream, mel: MelSpectrogram, t0_ns: int) -> None:
+def log_mel(rec: rr.RecordingStream, mel: MelSpectrogram, tb: Timebase) -> None:
     """The whole-bag spectrogram (static) and a 2 s window that follows the time cursor.
 
     The cursor window is logged ``MEL_LIVE_RATE_HZ`` times a second (22 KB each for 128 mels),
@@ -240,7 +248,7 @@ def log_mel(rec: rr.RecordingStream, mel: MelSpectrogram, t0_ns: int) -> None:
     centres = np.arange(0, mel.n_frames, step)
     for batch in np.array_split(centres, max(1, int(np.ceil(centres.size / MEL_LIVE_BATCH)))):
         windows = np.stack([padded[:, c:c + 2 * half].ravel() for c in batch])
-        t_ns = t0_ns + (batch * mel.hop_s * NS_PER_S).astype(np.int64)
+        t_ns = tb.audio_s_to_ns(batch * mel.hop_s)
         rec.send_columns(paths.MEL_LIVE, indexes=[timestamps(t_ns)],
                          columns=rr.DepthImage.columns(buffer=windows, format=[fmt] * len(batch)))
 
@@ -259,17 +267,17 @@ def wav_bytes(y: npt.NDArray[np.floating], sample_rate: int) -> bytes:
     return buf.getvalue()
 
 
-def log_audio_clip(rec: rr.RecordingStream, y: npt.NDArray[np.floating], sample_rate: int,
-                   t0_ns: int, start_ns: int) -> None:
-    """The audio as a WAV asset logged at the bag's start, silence-padded up to ``t0_ns``.
+def log_audio_clip(rec: rr.RecordingStream, y: npt.NDArray[np.floating], tb: Timebase) -> None:
+    """The audio as a WAV asset logged at the bag's start, silence-padded up to its first
+    sample (when that comes after the bag's first message).
 
     Logged at the first audio sample instead, the audio view would have no data (and show an
     error) whenever the cursor sits before it, e.g. at the start of the timeline.
     """
-    lead = max(0, round((t0_ns - start_ns) * sample_rate / NS_PER_S))
+    lead = max(0, -tb.s_to_sample(0.0))  # samples from the bag's start to the first one
     padded = np.concatenate((np.zeros(lead, np.float32), np.asarray(y, np.float32)))
-    set_time(rec, min(start_ns, t0_ns))
-    rec.log(paths.AUDIO_CLIP, rr.AssetAudio(contents=wav_bytes(padded, sample_rate),
+    set_time(rec, min(tb.start_ns, tb.audio_start_ns))
+    rec.log(paths.AUDIO_CLIP, rr.AssetAudio(contents=wav_bytes(padded, tb.sample_rate),
                                             media_type="audio/wav"))
 
 
@@ -287,7 +295,7 @@ DISAGREEMENT_COLORS = {"audio_only": (229, 57, 53), "force_only": (142, 36, 170)
 
 
 def log_force_lanes(rec: rr.RecordingStream, force_intervals: Sequence[tuple[float, float]],
-                    disagreement: Disagreement, start_ns: int, label: str) -> None:
+                    disagreement: Disagreement, tb: Timebase, label: str) -> None:
     """Force-detected contact, and where force and audio disagree, as two state lanes."""
     rec.log(paths.SEGMENTS_DISAGREEMENT, rr.StateConfiguration(
         values=list(DISAGREEMENT_COLORS), labels=["audio contact, no force", "force, no audio"],
@@ -298,7 +306,7 @@ def log_force_lanes(rec: rr.RecordingStream, force_intervals: Sequence[tuple[flo
                                        for a, b, kind in disagreement.intervals]),
     )
     for entity, segments in lanes:
-        times, states = state_changes(segments, start_ns)
+        times, states = state_changes(segments, tb)
         if times:
             rec.send_columns(entity, indexes=[timestamps(times)],
                              columns=rr.StateChange.columns(state=states))

@@ -114,7 +114,7 @@ def log_predictions(rec: rr.RecordingStream, result: BagPredictions) -> None:
     for j, c in enumerate(classes):
         rec.send_columns(paths.model_probability(c), indexes=index,
                          columns=rr.Scalars.columns(scalars=probs[:, j].astype(np.float64)))
-    times, states = log.state_changes(prediction_segments(result), result.start_ns)
+    times, states = log.state_changes(prediction_segments(result), result.timebase)
     rec.send_columns(paths.MODEL_PREDICTION, indexes=[log.timestamps(times)],
                      columns=rr.StateChange.columns(state=states))
     wrong = result.errors()
