@@ -10,9 +10,9 @@ from command_bags import probe_spec, robot_spec
 from contact_viewer.synthetic import BagTruth, write_bag
 
 
-@pytest.fixture(autouse=True)
-def _no_user_labels(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    """Keep the user's default labels folder and cache out of every test."""
+@pytest.fixture
+def isolated(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Keep the user's default labels folder and model cache out of a test."""
     monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "xdg"))
     monkeypatch.setenv("CONTACT_VIEWER_CACHE", str(tmp_path / "cache"))
 
