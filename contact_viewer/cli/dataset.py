@@ -1,12 +1,10 @@
-"""``contact-viewer dataset BAGS... --out DIR``: windows of labelled audio plus camera frames.
-
-See ``contact_viewer.commands.dataset`` for the layout, the naming and the split rule.
+"""``contact-viewer dataset BAGS... --out DIR``: windows of labelled audio plus camera frames
+(``commands.dataset.export_dataset``; the layout, the naming and the split rule are there).
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
 from collections import Counter
 from pathlib import Path
 from typing import Any
@@ -50,37 +48,26 @@ def register(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from contact_viewer.commands.common import discover, worst_status
-    from contact_viewer.commands.dataset import BagWindows, DatasetSettings, build_dataset
+    from contact_viewer.commands.dataset import (
+        DatasetCommandSettings,
+        DatasetSettings,
+        export_dataset,
+    )
 
-    settings = DatasetSettings(window_s=args.window, stride_s=args.stride, split=args.split,
-                               seed=args.seed, group=args.group, window_rule=args.window_rule)
-    session = common.bag_settings(args)
-    progress = common.progress(args)
-    bags, failures = discover(args.bags, progress)
-
-    def on_bag(bag: Path, windows: BagWindows | None, error: str | None) -> None:
-        if windows is None:
-            progress.error(error or f"{bag}: failed")
-            return
-        for w in windows.warnings:
-            progress.warn(w)
-        counts = Counter(r.category for r in windows.rows)
-        what = ", ".join(f"{n} {c}" for c, n in sorted(counts.items())) or "no windows"
-        print(f"{bag}: {what} (intervals from "
-              f"{windows.label_file or 'the automatic segmentation'})", file=sys.stderr)
-
-    result = build_dataset(bags, args.out, session.analysis_for, session.read, settings,
-                           labels_dir=session.labels_dir, overwrite=args.overwrite,
-                           on_bag=on_bag)
+    dataset = DatasetSettings(window_s=args.window, stride_s=args.stride, split=args.split,
+                              seed=args.seed, group=args.group, window_rule=args.window_rule)
+    settings = DatasetCommandSettings(out=args.out, dataset=dataset,
+                                      session=common.bag_settings(args),
+                                      overwrite=args.overwrite)
+    result = export_dataset(args.bags, settings, common.progress(args))
     counts = Counter(r.category for r in result.rows)
     line = f"{result.manifest}: {len(result.rows)} windows from {len(result.bags)} bags"
     if counts:
         line += " (" + ", ".join(f"{c} {n}" for c, n in sorted(counts.items())) + ")"
-    if settings.split is not None:
+    if dataset.split is not None:
         splits = Counter(r.split for r in result.rows)
         line += (f"; train {splits.get('train', 0)}, val {splits.get('val', 0)} "
-                 f"(by {settings.group})")
-    line += f"; window rule {settings.window_rule}"
+                 f"(by {dataset.group})")
+    line += f"; window rule {dataset.window_rule}"
     print(line)
-    return max([worst_status(failures), *(code for _bag, _message, code in result.errors)])
+    return max((code for _bag, _message, code in result.errors), default=0)

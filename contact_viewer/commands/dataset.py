@@ -50,9 +50,11 @@ import math
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from contact_viewer.commands.settings import BagSettings
 from contact_viewer.errors import ContactViewerError, ParameterError
 from contact_viewer.fsio import atomic_write_text
 from contact_viewer.segments.classes import AMBIENT
@@ -64,6 +66,9 @@ from contact_viewer.signals.resample import resample
 from contact_viewer.streams.frames import frame_jpeg
 from contact_viewer.streams.options import ReadOptions
 from contact_viewer.streams.types import ImageFrame
+
+if TYPE_CHECKING:
+    from contact_viewer.commands.progress import Progress
 
 #: File name of the manifest inside the output folder.
 MANIFEST = "dataset.csv"
@@ -446,4 +451,59 @@ def build_dataset(
     manifest = out_dir / MANIFEST
     atomic_write_text(manifest, manifest_text(result.rows, with_split=settings.split is not None))
     result.manifest = manifest
+    return result
+
+
+# -- the command ------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class DatasetCommandSettings:
+    """What ``contact-viewer dataset`` needs besides the bags.
+
+    Attributes:
+        out: the dataset folder.
+        dataset: windows (s), split, image settings.
+        session: reading, segmentation, noise references, label files.
+        overwrite: replace a dataset already in ``out``.
+    """
+
+    out: Path
+    dataset: DatasetSettings = field(default_factory=DatasetSettings)
+    session: BagSettings = field(default_factory=BagSettings)
+    overwrite: bool = False
+
+
+def export_dataset(bags: Sequence[Path], settings: DatasetCommandSettings,
+                   progress: Progress | None = None) -> DatasetResult:
+    """The windows of ``bags`` (folders: every bag found in them) into ``settings.out``
+    (:func:`build_dataset`); a line per bag to ``progress``. Folders holding no bag are in
+    ``errors`` too.
+
+    Raises:
+        ContactViewerError: ``out`` already holds a dataset and ``overwrite`` is off.
+    """
+    from collections import Counter
+
+    from contact_viewer.commands.common import discover
+    from contact_viewer.commands.progress import Progress
+
+    progress = progress or Progress()
+    found, failures = discover(bags, progress)
+
+    def on_bag(bag: Path, windows: BagWindows | None, error: str | None) -> None:
+        if windows is None:
+            progress.error(error or f"{bag}: failed")
+            return
+        for w in windows.warnings:
+            progress.warn(w)
+        counts = Counter(r.category for r in windows.rows)
+        what = ", ".join(f"{n} {c}" for c, n in sorted(counts.items())) or "no windows"
+        progress.note(f"{bag}: {what} (intervals from "
+                      f"{windows.label_file or 'the automatic segmentation'})")
+
+    session = settings.session
+    result = build_dataset(found, settings.out, session.analysis_for, session.read,
+                           settings.dataset, labels_dir=session.labels_dir,
+                           overwrite=settings.overwrite, on_bag=on_bag)
+    result.errors[:0] = [(f.path, f.message, f.exit_code) for f in failures]
     return result
