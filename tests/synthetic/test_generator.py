@@ -21,6 +21,7 @@ from contact_viewer.bag.msgdefs import (
     CANONICAL_MD5,
     typestore_with_audio,
 )
+from contact_viewer.errors import ParameterError
 from contact_viewer.synthetic import BagSpec, BagTruth, write_bag, write_demo_bags
 from contact_viewer.synthetic.bag import (
     AUDIO_INFO_TOPIC,
@@ -113,7 +114,7 @@ def test_ros2_typestore_knows_audio_types() -> None:
 
 
 def test_typestore_rejects_unknown_ros_version() -> None:
-    with pytest.raises(ValueError, match="ros_version=3"):
+    with pytest.raises(ParameterError, match="ros_version=3 is out of range: must be 1 or 2"):
         typestore_with_audio(3)
 
 
