@@ -42,3 +42,26 @@ def test_cli_names_match_the_library() -> None:
     assert labels_cli.EXPORT_SUFFIXES == EXPORT_SUFFIXES
     assert cli_common.WINDOW_RULES == WINDOW_RULES
     assert cli_common.DEFAULT_WINDOW_RULE == DEFAULT_WINDOW_RULE
+
+
+def test_nothing_below_the_cli_reads_argparse() -> None:
+    """The commands take typed settings: argparse (and its Namespace) stays in cli/."""
+    import ast
+    from pathlib import Path
+
+    import contact_viewer
+
+    root = Path(contact_viewer.__file__).parent
+    offenders = []
+    for path in sorted(root.rglob("*.py")):
+        if path.relative_to(root).parts[0] == "cli":
+            continue
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        names = {alias.name for node in ast.walk(tree) if isinstance(node, ast.Import)
+                 for alias in node.names}
+        names |= {node.module for node in ast.walk(tree)
+                  if isinstance(node, ast.ImportFrom) and node.module}
+        if "argparse" in names or "Namespace" in {n.id for n in ast.walk(tree)
+                                                  if isinstance(n, ast.Name)}:
+            offenders.append(str(path.relative_to(root)))
+    assert offenders == []
