@@ -25,14 +25,14 @@ from contact_viewer.streams.options import ReadOptions
 from contact_viewer.streams.read import read_bag
 from contact_viewer.streams.types import BagData, ImageFrame
 from contact_viewer.synthetic import BagTruth
+from contact_viewer.units import NS_PER_S
 
 MakeBag = Callable[..., BagTruth]
 CLI = str(Path(sys.executable).with_name("contact-viewer"))
-NS = 1_000_000_000
 FPS = 30.0
 FLASH_S = 1.5  # 10 ms before camera frame 45 (frames at 10 ms + k / 30 s)
 LATENCY_NS = 3_000_000
-MONOTONIC_NS = 12_345 * NS  # audio_capture's pipeline clock: seconds since boot
+MONOTONIC_NS = 12_345 * NS_PER_S  # audio_capture's pipeline clock: seconds since boot
 #: Like a real recorder: 4096-sample buffers, no AudioInfo, transport latency.
 RECORDER: dict[str, Any] = {"samples_per_message": 4096, "audio_info": False,
                             "audio_latency_ns": LATENCY_NS, "flashes_s": (FLASH_S,),
@@ -94,7 +94,7 @@ def test_audio_first_in_the_bag_starts_before_the_bag(make_bag: MakeBag) -> None
     data, frames = _read(truth)
     assert data.start_ns == truth.start_ns
     assert data.audio_offset_s == pytest.approx(
-        (truth.audio_t0_ns + LATENCY_NS - truth.start_ns) / 1e9)
+        (truth.audio_t0_ns + LATENCY_NS - truth.start_ns) / NS_PER_S)
     assert data.audio_offset_s < -0.18
     assert _pairing_ms(data, frames) < 1e3 / FPS
 
@@ -120,7 +120,7 @@ def test_stamped_audio_on_the_bag_clock_marks_the_first_sample(make_bag: MakeBag
 
 def test_stamped_audio_on_the_monotonic_clock_is_anchored_and_warned(make_bag: MakeBag) -> None:
     truth = make_bag(audio_stamped=True,
-                     audio_header_offset_ns=1_700_000_000 * NS - MONOTONIC_NS, **RECORDER)
+                     audio_header_offset_ns=1_700_000_000 * NS_PER_S - MONOTONIC_NS, **RECORDER)
     data, frames = _read(truth, ReadOptions(clock="header"))
 
     assert data.audio is not None and data.audio.time_source == "receive"
@@ -130,7 +130,8 @@ def test_stamped_audio_on_the_monotonic_clock_is_anchored_and_warned(make_bag: M
     (note,) = _foreign(data)
     # Receive time minus stamp of the first message: the clocks' offset plus one buffer
     # (4096 / 22050 s) plus the latency.
-    offset_s = (1_700_000_000 * NS - MONOTONIC_NS + round(4096 * NS / 22050) + LATENCY_NS) / NS
+    offset_s = (1_700_000_000 * NS_PER_S - MONOTONIC_NS + round(4096 * NS_PER_S / 22050)
+                + LATENCY_NS) / NS_PER_S
     assert note.startswith("audio /audio:") and f"{offset_s:+.3f} s" in note
 
 
@@ -141,9 +142,9 @@ def test_audio_stamp_override(make_bag: MakeBag) -> None:
     start = read_bag(truth.path, ReadOptions(audio_stamp="start")).audio
     assert default is not None and start is not None
     assert start.t0_ns - truth.audio_t0_ns == LATENCY_NS
-    assert start.t0_ns - default.t0_ns == round(4096 * NS / 22050)
+    assert start.t0_ns - default.t0_ns == round(4096 * NS_PER_S / 22050)
     # Header stamps that mark the buffer's END (stamp = first sample + one buffer).
-    buffer_ns = round(4096 * NS / 22050)
+    buffer_ns = round(4096 * NS_PER_S / 22050)
     truth = make_bag(audio_stamped=True, audio_header_offset_ns=-buffer_ns, **RECORDER)
     end = read_bag(truth.path, ReadOptions(clock="header", audio_stamp="end")).audio
     assert end is not None and (end.time_source, end.stamp) == ("header", "end")
@@ -161,7 +162,7 @@ def test_unstamped_audio_under_header_clock_keeps_receive_time(make_bag: MakeBag
 
 
 def test_camera_and_wrench_stamps_on_another_clock_are_anchored(make_bag: MakeBag) -> None:
-    offset = 1_700_000_000 * NS - MONOTONIC_NS
+    offset = 1_700_000_000 * NS_PER_S - MONOTONIC_NS
     truth = make_bag(header_offset_ns=offset, **RECORDER)
     data, frames = _read(truth, ReadOptions(clock="header"))
 
@@ -174,13 +175,13 @@ def test_camera_and_wrench_stamps_on_another_clock_are_anchored(make_bag: MakeBa
     assert len(notes) == 2
     assert any(n.startswith("camera /camera1/color/image_raw:") for n in notes)
     assert any(n.startswith("force /ft_sensor:") for n in notes)
-    assert all(f"{offset / NS:+.3f} s" in n for n in notes)
+    assert all(f"{offset / NS_PER_S:+.3f} s" in n for n in notes)
     assert not [w for w in data.warnings if "vary by" in w]
     assert _pairing_ms(data, frames) < 1e3 / FPS
 
 
 def test_foreign_stamps_are_not_warned_about_under_receive_clock(make_bag: MakeBag) -> None:
-    truth = make_bag(header_offset_ns=1_700_000_000 * NS - MONOTONIC_NS, audio_stamped=True,
+    truth = make_bag(header_offset_ns=1_700_000_000 * NS_PER_S - MONOTONIC_NS, audio_stamped=True,
                      **RECORDER)
     data = read_bag(truth.path)
     assert not _foreign(data) and not [w for w in data.warnings if "vary by" in w]
@@ -204,7 +205,7 @@ def test_audio_stamp_in_config_and_on_the_command_line(make_bag: MakeBag,
                               capture_output=True, text=True, timeout=120)
         assert proc.returncode == 0, proc.stderr
         offsets[" ".join(args)] = json.loads(proc.stdout)["audio"]["offset_s"]
-    planted = (truth.audio_t0_ns + LATENCY_NS - truth.start_ns) / NS
+    planted = (truth.audio_t0_ns + LATENCY_NS - truth.start_ns) / NS_PER_S
     assert offsets["--audio-stamp start"] == offsets[f"--config {config}"] == pytest.approx(
         planted, abs=1e-6)
     assert offsets[""] == pytest.approx(planted - 4096 / 22050, abs=1e-6)
