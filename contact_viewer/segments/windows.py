@@ -19,7 +19,7 @@ an edit, two label-file entries) counts the fragments together.
     ``truth`` is the class covering the whole window (no onset, dead band or gap in it).
 
 ``dataset``, ``train`` and ``evaluate`` all label windows with this one function (through
-``model.bagpass.bag_windows``) and take the rule from ``--window-rule``;
+the bag session's window plan, ``session.windows``) and take the rule from ``--window-rule``;
 :data:`DEFAULT_WINDOW_RULE` is the default of all three.
 """
 
