@@ -8,22 +8,20 @@ Run::
 For each seed it writes demo bags with the demo generator (``contact_viewer.synthetic.demo``:
 probe bags with AudioInfo, robot-like bags without it, 4 s of each embodiment's noise as its
 reference), trains the ``features`` model on the probe bags once per rule
-(``contact-viewer train PROBE... --kind features --window-rule RULE --seed SEED``) and
-evaluates each model on the robot bags under both rules (``contact-viewer evaluate ROBOT...
---window-rule RULE``). Printed: macro F1 (over the classes present, scikit-learn's default),
-weighted F1 and binary contact F1 from each ``report.json``, per seed and averaged, and the
-same as JSON on the last line. Truth is the automatic segmentation of each bag (no label
+(``commands.train.train``, as ``contact-viewer train PROBE... --kind features --window-rule
+RULE --seed SEED``) and evaluates each model on the robot bags under both rules
+(``commands.evaluate.evaluate``, as ``contact-viewer evaluate ROBOT... --window-rule RULE``).
+Printed: macro F1 (over the classes present, scikit-learn's default), weighted F1 and binary
+contact F1 from each ``report.json``, per seed and averaged, and the same as JSON on the last
+line. Truth is the automatic segmentation of each bag (no label
 files), as a first training run would have it.
 """
 
 from __future__ import annotations
 
 import argparse
-import contextlib
-import io
 import json
 import os
-import shlex
 import statistics
 import sys
 import tempfile
@@ -32,20 +30,16 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from contact_viewer.cli import main as cli_main
+from contact_viewer.commands.evaluate import EvaluateSettings, evaluate
+from contact_viewer.commands.settings import BagSettings
+from contact_viewer.commands.train import TrainSettings, train
+from contact_viewer.segments.windows import WindowRule
+from contact_viewer.streams.options import ReadOptions
 from contact_viewer.synthetic import write_demo_bags
 
-ROBOT_AUDIO = ["--audio-rate", "44100", "--audio-channels", "2", "--audio-format", "F32LE"]
-RULES = ("majority", "inside")
-
-
-def run(argv: list[str]) -> None:
-    """``contact-viewer ARGV`` in this process, quietly; raises on a non-zero status."""
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        status = cli_main(argv)
-    if status:
-        raise SystemExit(f"contact-viewer {shlex.join(argv)} -> {status}\n{err.getvalue()}")
+#: The robot bags have no AudioInfo: their recorder's format.
+ROBOT = BagSettings(read=ReadOptions(audio_rate=44100, audio_channels=2, audio_format="F32LE"))
+RULES: tuple[WindowRule, ...] = ("majority", "inside")
 
 
 def one_seed(root: Path, seed: int, n_probe: int, n_robot: int, duration_s: float
@@ -53,17 +47,20 @@ def one_seed(root: Path, seed: int, n_probe: int, n_robot: int, duration_s: floa
     folder = root / f"seed{seed}"
     truths = write_demo_bags(folder, probe=n_probe, robot=n_robot, seed=seed,
                              duration_s=duration_s, width=64, height=48)
-    probe = [str(t.path) for t in truths if "_probe_" in t.path.name]
-    robot = [str(t.path) for t in truths if "_robot_" in t.path.name]
+    probe = [t.path for t in truths if "_probe_" in t.path.name]
+    robot = [t.path for t in truths if "_robot_" in t.path.name]
     results: dict[str, dict[str, float]] = {}
     for train_rule in RULES:
         model = folder / f"model_{train_rule}"
-        run(["train", *probe, "--kind", "features", "--out", str(model), "--seed", str(seed),
-             "--window-rule", train_rule])
+        train(probe, TrainSettings(kind="features", out=model, seed=seed, window_rule=train_rule))
         for eval_rule in RULES:
             out = folder / f"report_{train_rule}_{eval_rule}"
-            run(["evaluate", *robot, "--model", str(model), *ROBOT_AUDIO, "--no-viewer",
-                 "--no-cache", "--out", str(out), "--window-rule", eval_rule])
+            run = evaluate(robot, EvaluateSettings(model=model, session=ROBOT, out=out,
+                                                   viewer=False, cache=False,
+                                                   window_rule=eval_rule))
+            if run.exit_status:
+                raise SystemExit(f"evaluate {model} -> {run.exit_status}: "
+                                 + "; ".join(f.message for f in run.failures))
             doc = json.loads((out / "report.json").read_text())
             m = doc["metrics"]
             results[f"train {train_rule} / eval {eval_rule}"] = {
