@@ -1,10 +1,20 @@
-"""Bags for the command-function tests, written as real recorders write them: no AudioInfo,
-receive times at the end of large buffers, the reader told the audio format."""
+"""Bags for the command-function tests, written as real recorders write them (no AudioInfo,
+receive times at the end of large buffers, the reader told the audio format), and what their
+saved recordings hold."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
+import numpy as np
+import pyarrow.compute as pc
+from rerun.chunk import RrdReader
+
+from blueprints import paths
+from contact_viewer.segments.classes import AMBIENT
 from contact_viewer.streams.options import ReadOptions
 from contact_viewer.synthetic import BagSpec
+from contact_viewer.units import NS_PER_S
 
 #: Planted contacts, seconds from the bag's first message.
 CONTACTS = ((2.0, 4.0), (5.5, 7.0))
@@ -35,3 +45,37 @@ def assert_planted(found: list[tuple[float, float]],
     assert len(found) == len(planted), (found, planted)
     for (s, e), (ps, pe) in zip(found, planted, strict=True):
         assert abs(s - ps) <= TOLERANCE_S and abs(e - pe) <= TOLERANCE_S, (found, planted)
+
+
+def _store(rrd: Path) -> object:
+    reader = RrdReader(rrd)
+    assert len(list(reader.recordings())) == 1
+    return reader.stream().collect()
+
+
+def waveform_samples(rrd: Path) -> int:
+    """Samples logged on the raw waveform entity of a saved recording."""
+    table = _store(rrd).reader(index=paths.TIMELINE,  # type: ignore[attr-defined]
+                               contents=paths.AUDIO_WAVEFORM).to_arrow_table()
+    column = f"{paths.AUDIO_WAVEFORM}:Scalars:scalars"
+    return int(pc.sum(pc.is_valid(table[column])).as_py())
+
+
+def contact_lane(rrd: Path, start_ns: int) -> list[tuple[float, float]]:
+    """The contact intervals of the interval lane, seconds from the bag's first message."""
+    table = _store(rrd).reader(index=paths.TIMELINE,  # type: ignore[attr-defined]
+                               contents=paths.SEGMENTS_AUTO).to_arrow_table()
+    column = f"{paths.SEGMENTS_AUTO}:StateChange:state"
+    assert column in table.column_names, table.column_names
+    table = table.filter(pc.is_valid(table[column])).sort_by(paths.TIMELINE)
+    rows = [(t, v) for t, v in zip(np.asarray(table[paths.TIMELINE].cast("int64").to_numpy(),
+                                              np.int64).tolist(),
+                                   table[column].to_pylist(), strict=True) if v]  # no clears
+    times = [t for t, _ in rows]
+    states = [v[0] if isinstance(v, list) else v for _, v in rows]
+    out: list[tuple[float, float]] = []
+    for i, (t, state) in enumerate(zip(times, states, strict=True)):
+        if state and state != AMBIENT:
+            end = times[i + 1] if i + 1 < len(times) else t
+            out.append(((t - start_ns) / NS_PER_S, (end - start_ns) / NS_PER_S))
+    return out
