@@ -223,7 +223,8 @@ class FusionEncoders:
 
     def _load_vit(self, path: Path) -> Any:
         import timm
-        from timm.data import create_transform, resolve_data_config
+        from timm.data.config import resolve_data_config
+        from timm.data.transforms_factory import create_transform
 
         arch = self.config.encoders.vit_arch
         args = dict(self.config.encoders.vit_args)

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
+
+import numpy.typing as npt
 
 from contact_viewer.errors import ModelError
 from contact_viewer.model.base import Model, digest, file_digest, require_model_extra
@@ -81,7 +84,7 @@ def load_model(
                        model_id=model_id)
 
 
-def _read_weights(path: Path) -> dict:
+def _read_weights(path: Path) -> dict[str, npt.NDArray[Any]]:
     from safetensors import SafetensorError
     from safetensors.numpy import load_file
 

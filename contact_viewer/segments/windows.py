@@ -103,8 +103,10 @@ def _overlap(starts: npt.NDArray[np.float64], ends: npt.NDArray[np.float64],
              seg_start: npt.NDArray[np.float64], seg_end: npt.NDArray[np.float64]
              ) -> npt.NDArray[np.float64]:
     """Seconds of overlap of every window with every interval, shape (n, K)."""
-    return np.clip(np.minimum(ends[:, None], seg_end[None, :])
-                   - np.maximum(starts[:, None], seg_start[None, :]), 0.0, None)
+    overlap: npt.NDArray[np.float64] = np.clip(
+        np.minimum(ends[:, None], seg_end[None, :])
+        - np.maximum(starts[:, None], seg_start[None, :]), 0.0, None)
+    return overlap
 
 
 def plan_windows(

@@ -44,12 +44,12 @@ def _ns(t_s: float | Times) -> npt.NDArray[np.int64]:
     return np.rint(np.asarray(t_s, np.float64) * NS_PER_S).astype(np.int64)
 
 
-def _out(x: npt.NDArray[np.float64]) -> Any:
+def _out(x: npt.NDArray[np.float64]) -> float | npt.NDArray[np.float64]:
     """A 0-d result as a Python float, else the array."""
     return float(x) if x.ndim == 0 else x
 
 
-def _out_int(x: npt.NDArray[np.int64]) -> Any:
+def _out_int(x: npt.NDArray[np.int64]) -> int | npt.NDArray[np.int64]:
     """A 0-d result as a Python int, else the array."""
     return int(x) if x.ndim == 0 else x
 

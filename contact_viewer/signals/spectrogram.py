@@ -74,7 +74,8 @@ def power_to_db(power: npt.NDArray[np.floating], *, top_db: float = 80.0,
     """10 log10(power / max(power)), floored at ``-top_db`` (librosa's ``ref=np.max``)."""
     db = 10.0 * np.log10(np.maximum(power, amin))
     db -= db.max(initial=10.0 * np.log10(amin))
-    return np.maximum(db, -top_db).astype(np.float32)
+    floored: npt.NDArray[np.float32] = np.maximum(db, -top_db).astype(np.float32)
+    return floored
 
 
 def stft_frames(n: int, *, n_fft: int, hop_length: int) -> int:
@@ -157,6 +158,7 @@ def downsample_frames(db: npt.NDArray[np.float32], max_frames: int) -> npt.NDArr
     usable = n - n % factor
     head = db[:, :usable].reshape(db.shape[0], -1, factor).mean(axis=2)
     if usable == n:
-        return head.astype(np.float32)
+        whole: npt.NDArray[np.float32] = head.astype(np.float32)
+        return whole
     tail = db[:, usable:].mean(axis=1, keepdims=True)
     return np.concatenate([head, tail], axis=1).astype(np.float32)

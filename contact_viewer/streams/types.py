@@ -60,7 +60,8 @@ class AudioStream:
         """The channels mixed to mono (their mean), shape (n,)."""
         if self.channels == 1:
             return self.samples[:, 0]
-        return self.samples.mean(axis=1, dtype=np.float32)
+        mixed: npt.NDArray[np.float32] = self.samples.mean(axis=1, dtype=np.float32)
+        return mixed
 
     def times_ns(self) -> npt.NDArray[np.int64]:
         """Bag time of every sample: t0 + i / sample_rate (from the sample count)."""
@@ -106,7 +107,8 @@ class WrenchStream:
     @property
     def force_magnitude(self) -> npt.NDArray[np.float64]:
         """|F| in newtons, shape (n,)."""
-        return np.linalg.norm(self.values[:, :3], axis=1)
+        magnitude: npt.NDArray[np.float64] = np.linalg.norm(self.values[:, :3], axis=1)
+        return magnitude
 
 
 @dataclass(frozen=True)

@@ -76,7 +76,8 @@ def _band_gain(
     logf = np.log2(np.maximum(f, 1.0))
     up = np.clip((logf - np.log2(lo)) / edge_oct + 0.5, 0.0, 1.0)
     down = np.clip((np.log2(hi) - logf) / edge_oct + 0.5, 0.0, 1.0)
-    return (0.5 - 0.5 * np.cos(np.pi * up)) * (0.5 - 0.5 * np.cos(np.pi * down))
+    gain: npt.NDArray[np.float64] = (0.5 - 0.5 * np.cos(np.pi * up)) * (0.5 - 0.5 * np.cos(np.pi * down))
+    return gain
 
 
 def _shaped_noise(
