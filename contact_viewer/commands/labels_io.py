@@ -240,8 +240,9 @@ def import_label_file(file: Path, bag: Path, settings: ImportSettings | None = N
     from contact_viewer.bag.fingerprint import fingerprint
     from contact_viewer.bag.open import check_path
     from contact_viewer.labels.formats import format_from_path, import_labels
-    from contact_viewer.labels.schema import Edit, LabelFile, utc_now
+    from contact_viewer.labels.schema import Edit, LabelFile
     from contact_viewer.labels.store import save_labels
+    from contact_viewer.labels.values import utc_now
     from contact_viewer.segments.classes import class_from_filename
     from contact_viewer.segments.params import ALGORITHM_VERSION
     from contact_viewer.session.label_file import current_user, read_bag_labels

@@ -39,7 +39,8 @@ from pathlib import Path
 from typing import Any, Literal
 
 from contact_viewer.errors import ContactViewerError
-from contact_viewer.labels.schema import LabelFile, utc_now
+from contact_viewer.labels.schema import LabelFile
+from contact_viewer.labels.values import utc_now
 from contact_viewer.segments.segment import Segment
 from contact_viewer.session.analysis import AnalysisSettings, ForceCheck, ForceSettings
 from contact_viewer.streams.options import ReadOptions

@@ -1,10 +1,11 @@
 """Label files: the schema, safe storage, hand edits with undo, and other tools' formats.
 
-``schema`` defines the versioned JSON document (``LabelFile``, with the ``Reading`` of the
-audio it was made from); ``store`` finds, loads and atomically saves it; ``session.label_file``
-checks it against the current reading (``check_labels``); ``edits`` holds the pure interval
-edits and the undoable ``EditSession``; ``formats`` exports to and imports from CSV, TSV,
-JSON, Audacity label tracks and Praat TextGrids.
+``schema`` defines the versioned JSON document (``LabelFile``), ``reading`` the ``Reading``
+of the audio it was made from, ``values`` what makes each value in it valid (times, class
+names, UTC times, interval lists); ``store`` finds, loads and atomically saves it;
+``session.label_file`` checks it against the current reading (``check_labels``); ``edits``
+holds the pure interval edits and the undoable ``EditSession``; ``formats`` exports to and
+imports from CSV, TSV, JSON, Audacity label tracks and Praat TextGrids.
 """
 
 from contact_viewer.labels.edits import (
@@ -21,7 +22,8 @@ from contact_viewer.labels.edits import (
     split_at,
 )
 from contact_viewer.labels.formats import FORMATS, export_labels, format_from_path, import_labels
-from contact_viewer.labels.schema import SCHEMA_VERSION, Edit, LabelFile, Reading
+from contact_viewer.labels.reading import Reading
+from contact_viewer.labels.schema import SCHEMA_VERSION, Edit, LabelFile
 from contact_viewer.labels.store import (
     default_label_path,
     default_labels_dir,

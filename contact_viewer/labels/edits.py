@@ -20,7 +20,9 @@ from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
 from contact_viewer.errors import ParameterError
-from contact_viewer.labels.schema import Edit, LabelFile, Reading, label_problem, utc_now
+from contact_viewer.labels.reading import Reading
+from contact_viewer.labels.schema import Edit, LabelFile
+from contact_viewer.labels.values import label_problem, utc_now
 from contact_viewer.segments.classes import AMBIENT
 from contact_viewer.segments.intervals import subtract_intervals
 from contact_viewer.segments.params import ALGORITHM_VERSION, SegmentationParams

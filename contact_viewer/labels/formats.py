@@ -56,7 +56,7 @@ from pathlib import Path
 from typing import Any
 
 from contact_viewer.errors import LabelFileError, ParameterError
-from contact_viewer.labels.schema import TIME_DECIMALS, label_problem, segments_problem
+from contact_viewer.labels.values import TIME_DECIMALS, label_problem, segments_problem
 from contact_viewer.segments.classes import AMBIENT
 from contact_viewer.segments.segment import Segment
 

@@ -33,12 +33,13 @@ renaming or re-typing a field means bumping ``SCHEMA_VERSION``: a file from a ne
 is refused rather than half-read, and unknown fields are refused rather than dropped on the
 next save.
 
-``reading`` (new in schema 2, see :class:`Reading`) says how the audio was decoded when the
-automatic intervals were made: the same bytes read with another rate, channel count or
-sample coding are another signal, and intervals made from it do not fit this one. It is
-``null`` when that is not known: a schema-1 file loads as schema 2 with ``reading`` null
-(its intervals are kept as they are; ``session.label_file.check_labels`` says it cannot
-check them).
+``reading`` (new in schema 2, :class:`~contact_viewer.labels.reading.Reading`, in its own
+module) says how the audio was decoded when the automatic intervals were made: the same
+bytes read with another rate, channel count or sample coding are another signal, and
+intervals made from it do not fit this one. It is ``null`` when that is not known: a
+schema-1 file loads as schema 2 with ``reading`` null (its intervals are kept as they are;
+``session.label_file.check_labels`` says it cannot check them). What makes each value valid
+(times, class names, UTC times, interval lists) is in :mod:`.values`.
 """
 
 from __future__ import annotations
@@ -49,26 +50,27 @@ import math
 import re
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
-from datetime import UTC, datetime, timedelta
 from pathlib import Path
 from typing import Any
 
 from contact_viewer import __version__
 from contact_viewer.errors import LabelFileError
+from contact_viewer.labels.reading import Reading
+from contact_viewer.labels.values import (
+    TIME_DECIMALS,
+    is_int,
+    is_number,
+    label_problem,
+    segments_problem,
+    time_problem,
+    utc_now,
+)
 from contact_viewer.segments.segment import Segment
 
 #: The schema this version of the tool writes and the newest it reads. 2 added ``reading``.
 SCHEMA_VERSION = 2
 
-#: Where an interval came from: the segmentation, or a person's edit or import.
-SOURCES: tuple[str, ...] = ("auto", "manual")
-
-#: Decimal places of interval times in the file (1 µs).
-TIME_DECIMALS = 6
-
 _HEX_RE = re.compile(r"^[0-9a-f]+$")
-# Tabs and newlines would break the Audacity, CSV and TextGrid exports of a label.
-_BAD_LABEL_RE = re.compile(r"[\x00-\x1f\x7f]")
 
 _FIELDS = (
     "schema_version", "bag_name", "fingerprint", "label", "preset", "params",
@@ -77,28 +79,6 @@ _FIELDS = (
 )
 #: The fields of each schema version a file may have (version 1 had no ``reading``).
 _FIELDS_OF = {1: tuple(f for f in _FIELDS if f != "reading"), 2: _FIELDS}
-
-#: Modes of ``Reading.denoise``: none, spectral gating against a noise reference, or
-#: noisereduce's adaptive (non-stationary) gate without a reference.
-DENOISE_MODES: tuple[str, ...] = ("off", "reference", "adaptive")
-
-#: ``Reading.stamp``: the audio message time marks the first sample of its buffer
-#: (``start``) or the last (``end``); ``unknown`` when the reader did not say.
-STAMPS: tuple[str, ...] = ("start", "end", "unknown")
-
-#: Times in ``Reading`` that differ by less than this are equal, seconds (the file keeps
-#: microseconds).
-READING_TIME_TOLERANCE_S = 2e-6
-
-
-def utc_now() -> str:
-    """The current time as ISO-8601 UTC with milliseconds, e.g. ``2025-05-01T10:02:03.120Z``."""
-    return format_time(datetime.now(UTC))
-
-
-def format_time(moment: datetime) -> str:
-    """``moment`` (timezone-aware) as ISO-8601 UTC with milliseconds and a ``Z`` suffix."""
-    return moment.astimezone(UTC).isoformat(timespec="milliseconds").replace("+00:00", "Z")
 
 
 @dataclass(frozen=True)
@@ -124,140 +104,6 @@ class Edit:
 
     def to_dict(self) -> dict[str, Any]:
         return {"op": self.op, "args": dict(self.args), "user": self.user, "time": self.time}
-
-
-@dataclass(frozen=True, kw_only=True)
-class Reading:
-    """How a bag's audio was decoded: what the automatic intervals were computed from.
-
-    Attributes:
-        audio_topic: the contact-mic topic.
-        format: the sample coding used (``S16LE``, ``F32LE``, ...), from the bag's AudioInfo
-            or the reading options.
-        sample_rate_hz: sample rate used, Hz.
-        channels: channel count used (the analysis mixes them to mono).
-        clock: time base, ``receive`` (bag receive times) or ``header`` (header stamps).
-        stamp: which sample of a message its time marks, ``start``, ``end`` or ``unknown``
-            (see ``STAMPS``).
-        audio_offset_s: seconds from the bag's first message to the first audio sample.
-        duration_s: decoded audio duration, seconds (sample count / rate).
-        denoise: ``off``, ``reference`` or ``adaptive`` (see ``DENOISE_MODES``).
-        noise_ref: the noise reference for ``reference``: ``{"name": file name, "blake2b":
-            hex digest of its bytes}``; None otherwise.
-    """
-
-    audio_topic: str
-    format: str
-    sample_rate_hz: int
-    channels: int
-    clock: str
-    stamp: str
-    audio_offset_s: float
-    duration_s: float
-    denoise: str = "off"
-    noise_ref: Mapping[str, str] | None = None
-
-    def __post_init__(self) -> None:
-        for name in ("audio_offset_s", "duration_s"):
-            value = getattr(self, name)
-            if _is_number(value) and math.isfinite(value):
-                object.__setattr__(self, name, round(float(value), TIME_DECIMALS) + 0.0)
-        if isinstance(self.noise_ref, Mapping):
-            object.__setattr__(self, "noise_ref", dict(self.noise_ref))
-        problem = self.problem()
-        if problem is not None:
-            raise LabelFileError(f"reading: {problem}")
-
-    def problem(self) -> str | None:
-        """The first thing wrong with this reading, or None."""
-        for name in ("audio_topic", "format", "clock"):
-            value = getattr(self, name)
-            if not isinstance(value, str) or not value:
-                return f"{name} must be a non-empty string, found {value!r}"
-        for name in ("sample_rate_hz", "channels"):
-            value = getattr(self, name)
-            if not _is_int(value) or value < 1:
-                return f"{name} must be a positive integer, found {value!r}"
-        if self.stamp not in STAMPS:
-            return f"stamp={self.stamp!r} is not one of {', '.join(STAMPS)}"
-        for name in ("audio_offset_s", "duration_s"):
-            value = getattr(self, name)
-            if not _is_number(value) or not math.isfinite(value):
-                return f"{name} must be a finite number of seconds, found {value!r}"
-        if self.duration_s < 0:
-            return f"duration_s must be >= 0 seconds, found {self.duration_s!r}"
-        if not isinstance(self.denoise, str) or not self.denoise:
-            return f"denoise must be a mode name, found {self.denoise!r}"
-        ref = self.noise_ref
-        if ref is not None and (not isinstance(ref, Mapping) or set(ref) != {"name", "blake2b"}
-                                or not all(isinstance(v, str) and v for v in ref.values())):
-            return f"noise_ref must be null or {{name, blake2b}} strings, found {ref!r}"
-        return None
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "audio_topic": self.audio_topic, "format": self.format,
-            "sample_rate_hz": self.sample_rate_hz, "channels": self.channels,
-            "clock": self.clock, "stamp": self.stamp, "audio_offset_s": self.audio_offset_s,
-            "duration_s": self.duration_s, "denoise": self.denoise,
-            "noise_ref": None if self.noise_ref is None else dict(self.noise_ref),
-        }
-
-    @classmethod
-    def from_dict(cls, data: Any, path: Path | str | None = None) -> Reading:
-        """Validate the ``reading`` object of a label file (LabelFileError naming it)."""
-        keys = {f.name for f in dataclasses.fields(cls)}
-        if not isinstance(data, dict) or set(data) != keys:
-            found = ", ".join(sorted(data)) if isinstance(data, dict) else type(data).__name__
-            raise LabelFileError(f"reading must be null or an object with exactly the keys "
-                                 f"{', '.join(sorted(keys))}, found {found}", path=path)
-        try:
-            return cls(**data)
-        except LabelFileError as err:
-            raise LabelFileError(err.message, path=path) from err
-
-    def describe(self) -> str:
-        """One line for people, e.g. ``F32LE 44100 Hz 2 ch from /audio, receive clock (stamp
-        end), 12.35 s, denoise off``."""
-        ref = f" ({self.noise_ref['name']})" if self.noise_ref else ""
-        return (f"{self.format} {self.sample_rate_hz} Hz {self.channels} ch from "
-                f"{self.audio_topic}, {self.clock} clock (stamp {self.stamp}), "
-                f"{self.duration_s:.2f} s, denoise {self.denoise}{ref}")
-
-    def changes_to(self, other: Reading) -> list[str]:
-        """What differs from this reading to ``other``, one phrase each, e.g.
-        ``rate 22050 -> 44100 Hz``; empty when they are the same reading."""
-        out: list[str] = []
-
-        def differs(a: Any, b: Any) -> bool:
-            if _is_number(a) and _is_number(b) and not (_is_int(a) and _is_int(b)):
-                return abs(float(a) - float(b)) > READING_TIME_TOLERANCE_S
-            return bool(a != b)
-
-        phrases = (
-            ("audio_topic", "audio topic {} -> {}"),
-            ("format", "format {} -> {}"),
-            ("sample_rate_hz", "rate {} -> {} Hz"),
-            ("channels", "channels {} -> {}"),
-            ("clock", "clock {} -> {}"),
-            ("stamp", "stamp {} -> {}"),
-            ("denoise", "denoise {} -> {}"),
-        )
-        for name, phrase in phrases:
-            a, b = getattr(self, name), getattr(other, name)
-            if differs(a, b):
-                out.append(phrase.format(a, b))
-        if self.noise_ref != other.noise_ref and self.denoise == other.denoise:
-            names = [r["name"] if r else "none" for r in (self.noise_ref, other.noise_ref)]
-            same = names[0] == names[1]
-            out.append(f"noise reference {names[0]} -> {names[1]}"
-                       + (" (its contents changed)" if same else ""))
-        if differs(self.duration_s, other.duration_s):
-            out.append(f"decoded duration {self.duration_s:.6g} -> {other.duration_s:.6g} s")
-        if differs(self.audio_offset_s, other.audio_offset_s):
-            out.append(f"first sample at {self.audio_offset_s:.6f} -> "
-                       f"{other.audio_offset_s:.6f} s")
-        return out
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -442,79 +288,16 @@ def _rounded(seg: Segment) -> Segment:
     if not isinstance(seg, Segment):
         raise LabelFileError(f"segments must hold Segment objects, found {type(seg).__name__}")
     start, end = seg.start_s, seg.end_s
-    if _is_number(start) and _is_number(end) and math.isfinite(start) and math.isfinite(end):
+    if is_number(start) and is_number(end) and math.isfinite(start) and math.isfinite(end):
         # round() of -0.0 stays -0.0; "+ 0.0" normalises it so equality and JSON agree.
         start = round(float(start), TIME_DECIMALS) + 0.0
         end = round(float(end), TIME_DECIMALS) + 0.0
     return Segment(start, end, seg.contact, seg.label, seg.source)
 
 
-def _is_int(value: object) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool)
-
-
-def _is_number(value: object) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool)
-
-
-def label_problem(label: object) -> str | None:
-    """Why ``label`` cannot be an interval's class, or None if it can.
-
-    Any non-empty text without control characters or outer spaces is allowed (a project may
-    use classes beyond leaf, twig, trunk, ambient), so that every export format can carry it.
-    """
-    if not isinstance(label, str) or not label:
-        return f"label must be a non-empty string, found {label!r}"
-    if _BAD_LABEL_RE.search(label) or label != label.strip():
-        return f"label {label!r} has control characters or leading/trailing spaces"
-    return None
-
-
-def time_problem(value: object, name: str) -> str | None:
-    """Why ``value`` is not an ISO-8601 UTC time, or None."""
-    if not isinstance(value, str):
-        return f"{name} must be an ISO-8601 string, found {value!r}"
-    try:
-        moment = datetime.fromisoformat(value)
-    except ValueError:
-        return f"{name}={value!r} is not an ISO-8601 time"
-    if moment.utcoffset() is None or moment.utcoffset() != timedelta(0):
-        return f"{name}={value!r} must be in UTC (end in Z or +00:00)"
-    return None
-
-
-def segments_problem(segments: tuple[Segment, ...]) -> str | None:
-    """Why ``segments`` is not a valid sorted, non-overlapping interval list, or None."""
-    previous: Segment | None = None
-    for i, seg in enumerate(segments):
-        where = f"segments[{i}]"
-        if not (_is_number(seg.start_s) and _is_number(seg.end_s)):
-            return f"{where}: start_s and end_s must be numbers"
-        if not (math.isfinite(seg.start_s) and math.isfinite(seg.end_s)):
-            return f"{where}: start_s and end_s must be finite"
-        if not seg.end_s > seg.start_s:
-            return f"{where}: end_s={seg.end_s} must be greater than start_s={seg.start_s}"
-        if not isinstance(seg.contact, bool):
-            return f"{where}: contact must be true or false, found {seg.contact!r}"
-        problem = label_problem(seg.label)
-        if problem is not None:
-            return f"{where}: {problem}"
-        if seg.source not in SOURCES:
-            return f"{where}: source={seg.source!r} is not one of {', '.join(SOURCES)}"
-        if previous is not None:
-            if seg.start_s < previous.start_s:
-                return f"{where}: intervals are not sorted (starts at {seg.start_s} s, " \
-                       f"before the previous one at {previous.start_s} s)"
-            if seg.start_s < previous.end_s:
-                return f"{where}: [{seg.start_s}, {seg.end_s}] s overlaps the previous " \
-                       f"interval [{previous.start_s}, {previous.end_s}] s"
-        previous = seg
-    return None
-
-
 def _problem(doc: LabelFile) -> str | None:
     """The first thing wrong with ``doc``, or None."""
-    if not _is_int(doc.schema_version) or not 1 <= doc.schema_version <= SCHEMA_VERSION:
+    if not is_int(doc.schema_version) or not 1 <= doc.schema_version <= SCHEMA_VERSION:
         return f"schema_version must be an integer in [1, {SCHEMA_VERSION}], " \
                f"found {doc.schema_version!r}"
     for name in ("bag_name", "created_by"):
@@ -527,7 +310,7 @@ def _problem(doc: LabelFile) -> str | None:
     fp = doc.fingerprint
     if set(fp) != {"size", "blake2b_sampled"}:
         return f"fingerprint must have exactly size and blake2b_sampled, found {sorted(fp)}"
-    if not _is_int(fp["size"]) or fp["size"] < 0:
+    if not is_int(fp["size"]) or fp["size"] < 0:
         return f"fingerprint.size must be an integer >= 0 (bytes), found {fp['size']!r}"
     sha = fp["blake2b_sampled"]
     if not isinstance(sha, str) or not _HEX_RE.match(sha):
@@ -537,9 +320,9 @@ def _problem(doc: LabelFile) -> str | None:
     for key, value in doc.params.items():
         if not isinstance(key, str):
             return f"params keys must be strings, found {key!r}"
-        if not _is_number(value) or not math.isfinite(value):
+        if not is_number(value) or not math.isfinite(value):
             return f"params.{key} must be a finite number, found {value!r}"
-    if not _is_int(doc.algorithm_version) or doc.algorithm_version < 1:
+    if not is_int(doc.algorithm_version) or doc.algorithm_version < 1:
         return f"algorithm_version must be a positive integer, found {doc.algorithm_version!r}"
     if doc.reading is not None and not isinstance(doc.reading, Reading):
         return f"reading must be a Reading or None, found {type(doc.reading).__name__}"
@@ -583,7 +366,7 @@ def _segment_from(item: Any, where: str, path: Path | str | None) -> Segment:
             f"found {', '.join(sorted(item))}", path=path
         )
     for name in ("start_s", "end_s"):
-        if not _is_number(item[name]):
+        if not is_number(item[name]):
             raise LabelFileError(f"{where}.{name} must be a number, found {item[name]!r}",
                                  path=path)
     return Segment(float(item["start_s"]), float(item["end_s"]), item["contact"], item["label"],

@@ -64,7 +64,7 @@ from contact_viewer.streams.types import BagData
 
 if TYPE_CHECKING:
     from contact_viewer.bag.fingerprint import Fingerprint
-    from contact_viewer.labels.schema import Reading
+    from contact_viewer.labels.reading import Reading
     from contact_viewer.model.base import Model
     from contact_viewer.model.cache import ModelCache
     from contact_viewer.model.metrics import ClassificationMetrics

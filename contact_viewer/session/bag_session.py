@@ -41,7 +41,8 @@ from contact_viewer.streams.types import BagData
 if TYPE_CHECKING:
     from contact_viewer.bag.fingerprint import Fingerprint
     from contact_viewer.bag.roles import StreamRoles
-    from contact_viewer.labels.schema import LabelFile, Reading
+    from contact_viewer.labels.reading import Reading
+    from contact_viewer.labels.schema import LabelFile
     from contact_viewer.session.label_file import StoredLabels
     from contact_viewer.streams.read import AudioSink, FrameSink
 

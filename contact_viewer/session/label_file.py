@@ -24,8 +24,10 @@ from typing import Literal
 from contact_viewer import __version__
 from contact_viewer.bag.fingerprint import Fingerprint
 from contact_viewer.errors import ConfigError, ParameterError
-from contact_viewer.labels.schema import Edit, LabelFile, Reading, utc_now
+from contact_viewer.labels.reading import Reading
+from contact_viewer.labels.schema import Edit, LabelFile
 from contact_viewer.labels.store import default_label_path, default_labels_dir, label_path, load_labels
+from contact_viewer.labels.values import utc_now
 from contact_viewer.segments.params import ALGORITHM_VERSION, SegmentationParams
 from contact_viewer.segments.segment import Segment, segment_audio
 from contact_viewer.session.analysis import Analysis, AnalysisSettings, analyze

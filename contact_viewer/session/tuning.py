@@ -33,7 +33,8 @@ from contact_viewer.bag.fingerprint import fingerprint
 from contact_viewer.bag.open import check_path
 from contact_viewer.errors import ParameterError, StreamError
 from contact_viewer.labels.edits import EditSession, index_at
-from contact_viewer.labels.schema import LabelFile, utc_now
+from contact_viewer.labels.schema import LabelFile
+from contact_viewer.labels.values import utc_now
 from contact_viewer.segments.params import PRESETS, SegmentationParams, preset
 from contact_viewer.segments.segment import Segment, SegmentationResult, segment_audio
 from contact_viewer.session.bag_session import BagSession

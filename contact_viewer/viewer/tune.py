@@ -21,7 +21,7 @@ from typing import Any
 import rerun as rr
 
 from contact_viewer.bag.roles import StreamRoles
-from contact_viewer.labels.schema import utc_now
+from contact_viewer.labels.values import utc_now
 from contact_viewer.session.settings import SessionSettings
 from contact_viewer.session.tuning import TuningSession, prepare_tuning
 from contact_viewer.viewer.bag_view import BagView, log_session, open_logged

@@ -24,7 +24,8 @@ from contact_viewer.labels.edits import (
     set_start_at,
     split_at,
 )
-from contact_viewer.labels.schema import LabelFile, segments_problem
+from contact_viewer.labels.schema import LabelFile
+from contact_viewer.labels.values import segments_problem
 from contact_viewer.segments.params import PRESETS
 from contact_viewer.segments.segment import Segment
 

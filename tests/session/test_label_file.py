@@ -7,7 +7,6 @@ generator planted (sample count, rate, channels, contacts), not from the code un
 
 from __future__ import annotations
 
-import dataclasses
 import json
 from pathlib import Path
 from typing import Any
@@ -17,7 +16,7 @@ import pytest
 from contact_viewer.bag.fingerprint import fingerprint
 from contact_viewer.errors import LabelFileError
 from contact_viewer.labels.edits import EditSession
-from contact_viewer.labels.schema import SCHEMA_VERSION, LabelFile, Reading
+from contact_viewer.labels.schema import SCHEMA_VERSION, LabelFile
 from contact_viewer.labels.store import label_path, load_labels, save_labels
 from contact_viewer.segments.segment import Segment
 from contact_viewer.session.analysis import AnalysisSettings, analyze
@@ -165,20 +164,6 @@ def test_intervals_outside_the_decoded_audio_are_named(truth: BagTruth, tmp_path
     checked = check_labels(tmp_path / "x.contact.json", far, read_bag(truth.path, RIGHT))
     assert any("2 of its 2 intervals lie outside the decoded audio" in w
                for w in checked.warnings)
-
-
-def test_reading_changes_are_phrased_for_people() -> None:
-    a = Reading(audio_topic="/audio", format="S16LE", sample_rate_hz=22050, channels=1,
-                clock="receive", stamp="start", audio_offset_s=0.0, duration_s=63.9)
-    b = dataclasses.replace(a, format="F32LE", sample_rate_hz=44100, channels=2, clock="header",
-                            stamp="end", duration_s=7.99, audio_offset_s=-0.09)
-    assert a.changes_to(b) == [
-        "format S16LE -> F32LE", "rate 22050 -> 44100 Hz", "channels 1 -> 2",
-        "clock receive -> header", "stamp start -> end", "decoded duration 63.9 -> 7.99 s",
-        "first sample at 0.000000 -> -0.090000 s"]
-    assert a.changes_to(a) == []
-    # Rounding to the microsecond of the file is no change.
-    assert a.changes_to(dataclasses.replace(a, duration_s=63.9000004)) == []
 
 
 @pytest.mark.parametrize(
