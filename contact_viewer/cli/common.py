@@ -11,7 +11,7 @@ import sys
 import traceback
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from contact_viewer.errors import ContactViewerError
 
@@ -156,12 +156,16 @@ def read_options(args: argparse.Namespace, config: AppConfig) -> ReadOptions:
     topics = TopicOverrides(audio=args.audio_topic or base.topics.audio,
                             image=args.image_topic or base.topics.image,
                             wrench=args.wrench_topic or base.topics.wrench)
+    def given(value: Any, fallback: Any) -> Any:
+        # `is None`, not `or`: --audio-rate 0 is a value to refuse, not "not given".
+        return fallback if value is None else value
+
     return replace(base, topics=topics,
-                   audio_rate=args.audio_rate or base.audio_rate,
-                   audio_channels=args.audio_channels or base.audio_channels,
-                   audio_format=args.audio_format or base.audio_format,
-                   clock=args.clock or base.clock,
-                   audio_stamp=getattr(args, "audio_stamp", None) or base.audio_stamp)
+                   audio_rate=given(args.audio_rate, base.audio_rate),
+                   audio_channels=given(args.audio_channels, base.audio_channels),
+                   audio_format=given(args.audio_format, base.audio_format),
+                   clock=given(args.clock, base.clock),
+                   audio_stamp=given(getattr(args, "audio_stamp", None), base.audio_stamp))
 
 
 def analysis_choice(args: argparse.Namespace, config: AppConfig) -> AnalysisChoice:

@@ -297,3 +297,13 @@ def test_view_bad_and_good_saves_the_good_recording(bad: dict[str, Any],
     saved = sorted(out.glob("*.rrd"))
     assert [p.stem for p in saved] == ["good_leaf1"]
     assert saved[0].stat().st_size > 0
+
+
+@pytest.mark.parametrize(("flag", "value"), [("--audio-rate", "0"), ("--audio-channels", "0")])
+def test_a_zero_fallback_format_is_refused_not_ignored(ros1_bag: BagTruth, flag: str,
+                                                       value: str) -> None:
+    # It used to be read as "not given" (``args.audio_rate or config``) and silently ignored.
+    proc = _run("info", ros1_bag.path, flag, value)
+    assert proc.returncode == 2, proc.stderr
+    name = flag.removeprefix("--").replace("-", "_")
+    assert proc.stderr.count("\n") == 1 and f"{name}=0" in proc.stderr, proc.stderr
