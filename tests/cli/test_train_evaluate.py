@@ -104,6 +104,11 @@ def test_evaluate_writes_predictions_and_report(trained: tuple[Path, str], bags:
     assert doc["metrics"]["classes"] == list(CLASSES)
     for key in ("f1", "precision", "recall"):
         assert 0 <= doc["tables"]["multiclass"][key] <= 1 and 0 <= doc["tables"]["binary"][key] <= 1
+    # The file's contract (not a test of the model: the model's predictions are checked
+    # against an independent torch forward pass in tests/model/test_features_model.py, its
+    # accuracy on held-out robot bags in tests/model, and report.json against scikit-learn
+    # in test_report_equals_scikit_learn_on_predictions_csv): probabilities per row, the
+    # prediction and its confidence read off them.
     for r in rows:
         p = np.array([float(r[f"p_{c}"]) for c in CLASSES])
         assert abs(p.sum() - 1) < 1e-4 and CLASSES[int(p.argmax())] == r["prediction"]
