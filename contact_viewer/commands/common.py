@@ -1,47 +1,13 @@
-"""What the commands share: the failure of one bag, and finding the bags named.
-
-A command given several bags works on each; one that fails is a :class:`Failure` (its
-message and exit status), reported and returned beside the results of the others.
-"""
+"""What the commands share: finding the bags named (each path that is no bag becomes a
+:class:`~contact_viewer.commands.failure.Failure`)."""
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
 
-from contact_viewer.errors import ContactViewerError
-
-if TYPE_CHECKING:
-    from contact_viewer.commands.progress import Progress
-
-
-@dataclass(frozen=True)
-class Failure:
-    """A bag (or a named path) a command could not work on; the others still ran.
-
-    Attributes:
-        path: what failed.
-        message: the one-line reason (it names the file).
-        exit_code: the exit status of its error (``ContactViewerError.exit_code``).
-    """
-
-    path: Path
-    message: str
-    exit_code: int
-
-    @classmethod
-    def of(cls, path: Path, err: ContactViewerError) -> Failure:
-        """The failure of ``path`` with ``err`` (the path is put in front when the error
-        does not name a file)."""
-        return cls(Path(path), str(err) if err.path is not None else f"{path}: {err}",
-                   err.exit_code)
-
-
-def worst_status(failures: Iterable[Failure]) -> int:
-    """The highest exit status among ``failures`` (0 when there is none)."""
-    return max((f.exit_code for f in failures), default=0)
+from contact_viewer.commands.failure import Failure
+from contact_viewer.commands.progress import Progress
 
 
 def discover(paths: Sequence[Path], progress: Progress | None = None

@@ -15,8 +15,8 @@ import shlex
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from contact_viewer.commands.common import worst_status
 from contact_viewer.commands.evaluate import EvaluateSettings, EvaluationRun, evaluate
+from contact_viewer.commands.failure import worst_status
 from contact_viewer.commands.progress import Progress
 from contact_viewer.commands.settings import BagSettings
 from contact_viewer.commands.train import TrainRun, TrainSettings, train

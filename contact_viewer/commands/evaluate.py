@@ -27,7 +27,8 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Any
 
-from contact_viewer.commands.common import Failure, discover, worst_status
+from contact_viewer.commands.common import discover
+from contact_viewer.commands.failure import Failure, worst_status
 from contact_viewer.commands.progress import Progress
 from contact_viewer.commands.settings import BagSettings
 from contact_viewer.commands.view import ViewerOutput

@@ -7,7 +7,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from contact_viewer.commands.common import Failure, discover, named_one_bag, worst_status
+from contact_viewer.commands.common import discover, named_one_bag
+from contact_viewer.commands.failure import Failure, worst_status
 from contact_viewer.commands.progress import Progress
 from contact_viewer.errors import ContactViewerError
 from contact_viewer.streams.options import ReadOptions

@@ -21,7 +21,7 @@ import traceback
 from pathlib import Path
 from typing import IO
 
-from contact_viewer.commands.common import Failure
+from contact_viewer.commands.failure import Failure
 from contact_viewer.errors import ContactViewerError
 
 #: The name in front of warnings and errors.

@@ -19,7 +19,8 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Any, Literal
 
-from contact_viewer.commands.common import Failure, discover, worst_status
+from contact_viewer.commands.common import discover
+from contact_viewer.commands.failure import Failure, worst_status
 from contact_viewer.commands.progress import Progress
 from contact_viewer.commands.settings import BagSettings
 from contact_viewer.errors import BagError, ContactViewerError, ModelError, ParameterError

@@ -14,7 +14,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Literal
 
-from contact_viewer.commands.common import Failure, discover, worst_status
+from contact_viewer.commands.common import discover
+from contact_viewer.commands.failure import Failure, worst_status
 from contact_viewer.commands.progress import Progress
 from contact_viewer.commands.settings import BagSettings
 from contact_viewer.errors import ConfigError, ContactViewerError
