@@ -140,3 +140,55 @@ def test_the_scan_sees_a_lazy_upward_import(tmp_path: Path) -> None:
     assert [m for _, m in _imports(probe)] == ["contact_viewer.viewer",
                                                 "contact_viewer.errors"]
     assert _part("contact_viewer.viewer") == "viewer" and _part("numpy") is None
+
+
+def _module_of(path: Path) -> str:
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _file_graph() -> dict[str, set[str]]:
+    """Module -> the modules of this project it imports (lazy, TYPE_CHECKING and all)."""
+    modules = {_module_of(path): path for path, _ in _sources()}
+    graph: dict[str, set[str]] = {name: set() for name in modules}
+    for name, path in modules.items():
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), str(path))):
+            targets: list[str] = []
+            if isinstance(node, ast.Import):
+                targets = [alias.name for alias in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                # ``from pkg import mod`` imports the module pkg.mod when there is one.
+                targets = [f"{node.module}.{a.name}" if f"{node.module}.{a.name}" in modules
+                           else node.module for a in node.names]
+            graph[name] |= {t for t in targets if t in modules and t != name}
+    return graph
+
+
+def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    done: set[str] = set()
+
+    def visit(node: str, trail: list[str]) -> list[str] | None:
+        if node in trail:
+            return [*trail[trail.index(node):], node]
+        if node in done:
+            return None
+        for nxt in sorted(graph[node]):
+            if cycle := visit(nxt, [*trail, node]):
+                return cycle
+        done.add(node)
+        return None
+
+    return [c for name in sorted(graph) if (c := visit(name, []))]
+
+
+def test_no_import_cycle_between_files() -> None:
+    assert _cycles(_file_graph()) == []
+
+
+def test_the_file_scan_sees_a_cycle() -> None:
+    """Not blind: commands.common imports commands.progress, so progress importing common
+    back (as it once did, common's side under TYPE_CHECKING) is a cycle."""
+    graph = _file_graph()
+    assert "contact_viewer.commands.progress" in graph["contact_viewer.commands.common"]
+    graph["contact_viewer.commands.progress"].add("contact_viewer.commands.common")
+    assert _cycles(graph)
