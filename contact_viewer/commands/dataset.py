@@ -39,28 +39,36 @@ or a specimen (``group="specimen"``, :func:`specimen_of`). The rule is
 each group's contact class, groups shuffled with ``seed`` and moved to validation while
 that brings the validation share of windows closer to ``split``; with two or more groups
 each side gets at least one.
+
+This module cuts the windows and writes their files; the manifest's rows and columns, the
+split and the removal of an earlier dataset are in :mod:`.dataset_manifest`.
 """
 
 from __future__ import annotations
 
 import contextlib
-import csv
-import io
 import math
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from contact_viewer.commands.dataset_manifest import (
+    MANIFEST,
+    DatasetRow,
+    assign_splits,
+    manifest_text,
+    remove_previous,
+)
 from contact_viewer.commands.settings import BagSettings
 from contact_viewer.errors import ContactViewerError, ParameterError
 from contact_viewer.fsio import atomic_write_text
 from contact_viewer.segments.classes import AMBIENT
 from contact_viewer.segments.windows import DEFAULT_WINDOW_RULE, WINDOW_RULES, WindowRule
 from contact_viewer.session.analysis import AnalysisSettings
-from contact_viewer.session.split import GROUPS, Group, specimen_of, split_groups, stratum_of
+from contact_viewer.session.split import GROUPS, Group, specimen_of
 from contact_viewer.session.windows import NO_FRAME
 from contact_viewer.signals.resample import resample
 from contact_viewer.streams.frames import frame_jpeg
@@ -69,13 +77,6 @@ from contact_viewer.streams.types import ImageFrame
 
 if TYPE_CHECKING:
     from contact_viewer.commands.progress import Progress
-
-#: File name of the manifest inside the output folder.
-MANIFEST = "dataset.csv"
-
-#: Manifest columns, in order (``split`` is appended when a split is made).
-COLUMNS: tuple[str, ...] = ("audio_file", "image_file", "category", "bag", "embodiment",
-                            "t_start_s", "t_end_s", "segment", "source")
 
 
 @dataclass(frozen=True)
@@ -126,44 +127,6 @@ class DatasetSettings:
             problems.append(f"max_image_gap_s={self.max_image_gap_s!r} must be >= 0 seconds")
         if problems:
             raise ParameterError("; ".join(problems))
-
-
-@dataclass(frozen=True)
-class DatasetRow:
-    """One window: a manifest row.
-
-    Attributes:
-        audio_file: WAV path relative to the output folder (``audio/...wav``).
-        image_file: JPEG path relative to the output folder, or ``""`` without a frame.
-        category: the window's class (the interval's label).
-        bag: the bag's file or folder name.
-        embodiment: ``probe`` or ``robot``.
-        t_start_s, t_end_s: the window, seconds from the bag's first message.
-        segment: index of the interval it lies in (in the bag's label file or analysis).
-        source: that interval's ``auto`` or ``manual``.
-        group: the split group (bag name or specimen); not a column.
-        split: ``train`` or ``val`` once split, else None.
-        frame_ns: bag time of the chosen frame (ns), or None; not a column.
-    """
-
-    audio_file: str
-    image_file: str
-    category: str
-    bag: str
-    embodiment: str
-    t_start_s: float
-    t_end_s: float
-    segment: int
-    source: str
-    group: str = ""
-    split: str | None = None
-    frame_ns: int | None = None
-
-    def cells(self, with_split: bool) -> list[str]:
-        """The manifest cells, times with 6 decimals."""
-        out = [self.audio_file, self.image_file, self.category, self.bag, self.embodiment,
-               f"{self.t_start_s:.6f}", f"{self.t_end_s:.6f}", str(self.segment), self.source]
-        return [*out, self.split or ""] if with_split else out
 
 
 @dataclass
@@ -331,51 +294,6 @@ def export_bag(
     return result
 
 
-def assign_splits(rows: Sequence[DatasetRow], fraction: float, seed: int = 0
-                  ) -> list[DatasetRow]:
-    """Rows with ``split`` set to ``train`` or ``val``, whole groups to one side.
-
-    The rule is :func:`~contact_viewer.session.split.split_groups` (``train`` uses it too),
-    each group stratified by the contact class of its windows. Deterministic for the same
-    rows and seed.
-    """
-    if not 0 < fraction < 1:
-        raise ParameterError(f"split={fraction!r} must be a fraction in (0, 1)")
-    counts: dict[str, int] = {}
-    classes: dict[str, dict[str, int]] = {}
-    for row in rows:
-        counts[row.group] = counts.get(row.group, 0) + 1
-        per_class = classes.setdefault(row.group, {})
-        per_class[row.category] = per_class.get(row.category, 0) + 1
-    strata = {g: stratum_of(c, AMBIENT) for g, c in classes.items()}
-    val = split_groups(counts, fraction, seed, strata=strata)
-    return [replace(r, split="val" if r.group in val else "train") for r in rows]
-
-
-def manifest_text(rows: Iterable[DatasetRow], *, with_split: bool) -> str:
-    """``dataset.csv`` as text (``\\n`` line ends)."""
-    out = io.StringIO()
-    writer = csv.writer(out, lineterminator="\n")
-    writer.writerow([*COLUMNS, "split"] if with_split else COLUMNS)
-    for row in rows:
-        writer.writerow(row.cells(with_split))
-    return out.getvalue()
-
-
-def _remove_previous(out_dir: Path) -> None:
-    """Delete the files an earlier manifest in ``out_dir`` lists, then the manifest."""
-    manifest = out_dir / MANIFEST
-    with manifest.open(newline="", encoding="utf-8") as f:
-        for row in csv.DictReader(f):
-            for key in ("audio_file", "image_file"):
-                rel = row.get(key) or ""
-                target = (out_dir / rel).resolve()
-                if rel and target.is_relative_to(out_dir.resolve()):
-                    with contextlib.suppress(FileNotFoundError):
-                        target.unlink()
-    manifest.unlink()
-
-
 def build_dataset(
     bags: Sequence[Path],
     out_dir: Path,
@@ -416,7 +334,7 @@ def build_dataset(
             raise ContactViewerError(
                 f"{MANIFEST} exists already: choose another --out folder or pass --overwrite",
                 path=out_dir)
-        _remove_previous(out_dir)
+        remove_previous(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     ordered = sorted({Path(b) for b in bags}, key=str)
     stems = [_bag_stem(b) for b in ordered]

@@ -14,18 +14,13 @@ import soundfile as sf
 from PIL import Image
 
 from contact_viewer.cli import main
-from contact_viewer.commands.dataset import (
-    COLUMNS,
-    MANIFEST,
-    DatasetSettings,
-    assign_splits,
-    build_dataset,
-    specimen_of,
-)
+from contact_viewer.commands.dataset import DatasetSettings, build_dataset
+from contact_viewer.commands.dataset_manifest import COLUMNS, MANIFEST
 from contact_viewer.labels.edits import EditSession
 from contact_viewer.labels.store import label_path, load_labels, save_labels
 from contact_viewer.segments.segment import Segment
 from contact_viewer.session.analysis import AnalysisSettings, analyze
+from contact_viewer.session.split import specimen_of
 from contact_viewer.signals.denoise import denoise, load_noise_reference
 from contact_viewer.streams.read import read_bag
 from contact_viewer.streams.types import ImageFrame
@@ -259,17 +254,6 @@ def test_specimen_groups(bags: dict[str, BagTruth], tmp_path: Path) -> None:
         trunk = {r.split for r in result.rows if "trunk2_split" in r.bag}
         assert len(trunk) == 1  # both splits of the one trunk specimen on one side
         assert {r.split for r in result.rows} == {"train", "val"}
-
-
-def test_assign_splits_is_deterministic_and_balanced() -> None:
-    from contact_viewer.commands.dataset import DatasetRow
-
-    rows = [DatasetRow(f"a{i}", "", "leaf", f"bag{i % 10}", "probe", 0.0, 0.8, 0, "auto",
-                       group=f"bag{i % 10}") for i in range(100)]
-    a = assign_splits(rows, 0.2, seed=3)
-    assert a == assign_splits(rows, 0.2, seed=3)
-    assert sum(r.split == "val" for r in a) == 20
-    assert a != assign_splits(rows, 0.2, seed=4)
 
 
 def test_output_is_deterministic(bags: dict[str, BagTruth], tmp_path: Path) -> None:
