@@ -12,6 +12,10 @@ writes its connections and messages to a fresh, indexed bag with :class:`rosbags
 It stops at the first record that is cut off or corrupt; everything from there to the end of
 the file is counted as discarded. Memory is bounded by one chunk (compressed plus decompressed)
 plus the index the rosbags writer keeps until it closes the bag (~150 bytes a message).
+
+One module of about 550 lines on purpose: the record parser, the chunk decoder, the fast
+message-header path and the writer are one linear scan, whose invariants (where it stops,
+what counts as discarded, what is copied byte for byte) read best in one place.
 """
 
 from __future__ import annotations
