@@ -17,7 +17,8 @@ Example::
     truth.contacts_s  # ((3.0, 5.5), (9.0, 11.5)) seconds from the bag's first message
 """
 
-from contact_viewer.synthetic.bag import BagSpec, BagTruth, write_bag
+from contact_viewer.synthetic.bag import write_bag
 from contact_viewer.synthetic.demo import write_demo_bags
+from contact_viewer.synthetic.spec import BagSpec, BagTruth
 
 __all__ = ["BagSpec", "BagTruth", "write_bag", "write_demo_bags"]

@@ -40,15 +40,18 @@ Time conventions (all integers are nanoseconds on the bag clock):
   every message is before ``start_ns + duration_s``. Image and wrench header stamps are
   receive time minus ``header_offset_ns``.
 * Messages are written in time order across all topics (ties: info, audio, wrench, image).
+
+What to write and what was planted (:class:`~.spec.BagSpec`, :class:`~.spec.BagTruth`, the
+topics and the contact profiles) are in :mod:`.spec`; this module only writes.
 """
 
 from __future__ import annotations
 
 import io
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Final, Literal
+from typing import Any, Final
 
 import numpy as np
 import numpy.typing as npt
@@ -65,31 +68,28 @@ from contact_viewer.bag.msgdefs import (
 )
 from contact_viewer.synthetic.scene import SceneRenderer, to_mono8
 from contact_viewer.synthetic.sounds import background_noise, contact_sound
+from contact_viewer.synthetic.spec import (
+    AUDIO_INFO_TOPIC,
+    AUDIO_TOPIC,
+    COMPRESSED_FORMATS,
+    COMPRESSED_IMAGE_MSG,
+    COMPRESSED_IMAGE_TOPIC,
+    IMAGE_MSG,
+    IMAGE_TOPIC,
+    PEAK_FORCE_N,
+    SAMPLE_BYTES,
+    WRENCH_MSG,
+    WRENCH_STAMPED_MSG,
+    WRENCH_TOPIC,
+    BagSpec,
+    BagTruth,
+    contact_level,
+    force_level,
+    samples_ns,
+)
 from contact_viewer.units import NS_PER_S
 
-__all__ = [
-    "AUDIO_INFO_TOPIC",
-    "AUDIO_TOPIC",
-    "COMPRESSED_IMAGE_TOPIC",
-    "IMAGE_TOPIC",
-    "WRENCH_TOPIC",
-    "BagSpec",
-    "BagTruth",
-    "contact_level",
-    "force_level",
-    "write_bag",
-]
-
-AUDIO_TOPIC: Final = "/audio"
-AUDIO_INFO_TOPIC: Final = "/audio_info"
-IMAGE_TOPIC: Final = "/camera1/color/image_raw"
-COMPRESSED_IMAGE_TOPIC: Final = "/camera1/color/image_raw/compressed"
-WRENCH_TOPIC: Final = "/ft_sensor"
-
-IMAGE_MSG: Final = "sensor_msgs/msg/Image"
-COMPRESSED_IMAGE_MSG: Final = "sensor_msgs/msg/CompressedImage"
-WRENCH_STAMPED_MSG: Final = "geometry_msgs/msg/WrenchStamped"
-WRENCH_MSG: Final = "geometry_msgs/msg/Wrench"
+__all__ = ["write_bag"]
 
 #: Receive-time offset of the first audio message after the bag's first message (ns).
 AUDIO_OFFSET_NS: Final = 5_000_000
@@ -103,231 +103,6 @@ BURST_SPACING_NS: Final = 2_000
 FLASH_CLICK_PEAK: Final = 0.8
 _FLASH_CLICK_TAU_S: Final = 0.0004
 
-#: Peak extra force (N, along z) of each class when pressed.
-PEAK_FORCE_N: Final[dict[str, float]] = {"leaf": 1.5, "twig": 4.0, "trunk": 12.0}
-
-ImageEncoding = Literal["rgb8", "bgr8", "rgba8", "bgra8", "mono8", "mono16", "jpeg", "png"]
-_RAW_ENCODINGS: Final = ("rgb8", "bgr8", "rgba8", "bgra8", "mono8", "mono16")
-_COMPRESSED_FORMATS: Final = {"jpeg": "rgb8; jpeg compressed bgr8", "png": "rgb8; png compressed"}
-_SAMPLE_BYTES: Final = {"S16LE": 2, "F32LE": 4}
-
-
-@dataclass(frozen=True)
-class BagSpec:
-    """What to put in a synthetic bag.
-
-    Attributes:
-        label: contact class, ``"leaf"``, ``"twig"`` or ``"trunk"``.
-        contacts: planted contact intervals, (start, end) in seconds from the bag's first
-            message, sorted and non-overlapping, inside (0, duration_s).
-        duration_s: bag length in seconds.
-        embodiment: ``"probe"`` or ``"robot"`` (selects the background noise).
-        seed: seed of every random choice.
-        ros_version: 1 writes a ROS 1 ``.bag`` file, 2 a ROS 2 bag folder with mcap storage.
-        sample_rate: audio sample rate in Hz.
-        channels: audio channels (interleaved in each message).
-        audio_format: sample coding, ``"S16LE"`` or ``"F32LE"``.
-        samples_per_message: audio samples a channel in each message.
-        audio_info: write one ``/audio_info`` message at the start.
-        audio_stamped: use ``AudioDataStamped`` instead of ``AudioData``.
-        bursty: receive audio messages in bursts of 8 (content stays continuous).
-        image_encoding: raw ``sensor_msgs/Image`` encoding, ``"jpeg"`` / ``"png"`` for
-            ``sensor_msgs/CompressedImage``, or None for no camera.
-        width: image width in pixels.
-        height: image height in pixels.
-        fps: camera frame rate in Hz.
-        wrench: write force-torque messages on ``/ft_sensor``.
-        wrench_rate: force-torque rate in Hz.
-        wrench_stamped: ``WrenchStamped`` (True) or header-less ``Wrench`` (False).
-        compression: None or ``"lz4"`` (ROS 1 chunk compression only).
-        start_ns: bag time of the first message (ns).
-        header_offset_ns: image and wrench header stamps are receive time minus this (ns).
-        audio_receive: ``"end"``: an audio message is received when its buffer is full (at
-            the end of its buffer, as real recorders publish); ``"start"``: at the time of
-            its first sample.
-        audio_latency_ns: transport latency added to every audio receive time (ns, >= 0).
-        audio_header_offset_ns: ``AudioDataStamped`` stamps are the time of the buffer's
-            first sample minus this (ns); None: ``header_offset_ns``.
-        flashes_s: times (seconds from the bag's first message) of a click in the audio and
-            an all-white camera frame.
-    """
-
-    label: str = "leaf"
-    contacts: tuple[tuple[float, float], ...] = ((3.0, 5.5), (9.0, 11.5))
-    duration_s: float = 15.0
-    embodiment: Literal["probe", "robot"] = "probe"
-    seed: int = 0
-    ros_version: int = 1
-    sample_rate: int = 22050
-    channels: int = 1
-    audio_format: Literal["S16LE", "F32LE"] = "S16LE"
-    samples_per_message: int = 1024
-    audio_info: bool = True
-    audio_stamped: bool = False
-    bursty: bool = False
-    image_encoding: ImageEncoding | None = "rgb8"
-    width: int = 640
-    height: int = 480
-    fps: float = 30.0
-    wrench: bool = True
-    wrench_rate: float = 250.0
-    wrench_stamped: bool = True
-    compression: Literal["lz4"] | None = None
-    start_ns: int = 1_700_000_000_000_000_000
-    header_offset_ns: int = 0
-    audio_receive: Literal["end", "start"] = "end"
-    audio_latency_ns: int = 0
-    audio_header_offset_ns: int | None = None
-    flashes_s: tuple[float, ...] = ()
-
-    def __post_init__(self) -> None:
-        problems: list[str] = []
-        if self.label not in PEAK_FORCE_N:
-            problems.append(f"label={self.label!r} must be one of {sorted(PEAK_FORCE_N)}")
-        if self.embodiment not in ("probe", "robot"):
-            problems.append(f"embodiment={self.embodiment!r} must be 'probe' or 'robot'")
-        if self.ros_version not in (1, 2):
-            problems.append(f"ros_version={self.ros_version!r} must be 1 or 2")
-        if not self.duration_s > 0:
-            problems.append(f"duration_s={self.duration_s} must be positive")
-        if self.sample_rate <= 0 or self.channels <= 0 or self.samples_per_message <= 0:
-            problems.append(
-                f"sample_rate={self.sample_rate}, channels={self.channels}, "
-                f"samples_per_message={self.samples_per_message} must be positive"
-            )
-        if self.audio_format not in _SAMPLE_BYTES:
-            problems.append(f"audio_format={self.audio_format!r} must be 'S16LE' or 'F32LE'")
-        if self.image_encoding is not None and self.image_encoding not in (
-            *_RAW_ENCODINGS,
-            *_COMPRESSED_FORMATS,
-        ):
-            problems.append(f"image_encoding={self.image_encoding!r} is not supported")
-        if self.width < 16 or self.height < 16 or self.fps <= 0:
-            problems.append(
-                f"width={self.width}, height={self.height} must be >= 16 and fps={self.fps} > 0"
-            )
-        if self.wrench_rate <= 0:
-            problems.append(f"wrench_rate={self.wrench_rate} must be positive")
-        if self.compression not in (None, "lz4"):
-            problems.append(f"compression={self.compression!r} must be None or 'lz4'")
-        if self.compression is not None and self.ros_version != 1:
-            problems.append("compression='lz4' is only supported for ROS 1 bags")
-        if self.start_ns - self.header_offset_ns < 0:
-            problems.append(f"header_offset_ns={self.header_offset_ns} exceeds start_ns")
-        if self.audio_receive not in ("end", "start"):
-            problems.append(f"audio_receive={self.audio_receive!r} must be 'end' or 'start'")
-        if self.audio_latency_ns < 0:
-            problems.append(f"audio_latency_ns={self.audio_latency_ns} must be >= 0")
-        if self.sample_rate > 0 and self.samples_per_message > 0 and (
-            self.start_ns - self.audio_latency_ns - _samples_ns(self.samples_per_message,
-                                                                self.sample_rate)
-            - (self.header_offset_ns if self.audio_header_offset_ns is None
-               else self.audio_header_offset_ns) < 0
-        ):
-            problems.append("audio header stamps would be negative: "
-                            f"audio_header_offset_ns={self.audio_header_offset_ns} is too large")
-        if any(not 0 <= t < self.duration_s for t in self.flashes_s):
-            problems.append(f"flashes_s={self.flashes_s} must lie in [0, {self.duration_s}) s")
-        prev_end = 0.0
-        for start, end in self.contacts:
-            if not (prev_end <= start < end <= self.duration_s):
-                problems.append(
-                    f"contact ({start}, {end}) must be sorted, non-overlapping and inside "
-                    f"[0, {self.duration_s}] s"
-                )
-            prev_end = end
-        if problems:
-            raise ValueError("invalid BagSpec: " + "; ".join(problems))
-
-
-@dataclass(frozen=True, eq=False)
-class BagTruth:
-    """What :func:`write_bag` planted, for checking a reader against.
-
-    Attributes:
-        path: the written bag (a ``.bag`` file or a ROS 2 bag folder).
-        spec: the spec it was written from.
-        label: contact class.
-        contacts_s: planted contacts, (start, end) seconds from the bag's first message.
-        contact_samples: the same as [start, end) sample indices of the audio waveform.
-        start_ns: bag time of the first message (ns).
-        end_ns: bag time of the last message (ns).
-        audio_t0_ns: bag time of audio sample 0 (ns); the first audio message is received
-            one buffer plus ``audio_latency_ns`` later (``audio_receive="end"``).
-        n_audio_samples: audio samples a channel in the whole bag.
-        n_audio_messages: number of ``/audio`` messages.
-        sample_rate: Hz.
-        channels: audio channels.
-        audio_format: ``"S16LE"`` or ``"F32LE"``.
-        image_times_ns: receive time of every image (ns), int64, shape (n_images,).
-        first_image: the first frame as rendered, (H, W, 3) uint8 RGB, before encoding (a
-            mono encoding stores :func:`~contact_viewer.synthetic.scene.to_mono8` of it,
-            mono16 that times 257; jpeg is lossy); None without camera.
-        n_wrench: number of ``/ft_sensor`` messages.
-        topics: topic -> message type (``pkg/msg/Name``) of every topic written.
-        flash_samples: audio sample index of each flash's click onset.
-        flash_frames: index (into ``image_times_ns``) of each flash's white frame; empty
-            without camera.
-    """
-
-    path: Path
-    spec: BagSpec
-    label: str
-    contacts_s: tuple[tuple[float, float], ...]
-    contact_samples: tuple[tuple[int, int], ...]
-    start_ns: int
-    end_ns: int
-    audio_t0_ns: int
-    n_audio_samples: int
-    n_audio_messages: int
-    sample_rate: int
-    channels: int
-    audio_format: str
-    image_times_ns: npt.NDArray[np.int64]
-    first_image: npt.NDArray[np.uint8] | None
-    n_wrench: int
-    topics: dict[str, str] = field(default_factory=dict)
-    flash_samples: tuple[int, ...] = ()
-    flash_frames: tuple[int, ...] = ()
-
-    @property
-    def image_topic(self) -> str | None:
-        """The camera topic, or None without camera."""
-        for topic in (IMAGE_TOPIC, COMPRESSED_IMAGE_TOPIC):
-            if topic in self.topics:
-                return topic
-        return None
-
-
-def contact_level(
-    t_s: npt.ArrayLike, contacts: tuple[tuple[float, float], ...], *, approach_s: float = 0.5
-) -> npt.NDArray[np.float64]:
-    """How close the object is at times ``t_s`` (seconds from bag start), in [0, 1].
-
-    1 inside a contact, ramping linearly from 0 over ``approach_s`` seconds before it and back
-    to 0 over ``approach_s`` seconds after it; drives the camera picture.
-    """
-    t = np.asarray(t_s, dtype=np.float64)
-    level = np.zeros_like(t)
-    for start, end in contacts:
-        rise = np.clip((t - (start - approach_s)) / approach_s, 0.0, 1.0)
-        fall = np.clip(((end + approach_s) - t) / approach_s, 0.0, 1.0)
-        level = np.maximum(level, np.minimum(rise, fall))
-    return level
-
-
-def force_level(
-    t_s: npt.ArrayLike, contacts: tuple[tuple[float, float], ...], *, ramp_s: float = 0.15
-) -> npt.NDArray[np.float64]:
-    """Pressing force at times ``t_s`` (seconds), 0 outside contacts, smooth ramps of ramp_s."""
-    t = np.asarray(t_s, dtype=np.float64)
-    level = np.zeros_like(t)
-    for start, end in contacts:
-        ramp = min(ramp_s, 0.5 * (end - start))
-        x = np.clip(np.minimum(t - start, end - t) / ramp, 0.0, 1.0)
-        level = np.maximum(level, 0.5 - 0.5 * np.cos(np.pi * x))
-    return level
-
 
 @dataclass
 class _Plan:
@@ -340,11 +115,6 @@ class _Plan:
     audio_t0_ns: int
 
 
-def _samples_ns(n: int | npt.NDArray[np.int64], rate: int) -> Any:
-    """Duration of ``n`` samples at ``rate`` Hz in ns, rounded half up (integer arithmetic)."""
-    return (2 * n * NS_PER_S + rate) // (2 * rate)
-
-
 def _audio_times(spec: BagSpec, audio_t0: int, k: npt.NDArray[np.int64]) -> npt.NDArray[np.int64]:
     """Receive times (ns) of audio messages ``k`` (see the module docstring)."""
     spm, rate = spec.samples_per_message, spec.sample_rate
@@ -353,7 +123,7 @@ def _audio_times(spec: BagSpec, audio_t0: int, k: npt.NDArray[np.int64]) -> npt.
     if spec.audio_receive == "start":
         t = audio_t0 + np.round(first * msg_ns).astype(np.int64)
     else:
-        t = audio_t0 + _samples_ns((first + 1) * spm, rate).astype(np.int64)
+        t = audio_t0 + samples_ns((first + 1) * spm, rate).astype(np.int64)
     if spec.bursty:
         t = t + (k % BURST_SIZE) * BURST_SPACING_NS
     return np.asarray(t + spec.audio_latency_ns, dtype=np.int64)
@@ -520,13 +290,13 @@ def write_bag(path: Path, spec: BagSpec) -> BagTruth:
     n_samples = plan.audio_ns.size * spm
     wave, planted, clicks = _audio_waveform(spec, n_samples, plan.audio_t0_ns)
     audio_bytes = _encode_audio(wave, spec.audio_format)
-    bytes_per_msg = spm * spec.channels * _SAMPLE_BYTES[spec.audio_format]
+    bytes_per_msg = spm * spec.channels * SAMPLE_BYTES[spec.audio_format]
     del wave
 
     out = _Output(path, spec)
     t = out.types
     audio_type = AUDIO_DATA_STAMPED if spec.audio_stamped else AUDIO_DATA
-    compressed = spec.image_encoding in _COMPRESSED_FORMATS
+    compressed = spec.image_encoding in COMPRESSED_FORMATS
     image_topic = COMPRESSED_IMAGE_TOPIC if compressed else IMAGE_TOPIC
     topics: dict[str, str] = {}
     if spec.audio_info:
@@ -589,7 +359,7 @@ def write_bag(path: Path, spec: BagSpec) -> BagTruth:
         for j in order.tolist():
             stream, k, t_ns = int(streams[j]), int(index[j]), int(times[j])
             if stream == 0:
-                bits = 8 * _SAMPLE_BYTES[spec.audio_format]
+                bits = 8 * SAMPLE_BYTES[spec.audio_format]
                 yield (
                     AUDIO_INFO_TOPIC,
                     t_ns,
@@ -639,7 +409,7 @@ def write_bag(path: Path, spec: BagSpec) -> BagTruth:
                         t_ns,
                         t[COMPRESSED_IMAGE_MSG](
                             header=header,
-                            format=_COMPRESSED_FORMATS[spec.image_encoding],
+                            format=COMPRESSED_FORMATS[spec.image_encoding],
                             data=_compress(frame, spec.image_encoding),
                         ),
                     )

@@ -9,8 +9,9 @@ import numpy as np
 import soundfile as sf
 
 from contact_viewer.fsio import atomic_write_text
-from contact_viewer.synthetic.bag import BagSpec, BagTruth, ImageEncoding, write_bag
+from contact_viewer.synthetic.bag import write_bag
 from contact_viewer.synthetic.sounds import background_noise
+from contact_viewer.synthetic.spec import BagSpec, BagTruth, ImageEncoding
 
 __all__ = [
     "DEMO_CLASSES",

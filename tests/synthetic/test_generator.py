@@ -23,16 +23,15 @@ from contact_viewer.bag.msgdefs import (
 )
 from contact_viewer.errors import ParameterError
 from contact_viewer.synthetic import BagSpec, BagTruth, write_bag, write_demo_bags
-from contact_viewer.synthetic.bag import (
+from contact_viewer.synthetic.scene import SceneRenderer, render_frame, to_mono8
+from contact_viewer.synthetic.sounds import background_noise, contact_sound
+from contact_viewer.synthetic.spec import (
     AUDIO_INFO_TOPIC,
     AUDIO_TOPIC,
     COMPRESSED_IMAGE_TOPIC,
     IMAGE_TOPIC,
     WRENCH_TOPIC,
-    contact_level,
 )
-from contact_viewer.synthetic.scene import SceneRenderer, render_frame, to_mono8
-from contact_viewer.synthetic.sounds import background_noise, contact_sound
 
 MakeBag = Callable[..., BagTruth]
 #: A short bag for tests that only look at one aspect.
@@ -301,11 +300,6 @@ def test_object_grows_with_contact_level() -> None:
     assert frame.dtype == np.uint8
 
 
-def test_contact_level_ramps() -> None:
-    level = contact_level([0.0, 2.75, 3.0, 4.0, 5.75, 7.0], ((3.0, 5.5),))
-    np.testing.assert_allclose(level, [0.0, 0.5, 1.0, 1.0, 0.5, 0.0])
-
-
 # --- sounds -------------------------------------------------------------------------------
 
 
@@ -405,21 +399,6 @@ def test_same_seed_same_bag(make_bag: MakeBag) -> None:
 
 
 # --- errors and demo ----------------------------------------------------------------------
-
-
-@pytest.mark.parametrize(
-    ("fields", "message"),
-    [
-        ({"label": "ambient"}, "label="),
-        ({"contacts": ((5.0, 4.0),)}, "contact"),
-        ({"contacts": ((1.0, 20.0),)}, "contact"),
-        ({"ros_version": 2, "compression": "lz4"}, "ROS 1"),
-        ({"image_encoding": "yuv422"}, "image_encoding"),
-    ],
-)
-def test_bad_spec_is_rejected(fields: dict[str, Any], message: str) -> None:
-    with pytest.raises(ValueError, match=message):
-        BagSpec(**fields)
 
 
 def test_write_bag_refuses_to_overwrite_and_checks_suffix(
