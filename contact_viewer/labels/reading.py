@@ -20,10 +20,6 @@ from typing import Any
 from contact_viewer.errors import LabelFileError
 from contact_viewer.labels.values import TIME_DECIMALS, is_int, is_number
 
-#: Modes of ``Reading.denoise``: none, spectral gating against a noise reference, or
-#: noisereduce's adaptive (non-stationary) gate without a reference.
-DENOISE_MODES: tuple[str, ...] = ("off", "reference", "adaptive")
-
 #: ``Reading.stamp``: the audio message time marks the first sample of its buffer
 #: (``start``) or the last (``end``); ``unknown`` when the reader did not say.
 STAMPS: tuple[str, ...] = ("start", "end", "unknown")
@@ -48,7 +44,7 @@ class Reading:
             (see ``STAMPS``).
         audio_offset_s: seconds from the bag's first message to the first audio sample.
         duration_s: decoded audio duration, seconds (sample count / rate).
-        denoise: ``off``, ``reference`` or ``adaptive`` (see ``DENOISE_MODES``).
+        denoise: ``off``, ``reference`` or ``adaptive`` (``signals.denoise.DENOISE_MODES``).
         noise_ref: the noise reference for ``reference``: ``{"name": file name, "blake2b":
             hex digest of its bytes}``; None otherwise.
     """
