@@ -1,6 +1,6 @@
 """Every third-party package imported anywhere (also lazily, inside functions) is declared in
-pyproject.toml: the product's in the core dependencies or the ``model`` extra, the tests' and
-benchmarks' there or in the ``test`` extra. A package that only arrives with another one (scipy
+pyproject.toml: the product's in the core dependencies or the ``model`` or ``distributed``
+extra, the tests' and benchmarks' there or in the ``test`` extra. A package that only arrives with another one (scipy
 with librosa, lz4 with rosbags) breaks the day that one drops it."""
 
 from __future__ import annotations
@@ -69,14 +69,14 @@ def _undeclared(folders: tuple[str, ...], allowed: tuple[str, ...]) -> list[str]
 
 
 def test_product_imports_are_declared() -> None:
-    assert _undeclared(("contact_viewer", "blueprints"), ("core", "model")) == []
+    assert _undeclared(("contact_viewer", "blueprints"), ("core", "model", "distributed")) == []
 
 
 @pytest.mark.parametrize("folder", ["tests", "benchmarks", "examples"])
 def test_test_and_benchmark_imports_are_declared(folder: str) -> None:
     if not (ROOT / folder).is_dir():
         pytest.skip(f"no {folder}/")
-    assert _undeclared((folder,), ("core", "model", "test")) == []
+    assert _undeclared((folder,), ("core", "model", "distributed", "test")) == []
 
 
 def test_the_check_sees_lazy_and_undeclared_imports(tmp_path: Path) -> None:

@@ -13,9 +13,9 @@ import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 from contact_viewer.commands.common import discover, named_one_bag
+from contact_viewer.commands.executor import ExecutorSettings, map_bags
 from contact_viewer.commands.failure import Failure, worst_status
 from contact_viewer.commands.progress import Progress
 from contact_viewer.commands.segment_batch import (
@@ -23,7 +23,6 @@ from contact_viewer.commands.segment_batch import (
     BagResult,
     SegmentJob,
     error_result,
-    ignore_sigint,
     run_job,
 )
 from contact_viewer.commands.settings import BagSettings
@@ -42,6 +41,8 @@ class SegmentSettings:
         overwrite: replace label files that hold manual edits (the old file kept as .bak).
         write: write label files; False reports what would change and writes nothing.
         force: how force contact is found (threshold in N, shortest disagreement in s).
+        executor: where the bags are segmented (``--executor local|dask``, ``--scheduler``,
+            ``--workers``; see ``commands.executor``); None: ``jobs`` local processes.
     """
 
     session: BagSettings = field(default_factory=BagSettings)
@@ -49,6 +50,7 @@ class SegmentSettings:
     overwrite: bool = False
     write: bool = True
     force: ForceSettings = field(default_factory=ForceSettings)
+    executor: ExecutorSettings | None = None
 
     def __post_init__(self) -> None:
         if self.jobs < 0:
@@ -56,7 +58,9 @@ class SegmentSettings:
 
     @property
     def workers(self) -> int:
-        """Worker processes used (``jobs``, 0 resolved to the CPU count)."""
+        """Workers used (``executor.workers`` or ``jobs``, 0 resolved to the CPU count)."""
+        if self.executor is not None:
+            return self.executor.n_workers
         return self.jobs or (os.cpu_count() or 1)
 
 
@@ -144,7 +148,7 @@ def segment_bags(bags: Sequence[Path], settings: SegmentSettings | None = None,
         report(result)
 
     try:
-        run_jobs([jobs[i] for i in todo], settings.workers, done)
+        run_jobs([jobs[i] for i in todo], settings.workers, done, settings.executor)
     except KeyboardInterrupt:
         run.interrupted = True
     progress.close()
@@ -153,51 +157,18 @@ def segment_bags(bags: Sequence[Path], settings: SegmentSettings | None = None,
 
 
 def run_jobs(jobs: Sequence[SegmentJob], n_workers: int,
-             on_result: Callable[[int, BagResult], None]) -> None:
-    """Run ``jobs``, in ``n_workers`` spawned processes when more than one.
+             on_result: Callable[[int, BagResult], None],
+             executor: ExecutorSettings | None = None) -> None:
+    """Run ``jobs`` where ``executor`` says (default: ``n_workers`` local processes, in this
+    process when 1), through ``commands.executor.map_bags``.
 
     ``on_result(index, result)`` is called in this process as each bag finishes. On Ctrl-C
-    the pending bags are cancelled, the workers terminated (label files are written
+    the pending bags are cancelled, the workers stopped (label files are written
     atomically, so each holds its old or its new document, complete) and KeyboardInterrupt
     is raised again.
     """
-    if n_workers <= 1 or len(jobs) <= 1:
-        for i, job in enumerate(jobs):
-            on_result(i, run_job(job))
-        return
-    import multiprocessing
-    from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-
-    executor = ProcessPoolExecutor(max_workers=min(n_workers, len(jobs)),
-                                   mp_context=multiprocessing.get_context("spawn"),
-                                   initializer=ignore_sigint)
-    try:
-        pending: dict[Future[BagResult], int] = {
-            executor.submit(run_job, job): i for i, job in enumerate(jobs)}
-        while pending:
-            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in finished:
-                i = pending.pop(fut)
-                try:
-                    result = fut.result()
-                except Exception as err:  # a worker died (killed, out of memory)
-                    result = error_result(jobs[i].bag, err)
-                on_result(i, result)
-    except BaseException:
-        _stop(executor)
-        raise
-    executor.shutdown(wait=True)
-
-
-def _stop(executor: Any) -> None:
-    """Cancel what has not started and terminate the workers now."""
-    processes = list(getattr(executor, "_processes", {}).values())
-    executor.shutdown(wait=False, cancel_futures=True)
-    for proc in processes:
-        if proc.is_alive():
-            proc.terminate()
-    for proc in processes:
-        proc.join(timeout=5)
+    map_bags(run_job, jobs, executor or ExecutorSettings(workers=n_workers), on_result,
+             on_error=lambda job, err: error_result(job.bag, err))  # a worker died
 
 
 def _fmt_s(x: float | None) -> str:

@@ -243,9 +243,3 @@ def run_job(job: SegmentJob) -> BagResult:
     except Exception as err:  # a bug must not take the whole batch down with it
         return error_result(job.bag, err)
 
-
-def ignore_sigint() -> None:
-    """Worker initializer: Ctrl-C is the parent's to handle (it stops the workers)."""
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
