@@ -10,7 +10,14 @@ Measures (median of repeats, after a warm-up run):
 1. the handcrafted-feature pass over a 15 s signal at 22.05 kHz (and 44.1 kHz, resampled);
 2. a features model predicting that bag, and the same call served from the cache;
 3. the fusion kind with *base-size random* encoders (AST base, CLAP HTSAT-base, ViT-B/16,
-   the paper's fusion head): per window and per 15 s bag, and a cached re-run.
+   the paper's fusion head): per window and per 15 s bag, and a cached re-run;
+4. ``before`` against ``after`` on that bag in the same run: before = the code path as it
+   was (AST padded to the checkpoint's 1024 frames, CLAP through its extractor's per-frame
+   loop, one window a forward pass); after = AST on the window's frames, the vectorised
+   CLAP mel, batches of ``--batch-size``.
+
+``--device cuda`` (or ``auto`` on a machine with a GPU) times the after path there as well
+(``--half`` in float16): ms per window on the GPU.
 
 Weights are random (no checkpoint is downloadable here): the timings are those of the real
 architectures, the predictions are meaningless.
@@ -129,12 +136,95 @@ def base_encoders(root: Path) -> dict[str, Path]:
     return {"ast": root / "ast", "clap": root / "clap", "vit": root / "vit"}
 
 
-def bench_fusion(results: dict[str, Any], tmp: Path) -> None:
+class BeforeEncoders:
+    """The encoder path as it was: CLAP's mel through the checkpoint's own extractor."""
+
+    @staticmethod
+    def make(cfg: ModelConfig, paths: dict[str, Path], runtime: Any) -> Any:
+        from contact_viewer.model.fusion import FusionEncoders
+
+        class Before(FusionEncoders):
+            def _clap_input(self, clips: list[np.ndarray]) -> Any:
+                x = self._extractors["clap"](clips, sampling_rate=48000,
+                                             truncation="rand_trunc", return_tensors="pt")
+                return x["input_features"]
+
+        return Before(cfg, paths, runtime)
+
+
+def bench_before_after(results: dict[str, Any], paths: dict[str, Path],
+                       batch_size: int) -> None:
+    """The 15 s bag's embeddings by the old path and the new one, same weights, one run."""
+    from contact_viewer.model.device import EncoderRuntime
+    from contact_viewer.model.fusion import FusionEncoders
+
+    y, segs = signal(22050)
+    wins = plan_windows(DURATION_S, segs)
+    frame = np.random.default_rng(0).integers(0, 256, size=(480, 640, 3), dtype=np.uint8)
+    out: dict[str, Any] = {}
+    for label in ("before", "after"):
+        cfg = ModelConfig(kind="fusion")
+        if label == "before":
+            cfg.fusion.ast_frames = "checkpoint"
+            enc = BeforeEncoders.make(cfg, paths, EncoderRuntime(device="cpu", batch_size=1))
+        else:
+            enc = FusionEncoders(cfg, paths, EncoderRuntime(device="cpu",
+                                                            batch_size=batch_size))
+        enc.load()
+        enc.embed(y, 22050, wins[:2], frame_at=lambda t_s: frame)  # warm-up
+        by_encoder = {}
+        for name in paths:
+            only = FusionEncoders.__new__(type(enc))
+            only.__dict__.update(enc.__dict__)
+            only.paths = {name: paths[name]}
+            t = time.perf_counter()
+            only.embed(y, 22050, wins, frame_at=lambda t_s: frame)
+            by_encoder[name] = round((time.perf_counter() - t) / len(wins) * 1000, 1)
+        out[label] = {"per_window_ms_by_encoder": by_encoder,
+                      "bag_15s_s": round(sum(by_encoder.values()) * len(wins) / 1000, 1),
+                      "batch_size": enc.runtime.batch_size,
+                      "ast_frames": cfg.fusion.ast_frames}
+        print(label, json.dumps(out[label]), flush=True)
+    out["windows"] = len(wins)
+    out["speedup"] = round(out["before"]["bag_15s_s"] / out["after"]["bag_15s_s"], 1)
+    results["fusion_before_after_cpu"] = out
+
+
+def bench_gpu(results: dict[str, Any], paths: dict[str, Path], device: Any, half: bool,
+              batch_size: int) -> None:
+    """ms per window of the after path on a GPU (skipped, with a note, when there is none)."""
+    import torch
+
+    from contact_viewer.model.device import EncoderRuntime
+    from contact_viewer.model.fusion import FusionEncoders
+
+    if not torch.cuda.is_available():
+        results["gpu"] = "no GPU seen by torch: not measured"
+        return
+    y, segs = signal(22050)
+    wins = plan_windows(DURATION_S, segs)
+    frame = np.random.default_rng(0).integers(0, 256, size=(480, 640, 3), dtype=np.uint8)
+    enc = FusionEncoders(ModelConfig(kind="fusion"), paths,
+                         EncoderRuntime(device=device, batch_size=batch_size, half=half))
+    enc.load()
+    enc.embed(y, 22050, wins, frame_at=lambda t_s: frame)  # warm-up
+    torch.cuda.synchronize()
+    t = time.perf_counter()
+    enc.embed(y, 22050, wins, frame_at=lambda t_s: frame)
+    torch.cuda.synchronize()
+    results["gpu"] = {"device": torch.cuda.get_device_name(0), "half": half,
+                      "batch_size": batch_size,
+                      "per_window_ms": round((time.perf_counter() - t) / len(wins) * 1000, 2)}
+
+
+def bench_fusion(results: dict[str, Any], tmp: Path, batch_size: int = 8,
+                 device: str = "cpu", half: bool = False) -> None:
     import resource
 
     import torch
     from safetensors.torch import save_file
 
+    from contact_viewer.model.device import EncoderRuntime
     from contact_viewer.model.fusion import FusionEncoders
     from contact_viewer.model.heads import FusionHead, token_groups
     from contact_viewer.model.predict import input_key
@@ -142,12 +232,13 @@ def bench_fusion(results: dict[str, Any], tmp: Path) -> None:
     t = time.perf_counter()
     paths = base_encoders(tmp / "encoders")
     results["fusion_build_random_base_encoders_s"] = round(time.perf_counter() - t, 1)
+    bench_before_after(results, paths, batch_size)
 
     # A fusion model directory with the paper's head (random weights, untrained).
     cfg = ModelConfig(kind="fusion")
     for name, p in paths.items():
         setattr(cfg.encoders, name, str(p))
-    enc = FusionEncoders(cfg, paths)
+    enc = FusionEncoders(cfg, paths, EncoderRuntime(device="cpu", batch_size=batch_size))
     t = time.perf_counter()
     enc.load()
     results["fusion_load_encoders_s"] = round(time.perf_counter() - t, 1)
@@ -204,11 +295,17 @@ def bench_fusion(results: dict[str, Any], tmp: Path) -> None:
     results["fusion_cached_rerun_15s_ms"] = round(t * 1000, 2)
     results["peak_rss_gb"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20, 2)
     results["torch_threads"] = torch.get_num_threads()
+    if device != "cpu":
+        bench_gpu(results, paths, device, half, batch_size)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--no-fusion", action="store_true", help="skip the base fusion run")
+    parser.add_argument("--batch-size", type=int, default=8, help="windows per forward pass")
+    parser.add_argument("--device", choices=("cpu", "auto", "cuda"), default="cpu",
+                        help="also time the encoders on a GPU (auto: when torch sees one)")
+    parser.add_argument("--half", action="store_true", help="float16 encoders on the GPU")
     args = parser.parse_args()
     results: dict[str, Any] = {}
     with tempfile.TemporaryDirectory() as d:
@@ -216,7 +313,7 @@ def main() -> None:
         bench_features(results, tmp)
         print(json.dumps(results, indent=2), flush=True)
         if not args.no_fusion:
-            bench_fusion(results, tmp)
+            bench_fusion(results, tmp, args.batch_size, args.device, args.half)
     print(json.dumps(results, indent=2))
 
 

@@ -130,6 +130,11 @@ class FusionSettings:
         denoise: spectral gating against the noise reference (signals.denoise, reference mode)
             when one is given, as in the authors' preprocessing.
         ast_sample_rate, clap_sample_rate: what the encoders' feature extractors expect, Hz.
+        ast_frames: what AST sees of a window: ``window`` (its own frames, 78 for 0.8 s, with
+            the checkpoint's position embeddings of those patches; ~15x faster at base size)
+            or ``checkpoint`` (padded to the checkpoint's ``max_length``, 1024 frames: the
+            extractor's default). A config.json written before this setting existed was
+            trained on ``checkpoint`` and loads as such.
     """
 
     tokens: Literal["per_encoder", "per_modality"] = "per_encoder"
@@ -143,11 +148,14 @@ class FusionSettings:
     denoise: bool = True
     ast_sample_rate: int = 16000
     clap_sample_rate: int = 48000
+    ast_frames: Literal["window", "checkpoint"] = "window"
 
     def validate(self) -> list[str]:
         problems = []
         if self.tokens not in ("per_encoder", "per_modality"):
             problems.append(f"fusion.tokens={self.tokens!r} must be per_encoder or per_modality")
+        if self.ast_frames not in ("window", "checkpoint"):
+            problems.append(f"fusion.ast_frames={self.ast_frames!r} must be window or checkpoint")
         for name in ("d_model", "n_layers", "n_heads", "ff_dim"):
             if getattr(self, name) < 1:
                 problems.append(f"fusion.{name}={getattr(self, name)} must be >= 1")
@@ -242,6 +250,8 @@ class ModelConfig:
                 features["band_edges_hz"] = tuple(float(x) for x in features["band_edges_hz"])
             encoders = _sub(EncoderRefs, d.pop("encoders", {}), "encoders")
             fusion = _sub(FusionSettings, d.pop("fusion", {}), "fusion")
+            if d.get("kind") == "fusion" and "ast_frames" not in fusion:
+                fusion["ast_frames"] = "checkpoint"  # written before the setting: padded AST
             top = _sub(cls, d, "config")
             if "classes" in top:
                 top["classes"] = tuple(str(c) for c in top["classes"])

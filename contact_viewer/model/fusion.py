@@ -4,11 +4,13 @@ transformer.
 Per window (``window_s`` seconds of audio and the camera frame nearest its centre):
 
 - AST (transformers ``ASTModel``): the window at 16 kHz through the checkpoint's own
-  ``ASTFeatureExtractor`` (128 mels x 1024 frames for the paper's checkpoint) ->
-  ``pooler_output`` (hidden_size, 768).
+  ``ASTFeatureExtractor`` (128 mels x the window's 78 frames, ``fusion.ast_frames =
+  "window"``; or padded to the checkpoint's 1024, ``"checkpoint"``; see
+  :mod:`.encoder_inputs`) -> ``pooler_output`` (hidden_size, 768).
 - CLAP audio (``ClapAudioModelWithProjection``): the window at 48 kHz through the checkpoint's
-  ``ClapFeatureExtractor`` with ``truncation="rand_trunc"`` (the unfused HTSAT-base takes one
-  mel channel) -> ``audio_embeds`` (projection_dim, 512), not normalised.
+  ``ClapFeatureExtractor`` settings with ``truncation="rand_trunc"`` (the unfused HTSAT-base
+  takes one mel channel; its log-mel computed for a whole batch at once) -> ``audio_embeds``
+  (projection_dim, 512), not normalised.
 - ViT (timm, ``num_classes=0``): the frame resized / cropped / normalised by the model's own
   data config -> (num_features, 768).
 
@@ -20,6 +22,9 @@ trained; the encoders stay frozen, so their embeddings are computed once and cac
 Before the encoders, as in the authors' preprocessing: spectral gating against the noise
 reference when one is given (``fusion.denoise``), and each window scaled to RMS
 ``fusion.rms_target``.
+
+Encoders run in inference mode, batched, on the device of an
+:class:`~.device.EncoderRuntime` (float16 on a GPU when asked).
 
 torch, transformers and timm are imported inside the functions that need them (~3-7 s).
 Encoders load from local paths only (``local_files_only=True``, safetensors only: no pickle).
@@ -40,12 +45,10 @@ import numpy.typing as npt
 from contact_viewer.errors import ModelError
 from contact_viewer.model.base import Embeddings, FrameSource, json_digest, sampled_tree_digest
 from contact_viewer.model.config import ENCODER_NAMES, ModelConfig
+from contact_viewer.model.device import EncoderRuntime, resolve_device
+from contact_viewer.model.encoder_inputs import ast_frame_count, clap_log_mel, trim_ast_to_frames
 from contact_viewer.segments.windows import Window
 from contact_viewer.signals.resample import resample
-
-#: Windows per encoder forward pass: large enough to amortise overhead, small enough that
-#: AST-base (1214 tokens a window) stays within ~1 GB of activations.
-DEFAULT_BATCH = 8
 
 _HF_WEIGHTS = "model.safetensors"
 
@@ -122,10 +125,14 @@ class FusionEncoders:
     Args:
         config: model config (its ``encoders`` and ``fusion`` settings).
         paths: encoder name -> resolved local path, for the encoders in use.
+        runtime: device, batch size, precision and threads (default: ``auto``, 8, float32).
     """
 
-    def __init__(self, config: ModelConfig, paths: Mapping[str, Path]) -> None:
+    def __init__(self, config: ModelConfig, paths: Mapping[str, Path],
+                 runtime: EncoderRuntime | None = None) -> None:
         self.config = config
+        self.runtime = runtime or EncoderRuntime()
+        self._device: str | None = None
         self.paths = {n: Path(paths[n]) for n in ENCODER_NAMES if n in paths}
         if not self.paths:
             raise ModelError("a fusion model needs at least one encoder (ast, clap or vit)")
@@ -154,9 +161,16 @@ class FusionEncoders:
                 "vit_args": self.config.encoders.vit_args,
                 "rms_target": f.rms_target, "denoise": f.denoise,
                 "ast_sr": f.ast_sample_rate, "clap_sr": f.clap_sample_rate,
-                "window_s": self.config.window_s,
+                "window_s": self.config.window_s, "ast_frames": f.ast_frames,
             })
         return self._id
+
+    @property
+    def device(self) -> str:
+        """The torch device the encoders run on (``cpu`` or ``cuda``), resolved once."""
+        if self._device is None:
+            self._device = resolve_device(self.runtime)
+        return self._device
 
     # -- loading ---------------------------------------------------------------------------
 
@@ -178,6 +192,9 @@ class FusionEncoders:
             model.eval()
             for p in model.parameters():
                 p.requires_grad_(False)
+            model.to(self.device)
+            if self.runtime.half:
+                model.half()
             self._models[name] = model
         return self._models[name]
 
@@ -204,6 +221,9 @@ class FusionEncoders:
             raise ModelError(f"AST feature extractor expects {fe.sampling_rate} Hz, config says "
                              f"fusion.ast_sample_rate={self.config.fusion.ast_sample_rate}",
                              path=path)
+        if self.config.fusion.ast_frames == "window":
+            n = round(self.config.window_s * self.config.fusion.ast_sample_rate)
+            trim_ast_to_frames(model, fe, ast_frame_count(n, fe.sampling_rate))
         self._extractors["ast"] = fe
         return model
 
@@ -291,7 +311,7 @@ class FusionEncoders:
     def embed(self, audio: npt.NDArray[np.floating], sr: float, windows: Sequence[Window], *,
               frame_at: FrameSource | None = None,
               noise_ref: npt.NDArray[np.floating] | None = None,
-              batch_size: int = DEFAULT_BATCH) -> Embeddings:
+              batch_size: int | None = None) -> Embeddings:
         """Frozen embeddings {encoder: (n, dim) float32} of every window.
 
         Args:
@@ -301,7 +321,7 @@ class FusionEncoders:
             frame_at: camera frame (H, W, 3 uint8 RGB, or (H, W) mono) at a time in seconds,
                 or None; required when the model uses ViT.
             noise_ref: noise-only recording of the same embodiment, shape (m,), or None.
-            batch_size: windows per encoder forward pass.
+            batch_size: windows per encoder forward pass (default: the runtime's).
 
         Raises:
             ModelError: images needed but missing, or a window beyond the audio.
@@ -343,26 +363,43 @@ class FusionEncoders:
             clips["clap"] = self._audio_windows(resample(y, sr, fs.clap_sample_rate),
                                                 fs.clap_sample_rate, windows)
         models = {n: self._model(n) for n in self.paths}
+        step = batch_size or self.runtime.batch_size
+        dtype = torch.float16 if self.runtime.half else torch.float32
+
+        def put(x: Any) -> Any:
+            return x.to(device=self.device, dtype=dtype)
+
         with torch.inference_mode():
-            for lo in range(0, len(windows), batch_size):
-                hi = min(lo + batch_size, len(windows))
+            for lo in range(0, len(windows), step):
+                hi = min(lo + step, len(windows))
                 if "ast" in models:
                     x = self._extractors["ast"](clips["ast"][lo:hi],
                                                 sampling_rate=fs.ast_sample_rate,
                                                 return_tensors="pt")
-                    out["ast"].append(models["ast"](**x).pooler_output.float().numpy())
+                    emb = models["ast"](input_values=put(x["input_values"])).pooler_output
+                    out["ast"].append(emb.float().cpu().numpy())
                 if "clap" in models:
-                    x = self._extractors["clap"](clips["clap"][lo:hi],
-                                                 sampling_rate=fs.clap_sample_rate,
-                                                 truncation="rand_trunc", return_tensors="pt")
-                    emb = models["clap"](input_features=x["input_features"]).audio_embeds
-                    out["clap"].append(emb.float().numpy())
+                    mel = self._clap_input(clips["clap"][lo:hi])
+                    emb = models["clap"](input_features=put(mel)).audio_embeds
+                    out["clap"].append(emb.float().cpu().numpy())
                 if "vit" in models:
                     batch = torch.stack([self._image_tensor(f) for f in frames[lo:hi]])
-                    out["vit"].append(models["vit"](batch).float().numpy())
+                    out["vit"].append(models["vit"](put(batch)).float().cpu().numpy())
         dims = self.dims()
         return {n: (np.concatenate(v).astype(np.float32) if v
                     else np.zeros((0, dims[n]), dtype=np.float32)) for n, v in out.items()}
+
+    def _clap_input(self, clips: list[npt.NDArray[np.float32]]) -> Any:
+        """CLAP's log-mel batch (B, 1, frames, mels): vectorised, or the extractor itself
+        for clips longer than its 10 s (``rand_trunc`` crops those at random)."""
+        import torch
+
+        fe = self._extractors["clap"]
+        if fe.padding == "repeatpad" and all(0 < len(c) <= fe.nb_max_samples for c in clips):
+            return torch.from_numpy(clap_log_mel(clips, fe))
+        x = fe(clips, sampling_rate=self.config.fusion.clap_sample_rate,
+               truncation="rand_trunc", return_tensors="pt")
+        return x["input_features"]
 
     def _image_tensor(self, frame: np.ndarray) -> Any:
         from PIL import Image

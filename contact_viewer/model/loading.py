@@ -11,6 +11,7 @@ import numpy.typing as npt
 from contact_viewer.errors import ModelError
 from contact_viewer.model.base import Model, digest, file_digest, require_model_extra
 from contact_viewer.model.config import CONFIG_FILE, ENCODER_NAMES, WEIGHTS_FILE, ModelConfig
+from contact_viewer.model.device import EncoderRuntime
 
 #: Two window lengths closer than this are the same (float noise in JSON), seconds.
 WINDOW_TOLERANCE_S = 1e-6
@@ -22,6 +23,7 @@ def load_model(
     classes: Sequence[str] | None = None,
     window_s: float | None = None,
     encoders: Mapping[str, Path | str] | None = None,
+    runtime: EncoderRuntime | None = None,
 ) -> Model:
     """Load a features or fusion model from its directory.
 
@@ -36,6 +38,8 @@ def load_model(
         window_s: the window length the caller will use, seconds, or None to accept any.
         encoders: encoder name (``ast``, ``clap``, ``vit``) -> local path, overriding the
             paths in the config (e.g. when the encoders moved).
+        runtime: where and how fusion encoders run (device, batch size, half precision);
+            default ``auto``. Unused by a features model.
 
     Raises:
         ModelError: naming the directory or file and the problem.
@@ -80,7 +84,7 @@ def load_model(
             paths[name] = resolved
     if not config.fusion.input_dims:
         raise ModelError("fusion config lacks fusion.input_dims (was it trained?)", path=d)
-    return FusionModel(config, FusionEncoders(config, paths), weights, directory=d,
+    return FusionModel(config, FusionEncoders(config, paths, runtime), weights, directory=d,
                        model_id=model_id)
 
 
