@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 from contact_viewer.errors import ContactViewerError
 
 if TYPE_CHECKING:
+    from contact_viewer.commands.executor import ExecutorSettings
     from contact_viewer.commands.progress import Progress
     from contact_viewer.commands.settings import AnalysisChoice, BagSettings
     from contact_viewer.commands.view import ViewerOutput
@@ -53,6 +54,32 @@ def warn(message: str) -> None:
 
 def add_debug(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--debug", action="store_true", help="show tracebacks of errors")
+
+
+def add_executor_options(parser: argparse.ArgumentParser, *, jobs_alias: bool = False) -> None:
+    """``--executor local|dask``, ``--workers N`` (also ``--jobs`` / ``-j`` with
+    ``jobs_alias``) and ``--scheduler tcp://HOST:PORT`` (``commands.executor``)."""
+    g = parser.add_argument_group("where the per-bag work runs")
+    flags = ("--workers", "--jobs", "-j") if jobs_alias else ("--workers",)
+    g.add_argument(*flags, dest="workers", type=int, metavar="N",
+                   help="worker processes (default: 1 with --executor local, i.e. this "
+                        "process; one per CPU with a local dask cluster; 0 = one per CPU)")
+    g.add_argument("--executor", choices=("local", "dask"), default="local",
+                   help="local: this process or --workers local processes (default); dask: "
+                        "Dask distributed (pip install 'contact-viewer[distributed]'), a "
+                        "local cluster on 127.0.0.1 or the one --scheduler names")
+    g.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                   help="a running Dask scheduler (with --executor dask); its workers must "
+                        "see the bags, label folders and cache at the same paths")
+
+
+def executor_settings(args: argparse.Namespace) -> ExecutorSettings:
+    """The executor options (:func:`add_executor_options`)."""
+    from contact_viewer.commands.executor import ExecutorSettings
+
+    workers = args.workers if args.workers is not None else \
+        (0 if args.executor == "dask" else 1)
+    return ExecutorSettings(kind=args.executor, workers=workers, scheduler=args.scheduler)
 
 
 def add_read_options(parser: argparse.ArgumentParser) -> None:

@@ -41,6 +41,7 @@ def register(sub: Any) -> None:
     common.add_window_rule_option(p, "the windows exported")
     p.add_argument("--overwrite", action="store_true",
                    help="replace a dataset already in --out (the files its manifest lists)")
+    common.add_executor_options(p)
     common.add_read_options(p)
     common.add_analysis_options(p)
     common.add_debug(p)
@@ -58,7 +59,8 @@ def run(args: argparse.Namespace) -> int:
                               seed=args.seed, group=args.group, window_rule=args.window_rule)
     settings = DatasetCommandSettings(out=args.out, dataset=dataset,
                                       session=common.bag_settings(args),
-                                      overwrite=args.overwrite)
+                                      overwrite=args.overwrite,
+                                      executor=common.executor_settings(args))
     result = export_dataset(args.bags, settings, common.progress(args))
     counts = Counter(r.category for r in result.rows)
     line = f"{result.manifest}: {len(result.rows)} windows from {len(result.bags)} bags"

@@ -31,9 +31,6 @@ def register(sub: Any) -> None:
     p.add_argument("--json", action="store_true",
                    help="print JSON: one object for one bag, else a list (failed bags as "
                         "{bag, status: error, error, exit_code})")
-    p.add_argument("--jobs", "-j", type=int, default=1, metavar="N",
-                   help="bags segmented in parallel by N worker processes (default 1; "
-                        "0 = one per CPU)")
     p.add_argument("--force", action="store_true",
                    help="overwrite label files that hold manual edits (old file kept as .bak)")
     p.add_argument("--no-write", action="store_true",
@@ -47,6 +44,7 @@ def register(sub: Any) -> None:
     g.add_argument("--min-disagreement", type=float, metavar="S",
                    help="ignore force/audio disagreements shorter than S seconds "
                         "(default 0.2)")
+    common.add_executor_options(p, jobs_alias=True)
     common.add_read_options(p)
     common.add_analysis_options(p)
     common.add_debug(p)
@@ -65,7 +63,8 @@ def run(args: argparse.Namespace) -> int:
     min_dis = args.min_disagreement if args.min_disagreement is not None else \
         DEFAULT_MIN_DISAGREEMENT_S
     settings = SegmentSettings(
-        session=common.bag_settings(args), jobs=args.jobs, overwrite=args.force,
+        session=common.bag_settings(args), executor=common.executor_settings(args),
+        overwrite=args.force,
         write=not args.no_write,
         force=ForceSettings(threshold_n=args.force_threshold, min_disagreement_s=min_dis))
     run = segment_bags(args.bags, settings,

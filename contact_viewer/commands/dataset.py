@@ -76,6 +76,7 @@ from contact_viewer.streams.options import ReadOptions
 from contact_viewer.streams.types import ImageFrame
 
 if TYPE_CHECKING:
+    from contact_viewer.commands.executor import ExecutorSettings
     from contact_viewer.commands.progress import Progress
 
 
@@ -304,6 +305,7 @@ def build_dataset(
     labels_dir: Path | None = None,
     overwrite: bool = False,
     on_bag: Callable[[Path, BagWindows | None, str | None], None] | None = None,
+    executor: ExecutorSettings | None = None,
 ) -> DatasetResult:
     """Export every bag's windows and write ``out_dir/dataset.csv``.
 
@@ -317,7 +319,10 @@ def build_dataset(
         labels_dir: folder of label files.
         overwrite: replace a dataset already in ``out_dir`` (the files its manifest lists
             are deleted first); without it an existing manifest is an error.
-        on_bag: called after each bag with (bag, result or None, error message or None).
+        on_bag: called after each bag with (bag, result or None, error message or None),
+            in this process, in the order the bags finish.
+        executor: where the bags are cut (``commands.executor``; default: one after the
+            other in this process); the result is the same wherever they run.
 
     Returns:
         The result; a bag that fails is listed in ``errors`` and the others still go in.
@@ -345,31 +350,54 @@ def build_dataset(
                 stem = f"{stem}-{fingerprint(bag).sha[:8]}"
         names.append(stem)
 
+    from contact_viewer.commands.executor import map_bags
+
+    jobs = [_BagJob(bag, out_dir, analysis_settings(bag) if callable(analysis_settings)
+                    else analysis_settings, read, settings, labels_dir, name)
+            for bag, name in zip(ordered, names, strict=True)]
+
+    def finished(i: int, outcome: tuple[BagWindows | None, str | None, int]) -> None:
+        if on_bag is not None:
+            on_bag(jobs[i].bag, outcome[0], outcome[1])
+
     result = DatasetResult(None, [], [])
-    for bag, name in zip(ordered, names, strict=True):
-        try:
-            chosen = analysis_settings(bag) if callable(analysis_settings) else \
-                analysis_settings
-            windows = export_bag(bag, out_dir, chosen, read, settings, labels_dir=labels_dir,
-                                 name=name)
-        except ContactViewerError as err:
-            message = str(err) if err.path is not None else f"{bag}: {err}"
-            result.errors.append((bag, message, err.exit_code))
-            if on_bag is not None:
-                on_bag(bag, None, message)
+    for job, (windows, message, code) in zip(
+            jobs, map_bags(_export_job, jobs, executor, finished), strict=True):
+        if windows is None:
+            result.errors.append((job.bag, message or f"{job.bag}: failed", code))
             continue
         if settings.group == "specimen":
-            windows.rows = [replace(r, group=specimen_of(bag)) for r in windows.rows]
+            windows.rows = [replace(r, group=specimen_of(job.bag)) for r in windows.rows]
         result.bags.append(windows)
         result.rows += windows.rows
-        if on_bag is not None:
-            on_bag(bag, windows, None)
     if settings.split is not None:
         result.rows = assign_splits(result.rows, settings.split, settings.seed)
     manifest = out_dir / MANIFEST
     atomic_write_text(manifest, manifest_text(result.rows, with_split=settings.split is not None))
     result.manifest = manifest
     return result
+
+
+@dataclass(frozen=True)
+class _BagJob:
+    """The arguments of one :func:`export_bag` call (sent to a worker)."""
+
+    bag: Path
+    out_dir: Path
+    analysis: AnalysisSettings
+    read: ReadOptions | None
+    settings: DatasetSettings
+    labels_dir: Path | None
+    name: str
+
+
+def _export_job(job: _BagJob) -> tuple[BagWindows | None, str | None, int]:
+    """One bag's windows, or (None, its one-line error, exit status)."""
+    try:
+        return (export_bag(job.bag, job.out_dir, job.analysis, job.read, job.settings,
+                           labels_dir=job.labels_dir, name=job.name), None, 0)
+    except ContactViewerError as err:
+        return None, str(err) if err.path is not None else f"{job.bag}: {err}", err.exit_code
 
 
 # -- the command ------------------------------------------------------------------------------
@@ -383,12 +411,15 @@ class DatasetCommandSettings:
         dataset: windows (s), split, image settings.
         session: reading, segmentation, noise references, label files.
         overwrite: replace a dataset already in ``out``.
+        executor: where the bags are cut (``--executor``, ``--workers``, ``--scheduler``);
+            None: one after the other in this process.
     """
 
     out: Path
     dataset: DatasetSettings = field(default_factory=DatasetSettings)
     session: BagSettings = field(default_factory=BagSettings)
     overwrite: bool = False
+    executor: ExecutorSettings | None = None
 
 
 def export_dataset(bags: Sequence[Path], settings: DatasetCommandSettings,
@@ -411,6 +442,7 @@ def export_dataset(bags: Sequence[Path], settings: DatasetCommandSettings,
     def on_bag(bag: Path, windows: BagWindows | None, error: str | None) -> None:
         if windows is None:
             progress.error(error or f"{bag}: failed")
+            progress.advance(str(bag), "error")
             return
         for w in windows.warnings:
             progress.warn(w)
@@ -418,10 +450,16 @@ def export_dataset(bags: Sequence[Path], settings: DatasetCommandSettings,
         what = ", ".join(f"{n} {c}" for c, n in sorted(counts.items())) or "no windows"
         progress.note(f"{bag}: {what} (intervals from "
                       f"{windows.label_file or 'the automatic segmentation'})")
+        progress.advance(str(bag), f"{len(windows.rows)} windows")
 
     session = settings.session
-    result = build_dataset(found, settings.out, session.analysis_for, session.read,
-                           settings.dataset, labels_dir=session.labels_dir,
-                           overwrite=settings.overwrite, on_bag=on_bag)
+    progress.begin(len(found), "dataset")
+    try:
+        result = build_dataset(found, settings.out, session.analysis_for, session.read,
+                               settings.dataset, labels_dir=session.labels_dir,
+                               overwrite=settings.overwrite, on_bag=on_bag,
+                               executor=settings.executor)
+    finally:
+        progress.close()
     result.errors[:0] = [(f.path, f.message, f.exit_code) for f in failures]
     return result
