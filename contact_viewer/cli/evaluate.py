@@ -50,6 +50,7 @@ def register(sub: Any) -> None:
     g.add_argument("--no-viewer", action="store_true",
                    help="metrics and files only: open no recording (frames are not read)")
     common.add_output_options(p)
+    common.add_executor_options(p)
     common.add_read_options(p)
     common.add_analysis_options(p)
     common.add_debug(p)
@@ -64,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
         window_s=args.window, stride_s=args.stride, cache=not args.no_cache,
         overwrite=args.overwrite, strict=args.strict, window_rule=args.window_rule,
         encoders=common.encoder_overrides(args), viewer=not args.no_viewer,
-        output=common.viewer_output(args))
+        output=common.viewer_output(args), executor=common.executor_settings(args))
     run = evaluate(args.bags, settings, common.progress(args))  # prints the report
     common.print_recordings(run.recordings)
     return run.exit_status

@@ -21,7 +21,7 @@ validation bag is named in a warning and marked in the report; ``strict`` refuse
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
@@ -42,10 +42,12 @@ from contact_viewer.errors import (
 from contact_viewer.segments.windows import DEFAULT_WINDOW_RULE, WINDOW_RULES, WindowRule
 
 if TYPE_CHECKING:
+    from contact_viewer.commands.executor import ExecutorSettings
     from contact_viewer.model.bagpass import BagPredictions
     from contact_viewer.model.base import Model
     from contact_viewer.model.cache import ModelCache
     from contact_viewer.model.report import EvaluationReport
+    from contact_viewer.session.settings import SessionSettings
     from contact_viewer.viewer.sinks import Sinks
 
 #: The name of the summary recording (``evaluation.rrd``).
@@ -71,6 +73,9 @@ class EvaluateSettings:
         viewer: open one recording per bag and a summary (False: metrics and files only;
             frames are not read).
         output: where the recordings go (a folder for ``save``).
+        executor: where the per-bag pass runs without a viewer (``--executor``,
+            ``--workers``, ``--scheduler``; each worker loads the model once); None: in this
+            process. The report is the same wherever it runs.
     """
 
     model: Path
@@ -85,6 +90,7 @@ class EvaluateSettings:
     encoders: Mapping[str, Path] = field(default_factory=lambda: MappingProxyType({}))
     viewer: bool = True
     output: ViewerOutput = field(default_factory=ViewerOutput)
+    executor: ExecutorSettings | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "encoders", MappingProxyType(
@@ -93,6 +99,11 @@ class EvaluateSettings:
         if not self.viewer and (out.save is not None or out.serve or out.connect):
             raise ConfigError("--no-viewer opens no recording; leave out "
                               "--save/--serve/--connect")
+        ex = self.executor
+        if self.viewer and ex is not None and (ex.kind != "local" or ex.n_workers > 1):
+            raise ConfigError(f"--executor {ex.kind} / --workers {ex.workers}: the viewer's "
+                              "recordings are made in this process; add --no-viewer to run "
+                              "the per-bag pass on workers")
         if out.save is not None and Path(out.save).suffix == ".rrd":
             raise ConfigError(f"--save {out.save}: evaluate writes several recordings (one "
                               "per bag and a summary); give a folder")
@@ -154,15 +165,12 @@ def evaluate(bags: Sequence[Path], settings: EvaluateSettings,
         ViewerError: the viewer or server cannot start.
     """
     from contact_viewer.model import ModelCache
-    from contact_viewer.model.bagpass import predict_session
     from contact_viewer.model.report import (
         build_report,
         describe_model,
         report_text,
         write_report,
     )
-    from contact_viewer.session.bag_session import BagSession
-
     progress = progress or Progress()
     model = load_model_checked(settings)  # every model-directory problem before any work
     found, failures = discover(bags, progress)
@@ -170,7 +178,6 @@ def evaluate(bags: Sequence[Path], settings: EvaluateSettings,
         raise BagError("no bags to work on")
     training, seen = seen_in_training(settings.model, found, progress, strict=settings.strict)
     cache = ModelCache() if settings.cache else None
-    session = settings.session
     sinks = None
     run = EvaluationRun(failures=list(failures))
     if settings.viewer:
@@ -181,29 +188,38 @@ def evaluate(bags: Sequence[Path], settings: EvaluateSettings,
         sinks = open_sinks(settings.output, len(found) + 1, progress)
     try:
         refuse_overwrite(settings, found, sinks, progress)
-        results: list[BagPredictions] = []
         progress.begin(len(found), "evaluating")
-        for bag in found:
-            progress.start(bag.name)
-            try:
-                if sinks is None:
-                    result = predict_session(
-                        BagSession.open(bag, session.session_for(bag)), model, cache=cache,
-                        stride_s=settings.stride_s, window_rule=settings.window_rule)
-                else:
-                    result = _view_trial(bag, model, cache, sinks, settings)
-            except ContactViewerError as err:
-                run.failures.append(progress.fail(bag, err))
-                continue
-            for w in result.warnings:
+        scored: dict[int, BagPredictions] = {}
+        failed_at: dict[int, Failure] = {}
+
+        def take(k: int, outcome: BagPredictions | Failure) -> None:
+            """A bag's outcome, as it finishes (in this process)."""
+            bag = found[k]
+            if isinstance(outcome, Failure):
+                failed_at[k] = outcome
+                progress.error(outcome.message)
+                progress.advance(str(bag), "error")
+                return
+            for w in outcome.warnings:
                 progress.warn(w if str(bag) in w else f"{bag}: {w}")
-            if not any(t is not None for t in result.truth):
-                unlabelled = _no_labelled_window(result, model)
-                run.failures.append(progress.fail(bag, unlabelled))
-                continue
-            results.append(result)
-            progress.advance()
+            if not any(t is not None for t in outcome.truth):
+                failed_at[k] = progress.fail(bag, _no_labelled_window(outcome, model))
+                return
+            scored[k] = outcome
+            progress.advance(str(bag))
+
+        if sinks is None:
+            _bag_pass(found, settings, model, cache, progress, take)
+        else:
+            for k, bag in enumerate(found):
+                progress.start(bag.name)
+                try:
+                    take(k, _view_trial(bag, model, cache, sinks, settings))
+                except ContactViewerError as err:
+                    take(k, Failure.of(bag, err))
         progress.close()
+        run.failures += [failed_at[k] for k in sorted(failed_at)]  # in the bags' order
+        results = [scored[k] for k in sorted(scored)]
         if not results:
             return run
         failed = [{"bag": str(f.path), "error": f.message}
@@ -229,6 +245,65 @@ def evaluate(bags: Sequence[Path], settings: EvaluateSettings,
     finally:
         if sinks is not None:
             sinks.close()  # Ctrl-C / SIGTERM mid-run: stop a server we started
+
+
+@dataclass(frozen=True)
+class _BagJob:
+    """One bag's pass without a viewer, as sent to a worker (picklable): the model is
+    loaded from its directory there, once per worker process."""
+
+    bag: Path
+    session: SessionSettings
+    model: Path
+    window_s: float | None
+    encoders: tuple[tuple[str, Path], ...]
+    cache_dir: Path | None
+    stride_s: float | None
+    window_rule: WindowRule
+
+
+#: Models loaded in this process, by (directory, window_s, encoders).
+_MODELS: dict[tuple[Path, float | None, tuple[tuple[str, Path], ...]], Model] = {}
+
+
+def _bag_pass(bags: Sequence[Path], settings: EvaluateSettings, model: Model,
+              cache: ModelCache | None, progress: Progress,
+              take: Callable[[int, BagPredictions | Failure], None]) -> None:
+    """Predict every bag (no viewer) where ``settings.executor`` says; ``take(index,
+    predictions or Failure)`` as each finishes."""
+    from contact_viewer.commands.executor import map_bags
+
+    encoders = tuple(sorted(settings.encoders.items()))
+    _MODELS[(settings.model, settings.window_s, encoders)] = model  # this process has it
+    jobs = [_BagJob(bag, settings.session.session_for(bag), settings.model, settings.window_s,
+                    encoders, None if cache is None else cache.directory, settings.stride_s,
+                    settings.window_rule) for bag in bags]
+    if settings.executor is None or (settings.executor.kind == "local"
+                                     and settings.executor.n_workers <= 1):
+        for k, job in enumerate(jobs):
+            progress.start(job.bag.name)
+            take(k, _predict_job(job))
+        return
+    map_bags(_predict_job, jobs, settings.executor, on_result=take)
+
+
+def _predict_job(job: _BagJob) -> BagPredictions | Failure:
+    """One bag's predictions (the worker's entry point), or its Failure."""
+    from contact_viewer.model import ModelCache
+    from contact_viewer.model.bagpass import predict_session
+    from contact_viewer.session.bag_session import BagSession
+
+    try:
+        key = (job.model, job.window_s, job.encoders)
+        model = _MODELS.get(key)
+        if model is None:
+            model = _MODELS[key] = load_model_checked(EvaluateSettings(
+                model=job.model, window_s=job.window_s, encoders=dict(job.encoders)))
+        cache = None if job.cache_dir is None else ModelCache(job.cache_dir)
+        return predict_session(BagSession.open(job.bag, job.session), model, cache=cache,
+                               stride_s=job.stride_s, window_rule=job.window_rule)
+    except ContactViewerError as err:
+        return Failure.of(job.bag, err)
 
 
 def _no_labelled_window(result: BagPredictions, model: Model) -> ContactViewerError:

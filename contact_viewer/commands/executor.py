@@ -183,10 +183,16 @@ def start_local_cluster(n_workers: int) -> Any:
     Raises:
         ConfigError: the ``distributed`` package is not installed.
     """
+    import warnings
+
     distributed = _import_distributed()
-    return distributed.LocalCluster(
-        n_workers=n_workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-        dashboard_address=None, silence_logs=40)  # logging.ERROR
+    with warnings.catch_warnings():
+        # No dashboard; the scheduler's small HTTP server (health, metrics) takes another
+        # loopback port when 8787 is taken, with a warning that means nothing here.
+        warnings.filterwarnings("ignore", message="Port .* is already in use")
+        return distributed.LocalCluster(
+            n_workers=n_workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+            dashboard_address=None, silence_logs=40)  # logging.ERROR
 
 
 def _import_distributed() -> Any:
