@@ -3,6 +3,7 @@
 Usage::
 
     .venv/bin/python benchmarks/bench_segment.py [--work DIR] [--bags 300] [--jobs 2]
+                                                 [--executor local|dask]
                                                  [--repeat 3] [--json [PATH]]
 
 Generates (once, cached in ``--work``, default ``/tmp/contact-viewer-bench-segment``) 300
@@ -15,7 +16,9 @@ reads bags without a frame sink, so frames are never decoded.
 Then, ``--repeat`` times, runs the whole ``contact-viewer segment BAGS --jobs N`` as a
 child process (start, imports and worker spawn included) with a fresh, empty
 ``--labels-dir`` so that every run writes all 300 label files ("new"), and once more over
-the same label files ("unchanged", nothing written). Prints the median and every run.
+the same label files ("unchanged", nothing written). Prints the median and every run, and
+bags per minute. ``--executor dask`` runs ``segment --executor dask --workers N`` (a local
+Dask cluster of N workers on 127.0.0.1, started and closed by the command, both counted).
 
 Timings on a shared or busy machine are noisy (other processes compete for the CPUs):
 compare runs on the same machine only, and look at the spread. The CPU seconds of each run
@@ -91,11 +94,12 @@ def _children_cpu_s() -> float:
     return usage.ru_utime + usage.ru_stime
 
 
-def time_segment(bags: Path, labels: Path, jobs: int) -> tuple[float, float, str]:
+def time_segment(bags: Path, labels: Path, jobs: int, executor: str = "local"
+                 ) -> tuple[float, float, str]:
     """Wall seconds and CPU seconds (the child and its workers, user + system) of one
     ``contact-viewer segment`` child, and its summary line."""
     cmd = [sys.executable, "-m", "contact_viewer", "segment", str(bags), "--jobs", str(jobs),
-           "--labels-dir", str(labels)]
+           "--executor", executor, "--labels-dir", str(labels)]
     cpu0 = _children_cpu_s()
     started = time.perf_counter()
     proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
@@ -111,6 +115,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--work", type=Path, default=Path("/tmp/contact-viewer-bench-segment"))
     parser.add_argument("--bags", type=int, default=300)
     parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--executor", choices=("local", "dask"), default="local")
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--json", nargs="?", const="-", metavar="PATH",
                         help="write the figures as JSON (stdout, or PATH)")
@@ -125,20 +130,23 @@ def main(argv: list[str] | None = None) -> int:
     labels = args.work / "labels"
     for _ in range(args.repeat):
         shutil.rmtree(labels, ignore_errors=True)
-        wall, cpu, summary = time_segment(bags, labels, args.jobs)
+        wall, cpu, summary = time_segment(bags, labels, args.jobs, args.executor)
         walls.append(wall)
         cpus.append(cpu)
         print(f"  new:       {wall:6.2f} s wall, {cpu:6.2f} s CPU  ({summary})", file=sys.stderr)
-    rerun, rerun_cpu, rerun_summary = time_segment(bags, labels, args.jobs)
+    rerun, rerun_cpu, rerun_summary = time_segment(bags, labels, args.jobs, args.executor)
     print(f"  unchanged: {rerun:6.2f} s wall, {rerun_cpu:6.2f} s CPU  ({rerun_summary})",
           file=sys.stderr)
     median = statistics.median(walls)
     cpu_median = statistics.median(cpus)
     figures: dict[str, Any] = {
-        "command": f"contact-viewer segment DIR --jobs {args.jobs} --labels-dir EMPTY",
+        "command": f"contact-viewer segment DIR --jobs {args.jobs} --executor "
+                   f"{args.executor} --labels-dir EMPTY",
+        "executor": args.executor,
         "bags": args.bags, "bag_duration_s": DURATION_S, "frames": f"{WIDTH}x{HEIGHT} rgb8",
         "jobs": args.jobs, "runs_s": [round(w, 2) for w in walls],
         "median_s": round(median, 2), "per_bag_ms": round(1000 * median / args.bags, 1),
+        "bags_per_min": round(60 * args.bags / median, 1),
         "cpu_runs_s": [round(c, 2) for c in cpus], "cpu_median_s": round(cpu_median, 2),
         "cpu_per_bag_ms": round(1000 * cpu_median / args.bags, 1),
         "unchanged_rerun_s": round(rerun, 2), "target_s": TARGET_S,
@@ -146,7 +154,8 @@ def main(argv: list[str] | None = None) -> int:
         "load_avg": os.getloadavg() if hasattr(os, "getloadavg") else None,
     }
     ok = "ok" if median <= TARGET_S else "OVER TARGET"
-    print(f"segment {args.bags} bags x {DURATION_S:g} s, --jobs {args.jobs}: median "
+    print(f"segment {args.bags} bags x {DURATION_S:g} s, --jobs {args.jobs} --executor "
+          f"{args.executor}: {figures['bags_per_min']} bags a minute, median "
           f"{median:.2f} s over {len(walls)} runs ({', '.join(f'{w:.2f}' for w in walls)}), "
           f"{figures['per_bag_ms']} ms a bag; target {TARGET_S:g} s: {ok}; CPU {cpu_median:.1f} s "
           f"(user + system of the command and its workers; CPU / jobs = "
