@@ -24,6 +24,15 @@ Example ``contact-viewer.toml``::
     probe = "humming.wav"
     robot = "robo_humming.wav"
     mode = "reference"   # optional: "reference" (default with a reference), "adaptive", "off"
+
+    [augment]        # train's augmentation (contact_viewer.model.augment.AugmentSettings)
+    enabled = true   # optional: augment without --augment
+    copies = 2
+    pitch_semitones = 2.0
+    noise_snr_db = [30, 20, 10]
+
+    [augment.noise]  # motor-noise WAVs injected per embodiment (relative to the config file)
+    probe = ["robo_humming.wav"]
 """
 
 from __future__ import annotations
@@ -48,7 +57,9 @@ class AppConfig:
 
     ``noise_refs`` maps an embodiment (``probe``, ``robot``) to its noise reference WAV;
     ``denoise_mode`` is ``[denoise] mode`` (None: ``reference`` when the bag's embodiment has
-    a reference, else ``off``).
+    a reference, else ``off``). ``augment`` holds ``[augment]``'s ranges (the fields of
+    ``model.augment.AugmentSettings``, checked there), ``augment_enabled`` its ``enabled``,
+    ``augment_noise`` the motor-noise WAVs of ``[augment.noise]`` per embodiment.
     """
 
     read: ReadOptions = field(default_factory=ReadOptions)
@@ -57,9 +68,17 @@ class AppConfig:
     noise_refs: dict[str, Path] = field(default_factory=dict)
     source: Path | None = None
     denoise_mode: DenoiseMode | None = None
+    augment: dict[str, Any] = field(default_factory=dict)
+    augment_enabled: bool = False
+    augment_noise: dict[str, tuple[Path, ...]] = field(default_factory=dict)
 
 
-_SECTIONS = {"topics", "audio", "segmentation", "denoise"}
+_SECTIONS = {"topics", "audio", "segmentation", "denoise", "augment"}
+#: ``[augment]``'s keys and their types (a number list: ``list``).
+_AUGMENT_KEYS: dict[str, type] = {
+    "enabled": bool, "copies": int, "pitch_semitones": float, "stretch": float,
+    "gain_db": float, "polarity_p": float, "clip_p": float, "noise_snr_db": list,
+    "motor_p": float, "motor_gain_db": list, "rotate_deg": float, "noise": dict}
 
 
 def load_config(path: Path | None) -> AppConfig:
@@ -110,8 +129,40 @@ def load_config(path: Path | None) -> AppConfig:
             raise ConfigError(f"[denoise] {name} = {value!r} must be a path (string) to the "
                               f"noise reference WAV of embodiment {name!r}", path=path)
     refs = {name: (path.parent / value).resolve() for name, value in denoise.items()}
+    augment, enabled, augment_noise = _augment_section(path, dict(data.get("augment", {})))
     return AppConfig(read=read, preset=preset_name, params=params, noise_refs=refs, source=path,
-                     denoise_mode=mode)
+                     denoise_mode=mode, augment=augment, augment_enabled=enabled,
+                     augment_noise=augment_noise)
+
+
+def _augment_section(path: Path, table: dict[str, Any]
+                     ) -> tuple[dict[str, Any], bool, dict[str, tuple[Path, ...]]]:
+    """``[augment]``: its ranges, ``enabled``, and ``[augment.noise]``'s WAVs per embodiment
+    (paths relative to the config file). Types are checked here, ranges by AugmentSettings."""
+    unknown = sorted(set(table) - set(_AUGMENT_KEYS))
+    if unknown:
+        raise ConfigError(f"unknown key(s) {', '.join(unknown)} in [augment]; known: "
+                          f"{', '.join(_AUGMENT_KEYS)}", path=path)
+    for key, value in table.items():
+        kind = _AUGMENT_KEYS[key]
+        number = isinstance(value, int | float) and not isinstance(value, bool)
+        ok = {bool: isinstance(value, bool), int: number and isinstance(value, int),
+              float: number, dict: isinstance(value, dict),
+              list: isinstance(value, list) and all(
+                  isinstance(v, int | float) and not isinstance(v, bool) for v in value)}[kind]
+        if not ok:
+            what = {bool: "true or false", int: "an integer", float: "a number",
+                    dict: "a table", list: "a list of numbers"}[kind]
+            raise ConfigError(f"[augment] {key} = {value!r} must be {what}", path=path)
+    noise: dict[str, tuple[Path, ...]] = {}
+    for embodiment, wavs in table.pop("noise", {}).items():
+        names = [wavs] if isinstance(wavs, str) else wavs
+        if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+            raise ConfigError(f"[augment.noise] {embodiment} = {wavs!r} must be a path or a "
+                              f"list of paths to motor-noise WAVs", path=path)
+        noise[embodiment] = tuple((path.parent / n).resolve() for n in names)
+    enabled = bool(table.pop("enabled", False))
+    return {k: tuple(v) if isinstance(v, list) else v for k, v in table.items()}, enabled, noise
 
 
 @contextlib.contextmanager

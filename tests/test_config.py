@@ -75,8 +75,12 @@ def test_no_config_and_empty_config_are_the_defaults(tmp_path: Path) -> None:
     [
         ("[audio\nrate = 1\n", "not valid TOML"),
         ("[audio]\nrate = \n", "not valid TOML"),
-        ("[viewer]\nfps = 3\n", "unknown section(s) viewer; known: audio, denoise, "
+        ("[viewer]\nfps = 3\n", "unknown section(s) viewer; known: audio, augment, denoise, "
                                 "segmentation, topics"),
+        ("[augment]\ncopy = 2\n", "unknown key(s) copy in [augment]"),
+        ("[augment]\ncopies = 2.5\n", "[augment] copies = 2.5 must be an integer"),
+        ("[augment]\nnoise_snr_db = 20\n", "[augment] noise_snr_db = 20 must be a list of numbers"),
+        ("[augment.noise]\nprobe = 3\n", "[augment.noise] probe = 3 must be a path or a list"),
         ("[segmentation]\nalpha_offset = 2.0\n", "[segmentation] alpha_offset=2.0 is out of range"),
         ("[segmentation]\nalpha = 0.2\n", "unknown segmentation parameter(s) alpha"),
         ("[segmentation]\npreset = \"fast\"\n", "unknown preset 'fast'"),
@@ -149,3 +153,27 @@ def test_config_topic_not_in_bag(ros1_bag: BagTruth, tmp_path: Path) -> None:
     assert "Traceback" not in proc.stderr
     (line,) = proc.stderr.strip().splitlines()
     assert "/mic/audio is not in the bag" in line and "/audio" in line
+
+
+def test_augment_section_ranges_noise_per_embodiment_and_range_errors(tmp_path: Path) -> None:
+    from contact_viewer.commands.train import augment_settings
+    from contact_viewer.model.augment import AugmentSettings
+
+    path = tmp_path / "lab.toml"
+    path.write_text('[augment]\nenabled = true\ncopies = 3\nnoise_snr_db = [25, 15]\n'
+                    'motor_gain_db = [-3, 0]\n[augment.noise]\nprobe = ["wavs/robo.wav", '
+                    '"wavs/arm.wav"]\nrobot = "wavs/robo.wav"\n')
+    config = load_config(path)
+    assert config.augment_enabled
+    assert config.augment_noise == {
+        "probe": ((tmp_path / "wavs/robo.wav").resolve(), (tmp_path / "wavs/arm.wav").resolve()),
+        "robot": ((tmp_path / "wavs/robo.wav").resolve(),)}
+    settings = augment_settings(config)
+    assert settings == AugmentSettings(copies=3, noise_snr_db=(25.0, 15.0),
+                                       motor_gain_db=(-3.0, 0.0))
+    assert augment_settings(load_config(None)) is None, "off unless asked"
+    assert augment_settings(load_config(None), copies=4, enabled=True) == AugmentSettings(copies=4)
+    path.write_text("[augment]\nstretch = 0.7\n")
+    with pytest.raises(ConfigError, match=r"\[augment\] stretch=0\.7 is out of range") as err:
+        augment_settings(load_config(path), enabled=True)
+    assert str(path) in str(err.value)

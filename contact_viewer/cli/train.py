@@ -46,6 +46,20 @@ def register(sub: Any) -> None:
     p.add_argument("--model-config", type=Path, metavar="FILE",
                    help="starting model config (JSON, the config.json layout): feature or "
                         "fusion sizes, encoder paths; options given here override it")
+    g = p.add_argument_group("augmentation (training windows only; ranges in the --config "
+                             "file's [augment])")
+    g.add_argument("--augment", action="store_true",
+                   help="the paper's augmentation: pitch / frequency scaling, time stretch, "
+                        "added noise at several levels, gain, polarity, clipping, image "
+                        "rotation, and recorded motor noise (--augment-noise or the config's "
+                        "[augment.noise] per embodiment) injected into the training bags")
+    g.add_argument("--augment-noise", nargs="+", type=Path, default=[], metavar="WAV",
+                   help="recorded motor-noise WAV(s) to inject (implies --augment; replaces "
+                        "the config's [augment.noise])")
+    g.add_argument("--augment-copies", type=int, metavar="N",
+                   help="augmented copies of each training bag (default 2)")
+    g.add_argument("--augment-seed", type=int, metavar="N",
+                   help="seed of the augmentation's draws (default --seed)")
     common.add_encoder_options(p)
     common.add_read_options(p)
     common.add_analysis_options(p)
@@ -54,13 +68,17 @@ def register(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from contact_viewer.commands.train import TrainSettings, train
+    from contact_viewer.commands.train import TrainSettings, augment_settings, train
 
+    config = common.load_app_config(args)
     settings = TrainSettings(
         kind=args.kind, out=args.out, session=common.bag_settings(args), window_s=args.window,
         stride_s=args.stride, val=args.val, group=args.group, window_rule=args.window_rule,
         seed=args.seed, epochs=args.epochs, model_config=args.model_config,
-        encoders=common.encoder_overrides(args))
+        encoders=common.encoder_overrides(args),
+        augment=augment_settings(config, enabled=args.augment, noise=args.augment_noise,
+                                 copies=args.augment_copies),
+        augment_noise=config.augment_noise, augment_seed=args.augment_seed)
     run = train(args.bags, settings, common.progress(args))
     print(run.text)
     print(f"saved {run.out_dir} (open predictions with: contact-viewer BAG --model "

@@ -359,7 +359,7 @@ def seen_in_training(model_dir: Path, bags: Sequence[Path], progress: Progress, 
         ModelError: with ``strict`` when there is such a bag, or an unreadable record.
     """
     from contact_viewer.bag.fingerprint import fingerprint
-    from contact_viewer.model.train import TRAINING_FILE, read_training_record, trained_on
+    from contact_viewer.model.record import TRAINING_FILE, read_training_record, trained_on
 
     record = read_training_record(model_dir)
     if record is None:

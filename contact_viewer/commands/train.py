@@ -23,10 +23,18 @@ from contact_viewer.commands.common import discover
 from contact_viewer.commands.failure import Failure, worst_status
 from contact_viewer.commands.progress import Progress
 from contact_viewer.commands.settings import BagSettings
-from contact_viewer.errors import BagError, ContactViewerError, ModelError, ParameterError
+from contact_viewer.errors import (
+    BagError,
+    ConfigError,
+    ContactViewerError,
+    ModelError,
+    ParameterError,
+)
 from contact_viewer.segments.windows import DEFAULT_WINDOW_RULE, WINDOW_RULES, WindowRule
 
 if TYPE_CHECKING:
+    from contact_viewer.config import AppConfig
+    from contact_viewer.model.augment import AugmentSettings
     from contact_viewer.model.config import ModelConfig, ModelKind
     from contact_viewer.model.train import TrainResult
 
@@ -54,6 +62,12 @@ class TrainSettings:
         model_config: a starting ``config.json`` (its sizes, encoder paths); the fields
             above override it.
         encoders: fusion encoder checkpoints, name (``ast``, ``clap``, ``vit``) -> path.
+        augment: the paper's augmentation of the training windows (``model.augment``);
+            None: off. Its ``noise`` WAVs are injected into every training bag; without
+            them, each bag gets its embodiment's from ``augment_noise``.
+        augment_noise: motor-noise WAVs per embodiment (``probe``, ``robot``; the config's
+            ``[augment.noise]``), used when ``augment.noise`` is empty.
+        augment_seed: seed of the augmentation's draws; None = ``seed``.
     """
 
     kind: ModelKind
@@ -68,6 +82,22 @@ class TrainSettings:
     epochs: int | None = None
     model_config: Path | None = None
     encoders: Mapping[str, Path] = field(default_factory=lambda: MappingProxyType({}))
+    augment: AugmentSettings | None = None
+    augment_noise: Mapping[str, tuple[Path, ...]] = field(
+        default_factory=lambda: MappingProxyType({}))
+    augment_seed: int | None = None
+
+    def augment_for(self, bag: Path) -> AugmentSettings | None:
+        """The augmentation of one training bag: ``augment`` with its noise WAVs, else with
+        those of the bag's embodiment (``robot`` in the file name, else ``probe``)."""
+        from dataclasses import replace
+
+        from contact_viewer.session.analysis import embodiment_from_filename
+
+        if self.augment is None or self.augment.noise:
+            return self.augment
+        return replace(self.augment,
+                       noise=tuple(self.augment_noise.get(embodiment_from_filename(bag), ())))
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "encoders", MappingProxyType(
@@ -98,6 +128,7 @@ class TrainRun:
         record: ``training.json``'s content.
         failures: always empty (a bag that cannot be read stops training); kept for the
             same shape as the other commands.
+        interrupted: Ctrl-C stopped the epochs; the best epoch so far was saved.
     """
 
     out_dir: Path
@@ -105,10 +136,42 @@ class TrainRun:
     text: str
     record: dict[str, Any]
     failures: list[Failure] = field(default_factory=list)
+    interrupted: bool = False
 
     @property
     def exit_status(self) -> int:
-        return worst_status(self.failures)
+        """0, or the worst failure's status; 130 when Ctrl-C stopped the epochs (the model
+        directory then holds the best epoch so far, complete)."""
+        return 130 if self.interrupted else worst_status(self.failures)
+
+
+def augment_settings(config: AppConfig, *, enabled: bool = False,
+                     noise: Sequence[Path] = (), copies: int | None = None
+                     ) -> AugmentSettings | None:
+    """The augmentation asked for: ``[augment]``'s ranges with the command line's on top;
+    None when neither ``enabled`` (``--augment``), ``noise`` (``--augment-noise``) nor the
+    config's ``enabled`` asks for it.
+
+    Raises:
+        ConfigError: a value of ``[augment]`` out of its range, naming the config file.
+        ParameterError: ``copies`` out of range.
+    """
+    from contact_viewer.model.augment import AugmentSettings
+
+    if not (enabled or noise or config.augment_enabled):
+        return None
+    try:
+        base = AugmentSettings(**config.augment)
+    except ParameterError as err:
+        raise ConfigError(f"[augment] {err.message}", path=config.source) from err
+    changes: dict[str, Any] = {}
+    if noise:
+        changes["noise"] = tuple(Path(p).expanduser().resolve() for p in noise)
+    if copies is not None:
+        changes["copies"] = copies
+    from dataclasses import replace
+
+    return replace(base, **changes)
 
 
 def model_config(settings: TrainSettings) -> ModelConfig:
@@ -199,6 +262,12 @@ def train(bags: Sequence[Path], settings: TrainSettings,
         raise BagError("no bags to work on")
     images = needs_images(cfg)
     session = settings.session
+    if settings.augment is not None:
+        from contact_viewer.model.augment import check_noise_files
+
+        check_noise_files([*settings.augment.noise,
+                           *(p for ps in settings.augment_noise.values() for p in ps)])
+    augment: dict[str, AugmentSettings] = {}
 
     examples = []
     cache_keys: dict[str, dict[str, Any]] = {}
@@ -218,6 +287,8 @@ def train(bags: Sequence[Path], settings: TrainSettings,
         group = name if settings.group == "bag" else specimen_of(bag)
         examples.append(training_examples(prepared, name, group=group))
         cache_keys[name] = prepared.cache_key
+        if (bag_augment := settings.augment_for(bag)) is not None:
+            augment[name] = bag_augment
         labelled = sum(w.truth is not None for w in prepared.windows)
         classes = sorted({w.truth for w in prepared.windows if w.truth is not None})
         provenance.append({"bag_id": name, "bag": str(bag), "group": group,
@@ -243,23 +314,51 @@ def train(bags: Sequence[Path], settings: TrainSettings,
 
     from contact_viewer.fsio import atomic_write_text
     from contact_viewer.model import ModelCache, train_model
-    from contact_viewer.model.train import TABLES_FILE, training_record, write_training_record
+    from contact_viewer.model.record import TABLES_FILE, write_training_record
+    from contact_viewer.model.train import training_record
 
     kwargs: dict[str, Any] = {}
     if settings.epochs is not None:
         kwargs["epochs"] = settings.epochs
     if cfg.kind == "fusion":
         kwargs |= {"cache": ModelCache(), "cache_keys": cache_keys}
-    result = train_model(cfg.kind, examples, out_dir=settings.out, val_fraction=settings.val,
-                         seed=settings.seed, config=cfg, **kwargs)
+    if settings.augment is not None:
+        kwargs |= {"augment": augment, "augment_seed": settings.augment_seed}
+    epochs = settings.epochs or 200
+
+    def on_epoch(entry: Mapping[str, float]) -> None:
+        val = (f", val loss {entry['val_loss']:.3f}, val macro F1 {entry['val_macro_f1']:.3f}"
+               if "val_loss" in entry else "")
+        progress.advance(f"epoch {entry['epoch']:.0f}",
+                         f"train loss {entry['train_loss']:.3f}{val}")
+
+    progress.begin(epochs, "training")
+    try:
+        result = train_model(cfg.kind, examples, out_dir=settings.out,
+                             val_fraction=settings.val, seed=settings.seed, config=cfg,
+                             on_epoch=on_epoch, **kwargs)
+    finally:
+        progress.close()
+    if result.interrupted:
+        progress.warn(f"training stopped by Ctrl-C after epoch {len(result.history)}; "
+                      f"{settings.out} holds epoch {result.best_epoch}, the best so far")
     record = training_record(result, provenance, window_rule=settings.window_rule,
                              val_fraction=settings.val, group=settings.group,
                              seed=settings.seed)
+    record["augment"] = None if settings.augment is None else {
+        "seed": settings.seed if settings.augment_seed is None else settings.augment_seed,
+        "train_copies": sum(1 for b in result.train_bags if b in augment)
+        * settings.augment.copies,
+        "settings": {**settings.augment.to_dict(), "noise": None},
+        "noise_by_bag": {n: augment[n].to_dict()["noise"] for n in result.train_bags
+                         if n in augment}}
+    record["interrupted"] = result.interrupted
     text = training_text(result, record)
     out = Path(settings.out)
     atomic_write_text(out / TABLES_FILE, text + "\n")
     write_training_record(out, record)
-    return TrainRun(out_dir=out, result=result, text=text, record=record)
+    return TrainRun(out_dir=out, result=result, text=text, record=record,
+                    interrupted=result.interrupted)
 
 
 def training_text(result: TrainResult, record: Mapping[str, Any]) -> str:

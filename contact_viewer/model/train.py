@@ -26,7 +26,7 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -40,12 +40,8 @@ from contact_viewer.model.metrics import ClassificationMetrics, classification_m
 from contact_viewer.segments.classes import AMBIENT
 from contact_viewer.segments.windows import Window
 
-#: ``contact-viewer train``'s record of a run in the model directory: the window rule, the
-#: split grouping and every bag with its fingerprint, group and side (``train``/``val``).
-TRAINING_FILE = "training.json"
-#: The metrics tables ``contact-viewer train`` printed, in the model directory.
-TABLES_FILE = "metrics.txt"
-
+if TYPE_CHECKING:
+    from contact_viewer.model.augment import AugmentSettings
 
 def training_record(result: TrainResult, bags: Sequence[Mapping[str, Any]], *,
                     window_rule: str, val_fraction: float, group: str, seed: int
@@ -69,43 +65,6 @@ def training_record(result: TrainResult, bags: Sequence[Mapping[str, Any]], *,
             "window_rule": window_rule, "val_fraction": val_fraction, "group": group,
             "seed": seed, "bags": [{**b, "split": sides.get(str(b["bag_id"]))} for b in bags],
             "train_bags": result.train_bags, "val_bags": result.val_bags}
-
-
-def write_training_record(model_dir: Path | str, record: Mapping[str, Any]) -> Path:
-    """Write ``record`` (see :func:`training_record`) as the model directory's
-    ``training.json`` (atomically); returns its path. Raises OutputError naming it."""
-    return atomic_write_text(Path(model_dir) / TRAINING_FILE,
-                             json.dumps(record, indent=2) + "\n")
-
-
-def read_training_record(model_dir: Path | str) -> dict[str, Any] | None:
-    """The model directory's ``training.json``, or None when it has none.
-
-    Raises:
-        ModelError: the file exists but is not a JSON object (a check that silently did not
-            run would be worse than a clear failure).
-    """
-    path = Path(model_dir) / TRAINING_FILE
-    try:
-        record = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        return None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise ModelError(f"cannot be read: {err}", path=path) from err
-    if not isinstance(record, dict) or not isinstance(record.get("bags", []), list):
-        raise ModelError("is not a training record (a JSON object with a bags list)", path=path)
-    return record
-
-
-def trained_on(record: Mapping[str, Any], size: int, sha: str) -> dict[str, Any] | None:
-    """The entry of the bag with this fingerprint that a training run used (its ``split``
-    is ``train`` or ``val``), or None. Bags listed without a side gave no labelled window."""
-    for entry in record.get("bags", []):
-        fp = entry.get("fingerprint") if isinstance(entry, dict) else None
-        if (isinstance(fp, dict) and fp.get("size") == size and fp.get("blake2b_sampled") == sha
-                and entry.get("split") in ("train", "val")):
-            return dict(entry)
-    return None
 
 
 class BagExamples(NamedTuple):
@@ -155,6 +114,7 @@ class TrainResult:
         best_epoch: epoch whose weights were kept (1-based).
         history: per epoch: train loss, val loss, val macro F1.
         groups: bag id -> its split group (specimen).
+        interrupted: Ctrl-C stopped the epochs; the best epoch until then was saved.
     """
 
     out_dir: Path
@@ -165,11 +125,13 @@ class TrainResult:
     best_epoch: int
     history: list[dict[str, float]] = field(default_factory=list)
     groups: dict[str, str] = field(default_factory=dict)
+    interrupted: bool = False
 
     def to_dict(self) -> dict[str, Any]:
         return {"metrics": {k: m.to_dict() for k, m in self.metrics.items()},
                 "train_bags": self.train_bags, "val_bags": self.val_bags,
-                "groups": self.groups, "best_epoch": self.best_epoch, "history": self.history}
+                "groups": self.groups, "best_epoch": self.best_epoch, "history": self.history,
+                "interrupted": self.interrupted}
 
 
 def split_bags(bags: Sequence[BagExamples], val_fraction: float, seed: int,
@@ -231,6 +193,9 @@ def train_model(
     cache: ModelCache | None = None,
     cache_keys: Mapping[str, Mapping[str, Any]] | None = None,
     threads: int | None = None,
+    augment: AugmentSettings | Mapping[str, AugmentSettings] | None = None,
+    augment_seed: int | None = None,
+    on_epoch: Callable[[dict[str, float]], None] | None = None,
 ) -> TrainResult:
     """Train a model and save it (``config.json``, ``model.safetensors``, ``metrics.json``).
 
@@ -255,6 +220,14 @@ def train_model(
         threads: torch CPU threads while the head trains (restored afterwards). Default 1
             for the features kind: its tiny MLP gains nothing from threads, and on a busy
             2-core machine OpenMP spin-waiting made it 6x slower (7.6 s against 1.2 s).
+        augment: augmented copies of the training bags' windows (``model.augment``; never
+            of validation bags), trained on with the originals; fusion copies are cached
+            under their bag's key plus the augmentation's identity; a mapping gives each
+            training bag id its own (its embodiment's noise WAVs). None: no augmentation.
+        augment_seed: seed of the augmentation's draws (default ``seed``).
+        on_epoch: called after each epoch with its history entry (epoch, train_loss, and
+            val_loss / val_macro_f1 with validation). Ctrl-C during the epochs stops
+            training: the best epoch so far is saved and :attr:`TrainResult.interrupted` set.
 
     Returns:
         :class:`TrainResult` with train / val metrics of the kept epoch.
@@ -288,16 +261,34 @@ def train_model(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
 
+    fit_bags, keys = list(bags), dict(cache_keys or {})
+    if augment is not None:
+        from contact_viewer.model.augment import augment_copies, augment_identity, load_noises
+
+        a_seed = seed if augment_seed is None else augment_seed
+        for b in (b for b in bags if b.bag_id in set(train_ids)):
+            s = augment[b.bag_id] if isinstance(augment, Mapping) else augment
+            for copy_id, a in augment_copies(b.bag_id, b.audio, b.sr, b.windows, s, a_seed,
+                                             classes=cfg.classes, noises=load_noises(s, b.sr),
+                                             noise_ref=b.noise_ref, frame_at=b.frame_at):
+                fit_bags.append(b._replace(bag_id=copy_id, audio=a.audio, windows=a.windows,
+                                           frame_at=a.frame_at, noise_ref=a.noise_ref))
+                if b.bag_id in keys:
+                    keys[copy_id] = {**keys[b.bag_id], **augment_identity(
+                        s, a_seed, int(copy_id.rsplit("#aug", 1)[1]))}
+    fit_ids = train_ids + [b.bag_id for b in fit_bags[len(bags):]]
+
     # -- the frozen stage, once per bag ---------------------------------------------------
-    embed = _embedder(cfg, cache, cache_keys)
+    embed = _embedder(cfg, cache, keys if cache_keys is not None else None)
     per_bag: dict[str, tuple[Embeddings, npt.NDArray[np.int64]]] = {}
-    for b in bags:
+    for b in fit_bags:
         keep, y = _labelled(b.windows, cfg.classes)
         if not keep:
             continue
         wins = [b.windows[k] for k in keep]
         per_bag[b.bag_id] = (embed(b, wins), np.asarray(y, dtype=np.int64))
     train_ids = [i for i in train_ids if i in per_bag]
+    fit_ids = [i for i in fit_ids if i in per_bag]
     val_ids = [i for i in val_ids if i in per_bag]
     if not train_ids:
         raise ModelError("no labelled windows in the training bags")
@@ -312,7 +303,7 @@ def train_model(
         return ({n: np.concatenate([per_bag[i][0][n] for i in ids]) for n in names},
                 np.concatenate([per_bag[i][1] for i in ids]))
 
-    x_train, y_train = stack(train_ids)
+    x_train, y_train = stack(fit_ids)
     x_val, y_val = stack(val_ids) if val_ids else (None, None)
 
     # -- the trainable head -----------------------------------------------------------------
@@ -321,9 +312,10 @@ def train_model(
     if n_threads is not None:
         torch.set_num_threads(n_threads)
     try:
-        net, extra, history, best_epoch, metrics = _fit(
+        net, extra, history, best_epoch, metrics, interrupted = _fit(
             kind, cfg, x_train, y_train, x_val, y_val, seed=seed, epochs=epochs, lr=lr,
-            weight_decay=weight_decay, batch_size=batch_size, patience=patience)
+            weight_decay=weight_decay, batch_size=batch_size, patience=patience,
+            on_epoch=on_epoch)
     finally:
         torch.set_num_threads(previous_threads)
 
@@ -336,7 +328,8 @@ def train_model(
     atomic_write_file(out / WEIGHTS_FILE,
                       lambda tmp: save_file(tensors, str(tmp), metadata={"kind": kind}))
     result = TrainResult(out, cfg, metrics, train_ids, val_ids, best_epoch, history,
-                         groups={b.bag_id: b.split_group for b in bags})
+                         groups={b.bag_id: b.split_group for b in bags},
+                         interrupted=interrupted)
     atomic_write_text(out / METRICS_FILE,
                       json.dumps({**result.to_dict(), "seed": seed}, indent=2) + "\n")
     return result
@@ -345,9 +338,11 @@ def train_model(
 def _fit(kind: ModelKind, cfg: ModelConfig, x_train: Embeddings, y_train: npt.NDArray[np.int64],
          x_val: Embeddings | None, y_val: npt.NDArray[np.int64] | None, *, seed: int,
          epochs: int, lr: float | None, weight_decay: float, batch_size: int, patience: int,
+         on_epoch: Callable[[dict[str, float]], None] | None = None,
          ) -> tuple[Any, dict[str, npt.NDArray[np.float32]], list[dict[str, float]], int,
-                    dict[str, ClassificationMetrics]]:
-    """Train the head; returns it (best epoch's weights), extra tensors, history, metrics."""
+                    dict[str, ClassificationMetrics], bool]:
+    """Train the head; returns it (best epoch's weights), extra tensors, history, metrics,
+    and whether Ctrl-C stopped it."""
     import torch
 
     torch.manual_seed(seed)
@@ -410,33 +405,41 @@ def _fit(kind: ModelKind, cfg: ModelConfig, x_train: Embeddings, y_train: npt.ND
     best: tuple[float, float] = (-math.inf, -math.inf)
     best_state = copy.deepcopy(net.state_dict())
     best_epoch, since_best = 0, 0
-    for epoch in range(1, epochs + 1):
-        net.train()
-        order = torch.randperm(n, generator=gen)
-        total = 0.0
-        for lo in range(0, n, batch_size):
-            idx = order[lo:lo + batch_size]
-            opt.zero_grad()
-            loss = loss_fn(forward({k: v[idx] for k, v in train_in.items()}), train_y[idx])
-            loss.backward()
-            opt.step()
-            total += loss.item() * len(idx)
-        entry = {"epoch": float(epoch), "train_loss": total / n}
-        if val_in is not None and val_y is not None:
-            val_loss, pred = evaluate(val_in, val_y)
-            f1 = classification_metrics(y_val, pred, cfg.classes).macro_f1  # type: ignore[arg-type]
-            entry |= {"val_loss": val_loss, "val_macro_f1": f1}
-            score = (f1, -val_loss)
-        else:
-            score = (0.0, -entry["train_loss"])
-        history.append(entry)
-        if score > best:
-            best, best_epoch, since_best = score, epoch, 0
-            best_state = copy.deepcopy(net.state_dict())
-        else:
-            since_best += 1
+    interrupted = False
+    try:
+        for epoch in range(1, epochs + 1):
+            net.train()
+            order = torch.randperm(n, generator=gen)
+            total = 0.0
+            for lo in range(0, n, batch_size):
+                idx = order[lo:lo + batch_size]
+                opt.zero_grad()
+                loss = loss_fn(forward({k: v[idx] for k, v in train_in.items()}), train_y[idx])
+                loss.backward()
+                opt.step()
+                total += loss.item() * len(idx)
+            entry = {"epoch": float(epoch), "train_loss": total / n}
+            if val_in is not None and val_y is not None:
+                val_loss, pred = evaluate(val_in, val_y)
+                f1 = classification_metrics(y_val, pred, cfg.classes).macro_f1  # type: ignore[arg-type]
+                entry |= {"val_loss": val_loss, "val_macro_f1": f1}
+                score = (f1, -val_loss)
+            else:
+                score = (0.0, -entry["train_loss"])
+            history.append(entry)
+            if score > best:
+                best, best_epoch, since_best = score, epoch, 0
+                best_state = copy.deepcopy(net.state_dict())
+            else:
+                since_best += 1
+            if on_epoch is not None:
+                on_epoch(entry)
             if since_best >= patience:
                 break
+    except KeyboardInterrupt:
+        if best_epoch == 0:  # not one epoch finished: nothing worth saving
+            raise
+        interrupted = True  # the best epoch so far is kept and saved
     net.load_state_dict(best_state)
 
     metrics = {"train": classification_metrics(y_train, evaluate(train_in, train_y)[1],
@@ -444,7 +447,7 @@ def _fit(kind: ModelKind, cfg: ModelConfig, x_train: Embeddings, y_train: npt.ND
     if val_in is not None and val_y is not None:
         metrics["val"] = classification_metrics(y_val, evaluate(val_in, val_y)[1], cfg.classes)  # type: ignore[arg-type]
 
-    return net, extra, history, best_epoch, metrics
+    return net, extra, history, best_epoch, metrics, interrupted
 
 
 def _embedder(cfg: ModelConfig, cache: ModelCache | None,
