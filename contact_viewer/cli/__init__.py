@@ -14,9 +14,20 @@ import sys
 from collections.abc import Sequence
 
 from contact_viewer import __version__
-from contact_viewer.cli import dataset, demo, evaluate, info, labels, segment, train, tune, view
+from contact_viewer.cli import (
+    dataset,
+    demo,
+    embed,
+    evaluate,
+    info,
+    labels,
+    segment,
+    train,
+    tune,
+    view,
+)
 
-COMMANDS = (view, info, segment, demo, labels, dataset, tune, train, evaluate)
+COMMANDS = (view, info, segment, demo, labels, dataset, tune, train, evaluate, embed)
 
 
 def build_parser() -> argparse.ArgumentParser:

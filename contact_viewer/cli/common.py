@@ -21,6 +21,7 @@ if TYPE_CHECKING:
     from contact_viewer.commands.settings import AnalysisChoice, BagSettings
     from contact_viewer.commands.view import ViewerOutput
     from contact_viewer.config import AppConfig
+    from contact_viewer.model.device import EncoderRuntime
     from contact_viewer.session.analysis import AnalysisSettings
     from contact_viewer.streams.options import ReadOptions
 
@@ -142,6 +143,25 @@ def add_encoder_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--vit", type=Path, metavar="FILE",
                    help="timm ViT-B/16 weights (.safetensors, or a folder holding "
                         "model.safetensors); leave out for an audio-only model")
+
+
+def add_device_options(p: argparse.ArgumentParser) -> None:
+    """``--device``, ``--batch-size``, ``--half``: where the fusion encoders run
+    (``model.device.EncoderRuntime``)."""
+    g = p.add_argument_group("fusion encoders' device")
+    g.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto",
+                   help="auto (default): a GPU when torch sees one, else the CPU")
+    g.add_argument("--batch-size", type=int, default=8, metavar="N",
+                   help="windows per encoder forward pass (default 8)")
+    g.add_argument("--half", action="store_true",
+                   help="float16 encoders (GPU only)")
+
+
+def encoder_runtime(args: argparse.Namespace) -> EncoderRuntime:
+    """The device options (:func:`add_device_options`)."""
+    from contact_viewer.model.device import EncoderRuntime
+
+    return EncoderRuntime(device=args.device, batch_size=args.batch_size, half=args.half)
 
 
 def add_output_options(p: argparse.ArgumentParser) -> None:

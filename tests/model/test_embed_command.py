@@ -1,0 +1,102 @@
+"""``contact-viewer embed``: real bags, tiny random encoders, the real cache folder.
+
+After ``embed``, ``train`` and ``evaluate`` on the same bags must find every embedding they
+need: they add no embeddings entry to the cache (they would, had they run the encoders).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import pytest
+from safetensors import safe_open
+
+from contact_viewer.cli import main
+from contact_viewer.model.bagpass import PassSettings, prepare_bag
+from contact_viewer.synthetic import BagTruth
+
+TINY = {"fusion": {"d_model": 16, "n_heads": 2, "ff_dim": 32, "n_layers": 1}}
+
+
+def entries(cache: Path, kind: str) -> set[Path]:
+    return set((cache / kind).rglob("*.safetensors")) if (cache / kind).is_dir() else set()
+
+
+def rows(path: Path) -> dict[str, int]:
+    with safe_open(str(path), framework="numpy") as f:
+        return {k: int(f.get_slice(k).get_shape()[0]) for k in f.keys()}  # noqa: SIM118
+
+
+@pytest.fixture
+def setup(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, tiny_encoders: Any,
+          make_bag: Callable[..., BagTruth]) -> tuple[list[BagTruth], list[str], Path]:
+    monkeypatch.setenv("CONTACT_VIEWER_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "xdg"))
+    bags = [make_bag(name="probe_twig1.bag", label="twig", duration_s=5.0,
+                     contacts=((1.4, 3.2),), seed=11),
+            make_bag(name="probe_leaf2.bag", label="leaf", duration_s=5.0,
+                     contacts=((2.0, 3.8),), seed=12)]
+    (tmp_path / "tiny.json").write_text(json.dumps(TINY))
+    enc = ["--model-config", str(tmp_path / "tiny.json"), "--ast", str(tiny_encoders.ast),
+           "--clap", str(tiny_encoders.clap), "--vit", str(tiny_encoders.vit)]
+    return bags, enc, tmp_path / "cache"
+
+
+def test_embed_fills_what_train_and_evaluate_read(
+        setup: tuple[list[BagTruth], list[str], Path], tmp_path: Path,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    bags, enc, cache = setup
+    paths = [str(b.path) for b in bags]
+    # inside: windows across a contact's edge get no class, so train fits on fewer windows
+    # than evaluate predicts: two entries per bag.
+    rule = ["--window-rule", "inside"]
+    assert main(["embed", *paths, *enc, *rule, "--device", "cpu", "--batch-size", "3"]) == 0
+    assert "2 bags embedded, 0 already cached, 0 failed" in capsys.readouterr().out
+    stored = entries(cache, "embeddings")
+    # Per bag: every window (evaluate / view) and the labelled ones (train); one entry when
+    # the window rule labels them all (ambient is a class too).
+    planned = [prepare_bag(b.path, window_s=0.8, stride_s=0.4,
+                           settings=PassSettings(window_rule="inside")).windows for b in bags]
+    expected = []
+    for wins in planned:
+        n_labelled = sum(w.truth is not None for w in wins)
+        expected += [len(wins)] if n_labelled == len(wins) else [len(wins), n_labelled]
+    got = sorted(next(iter(rows(p).values())) for p in stored)
+    assert got == sorted(expected) and len(stored) == 4
+    assert all(set(rows(p)) == {"ast", "clap", "vit"} for p in stored)
+
+    out = tmp_path / "model"
+    assert main(["train", *paths, "--kind", "fusion", "--out", str(out), *enc, *rule,
+                 "--epochs", "2", "--val", "0"]) == 0
+    assert entries(cache, "embeddings") == stored  # train ran no encoder
+    assert main(["evaluate", *paths, "--model", str(out), "--no-viewer",
+                 "--out", str(tmp_path / "report")]) == 0
+    assert entries(cache, "embeddings") == stored  # nor did evaluate
+    assert len(entries(cache, "predictions")) == 2
+    capsys.readouterr()
+    # Again, from the model directory: its encoders and windows, everything already there.
+    assert main(["embed", *paths, "--model", str(out), *rule, "--device", "cpu"]) == 0
+    assert "0 bags embedded, 2 already cached" in capsys.readouterr().out
+
+
+def test_embed_refusals_are_one_line(setup: tuple[list[BagTruth], list[str], Path],
+                                     tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import torch
+
+    bags, enc, cache = setup
+    bag = str(bags[0].path)
+    assert main(["embed", bag]) == 4
+    err = capsys.readouterr().err
+    assert "embed needs encoders: --model DIR" in err and "Traceback" not in err
+    assert main(["embed", bag, *enc, "--batch-size", "0"]) == 2
+    assert "batch size 0 must be a whole number >= 1" in capsys.readouterr().err
+    if not torch.cuda.is_available():
+        assert main(["embed", bag, *enc, "--device", "cuda"]) == 2
+        err = capsys.readouterr().err
+        assert "--device cuda: torch sees no GPU" in err and "Traceback" not in err
+    assert main(["embed", str(tmp_path / "missing.bag"), *enc, "--device", "cpu"]) != 0
+    assert "missing.bag" in capsys.readouterr().err
+    assert not entries(cache, "embeddings")
