@@ -33,12 +33,14 @@ from typing import Any
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from contact_viewer.commands.evaluate import EvaluateSettings, evaluate
+from contact_viewer.commands.settings import BagSettings
 from contact_viewer.commands.train import TrainSettings, train
 from contact_viewer.model.augment import AugmentSettings
+from contact_viewer.streams.options import ReadOptions
 from contact_viewer.synthetic import write_demo_bags
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from window_rule import ROBOT  # the robot bags' recorder format
+#: The robot bags have no AudioInfo: their recorder's format.
+ROBOT = BagSettings(read=ReadOptions(audio_rate=44100, audio_channels=2, audio_format="F32LE"))
 
 
 def one_seed(root: Path, seed: int, n_probe: int, n_robot: int, duration_s: float,
