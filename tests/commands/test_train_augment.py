@@ -14,6 +14,7 @@ import pytest
 from command_bags import probe_spec
 
 from contact_viewer.cli import main
+from contact_viewer.commands.progress import Progress
 from contact_viewer.commands.train import TrainSettings, train
 from contact_viewer.model.augment import AugmentSettings
 from contact_viewer.synthetic import BagTruth, write_bag
@@ -100,3 +101,35 @@ def test_cli_augment_noise_trains_and_a_bad_wav_is_one_line(
     assert status == 2
     assert err.count("\n") == 1 and str(bad) in err and "Traceback" not in err
     assert not (tmp_path / "n").exists(), "stopped before any work"
+
+
+class CtrlCAtEpoch(Progress):
+    """The console's reporter, with Ctrl-C pressed while epoch ``at`` is being reported."""
+
+    def __init__(self, at: int) -> None:
+        super().__init__()
+        self.at = at
+        self.lines_seen: list[str] = []
+
+    def advance(self, name: str | None = None, status: str | None = None) -> None:
+        super().advance(name, status)
+        if name and name.startswith("epoch "):
+            self.lines_seen.append(f"{name}: {status}")
+            if name == f"epoch {self.at}":
+                raise KeyboardInterrupt
+
+
+def test_ctrl_c_during_the_epochs_saves_the_best_epoch_and_says_so(
+        probe_bags: list[BagTruth], tmp_path: Path) -> None:
+    from contact_viewer.model import load_model
+
+    progress = CtrlCAtEpoch(3)
+    run = train([probe_bags[0].path.parent], TrainSettings(kind="features", out=tmp_path / "m",
+                                                           val=0.3, epochs=40), progress)
+    assert run.exit_status == 130 and run.result.interrupted
+    assert [line.split(":")[0] for line in progress.lines_seen] == ["epoch 1", "epoch 2",
+                                                                   "epoch 3"]
+    assert all("train loss" in line and "val macro F1" in line for line in progress.lines_seen)
+    assert json.loads((tmp_path / "m" / "training.json").read_text())["interrupted"] is True
+    assert any("stopped by Ctrl-C after epoch 3" in m for m in progress.messages)
+    assert load_model(tmp_path / "m").config.kind == "features", "a complete model directory"
