@@ -45,6 +45,7 @@ def register(sub: Any) -> None:
                         "validated on (its fingerprint is in the model's training.json); "
                         "without it such a bag is named in a warning")
     common.add_window_rule_option(p, "the windows scored")
+    common.add_device_options(p)
     common.add_encoder_options(p)
     g = p.add_argument_group("viewer")
     g.add_argument("--no-viewer", action="store_true",
@@ -65,7 +66,8 @@ def run(args: argparse.Namespace) -> int:
         window_s=args.window, stride_s=args.stride, cache=not args.no_cache,
         overwrite=args.overwrite, strict=args.strict, window_rule=args.window_rule,
         encoders=common.encoder_overrides(args), viewer=not args.no_viewer,
-        output=common.viewer_output(args), executor=common.executor_settings(args))
+        output=common.viewer_output(args), executor=common.executor_settings(args),
+        runtime=common.encoder_runtime(args))
     run = evaluate(args.bags, settings, common.progress(args))  # prints the report
     common.print_recordings(run.recordings)
     return run.exit_status

@@ -60,6 +60,7 @@ def register(sub: Any) -> None:
                    help="augmented copies of each training bag (default 2)")
     g.add_argument("--augment-seed", type=int, metavar="N",
                    help="seed of the augmentation's draws (default --seed)")
+    common.add_device_options(p)
     common.add_encoder_options(p)
     common.add_read_options(p)
     common.add_analysis_options(p)
@@ -78,7 +79,8 @@ def run(args: argparse.Namespace) -> int:
         encoders=common.encoder_overrides(args),
         augment=augment_settings(config, enabled=args.augment, noise=args.augment_noise,
                                  copies=args.augment_copies),
-        augment_noise=config.augment_noise, augment_seed=args.augment_seed)
+        augment_noise=config.augment_noise, augment_seed=args.augment_seed,
+        runtime=common.encoder_runtime(args))
     run = train(args.bags, settings, common.progress(args))
     print(run.text)
     print(f"saved {run.out_dir} (open predictions with: contact-viewer BAG --model "

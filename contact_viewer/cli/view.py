@@ -24,6 +24,7 @@ def register(sub: Any) -> None:
     p.add_argument("--model", type=Path, metavar="DIR",
                    help="also show this trained model's predictions: predicted-class lane, "
                         "class probabilities, and where it disagrees with the intervals")
+    common.add_device_options(p)
     common.add_read_options(p)
     common.add_analysis_options(p)
     common.add_debug(p)
@@ -35,7 +36,8 @@ def run(args: argparse.Namespace) -> int:
     from contact_viewer.commands.view import ViewCommandSettings, view_bags
 
     settings = ViewCommandSettings(output=common.viewer_output(args),
-                                   session=common.bag_settings(args), model=args.model)
+                                   session=common.bag_settings(args), model=args.model,
+                                   runtime=common.encoder_runtime(args))
     result = view_bags(args.bags, settings, common.progress(args))
     common.print_recordings(result.recordings)
     return result.exit_status

@@ -39,6 +39,7 @@ from contact_viewer.errors import (
     ModelError,
     ParameterError,
 )
+from contact_viewer.model.device import EncoderRuntime
 from contact_viewer.segments.windows import DEFAULT_WINDOW_RULE, WINDOW_RULES, WindowRule
 
 if TYPE_CHECKING:
@@ -73,6 +74,7 @@ class EvaluateSettings:
         viewer: open one recording per bag and a summary (False: metrics and files only;
             frames are not read).
         output: where the recordings go (a folder for ``save``).
+        runtime: device, batch size and precision of the fusion encoders.
         executor: where the per-bag pass runs without a viewer (``--executor``,
             ``--workers``, ``--scheduler``; each worker loads the model once); None: in this
             process. The report is the same wherever it runs.
@@ -91,6 +93,7 @@ class EvaluateSettings:
     viewer: bool = True
     output: ViewerOutput = field(default_factory=ViewerOutput)
     executor: ExecutorSettings | None = None
+    runtime: EncoderRuntime = field(default_factory=EncoderRuntime)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "encoders", MappingProxyType(
@@ -147,7 +150,7 @@ def load_model_checked(settings: EvaluateSettings) -> Model:
     from contact_viewer.segments.classes import CLASSES
 
     return load_model(settings.model, classes=CLASSES, window_s=settings.window_s,
-                      encoders=dict(settings.encoders) or None)
+                      encoders=dict(settings.encoders) or None, runtime=settings.runtime)
 
 
 def evaluate(bags: Sequence[Path], settings: EvaluateSettings,
@@ -260,10 +263,12 @@ class _BagJob:
     cache_dir: Path | None
     stride_s: float | None
     window_rule: WindowRule
+    runtime: EncoderRuntime = field(default_factory=EncoderRuntime)
 
 
-#: Models loaded in this process, by (directory, window_s, encoders).
-_MODELS: dict[tuple[Path, float | None, tuple[tuple[str, Path], ...]], Model] = {}
+#: Models loaded in this process, by (directory, window_s, encoders, runtime).
+_MODELS: dict[tuple[Path, float | None, tuple[tuple[str, Path], ...], EncoderRuntime],
+              Model] = {}
 
 
 def _bag_pass(bags: Sequence[Path], settings: EvaluateSettings, model: Model,
@@ -274,10 +279,10 @@ def _bag_pass(bags: Sequence[Path], settings: EvaluateSettings, model: Model,
     from contact_viewer.commands.executor import map_bags
 
     encoders = tuple(sorted(settings.encoders.items()))
-    _MODELS[(settings.model, settings.window_s, encoders)] = model  # this process has it
+    _MODELS[(settings.model, settings.window_s, encoders, settings.runtime)] = model  # loaded
     jobs = [_BagJob(bag, settings.session.session_for(bag), settings.model, settings.window_s,
                     encoders, None if cache is None else cache.directory, settings.stride_s,
-                    settings.window_rule) for bag in bags]
+                    settings.window_rule, settings.runtime) for bag in bags]
     if settings.executor is None or (settings.executor.kind == "local"
                                      and settings.executor.n_workers <= 1):
         for k, job in enumerate(jobs):
@@ -294,11 +299,12 @@ def _predict_job(job: _BagJob) -> BagPredictions | Failure:
     from contact_viewer.session.bag_session import BagSession
 
     try:
-        key = (job.model, job.window_s, job.encoders)
+        key = (job.model, job.window_s, job.encoders, job.runtime)
         model = _MODELS.get(key)
         if model is None:
             model = _MODELS[key] = load_model_checked(EvaluateSettings(
-                model=job.model, window_s=job.window_s, encoders=dict(job.encoders)))
+                model=job.model, window_s=job.window_s, encoders=dict(job.encoders),
+                runtime=job.runtime))
         cache = None if job.cache_dir is None else ModelCache(job.cache_dir)
         return predict_session(BagSession.open(job.bag, job.session), model, cache=cache,
                                stride_s=job.stride_s, window_rule=job.window_rule)

@@ -30,6 +30,7 @@ from contact_viewer.errors import (
     ModelError,
     ParameterError,
 )
+from contact_viewer.model.device import EncoderRuntime
 from contact_viewer.segments.windows import DEFAULT_WINDOW_RULE, WINDOW_RULES, WindowRule
 
 if TYPE_CHECKING:
@@ -68,6 +69,7 @@ class TrainSettings:
         augment_noise: motor-noise WAVs per embodiment (``probe``, ``robot``; the config's
             ``[augment.noise]``), used when ``augment.noise`` is empty.
         augment_seed: seed of the augmentation's draws; None = ``seed``.
+        runtime: device, batch size and precision of the fusion encoders.
     """
 
     kind: ModelKind
@@ -86,6 +88,7 @@ class TrainSettings:
     augment_noise: Mapping[str, tuple[Path, ...]] = field(
         default_factory=lambda: MappingProxyType({}))
     augment_seed: int | None = None
+    runtime: EncoderRuntime = field(default_factory=EncoderRuntime)
 
     def augment_for(self, bag: Path) -> AugmentSettings | None:
         """The augmentation of one training bag: ``augment`` with its noise WAVs, else with
@@ -321,7 +324,8 @@ def train(bags: Sequence[Path], settings: TrainSettings,
     if settings.epochs is not None:
         kwargs["epochs"] = settings.epochs
     if cfg.kind == "fusion":
-        kwargs |= {"cache": ModelCache(), "cache_keys": cache_keys}
+        kwargs |= {"cache": ModelCache(), "cache_keys": cache_keys,
+                   "runtime": settings.runtime}
     if settings.augment is not None:
         kwargs |= {"augment": augment, "augment_seed": settings.augment_seed}
     epochs = settings.epochs or 200
@@ -329,8 +333,8 @@ def train(bags: Sequence[Path], settings: TrainSettings,
     def on_epoch(entry: Mapping[str, float]) -> None:
         val = (f", val loss {entry['val_loss']:.3f}, val macro F1 {entry['val_macro_f1']:.3f}"
                if "val_loss" in entry else "")
-        progress.advance(f"epoch {entry['epoch']:.0f}",
-                         f"train loss {entry['train_loss']:.3f}{val}")
+        # All on the bar's name: a terminal shows the name, not the status.
+        progress.advance(f"epoch {entry['epoch']:.0f}: train loss {entry['train_loss']:.3f}{val}")
 
     progress.begin(epochs, "training")
     try:

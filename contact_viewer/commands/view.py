@@ -19,6 +19,7 @@ from contact_viewer.commands.failure import Failure, worst_status
 from contact_viewer.commands.progress import Progress
 from contact_viewer.commands.settings import BagSettings
 from contact_viewer.errors import ConfigError, ContactViewerError
+from contact_viewer.model.device import EncoderRuntime
 
 if TYPE_CHECKING:
     from contact_viewer.model.bagpass import BagPredictions
@@ -87,11 +88,13 @@ class ViewCommandSettings:
         output: where the recordings go.
         session: reading, segmentation, noise references, label files.
         model: a trained model directory whose predictions are shown too, or None.
+        runtime: device, batch size and precision of a fusion model's encoders.
     """
 
     output: ViewerOutput = field(default_factory=ViewerOutput)
     session: BagSettings = field(default_factory=BagSettings)
     model: Path | None = None
+    runtime: EncoderRuntime = field(default_factory=EncoderRuntime)
 
 
 @dataclass(frozen=True)
@@ -142,7 +145,8 @@ class ViewResult:
         return worst_status(self.failures)
 
 
-def model_hook(model_dir: Path | None) -> ModelHook | None:
+def model_hook(model_dir: Path | None,
+               runtime: EncoderRuntime | None = None) -> ModelHook | None:
     """The model of ``model_dir`` to show, or None; loading it checks the directory before
     any bag is read (ModelError)."""
     if model_dir is None:
@@ -151,7 +155,8 @@ def model_hook(model_dir: Path | None) -> ModelHook | None:
     from contact_viewer.segments.classes import CLASSES
     from contact_viewer.viewer.predictions import ModelHook
 
-    return ModelHook(model=load_model(model_dir, classes=CLASSES), cache=ModelCache())
+    return ModelHook(model=load_model(model_dir, classes=CLASSES, runtime=runtime),
+                     cache=ModelCache())
 
 
 def open_sinks(output: ViewerOutput, n_recordings: int, progress: Progress) -> Sinks:
@@ -257,7 +262,7 @@ def view_bags(bags: Sequence[Path], settings: ViewCommandSettings | None = None,
     result = ViewResult(failures=failures)
     if not found:
         return result
-    hook = model_hook(settings.model)
+    hook = model_hook(settings.model, settings.runtime)
     resolve_blueprint(settings.output.blueprint, [])  # a bad name fails before any work
     sinks = open_sinks(settings.output, len(found), progress)
     try:

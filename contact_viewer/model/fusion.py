@@ -133,6 +133,9 @@ class FusionEncoders:
         self.config = config
         self.runtime = runtime or EncoderRuntime()
         self._device: str | None = None
+        if self.runtime.device == "cuda" or self.runtime.half:
+            # Asked for a GPU: say at once when there is none, before any bag is read.
+            self._device = resolve_device(self.runtime)
         self.paths = {n: Path(paths[n]) for n in ENCODER_NAMES if n in paths}
         if not self.paths:
             raise ModelError("a fusion model needs at least one encoder (ast, clap or vit)")

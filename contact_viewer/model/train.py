@@ -36,6 +36,7 @@ from contact_viewer.fsio import atomic_write_file, atomic_write_text
 from contact_viewer.model.base import Embeddings, FrameSource, require_model_extra
 from contact_viewer.model.cache import ModelCache
 from contact_viewer.model.config import METRICS_FILE, WEIGHTS_FILE, ModelConfig, ModelKind
+from contact_viewer.model.device import EncoderRuntime
 from contact_viewer.model.metrics import ClassificationMetrics, classification_metrics
 from contact_viewer.segments.classes import AMBIENT
 from contact_viewer.segments.windows import Window
@@ -196,6 +197,7 @@ def train_model(
     augment: AugmentSettings | Mapping[str, AugmentSettings] | None = None,
     augment_seed: int | None = None,
     on_epoch: Callable[[dict[str, float]], None] | None = None,
+    runtime: EncoderRuntime | None = None,
 ) -> TrainResult:
     """Train a model and save it (``config.json``, ``model.safetensors``, ``metrics.json``).
 
@@ -228,6 +230,7 @@ def train_model(
         on_epoch: called after each epoch with its history entry (epoch, train_loss, and
             val_loss / val_macro_f1 with validation). Ctrl-C during the epochs stops
             training: the best epoch so far is saved and :attr:`TrainResult.interrupted` set.
+        runtime: device, batch size and precision of the fusion encoders (default auto).
 
     Returns:
         :class:`TrainResult` with train / val metrics of the kept epoch.
@@ -279,7 +282,7 @@ def train_model(
     fit_ids = train_ids + [b.bag_id for b in fit_bags[len(bags):]]
 
     # -- the frozen stage, once per bag ---------------------------------------------------
-    embed = _embedder(cfg, cache, keys if cache_keys is not None else None)
+    embed = _embedder(cfg, cache, keys if cache_keys is not None else None, runtime)
     per_bag: dict[str, tuple[Embeddings, npt.NDArray[np.int64]]] = {}
     for b in fit_bags:
         keep, y = _labelled(b.windows, cfg.classes)
@@ -451,7 +454,8 @@ def _fit(kind: ModelKind, cfg: ModelConfig, x_train: Embeddings, y_train: npt.ND
 
 
 def _embedder(cfg: ModelConfig, cache: ModelCache | None,
-              cache_keys: Mapping[str, Mapping[str, Any]] | None
+              cache_keys: Mapping[str, Mapping[str, Any]] | None,
+              runtime: EncoderRuntime | None = None,
               ) -> Callable[[BagExamples, list[Window]], Embeddings]:
     """A function (bag, windows) -> embeddings of the config's kind."""
     if cfg.kind == "features":
@@ -471,7 +475,7 @@ def _embedder(cfg: ModelConfig, cache: ModelCache | None,
     # relative to the model directory.
     for n, p in paths.items():
         setattr(cfg.encoders, n, str(p))
-    enc = FusionEncoders(cfg, paths)
+    enc = FusionEncoders(cfg, paths, runtime)
 
     def embed_fusion(b: BagExamples, wins: list[Window]) -> Embeddings:
         if enc.uses_images and b.frame_at is None:
