@@ -331,10 +331,11 @@ def train(bags: Sequence[Path], settings: TrainSettings,
     epochs = settings.epochs or 200
 
     def on_epoch(entry: Mapping[str, float]) -> None:
-        val = (f", val loss {entry['val_loss']:.3f}, val macro F1 {entry['val_macro_f1']:.3f}"
+        val = (f" val {entry['val_loss']:.3f} F1 {entry['val_macro_f1']:.3f}"
                if "val_loss" in entry else "")
-        # All on the bar's name: a terminal shows the name, not the status.
-        progress.advance(f"epoch {entry['epoch']:.0f}: train loss {entry['train_loss']:.3f}{val}")
+        # All on the bar's name (a terminal shows the name, not the status; no "/": the
+        # bar keeps what follows the last one): loss, validation loss, validation macro F1.
+        progress.advance(f"epoch {entry['epoch']:.0f}: loss {entry['train_loss']:.3f}{val}")
 
     progress.begin(epochs, "training")
     try:

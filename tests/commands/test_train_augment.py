@@ -8,6 +8,7 @@ import contextlib
 import hashlib
 import io
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -114,8 +115,8 @@ class CtrlCAtEpoch(Progress):
     def advance(self, name: str | None = None, status: str | None = None) -> None:
         super().advance(name, status)
         if name and name.startswith("epoch "):
-            self.lines_seen.append(f"{name}: {status}")
-            if name == f"epoch {self.at}":
+            self.lines_seen.append(name)
+            if name.startswith(f"epoch {self.at}:"):
                 raise KeyboardInterrupt
 
 
@@ -129,7 +130,8 @@ def test_ctrl_c_during_the_epochs_saves_the_best_epoch_and_says_so(
     assert run.exit_status == 130 and run.result.interrupted
     assert [line.split(":")[0] for line in progress.lines_seen] == ["epoch 1", "epoch 2",
                                                                    "epoch 3"]
-    assert all("train loss" in line and "val macro F1" in line for line in progress.lines_seen)
+    assert all(re.fullmatch(r"epoch \d+: loss \d\.\d{3} val \d\.\d{3} F1 [01]\.\d{3}", line)
+               for line in progress.lines_seen), progress.lines_seen
     assert json.loads((tmp_path / "m" / "training.json").read_text())["interrupted"] is True
     assert any("stopped by Ctrl-C after epoch 3" in m for m in progress.messages)
     assert load_model(tmp_path / "m").config.kind == "features", "a complete model directory"
