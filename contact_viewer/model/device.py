@@ -16,9 +16,8 @@ from contact_viewer.errors import ParameterError
 DeviceName = Literal["auto", "cpu", "cuda"]
 DEVICES: tuple[str, ...] = ("auto", "cpu", "cuda")
 
-#: Windows per encoder forward pass. AST with the window's own frames (0.8 s: 86 tokens)
-#: costs ~10 MB of activations a window; CLAP HTSAT-base works on a fixed 256 x 256 image
-#: (~200 MB a window at base size), so 8 keeps a batch within ~2 GB.
+#: Windows per encoder forward pass (the 15 s benchmark bag's run with base-size encoders
+#: peaked at 2.7 GB of memory in all, ``benchmarks/bench_model.py``).
 DEFAULT_BATCH = 8
 
 
