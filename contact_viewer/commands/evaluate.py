@@ -258,6 +258,7 @@ class _BagJob:
     bag: Path
     session: SessionSettings
     model: Path
+    model_id: str
     window_s: float | None
     encoders: tuple[tuple[str, Path], ...]
     cache_dir: Path | None
@@ -266,8 +267,10 @@ class _BagJob:
     runtime: EncoderRuntime = field(default_factory=EncoderRuntime)
 
 
-#: Models loaded in this process, by (directory, window_s, encoders, runtime).
-_MODELS: dict[tuple[Path, float | None, tuple[tuple[str, Path], ...], EncoderRuntime],
+#: The model last loaded in this process (a worker keeps it between bags and between runs),
+#: by its id (a digest of its config and weights, so a model retrained into the same folder
+#: is loaded again), directory, window_s, encoders and runtime.
+_MODELS: dict[tuple[str, Path, float | None, tuple[tuple[str, Path], ...], EncoderRuntime],
               Model] = {}
 
 
@@ -279,10 +282,12 @@ def _bag_pass(bags: Sequence[Path], settings: EvaluateSettings, model: Model,
     from contact_viewer.commands.executor import map_bags
 
     encoders = tuple(sorted(settings.encoders.items()))
-    _MODELS[(settings.model, settings.window_s, encoders, settings.runtime)] = model  # loaded
-    jobs = [_BagJob(bag, settings.session.session_for(bag), settings.model, settings.window_s,
-                    encoders, None if cache is None else cache.directory, settings.stride_s,
-                    settings.window_rule, settings.runtime) for bag in bags]
+    _MODELS.clear()
+    _MODELS[(model.model_id, settings.model, settings.window_s, encoders,
+             settings.runtime)] = model  # loaded here already
+    jobs = [_BagJob(bag, settings.session.session_for(bag), settings.model, model.model_id,
+                    settings.window_s, encoders, None if cache is None else cache.directory,
+                    settings.stride_s, settings.window_rule, settings.runtime) for bag in bags]
     if settings.executor is None or (settings.executor.kind == "local"
                                      and settings.executor.n_workers <= 1):
         for k, job in enumerate(jobs):
@@ -299,12 +304,14 @@ def _predict_job(job: _BagJob) -> BagPredictions | Failure:
     from contact_viewer.session.bag_session import BagSession
 
     try:
-        key = (job.model, job.window_s, job.encoders, job.runtime)
+        key = (job.model_id, job.model, job.window_s, job.encoders, job.runtime)
         model = _MODELS.get(key)
         if model is None:
-            model = _MODELS[key] = load_model_checked(EvaluateSettings(
+            model = load_model_checked(EvaluateSettings(
                 model=job.model, window_s=job.window_s, encoders=dict(job.encoders),
                 runtime=job.runtime))
+            _MODELS.clear()  # one model kept, not one per run
+            _MODELS[key] = model
         cache = None if job.cache_dir is None else ModelCache(job.cache_dir)
         return predict_session(BagSession.open(job.bag, job.session), model, cache=cache,
                                stride_s=job.stride_s, window_rule=job.window_rule)

@@ -169,6 +169,19 @@ def test_dataset_on_the_cluster_writes_the_files_the_local_run_writes(
         assert (tmp_path / "there" / rel).read_bytes() == (tmp_path / "here" / rel).read_bytes()
 
 
+def _assert_same_predictions(there: bytes, here: bytes) -> None:
+    """Two predictions.csv files: the same rows, bags, windows, truths and predicted classes;
+    probabilities within 1e-5 (a Dask worker runs numpy's BLAS on one thread, this process
+    on several: sums in another order can move the 6th decimal)."""
+    rows_a = [line.split(",") for line in there.decode().splitlines()]
+    rows_b = [line.split(",") for line in here.decode().splitlines()]
+    assert len(rows_a) == len(rows_b) > 1
+    assert rows_a[0] == rows_b[0]
+    for a, b in zip(rows_a[1:], rows_b[1:], strict=True):
+        assert a[:5] == b[:5], (a, b)  # bag, t_start_s, t_end_s, truth, prediction
+        assert all(abs(float(x) - float(y)) <= 1e-5 for x, y in zip(a[5:], b[5:], strict=True))
+
+
 def test_evaluate_on_the_cluster_scores_what_the_local_run_scores_and_shares_the_cache(
         bags: list[BagTruth], dask: ExecutorSettings, tmp_path: Path,
         monkeypatch: pytest.MonkeyPatch) -> None:
@@ -189,8 +202,8 @@ def test_evaluate_on_the_cluster_scores_what_the_local_run_scores_and_shares_the
             model=model, out=tmp_path / name, viewer=False, executor=executor))
     here, there = runs["here"].report, runs["there"].report
     assert here is not None and there is not None
-    assert (tmp_path / "there" / PREDICTIONS_FILE).read_bytes() == \
-        (tmp_path / "here" / PREDICTIONS_FILE).read_bytes()
+    _assert_same_predictions((tmp_path / "there" / PREDICTIONS_FILE).read_bytes(),
+                             (tmp_path / "here" / PREDICTIONS_FILE).read_bytes())
     assert [str(r.bag) for r in there.results] == [str(t.path) for t in bags]
     for name in ("here", "there"):
         report = json.loads((tmp_path / name / REPORT_FILE).read_text())
@@ -204,6 +217,18 @@ def test_evaluate_on_the_cluster_scores_what_the_local_run_scores_and_shares_the
              for p in (tmp_path / "cache-here").rglob("*.safetensors")}
     assert names and names == {p.relative_to(tmp_path / "cache-there")
                                for p in (tmp_path / "cache-there").rglob("*.safetensors")}
+    # A model retrained into the same folder: the cluster's workers (they keep the model
+    # they loaded) predict with the new one, as the local run does.
+    monkeypatch.setenv("CONTACT_VIEWER_CACHE", str(tmp_path / "train-cache"))
+    train([root], TrainSettings(kind="features", out=model, val=0.3, epochs=3, seed=5))
+    again = {}
+    for name, executor in (("here2", None), ("there2", dask)):
+        evaluate(test_bags, EvaluateSettings(model=model, out=tmp_path / name, viewer=False,
+                                             cache=False, executor=executor))
+        again[name] = (tmp_path / name / PREDICTIONS_FILE).read_bytes()
+    _assert_same_predictions(again["there2"], again["here2"])
+    assert again["here2"] != (tmp_path / "here" / PREDICTIONS_FILE).read_bytes(), \
+        "the retrained model predicts otherwise"
 
 
 def test_ctrl_c_cancels_the_rest_and_closes_the_cluster_it_started(
