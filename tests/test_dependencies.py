@@ -1,7 +1,7 @@
 """Every third-party package imported anywhere (also lazily, inside functions) is declared in
 pyproject.toml: the product's in the core dependencies or the ``model`` or ``distributed``
-extra, the tests' and benchmarks' there or in the ``test`` extra. A package that only arrives with another one (scipy
-with librosa, lz4 with rosbags) breaks the day that one drops it."""
+extra, the tests' and benchmarks' there or in the ``test`` extra. A package that only arrives
+with another one (scipy with librosa, lz4 with rosbags) breaks the day that one drops it."""
 
 from __future__ import annotations
 
