@@ -41,7 +41,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--work", type=Path, default=Path("/tmp/contact-viewer-bench-cluster"))
     args = parser.parse_args(argv)
 
-    from bench_model import base_encoders
+    import importlib
+
+    # The neighbouring benchmark, as a script beside this one (not a package).
+    base_encoders = importlib.import_module("bench_model").base_encoders
 
     from contact_viewer.synthetic import BagSpec, write_bag
 
