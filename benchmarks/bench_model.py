@@ -141,7 +141,7 @@ class BeforeEncoders:
 
     @staticmethod
     def make(cfg: ModelConfig, paths: dict[str, Path], runtime: Any) -> Any:
-        from contact_viewer.model.fusion import FusionEncoders
+        from contact_viewer.model.encoders import FusionEncoders
 
         class Before(FusionEncoders):
             def _clap_input(self, clips: list[np.ndarray]) -> Any:
@@ -156,7 +156,7 @@ def bench_before_after(results: dict[str, Any], paths: dict[str, Path],
                        batch_size: int) -> None:
     """The 15 s bag's embeddings by the old path and the new one, same weights, one run."""
     from contact_viewer.model.device import EncoderRuntime
-    from contact_viewer.model.fusion import FusionEncoders
+    from contact_viewer.model.encoders import FusionEncoders
 
     y, segs = signal(22050)
     wins = plan_windows(DURATION_S, segs)
@@ -196,7 +196,7 @@ def bench_gpu(results: dict[str, Any], paths: dict[str, Path], device: Any, half
     import torch
 
     from contact_viewer.model.device import EncoderRuntime
-    from contact_viewer.model.fusion import FusionEncoders
+    from contact_viewer.model.encoders import FusionEncoders
 
     if not torch.cuda.is_available():
         results["gpu"] = "no GPU seen by torch: not measured"
@@ -225,7 +225,7 @@ def bench_fusion(results: dict[str, Any], tmp: Path, batch_size: int = 8,
     from safetensors.torch import save_file
 
     from contact_viewer.model.device import EncoderRuntime
-    from contact_viewer.model.fusion import FusionEncoders
+    from contact_viewer.model.encoders import FusionEncoders
     from contact_viewer.model.heads import FusionHead, token_groups
     from contact_viewer.model.predict import input_key
 

@@ -43,7 +43,7 @@ from contact_viewer.segments.windows import DEFAULT_WINDOW_RULE, WINDOW_RULES, W
 
 if TYPE_CHECKING:
     from contact_viewer.model.config import ModelConfig
-    from contact_viewer.model.fusion import FusionEncoders
+    from contact_viewer.model.encoders import FusionEncoders
     from contact_viewer.session.settings import SessionSettings
 
 ENCODERS = ("ast", "clap", "vit")
@@ -155,7 +155,7 @@ def embed_config(settings: EmbedSettings) -> tuple[ModelConfig, dict[str, Path]]
 
     from contact_viewer.commands.train import TrainSettings, model_config
     from contact_viewer.model.config import ModelConfig
-    from contact_viewer.model.fusion import check_encoder_paths
+    from contact_viewer.model.encoders import check_encoder_paths
 
     if settings.model is not None:
         model_dir = Path(settings.model).expanduser()
@@ -247,7 +247,7 @@ _LOADED: dict[str, FusionEncoders] = {}
 
 def _encoders(job: EmbedJob) -> FusionEncoders:
     from contact_viewer.model.config import ModelConfig
-    from contact_viewer.model.fusion import FusionEncoders
+    from contact_viewer.model.encoders import FusionEncoders
 
     ident = json.dumps([job.config, {n: str(p) for n, p in job.paths.items()},
                         repr(job.runtime)], sort_keys=True, default=str)

@@ -256,7 +256,7 @@ def train(bags: Sequence[Path], settings: TrainSettings,
     require_model_extra("training" if settings.kind == "features" else "the fusion model")
     cfg = model_config(settings)  # every config problem before any bag is read
     if cfg.kind == "fusion":
-        from contact_viewer.model.fusion import check_encoder_paths
+        from contact_viewer.model.encoders import check_encoder_paths
 
         check_encoder_paths({n: p for n in ENCODERS
                              if (p := cfg.resolve_encoder(n, None)) is not None})

@@ -73,7 +73,8 @@ def load_model(
         return FeaturesModel(config, weights, directory=d, model_id=model_id)
 
     require_model_extra("the fusion model")
-    from contact_viewer.model.fusion import FusionEncoders, FusionModel
+    from contact_viewer.model.encoders import FusionEncoders
+    from contact_viewer.model.fusion import FusionModel
 
     paths: dict[str, Path] = {}
     for name in ENCODER_NAMES:

@@ -466,7 +466,7 @@ def _embedder(cfg: ModelConfig, cache: ModelCache | None,
                                                 noise_ref=b.noise_ref, frame_at=b.frame_at)}
         return embed_features
 
-    from contact_viewer.model.fusion import FusionEncoders
+    from contact_viewer.model.encoders import FusionEncoders
     from contact_viewer.model.predict import input_key
 
     paths = {n: p.resolve() for n in ("ast", "clap", "vit")

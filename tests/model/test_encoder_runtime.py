@@ -18,7 +18,7 @@ from contact_viewer.errors import ParameterError
 from contact_viewer.model import ModelConfig
 from contact_viewer.model.device import EncoderRuntime, resolve_device
 from contact_viewer.model.encoder_inputs import ast_frame_count, clap_log_mel
-from contact_viewer.model.fusion import FusionEncoders
+from contact_viewer.model.encoders import FusionEncoders
 from contact_viewer.segments.windows import plan_windows
 
 
