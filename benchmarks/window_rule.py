@@ -19,80 +19,39 @@ files), as a first training run would have it.
 
 from __future__ import annotations
 
-import argparse
-import json
-import os
-import statistics
+import importlib
 import sys
-import tempfile
+from functools import partial
 from pathlib import Path
-from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from contact_viewer.commands.evaluate import EvaluateSettings, evaluate
-from contact_viewer.commands.settings import BagSettings
 from contact_viewer.commands.train import TrainSettings, train
 from contact_viewer.segments.windows import WindowRule
-from contact_viewer.streams.options import ReadOptions
-from contact_viewer.synthetic import write_demo_bags
 
-#: The robot bags have no AudioInfo: their recorder's format.
-ROBOT = BagSettings(read=ReadOptions(audio_rate=44100, audio_channels=2, audio_format="F32LE"))
+# The shared part of the transfer benchmarks, a script beside this one (not a package).
+transfer = importlib.import_module("transfer_common")
+
 RULES: tuple[WindowRule, ...] = ("majority", "inside")
 
 
-def one_seed(root: Path, seed: int, n_probe: int, n_robot: int, duration_s: float
+def one_seed(folder: Path, seed: int, n_probe: int, n_robot: int, duration_s: float
              ) -> dict[str, dict[str, float]]:
-    folder = root / f"seed{seed}"
-    truths = write_demo_bags(folder, probe=n_probe, robot=n_robot, seed=seed,
-                             duration_s=duration_s, width=64, height=48)
-    probe = [t.path for t in truths if "_probe_" in t.path.name]
-    robot = [t.path for t in truths if "_robot_" in t.path.name]
+    probe, robot = transfer.demo_bags(folder, seed, n_probe, n_robot, duration_s)
     results: dict[str, dict[str, float]] = {}
     for train_rule in RULES:
         model = folder / f"model_{train_rule}"
         train(probe, TrainSettings(kind="features", out=model, seed=seed, window_rule=train_rule))
         for eval_rule in RULES:
-            out = folder / f"report_{train_rule}_{eval_rule}"
-            run = evaluate(robot, EvaluateSettings(model=model, session=ROBOT, out=out,
-                                                   viewer=False, cache=False,
-                                                   window_rule=eval_rule))
-            if run.exit_status:
-                raise SystemExit(f"evaluate {model} -> {run.exit_status}: "
-                                 + "; ".join(f.message for f in run.failures))
-            doc = json.loads((out / "report.json").read_text())
-            m = doc["metrics"]
-            results[f"train {train_rule} / eval {eval_rule}"] = {
-                "macro_f1": m["macro_f1"], "weighted_f1": m["weighted_f1"],
-                "binary_f1": m["binary"]["f1"], "windows": m["n"]}
+            results[f"train {train_rule} / eval {eval_rule}"] = transfer.robot_scores(
+                model, robot, folder / f"report_{train_rule}_{eval_rule}", window_rule=eval_rule)
     return results
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    parser.add_argument("--probe", type=int, default=12, help="probe bags per seed")
-    parser.add_argument("--robot", type=int, default=6, help="robot bags per seed")
-    parser.add_argument("--duration", type=float, default=15.0, help="seconds per bag")
-    args = parser.parse_args()
-    per_seed: dict[int, dict[str, dict[str, float]]] = {}
-    with tempfile.TemporaryDirectory() as tmp:
-        os.environ["CONTACT_VIEWER_CACHE"] = str(Path(tmp) / "cache")
-        for seed in args.seeds:
-            per_seed[seed] = one_seed(Path(tmp), seed, args.probe, args.robot, args.duration)
-            for name, r in per_seed[seed].items():
-                print(f"seed {seed}  {name:<32} macro F1 {r['macro_f1']:.3f}  weighted F1 "
-                      f"{r['weighted_f1']:.3f}  binary F1 {r['binary_f1']:.3f}  "
-                      f"({r['windows']:.0f} windows)", flush=True)
-    summary: dict[str, Any] = {}
-    for name in per_seed[args.seeds[0]]:
-        summary[name] = {k: round(statistics.mean(per_seed[s][name][k] for s in args.seeds), 4)
-                         for k in ("macro_f1", "weighted_f1", "binary_f1")}
-        print(f"mean  {name:<32} macro F1 {summary[name]['macro_f1']:.3f}  weighted F1 "
-              f"{summary[name]['weighted_f1']:.3f}  binary F1 {summary[name]['binary_f1']:.3f}")
-    print(json.dumps({"seeds": args.seeds, "probe": args.probe, "robot": args.robot,
-                      "duration_s": args.duration, "mean": summary}))
+    args = transfer.parser(__doc__.splitlines()[0]).parse_args()
+    transfer.run_seeds(args, partial(one_seed, n_probe=args.probe, n_robot=args.robot,
+                                     duration_s=args.duration))
 
 
 if __name__ == "__main__":
