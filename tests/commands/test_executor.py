@@ -6,13 +6,8 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import re
 import shutil
-import signal
-import subprocess
-import sys
-import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -20,8 +15,8 @@ from typing import Any
 import psutil
 import pytest
 from command_bags import assert_planted, probe_spec
+from interrupted_batch import interrupt_segment
 
-from contact_viewer.bag.fingerprint import fingerprint
 from contact_viewer.cli import main
 from contact_viewer.commands.dataset import DatasetCommandSettings, export_dataset
 from contact_viewer.commands.evaluate import EvaluateSettings, evaluate
@@ -29,7 +24,7 @@ from contact_viewer.commands.executor import ExecutorSettings, map_bags, start_l
 from contact_viewer.commands.segment import SegmentSettings, segment_bags
 from contact_viewer.commands.train import TrainSettings, train
 from contact_viewer.errors import ConfigError
-from contact_viewer.labels.store import label_path, load_labels
+from contact_viewer.labels.store import label_path
 from contact_viewer.model.report import PREDICTIONS_FILE, REPORT_FILE
 from contact_viewer.synthetic import BagTruth, write_bag
 
@@ -231,6 +226,13 @@ def test_evaluate_on_the_cluster_scores_what_the_local_run_scores_and_shares_the
         "the retrained model predicts otherwise"
 
 
+def _cmdline(proc: psutil.Process) -> list[str]:
+    try:
+        return proc.cmdline()
+    except psutil.Error:  # gone meanwhile
+        return []
+
+
 def test_ctrl_c_cancels_the_rest_and_closes_the_cluster_it_started(
         bags: list[BagTruth], tmp_path: Path) -> None:
     folder = _copy(bags, tmp_path / "data")
@@ -251,7 +253,11 @@ def test_ctrl_c_cancels_the_rest_and_closes_the_cluster_it_started(
     with pytest.raises(KeyboardInterrupt):
         run_jobs(jobs, 2, stop, ExecutorSettings(kind="dask", workers=2))
     assert len(seen) == 1
-    started = {c.pid for c in me.children(recursive=True)} - before
+    # multiprocessing's resource tracker serves this pytest process for its whole life; it
+    # starts with the first cluster of the process (this test when run alone) and is no
+    # worker of the cluster.
+    started = {c.pid for c in me.children(recursive=True)
+               if "multiprocessing.resource_tracker" not in " ".join(_cmdline(c))} - before
     alive = psutil.wait_procs([psutil.Process(p) for p in started if psutil.pid_exists(p)],
                              timeout=10)[1]
     assert alive == [], "the cluster's worker processes are stopped"
@@ -264,43 +270,13 @@ def test_ctrl_c_cancels_the_rest_and_closes_the_cluster_it_started(
 
 def test_ctrl_c_on_the_command_line_stops_the_cluster_and_leaves_whole_label_files(
         tmp_path: Path) -> None:
-    # Hard links of one bag (no disk cost): work remains when the signal comes.
     source = write_bag(tmp_path / "probe_leaf1.bag", probe_spec("leaf", seed=1))
-    many = tmp_path / "many"
-    many.mkdir()
     n = 120
-    for i in range(n):
-        os.link(source.path, many / f"copy{i:03d}_leaf1.bag")
-    log = tmp_path / "stderr.txt"
-    # A Python handler here: the child gets SIGINT's default action (KeyboardInterrupt).
-    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
-    try:
-        with log.open("w") as err:
-            proc = subprocess.Popen(
-                [sys.executable, "-m", "contact_viewer", "segment", str(many), "--executor",
-                 "dask", "--workers", "2"], stdout=subprocess.DEVNULL, stderr=err,
-                env={**os.environ})
-    finally:
-        signal.signal(signal.SIGINT, previous)
-    try:
-        deadline = time.monotonic() + 120
-        while "segment [2/" not in log.read_text() and time.monotonic() < deadline:
-            time.sleep(0.1)
-        assert "segment [2/" in log.read_text(), log.read_text()
-        assert proc.poll() is None, "the batch finished before the signal could be sent"
-        workers = psutil.Process(proc.pid).children(recursive=True)
-        assert len(workers) >= 2, "the local cluster's worker processes"
-        proc.send_signal(signal.SIGINT)
-        code = proc.wait(timeout=60)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert code == 130, log.read_text()
-    assert "interrupted" in log.read_text() and "Traceback" not in log.read_text()
-    alive = psutil.wait_procs(workers, timeout=15)[1]
+    run = interrupt_segment(source.path, tmp_path / "many", n, "--executor", "dask",
+                            "--workers", "2")
+    assert len(run.workers) >= 2, "the local cluster's worker processes"
+    assert run.code == 130, run.log
+    assert "interrupted" in run.log and "Traceback" not in run.log
+    alive = psutil.wait_procs(run.workers, timeout=15)[1]
     assert alive == [], "the cluster the command started is closed"
-    written = list(many.glob("*.contact.json"))
-    assert 2 <= len(written) < n
-    fp = fingerprint(many / "copy000_leaf1.bag").to_dict()
-    for path in written:  # every file there is complete and valid
-        assert load_labels(path, expected_fingerprint=fp) is not None
+    run.check_label_files(n)

@@ -5,15 +5,11 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import signal
-import subprocess
-import sys
-import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import pytest
+from interrupted_batch import interrupt_segment
 
 from contact_viewer.bag.discover import find_bags
 from contact_viewer.bag.fingerprint import fingerprint
@@ -301,55 +297,13 @@ def test_segment_one_result(folder: Path) -> None:
     assert "no such file" in (missing.error or "")
 
 
-def _wait_for(predicate: Callable[[], bool], timeout_s: float) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(0.05)
-    return False
-
-
 @pytest.mark.skipif(os.name != "posix", reason="sends SIGINT")
 def test_ctrl_c_stops_workers_and_leaves_complete_files(tmp_path: Path) -> None:
-    # Why this test once failed in 2 of 3 full-suite runs: with 40 copies of an 8 s bag the
-    # workers had ~0.9 s of work left when "[2/" appeared, and the parent reports results as
-    # it drains them, so a stall of the parent or of pytest (a slow first import, a full
-    # garbage collection in the big test process) let every bag finish before the signal was
-    # sent: the child then exited 0 having done all 40. Now the bags are hard links of one
-    # 30 s bag (no disk cost) and there are 200 of them: ~10 s of work remain at the signal,
-    # and a child that finished first is reported as such instead of as a wrong exit status.
+    # 200 links of a 30 s bag: ~30 s of work remain at the signal (see interrupted_batch).
     source = write_bag(tmp_path / "probe_leaf1.bag",
                        BagSpec(label="leaf", seed=1, **{**SMALL, "duration_s": 30.0}))
-    many = tmp_path / "many"
-    many.mkdir()
     n = 200
-    for i in range(n):
-        os.link(source.path, many / f"copy{i:03d}_leaf1.bag")
-    log = tmp_path / "stderr.txt"
-    # The child must see Ctrl-C as a terminal user's shell delivers it (default action, so
-    # Python raises KeyboardInterrupt). Only an *ignored* SIGINT is inherited across exec, so
-    # a Python handler here guarantees that, whatever the runner that started pytest set.
-    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
-    try:
-        with log.open("w") as err:
-            proc = subprocess.Popen(
-                [sys.executable, "-m", "contact_viewer", "segment", str(many), "--jobs", "2"],
-                stdout=subprocess.DEVNULL, stderr=err, env={**os.environ})
-    finally:
-        signal.signal(signal.SIGINT, previous)
-    try:
-        assert _wait_for(lambda: "segment [2/" in log.read_text(), 120), log.read_text()
-        assert proc.poll() is None, "the batch finished before the signal could be sent"
-        proc.send_signal(signal.SIGINT)
-        code = proc.wait(timeout=30)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert code == 130, log.read_text()
-    assert "interrupted" in log.read_text()
-    written = list(many.glob("*.contact.json"))
-    assert 2 <= len(written) < n
-    fp = fingerprint(many / "copy000_leaf1.bag").to_dict()
-    for path in written:  # every file there is complete and valid
-        assert load_labels(path, expected_fingerprint=fp) is not None
+    run = interrupt_segment(source.path, tmp_path / "many", n, "--jobs", "2", timeout_s=30)
+    assert run.code == 130, run.log
+    assert "interrupted" in run.log
+    run.check_label_files(n)
