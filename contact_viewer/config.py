@@ -33,6 +33,11 @@ Example ``contact-viewer.toml``::
 
     [augment.noise]  # motor-noise WAVs injected per embodiment (relative to the config file)
     probe = ["robo_humming.wav"]
+
+    [model]          # where the fusion encoders run (train, evaluate, view --model, embed)
+    device = "auto"  # "auto", "cpu" or "cuda"; --device wins
+    batch_size = 8   # windows per encoder forward pass; --batch-size wins
+    half = false     # float16 encoders on a GPU; --half / --no-half win
 """
 
 from __future__ import annotations
@@ -60,6 +65,8 @@ class AppConfig:
     a reference, else ``off``). ``augment`` holds ``[augment]``'s ranges (the fields of
     ``model.augment.AugmentSettings``, checked there), ``augment_enabled`` its ``enabled``,
     ``augment_noise`` the motor-noise WAVs of ``[augment.noise]`` per embodiment.
+    ``model`` holds ``[model]``'s keys that are set (``device``, ``batch_size``, ``half``:
+    the fields of ``model.device.EncoderRuntime``, checked here).
     """
 
     read: ReadOptions = field(default_factory=ReadOptions)
@@ -71,9 +78,13 @@ class AppConfig:
     augment: dict[str, Any] = field(default_factory=dict)
     augment_enabled: bool = False
     augment_noise: dict[str, tuple[Path, ...]] = field(default_factory=dict)
+    model: dict[str, Any] = field(default_factory=dict)
 
 
-_SECTIONS = {"topics", "audio", "segmentation", "denoise", "augment"}
+_SECTIONS = {"topics", "audio", "segmentation", "denoise", "augment", "model"}
+#: ``[model] device`` choices (``model.device.DEVICES``, written out: config sits below the
+#: model layer; a test keeps them equal).
+MODEL_DEVICES = ("auto", "cpu", "cuda")
 #: ``[augment]``'s keys and their types (a number list: ``list``).
 _AUGMENT_KEYS: dict[str, type] = {
     "enabled": bool, "copies": int, "pitch_semitones": float, "stretch": float,
@@ -132,7 +143,29 @@ def load_config(path: Path | None) -> AppConfig:
     augment, enabled, augment_noise = _augment_section(path, dict(data.get("augment", {})))
     return AppConfig(read=read, preset=preset_name, params=params, noise_refs=refs, source=path,
                      denoise_mode=mode, augment=augment, augment_enabled=enabled,
-                     augment_noise=augment_noise)
+                     augment_noise=augment_noise,
+                     model=_model_section(path, dict(data.get("model", {}))))
+
+
+def _model_section(path: Path, table: dict[str, Any]) -> dict[str, Any]:
+    """``[model]``: the encoders' ``device``, ``batch_size`` and ``half``, checked."""
+    unknown = sorted(set(table) - {"device", "batch_size", "half"})
+    if unknown:
+        raise ConfigError(f"unknown key(s) {', '.join(unknown)} in [model]; known: device, "
+                          "batch_size, half", path=path)
+    device = table.get("device")
+    if device is not None and device not in MODEL_DEVICES:
+        raise ConfigError(f"[model] device = {device!r} must be one of "
+                          f"{', '.join(MODEL_DEVICES)}", path=path)
+    batch = table.get("batch_size")
+    if batch is not None and (isinstance(batch, bool) or not isinstance(batch, int)
+                              or batch < 1):
+        raise ConfigError(f"[model] batch_size = {batch!r} must be a whole number >= 1 "
+                          "(windows per encoder forward pass)", path=path)
+    half = table.get("half")
+    if half is not None and not isinstance(half, bool):
+        raise ConfigError(f"[model] half = {half!r} must be true or false", path=path)
+    return table
 
 
 def _augment_section(path: Path, table: dict[str, Any]

@@ -76,7 +76,7 @@ def test_no_config_and_empty_config_are_the_defaults(tmp_path: Path) -> None:
         ("[audio\nrate = 1\n", "not valid TOML"),
         ("[audio]\nrate = \n", "not valid TOML"),
         ("[viewer]\nfps = 3\n", "unknown section(s) viewer; known: audio, augment, denoise, "
-                                "segmentation, topics"),
+                                "model, segmentation, topics"),
         ("[augment]\ncopy = 2\n", "unknown key(s) copy in [augment]"),
         ("[augment]\ncopies = 2.5\n", "[augment] copies = 2.5 must be an integer"),
         ("[augment]\nnoise_snr_db = 20\n", "[augment] noise_snr_db = 20 must be a list of numbers"),

@@ -148,20 +148,29 @@ def add_encoder_options(p: argparse.ArgumentParser) -> None:
 def add_device_options(p: argparse.ArgumentParser) -> None:
     """``--device``, ``--batch-size``, ``--half``: where the fusion encoders run
     (``model.device.EncoderRuntime``)."""
-    g = p.add_argument_group("fusion encoders' device")
-    g.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto",
+    g = p.add_argument_group("fusion encoders' device (also [model] in --config)")
+    g.add_argument("--device", choices=("auto", "cpu", "cuda"), default=None,
                    help="auto (default): a GPU when torch sees one, else the CPU")
-    g.add_argument("--batch-size", type=int, default=8, metavar="N",
+    g.add_argument("--batch-size", type=int, default=None, metavar="N",
                    help="windows per encoder forward pass (default 8)")
-    g.add_argument("--half", action="store_true",
-                   help="float16 encoders (GPU only)")
+    g.add_argument("--half", action=argparse.BooleanOptionalAction, default=None,
+                   help="float16 encoders (GPU only; default off)")
 
 
 def encoder_runtime(args: argparse.Namespace) -> EncoderRuntime:
-    """The device options (:func:`add_device_options`)."""
+    """The device options (:func:`add_device_options`) on top of the config's ``[model]``
+    (the command line wins; neither: ``EncoderRuntime``'s defaults).
+
+    Raises:
+        ConfigError: a bad ``[model]`` value, naming the config file.
+        ParameterError: a ``--batch-size`` below 1.
+    """
     from contact_viewer.model.device import EncoderRuntime
 
-    return EncoderRuntime(device=args.device, batch_size=args.batch_size, half=args.half)
+    config = load_app_config(args).model
+    chosen = {"device": args.device, "batch_size": args.batch_size, "half": args.half}
+    values = {k: config.get(k) if v is None else v for k, v in chosen.items()}
+    return EncoderRuntime(**{k: v for k, v in values.items() if v is not None})
 
 
 def add_output_options(p: argparse.ArgumentParser) -> None:
