@@ -1,0 +1,121 @@
+"""The README's pictures (``examples/screenshots.py``): each layout of the demo bags renders
+whole in the real viewer, headless, and the check behind them fails on a broken layout.
+
+Needs a Vulkan driver (Mesa's lavapipe); skips without one unless
+``CONTACT_VIEWER_REQUIRE_VIEWER=1``. ``CONTACT_VIEWER_SHOTS=<dir>`` keeps the pictures.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import sys
+from pathlib import Path
+from types import ModuleType
+
+import numpy as np
+import pytest
+import rerun as rr
+import rerun.blueprint as rrb
+from viewer_harness import vulkan_missing
+
+import blueprints
+from blueprints import paths
+
+_MISSING = vulkan_missing()
+pytestmark = pytest.mark.skipif(
+    _MISSING is not None and os.environ.get("CONTACT_VIEWER_REQUIRE_VIEWER") != "1",
+    reason=f"headless viewer cannot render: {_MISSING}",
+)
+
+ROOT = Path(__file__).resolve().parents[2]
+SIZE = (1280, 800)
+
+
+def _load_script() -> ModuleType:
+    spec = importlib.util.spec_from_file_location("screenshots",
+                                                  ROOT / "examples" / "screenshots.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # (its dataclasses look their module up there)
+    spec.loader.exec_module(module)
+    return module
+
+
+shots = _load_script()
+
+
+@pytest.fixture(scope="module")
+def recordings(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    work = tmp_path_factory.mktemp("shots-work")
+    with pytest.MonkeyPatch.context() as mp:  # no label file or cache of the user's
+        mp.setenv("XDG_DATA_HOME", str(work / "xdg"))
+        mp.setenv("CONTACT_VIEWER_CACHE", str(work / "cache"))
+        return shots.make_recordings(work)
+
+
+def _out(tmp_path: Path) -> Path:
+    keep = os.environ.get("CONTACT_VIEWER_SHOTS")
+    return Path(keep) if keep else tmp_path
+
+
+def test_every_layout_of_the_demo_renders_whole(recordings: dict[str, Path],
+                                                tmp_path: Path) -> None:
+    assert list(recordings) == list(shots.LAYOUTS)
+    taken = shots.shoot_all(recordings, _out(tmp_path), sizes=[SIZE])
+    assert [s.layout for s in taken] == list(shots.LAYOUTS)
+    for shot in taken:
+        assert shot.problems == [], f"{shot.png}: {shot.problems}"
+        assert shot.png.stat().st_size < 300_000, f"{shot.png} is too large for the README"
+    by_layout = {s.layout: {v.origin for v in s.views} for s in taken}
+    # What each layout is for is on screen: the bag's signals, the model's lane and
+    # probabilities beside them, the evaluation's confusion matrix and report.
+    assert {paths.AUDIO_ENVELOPE_ROOT, paths.SEGMENTS_ROOT} <= by_layout["default"]
+    assert paths.MODEL_ROOT in by_layout["model"]
+    assert paths.MODEL_ROOT not in by_layout["default"]
+    assert {paths.SUMMARY_CONFUSION, paths.SUMMARY_REPORT} <= by_layout["evaluation"]
+
+
+def test_a_layout_with_no_data_is_blank_and_its_views_empty(tmp_path: Path) -> None:
+    rrd = tmp_path / "empty.rrd"
+    rec = rr.RecordingStream(paths.APP_ID, recording_id="screenshots-empty")
+    rec.save(rrd, default_blueprint=blueprints.build("default"))
+    rec.log(paths.INFO, rr.TextDocument("nothing else was logged"), static=True)
+    rec.flush()
+    rec.disconnect()
+    shot = shots.shoot(rrd, _out(tmp_path) / "broken_empty.png", SIZE, time_s=None)
+    assert any(p.startswith("blank: ") for p in shot.problems), shot.problems
+    empty = {p for p in shot.problems if ": no data under " in p}
+    assert f"view 'intervals': no data under {paths.SEGMENTS_ROOT}" in empty
+    assert not any(paths.INFO in p for p in empty)  # the one view with data is not named
+
+
+def test_a_lost_view_is_named(recordings: dict[str, Path], tmp_path: Path) -> None:
+    # The demo bag shown with another layout: the views its own blueprint names are gone.
+    other = tmp_path / "summary.rbl"
+    blueprints.evaluation_summary().save(paths.APP_ID, str(other))
+    shot = shots.shoot(recordings["default"], _out(tmp_path) / "broken_lost.png", SIZE,
+                       blueprint=other)
+    lost = [p for p in shot.problems if p.startswith("lost view ")]
+    assert any("'intervals'" in p for p in lost), shot.problems
+    assert any("'envelope" in p for p in lost), shot.problems
+
+
+def test_a_view_reporting_a_problem_is_named(tmp_path: Path) -> None:
+    rrd = tmp_path / "bad_frame.rrd"
+    layout = rrb.Blueprint(rrb.Horizontal(rrb.Spatial2DView(origin="/camera/bad", name="bad"),
+                                          rrb.TimeSeriesView(origin="/force", name="force")),
+                           collapse_panels=True)
+    rec = rr.RecordingStream(paths.APP_ID, recording_id="screenshots-bad-frame")
+    rec.save(rrd, default_blueprint=layout)
+    for i in range(20):
+        rec.set_time("time", duration=i * 0.1)
+        # 4 bytes for a 10x10 RGB frame (300 bytes): the image view cannot show it.
+        rec.log("/camera/bad", rr.Image(bytes=b"\x00\x01\x02\x03", width=10, height=10,
+                                        color_model="RGB", datatype="u8"))
+        rec.log("/force", rr.Scalars(np.sin(i / 3.0)))
+    rec.flush()
+    rec.disconnect()
+    shot = shots.shoot(rrd, _out(tmp_path) / "broken_frame.png", SIZE, time_s=1.0)
+    assert any(p.startswith("view 'bad': error: ") for p in shot.problems), shot.problems
+    assert not any("'force'" in p for p in shot.problems), shot.problems
