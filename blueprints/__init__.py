@@ -59,7 +59,7 @@ def _cursor_window(seconds: float) -> rrb.VisibleTimeRange:
     import rerun.blueprint as rrb
 
     return rrb.VisibleTimeRange(
-        paths.TIMELINE,
+        paths.SECONDS_TIMELINE,
         start=rrb.TimeRangeBoundary.cursor_relative(seconds=-seconds),
         end=rrb.TimeRangeBoundary.cursor_relative(seconds=seconds),
     )
@@ -171,7 +171,7 @@ def default(cameras: Sequence[str] = DEFAULT_CAMERAS, *, model: bool = False,
         rrb.Vertical(top, _lanes(model, tune), bottom, row_shares=[5, 2.5, 2.5]),
         rrb.BlueprintPanel(state="collapsed"),
         rrb.SelectionPanel(state="collapsed"),
-        rrb.TimePanel(state="collapsed"),
+        rrb.TimePanel(state="collapsed", timeline=paths.SECONDS_TIMELINE),
     )
 
 
@@ -190,7 +190,7 @@ def audio(cameras: Sequence[str] = DEFAULT_CAMERAS, *, model: bool = False,
             rrb.TimeSeriesView(origin=paths.AUDIO_WAVEFORM_ROOT, name="waveform"),
             row_shares=[2, 3, 1, 2] if tune is None else [2, 3, 3, 1.5],
         ),
-        rrb.TimePanel(state="expanded"),
+        rrb.TimePanel(state="expanded", timeline=paths.SECONDS_TIMELINE),
         collapse_panels=True,
     )
 

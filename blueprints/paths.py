@@ -11,7 +11,12 @@ from __future__ import annotations
 import re
 
 APP_ID = "contact_viewer"
+#: The bag's wall clock (a timestamp timeline: bag nanoseconds).
 TIMELINE = "bag_time"
+#: Seconds from the bag's start (its first message, ``session.timebase.Timebase.start_ns``): a
+#: duration timeline on every entity that has time, the one the layouts show, the same zero
+#: as every text (events, label files, ``goto``, evaluate's windows, predictions.csv).
+SECONDS_TIMELINE = "time"
 
 CAMERA_ROOT = "/camera"
 

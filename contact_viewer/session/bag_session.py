@@ -102,6 +102,7 @@ class BagSession:
     def open(cls, path: Path, settings: SessionSettings | None = None, *,
              frame_sink: FrameSink | None = None, audio_sink: AudioSink | None = None,
              roles_sink: Callable[[StreamRoles], None] | None = None,
+             start_sink: Callable[[int], None] | None = None,
              labels: StoredLabels | None = None) -> BagSession:
         """Read ``path`` (one pass; see ``streams.read.read_bag`` for the sinks).
 
@@ -132,7 +133,7 @@ class BagSession:
             fp = fingerprint(path)
             stored, label_path, notes = _load_stored(path, fp, settings)
         data = read_bag(path, settings.read, frame_sink=frame_sink, audio_sink=audio_sink,
-                        roles_sink=roles_sink)
+                        roles_sink=roles_sink, start_sink=start_sink)
         session = cls(data, settings, stored=stored, label_path=label_path,
                       label_warnings=notes)
         session._fingerprint = fp

@@ -92,6 +92,7 @@ def read_bag(
     frame_sink: FrameSink | None = None,
     audio_sink: AudioSink | None = None,
     roles_sink: Callable[[StreamRoles], None] | None = None,
+    start_sink: Callable[[int], None] | None = None,
 ) -> BagData:
     """Read a bag's audio, force and camera frames in one pass.
 
@@ -102,6 +103,8 @@ def read_bag(
             Without one, frames are not decoded at all (only their times are kept).
         audio_sink: receives audio blocks as they are decoded.
         roles_sink: told the chosen topics before the pass (e.g. to lay out the viewer).
+        start_sink: told the bag's start (its first message's time, ns: ``BagData.start_ns``)
+            before the pass (the viewer times everything it logs from it).
 
     Raises:
         BagError: the bag cannot be opened or holds no messages.
@@ -124,6 +127,8 @@ def read_bag(
             raise BagError("bag has no messages", path=path)
         # rosbags' end_time is exclusive (the last message's time + 1 ns).
         start_ns, end_ns = int(reader.start_time), int(reader.end_time) - 1
+        if start_sink is not None:
+            start_sink(start_ns)
 
         wanted_topics = {roles.audio, roles.audio_info, roles.wrench, *roles.cameras} - {None}
         wanted = [c for c in connections if c.topic in wanted_topics]

@@ -89,14 +89,18 @@ def open_logged(path: Path, rec: rr.RecordingStream, settings: SessionSettings |
     log.log_styles(rec)
     frames = log.FrameLogger(rec, raw=raw_images)
 
+    def bag_start(start_ns: int) -> None:
+        frames.start_ns = start_ns  # the zero of the ``time`` timeline, told before the pass
+
     def audio_block(first: int, block: npt.NDArray[np.float32], sample_rate: int,
                     t0_ns: int) -> None:
-        # While the bag is read only the audio's clock matters (sample -> bag ns).
-        log.log_audio_block(rec, first, block, Timebase.of_audio(t0_ns, sample_rate))
+        # While the bag is read: the audio's clock (sample -> bag ns) and the bag's start.
+        start = t0_ns if frames.start_ns is None else frames.start_ns
+        log.log_audio_block(rec, first, block, Timebase(start, t0_ns, sample_rate))
 
     try:
         session = BagSession.open(path, settings, frame_sink=frames, audio_sink=audio_block,
-                                  roles_sink=on_roles, labels=labels)
+                                  roles_sink=on_roles, start_sink=bag_start, labels=labels)
     finally:
         frames.close()
     return session, frames.count
@@ -121,7 +125,7 @@ def log_session(session: BagSession, rec: rr.RecordingStream, *,
     log.log_segments(rec, segments, tb)
     check = None
     if data.wrench is not None:
-        log.log_force(rec, data.wrench)
+        log.log_force(rec, data.wrench, tb)
         check = session.force
     if check is not None:
         log.log_force_lanes(rec, check.intervals, check.disagreement, tb, analysis.label)

@@ -1,7 +1,10 @@
-"""The live viewer's time cursor on ``bag_time``, read and moved through a ``ViewerClient``.
+"""The live viewer's time cursor, read and moved through a ``ViewerClient``.
 
 ``contact-viewer tune`` edits intervals where the user put the cursor in the viewer.
-Times here are seconds from the bag's first message.
+Times here are seconds from the bag's first message: the ``time`` timeline's values
+(``paths.SECONDS_TIMELINE``, the one the layouts show). A cursor on ``bag_time`` (the wall
+clock) is read too, converted by the bag's timebase; :meth:`ViewerCursor.seek` moves the
+cursor on ``time``.
 """
 
 from __future__ import annotations
@@ -13,10 +16,12 @@ import numpy as np
 
 from blueprints import paths
 from contact_viewer.session.timebase import Timebase
+from contact_viewer.units import NS_PER_S
 
 
 class ViewerCursor:
-    """The viewer's time cursor on ``bag_time`` for one recording, via a ``ViewerClient``.
+    """The viewer's time cursor (``time`` or ``bag_time``) for one recording, via a
+    ``ViewerClient``.
 
     Args:
         client: a connected ``rerun.experimental.ViewerClient``.
@@ -59,15 +64,20 @@ class ViewerCursor:
         """The cursor in seconds from the bag's first message, or None (no viewer, other
         timeline, no cursor yet)."""
         rec = self._recording()
-        if rec is None or rec.current_timeline != paths.TIMELINE or rec.current_time is None:
+        if rec is None or rec.current_time is None:
             return None
-        return self.timebase.to_s(int(rec.current_time))
+        if rec.current_timeline == paths.SECONDS_TIMELINE:
+            return int(rec.current_time) / NS_PER_S
+        if rec.current_timeline == paths.TIMELINE:
+            return self.timebase.to_s(int(rec.current_time))
+        return None
 
     def seek(self, t_s: float, *, timeout_s: float = 2.0) -> bool:
-        """Pause the cursor at ``t_s`` seconds; True once the viewer reports it there."""
-        target = self.timebase.to_ns(t_s)
+        """Pause the cursor at ``t_s`` seconds on the ``time`` timeline; True once the viewer
+        reports it there."""
+        target = round(t_s * NS_PER_S)
         try:
-            self.client.set_time(paths.TIMELINE, timestamp=np.datetime64(target, "ns"),
+            self.client.set_time(paths.SECONDS_TIMELINE, duration=np.timedelta64(target, "ns"),
                                  play_state="paused", recording=self.store_id)
         except Exception as err:
             self.last_error = f"viewer not reachable: {err}"
@@ -75,7 +85,8 @@ class ViewerCursor:
         deadline = time.monotonic() + timeout_s
         while True:
             rec = self._recording()
-            if rec is not None and rec.current_time == target:
+            if rec is not None and rec.current_timeline == paths.SECONDS_TIMELINE and (
+                    rec.current_time == target):
                 return True
             if time.monotonic() >= deadline:
                 return False

@@ -81,20 +81,20 @@ class GenerationLogger:
     def _log_generation(self, generation: Generation) -> None:
         result = generation.result
         last_s = float(result.envelope_times_s[-1]) if result.envelope.size else 0.0
-        span = log.timestamps(self.timebase.audio_s_to_ns([0.0, last_s]))
+        span = log.timestamps(self.timebase.audio_s_to_ns([0.0, last_s]), self.timebase.start_ns)
         for name, value in (("T_contact", result.t_contact),
                             ("T_non_contact", result.t_non_contact)):
             entity = paths.tune_threshold(generation.number, name)
             label, color = THRESHOLD_STYLE[name]
             self.rec.log(entity, rr.SeriesLines(names=label, colors=color, widths=1.5),
                          static=True)
-            self.rec.send_columns(entity, indexes=[span],
+            self.rec.send_columns(entity, indexes=span,
                                   columns=rr.Scalars.columns(scalars=[value, value]))
         lane = paths.tune_lane(generation.number)
         log.log_state_configuration(self.rec, lane)
         times, states = log.state_changes(generation.segments, self.timebase)
         if times:
-            self.rec.send_columns(lane, indexes=[log.timestamps(times)],
+            self.rec.send_columns(lane, indexes=log.timestamps(times, self.timebase.start_ns),
                                   columns=rr.StateChange.columns(state=states))
         self.logged.add(generation.number)
 
@@ -109,7 +109,7 @@ class GenerationLogger:
             self.rec.log(entity, rr.SeriesLines(names=f"E(t), smoothing {smoothing * 1e3:g} ms",
                                                 colors=(255, 255, 255), widths=1.5), static=True)
             env_ns = self.timebase.audio_s_to_ns(result.envelope_times_s)
-            self.rec.send_columns(entity, indexes=[log.timestamps(env_ns)],
+            self.rec.send_columns(entity, indexes=log.timestamps(env_ns, self.timebase.start_ns),
                                   columns=rr.Scalars.columns(
                                       scalars=result.envelope.astype(np.float64)))
             self._envelopes[smoothing] = entity

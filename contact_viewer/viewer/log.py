@@ -34,14 +34,23 @@ MEL_LIVE_WINDOW_S = 2.0
 MEL_FULL_MAX_COLUMNS = 2048
 
 
-def timestamps(t_ns: npt.ArrayLike) -> rr.TimeColumn:
-    """A ``bag_time`` column from int64 nanoseconds (datetime64: ints would mean seconds)."""
-    return rr.TimeColumn(paths.TIMELINE, timestamp=np.asarray(t_ns, np.int64).astype(
-        "datetime64[ns]"))
+def timestamps(t_ns: npt.ArrayLike, start_ns: int) -> list[rr.TimeColumn]:
+    """The two time columns of bag times ``t_ns`` (int64 ns): ``bag_time`` (the wall clock)
+    and ``time`` (seconds from the bag's start ``start_ns``, a duration timeline).
+
+    Every entity with time is logged on both (``indexes=timestamps(...)``); the columns are
+    datetime64 / timedelta64 nanoseconds (plain ints would mean seconds).
+    """
+    t = np.asarray(t_ns, np.int64)
+    return [rr.TimeColumn(paths.TIMELINE, timestamp=t.astype("datetime64[ns]")),
+            rr.TimeColumn(paths.SECONDS_TIMELINE,
+                          duration=(t - np.int64(start_ns)).astype("timedelta64[ns]"))]
 
 
-def set_time(rec: rr.RecordingStream, t_ns: int) -> None:
+def set_time(rec: rr.RecordingStream, t_ns: int, start_ns: int) -> None:
+    """Set both timelines (see :func:`timestamps`) for the next ``rec.log`` calls."""
     rec.set_time(paths.TIMELINE, timestamp=np.datetime64(int(t_ns), "ns"))
+    rec.set_time(paths.SECONDS_TIMELINE, duration=np.timedelta64(int(t_ns) - int(start_ns), "ns"))
 
 
 class FrameLogger:
@@ -49,15 +58,19 @@ class FrameLogger:
 
     Args:
         rec: the recording.
+        start_ns: the bag's start (ns), the zero of the ``time`` timeline; None until the
+            reader says it (set :attr:`start_ns` before the first frame).
         raw: log decoded frames uncompressed (``--raw-images``; ~20x larger recordings).
         jpeg_quality: quality of the JPEG made from raw frames.
         batch: frames per ``send_columns`` call.
         workers: compression threads.
     """
 
-    def __init__(self, rec: rr.RecordingStream, *, raw: bool = False, jpeg_quality: int = 85,
-                 batch: int = 15, workers: int = 2) -> None:
+    def __init__(self, rec: rr.RecordingStream, start_ns: int | None = None, *,
+                 raw: bool = False, jpeg_quality: int = 85, batch: int = 15,
+                 workers: int = 2) -> None:
         self.rec = rec
+        self.start_ns = start_ns
         self.raw = raw
         self.quality = jpeg_quality
         self.batch = batch
@@ -66,6 +79,11 @@ class FrameLogger:
         self._pending: deque[tuple[str, int, Future[tuple[bytes, str]]]] = deque()
         self._max_pending = batch * (workers + 2)
         self.count = 0
+
+    def _start(self) -> int:
+        if self.start_ns is None:
+            raise RuntimeError("FrameLogger.start_ns must be set before the first frame")
+        return self.start_ns
 
     def __call__(self, frame: ImageFrame) -> None:
         self.count += 1
@@ -76,7 +94,7 @@ class FrameLogger:
             self._pending.append((entity, frame.t_ns, done))
         elif frame.color_model == "depth" or self.raw:
             self._flush(all_done=True)  # keep bag order on the entity
-            set_time(self.rec, frame.t_ns)
+            set_time(self.rec, frame.t_ns, self._start())
             assert frame.pixels is not None
             if frame.color_model == "depth":
                 self.rec.log(entity, rr.DepthImage(frame.pixels, meter=1000.0))  # type: ignore[arg-type]
@@ -105,7 +123,7 @@ class FrameLogger:
                 blobs.append(blob)
                 medias.append(media)
             for entity, (times, blobs, medias) in group.items():
-                self.rec.send_columns(entity, indexes=[timestamps(times)],
+                self.rec.send_columns(entity, indexes=timestamps(times, self._start()),
                                       columns=rr.EncodedImage.columns(blob=blobs,
                                                                       media_type=medias))
             if all_done:
@@ -159,7 +177,7 @@ def log_audio_block(rec: rr.RecordingStream, first_index: int, block: npt.NDArra
     mono = block.mean(axis=1) if block.ndim == 2 else block
     index = np.arange(first_index, first_index + mono.shape[0], dtype=np.int64)
     t_ns = tb.sample_to_ns(index)
-    rec.send_columns(entity, indexes=[timestamps(t_ns)],
+    rec.send_columns(entity, indexes=timestamps(t_ns, tb.start_ns),
                      columns=rr.Scalars.columns(scalars=np.asarray(mono, np.float64)))
 
 
@@ -167,13 +185,13 @@ def log_envelope(rec: rr.RecordingStream, result: SegmentationResult, tb: Timeba
     """E(t) and the two threshold lines (each a two-point line over the whole signal);
     ``result``'s times are seconds from the first audio sample."""
     env_ns = tb.audio_s_to_ns(result.envelope_times_s)
-    rec.send_columns(paths.AUDIO_ENVELOPE, indexes=[timestamps(env_ns)],
+    rec.send_columns(paths.AUDIO_ENVELOPE, indexes=timestamps(env_ns, tb.start_ns),
                      columns=rr.Scalars.columns(scalars=result.envelope.astype(np.float64)))
     t0_ns = tb.audio_start_ns
     end_ns = int(env_ns[-1]) if result.envelope.size else t0_ns
     for entity, value in ((paths.AUDIO_T_CONTACT, result.t_contact),
                           (paths.AUDIO_T_NON_CONTACT, result.t_non_contact)):
-        rec.send_columns(entity, indexes=[timestamps([t0_ns, end_ns])],
+        rec.send_columns(entity, indexes=timestamps([t0_ns, end_ns], tb.start_ns),
                          columns=rr.Scalars.columns(scalars=[value, value]))
 
 
@@ -208,7 +226,7 @@ def log_segments(rec: rr.RecordingStream, segments: Sequence[Segment], tb: Timeb
     rec.log(entity, rr.Clear(recursive=False))  # a re-log replaces the previous lane
     times, states = state_changes(segments, tb)
     if times:
-        rec.send_columns(entity, indexes=[timestamps(times)],
+        rec.send_columns(entity, indexes=timestamps(times, tb.start_ns),
                          columns=rr.StateChange.columns(state=states))
     if not events or not segments:
         return
@@ -223,7 +241,8 @@ def log_segments(rec: rr.RecordingStream, segments: Sequence[Segment], tb: Timeb
                          f"[{seg.start_s:.3f} s, {seg.end_s:.3f} s] ({seg.source})")
             levels.append("INFO" if seg.contact else "DEBUG")
     order = np.argsort(ev_times, kind="stable")
-    rec.send_columns(paths.SEGMENT_EVENTS, indexes=[timestamps(np.asarray(ev_times)[order])],
+    rec.send_columns(paths.SEGMENT_EVENTS,
+                     indexes=timestamps(np.asarray(ev_times)[order], tb.start_ns),
                      columns=rr.TextLog.columns(text=[texts[i] for i in order],
                                                 level=[levels[i] for i in order]))
 
@@ -249,7 +268,7 @@ def log_mel(rec: rr.RecordingStream, mel: MelSpectrogram, tb: Timebase) -> None:
     for batch in np.array_split(centres, max(1, int(np.ceil(centres.size / MEL_LIVE_BATCH)))):
         windows = np.stack([padded[:, c:c + 2 * half].ravel() for c in batch])
         t_ns = tb.audio_s_to_ns(batch * mel.hop_s)
-        rec.send_columns(paths.MEL_LIVE, indexes=[timestamps(t_ns)],
+        rec.send_columns(paths.MEL_LIVE, indexes=timestamps(t_ns, tb.start_ns),
                          columns=rr.DepthImage.columns(buffer=windows, format=[fmt] * len(batch)))
 
 
@@ -276,18 +295,19 @@ def log_audio_clip(rec: rr.RecordingStream, y: npt.NDArray[np.floating], tb: Tim
     """
     lead = max(0, -tb.s_to_sample(0.0))  # samples from the bag's start to the first one
     padded = np.concatenate((np.zeros(lead, np.float32), np.asarray(y, np.float32)))
-    set_time(rec, min(tb.start_ns, tb.audio_start_ns))
+    set_time(rec, min(tb.start_ns, tb.audio_start_ns), tb.start_ns)
     rec.log(paths.AUDIO_CLIP, rr.AssetAudio(contents=wav_bytes(padded, tb.sample_rate),
                                             media_type="audio/wav"))
 
 
-def log_force(rec: rr.RecordingStream, wrench: WrenchStream) -> None:
+def log_force(rec: rr.RecordingStream, wrench: WrenchStream, tb: Timebase) -> None:
     """Force x/y/z (N), torque x/y/z (N m) and |F| (N)."""
-    rec.send_columns(paths.FORCE_XYZ, indexes=[timestamps(wrench.t_ns)],
+    index = timestamps(wrench.t_ns, tb.start_ns)
+    rec.send_columns(paths.FORCE_XYZ, indexes=index,
                      columns=rr.Scalars.columns(scalars=wrench.values[:, :3]))
-    rec.send_columns(paths.TORQUE_XYZ, indexes=[timestamps(wrench.t_ns)],
+    rec.send_columns(paths.TORQUE_XYZ, indexes=index,
                      columns=rr.Scalars.columns(scalars=wrench.values[:, 3:]))
-    rec.send_columns(paths.FORCE_MAGNITUDE, indexes=[timestamps(wrench.t_ns)],
+    rec.send_columns(paths.FORCE_MAGNITUDE, indexes=index,
                      columns=rr.Scalars.columns(scalars=wrench.force_magnitude))
 
 
@@ -308,7 +328,7 @@ def log_force_lanes(rec: rr.RecordingStream, force_intervals: Sequence[tuple[flo
     for entity, segments in lanes:
         times, states = state_changes(segments, tb)
         if times:
-            rec.send_columns(entity, indexes=[timestamps(times)],
+            rec.send_columns(entity, indexes=timestamps(times, tb.start_ns),
                              columns=rr.StateChange.columns(state=states))
 
 

@@ -110,12 +110,13 @@ def log_predictions(rec: rr.RecordingStream, result: BagPredictions) -> None:
                                                 marker_sizes=6.0), static=True)
     if not len(result):
         return
-    index = [log.timestamps(centres)]
+    start = result.timebase.start_ns
+    index = log.timestamps(centres, start)
     for j, c in enumerate(classes):
         rec.send_columns(paths.model_probability(c), indexes=index,
                          columns=rr.Scalars.columns(scalars=probs[:, j].astype(np.float64)))
     times, states = log.state_changes(prediction_segments(result), result.timebase)
-    rec.send_columns(paths.MODEL_PREDICTION, indexes=[log.timestamps(times)],
+    rec.send_columns(paths.MODEL_PREDICTION, indexes=log.timestamps(times, start),
                      columns=rr.StateChange.columns(state=states))
     wrong = result.errors()
     if not wrong.any():
@@ -123,14 +124,14 @@ def log_predictions(rec: rr.RecordingStream, result: BagPredictions) -> None:
     conf = result.predictions.confidence
     pred = result.predicted
     idx = np.flatnonzero(wrong)
-    rec.send_columns(paths.MODEL_ERRORS, indexes=[log.timestamps(centres[idx])],
+    rec.send_columns(paths.MODEL_ERRORS, indexes=log.timestamps(centres[idx], start),
                      columns=rr.Scalars.columns(scalars=conf[idx].astype(np.float64)))
     texts = []
     for i in idx.tolist():
         truth = result.truth[i]
         assert truth is not None
         texts.append(error_text(truth, pred[i], float(conf[i]), *result.span_s(i)))
-    rec.send_columns(paths.MODEL_ERROR_EVENTS, indexes=[log.timestamps(centres[idx])],
+    rec.send_columns(paths.MODEL_ERROR_EVENTS, indexes=log.timestamps(centres[idx], start),
                      columns=rr.TextLog.columns(text=texts, level=["WARN"] * len(texts)))
 
 

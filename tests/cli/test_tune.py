@@ -173,8 +173,9 @@ def test_tune_cli_session_with_a_headless_viewer(bag: BagTruth, env: dict[str, s
 
         assert t.send("goto 4.0").startswith("cursor at 4.000 s (viewer)")
         rec = tune_recording(client)
-        assert rec.current_timeline == paths.TIMELINE  # type: ignore[attr-defined]
-        assert rec.current_time == start_ns + 4 * NS_PER_S  # type: ignore[attr-defined]
+        # goto moves the cursor on the seconds-from-the-bag's-start timeline the layouts show
+        assert rec.current_timeline == paths.SECONDS_TIMELINE  # type: ignore[attr-defined]
+        assert rec.current_time == 4 * NS_PER_S  # type: ignore[attr-defined]
         timeline = next(tl for tl in rec.timelines  # type: ignore[attr-defined]
                         if tl.name == paths.TIMELINE)
         assert timeline.start == start_ns  # the whole bag is in the viewer
