@@ -40,13 +40,21 @@ def register(sub: Any) -> None:
                     "intervals) or label file (BAG.contact.json). Without --out one input "
                     "goes to stdout; --out DIR writes DIR/NAME<suffix> per input (suffixes: "
                     + ", ".join(f"{k} {v}" for k, v in EXPORT_SUFFIXES.items())
-                    + "); --out FILE takes one input.")
+                    + "); --out FILE takes one input. Times are seconds from the bag's first "
+                    "message, except with --with-audio.")
     ex.add_argument("inputs", nargs="+", type=Path, metavar="BAG_OR_LABELFILE")
     ex.add_argument("--format", "-f", choices=FORMATS,
                     help="output format (default: from the --out file's suffix)")
     ex.add_argument("--out", "-o", metavar="DIR|FILE",
                     help="output folder (several inputs, an existing folder, or a name "
                          "ending in /) or file")
+    ex.add_argument("--with-audio", action="store_true",
+                    help="Audacity only (-f audacity -o OUT.txt): also write the bag's audio "
+                         "as decoded (all channels, 32-bit float; denoised mono with "
+                         "--noise-ref / --denoise) as OUT.wav beside the labels, and time the "
+                         "labels from the WAV's FIRST SAMPLE, not from the bag's first "
+                         "message (the audio can start before or after it), so they line up "
+                         "when both are opened in Audacity")
     common.add_read_options(ex)
     common.add_analysis_options(ex)
     common.add_debug(ex)
@@ -86,14 +94,17 @@ def run_export(args: argparse.Namespace) -> int:
     settings = ExportSettings(format=args.format, out=out,
                               out_is_dir=True if args.out and args.out.endswith(("/", os.sep))
                               else None,
-                              session=common.bag_settings(args))
+                              session=common.bag_settings(args), with_audio=args.with_audio)
     run = export_label_files(args.inputs, settings, common.progress(args))
     for item in run.exported:
         if item.target is None:
             sys.stdout.write(item.text)
         else:
             print(f"{item.input}: {len(item.segments)} intervals from {item.origin} -> "
-                  f"{item.target}", file=sys.stderr)
+                  f"{item.target}" + ("" if item.audio is None else
+                                      f" (timed from the first sample of {item.audio}, "
+                                      f"{item.audio_offset_s:+.3f} s from the bag's start)"),
+                  file=sys.stderr)
     return run.exit_status
 
 

@@ -5,7 +5,8 @@ intervals when a bag has none yet) or of label files as CSV, TSV, JSON, an Audac
 track or a Praat TextGrid (``labels.formats``). :func:`import_label_file` reads such a file
 back into a bag's label file: the imported intervals replace the file's intervals, become
 ``source="manual"`` and the import is recorded in its history (so ``segment`` keeps them).
-Times are seconds from the bag's first message.
+Times are seconds from the bag's first message, except in an Audacity track exported
+``with_audio``: that one is timed from the first sample of the WAV written beside it.
 """
 
 from __future__ import annotations
@@ -44,13 +45,18 @@ class ExportSettings:
         out_is_dir: whether ``out`` is a folder; None = when it is an existing folder or
             there are several inputs.
         session: reading and segmentation of bags without a label file, and where label
-            files are.
+            files are; its denoise settings also make the ``with_audio`` WAV.
+        with_audio: (Audacity only, bags only, with ``out``) also write the bag's audio as
+            decoded, all channels, float32 (denoised mono when the session denoises) as a
+            WAV beside each label track (``OUT.txt`` -> ``OUT.wav``), and time that track
+            from the WAV's first sample instead of the bag's first message.
     """
 
     format: str | None = None
     out: Path | None = None
     out_is_dir: bool | None = None
     session: BagSettings = field(default_factory=BagSettings)
+    with_audio: bool = False
 
 
 @dataclass(frozen=True)
@@ -61,8 +67,11 @@ class Exported:
         input: the bag or label file exported.
         segments: its intervals, seconds from the bag's first message.
         origin: where they came from (the label file, or the automatic intervals).
-        text: the exported text.
+        text: the exported text (with ``audio``: timed from the WAV's first sample).
         target: the file written, or None (no ``out``).
+        audio: the WAV written beside it (``with_audio``), or None.
+        audio_offset_s: seconds from the bag's first message to the WAV's first sample
+            (a ``with_audio`` track's time t is ``t + audio_offset_s`` in the bag; 0 without).
     """
 
     input: Path
@@ -70,6 +79,8 @@ class Exported:
     origin: str
     text: str
     target: Path | None
+    audio: Path | None = None
+    audio_offset_s: float = 0.0
 
 
 @dataclass
@@ -159,23 +170,91 @@ def export_label_files(inputs: Sequence[Path], settings: ExportSettings,
             raise ConfigError("name the format with --format (csv, tsv, json, audacity, "
                               "textgrid)")
         fmt = format_from_path(out)
+    if settings.with_audio and (fmt != "audacity" or out is None):
+        raise ConfigError("--with-audio writes OUT.wav beside an Audacity label track: use "
+                          "-f audacity -o OUT.txt (or -o DIR/)" if fmt == "audacity" else
+                          f"--with-audio is for Audacity label tracks (-f audacity), not {fmt}")
     run = ExportRun()
     for path in inputs:
         path = Path(path)
         try:
             name, segments, duration, origin = _intervals(path, settings.session, progress)
-            if duration is not None:  # never shorter than the intervals (export refuses that)
-                duration = max(duration, segments[-1].end_s if segments else 0.0)
-            text = export_labels(segments, fmt, duration_s=duration)
             target = None
             if out is not None:
                 target = out / (name + EXPORT_SUFFIXES[fmt]) if to_dir else out
+            wav, offset, shown = None, 0.0, tuple(segments)
+            if settings.with_audio:
+                assert target is not None
+                wav = target.with_suffix(".wav")
+                offset, duration = write_bag_audio(path, wav, settings.session, progress)
+                shown = audio_relative(segments, offset, path, progress)
+            if duration is not None:  # never shorter than the intervals (export refuses that)
+                duration = max(duration, shown[-1].end_s if shown else 0.0)
+            text = export_labels(shown, fmt, duration_s=duration)
+            if target is not None:
                 atomic_write_text(target, text)
         except ContactViewerError as err:
             run.failures.append(progress.fail(path, err))
             continue
-        run.exported.append(Exported(path, tuple(segments), origin, text, target))
+        run.exported.append(Exported(path, tuple(segments), origin, text, target, wav, offset))
     return run
+
+
+def write_bag_audio(bag: Path, wav: Path, session: BagSettings, progress: Progress
+                    ) -> tuple[float, float]:
+    """Write ``bag``'s audio as decoded (all channels; the denoised mono signal when
+    ``session`` denoises) to ``wav``, 32-bit float, atomically; returns (seconds from the
+    bag's first message to its first sample, its length in seconds).
+
+    Raises:
+        LabelFileError: ``bag`` is a label file (it holds no audio).
+        StreamError: the bag has no audio.
+        OutputError: the WAV cannot be written.
+    """
+    import soundfile
+
+    from contact_viewer.errors import OutputError, StreamError
+    from contact_viewer.fsio import atomic_write_file
+    from contact_viewer.session.analysis import analyze
+    from contact_viewer.session.timebase import Timebase
+    from contact_viewer.streams.read import read_bag
+
+    if _is_label_file(bag):
+        raise LabelFileError("a label file holds no audio: give the bag to export it "
+                             "--with-audio", path=bag)
+    data = read_bag(bag, session.read)
+    if data.audio is None:
+        raise StreamError("has no audio to write beside the labels (--with-audio)", path=bag)
+    analysis = analyze(data, session.analysis_for(bag))
+    for w in data.warnings + analysis.warnings:
+        progress.warn(w)
+    samples = analysis.denoised if analysis.denoised is not None else data.audio.samples
+    rate = data.audio.sample_rate
+
+    def write(tmp: Path) -> None:
+        try:
+            soundfile.write(str(tmp), samples, rate, subtype="FLOAT", format="WAV")
+        except (RuntimeError, soundfile.SoundFileError) as err:
+            raise OutputError(f"cannot be written: {err}", path=wav) from err
+
+    atomic_write_file(wav, write)
+    return Timebase.of(data).audio_offset_s, len(samples) / rate
+
+
+def audio_relative(segments: Sequence[Segment], offset_s: float, bag: Path,
+                   progress: Progress) -> tuple[Segment, ...]:
+    """Intervals timed from the bag's first message, timed from the first audio sample
+    (``offset_s`` seconds after the bag's first message) instead; parts before the first
+    sample are cut off, with a warning (parts after its last sample are kept)."""
+    from contact_viewer.segments.segment import Segment
+
+    shown = [s.shifted(-offset_s) for s in segments]
+    before = [s for s in shown if s.start_s < 0]
+    if before:
+        progress.warn(f"{bag}: {len(before)} interval(s) start before the audio's first sample "
+                      f"({offset_s:+.3f} s from the bag's start): cut at 0 s of the WAV")
+    return tuple(s if s.start_s >= 0 else Segment(0.0, s.end_s, s.contact, s.label, s.source)
+                 for s in shown if s.end_s > 0)
 
 
 # -- import -----------------------------------------------------------------------------------

@@ -198,7 +198,8 @@ def show_bag(bag: Path, sinks: Sinks, output: ViewerOutput, session: BagSettings
         try:
             opened, frames = open_logged(bag, rec, settings, raw_images=output.raw_images,
                                          on_roles=send_layout)
-            view = log_session(opened, rec, frames_logged=frames)
+            view = log_session(opened, rec, frames_logged=frames,
+                               model=None if hook is None else hook.title)
         except ContactViewerError:
             rec.disconnect()
             if len(sinks.saved) > n_saved and sinks.saved[-1].exists():

@@ -1,8 +1,11 @@
 """An evaluation report: metrics in the paper's layout, per-trial rows, files and pictures.
 
 Built from the :class:`~contact_viewer.model.bagpass.BagPredictions` of several bags (one
-trial each). No Rerun here (``viewer.predictions`` logs the report) and no matplotlib: the
-confusion-matrix picture is drawn with numpy and PIL.
+trial each). No Rerun here (``viewer.predictions`` logs the report); the confusion-matrix
+picture is ``model.confusion`` (numpy and PIL). Every text names the model
+(:func:`model_title`) and marks the confusion matrices' error cells (off the diagonal, at
+least one window): ``*`` after the count in plain text, bold in Markdown, outlined in the
+picture, and listed most windows first.
 
 Tables (plain text, fixed width):
 
@@ -13,7 +16,8 @@ Tables (plain text, fixed width):
   weighted one by true support);
 - Table II (binary): contact (leaf, twig or trunk; the positive class) against no contact
   (ambient);
-- the confusion matrices (window counts, rows truth, columns prediction);
+- the confusion matrices (window counts, rows truth, columns prediction; error cells
+  marked);
 - one row per trial and a pooled ``ALL`` row.
 
 Files (:func:`write_report`): ``predictions.csv`` (``bag,t_start_s,t_end_s,truth,
@@ -36,12 +40,14 @@ import numpy.typing as npt
 
 from contact_viewer.fsio import atomic_write_bytes
 from contact_viewer.model.bagpass import BagPredictions
+from contact_viewer.model.confusion import confusion_picture as confusion_picture
+from contact_viewer.model.confusion import error_cells, error_list
 from contact_viewer.model.metrics import (
     ClassificationMetrics,
     metrics_from_confusion,
     per_trial_table,
 )
-from contact_viewer.segments.classes import AMBIENT, CLASS_COLORS
+from contact_viewer.segments.classes import AMBIENT
 from contact_viewer.segments.windows import DEFAULT_WINDOW_RULE
 
 PREDICTIONS_FILE = "predictions.csv"
@@ -168,6 +174,7 @@ class EvaluationReport:
                                   "precision": m.binary.precision,
                                   "recall": m.binary.recall, "support": m.binary.support}},
             "metrics": self.metrics.to_dict(),
+            "confusion_errors": error_list(m.confusion, m.classes),
             "per_trial": self.per_trial,
             "trials_by_errors": self.trials_by_errors(),
             "most_confident_errors": self.confident_errors(),
@@ -185,10 +192,22 @@ class EvaluationReport:
 def describe_model(model: Any, *, stride_s: float | None = None) -> dict[str, Any]:
     """The ``model`` block of a report."""
     cfg = model.config
-    return {"directory": str(model.directory) if model.directory else None, "kind": cfg.kind,
+    return {"name": model.directory.name if model.directory else None,
+            "directory": str(model.directory) if model.directory else None, "kind": cfg.kind,
             "modality": modality_name(cfg), "model_id": model.model_id,
             "classes": list(cfg.classes), "window_s": cfg.window_s,
             "stride_s": stride_s if stride_s is not None else cfg.stride_s}
+
+
+def model_title(model: dict[str, Any]) -> str:
+    """How every summary names a model (``model`` from :func:`describe_model`): its
+    directory's name, kind, modality and the first 12 digits of its id, e.g. ``features
+    (features, Audio-only features, id 3f2a9c01b7de)``."""
+    name = model.get("name") or "model"
+    details = [str(model[k]) for k in ("kind", "modality") if model.get(k)]
+    if model.get("model_id"):
+        details.append(f"id {str(model['model_id'])[:12]}")
+    return f"{name} ({', '.join(details)})" if details else str(name)
 
 
 def build_report(results: Sequence[BagPredictions], model: dict[str, Any], *,
@@ -277,9 +296,18 @@ def metrics_tables(m: ClassificationMetrics, *, name: str) -> str:
 
 def confusion_text(confusion: npt.NDArray[np.int64], classes: Sequence[str], *, title: str
                    ) -> str:
-    """A confusion matrix as a text table."""
-    rows = [[f"true {c}", *(int(v) for v in confusion[i])] for i, c in enumerate(classes)]
-    return title + "\n" + _table(["", *classes], rows)
+    """A confusion matrix as a text table, each error cell's count followed by ``*``."""
+    wrong = error_cells(confusion)
+    rows = [[f"true {c}", *(f"{int(v)}{'*' if wrong[i, j] else ' '}"
+                            for j, v in enumerate(confusion[i]))] for i, c in enumerate(classes)]
+    header = ["", *(f"{c} " for c in classes)]
+    widths = [max(len(r[k]) for r in [header, *rows]) for k in range(len(header))]
+    lines = ["  ".join(v.ljust(w) if k == 0 else v.rjust(w)
+                       for k, (v, w) in enumerate(zip(r, widths, strict=True))).rstrip()
+             for r in [header, ["-" * (w - (k > 0)) + " " * (k > 0) for k, w in
+                                enumerate(widths)], *rows]]
+    note = " (* an error cell: truth != prediction)" if wrong.any() else ""
+    return title + note + "\n" + "\n".join(lines)
 
 
 def per_trial_text(rows: Sequence[dict[str, Any]]) -> str:
@@ -295,7 +323,8 @@ def per_trial_text(rows: Sequence[dict[str, Any]]) -> str:
 def report_text(report: EvaluationReport) -> str:
     """Every table of a report, as printed by ``contact-viewer evaluate``."""
     name = report.model.get("modality", report.model.get("kind", "model"))
-    parts = [f"Window rule: {report.window_rule} (which windows have a truth)", "",
+    parts = [f"Model: {model_title(report.model)}",
+             f"Window rule: {report.window_rule} (which windows have a truth)", "",
              metrics_tables(report.metrics, name=name), "", per_trial_text(report.per_trial)]
     errors = report.confident_errors()
     if errors:
@@ -318,7 +347,7 @@ def summary_markdown(report: EvaluationReport) -> str:
     name = report.model.get("modality", "model")
     over = m.averages_over()
     n = int(m.support.sum())
-    lines = [f"# Evaluation: {name}", "",
+    lines = [f"# Evaluation of {model_title(report.model)}", "",
              f"Model `{report.model.get('directory')}` ({report.model.get('kind')}, "
              f"{report.model.get('window_s')} s windows every {report.model.get('stride_s')} s), "
              f"{len(report.results)} trials, {m.n} labelled windows (window rule "
@@ -346,6 +375,7 @@ def summary_markdown(report: EvaluationReport) -> str:
               f"{m.macro_f1:.2f} | {n} |",
               f"| weighted avg | {m.weighted_precision:.2f} | {m.weighted_recall:.2f} | "
               f"{m.weighted_f1:.2f} | {n} |"]
+    lines += confusion_markdown(m.confusion, m.classes)
     lines += ["", "## Trials ranked by errors", "",
               "| Trial | Errors | Windows | Error rate | Macro F-1 (its classes) | Truth from |",
               "|---|---:|---:|---:|---:|---|"]
@@ -368,47 +398,24 @@ def summary_markdown(report: EvaluationReport) -> str:
     return "\n".join(lines) + "\n"
 
 
-# -- the confusion matrix picture ------------------------------------------------------------
-
-
-def confusion_picture(confusion: npt.ArrayLike, classes: Sequence[str], *, title: str = "",
-                      cell: int = 72) -> npt.NDArray[np.uint8]:
-    """The confusion matrix as an RGB picture (H, W, 3) uint8: counts in cells shaded by the
-    row-normalised rate (recall on the diagonal), class names on both axes."""
-    from PIL import Image, ImageDraw, ImageFont
-
-    cm = np.asarray(confusion, dtype=np.int64)
-    k = len(classes)
-    font = ImageFont.load_default(size=14)
-    small = ImageFont.load_default(size=12)
-    left, top = 110, 60 if title else 40
-    width, height = left + k * cell + 20, top + k * cell + 50
-    img = Image.new("RGB", (width, height), (24, 24, 28))
-    draw = ImageDraw.Draw(img)
-    if title:
-        draw.text((10, 8), title, fill=(235, 235, 235), font=font)
-    rows = cm.sum(axis=1, keepdims=True)
-    rate = np.divide(cm, rows, out=np.zeros(cm.shape, dtype=np.float64), where=rows > 0)
-    for i in range(k):
-        for j in range(k):
-            x0, y0 = left + j * cell, top + i * cell
-            base = np.array([60, 160, 90] if i == j else [220, 70, 60], dtype=np.float64)
-            colour = tuple(int(v) for v in (np.array([36, 36, 42]) * (1 - rate[i, j])
-                                            + base * rate[i, j]))
-            draw.rectangle([x0, y0, x0 + cell - 2, y0 + cell - 2], fill=colour)
-            text = str(int(cm[i, j]))
-            box = draw.textbbox((0, 0), text, font=font)
-            draw.text((x0 + (cell - box[2]) / 2, y0 + (cell - box[3]) / 2), text,
-                      fill=(255, 255, 255), font=font)
-    for i, c in enumerate(classes):
-        swatch = CLASS_COLORS.get(c, (200, 200, 200))
-        draw.text((8, top + i * cell + cell / 2 - 7), c, fill=swatch, font=small)
-        box = draw.textbbox((0, 0), c, font=small)
-        draw.text((left + i * cell + (cell - box[2]) / 2, top + k * cell + 4), c, fill=swatch,
-                  font=small)
-    draw.text((left, top - 18), "prediction ->", fill=(180, 180, 180), font=small)
-    draw.text((8, top - 18), "truth", fill=(180, 180, 180), font=small)
-    return np.asarray(img, dtype=np.uint8)
+def confusion_markdown(confusion: npt.NDArray[np.int64], classes: Sequence[str]) -> list[str]:
+    """The confusion matrix as Markdown lines, error cells in bold, then the errors most
+    windows first."""
+    wrong = error_cells(confusion)
+    lines = ["", "## Confusion matrix (rows truth, columns prediction; windows; errors in "
+                 "bold)", "", "| truth / prediction | " + " | ".join(classes) + " |",
+             "|---|" + "---:|" * len(classes)]
+    lines += [f"| {c} | " + " | ".join(f"**{int(v)}**" if wrong[i, j] else str(int(v))
+                                       for j, v in enumerate(confusion[i])) + " |"
+              for i, c in enumerate(classes)]
+    errors = error_list(confusion, classes)
+    lines += ["", "## Errors by kind", ""]
+    if not errors:
+        return [*lines, "None: every labelled window was predicted right."]
+    lines += ["| Truth -> prediction | Windows | Share of the truth's windows |",
+              "|---|---:|---:|"]
+    return lines + [f"| {e['truth']} -> {e['prediction']} | **{e['windows']}** | "
+                    f"{100 * e['share']:.1f} % |" for e in errors]
 
 
 # -- files ----------------------------------------------------------------------------------------

@@ -107,10 +107,11 @@ def open_logged(path: Path, rec: rr.RecordingStream, settings: SessionSettings |
 
 
 def log_session(session: BagSession, rec: rr.RecordingStream, *,
-                frames_logged: int = 0) -> BagView:
+                frames_logged: int = 0, model: str | None = None) -> BagView:
     """Log what ``session`` derives into ``rec``: the denoised waveform, E(t) and the
     thresholds, the mel spectrogram, the playable clip, the intervals (``session.segments``),
-    force and its check, and the info panel."""
+    force and its check, and the info panel (naming ``model``, the model whose predictions
+    the command adds, when given)."""
     data = session.data
     analysis = session.analysis  # first, so the label file's check reuses it
     segments = session.segments
@@ -129,7 +130,7 @@ def log_session(session: BagSession, rec: rr.RecordingStream, *,
         check = session.force
     if check is not None:
         log.log_force_lanes(rec, check.intervals, check.disagreement, tb, analysis.label)
-    log.log_info(rec, info_markdown(data, analysis, segments, check))
+    log.log_info(rec, info_markdown(data, analysis, segments, check, model=model))
     return BagView(session=session, frames_logged=frames_logged)
 
 

@@ -11,12 +11,14 @@ from contact_viewer.streams.types import BagData
 
 
 def info_markdown(data: BagData, analysis: Analysis, segments: Sequence[Segment],
-                  force: ForceCheck | None = None) -> str:
-    """File, topics, rates, roles, audio format, parameters, intervals and warnings."""
+                  force: ForceCheck | None = None, model: str | None = None) -> str:
+    """File, topics, rates, roles, audio format, parameters, intervals and warnings; the
+    model whose predictions the recording shows when ``model`` names it."""
     s = bag_summary(data, analysis.label)
     out = [f"# {data.path.name}", "", f"`{data.path}`", "",
            f"**duration** {s['duration_s']:.2f} s · **class** {analysis.label} · "
-           f"**embodiment** {analysis.embodiment}", "", "| topic | type | count | rate (Hz) |",
+           f"**embodiment** {analysis.embodiment}", *(["", f"**model** {model}"] if model else []),
+           "", "| topic | type | count | rate (Hz) |",
            "|---|---|---:|---:|"]
     out += [f"| `{t['topic']}` | {t['type']} | {t['count']} | {t['rate_hz']:.2f} |"
             for t in s["topics"]]

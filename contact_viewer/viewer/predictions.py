@@ -62,6 +62,13 @@ class ModelHook:
     stride_s: float | None = None
     window_rule: WindowRule = DEFAULT_WINDOW_RULE
 
+    @property
+    def title(self) -> str:
+        """The model's name as the summaries give it (``model.report.model_title``)."""
+        from contact_viewer.model.report import describe_model, model_title
+
+        return model_title(describe_model(self.model, stride_s=self.stride_s))
+
 
 def prediction_segments(result: BagPredictions) -> list[Segment]:
     """The predicted-class lane: one slot per window, equal neighbours merged.
