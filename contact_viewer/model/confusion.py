@@ -32,6 +32,17 @@ MIN_ERROR_SHADE = 0.45
 OUTLINE_PX = 4
 
 
+#: Left margin of the matrix (the truth names), pixels.
+LEFT_PX = 124
+
+
+def cell_box(i: int, j: int, *, title: bool, cell: int = 72) -> tuple[int, int, int, int]:
+    """Pixel box (x0, y0, x1, y1; inclusive) of cell (truth ``i``, prediction ``j``) in a
+    :func:`confusion_picture` (with or without a title, ``cell`` pixels a cell)."""
+    x0, y0 = LEFT_PX + j * cell, (60 if title else 40) + i * cell
+    return x0, y0, x0 + cell - 2, y0 + cell - 2
+
+
 def error_cells(confusion: npt.ArrayLike) -> npt.NDArray[np.bool_]:
     """Per cell: off the diagonal and holding at least one window."""
     cm = np.asarray(confusion, dtype=np.int64)
@@ -61,7 +72,7 @@ def confusion_picture(confusion: npt.ArrayLike, classes: Sequence[str], *, title
     k = len(classes)
     font = ImageFont.load_default(size=14)
     small = ImageFont.load_default(size=12)
-    left, top = 124, 60 if title else 40
+    left, top = cell_box(0, 0, title=bool(title), cell=cell)[:2]
     width, height = left + k * cell + 20, top + k * cell + 50
     img = Image.new("RGB", (width, height), BACKGROUND)
     draw = ImageDraw.Draw(img)
@@ -72,11 +83,11 @@ def confusion_picture(confusion: npt.ArrayLike, classes: Sequence[str], *, title
     errors = error_cells(cm)
     for i in range(k):
         for j in range(k):
-            x0, y0 = left + j * cell, top + i * cell
+            box_xy = cell_box(i, j, title=bool(title), cell=cell)
+            x0, y0 = box_xy[:2]
             share = max(rate[i, j], MIN_ERROR_SHADE) if errors[i, j] else rate[i, j]
             base = np.array(CORRECT_FILL if i == j else ERROR_FILL, dtype=np.float64)
             colour = tuple(int(v) for v in np.array(EMPTY_CELL) * (1 - share) + base * share)
-            box_xy = [x0, y0, x0 + cell - 2, y0 + cell - 2]
             draw.rectangle(box_xy, fill=colour,
                            outline=ERROR_OUTLINE if errors[i, j] else None,
                            width=OUTLINE_PX if errors[i, j] else 0)
