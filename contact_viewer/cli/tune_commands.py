@@ -18,7 +18,7 @@ from contact_viewer.errors import ContactViewerError, ParameterError
 from contact_viewer.session.tuning import EDITS, TuneChange, TuningSession
 from contact_viewer.viewer.tune import LiveTune
 
-HELP = """commands (times in seconds from the bag's first message):
+HELP = """commands (times in seconds from the bag's start, the viewer's time timeline):
   set PARAM VALUE     set a parameter (alpha_offset, beta_factor, delta_min_s, gamma_squeeze_s,
                       smoothing_s, min_contrast, noise_k, noise_percentile, signal_percentile;
                       short names alpha, beta, delta_min, gamma, smoothing work too)
@@ -62,7 +62,7 @@ class TuneCommands:
 
     def __init__(self, live: LiveTune) -> None:
         self.live = live
-        self._goto_s = 0.0
+        self._goto_s = live.open_s  # the cursor at open: the first camera frame
 
     @property
     def session(self) -> TuningSession:
@@ -77,8 +77,8 @@ class TuneCommands:
         return self.live.session.duration_s
 
     def cursor_s(self) -> float:
-        """The time cursor, seconds from the bag's first message: the viewer's when it shows
-        this recording on ``bag_time``, else the last ``goto`` (0 at the start)."""
+        """The time cursor, seconds from the bag's start: the viewer's when it shows this
+        recording, else the last ``goto`` (the first camera frame's time at the start)."""
         if self.live.cursor is not None:
             t = self.live.cursor.time_s()
             if t is not None:
@@ -154,7 +154,7 @@ class TuneCommands:
             want(1, "preset NAME")
             return self._params(session.apply_preset(args[0]))
         if cmd == "goto":
-            want(1, "goto T (seconds from the bag's first message)")
+            want(1, "goto T (seconds from the bag's start)")
             return self.goto(_number(args[0]))
         if cmd in EDITS:
             if cmd == "relabel":
@@ -165,7 +165,7 @@ class TuneCommands:
         if cmd in ("undo", "redo"):
             want(0, cmd)
             change = session.undo() if cmd == "undo" else session.redo()
-            return Outcome(True, f"{change.what}: {len(change.current.segments)} intervals",
+            return Outcome(True, f"{change.what}; {len(change.current.segments)} intervals",
                            changed=True, save_ms=change.save_ms)
         if cmd == "save":
             want(0, "save")
@@ -181,7 +181,7 @@ class TuneCommands:
         raise ParameterError(f"unknown command {cmd!r}; type help")
 
     def goto(self, t_s: float) -> Outcome:
-        """Move the time cursor to ``t_s`` seconds from the bag's first message."""
+        """Move the time cursor to ``t_s`` seconds from the bag's start."""
         duration = self.session.duration_s
         if not (math.isfinite(t_s) and 0.0 <= t_s <= duration):
             raise ParameterError(f"goto {t_s:g}: must be in [0, {duration:.3f}] seconds")
@@ -197,10 +197,9 @@ class TuneCommands:
         current = change.current
         n_contact = sum(s.contact for s in current.segments)
         warn = "".join(f"\n  note: {w}" for w in change.warnings)
-        return Outcome(True, f"{change.what}: {len(current.segments)} intervals ({n_contact} "
-                             f"contact), T_contact={current.t_contact:.4g}, "
-                             f"T_non-contact={current.t_non_contact:.4g} "
-                             f"[re-logged in {change.shown_ms:.1f} ms]{warn}",
+        # ``what`` names the parameters and the thresholds, old -> new.
+        return Outcome(True, f"{change.what}; {len(current.segments)} intervals ({n_contact} "
+                             f"contact) [re-logged in {change.shown_ms:.1f} ms]{warn}",
                        changed=True, latency_ms=change.shown_ms, save_ms=change.save_ms)
 
     def _edit(self, name: str, label: str | None) -> Outcome:
@@ -209,7 +208,7 @@ class TuneCommands:
         seg = self.session.interval_at(t)
         now = (f"; at the cursor: {seg.label} [{seg.start_s:.3f}, {seg.end_s:.3f}] s"
                if seg is not None else "; no interval at the cursor")
-        return Outcome(True, f"{change.what}: {len(change.previous.segments)} -> "
+        return Outcome(True, f"{change.what}; {len(change.previous.segments)} -> "
                              f"{len(change.current.segments)} intervals{now}",
                        changed=True, save_ms=change.save_ms)
 

@@ -38,6 +38,7 @@ from contact_viewer.labels.values import utc_now
 from contact_viewer.segments.params import PRESETS, SegmentationParams, preset
 from contact_viewer.segments.segment import Segment, SegmentationResult, segment_audio
 from contact_viewer.session.bag_session import BagSession
+from contact_viewer.session.change_words import describe_edit, describe_params
 from contact_viewer.session.label_file import StoredLabels, current_user, read_bag_labels
 from contact_viewer.session.settings import SessionSettings
 
@@ -159,7 +160,10 @@ class TuneChange:
 
     Attributes:
         kind: parameters, an edit, undo or redo.
-        what: one phrase: ``alpha_offset = 0.3``, ``split at 4.000 s``, ``undid relabel``.
+        what: one phrase in the user's words, times in seconds from the bag's start
+            (``session.change_words``): ``alpha_offset 0.2 -> 0.3: thresholds
+            T_contact 0.0213 -> 0.0301, T_non-contact 0.0107 -> 0.0151``, ``split leaf
+            3.000-5.500 s at 4.000 s``, ``undid: relabel 4.000-5.500 s leaf -> twig``.
         current: the generation shown from now on.
         previous: the generation shown before the change.
         added: intervals of ``current`` that ``previous`` did not have.
@@ -392,27 +396,42 @@ class TuningSession:
         op = EDITS.get(name)
         if op is None:
             raise ParameterError(f"unknown edit {name!r}; known: {', '.join(EDITS)}")
+        before = self.doc
         if op == "relabel":
             if not label:
                 raise ParameterError("relabel needs a class")
             self.edits.apply(op, t=t_s, label=label)
         else:
             self.edits.apply(op, t=t_s)
-        return self._commit("edit", f"{name} at {t_s:.3f} s", started)
+        return self._commit("edit", self.describe(before, self.doc), started)
 
     def undo(self) -> TuneChange:
         """Undo the last change (parameters or edit). Raises ParameterError if none."""
         started = time.perf_counter()
-        last = self.doc.history[-1].op if self.doc.history else "?"
+        undone = self.doc
         self.edits.undo()
-        return self._commit("undo", f"undid {last}", started)
+        return self._commit("undo", f"undid: {self.describe(self.doc, undone)}", started)
 
     def redo(self) -> TuneChange:
         """Redo the last undone change. Raises ParameterError if none."""
         started = time.perf_counter()
+        before = self.doc
         self.edits.redo()
-        op = self.doc.history[-1].op if self.doc.history else "?"
-        return self._commit("redo", f"redid {op}", started)
+        return self._commit("redo", f"redid: {self.describe(before, self.doc)}", started)
+
+    def describe(self, before: LabelFile, after: LabelFile) -> str:
+        """The last edit of ``after`` (made on ``before``) in the user's words: an edit with
+        the interval it acted on, a parameter change with the thresholds before and after
+        (``session.change_words``)."""
+        if not after.history:
+            return "no change"
+        edit = after.history[-1]
+        if edit.op != "replace_auto":
+            return describe_edit(edit, before.segments)
+        old, new = (params_from_dict(d.params, self._base_params) for d in (before, after))
+        loaded = edit.args.get("preset")  # the preset the new parameters equal, if any
+        return describe_params(old, new, self._result(old), self._result(new),
+                               preset=loaded if preset_name(new) == loaded else None)
 
     def save(self) -> float:
         """Save the label file now (every change is saved already); milliseconds it took."""
@@ -431,8 +450,10 @@ class TuningSession:
             raise ParameterError(f"{what}: the parameters are unchanged")
         result = self._result(new)
         auto = self.timebase.segments_to_s(result.segments)
+        before = self.doc
         self.edits.replace_auto(auto, new, preset_label, reading=self.reading)
-        change = self._commit("params", what, started, warnings=tuple(result.warnings))
+        change = self._commit("params", self.describe(before, self.doc), started,
+                              warnings=tuple(result.warnings))
         _keep(self.stats.latencies_ms, change.shown_ms)
         return change
 

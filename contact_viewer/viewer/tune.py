@@ -22,6 +22,7 @@ import rerun as rr
 
 from contact_viewer.bag.roles import StreamRoles
 from contact_viewer.labels.values import utc_now
+from contact_viewer.session.bag_session import BagSession
 from contact_viewer.session.settings import SessionSettings
 from contact_viewer.session.tuning import TuningSession, prepare_tuning
 from contact_viewer.viewer.bag_view import BagView, log_session, open_logged
@@ -40,6 +41,8 @@ class LiveTune:
         rec: the recording.
         cursor: the viewer's time cursor, or None without a viewer (``--save``).
         notes: what the user should read (the label file used or created, ...).
+        open_s: where the time cursor was put at open, seconds from the bag's start: the
+            first camera frame's time (so the camera shows a frame), 0 without frames.
     """
 
     session: TuningSession
@@ -48,6 +51,7 @@ class LiveTune:
     rec: rr.RecordingStream
     cursor: ViewerCursor | None
     notes: list[str]
+    open_s: float = 0.0
 
     def close(self) -> None:
         """Flush the recording (the label file is saved after every change already)."""
@@ -95,12 +99,20 @@ def open_live_tune(bag: Path, rec: rr.RecordingStream, *,
     logger.show(session.generation)
     session.listeners.append(logger)
     notes = list(session.notes)
+    open_s = first_frame_s(bag_session)
     cursor = None
     if client is not None:
         cursor = ViewerCursor(client, rec.get_recording_id() or "", session.timebase)
         if cursor.wait_for_recording():
-            cursor.seek(0.0)
+            cursor.seek(open_s)
         else:
             notes.append("the viewer does not list the recording yet; the time cursor falls "
                          "back to the last goto")
-    return LiveTune(session, view, logger, rec, cursor, notes)
+    return LiveTune(session, view, logger, rec, cursor, notes, open_s)
+
+
+def first_frame_s(session: BagSession) -> float:
+    """The primary camera's first frame, seconds from the bag's start (0 without frames):
+    where tune puts the cursor at open, so the camera view is not empty."""
+    times = session.data.image_times_ns
+    return max(0.0, session.timebase.to_s(int(times[0]))) if len(times) else 0.0

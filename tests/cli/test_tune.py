@@ -165,7 +165,9 @@ def test_tune_cli_session_with_a_headless_viewer(bag: BagTruth, env: dict[str, s
         created = load(path, bag.path)
         assert created.history == () and all(s.source == "auto" for s in created.segments)
 
-        assert t.send("set alpha_offset 0.3").startswith("alpha_offset = 0.3:")
+        # Each message in the user's words: what changed, old -> new, times from the start.
+        reply = t.send("set alpha_offset 0.3")
+        assert reply.startswith("alpha_offset ") and " -> 0.3: thresholds T_contact " in reply
         reply = t.send("set alpha_offset 5")
         assert reply.startswith("error: alpha_offset=5.0 is out of range: must be in [0, 1]")
         assert t.proc.poll() is None  # refused, and the session goes on
@@ -180,11 +182,15 @@ def test_tune_cli_session_with_a_headless_viewer(bag: BagTruth, env: dict[str, s
                         if tl.name == paths.TIMELINE)
         assert timeline.start == start_ns  # the whole bag is in the viewer
 
-        assert t.send("split").startswith("split at 4.000 s")
-        assert "twig [4.000" in t.send("relabel twig")
-        assert t.send("undo").startswith("undid relabel")
-        assert t.send("redo").startswith("redid relabel")
-        assert t.send("delete").startswith("delete at 4.000 s")
+        reply = t.send("split")
+        assert reply.startswith("split leaf ") and " s at 4.000 s; " in reply
+        reply = t.send("relabel twig")
+        assert reply.startswith("relabel 4.000-") and " s leaf -> twig; " in reply
+        assert "twig [4.000" in reply
+        relabelled = reply.split(";")[0]
+        assert t.send("undo").startswith(f"undid: {relabelled};")
+        assert t.send("redo").startswith(f"redid: {relabelled};")
+        assert t.send("delete").startswith("delete twig 4.000-")
         assert t.send("quit").startswith("labels saved in")
         assert t.finish() == 0
 
@@ -230,7 +236,12 @@ def test_tune_session_edits_at_the_viewers_cursor(bag: BagTruth, tmp_path: Path)
                 bag.path, rec, settings=SessionSettings(labels_dir=tmp_path), user=USER,
                 client=viewer.client))
             tuning = session.session
-            assert session.cursor_s() == 0.0  # the session paused the viewer at the start
+            # The session paused the viewer at the first camera frame (planted 10 ms after the
+            # bag's first message), so the camera shows a picture, not an empty view.
+            first_frame_s = (int(bag.image_times_ns[0]) - bag.spec.start_ns) / NS_PER_S
+            assert first_frame_s > 0 and session.cursor_s() == pytest.approx(first_frame_s,
+                                                                             abs=1e-9)
+            assert session.live.open_s == pytest.approx(first_frame_s, abs=1e-9)
             # The user scrubs in the viewer: the next edit acts there, not at the last goto.
             viewer.client.set_time(paths.TIMELINE,
                                    timestamp=np.datetime64(bag.spec.start_ns + 10 * NS_PER_S, "ns"),
@@ -320,7 +331,7 @@ def test_tune_kill_right_after_a_command_leaves_a_loadable_file(
     with tune([str(bag.path), "--save", str(tmp_path / "k.rrd"), "--labels-dir", str(labels),
                "--user", USER], env) as t:
         t.wait_for("ready:")
-        assert t.send("set alpha_offset 0.3").startswith("alpha_offset = 0.3")
+        assert " -> 0.3: thresholds " in t.send("set alpha_offset 0.3")
         assert t.proc.stdin is not None
         # A burst of changes, and SIGKILL while they are being applied and saved.
         t.proc.stdin.write("".join(f"set alpha_offset {0.2 + i / 100:.2f}\n" for i in range(30)))
@@ -377,7 +388,8 @@ def test_tune_keys_on_a_terminal(bag: BagTruth, env: dict[str, str], tmp_path: P
             _wait_until(lambda: alpha() == 0.18, "AA")
             os.write(master, b"u")
             _wait_until(lambda: alpha() == 0.17, "u (undo)")
-            # Keys are handled in order: four nudges put the cursor at 4 s, then r prompts.
+            # Keys are handled in order: four nudges put the cursor 4 s after the first camera
+            # frame (where the session starts it, 10 ms into the bag), then r prompts.
             os.write(master, b">>>>r")
             time.sleep(0.5)
             os.write(master, b"twig\n")
@@ -390,5 +402,7 @@ def test_tune_keys_on_a_terminal(bag: BagTruth, env: dict[str, str], tmp_path: P
         os.close(slave)
     doc = load(path, bag.path)
     assert [e.op for e in doc.history] == ["replace_auto", "replace_auto", "relabel"]
-    assert doc.history[-1].args["t"] == 4.0 and doc.history[-1].user == USER
+    first_frame_s = (int(bag.image_times_ns[0]) - bag.spec.start_ns) / NS_PER_S
+    assert doc.history[-1].args["t"] == round(first_frame_s + 4.0, 3)
+    assert doc.history[-1].user == USER
     assert doc.params["alpha_offset"] == 0.17

@@ -82,7 +82,12 @@ def test_each_change_is_a_new_generation_shown_before_it_is_saved(
         lambda change: seen.append((change, float(on_disk(session, bag).params["alpha_offset"]))))
 
     change = session.set_param("alpha", 0.3)
-    assert change.kind == "params" and change.what == "alpha_offset = 0.3"
+    # In the user's words: the parameter set, from what to what, and the thresholds it moved.
+    assert change.kind == "params" and change.what == (
+        f"alpha_offset {PRESETS['paper'].alpha_offset:g} -> 0.3: thresholds "
+        f"T_contact {change.previous.t_contact:.4g} -> {change.current.t_contact:.4g}, "
+        f"T_non-contact {change.previous.t_non_contact:.4g} -> "
+        f"{change.current.t_non_contact:.4g}")
     assert (change.previous.number, change.current.number) == (0, 1)
     assert session.previous is change.previous and session.generation is change.current
     # The listener saw the change while the file still held the old parameters.
@@ -92,7 +97,11 @@ def test_each_change_is_a_new_generation_shown_before_it_is_saved(
     assert_planted(bag, contacts(change.current.segments))
 
     change = session.edit("split", 4.0)
-    assert change.kind == "edit" and change.what == "split at 4.000 s"
+    # The interval split is named by its class and times (the planted 3-5.5 s contact).
+    assert change.kind == "edit" and change.what.startswith("split leaf ")
+    assert change.what.endswith(" s at 4.000 s")
+    start, end = (float(v) for v in change.what.split()[2].split("-"))
+    assert abs(start - 3.0) < TOLERANCE_S and abs(end - 5.5) < TOLERANCE_S
     assert change.current.number == 2
     # The planted contact 3-5.5 s became two manual halves meeting at 4.0 s.
     halves = [s for s in change.added if s.contact]
@@ -106,16 +115,38 @@ def test_each_change_is_a_new_generation_shown_before_it_is_saved(
     assert any(s.end_s == 4.0 and s.source == "manual" for s in change.current.segments)
 
     undo = session.undo()
-    assert undo.kind == "undo" and undo.what == "undid replace_auto" and undo.current.number == 4
+    # What was undone, in the words the change had: beta stepped, only T_non-contact moved.
+    assert undo.kind == "undo" and undo.current.number == 4
+    assert undo.what == (f"undid: beta_factor {PRESETS['paper'].beta_factor:g} -> {beta:g}: "
+                         f"thresholds T_non-contact {undo.current.t_non_contact:.4g} -> "
+                         f"{change.current.t_non_contact:.4g}")
     assert undo.previous is change.current
     assert undo.current.segments == session.doc.segments == on_disk(session, bag).segments
     assert undo.current.t_non_contact == pytest.approx(
         PRESETS["paper"].beta_factor * undo.current.t_contact)
     redo = session.redo()
     assert redo.current.number == 5 and redo.current.segments == change.current.segments
+    assert redo.what == "redid: " + undo.what.removeprefix("undid: ")
     assert [c.current.number for c, _ in seen] == [1, 2, 3, 4, 5]
     assert [e.op for e in on_disk(session, bag).history] == ["replace_auto", "split",
                                                               "replace_auto"]
+
+
+def test_edits_and_their_undo_say_which_interval_in_seconds(session: TuningSession) -> None:
+    session.edit("split", 4.0)
+    relabel = session.edit("relabel", 4.5, label="twig")
+    # The second half of the planted 3-5.5 s contact: from the split at 4 s to its end.
+    words = relabel.what.split()
+    assert words[0] == "relabel" and words[2:] == ["s", "leaf", "->", "twig"]
+    start, end = (float(v) for v in words[1].split("-"))
+    assert start == 4.0 and abs(end - 5.5) < TOLERANCE_S
+    assert session.undo().what == f"undid: {relabel.what}"
+    assert session.redo().what == f"redid: {relabel.what}"
+    merge = session.edit("merge", 3.5)  # the first half with the (relabelled) second one
+    first = merge.what.split()[2]
+    assert merge.what == f"merge leaf {first} s with twig {words[1]} s"
+    assert abs(float(first.split("-")[0]) - 3.0) < TOLERANCE_S and first.endswith("-4.000")
+    assert session.undo().what == f"undid: {merge.what}"
 
 
 def test_refused_changes_make_no_generation(session: TuningSession, bag: BagTruth) -> None:
