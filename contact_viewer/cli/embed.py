@@ -1,6 +1,7 @@
-"""``contact-viewer embed BAGS_OR_DIRS... (--model DIR | --ast DIR --clap DIR [--vit FILE])``:
-fill the fusion embedding cache (``commands.embed.embed``), so ``train`` and ``evaluate``
-on the same windows only read embeddings."""
+"""``contact-viewer embed BAGS_OR_DIRS... (--model DIR | --ast DIR --clap DIR [--vit FILE])
+[--augment ...]``: fill the fusion embedding cache (``commands.embed.embed``), so ``train``
+(also ``train --augment`` with the same augmentation options) and ``evaluate`` on the same
+windows only read embeddings."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from contact_viewer.cli import common
+from contact_viewer.cli.train import add_augment_options
 
 NAMES = ("embed",)
 
@@ -32,6 +34,8 @@ def register(sub: Any) -> None:
     p.add_argument("--stride", type=float, metavar="S",
                    help="hop between windows, seconds (default: the model's / config's, 0.4)")
     common.add_window_rule_option(p, "the windows train will fit on")
+    add_augment_options(p, seed_default="0, train's default --seed; give embed the seed "
+                                         "train will use")
     common.add_encoder_options(p)
     common.add_device_options(p)
     common.add_executor_options(p)
@@ -43,12 +47,18 @@ def register(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from contact_viewer.commands.embed import EmbedSettings, embed
+    from contact_viewer.commands.train import augment_settings
 
+    config = common.load_app_config(args)
     settings = EmbedSettings(
         model=args.model, model_config=args.model_config,
         encoders=common.encoder_overrides(args), session=common.bag_settings(args),
         window_s=args.window, stride_s=args.stride, window_rule=args.window_rule,
-        runtime=common.encoder_runtime(args), executor=common.executor_settings(args))
+        runtime=common.encoder_runtime(args), executor=common.executor_settings(args),
+        augment=augment_settings(config, enabled=args.augment, noise=args.augment_noise,
+                                 copies=args.augment_copies),
+        augment_noise=config.augment_noise,
+        augment_seed=0 if args.augment_seed is None else args.augment_seed)
     run = embed(args.bags, settings, common.progress(args, lines=True))
     done = sum(r.status == "embedded" for r in run.results)
     cached = sum(r.status == "cached" for r in run.results)

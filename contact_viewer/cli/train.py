@@ -46,6 +46,18 @@ def register(sub: Any) -> None:
     p.add_argument("--model-config", type=Path, metavar="FILE",
                    help="starting model config (JSON, the config.json layout): feature or "
                         "fusion sizes, encoder paths; options given here override it")
+    add_augment_options(p)
+    common.add_device_options(p)
+    common.add_encoder_options(p)
+    common.add_read_options(p)
+    common.add_analysis_options(p)
+    common.add_debug(p)
+    p.set_defaults(func=run)
+
+
+def add_augment_options(p: argparse.ArgumentParser, *, seed_default: str = "--seed") -> None:
+    """``--augment``, ``--augment-noise``, ``--augment-copies``, ``--augment-seed`` (train's;
+    ``embed`` takes them to fill the cache train --augment reads)."""
     g = p.add_argument_group("augmentation (training windows only; ranges in the --config "
                              "file's [augment])")
     g.add_argument("--augment", action="store_true",
@@ -59,13 +71,7 @@ def register(sub: Any) -> None:
     g.add_argument("--augment-copies", type=int, metavar="N",
                    help="augmented copies of each training bag (default 2)")
     g.add_argument("--augment-seed", type=int, metavar="N",
-                   help="seed of the augmentation's draws (default --seed)")
-    common.add_device_options(p)
-    common.add_encoder_options(p)
-    common.add_read_options(p)
-    common.add_analysis_options(p)
-    common.add_debug(p)
-    p.set_defaults(func=run)
+                   help=f"seed of the augmentation's draws (default {seed_default})")
 
 
 def run(args: argparse.Namespace) -> int:

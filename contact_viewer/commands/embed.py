@@ -15,8 +15,17 @@ folder, and a bag whose entries are already there is skipped. The encoders come 
 fusion model directory (``model``) or, before there is one, from the encoder paths and
 config ``train`` would use (``encoders``, ``model_config``); the window grid from that
 config unless ``window_s`` / ``stride_s`` say otherwise (they must then be given to
-``train`` / ``evaluate`` too). Augmented copies (``train --augment``) are embedded by
-``train`` itself.
+``train`` / ``evaluate`` too).
+
+With ``augment`` (``embed --augment ...``, the options ``train`` takes) each bag's augmented
+copies are embedded too, under the keys ``train --augment`` looks up (``model.frozen``: the
+bag's key plus the ranges, noise WAVs' digests, seed, copy and bag id), so ``train`` with
+the same augmentation and seed reads embeddings only. ``train`` augments its training bags
+only, a split ``embed`` does not know: copies of every bag are stored, those of the
+validation bags unused.
+
+In this process (``--workers 1``), the bar (or, off a terminal, a line now and then) shows
+the windows done within the bag being embedded; on workers, bags as they finish.
 
 Ctrl-C stops the work; every cache entry is written atomically, so what was stored stays
 valid and a second run goes on from there.
@@ -42,6 +51,9 @@ from contact_viewer.model.device import EncoderRuntime
 from contact_viewer.segments.windows import DEFAULT_WINDOW_RULE, WINDOW_RULES, WindowRule
 
 if TYPE_CHECKING:
+    from contact_viewer.model.augment import AugmentSettings
+    from contact_viewer.model.bagpass import BagInput
+    from contact_viewer.model.cache import ModelCache
     from contact_viewer.model.config import ModelConfig
     from contact_viewer.model.encoders import FusionEncoders
     from contact_viewer.session.settings import SessionSettings
@@ -66,6 +78,12 @@ class EmbedSettings:
         executor: where the per-bag work runs.
         cache_dir: the cache folder; None = ``$CONTACT_VIEWER_CACHE`` or
             ``~/.cache/contact-viewer``.
+        augment: also embed each bag's augmented copies (``train --augment``'s); None: off.
+            Its ``noise`` WAVs go into every bag; without them, each bag gets its
+            embodiment's from ``augment_noise``.
+        augment_noise: motor-noise WAVs per embodiment (the config's ``[augment.noise]``).
+        augment_seed: the seed ``train`` will draw with (its ``--augment-seed``, else its
+            ``--seed``; both default 0).
     """
 
     model: Path | None = None
@@ -78,6 +96,10 @@ class EmbedSettings:
     runtime: EncoderRuntime = field(default_factory=EncoderRuntime)
     executor: ExecutorSettings = field(default_factory=ExecutorSettings)
     cache_dir: Path | None = None
+    augment: AugmentSettings | None = None
+    augment_noise: Mapping[str, tuple[Path, ...]] = field(
+        default_factory=lambda: MappingProxyType({}))
+    augment_seed: int = 0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "encoders", MappingProxyType(
@@ -107,6 +129,9 @@ class EmbedJob:
     runtime: EncoderRuntime
     window_rule: WindowRule
     cache_dir: Path | None
+    augment: AugmentSettings | None = None
+    augment_seed: int = 0
+    clash: bool = False  # another bag of the same name came first: train's id adds a hash
 
 
 @dataclass(frozen=True)
@@ -117,7 +142,8 @@ class EmbedBagResult:
         bag: the bag.
         windows: its windows.
         labelled: those with a class of the model (the ones ``train`` fits on).
-        status: ``embedded``, ``cached`` (both entries were there) or ``error``.
+        augmented: windows of its augmented copies (0 without ``augment``).
+        status: ``embedded``, ``cached`` (every entry was there) or ``error``.
         seconds: wall time of the encoders on it (0 when cached), s.
         failure: why it failed, or None.
         warnings: what was noticed while reading it.
@@ -126,6 +152,7 @@ class EmbedBagResult:
     bag: Path
     windows: int = 0
     labelled: int = 0
+    augmented: int = 0
     status: str = "error"
     seconds: float = 0.0
     failure: Failure | None = None
@@ -206,7 +233,12 @@ def embed(bags: Sequence[Path], settings: EmbedSettings,
     if not found:
         raise BagError("no bags to work on")
     cache_dir = ModelCache(settings.cache_dir).directory
-    jobs, results = [], []
+    if settings.augment is not None:
+        from contact_viewer.model.augment import check_noise_files
+
+        check_noise_files([*settings.augment.noise,
+                           *(p for ps in settings.augment_noise.values() for p in ps)])
+    jobs, results, names = [], [], set()
     for bag in found:
         try:
             session = settings.session.session_for(bag)
@@ -214,7 +246,9 @@ def embed(bags: Sequence[Path], settings: EmbedSettings,
             failures.append(progress.fail(bag, err))
             continue
         jobs.append(EmbedJob(bag, session, cfg.to_dict(), paths, settings.runtime,
-                             settings.window_rule, cache_dir))
+                             settings.window_rule, cache_dir, _augment_for(settings, bag),
+                             settings.augment_seed, clash=bag.name in names))
+        names.add(bag.name)
     progress.begin(len(jobs), "embedding")
 
     def finished(i: int, r: EmbedBagResult) -> None:
@@ -223,17 +257,40 @@ def embed(bags: Sequence[Path], settings: EmbedSettings,
         if r.failure is not None:
             progress.error(r.failure.message)
         else:
-            progress.note(f"{r.bag}: {r.windows} windows ({r.labelled} labelled), "
+            copies = f", {r.augmented} augmented" if r.augmented else ""
+            progress.note(f"{r.bag}: {r.windows} windows ({r.labelled} labelled{copies}), "
                           f"{r.status}" + (f" in {r.seconds:.1f} s" if r.seconds else ""))
         progress.advance(r.bag.name, r.status)
 
+    ex = settings.executor
+    here = ex.kind == "local" and (ex.n_workers <= 1 or len(jobs) <= 1)
+
+    def named_job(job: EmbedJob) -> EmbedBagResult:  # in this process: the bag on the bar
+        progress.start(job.bag.name)
+        return run_embed_job(job)
+
+    from contact_viewer.model.encoders import observe_batches
+
     try:
-        results = map_bags(run_embed_job, jobs, settings.executor, on_result=finished,
-                           on_error=_job_error)
+        with observe_batches(progress.windows):
+            results = map_bags(named_job if here else run_embed_job, jobs, ex,
+                               on_result=finished, on_error=_job_error)
     finally:
         progress.close()
     failures += [r.failure for r in results if r.failure is not None]
     return EmbedRun(results=results, failures=failures, cache_dir=cache_dir)
+
+
+def _augment_for(settings: EmbedSettings, bag: Path) -> AugmentSettings | None:
+    """The bag's augmentation, as ``TrainSettings.augment_for`` gives it."""
+    from dataclasses import replace
+
+    from contact_viewer.session.analysis import embodiment_from_filename
+
+    if settings.augment is None or settings.augment.noise:
+        return settings.augment
+    return replace(settings.augment,
+                   noise=tuple(settings.augment_noise.get(embodiment_from_filename(bag), ())))
 
 
 def _job_error(job: EmbedJob, err: Exception) -> EmbedBagResult:
@@ -284,17 +341,43 @@ def run_embed_job(job: EmbedJob) -> EmbedBagResult:
                                      prepared.noise_ref, has_frames),
                          "embedder": enc.embedding_id})
         warnings = tuple(prepared.warnings)
-        if not wins or all(cache.get("embeddings", k) is not None for k in keys):
-            return EmbedBagResult(job.bag, len(wins), len(keep), "cached", warnings=warnings)
         started = time.perf_counter()
-        emb = enc.embed(prepared.audio, prepared.sr, wins, frame_at=prepared.frame_at,
-                        noise_ref=prepared.noise_ref)
-        seconds = time.perf_counter() - started
-        cache.put("embeddings", keys[0], emb)
-        if keep:
-            cache.put("embeddings", keys[1], {n: np.ascontiguousarray(v[keep])
-                                               for n, v in emb.items()})
-        return EmbedBagResult(job.bag, len(wins), len(keep), "embedded", seconds,
+        embedded = False
+        if wins and any(cache.get("embeddings", k) is None for k in keys):
+            emb = enc.embed(prepared.audio, prepared.sr, wins, frame_at=prepared.frame_at,
+                            noise_ref=prepared.noise_ref)
+            cache.put("embeddings", keys[0], emb)
+            if keep:
+                cache.put("embeddings", keys[1], {n: np.ascontiguousarray(v[keep])
+                                                   for n, v in emb.items()})
+            embedded = True
+        augmented, computed = _embed_copies(job, enc, prepared, cache) if keep else (0, 0)
+        embedded = embedded or computed > 0
+        return EmbedBagResult(job.bag, len(wins), len(keep), augmented,
+                              "embedded" if embedded else "cached",
+                              time.perf_counter() - started if embedded else 0.0,
                               warnings=warnings)
     except ContactViewerError as err:
         return EmbedBagResult(job.bag, failure=Failure.of(job.bag, err))
+
+
+def _embed_copies(job: EmbedJob, enc: FusionEncoders, prepared: BagInput, cache: ModelCache
+                  ) -> tuple[int, int]:
+    """Embed the bag's augmented copies as ``train --augment`` would (its bag id, seed and
+    keys; ``model.frozen``); returns (their windows, those the encoders computed)."""
+    from contact_viewer.model.bagpass import training_examples
+    from contact_viewer.model.frozen import EmbedStats, augmented_bags, embedder
+
+    if job.augment is None:
+        return 0, 0
+    bag_id = job.bag.name if not job.clash else \
+        f"{job.bag.name}-{prepared.fingerprint.sha[:8]}"
+    b = training_examples(prepared, bag_id)
+    copies = augmented_bags(b, job.augment, job.augment_seed, enc.config.classes,
+                            prepared.cache_key)
+    stats = EmbedStats()
+    embed = embedder(enc.config, cache, {c.bag_id: k for c, k in copies if k is not None},
+                     encoders=enc, stats=stats)
+    for c, _ in copies:
+        embed(c, list(c.windows))
+    return stats.computed + stats.cached, stats.computed

@@ -211,15 +211,18 @@ def evaluate(bags: Sequence[Path], settings: EvaluateSettings,
             scored[k] = outcome
             progress.advance(str(bag))
 
-        if sinks is None:
-            _bag_pass(found, settings, model, cache, progress, take)
-        else:
-            for k, bag in enumerate(found):
-                progress.start(bag.name)
-                try:
-                    take(k, _view_trial(bag, model, cache, sinks, settings))
-                except ContactViewerError as err:
-                    take(k, Failure.of(bag, err))
+        from contact_viewer.model.encoders import observe_batches
+
+        with observe_batches(progress.windows):  # the windows of a bag run in this process
+            if sinks is None:
+                _bag_pass(found, settings, model, cache, progress, take)
+            else:
+                for k, bag in enumerate(found):
+                    progress.start(bag.name)
+                    try:
+                        take(k, _view_trial(bag, model, cache, sinks, settings))
+                    except ContactViewerError as err:
+                        take(k, Failure.of(bag, err))
         progress.close()
         run.failures += [failed_at[k] for k in sorted(failed_at)]  # in the bags' order
         results = [scored[k] for k in sorted(scored)]

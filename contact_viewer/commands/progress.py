@@ -10,13 +10,18 @@ and notebooks that read what the command returns; the command line passes
   (``segment [2/5] a.bag: new``);
 - notes (a line per bag, the tables) on stdout, without breaking the bar;
 - warnings and errors on stderr (``contact-viewer: warning: ...``), an error with its
-  traceback when ``debug``.
+  traceback when ``debug``;
+- within one bag, the windows its encoders have done (:meth:`Progress.windows`, a batch at
+  a time): on the bar's line on a terminal, else a plain line on stderr
+  (``embedding a.bag: windows 8/36``) for a bag's first batch, then at most every
+  :attr:`Progress.window_line_s` seconds, and its last.
 """
 
 from __future__ import annotations
 
 import shutil
 import sys
+import time
 import traceback
 from pathlib import Path
 from typing import IO
@@ -53,6 +58,13 @@ class Progress:
         self.verb = ""
         self._current = ""
         self._drawn = False
+        self._detail = ""
+        self._window_at = 0.0
+
+    #: Off a terminal, seconds between two window lines of one bag (first and last always).
+    window_line_s = 10.0
+    #: On a terminal, seconds between two redraws of the window count.
+    window_draw_s = 0.25
 
     @classmethod
     def console(cls, *, lines: bool = False, debug: bool = False, warnings: bool = True
@@ -72,12 +84,37 @@ class Progress:
 
     def start(self, name: str) -> None:
         """Work on ``name`` begins (shown on the bar)."""
-        self._current = name
+        self._current, self._detail = name, ""
         self._draw()
+
+    def windows(self, done: int, total: int, name: str | None = None) -> None:
+        """Within one bag (``name``, default the one :meth:`start` named): the encoders have
+        done ``done`` of its ``total`` windows. Throttled (see the module docstring)."""
+        if self.stream is None:
+            return
+        if name is not None:
+            self._current = Path(name).name
+        now = time.monotonic()
+        first, last = done <= 0 or self._detail == "", done >= total
+        if self.stream.isatty():
+            self._detail = f"windows {done}/{total}"
+            if first or last or now - self._window_at >= self.window_draw_s:
+                self._window_at = now
+                self._draw(force=True)
+        else:
+            due = now - self._window_at >= self.window_line_s
+            self._detail = "" if last else f"windows {done}/{total}"
+            if first or last or due:
+                self._window_at = now
+                print(f"embedding {self._current}: windows {done}/{total}", file=self.stream,
+                      flush=True)
+        if last:
+            self._detail = ""
 
     def advance(self, name: str | None = None, status: str | None = None) -> None:
         """One more bag is done (``name``, with its ``status`` on a plain line)."""
         self.done += 1
+        self._detail = ""
         if name is not None:
             self._current = Path(name).name
         if self.tty:
@@ -134,14 +171,16 @@ class Progress:
         print(line, file=stream, flush=True)
         self._draw()
 
-    def _draw(self) -> None:
-        if not self.tty or self.stream is None:
+    def _draw(self, *, force: bool = False) -> None:
+        """Redraw the bar (``force``: also for a single bag, as long as it is a terminal)."""
+        if self.stream is None or not (self.tty or ((force or self._detail)
+                                       and self.stream.isatty())):
             return
         width = shutil.get_terminal_size((80, 24)).columns
         bar = 30
         filled = bar * self.done // max(self.total, 1)
         text = (f"{self.verb} [{'#' * filled}{'.' * (bar - filled)}] {self.done}/{self.total} "
-                f"{self._current}")
+                f"{self._current}" + (f" {self._detail}" if self._detail else ""))
         self.stream.write("\r\x1b[K" + text[: max(10, width - 1)])
         self.stream.flush()
         self._drawn = True

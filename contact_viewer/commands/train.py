@@ -337,13 +337,19 @@ def train(bags: Sequence[Path], settings: TrainSettings,
         # bar keeps what follows the last one): loss, validation loss, validation macro F1.
         progress.advance(f"epoch {entry['epoch']:.0f}: loss {entry['train_loss']:.3f}{val}")
 
+    def on_embed(name: str, done: int, total: int) -> None:
+        progress.windows(done, total, name)
+
     progress.begin(epochs, "training")
     try:
         result = train_model(cfg.kind, examples, out_dir=settings.out,
                              val_fraction=settings.val, seed=settings.seed, config=cfg,
-                             on_epoch=on_epoch, **kwargs)
+                             on_epoch=on_epoch, on_embed=on_embed, **kwargs)
     finally:
         progress.close()
+    if cfg.kind == "fusion":
+        progress.note(f"fusion embeddings: {result.embedded[0]} windows computed, "
+                      f"{result.embedded[1]} read from the cache")
     if result.interrupted:
         progress.warn(f"training stopped by Ctrl-C after epoch {len(result.history)}; "
                       f"{settings.out} holds epoch {result.best_epoch}, the best so far")

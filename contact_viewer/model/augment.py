@@ -128,9 +128,13 @@ def check_noise_files(paths: Sequence[Path]) -> None:
             raise ConfigError("augmentation noise is empty", path=p)
 
 
-def augment_identity(settings: AugmentSettings, seed: int, copy: int) -> dict[str, Any]:
-    """What makes one augmented copy what it is (part of its embedding cache key)."""
-    return {"augment": settings.to_dict(), "seed": seed, "copy": copy}
+def augment_identity(settings: AugmentSettings, seed: int, copy: int, bag_id: str
+                     ) -> dict[str, Any]:
+    """What makes one augmented copy what it is (part of its embedding cache key): the
+    ranges, the noise WAVs by content (BLAKE2b, not path: workers may mount them elsewhere),
+    the seed, the copy and the bag id its draws are seeded with (:func:`rng_for`)."""
+    ranges = {**settings.to_dict(), "noise": noise_digests(settings.noise)}
+    return {"augment": ranges, "seed": seed, "copy": copy, "augment_bag_id": bag_id}
 
 
 def load_noises(settings: AugmentSettings, sr: float) -> list[FloatArray]:

@@ -24,7 +24,9 @@ reference when one is given (``fusion.denoise``), and each window scaled to RMS
 ``fusion.rms_target``.
 
 Encoders run in inference mode, batched, on the device of an
-:class:`~.device.EncoderRuntime` (float16 on a GPU when asked).
+:class:`~.device.EncoderRuntime` (float16 on a GPU when asked). After each batch the
+observers of this process (:func:`observe_batches`) hear the windows done of the call's
+total, and :data:`ENCODER_CALLS` counts every window and batch the encoders ran.
 
 torch, transformers and timm are imported inside the functions that need them (~3-7 s).
 Encoders load from local paths only (``local_files_only=True``, safetensors only: no pickle).
@@ -35,7 +37,8 @@ from __future__ import annotations
 import contextlib
 import json
 import warnings
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -51,6 +54,34 @@ from contact_viewer.segments.windows import Window
 from contact_viewer.signals.resample import resample
 
 _HF_WEIGHTS = "model.safetensors"
+
+#: Called after each batch of :meth:`FusionEncoders.embed`: (windows done, windows in the call).
+BatchObserver = Callable[[int, int], None]
+_OBSERVERS: list[BatchObserver] = []
+
+
+@dataclass
+class EncoderCalls:
+    """What the encoders ran in this process: windows embedded and forward batches."""
+
+    windows: int = 0
+    batches: int = 0
+
+
+#: Every window and batch :meth:`FusionEncoders.embed` ran in this process (a cache hit
+#: adds nothing).
+ENCODER_CALLS = EncoderCalls()
+
+
+@contextlib.contextmanager
+def observe_batches(observer: BatchObserver) -> Iterator[None]:
+    """Within the block, ``observer(done, total)`` hears every batch the encoders finish in
+    this process (a progress bar within a bag)."""
+    _OBSERVERS.append(observer)
+    try:
+        yield
+    finally:
+        _OBSERVERS.remove(observer)
 
 
 @contextlib.contextmanager
@@ -388,6 +419,10 @@ class FusionEncoders:
                 if "vit" in models:
                     batch = torch.stack([self._image_tensor(f) for f in frames[lo:hi]])
                     out["vit"].append(models["vit"](put(batch)).float().cpu().numpy())
+                ENCODER_CALLS.windows += hi - lo
+                ENCODER_CALLS.batches += 1
+                for observer in list(_OBSERVERS):
+                    observer(hi, len(windows))
         dims = self.dims()
         return {n: (np.concatenate(v).astype(np.float32) if v
                     else np.zeros((0, dims[n]), dtype=np.float32)) for n, v in out.items()}

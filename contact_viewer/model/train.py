@@ -116,6 +116,7 @@ class TrainResult:
         history: per epoch: train loss, val loss, val macro F1.
         groups: bag id -> its split group (specimen).
         interrupted: Ctrl-C stopped the epochs; the best epoch until then was saved.
+        embedded: windows of the frozen stage (computed, read from the cache).
     """
 
     out_dir: Path
@@ -127,6 +128,7 @@ class TrainResult:
     history: list[dict[str, float]] = field(default_factory=list)
     groups: dict[str, str] = field(default_factory=dict)
     interrupted: bool = False
+    embedded: tuple[int, int] = (0, 0)
 
     def to_dict(self) -> dict[str, Any]:
         return {"metrics": {k: m.to_dict() for k, m in self.metrics.items()},
@@ -198,6 +200,7 @@ def train_model(
     augment_seed: int | None = None,
     on_epoch: Callable[[dict[str, float]], None] | None = None,
     runtime: EncoderRuntime | None = None,
+    on_embed: Callable[[str, int, int], None] | None = None,
 ) -> TrainResult:
     """Train a model and save it (``config.json``, ``model.safetensors``, ``metrics.json``).
 
@@ -231,6 +234,7 @@ def train_model(
             val_loss / val_macro_f1 with validation). Ctrl-C during the epochs stops
             training: the best epoch so far is saved and :attr:`TrainResult.interrupted` set.
         runtime: device, batch size and precision of the fusion encoders (default auto).
+        on_embed: hears each encoder batch (bag id, windows done, windows of the bag).
 
     Returns:
         :class:`TrainResult` with train / val metrics of the kept epoch.
@@ -264,25 +268,23 @@ def train_model(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
 
+    from contact_viewer.model.frozen import EmbedStats, augmented_bags, embedder
+
     fit_bags, keys = list(bags), dict(cache_keys or {})
     if augment is not None:
-        from contact_viewer.model.augment import augment_copies, augment_identity, load_noises
-
         a_seed = seed if augment_seed is None else augment_seed
         for b in (b for b in bags if b.bag_id in set(train_ids)):
             s = augment[b.bag_id] if isinstance(augment, Mapping) else augment
-            for copy_id, a in augment_copies(b.bag_id, b.audio, b.sr, b.windows, s, a_seed,
-                                             classes=cfg.classes, noises=load_noises(s, b.sr),
-                                             noise_ref=b.noise_ref, frame_at=b.frame_at):
-                fit_bags.append(b._replace(bag_id=copy_id, audio=a.audio, windows=a.windows,
-                                           frame_at=a.frame_at, noise_ref=a.noise_ref))
-                if b.bag_id in keys:
-                    keys[copy_id] = {**keys[b.bag_id], **augment_identity(
-                        s, a_seed, int(copy_id.rsplit("#aug", 1)[1]))}
+            for dup, dup_key in augmented_bags(b, s, a_seed, cfg.classes, keys.get(b.bag_id)):
+                fit_bags.append(dup)
+                if dup_key is not None:
+                    keys[dup.bag_id] = dup_key
     fit_ids = train_ids + [b.bag_id for b in fit_bags[len(bags):]]
 
     # -- the frozen stage, once per bag ---------------------------------------------------
-    embed = _embedder(cfg, cache, keys if cache_keys is not None else None, runtime)
+    stats = EmbedStats()
+    embed = embedder(cfg, cache, keys if cache_keys is not None else None, runtime,
+                     on_embed=on_embed, stats=stats)
     per_bag: dict[str, tuple[Embeddings, npt.NDArray[np.int64]]] = {}
     for b in fit_bags:
         keep, y = _labelled(b.windows, cfg.classes)
@@ -332,7 +334,7 @@ def train_model(
                       lambda tmp: save_file(tensors, str(tmp), metadata={"kind": kind}))
     result = TrainResult(out, cfg, metrics, train_ids, val_ids, best_epoch, history,
                          groups={b.bag_id: b.split_group for b in bags},
-                         interrupted=interrupted)
+                         interrupted=interrupted, embedded=(stats.computed, stats.cached))
     atomic_write_text(out / METRICS_FILE,
                       json.dumps({**result.to_dict(), "seed": seed}, indent=2) + "\n")
     return result
@@ -451,45 +453,3 @@ def _fit(kind: ModelKind, cfg: ModelConfig, x_train: Embeddings, y_train: npt.ND
         metrics["val"] = classification_metrics(y_val, evaluate(val_in, val_y)[1], cfg.classes)  # type: ignore[arg-type]
 
     return net, extra, history, best_epoch, metrics, interrupted
-
-
-def _embedder(cfg: ModelConfig, cache: ModelCache | None,
-              cache_keys: Mapping[str, Mapping[str, Any]] | None,
-              runtime: EncoderRuntime | None = None,
-              ) -> Callable[[BagExamples, list[Window]], Embeddings]:
-    """A function (bag, windows) -> embeddings of the config's kind."""
-    if cfg.kind == "features":
-        from contact_viewer.model.features import window_features
-
-        def embed_features(b: BagExamples, wins: list[Window]) -> Embeddings:
-            return {"features": window_features(b.audio, b.sr, wins, config=cfg,
-                                                noise_ref=b.noise_ref, frame_at=b.frame_at)}
-        return embed_features
-
-    from contact_viewer.model.encoders import FusionEncoders
-    from contact_viewer.model.predict import input_key
-
-    paths = {n: p.resolve() for n in ("ast", "clap", "vit")
-             if (p := cfg.resolve_encoder(n, None)) is not None}
-    # The saved config must name the encoders absolutely: relative references are read
-    # relative to the model directory.
-    for n, p in paths.items():
-        setattr(cfg.encoders, n, str(p))
-    enc = FusionEncoders(cfg, paths, runtime)
-
-    def embed_fusion(b: BagExamples, wins: list[Window]) -> Embeddings:
-        if enc.uses_images and b.frame_at is None:
-            raise ModelError(f"bag {b.bag_id} has no camera frames; this fusion model uses ViT")
-        key = None
-        if cache_keys is not None and b.bag_id in cache_keys:
-            key = {**input_key(cache_keys[b.bag_id], wins, b.sr, b.noise_ref,
-                               b.frame_at is not None), "embedder": enc.embedding_id}
-            store = cache or ModelCache()
-            hit = store.get("embeddings", key)
-            if hit is not None:
-                return {k: v.astype(np.float32) for k, v in hit.items()}
-        emb = enc.embed(b.audio, b.sr, wins, frame_at=b.frame_at, noise_ref=b.noise_ref)
-        if key is not None:
-            (cache or ModelCache()).put("embeddings", key, emb)
-        return emb
-    return embed_fusion
