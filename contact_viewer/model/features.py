@@ -237,8 +237,9 @@ def window_features(
         for w in windows:
             frame = frame_at(w.center_s)
             if frame is None:
-                raise ModelError(f"no camera frame for the window at {w.center_s:.2f} s; this "
-                                 "model uses image statistics (features.image_stats)")
+                raise ModelError(f"no camera frame for the window centred {w.center_s:.2f} s "
+                                 "after the audio's first sample; this model uses image "
+                                 "statistics (features.image_stats)")
             stats.append(_image_stats(frame))
         out = np.hstack([out, np.vstack(stats)])
     return out

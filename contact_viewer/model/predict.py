@@ -72,7 +72,8 @@ def _check_windows(model: Model, windows: Sequence[Window], n_samples: int, sr: 
     for w in windows:
         if abs((w.end_s - w.start_s) - expected) > _WINDOW_TOLERANCE_S:
             raise ModelError(f"model was trained on {expected:g} s windows, got a "
-                             f"{w.end_s - w.start_s:g} s window at {w.start_s:.3f} s",
+                             f"{w.end_s - w.start_s:g} s window at {w.start_s:.3f} s from "
+                             "the audio's first sample",
                              path=model.directory)
     if windows:
         end = max(w.end_s for w in windows)
