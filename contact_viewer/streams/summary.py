@@ -64,7 +64,8 @@ def format_summary(summary: dict[str, Any]) -> str:
     if audio:
         lines += ["", f"audio     {audio['format']}, {audio['sample_rate']} Hz, "
                       f"{audio['channels']} ch, {audio['samples']} samples = "
-                      f"{audio['duration_s']:.3f} s (starts {audio['offset_s']:.3f} s in)"]
+                      f"{audio['duration_s']:.3f} s, first sample at {audio['offset_s']:+.3f} s "
+                      "(seconds from the bag's first message, as every time printed)"]
     else:
         lines += ["", "audio     none"]
     img, wr = summary["images"], summary["wrench"]

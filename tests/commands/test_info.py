@@ -37,3 +37,26 @@ def test_the_robot_recorder_format_is_used_and_a_folder_is_a_list(
     _check(result.summaries[0], robot_bag)
     assert [f.path for f in result.failures] == [tmp_path], "a folder holding no bag"
     assert result.exit_status == 2
+
+
+def test_the_printed_first_sample_is_in_seconds_from_the_bags_start(
+        tmp_path: Path) -> None:
+    """A bag whose first message is an audio buffer received at its end: the printed first
+    sample lies one 4096-sample buffer before the bag's start, in the seconds every other
+    text uses."""
+    import dataclasses
+    import re
+
+    from command_bags import probe_spec
+
+    from contact_viewer.streams.summary import format_summary
+    from contact_viewer.synthetic import write_bag
+
+    truth = write_bag(tmp_path / "probe_leaf1.bag",
+                      dataclasses.replace(probe_spec(), wrench=False))
+    [summary] = bag_info([truth.path]).summaries
+    match = re.search(r"first sample at ([-+]\d+\.\d+) s \(seconds from the bag's first "
+                      r"message", format_summary(summary))
+    assert match is not None, format_summary(summary)
+    planted = (truth.audio_t0_ns - truth.start_ns) / NS_PER_S
+    assert planted < -0.18 and float(match.group(1)) == pytest.approx(planted, abs=0.0005)
