@@ -103,7 +103,8 @@ def run_export(args: argparse.Namespace) -> int:
             print(f"{item.input}: {len(item.segments)} intervals from {item.origin} -> "
                   f"{item.target}" + ("" if item.audio is None else
                                       f" (timed from the first sample of {item.audio}, "
-                                      f"{item.audio_offset_s:+.3f} s from the bag's start)"),
+                                      f"which is at {item.audio_offset_s:+.3f} s from the "
+                                      "bag's start)"),
                   file=sys.stderr)
     return run.exit_status
 
