@@ -36,6 +36,7 @@ import tempfile
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from PIL import Image
 
@@ -91,40 +92,49 @@ def make_recordings(work: Path, progress: Progress | None = None) -> dict[str, P
     Returns layout name -> ``.rrd``. Bags already written are reused.
     """
     progress = progress or Progress()
+    work = Path(work).resolve()
     work.mkdir(parents=True, exist_ok=True)
-    rrd = work / "recordings"
-    shown = demo(DemoSettings(out=work / "demo", output=ViewerOutput(save=rrd / "default.rrd")),
-                 progress)
-    bag = shown.shown[0].bag
-    run = model_demo(ModelDemoSettings(out=work, output=ViewerOutput(save=rrd / "evaluate")),
-                     progress)
-    if run.exit_status != 0:
-        raise ContactViewerError(f"demo --model-demo failed (exit status {run.exit_status})")
-    model_dir = work / "model-demo" / "model"
-    view_bags([bag], ViewCommandSettings(output=ViewerOutput(save=rrd / "model.rrd"),
-                                         model=model_dir), progress)
-    return {"default": rrd / "default.rrd", "model": rrd / "model.rrd",
-            "evaluation": rrd / "evaluate" / "evaluation.rrd"}
+    rrd = Path("recordings")
+    # Run from inside ``work`` with relative paths: the pictures show ``demo/...bag`` and
+    # ``model-demo/model``, not where this machine keeps its temporary files.
+    with contextlib.chdir(work):
+        shown = demo(DemoSettings(out=Path("demo"),
+                                  output=ViewerOutput(save=rrd / "default.rrd")), progress)
+        bag = shown.shown[0].bag
+        run = model_demo(ModelDemoSettings(out=Path(),
+                                           output=ViewerOutput(save=rrd / "evaluate")),
+                         progress)
+        if run.exit_status != 0:
+            raise ContactViewerError(f"demo --model-demo failed (exit status {run.exit_status})")
+        view_bags([bag], ViewCommandSettings(output=ViewerOutput(save=rrd / "model.rrd"),
+                                             model=Path("model-demo") / "model"), progress)
+    return {"default": work / rrd / "default.rrd", "model": work / rrd / "model.rrd",
+            "evaluation": work / rrd / "evaluate" / "evaluation.rrd"}
 
 
 # -- what a recording should show ------------------------------------------------------------
 
 
 def blueprint_views(rrd: Path) -> list[ViewInfo]:
-    """The views of the blueprint saved in ``rrd`` (what the product asked the viewer for)."""
+    """The views of the last blueprint saved in ``rrd`` (what the product last asked the
+    viewer to show; ``tune`` sends one after every change)."""
     import rerun.chunk as rc
 
     reader = rc.RrdReader(str(rrd))
-    views: list[ViewInfo] = []
+    latest: tuple[Any, list[ViewInfo]] | None = None
     for entry in reader.blueprints():
+        sent, views = None, []
         for chunk in reader.stream(store=entry).to_chunks():
             for row in chunk.to_record_batch().to_pylist():
+                sent = max(sent, row.get("log_time")) if sent is not None else row.get("log_time")
                 cls = row.get("ViewBlueprint:class_identifier")
                 if cls:
                     views.append(ViewInfo(cls[0], (row.get("ViewBlueprint:display_name")
                                                    or [""])[0],
                                           (row.get("ViewBlueprint:space_origin") or ["/"])[0]))
-    return sorted(set(views), key=lambda v: (v.name, v.view_class))
+        if latest is None or (sent is not None and (latest[0] is None or sent > latest[0])):
+            latest = (sent, views)
+    return sorted(set(latest[1] if latest else []), key=lambda v: (v.name, v.view_class))
 
 
 def recorded_entities(rrd: Path) -> set[str]:

@@ -1,7 +1,8 @@
 """The README's pictures (``examples/screenshots.py``): each layout of the demo bags renders
-whole in the real viewer, headless, and the check behind them fails on a broken layout.
+whole in the real viewer, headless, and the check behind them fails on a broken layout; the
+README shows every layout at both sizes, from files that are there and small.
 
-Needs a Vulkan driver (Mesa's lavapipe); skips without one unless
+The viewer tests need a Vulkan driver (Mesa's lavapipe); they skip without one unless
 ``CONTACT_VIEWER_REQUIRE_VIEWER=1``. ``CONTACT_VIEWER_SHOTS=<dir>`` keeps the pictures.
 """
 
@@ -9,6 +10,7 @@ from __future__ import annotations
 
 import importlib.util
 import os
+import re
 import sys
 from pathlib import Path
 from types import ModuleType
@@ -17,19 +19,22 @@ import numpy as np
 import pytest
 import rerun as rr
 import rerun.blueprint as rrb
+from PIL import Image
 from viewer_harness import vulkan_missing
 
 import blueprints
 from blueprints import paths
 
 _MISSING = vulkan_missing()
-pytestmark = pytest.mark.skipif(
+needs_viewer = pytest.mark.skipif(
     _MISSING is not None and os.environ.get("CONTACT_VIEWER_REQUIRE_VIEWER") != "1",
     reason=f"headless viewer cannot render: {_MISSING}",
 )
 
 ROOT = Path(__file__).resolve().parents[2]
 SIZE = (1280, 800)
+#: Where the README's pictures are.
+IMAGES = ROOT / "docs" / "images"
 
 
 def _load_script() -> ModuleType:
@@ -43,6 +48,19 @@ def _load_script() -> ModuleType:
 
 
 shots = _load_script()
+
+
+def test_the_readme_shows_each_layout_at_both_sizes() -> None:
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    shown = set(re.findall(r"docs/images/([\w.]+\.png)", readme))
+    expected = {f"{layout}_{w}x{h}.png" for layout in shots.LAYOUTS for w, h in shots.SIZES}
+    assert shown == expected
+    for name in sorted(expected):
+        png = IMAGES / name
+        assert png.is_file(), f"{png} is missing: python examples/screenshots.py docs/images"
+        with Image.open(png) as img:
+            assert img.size == tuple(int(v) for v in name[:-4].split("_")[-1].split("x")), name
+        assert png.stat().st_size < 300_000, f"{png}: {png.stat().st_size} bytes"
 
 
 @pytest.fixture(scope="module")
@@ -59,6 +77,7 @@ def _out(tmp_path: Path) -> Path:
     return Path(keep) if keep else tmp_path
 
 
+@needs_viewer
 def test_every_layout_of_the_demo_renders_whole(recordings: dict[str, Path],
                                                 tmp_path: Path) -> None:
     assert list(recordings) == list(shots.LAYOUTS)
@@ -76,6 +95,7 @@ def test_every_layout_of_the_demo_renders_whole(recordings: dict[str, Path],
     assert {paths.SUMMARY_CONFUSION, paths.SUMMARY_REPORT} <= by_layout["evaluation"]
 
 
+@needs_viewer
 def test_a_layout_with_no_data_is_blank_and_its_views_empty(tmp_path: Path) -> None:
     rrd = tmp_path / "empty.rrd"
     rec = rr.RecordingStream(paths.APP_ID, recording_id="screenshots-empty")
@@ -90,6 +110,7 @@ def test_a_layout_with_no_data_is_blank_and_its_views_empty(tmp_path: Path) -> N
     assert not any(paths.INFO in p for p in empty)  # the one view with data is not named
 
 
+@needs_viewer
 def test_a_lost_view_is_named(recordings: dict[str, Path], tmp_path: Path) -> None:
     # The demo bag shown with another layout: the views its own blueprint names are gone.
     other = tmp_path / "summary.rbl"
@@ -101,6 +122,7 @@ def test_a_lost_view_is_named(recordings: dict[str, Path], tmp_path: Path) -> No
     assert any("'envelope" in p for p in lost), shot.problems
 
 
+@needs_viewer
 def test_a_view_reporting_a_problem_is_named(tmp_path: Path) -> None:
     rrd = tmp_path / "bad_frame.rrd"
     layout = rrb.Blueprint(rrb.Horizontal(rrb.Spatial2DView(origin="/camera/bad", name="bad"),
