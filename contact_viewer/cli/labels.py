@@ -78,8 +78,13 @@ def register(sub: Any) -> None:
     im.add_argument("--labels-dir", type=Path, help="folder of label files (default: beside "
                     "the bag, or ~/.local/share/contact-viewer/labels)")
     im.add_argument("--preset", help="preset recorded in a new label file (default paper)")
-    im.add_argument("--config", type=Path, help="TOML config file (its segmentation preset "
-                    "and parameters are recorded in a new label file)")
+    im.add_argument("--with-audio", action="store_true",
+                    help="FILE is timed from the first sample of the bag's audio, as "
+                         "'labels export -f audacity --with-audio' writes it (a track edited "
+                         "in Audacity against that WAV), not from the bag's first message: "
+                         "its times are moved by the audio's offset (the reading options say "
+                         "how the bag's audio is read)")
+    common.add_read_options(im)  # also --config: its preset and parameters go into a new file
     common.add_debug(im)
     im.set_defaults(func=run_import)
 
@@ -116,7 +121,9 @@ def run_import(args: argparse.Namespace) -> int:
     config = common.load_app_config(args)
     settings = ImportSettings(format=args.format, label=args.label, labels_dir=args.labels_dir,
                               preset=args.preset or config.preset,
-                              params=preset(args.preset) if args.preset else config.params)
+                              params=preset(args.preset) if args.preset else config.params,
+                              with_audio=args.with_audio,
+                              read=common.read_options(args, config))
     result = import_label_file(args.file, args.bag, settings, common.progress(args))
     print(f"{result.bag}: {len(result.segments)} intervals from {args.file} ({result.format}) "
           f"-> {result.label_file}" + ("" if result.replaced is None else

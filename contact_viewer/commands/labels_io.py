@@ -21,6 +21,7 @@ from contact_viewer.commands.progress import Progress
 from contact_viewer.commands.settings import BagSettings
 from contact_viewer.errors import ConfigError, ContactViewerError, LabelFileError
 from contact_viewer.segments.params import SegmentationParams
+from contact_viewer.streams.options import ReadOptions
 from contact_viewer.units import NS_PER_S
 
 if TYPE_CHECKING:
@@ -241,6 +242,19 @@ def write_bag_audio(bag: Path, wav: Path, session: BagSettings, progress: Progre
     return Timebase.of(data).audio_offset_s, len(samples) / rate
 
 
+def audio_offset_s(bag: Path, read: ReadOptions) -> float:
+    """Seconds from ``bag``'s first message to its audio's first sample (StreamError when it
+    has no audio)."""
+    from contact_viewer.errors import StreamError
+    from contact_viewer.session.timebase import Timebase
+    from contact_viewer.streams.read import read_bag
+
+    data = read_bag(bag, read)
+    if data.audio is None:
+        raise StreamError("has no audio to time the labels from (--with-audio)", path=bag)
+    return Timebase.of(data).audio_offset_s
+
+
 def audio_relative(segments: Sequence[Segment], offset_s: float, bag: Path,
                    progress: Progress) -> tuple[Segment, ...]:
     """Intervals timed from the bag's first message, timed from the first audio sample
@@ -272,6 +286,11 @@ class ImportSettings:
         preset: the preset recorded in a new label file.
         params: the parameters recorded in a new label file.
         user: the name recorded with the import; None = the login name.
+        with_audio: ``file`` is timed from the first sample of the bag's audio (an Audacity
+            track edited against the WAV ``labels export --with-audio`` wrote), not from the
+            bag's first message: its times are moved by the audio's offset (the bag is read
+            with ``read``).
+        read: how the bag's audio is read for ``with_audio`` (rate, coding, clock, stamp).
     """
 
     format: str | None = None
@@ -280,6 +299,8 @@ class ImportSettings:
     preset: str = "paper"
     params: SegmentationParams = field(default_factory=SegmentationParams)
     user: str | None = None
+    with_audio: bool = False
+    read: ReadOptions = field(default_factory=ReadOptions)
 
 
 @dataclass(frozen=True)
@@ -345,6 +366,9 @@ def import_label_file(file: Path, bag: Path, settings: ImportSettings | None = N
     # Bytes: UTF-8, or UTF-16 as Praat saves a TextGrid with non-ASCII text.
     warnings: list[str] = []
     segments = import_labels(raw, fmt, bag_label=bag_label, path=file, warnings=warnings)
+    offset = audio_offset_s(bag, settings.read) if settings.with_audio else None
+    if offset is not None:
+        segments = tuple(s.shifted(offset) for s in segments)
     span = bag_span_s(bag)
     if span is not None and segments and segments[-1].end_s > span + 0.5:
         warnings.append(f"{file}: the last interval ends at {segments[-1].end_s:.3f} s, "
@@ -354,7 +378,9 @@ def import_label_file(file: Path, bag: Path, settings: ImportSettings | None = N
     now = utc_now()
     user = settings.user or current_user()
     edit = Edit("import", {"file": file.name, "format": fmt, "intervals": len(segments),
-                           "replaced": 0 if doc is None else len(doc.segments)}, user, now)
+                           "replaced": 0 if doc is None else len(doc.segments),
+                           **({} if offset is None else {"audio_offset_s": round(offset, 6)})},
+                user, now)
     if doc is None:
         new = LabelFile(
             bag_name=bag.name, fingerprint=fp.to_dict(), label=bag_label,

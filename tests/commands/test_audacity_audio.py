@@ -149,3 +149,43 @@ def test_cli_writes_out_wav_beside_out_txt(probe_bag: BagTruth, tmp_path: Path,
     assert sorted(p.name for p in tmp_path.iterdir()) == ["OUT.txt", "OUT.wav"]
     x, sr = soundfile.read(str(tmp_path / "OUT.wav"), always_2d=True)
     assert sr == probe_bag.sample_rate and len(x) == probe_bag.n_audio_samples
+
+
+def test_a_track_edited_against_the_wav_imports_back_in_bag_seconds(
+        early_audio_bag: BagTruth, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Export with audio, import the track back ``--with-audio`` into a copy of the bag: the
+    intervals are the bag's again, in seconds from its first message (the planted contacts);
+    imported as plain bag seconds they would sit one buffer late."""
+    import shutil
+
+    from contact_viewer.commands.labels_io import ImportSettings, import_label_file
+
+    truth = early_audio_bag
+    track = tmp_path / "take.txt"
+    [item] = export_label_files([truth.path], ExportSettings(
+        format="audacity", out=track, with_audio=True)).exported
+    twin = tmp_path / "twin" / truth.path.name
+    twin.parent.mkdir()
+    shutil.copy(truth.path, twin)
+    result = import_label_file(track, twin, ImportSettings(with_audio=True))
+    back = [(s.start_s, s.end_s, s.label) for s in result.segments]
+    source = [(s.start_s, s.end_s, s.label) for s in item.segments
+              if s.end_s > item.audio_offset_s]
+    assert [x[2] for x in back] == [x[2] for x in source]
+    assert [x[:2] for x in back] == [pytest.approx(x[:2], abs=2e-6) for x in source]
+    contacts = [(a, b) for a, b, label in back if label == truth.label]
+    for (start, _end), (ps, _pe) in zip(contacts, truth.contacts_s, strict=True):
+        assert abs(start - ps) <= TOLERANCE_S
+    plain = import_label_file(track, twin, ImportSettings())
+    late = next(s.start_s for s in plain.segments if s.label == truth.label)
+    assert late - contacts[0][0] == pytest.approx(-item.audio_offset_s, abs=2e-6)
+    # The command line: the same numbers.
+    assert main(["labels", "import", str(track), "--bag", str(twin), "--with-audio"]) == 0
+    capsys.readouterr()
+    from contact_viewer.labels.store import label_path, load_labels
+
+    doc = load_labels(label_path(twin), expected_fingerprint=None)
+    assert doc is not None and doc.history[-1].args["audio_offset_s"] == pytest.approx(
+        item.audio_offset_s, abs=1e-6)
+    assert [(s.start_s, s.end_s) for s in doc.segments] == [
+        pytest.approx((a, b), abs=2e-6) for a, b, _label in back]
