@@ -1,6 +1,6 @@
-"""The frozen stage of training: each bag's labelled windows embedded once (features, or the
-fusion encoders through the content-addressed cache), and the augmented copies of a bag
-with their cache keys.
+"""The frozen stage of training: a bag's labelled windows (:class:`BagExamples`) embedded
+once (features, or the fusion encoders through the content-addressed cache), and the
+augmented copies of a bag with their cache keys.
 
 An augmented copy's cache key is its bag's key (fingerprint, reading, window grid) plus the
 augmentation's identity (:func:`~.augment.augment_identity`: the ranges, the noise WAVs'
@@ -13,14 +13,15 @@ What ran is counted in :class:`EmbedStats` (windows computed, windows read from 
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
+import numpy.typing as npt
 
 from contact_viewer.errors import ModelError
-from contact_viewer.model.base import Embeddings
+from contact_viewer.model.base import Embeddings, FrameSource
 from contact_viewer.model.cache import ModelCache
 from contact_viewer.model.config import ModelConfig
 from contact_viewer.model.device import EncoderRuntime
@@ -29,7 +30,41 @@ from contact_viewer.segments.windows import Window
 if TYPE_CHECKING:
     from contact_viewer.model.augment import AugmentSettings
     from contact_viewer.model.encoders import FusionEncoders
-    from contact_viewer.model.train import BagExamples
+
+
+class BagExamples(NamedTuple):
+    """The labelled windows of one bag (a plain tuple in this order works too).
+
+    Attributes:
+        bag_id: unique name of the bag (the split unit).
+        audio: mono samples, shape (n,).
+        sr: sample rate of ``audio`` and ``noise_ref``, Hz.
+        windows: windows with ``truth``; those with None or a class the model lacks are
+            skipped. Train on ``majority`` windows (``plan_windows``' default): a model
+            that only saw windows wholly inside one class (``rule="inside"``) did far worse
+            on generated robot bags, macro F1 0.480 against 0.969
+            (``benchmarks/window_rule.py``, see ``segments.windows.DEFAULT_WINDOW_RULE``).
+        frame_at: camera frame at a time in seconds, or None (no camera).
+        noise_ref: noise-only recording of the bag's embodiment, shape (m,), or None.
+        group: what must stay on one side of the validation split with this bag (its
+            specimen); None = ``specimen_of(bag_id)``.
+    """
+
+    bag_id: str
+    audio: npt.NDArray[np.floating]
+    sr: float
+    windows: Sequence[Window]
+    frame_at: FrameSource | None = None
+    noise_ref: npt.NDArray[np.floating] | None = None
+    group: str | None = None
+
+    @property
+    def split_group(self) -> str:
+        """The bag's split group: :attr:`group`, else the specimen of its id."""
+        from contact_viewer.session.split import specimen_of
+
+        return self.group if self.group is not None else specimen_of(self.bag_id)
+
 
 #: (bag id, windows done, windows of the call) after each encoder batch.
 EmbedObserver = Callable[[str, int, int], None]

@@ -26,17 +26,18 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
 
 from contact_viewer.errors import ModelError
 from contact_viewer.fsio import atomic_write_file, atomic_write_text
-from contact_viewer.model.base import Embeddings, FrameSource, require_model_extra
+from contact_viewer.model.base import Embeddings, require_model_extra
 from contact_viewer.model.cache import ModelCache
 from contact_viewer.model.config import METRICS_FILE, WEIGHTS_FILE, ModelConfig, ModelKind
 from contact_viewer.model.device import EncoderRuntime
+from contact_viewer.model.frozen import BagExamples as BagExamples  # its home until now
 from contact_viewer.model.metrics import ClassificationMetrics, classification_metrics
 from contact_viewer.segments.classes import AMBIENT
 from contact_viewer.segments.windows import Window
@@ -66,40 +67,6 @@ def training_record(result: TrainResult, bags: Sequence[Mapping[str, Any]], *,
             "window_rule": window_rule, "val_fraction": val_fraction, "group": group,
             "seed": seed, "bags": [{**b, "split": sides.get(str(b["bag_id"]))} for b in bags],
             "train_bags": result.train_bags, "val_bags": result.val_bags}
-
-
-class BagExamples(NamedTuple):
-    """The labelled windows of one bag (a plain tuple in this order works too).
-
-    Attributes:
-        bag_id: unique name of the bag (the split unit).
-        audio: mono samples, shape (n,).
-        sr: sample rate of ``audio`` and ``noise_ref``, Hz.
-        windows: windows with ``truth``; those with None or a class the model lacks are
-            skipped. Train on ``majority`` windows (``plan_windows``' default): a model
-            that only saw windows wholly inside one class (``rule="inside"``) did far worse
-            on generated robot bags, macro F1 0.480 against 0.969
-            (``benchmarks/window_rule.py``, see ``segments.windows.DEFAULT_WINDOW_RULE``).
-        frame_at: camera frame at a time in seconds, or None (no camera).
-        noise_ref: noise-only recording of the bag's embodiment, shape (m,), or None.
-        group: what must stay on one side of the validation split with this bag (its
-            specimen); None = ``specimen_of(bag_id)``.
-    """
-
-    bag_id: str
-    audio: npt.NDArray[np.floating]
-    sr: float
-    windows: Sequence[Window]
-    frame_at: FrameSource | None = None
-    noise_ref: npt.NDArray[np.floating] | None = None
-    group: str | None = None
-
-    @property
-    def split_group(self) -> str:
-        """The bag's split group: :attr:`group`, else the specimen of its id."""
-        from contact_viewer.session.split import specimen_of
-
-        return self.group if self.group is not None else specimen_of(self.bag_id)
 
 
 @dataclass
