@@ -17,7 +17,10 @@ Measures (median of repeats, after a warm-up run):
    CLAP mel, batches of ``--batch-size``.
 
 ``--device cuda`` (or ``auto`` on a machine with a GPU) times the after path there as well
-(``--half`` in float16): ms per window on the GPU.
+(``--half`` in float16): ms per window on the GPU. ``--gpu-only`` times only that (the
+base-size encoders built, a warm-up, then the median of ``--repeat`` passes over the 15 s
+bag, float32 and, with ``--half``, float16): a few minutes. Without a GPU, ``--device
+cuda`` and ``--gpu-only`` stop at once, before any CPU work, with one line and exit 2.
 
 Weights are random (no checkpoint is downloadable here): the timings are those of the real
 architectures, the predictions are meaningless.
@@ -191,7 +194,7 @@ def bench_before_after(results: dict[str, Any], paths: dict[str, Path],
 
 
 def bench_gpu(results: dict[str, Any], paths: dict[str, Path], device: Any, half: bool,
-              batch_size: int) -> None:
+              batch_size: int, repeat: int = 3) -> None:
     """ms per window of the after path on a GPU (skipped, with a note, when there is none)."""
     import torch
 
@@ -204,17 +207,36 @@ def bench_gpu(results: dict[str, Any], paths: dict[str, Path], device: Any, half
     y, segs = signal(22050)
     wins = plan_windows(DURATION_S, segs)
     frame = np.random.default_rng(0).integers(0, 256, size=(480, 640, 3), dtype=np.uint8)
-    enc = FusionEncoders(ModelConfig(kind="fusion"), paths,
-                         EncoderRuntime(device=device, batch_size=batch_size, half=half))
-    enc.load()
-    enc.embed(y, 22050, wins, frame_at=lambda t_s: frame)  # warm-up
-    torch.cuda.synchronize()
-    t = time.perf_counter()
-    enc.embed(y, 22050, wins, frame_at=lambda t_s: frame)
-    torch.cuda.synchronize()
-    results["gpu"] = {"device": torch.cuda.get_device_name(0), "half": half,
-                      "batch_size": batch_size,
-                      "per_window_ms": round((time.perf_counter() - t) / len(wins) * 1000, 2)}
+    out: dict[str, Any] = {"device": torch.cuda.get_device_name(0), "batch_size": batch_size,
+                           "windows": len(wins), "repeat": repeat}
+    for precision in ("float32", "float16") if half else ("float32",):
+        enc = FusionEncoders(ModelConfig(kind="fusion"), paths,
+                             EncoderRuntime(device=device, batch_size=batch_size,
+                                            half=precision == "float16"))
+        enc.load()
+        enc.embed(y, 22050, wins, frame_at=lambda t_s: frame)  # warm-up
+
+        def one_pass(enc: FusionEncoders = enc) -> None:
+            enc.embed(y, 22050, wins, frame_at=lambda t_s: frame)
+            torch.cuda.synchronize()
+
+        seconds = median_time(one_pass, repeat)
+        out[f"{precision}_per_window_ms"] = round(seconds / len(wins) * 1000, 2)
+        out[f"{precision}_15s_bag_s"] = round(seconds, 3)
+        del enc
+        torch.cuda.empty_cache()
+    results["gpu"] = out
+
+
+def require_gpu(flag: str) -> None:
+    """Stop at once (one line, exit 2) when torch sees no GPU."""
+    import torch
+
+    if not torch.cuda.is_available():
+        print(f"bench_model.py: {flag}: torch sees no GPU here (torch.cuda.is_available() "
+              "is False: no NVIDIA driver, or a CPU-only torch build); nothing was measured",
+              file=sys.stderr)
+        sys.exit(2)
 
 
 def bench_fusion(results: dict[str, Any], tmp: Path, batch_size: int = 8,
@@ -306,10 +328,22 @@ def main() -> None:
     parser.add_argument("--device", choices=("cpu", "auto", "cuda"), default="cpu",
                         help="also time the encoders on a GPU (auto: when torch sees one)")
     parser.add_argument("--half", action="store_true", help="float16 encoders on the GPU")
+    parser.add_argument("--gpu-only", action="store_true",
+                        help="only ms per window on the GPU (minutes); needs a GPU")
+    parser.add_argument("--repeat", type=int, default=3, help="GPU passes (median)")
     args = parser.parse_args()
+    if args.gpu_only or args.device == "cuda":
+        require_gpu("--gpu-only" if args.gpu_only else "--device cuda")
     results: dict[str, Any] = {}
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
+        if args.gpu_only:
+            t = time.perf_counter()
+            paths = base_encoders(tmp / "encoders")
+            results["fusion_build_random_base_encoders_s"] = round(time.perf_counter() - t, 1)
+            bench_gpu(results, paths, "cuda", args.half, args.batch_size, args.repeat)
+            print(json.dumps(results, indent=2))
+            return
         bench_features(results, tmp)
         print(json.dumps(results, indent=2), flush=True)
         if not args.no_fusion:

@@ -45,10 +45,13 @@ class TuneGenerations:
     Attributes:
         current: shown as the thresholds and the interval lane.
         previous: shown dimmed beside them, named ``(previous)``; None before the first change.
+        previous_thresholds: the previous generation's thresholds shown (those that moved;
+            a stale one is left out of the view and its legend).
     """
 
     current: int
     previous: int | None = None
+    previous_thresholds: tuple[str, ...] = paths.THRESHOLD_NAMES
 
     @property
     def shown(self) -> tuple[int, ...]:
@@ -122,11 +125,14 @@ def _envelope(tune: TuneGenerations | None) -> rrb.View:
     if tune is None:
         return rrb.TimeSeriesView(origin=paths.AUDIO_ENVELOPE_ROOT, name=name)
     contents = ["+ $origin/**", f"- {paths.AUDIO_T_CONTACT}", f"- {paths.AUDIO_T_NON_CONTACT}",
-                f"- {paths.TUNE_THRESHOLDS_ROOT}/**",
-                *(f"+ {paths.tune_generation(g)}/**" for g in tune.shown)]
+                f"- {paths.TUNE_THRESHOLDS_ROOT}/**", f"+ {paths.tune_generation(tune.current)}/**",
+                *(f"+ {paths.tune_threshold(tune.previous, n)}" for n in tune.previous_thresholds
+                  if tune.previous is not None)]
     overrides: dict[Any, Any] = {}  # (the viewer API keys by EntityPathLike)
     if tune.previous is not None:
         for threshold, (label, color) in PREVIOUS_THRESHOLD_STYLE.items():
+            if threshold not in tune.previous_thresholds:
+                continue
             overrides[paths.tune_threshold(tune.previous, threshold)] = rr.SeriesLines(
                 names=label, colors=color, widths=1.0)
     return rrb.TimeSeriesView(origin=paths.AUDIO_ENVELOPE_ROOT, name=name, contents=contents,

@@ -106,11 +106,16 @@ class TuneLayout:
         self.cameras = [paths.camera(t) for t in roles.cameras]
         rec.send_blueprint(self(0, None), make_active=True, make_default=True)
 
-    def __call__(self, current: int, previous: int | None) -> Any:
+    def __call__(self, current: int, previous: int | None,
+                 moved: tuple[str, ...] | None = None) -> Any:
+        """The layout showing generation ``current``, ``previous`` beside it and, of the
+        previous generation's thresholds, those in ``moved`` (None: both)."""
         import blueprints
+        from blueprints import paths
 
-        return blueprints.build(self.name, self.cameras,
-                                tune=blueprints.TuneGenerations(current, previous))
+        shown = paths.THRESHOLD_NAMES if moved is None else moved
+        return blueprints.build(self.name, self.cameras, tune=blueprints.TuneGenerations(
+            current, previous, previous_thresholds=tuple(shown)))
 
 
 @dataclass

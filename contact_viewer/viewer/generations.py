@@ -6,10 +6,14 @@ generation g once, when it first becomes current, on entities of its own
 (``paths.tune_threshold(g, "T_contact")``, ``paths.tune_threshold(g, "T_non_contact")``,
 ``paths.tune_lane(g)``), at the true times (the threshold lines from the audio's first
 sample to its last envelope value). What is seen is the layout's job: after each change the
-logger sends the layout made by ``layout(current, previous)`` (``blueprints.build(...,
+logger sends the layout made by ``layout(current, previous, moved)`` (``blueprints.build(...,
 tune=...)``), whose views show the current generation, the previous one dimmed and marked
-``(previous)``, and leave every other generation out. Nothing is logged again, nothing at
-shifted times: the recording holds each generation exactly as it was shown.
+``(previous)``, and leave every other generation out. ``moved`` names the previous
+generation's thresholds that differ from the current ones: only those are shown (and in the
+legend); a threshold an edit or a parameter such as ``delta_min_s`` did not move would only
+hide under the current line and leave a stale ``(previous)`` entry in the legend. Nothing is
+logged again, nothing at shifted times: the recording holds each generation exactly as it
+was shown.
 
 E(t) depends only on ``smoothing_s``: each smoothing window gets one entity
 (``paths.envelope(smoothing_s)``; the first is ``log_bag``'s ``/audio/envelope/E``), logged
@@ -35,8 +39,19 @@ THRESHOLD_STYLE: dict[str, tuple[str, tuple[int, int, int]]] = {
     "T_non_contact": ("T_non-contact", (60, 200, 230)),
 }
 
-#: Makes the layout for (current generation, previous generation or None).
-LayoutMaker = Callable[[int, int | None], Any]
+#: Makes the layout for (current generation, previous generation or None, the previous
+#: generation's thresholds to show: names of :data:`blueprints.paths.THRESHOLD_NAMES`).
+LayoutMaker = Callable[[int, int | None, tuple[str, ...]], Any]
+
+
+def moved_thresholds(current: Generation, previous: Generation | None) -> tuple[str, ...]:
+    """The thresholds (``paths.THRESHOLD_NAMES``) whose value differs between ``previous``
+    and ``current``: the previous lines worth showing. None before the first change."""
+    if previous is None:
+        return ()
+    values = {"T_contact": (previous.t_contact, current.t_contact),
+              "T_non_contact": (previous.t_non_contact, current.t_non_contact)}
+    return tuple(n for n in paths.THRESHOLD_NAMES if values[n][0] != values[n][1])
 
 
 class GenerationLogger:
@@ -74,7 +89,8 @@ class GenerationLogger:
         self._show_envelope(current)
         if self.layout is not None:
             self.rec.send_blueprint(
-                self.layout(current.number, previous.number if previous is not None else None),
+                self.layout(current.number, previous.number if previous is not None else None,
+                            moved_thresholds(current, previous)),
                 make_active=True, make_default=True)
         self.rec.flush()
 
@@ -107,7 +123,8 @@ class GenerationLogger:
         if entity is None:
             entity = paths.envelope(smoothing)
             self.rec.log(entity, rr.SeriesLines(names=f"E(t), smoothing {smoothing * 1e3:g} ms",
-                                                colors=(255, 255, 255), widths=1.5), static=True)
+                                                colors=log.SERIES_COLORS["E(t)"], widths=1.5),
+                         static=True)
             env_ns = self.timebase.audio_s_to_ns(result.envelope_times_s)
             self.rec.send_columns(entity, indexes=log.timestamps(env_ns, self.timebase.start_ns),
                                   columns=rr.Scalars.columns(

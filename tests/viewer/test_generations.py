@@ -221,11 +221,13 @@ def test_the_last_layout_shows_one_current_generation_and_the_previous_one(
 
     envelope = by_name["envelope E(t) and thresholds"]
     lines = shown(envelope, entities)
-    assert lines & generations == {paths.tune_threshold(g, n) for g in (CURRENT, PREVIOUS)
-                                   for n in paths.THRESHOLD_NAMES}
+    # The undo took back a beta step: T_non-contact moved back, T_contact did not, so only
+    # the previous T_non-contact is drawn (and named in the legend) beside the current pair.
+    previous = {paths.tune_threshold(PREVIOUS, "T_non_contact")}
+    assert lines & generations == {paths.tune_threshold(CURRENT, n)
+                                   for n in paths.THRESHOLD_NAMES} | previous
     assert paths.AUDIO_ENVELOPE in lines  # E(t) stays
     assert not lines & {paths.AUDIO_T_CONTACT, paths.AUDIO_T_NON_CONTACT}  # log_bag's: hidden
-    previous = {paths.tune_threshold(PREVIOUS, n) for n in paths.THRESHOLD_NAMES}
     assert set(envelope.overrides) == previous
     assert all("(previous)" in o["SeriesLines:names"][0] for o in envelope.overrides.values())
     current_pair = {e for e in lines & generations if e not in envelope.overrides}
@@ -253,6 +255,34 @@ def test_the_last_layout_shows_one_current_generation_and_the_previous_one(
                   and s.end_s < end + TOLERANCE_S]
         assert abs(inside[0].start_s - start) < TOLERANCE_S
         assert abs(inside[-1].end_s - end) < TOLERANCE_S
+
+
+def test_stale_previous_thresholds_leave_the_view_and_its_legend(
+        session: tuple[BagTruth, Path, Path]) -> None:
+    """The previous generation's threshold lines are shown only where they differ from the
+    current ones; its lane stays in the ``previous`` view whatever changed."""
+    _, rrd, _ = session
+    recording = read_recording(rrd)
+    entities = set(recording.rows) | set(recording.static)
+    generations = generation_entities(recording)
+    by_current = {}
+    for layout in recording.layouts:
+        for name, view in views(layout).items():
+            if name.startswith("intervals: generation "):
+                by_current[int(name.rsplit(" ", 1)[1])] = views(layout)
+    both = paths.THRESHOLD_NAMES
+    # 1: alpha set (both thresholds moved); 2: the split (an edit: neither moved);
+    # 3: beta stepped (T_non-contact moved); 4: the step undone (T_non-contact moved back).
+    expected_previous = {1: both, 2: (), 3: ("T_non_contact",), 4: ("T_non_contact",)}
+    for current, names in expected_previous.items():
+        layout = by_current[current]
+        envelope = layout["envelope E(t) and thresholds"]
+        lines = shown(envelope, entities) & generations
+        previous = {paths.tune_threshold(current - 1, n) for n in names}
+        assert lines == {paths.tune_threshold(current, n) for n in both} | previous, current
+        assert set(envelope.overrides) == previous, current  # the legend's "(previous)"
+        lane_view = layout[f"previous: generation {current - 1}"]
+        assert shown(lane_view, entities) & generations == {paths.tune_lane(current - 1)}
 
 
 @needs_viewer
