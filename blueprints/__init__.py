@@ -21,21 +21,23 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from blueprints import paths
-from contact_viewer.segments.classes import CLASS_COLORS, CLASSES
+from contact_viewer.segments.classes import lane_states
 
 if TYPE_CHECKING:
     import rerun.blueprint as rrb
 
 DEFAULT_CAMERAS = (paths.camera("/camera1/color/image_raw"),)
 
-#: The previous generation's threshold lines in ``tune``: (legend name, colour).
-PREVIOUS_THRESHOLD_STYLE: dict[str, tuple[str, tuple[int, int, int]]] = {
-    "T_contact": ("T_contact (previous)", (120, 40, 40)),
-    "T_non_contact": ("T_non-contact (previous)", (40, 100, 120)),
+#: The previous generation's threshold lines in ``tune``: (legend name, colour with alpha).
+#: Dimmed (the current lines' colours at 45 % opacity) and drawn as dots, not lines.
+PREVIOUS_THRESHOLD_STYLE: dict[str, tuple[str, tuple[int, int, int, int]]] = {
+    "T_contact": ("T_contact (previous)", (229, 57, 53, 115)),
+    "T_non_contact": ("T_non-contact (previous)", (0, 160, 180, 115)),
 }
-#: The previous generation's lane: the class colours at this brightness.
+#: The previous generation's lane: the class colours at this opacity.
 PREVIOUS_LANE_DIM = 0.45
-_UNKNOWN_COLOR = (158, 158, 158)
+#: The top of the probabilities' axis: 0-1 and a margin.
+_PROBABILITY_TOP = 1.08
 
 
 @dataclass(frozen=True)
@@ -68,24 +70,56 @@ def _cursor_window(seconds: float) -> rrb.VisibleTimeRange:
     )
 
 
+def _legend(visible: bool = True) -> rrb.PlotLegend:
+    """Legends in the top-right corner (the end of a bag is usually quiet: no contact), or
+    none where the view's name says what its series are (a short plot clips its legend)."""
+    import rerun.blueprint as rrb
+
+    return rrb.PlotLegend(corner="RightTop", visible=visible)
+
+
 def _cameras(cameras: Sequence[str]) -> rrb.Container | rrb.View:
     import rerun.blueprint as rrb
 
-    views = [rrb.Spatial2DView(origin=c, name=c.rsplit("/", 1)[-1]) for c in cameras]
+    views = [rrb.Spatial2DView(origin=c, name=f"camera {c.rsplit('/', 1)[-1]}")
+             for c in cameras]
     if len(views) == 1:
         return views[0]
     return rrb.Tabs(*views, name="cameras")
 
 
-def _lanes(model: bool, tune: TuneGenerations | None = None) -> rrb.View | rrb.Container:
-    """The interval lanes (truth, force check, prediction); with ``tune``, the current
-    generation's lane in their view and the previous one's, dimmed, in a view below."""
+def _info() -> rrb.View:
+    """The bag's name (the info document's title) and what was read: always on screen."""
+    import rerun.blueprint as rrb
+
+    return rrb.TextDocumentView(origin=paths.INFO, name="bag")
+
+
+def _events() -> rrb.Container:
+    """The events (seconds from the bag's start in full) and the playable audio."""
+    import rerun.blueprint as rrb
+
+    columns = rrb.TextLogColumns(
+        timeline_columns=[rrb.encodings.TimelineColumn(paths.SECONDS_TIMELINE),
+                          rrb.encodings.TimelineColumn(paths.TIMELINE, visible=False)],
+        text_log_columns=[rrb.encodings.TextLogColumn("LogLevel"),
+                          rrb.encodings.TextLogColumn("Body")])
+    return rrb.Tabs(rrb.TextLogView(origin=paths.EVENTS_ROOT, name="events", columns=columns),
+                    rrb.AudioView(origin=paths.AUDIO_CLIP, name="audio"))
+
+
+def _lanes(model: bool, tune: TuneGenerations | None = None) -> list[rrb.View]:
+    """The interval lanes (truth, prediction, errors, force check, force vs audio); with
+    ``tune``, the current generation's lane in their view and the previous one's, dimmed,
+    in a view of its own below."""
     import rerun as rr
     import rerun.blueprint as rrb
 
     if tune is None:
-        return rrb.StateTimelineView(origin=paths.SEGMENTS_ROOT, name="intervals",
-                                     contents=_lane_entities(model, [paths.SEGMENTS_AUTO]))
+        name = "lanes: truth, prediction, errors, force check" if model else (
+            "lanes: intervals (truth), force check")
+        return [rrb.StateTimelineView(origin=paths.SEGMENTS_ROOT, name=name,
+                                      contents=_lane_entities(model, [paths.SEGMENTS_AUTO]))]
     current = rrb.StateTimelineView(
         origin=paths.SEGMENTS_ROOT, name=f"intervals: generation {tune.current}",
         contents=_lane_entities(model, [paths.tune_lane(tune.current)]))
@@ -94,36 +128,38 @@ def _lanes(model: bool, tune: TuneGenerations | None = None) -> rrb.View | rrb.C
     name = "previous: none yet"
     if tune.previous is not None:
         lane = paths.tune_lane(tune.previous)
-        states = [*CLASSES, "unknown"]
+        values, labels, colors = lane_states()
         overrides[lane] = rr.StateConfiguration(
-            values=states, labels=[f"{s} (previous)" for s in states],
-            colors=[_dim(CLASS_COLORS.get(s, _UNKNOWN_COLOR)) for s in states])
+            values=values, labels=[f"{s} (previous)" for s in labels],
+            colors=[_dim(c) for c in colors])
         contents = [lane]
         name = f"previous: generation {tune.previous}"
     previous = rrb.StateTimelineView(origin=paths.SEGMENTS_ROOT, name=name, contents=contents,
                                      overrides=overrides)
-    return rrb.Vertical(current, previous, row_shares=[2, 1.2])
+    return [current, previous]
 
 
 def _lane_entities(model: bool, intervals: list[str]) -> list[str]:
     return [*intervals, paths.SEGMENTS_FORCE, paths.SEGMENTS_DISAGREEMENT,
-            *([paths.MODEL_PREDICTION] if model else [])]
+            *([paths.MODEL_PREDICTION, paths.MODEL_ERROR_LANE] if model else [])]
 
 
-def _dim(color: tuple[int, int, int]) -> tuple[int, int, int]:
-    r, g, b = color
-    return (round(r * PREVIOUS_LANE_DIM), round(g * PREVIOUS_LANE_DIM),
-            round(b * PREVIOUS_LANE_DIM))
+def _dim(color: tuple[int, int, int]) -> tuple[int, int, int, int]:
+    """A colour at :data:`PREVIOUS_LANE_DIM` opacity: dimmed on a dark and a light theme."""
+    return (*color, round(255 * PREVIOUS_LANE_DIM))
 
 
 def _envelope(tune: TuneGenerations | None) -> rrb.View:
-    """E(t) and the thresholds: log_bag's, or (tune) the current and previous generation's."""
+    """E(t) and the thresholds in dB (log_bag's), or, for ``tune``, on the linear scale the
+    generations are logged on: the current and the previous generation's."""
     import rerun as rr
     import rerun.blueprint as rrb
 
-    name = "envelope E(t) and thresholds"
     if tune is None:
-        return rrb.TimeSeriesView(origin=paths.AUDIO_ENVELOPE_ROOT, name=name)
+        return rrb.TimeSeriesView(origin=paths.AUDIO_ENVELOPE_DB_ROOT,
+                                  name="envelope E(t) and thresholds (dB)",
+                                  plot_legend=_legend())
+    name = "envelope E(t) and thresholds"
     contents = ["+ $origin/**", f"- {paths.AUDIO_T_CONTACT}", f"- {paths.AUDIO_T_NON_CONTACT}",
                 f"- {paths.TUNE_THRESHOLDS_ROOT}/**", f"+ {paths.tune_generation(tune.current)}/**",
                 *(f"+ {paths.tune_threshold(tune.previous, n)}" for n in tune.previous_thresholds
@@ -133,71 +169,115 @@ def _envelope(tune: TuneGenerations | None) -> rrb.View:
         for threshold, (label, color) in PREVIOUS_THRESHOLD_STYLE.items():
             if threshold not in tune.previous_thresholds:
                 continue
-            overrides[paths.tune_threshold(tune.previous, threshold)] = rr.SeriesLines(
-                names=label, colors=color, widths=1.0)
+            overrides[paths.tune_threshold(tune.previous, threshold)] = rr.SeriesPoints(
+                names=label, colors=color, marker_sizes=1.5)
     return rrb.TimeSeriesView(origin=paths.AUDIO_ENVELOPE_ROOT, name=name, contents=contents,
-                              overrides=overrides)
+                              overrides=overrides, plot_legend=_legend())
+
+
+def _force() -> rrb.Container:
+    import rerun.blueprint as rrb
+
+    return rrb.Tabs(
+        rrb.TimeSeriesView(origin=paths.FORCE_ROOT, name="force (N): |F| orange, x y z",
+                           contents=[paths.FORCE_XYZ, paths.FORCE_MAGNITUDE],
+                           plot_legend=_legend(False)),
+        rrb.TimeSeriesView(origin=paths.TORQUE_XYZ, name="torque (N m)", plot_legend=_legend()),
+    )
+
+
+def _probabilities() -> rrb.View:
+    import rerun.blueprint as rrb
+
+    return rrb.TimeSeriesView(origin=paths.MODEL_ROOT,
+                              name="class probabilities (the lanes' colours), errors x",
+                              contents=[f"{paths.MODEL_PROBABILITIES}/**", paths.MODEL_ERRORS],
+                              axis_y=rrb.ScalarAxis(range=(-0.02, _PROBABILITY_TOP),
+                                                    zoom_lock=True),
+                              plot_legend=_legend(False))
+
+
+def _waveform(seconds: float | None) -> rrb.View:
+    import rerun.blueprint as rrb
+
+    if seconds is None:
+        return rrb.TimeSeriesView(origin=paths.AUDIO_WAVEFORM_ROOT, name="waveform",
+                                  plot_legend=_legend())
+    return rrb.TimeSeriesView(origin=paths.AUDIO_WAVEFORM_ROOT,
+                              name=f"waveform (cursor ±{seconds:g} s)",
+                              time_ranges=_cursor_window(seconds), plot_legend=_legend())
+
+
+def _mel(entity: str, name: str) -> rrb.View:
+    import rerun.blueprint as rrb
+
+    return rrb.Spatial2DView(origin=entity, name=name)
+
+
+def _timeline(*views: rrb.View | rrb.Container, shares: Sequence[float]) -> rrb.Container:
+    """Everything over the whole bag in one column, so one instant lines up down the screen."""
+    import rerun.blueprint as rrb
+
+    return rrb.Vertical(*views, row_shares=list(shares))
+
+
+def _panels(expanded_time: bool) -> list[Any]:
+    import rerun.blueprint as rrb
+
+    return [rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"),
+            rrb.TimePanel(state="expanded" if expanded_time else "collapsed",
+                          timeline=paths.SECONDS_TIMELINE)]
 
 
 def default(cameras: Sequence[str] = DEFAULT_CAMERAS, *, model: bool = False,
             tune: TuneGenerations | None = None) -> rrb.Blueprint:
-    """Camera, waveform, envelope with thresholds, live mel, intervals, force, audio, logs."""
+    """Left: the bag's name and info, camera, live mel, waveform, events and audio. Right, in
+    one column over the whole bag: envelope with thresholds, force, (class probabilities),
+    the lanes, the whole-bag mel."""
     import rerun.blueprint as rrb
 
-    signals = rrb.Vertical(
-        rrb.TimeSeriesView(origin=paths.AUDIO_WAVEFORM_ROOT, name="waveform (±2 s)",
-                           time_ranges=_cursor_window(2.0)),
-        _envelope(tune),
-        rrb.Tabs(
-            rrb.TimeSeriesView(origin=paths.FORCE_ROOT, name="force (N)",
-                               contents=[paths.FORCE_XYZ, paths.FORCE_MAGNITUDE]),
-            rrb.TimeSeriesView(origin=paths.TORQUE_XYZ, name="torque (N m)"),
-        ),
-        *( [rrb.TimeSeriesView(origin=paths.MODEL_ROOT, name="class probabilities and errors",
-                               contents=[f"{paths.MODEL_PROBABILITIES}/**", paths.MODEL_ERRORS],
-                               axis_y=rrb.ScalarAxis(range=(0.0, 1.0)))] if model else []),
-    )
-    top = rrb.Horizontal(
-        rrb.Vertical(_cameras(cameras),
-                     rrb.Spatial2DView(origin=paths.MEL_LIVE, name="mel (cursor ±1 s)"),
-                     row_shares=[3, 2]),
-        signals,
-        column_shares=[2, 3],
-    )
-    bottom = rrb.Horizontal(
-        rrb.Spatial2DView(origin=paths.MEL_FULL, name="mel (whole bag)"),
-        rrb.AudioView(origin=paths.AUDIO_CLIP, name="audio"),
-        rrb.Tabs(
-            rrb.TextLogView(origin=paths.EVENTS_ROOT, name="events"),
-            rrb.TextDocumentView(origin=paths.INFO, name="info"),
-        ),
-        column_shares=[2, 2, 2],
-    )
+    lanes = _lanes(model, tune)
+    n_lanes = 5 if model else 3
+    right: list[rrb.View | rrb.Container] = [_envelope(tune), _force()]
+    shares: list[float] = [2.2, 1.6] if model else [3.0, 2.2]
+    if model:
+        right.append(_probabilities())
+        shares.append(2.0)
+    right += lanes
+    shares += [0.8 + 0.35 * n_lanes] + ([1.3] if tune is not None else [])
+    right.append(_mel(paths.MEL_FULL, "mel (whole bag; line: time cursor)"))
+    shares.append(1.6 if model else 2.0)
+    left = rrb.Vertical(_info(), _cameras(cameras),
+                        _mel(paths.MEL_LIVE, "mel (cursor ±1 s, at the line)"),
+                        _waveform(2.0), _events(), row_shares=[1.6, 3.2, 2.2, 1.8, 2.4])
     return rrb.Blueprint(
-        rrb.Vertical(top, _lanes(model, tune), bottom, row_shares=[5, 2.5, 2.5]),
-        rrb.BlueprintPanel(state="collapsed"),
-        rrb.SelectionPanel(state="collapsed"),
-        rrb.TimePanel(state="collapsed", timeline=paths.SECONDS_TIMELINE),
+        rrb.Horizontal(left, _timeline(*right, shares=shares), column_shares=[1.0, 2.4]),
+        *_panels(expanded_time=False),
     )
 
 
 def audio(cameras: Sequence[str] = DEFAULT_CAMERAS, *, model: bool = False,
           tune: TuneGenerations | None = None) -> rrb.Blueprint:
-    """For tuning thresholds: envelope and intervals large, camera small."""
+    """For tuning thresholds: envelope and lanes large over the whole bag, camera small."""
     import rerun.blueprint as rrb
 
+    lanes = _lanes(model, tune)
+    n_lanes = 5 if model else 3
+    right: list[rrb.View | rrb.Container] = [_envelope(tune)]
+    shares: list[float] = [4.0]
+    if tune is None:
+        right.append(rrb.TimeSeriesView(origin=paths.AUDIO_ENVELOPE_ROOT,
+                                        name="envelope E(t) and thresholds (linear)",
+                                        plot_legend=_legend()))
+        shares.append(2.0)
+    right += lanes
+    shares += [1.0 + 0.5 * n_lanes] + ([1.4] if tune is not None else [])
+    right += [_waveform(None), _mel(paths.MEL_FULL, "mel (whole bag; line: time cursor)")]
+    shares += [1.6, 1.8]
+    left = rrb.Vertical(_info(), _cameras(cameras), _events(), row_shares=[1.5, 3.0, 2.5])
     return rrb.Blueprint(
-        rrb.Vertical(
-            rrb.Horizontal(_cameras(cameras),
-                           rrb.Spatial2DView(origin=paths.MEL_FULL, name="mel (whole bag)"),
-                           column_shares=[1, 3]),
-            _envelope(tune),
-            _lanes(model, tune),
-            rrb.TimeSeriesView(origin=paths.AUDIO_WAVEFORM_ROOT, name="waveform"),
-            row_shares=[2, 3, 1, 2] if tune is None else [2, 3, 3, 1.5],
-        ),
-        rrb.TimePanel(state="expanded", timeline=paths.SECONDS_TIMELINE),
-        collapse_panels=True,
+        rrb.Horizontal(left, _timeline(*right, shares=shares), column_shares=[1.0, 3.0]),
+        *_panels(expanded_time=False),
     )
 
 

@@ -16,7 +16,7 @@ TIMELINE = "bag_time"
 #: Seconds from the bag's start (its first message, ``session.timebase.Timebase.start_ns``): a
 #: duration timeline on every entity that has time, the one the layouts show, the same zero
 #: as every text (events, label files, ``goto``, evaluate's windows, predictions.csv).
-SECONDS_TIMELINE = "time"
+SECONDS_TIMELINE = "bag_seconds"
 
 CAMERA_ROOT = "/camera"
 
@@ -28,9 +28,20 @@ AUDIO_ENVELOPE_ROOT = "/audio/envelope"
 AUDIO_ENVELOPE = "/audio/envelope/E"
 AUDIO_T_CONTACT = "/audio/envelope/T_contact"
 AUDIO_T_NON_CONTACT = "/audio/envelope/T_non_contact"
+#: E(t) and the thresholds in dB (``20 log10``): the noise floor and both thresholds in view.
+AUDIO_ENVELOPE_DB_ROOT = "/audio/envelope_db"
+AUDIO_ENVELOPE_DB = "/audio/envelope_db/E"
+AUDIO_T_CONTACT_DB = "/audio/envelope_db/T_contact"
+AUDIO_T_NON_CONTACT_DB = "/audio/envelope_db/T_non_contact"
 AUDIO_CLIP = "/audio/clip"
 MEL_FULL = "/audio/mel/full"
 MEL_LIVE = "/audio/mel/live"
+#: Frequency labels (2D points with text) beside each spectrogram's rows, and the time cursor
+#: (a vertical line) on the whole-bag one.
+MEL_FULL_AXIS = "/audio/mel/full/frequency"
+MEL_FULL_CURSOR = "/audio/mel/full/cursor"
+MEL_LIVE_AXIS = "/audio/mel/live/frequency"
+MEL_LIVE_CURSOR = "/audio/mel/live/cursor"
 
 FORCE_ROOT = "/force"
 FORCE_XYZ = "/force/force"
@@ -38,15 +49,20 @@ TORQUE_XYZ = "/force/torque"
 FORCE_MAGNITUDE = "/force/magnitude"
 
 SEGMENTS_ROOT = "/segments"
-SEGMENTS_AUTO = "/segments/labels"
-# Lanes show in name order: truth, prediction, then the force check.
-SEGMENTS_FORCE = "/segments/verify/force"
-SEGMENTS_DISAGREEMENT = "/segments/verify/disagreement"
+# The viewer shows lanes by their entity path, in name order: the numbers keep them in the
+# order of meaning (truth, prediction, errors, force check, force vs audio).
+#: The intervals shown (the label file's, else the automatic ones): the truth the model's
+#: predictions are checked against. Manual intervals carry a ``(manual)`` state.
+SEGMENTS_AUTO = "/segments/1_truth"
+SEGMENTS_FORCE = "/segments/4_force_check"
+SEGMENTS_DISAGREEMENT = "/segments/5_force_vs_audio"
 EVENTS_ROOT = "/events"
 SEGMENT_EVENTS = "/events/segments"
 
 MODEL_ROOT = "/model"
-MODEL_PREDICTION = "/segments/prediction"
+MODEL_PREDICTION = "/segments/2_prediction"
+#: The misclassified windows as a lane (``truth -> prediction``), under the prediction lane.
+MODEL_ERROR_LANE = "/segments/3_errors"
 MODEL_PROBABILITIES = "/model/probability"
 MODEL_ERRORS = "/model/errors"
 MODEL_ERROR_EVENTS = "/events/model_errors"
@@ -78,7 +94,8 @@ def model_probability(label: str) -> str:
 # entities, logged once (``viewer.generations``); the layout shows the current and the
 # previous generation and leaves the others out (``blueprints``).
 TUNE_THRESHOLDS_ROOT = "/audio/envelope/generations"
-TUNE_LANES_ROOT = "/segments/generations"
+#: (``1_``: a generation's lane shows first, where the truth lane is.)
+TUNE_LANES_ROOT = "/segments/1_generations"
 #: Threshold entity names below a generation (``T_contact``, ``T_non_contact``).
 THRESHOLD_NAMES = ("T_contact", "T_non_contact")
 
@@ -112,13 +129,16 @@ LAYOUT: tuple[tuple[str, str], ...] = (
     (AUDIO_ENVELOPE, "smoothed envelope E(t)"),
     (AUDIO_T_CONTACT, "T_contact threshold line"),
     (AUDIO_T_NON_CONTACT, "T_non-contact threshold line"),
+    (AUDIO_ENVELOPE_DB, "E(t) in dB (20 log10), with T_contact and T_non_contact beside it"),
     (AUDIO_CLIP, "the audio as a playable WAV asset"),
     (MEL_FULL, "whole-bag mel spectrogram (static image)"),
     (MEL_LIVE, "mel spectrogram of the 2 s around the time cursor"),
+    (MEL_FULL_AXIS, "frequency labels of the spectrogram rows (and live/frequency)"),
+    (MEL_FULL_CURSOR, "the time cursor on the whole-bag spectrogram (a line; live/cursor)"),
     (FORCE_XYZ, "force x/y/z (N)"),
     (TORQUE_XYZ, "torque x/y/z (N m)"),
     (FORCE_MAGNITUDE, "|F| (N)"),
-    (SEGMENTS_AUTO, "contact / non-contact intervals as a state lane, by class"),
+    (SEGMENTS_AUTO, "the intervals (truth) as a state lane, by class; manual ones marked"),
     (SEGMENT_EVENTS, "text log: one entry per interval start and end"),
     (INFO, "file, topics, rates, parameters, warnings"),
 )
@@ -134,6 +154,7 @@ TUNE_LAYOUT: tuple[tuple[str, str], ...] = (
 #: What ``--model`` and ``contact-viewer evaluate`` add.
 MODEL_LAYOUT: tuple[tuple[str, str], ...] = (
     (MODEL_PREDICTION, "predicted class per window (with --model), under the truth lane"),
+    (MODEL_ERROR_LANE, "misclassified windows as a lane (truth -> prediction)"),
     (model_probability("leaf"), "class probabilities per window, one series per class"),
     (MODEL_ERRORS, "a marker (confidence) at each window where prediction and truth differ"),
     (MODEL_ERROR_EVENTS, "text log: truth -> prediction (confidence) per misclassified window"),

@@ -11,13 +11,35 @@ CLASSES: tuple[str, ...] = ("leaf", "twig", "trunk", "ambient")
 #: The class of non-contact intervals.
 AMBIENT = "ambient"
 
-#: Display colours (RGB) per class, shared by the viewer and exported pictures.
+#: Display colours (RGB) per class, shared by the viewer and exported pictures. Readable on
+#: a dark and a light background: relative luminance 0.2-0.45 (the viewer's tests keep every
+#: logged colour in 0.08-0.8), and apart in hue and luminance.
 CLASS_COLORS: dict[str, tuple[int, int, int]] = {
-    "leaf": (76, 175, 80),
-    "twig": (255, 152, 0),
-    "trunk": (121, 85, 72),
+    "leaf": (67, 160, 71),
+    "twig": (245, 166, 35),
+    "trunk": (176, 110, 60),
     "ambient": (120, 144, 156),
 }
+
+#: The state of a manual interval of class ``c`` on a lane: ``c + MANUAL_SUFFIX``.
+MANUAL_SUFFIX = " (manual)"
+UNKNOWN_COLOR = (158, 158, 158)
+
+
+def lane_states() -> tuple[list[str], list[str], list[tuple[int, int, int]]]:
+    """(values, labels, colours) of an interval lane's states: each class, automatic and
+    manual (``leaf (manual)``, the class colour too), and ``unknown``."""
+    values: list[str] = []
+    labels: list[str] = []
+    colors: list[tuple[int, int, int]] = []
+    for state in [*CLASSES, "unknown"]:
+        label = state if state != AMBIENT else "ambient (no contact)"
+        color = CLASS_COLORS.get(state, UNKNOWN_COLOR)
+        values += [state, state + MANUAL_SUFFIX]
+        labels += [label, label + MANUAL_SUFFIX]
+        colors += [color, color]
+    return values, labels, colors
+
 
 _CLASS_RE = re.compile("|".join(CLASSES), re.IGNORECASE)
 

@@ -90,7 +90,7 @@ def open_logged(path: Path, rec: rr.RecordingStream, settings: SessionSettings |
     frames = log.FrameLogger(rec, raw=raw_images)
 
     def bag_start(start_ns: int) -> None:
-        frames.start_ns = start_ns  # the zero of the ``time`` timeline, told before the pass
+        frames.start_ns = start_ns  # the zero of the ``bag_seconds`` timeline, told before the pass
 
     def audio_block(first: int, block: npt.NDArray[np.float32], sample_rate: int,
                     t0_ns: int) -> None:

@@ -1,10 +1,10 @@
 """The live viewer's time cursor, read and moved through a ``ViewerClient``.
 
 ``contact-viewer tune`` edits intervals where the user put the cursor in the viewer.
-Times here are seconds from the bag's first message: the ``time`` timeline's values
+Times here are seconds from the bag's first message: the ``bag_seconds`` timeline's values
 (``paths.SECONDS_TIMELINE``, the one the layouts show). A cursor on ``bag_time`` (the wall
 clock) is read too, converted by the bag's timebase; :meth:`ViewerCursor.seek` moves the
-cursor on ``time``.
+cursor on ``bag_seconds``.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from contact_viewer.units import NS_PER_S
 
 
 class ViewerCursor:
-    """The viewer's time cursor (``time`` or ``bag_time``) for one recording, via a
+    """The viewer's time cursor (``bag_seconds`` or ``bag_time``) for one recording, via a
     ``ViewerClient``.
 
     Args:
@@ -73,7 +73,7 @@ class ViewerCursor:
         return None
 
     def seek(self, t_s: float, *, timeout_s: float = 2.0) -> bool:
-        """Pause the cursor at ``t_s`` seconds on the ``time`` timeline; True once the viewer
+        """Pause the cursor at ``t_s`` seconds on the ``bag_seconds`` timeline; True once the viewer
         reports it there."""
         target = round(t_s * NS_PER_S)
         try:

@@ -19,11 +19,16 @@ import rerun as rr
 from rerun.encodings import ChannelDatatype
 
 from blueprints import paths
-from contact_viewer.segments.classes import AMBIENT, CLASS_COLORS, CLASSES
+from contact_viewer.segments.classes import MANUAL_SUFFIX, lane_states
 from contact_viewer.segments.force import Disagreement
 from contact_viewer.segments.segment import Segment, SegmentationResult
 from contact_viewer.session.timebase import Timebase
-from contact_viewer.signals.spectrogram import MelSpectrogram, downsample_frames, to_uint8
+from contact_viewer.signals.spectrogram import (
+    MelSpectrogram,
+    downsample_frames,
+    hz_to_mel,
+    to_uint8,
+)
 from contact_viewer.streams.frames import frame_jpeg
 from contact_viewer.streams.types import ImageFrame, WrenchStream
 
@@ -31,12 +36,31 @@ UNKNOWN_COLOR = (158, 158, 158)
 MEL_LIVE_RATE_HZ = 5.0
 MEL_LIVE_BATCH = 300
 MEL_LIVE_WINDOW_S = 2.0
-MEL_FULL_MAX_COLUMNS = 2048
+#: Columns of the whole-bag spectrogram, whatever the bag's length: 8:1 with 128 mel rows,
+#: about the aspect of its panel.
+MEL_FULL_COLUMNS = 1024
+#: Frequencies labelled beside the spectrograms' rows, Hz (those below sr / 2).
+MEL_AXIS_HZ = (500, 1000, 2000, 4000, 8000, 16000)
+#: The whole-bag spectrogram's time cursor is logged this often, per second of bag.
+MEL_CURSOR_RATE_HZ = 10.0
+#: Floor of the dB envelope view (E(t) and thresholds as ``20 log10``), dB.
+DB_FLOOR = -120.0
+
+#: Series colours, each readable on the viewer's dark and light themes (relative luminance
+#: 0.08-0.8; tests/viewer/test_colours.py reads them back from a recording).
+SERIES_COLORS: dict[str, tuple[int, int, int]] = {
+    "raw": (66, 133, 244),
+    "denoised": (230, 150, 20),
+    "E(t)": (142, 97, 255),
+    "T_contact": (229, 57, 53),
+    "T_non-contact": (0, 160, 180),
+    "|F|": (245, 124, 0),
+}
 
 
 def timestamps(t_ns: npt.ArrayLike, start_ns: int) -> list[rr.TimeColumn]:
     """The two time columns of bag times ``t_ns`` (int64 ns): ``bag_time`` (the wall clock)
-    and ``time`` (seconds from the bag's start ``start_ns``, a duration timeline).
+    and ``bag_seconds`` (seconds from the bag's start ``start_ns``, a duration timeline).
 
     Every entity with time is logged on both (``indexes=timestamps(...)``); the columns are
     datetime64 / timedelta64 nanoseconds (plain ints would mean seconds).
@@ -58,7 +82,7 @@ class FrameLogger:
 
     Args:
         rec: the recording.
-        start_ns: the bag's start (ns), the zero of the ``time`` timeline; None until the
+        start_ns: the bag's start (ns), the zero of the ``bag_seconds`` timeline; None until the
             reader says it (set :attr:`start_ns` before the first frame).
         raw: log decoded frames uncompressed (``--raw-images``; ~20x larger recordings).
         jpeg_quality: quality of the JPEG made from raw frames.
@@ -137,34 +161,36 @@ class FrameLogger:
 
 def log_styles(rec: rr.RecordingStream) -> None:
     """Static series styles (names, colours) and the class colours of the state lanes."""
-    rec.log(paths.AUDIO_WAVEFORM, rr.SeriesLines(names="raw", colors=(90, 150, 220), widths=1.0),
+    c = SERIES_COLORS
+    rec.log(paths.AUDIO_WAVEFORM, rr.SeriesLines(names="raw", colors=c["raw"], widths=1.0),
             static=True)
-    rec.log(paths.AUDIO_DENOISED, rr.SeriesLines(names="denoised", colors=(240, 200, 80),
+    rec.log(paths.AUDIO_DENOISED, rr.SeriesLines(names="denoised", colors=c["denoised"],
                                                  widths=1.0), static=True)
-    rec.log(paths.AUDIO_ENVELOPE, rr.SeriesLines(names="E(t)", colors=(255, 255, 255),
-                                                 widths=1.5), static=True)
-    rec.log(paths.AUDIO_T_CONTACT, rr.SeriesLines(names="T_contact", colors=(230, 60, 60),
-                                                  widths=1.5), static=True)
-    rec.log(paths.AUDIO_T_NON_CONTACT, rr.SeriesLines(names="T_non-contact",
-                                                      colors=(60, 200, 230), widths=1.5),
-            static=True)
+    for env, t_c, t_nc, unit in ((paths.AUDIO_ENVELOPE, paths.AUDIO_T_CONTACT,
+                                  paths.AUDIO_T_NON_CONTACT, ""),
+                                 (paths.AUDIO_ENVELOPE_DB, paths.AUDIO_T_CONTACT_DB,
+                                  paths.AUDIO_T_NON_CONTACT_DB, " (dB)")):
+        rec.log(env, rr.SeriesLines(names=f"E(t){unit}", colors=c["E(t)"], widths=1.5),
+                static=True)
+        rec.log(t_c, rr.SeriesLines(names=f"T_contact{unit}", colors=c["T_contact"],
+                                    widths=1.5), static=True)
+        rec.log(t_nc, rr.SeriesLines(names=f"T_non-contact{unit}", colors=c["T_non-contact"],
+                                     widths=1.5), static=True)
     rec.log(paths.FORCE_XYZ, rr.SeriesLines(names=list(paths.FORCE_NAMES),
                                             colors=[(230, 80, 80), (80, 200, 80), (80, 120, 240)]),
             static=True)
     rec.log(paths.TORQUE_XYZ, rr.SeriesLines(names=list(paths.TORQUE_NAMES),
                                              colors=[(240, 160, 160), (160, 230, 160),
                                                      (160, 180, 250)]), static=True)
-    rec.log(paths.FORCE_MAGNITUDE, rr.SeriesLines(names="|F|", colors=(255, 220, 0), widths=2.0),
+    rec.log(paths.FORCE_MAGNITUDE, rr.SeriesLines(names="|F|", colors=c["|F|"], widths=2.0),
             static=True)
     for lane in (paths.SEGMENTS_AUTO, paths.SEGMENTS_FORCE, paths.MODEL_PREDICTION):
         log_state_configuration(rec, lane)
 
 
 def log_state_configuration(rec: rr.RecordingStream, entity: str) -> None:
-    states = [*CLASSES, "unknown"]
-    colors = [CLASS_COLORS.get(s, UNKNOWN_COLOR) for s in states]
-    labels = [s if s != AMBIENT else "ambient (no contact)" for s in states]
-    rec.log(entity, rr.StateConfiguration(values=states, labels=labels, colors=colors),
+    values, labels, colors = lane_states()
+    rec.log(entity, rr.StateConfiguration(values=values, labels=labels, colors=colors),
             static=True)
 
 
@@ -185,18 +211,34 @@ def log_envelope(rec: rr.RecordingStream, result: SegmentationResult, tb: Timeba
     """E(t) and the two threshold lines (each a two-point line over the whole signal);
     ``result``'s times are seconds from the first audio sample."""
     env_ns = tb.audio_s_to_ns(result.envelope_times_s)
-    rec.send_columns(paths.AUDIO_ENVELOPE, indexes=timestamps(env_ns, tb.start_ns),
-                     columns=rr.Scalars.columns(scalars=result.envelope.astype(np.float64)))
+    index = timestamps(env_ns, tb.start_ns)
+    envelope = result.envelope.astype(np.float64)
+    rec.send_columns(paths.AUDIO_ENVELOPE, indexes=index,
+                     columns=rr.Scalars.columns(scalars=envelope))
+    rec.send_columns(paths.AUDIO_ENVELOPE_DB, indexes=index,
+                     columns=rr.Scalars.columns(scalars=to_db(envelope)))
     t0_ns = tb.audio_start_ns
     end_ns = int(env_ns[-1]) if result.envelope.size else t0_ns
-    for entity, value in ((paths.AUDIO_T_CONTACT, result.t_contact),
-                          (paths.AUDIO_T_NON_CONTACT, result.t_non_contact)):
-        rec.send_columns(entity, indexes=timestamps([t0_ns, end_ns], tb.start_ns),
-                         columns=rr.Scalars.columns(scalars=[value, value]))
+    span = timestamps([t0_ns, end_ns], tb.start_ns)
+    for entity, db_entity, value in (
+            (paths.AUDIO_T_CONTACT, paths.AUDIO_T_CONTACT_DB, result.t_contact),
+            (paths.AUDIO_T_NON_CONTACT, paths.AUDIO_T_NON_CONTACT_DB, result.t_non_contact)):
+        rec.send_columns(entity, indexes=span, columns=rr.Scalars.columns(scalars=[value, value]))
+        level = float(to_db(np.asarray([value]))[0])
+        rec.send_columns(db_entity, indexes=span,
+                         columns=rr.Scalars.columns(scalars=[level, level]))
+
+
+def to_db(x: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """``20 log10 |x|`` in dB, never below :data:`DB_FLOOR` (0 and negatives give the floor)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        db = 20.0 * np.log10(np.abs(np.asarray(x, np.float64)))
+    return np.maximum(np.nan_to_num(db, nan=DB_FLOOR, neginf=DB_FLOOR), DB_FLOOR)
 
 
 def state_changes(segments: Sequence[Segment], tb: Timebase) -> tuple[list[int], list[str]]:
-    """State-lane changes: the label at each start, "" (a reset) at ends not followed at once.
+    """State-lane changes: the label at each start (``leaf (manual)`` for a manual interval),
+    "" (a reset) at ends not followed at once.
 
     ``segments`` are seconds from the bag's first message; the times are bag ns.
     """
@@ -207,11 +249,12 @@ def state_changes(segments: Sequence[Segment], tb: Timebase) -> tuple[list[int],
     ends = tb.to_ns([s.end_s for s in ordered]).tolist()
     for i, seg in enumerate(ordered):
         t_start = starts[i]
+        state = seg.label + (MANUAL_SUFFIX if seg.source == "manual" else "")
         if times and times[-1] == t_start:
-            states[-1] = seg.label  # the previous interval ends where this one starts
+            states[-1] = state  # the previous interval ends where this one starts
         else:
             times.append(t_start)
-            states.append(seg.label)
+            states.append(state)
         t_end = ends[i]
         next_start = starts[i + 1] if i + 1 < len(ordered) else None
         if next_start != t_end:
@@ -248,16 +291,40 @@ def log_segments(rec: rr.RecordingStream, segments: Sequence[Segment], tb: Timeb
 
 
 def log_mel(rec: rr.RecordingStream, mel: MelSpectrogram, tb: Timebase) -> None:
-    """The whole-bag spectrogram (static) and a 2 s window that follows the time cursor.
+    """The whole-bag spectrogram (static) and a 2 s window that follows the time cursor, each
+    with frequency labels beside its rows and a line at the time cursor.
 
     The cursor window is logged ``MEL_LIVE_RATE_HZ`` times a second (22 KB each for 128 mels),
-    in batches, so an hour of audio costs ~400 MB of recording and never that much memory.
+    in batches, so an hour of audio costs ~400 MB of recording and never that much memory;
+    the whole-bag one's cursor line ``MEL_CURSOR_RATE_HZ`` times a second.
     """
-    full = to_uint8(downsample_frames(mel.db, MEL_FULL_MAX_COLUMNS))
+    averaged = downsample_frames(mel.db, MEL_FULL_COLUMNS)
+    # stretched to MEL_FULL_COLUMNS (nearest column): column x shows audio second
+    # x / MEL_FULL_COLUMNS * duration
+    full = to_uint8(averaged[:, (np.arange(MEL_FULL_COLUMNS) * averaged.shape[1])
+                             // MEL_FULL_COLUMNS])
     rec.log(paths.MEL_FULL, rr.DepthImage(full, colormap="magma", depth_range=(0.0, 255.0)),
             static=True)
+    rows, labels = mel_axis(mel)
     image = to_uint8(mel.db)
     half = round(MEL_LIVE_WINDOW_S / 2 / mel.hop_s)
+    for entity, width in ((paths.MEL_FULL_AXIS, full.shape[1]), (paths.MEL_LIVE_AXIS, 2 * half)):
+        rec.log(entity, rr.Points2D(np.column_stack([np.full(rows.size, width * 0.01), rows]),
+                                    labels=labels, radii=0.5, colors=AXIS_COLOR,
+                                    show_labels=True), static=True)
+    height = float(image.shape[0])
+    rec.log(paths.MEL_LIVE_CURSOR, rr.LineStrips2D([[(half, 0.0), (half, height)]],
+                                                   colors=CURSOR_COLOR, radii=0.4), static=True)
+    duration_s = mel.n_frames * mel.hop_s
+    cursor_s = np.arange(0.0, duration_s, 1.0 / MEL_CURSOR_RATE_HZ)
+    x = cursor_s / duration_s * MEL_FULL_COLUMNS
+    strips = np.stack([np.column_stack([x, np.zeros_like(x)]),
+                       np.column_stack([x, np.full_like(x, height)])], axis=1)
+    rec.log(paths.MEL_FULL_CURSOR, rr.LineStrips2D.from_fields(colors=CURSOR_COLOR, radii=1.0),
+            static=True)
+    rec.send_columns(paths.MEL_FULL_CURSOR,
+                     indexes=timestamps(tb.audio_s_to_ns(cursor_s), tb.start_ns),
+                     columns=rr.LineStrips2D.columns(strips=list(strips)))
     step = max(1, round(1.0 / MEL_LIVE_RATE_HZ / mel.hop_s))
     padded = np.pad(image, ((0, 0), (half, half)))
     rec.log(paths.MEL_LIVE, rr.DepthImage.from_fields(colormap="magma",
@@ -270,6 +337,22 @@ def log_mel(rec: rr.RecordingStream, mel: MelSpectrogram, tb: Timebase) -> None:
         t_ns = tb.audio_s_to_ns(batch * mel.hop_s)
         rec.send_columns(paths.MEL_LIVE, indexes=timestamps(t_ns, tb.start_ns),
                          columns=rr.DepthImage.columns(buffer=windows, format=[fmt] * len(batch)))
+
+
+AXIS_COLOR = (200, 200, 200)
+CURSOR_COLOR = (0, 200, 255)
+
+
+def mel_axis(mel: MelSpectrogram) -> tuple[npt.NDArray[np.float64], list[str]]:
+    """(image row, label) of each frequency in :data:`MEL_AXIS_HZ` below ``sr / 2``: the
+    row (pixels from the top, low frequencies at the bottom) of the mel band centred there."""
+    n_mels = mel.db.shape[0]
+    top = mel.sample_rate / 2
+    centres = np.linspace(float(hz_to_mel(0.0)), float(hz_to_mel(top)), n_mels + 2)[1:-1]
+    wanted = [f for f in MEL_AXIS_HZ if f < top]
+    band = np.interp(hz_to_mel(np.asarray(wanted, np.float64)), centres, np.arange(n_mels))
+    labels = [f"{f // 1000} kHz" if f >= 1000 else f"{f} Hz" for f in wanted]
+    return n_mels - 1 - band + 0.5, labels
 
 
 def wav_bytes(y: npt.NDArray[np.floating], sample_rate: int) -> bytes:

@@ -8,6 +8,8 @@ Per bag (``contact-viewer BAG --model DIR``), logged after the normal view pass:
 - ``paths.model_probability(c)``: one series per class, a point per window at its centre.
 - ``paths.MODEL_ERRORS``: a point at the centre of every window whose prediction differs
   from its truth (value: the wrong prediction's confidence, on the probabilities' 0-1 axis).
+- ``paths.MODEL_ERROR_LANE``: the misclassified windows as a lane under the prediction lane,
+  each slot's state ``truth -> prediction`` (equal neighbours merge).
 - ``paths.MODEL_ERROR_EVENTS``: a text-log entry per such window, ``truth -> prediction
   (confidence 0.87)``, at its centre: selecting it in the log view moves the time cursor.
 
@@ -70,19 +72,26 @@ class ModelHook:
         return model_title(describe_model(self.model, stride_s=self.stride_s))
 
 
-def prediction_segments(result: BagPredictions) -> list[Segment]:
-    """The predicted-class lane: one slot per window, equal neighbours merged.
+def prediction_segments(result: BagPredictions, *, errors: bool = False) -> list[Segment]:
+    """The predicted-class lane: one slot per window, equal neighbours merged; with
+    ``errors``, the error lane: only the misclassified windows' slots, labelled
+    ``truth -> prediction``.
 
     Times are seconds from the bag's first message (as ``log.state_changes`` expects).
     """
     if not result.windows:
         return []
+    wrong = result.errors() if errors else None
     w0 = result.windows[0]
     length = w0.end_s - w0.start_s
     stride = (result.windows[1].start_s - w0.start_s) if len(result.windows) > 1 else length
     half = min(stride, length) / 2
     out: list[Segment] = []
-    for w, label in zip(result.windows, result.predicted, strict=True):
+    for i, (w, label) in enumerate(zip(result.windows, result.predicted, strict=True)):
+        if wrong is not None:
+            if not wrong[i]:
+                continue
+            label = error_state(str(result.truth[i]), label)
         a = result.timebase.audio_s_to_s(w.center_s - half)
         b = result.timebase.audio_s_to_s(w.center_s + half)
         if out and out[-1].label == label and abs(out[-1].end_s - a) < 1e-9:
@@ -90,6 +99,11 @@ def prediction_segments(result: BagPredictions) -> list[Segment]:
         else:
             out.append(Segment(a, b, True, label, "auto"))
     return out
+
+
+def error_state(truth: str, prediction: str) -> str:
+    """The error lane's state of a window whose truth is ``truth``: ``leaf -> twig``."""
+    return f"{truth} -> {prediction}"
 
 
 def error_text(truth: str, prediction: str, confidence: float, start_s: float, end_s: float
@@ -114,7 +128,11 @@ def log_predictions(rec: rr.RecordingStream, result: BagPredictions) -> None:
             static=True)
     rec.log(paths.MODEL_ERRORS, rr.SeriesPoints(names="misclassified (confidence)",
                                                 colors=ERROR_COLOR, markers="cross",
-                                                marker_sizes=6.0), static=True)
+                                                marker_sizes=8.0), static=True)
+    pairs = [error_state(t, p) for t in classes for p in classes if t != p]
+    rec.log(paths.MODEL_ERROR_LANE, rr.StateConfiguration(
+        values=pairs, labels=[f"error: {s}" for s in pairs], colors=[ERROR_COLOR] * len(pairs)),
+        static=True)
     if not len(result):
         return
     start = result.timebase.start_ns
@@ -131,6 +149,9 @@ def log_predictions(rec: rr.RecordingStream, result: BagPredictions) -> None:
     conf = result.predictions.confidence
     pred = result.predicted
     idx = np.flatnonzero(wrong)
+    times, states = log.state_changes(prediction_segments(result, errors=True), result.timebase)
+    rec.send_columns(paths.MODEL_ERROR_LANE, indexes=log.timestamps(times, start),
+                     columns=rr.StateChange.columns(state=states))
     rec.send_columns(paths.MODEL_ERRORS, indexes=log.timestamps(centres[idx], start),
                      columns=rr.Scalars.columns(scalars=conf[idx].astype(np.float64)))
     texts = []

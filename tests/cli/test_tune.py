@@ -300,7 +300,8 @@ def test_tune_session_edits_at_the_viewers_cursor(bag: BagTruth, tmp_path: Path)
     for t_ns, state in lane.items():
         here = [s for s in doc.segments
                 if start_ns + round(s.start_s * NS_PER_S) <= t_ns < start_ns + round(s.end_s * NS_PER_S)]
-        assert state == (here[0].label if here else ""), f"lane at {(t_ns - start_ns) / NS_PER_S} s"
+        shown = (here[0].label + (" (manual)" if here[0].source == "manual" else "")) if here else ""
+        assert state == shown, f"lane at {(t_ns - start_ns) / NS_PER_S} s"
     assert {start_ns + round(s.start_s * NS_PER_S) for s in doc.segments} <= set(lane)
 
 

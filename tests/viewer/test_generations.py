@@ -229,7 +229,7 @@ def test_the_last_layout_shows_one_current_generation_and_the_previous_one(
     assert paths.AUDIO_ENVELOPE in lines  # E(t) stays
     assert not lines & {paths.AUDIO_T_CONTACT, paths.AUDIO_T_NON_CONTACT}  # log_bag's: hidden
     assert set(envelope.overrides) == previous
-    assert all("(previous)" in o["SeriesLines:names"][0] for o in envelope.overrides.values())
+    assert all("(previous)" in o["SeriesPoints:names"][0] for o in envelope.overrides.values())
     current_pair = {e for e in lines & generations if e not in envelope.overrides}
     assert current_pair == {paths.tune_threshold(CURRENT, n) for n in paths.THRESHOLD_NAMES}
 
@@ -247,9 +247,11 @@ def test_the_last_layout_shows_one_current_generation_and_the_previous_one(
     assert doc is not None and doc.params["beta_factor"] == BETA
     lane = [(t, r.get("StateChange:state", [None])[0])
             for _, t, r in recording.rows[paths.tune_lane(CURRENT)]]
-    starts = {truth.start_ns + round(s.start_s * NS_PER_S): s.label for s in doc.segments}
+    # a manual interval's state is marked: "leaf (manual)"
+    starts = {truth.start_ns + round(s.start_s * NS_PER_S):
+              s.label + (" (manual)" if s.source == "manual" else "") for s in doc.segments}
     assert {t: state for t, state in lane if state} == starts
-    assert starts[truth.start_ns + round(SPLIT_S * NS_PER_S)] == "leaf"
+    assert starts[truth.start_ns + round(SPLIT_S * NS_PER_S)] == "leaf (manual)"
     for start, end in truth.contacts_s:
         inside = [s for s in doc.segments if s.contact and start - TOLERANCE_S < s.start_s
                   and s.end_s < end + TOLERANCE_S]

@@ -1,4 +1,4 @@
-"""One clock: every entity with time is on the ``time`` timeline (seconds from the bag's start),
+"""One clock: every entity with time is on the ``bag_seconds`` timeline (seconds from the bag's start),
 and one instant reads the same seconds on that timeline, in the label file and in the events.
 
 A bag written as a real recorder writes it (no AudioInfo, receive times at the ends of
@@ -68,7 +68,8 @@ def test_every_timed_entity_is_on_both_timelines_with_the_bags_start_as_zero(
     truth, _, rrd = viewed
     batches = _timed_batches(rrd)
     entities = {entity for entity, _ in batches}
-    timed = {p for p, _ in paths.LAYOUT} - {paths.MEL_FULL, paths.INFO, paths.AUDIO_DENOISED}
+    timed = {p for p, _ in paths.LAYOUT} - {paths.MEL_FULL, paths.MEL_FULL_AXIS, paths.INFO,
+                                            paths.AUDIO_DENOISED}  # static, or not logged here
     timed = {p for p in timed if not p.startswith(paths.CAMERA_ROOT)}
     assert timed | {paths.camera(truth.image_topic or "")} <= entities
     for entity, batch in batches:

@@ -44,9 +44,12 @@ MAIN_COMPONENT = {
     paths.AUDIO_ENVELOPE: "Scalars:scalars",
     paths.AUDIO_T_CONTACT: "Scalars:scalars",
     paths.AUDIO_T_NON_CONTACT: "Scalars:scalars",
+    paths.AUDIO_ENVELOPE_DB: "Scalars:scalars",
     paths.AUDIO_CLIP: "AssetAudio:blob",
     paths.MEL_FULL: "DepthImage:buffer",
     paths.MEL_LIVE: "DepthImage:buffer",
+    paths.MEL_FULL_AXIS: "Points2D:positions",
+    paths.MEL_FULL_CURSOR: "LineStrips2D:strips",
     paths.FORCE_XYZ: "Scalars:scalars",
     paths.TORQUE_XYZ: "Scalars:scalars",
     paths.FORCE_MAGNITUDE: "Scalars:scalars",
@@ -55,7 +58,7 @@ MAIN_COMPONENT = {
     paths.INFO: "TextDocument:text",
 }
 #: Logged static (no bag_time): the whole-bag spectrogram and the info panel.
-STATIC_ENTITIES = {paths.MEL_FULL, paths.INFO}
+STATIC_ENTITIES = {paths.MEL_FULL, paths.MEL_FULL_AXIS, paths.INFO}
 
 
 def main_component(entity: str) -> str:
