@@ -69,7 +69,8 @@ def _undeclared(folders: tuple[str, ...], allowed: tuple[str, ...]) -> list[str]
 
 
 def test_product_imports_are_declared() -> None:
-    assert _undeclared(("contact_viewer", "blueprints"), ("core", "model", "distributed")) == []
+    assert _undeclared(("contact_viewer", "blueprints"),
+                       ("core", "model", "distributed", "annotate")) == []
 
 
 @pytest.mark.parametrize("folder", ["tests", "benchmarks", "examples"])

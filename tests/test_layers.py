@@ -24,8 +24,9 @@ FLOORS: dict[str, int] = {
     "session": 6, "config": 6,
     "model": 7,
     "viewer": 8, "blueprints": 8,
-    "commands": 9,
-    "cli": 10, "__main__": 10,
+    "annotate": 9,  # the page server: the tune session and the viewer, served to a browser
+    "commands": 10,
+    "cli": 11, "__main__": 11, "notebook": 11,
 }
 #: Imports a floor rule alone would allow but the design does not: (from, to, why).
 FORBIDDEN: tuple[tuple[str, str, str], ...] = (

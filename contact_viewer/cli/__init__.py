@@ -15,6 +15,7 @@ from collections.abc import Sequence
 
 from contact_viewer import __version__
 from contact_viewer.cli import (
+    annotate,
     dataset,
     demo,
     embed,
@@ -27,7 +28,8 @@ from contact_viewer.cli import (
     view,
 )
 
-COMMANDS = (view, info, segment, demo, labels, dataset, tune, train, evaluate, embed)
+COMMANDS = (view, info, segment, demo, labels, dataset, tune, annotate, train, evaluate,
+            embed)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,109 @@
+"""``contact-viewer annotate BAG``: the viewer with sliders and buttons, in one local page.
+
+The options become ``commands.annotate.AnnotateSettings``; ``commands.annotate.open_annotate``
+serves the page on 127.0.0.1 (a random token in its URL), which is printed and opened in the
+default browser (unless ``--no-browser``); the bag is then read into the page's viewer and
+edited there with the same session as ``tune``. Ctrl-C or SIGTERM stops the server; every
+change was saved to the label file when it was made.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+from contact_viewer.cli import common
+
+NAMES = ("annotate",)
+
+#: Seconds a page is given to fetch the message of a bag that cannot be read.
+ERROR_GRACE_S = 10.0
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser(
+        "annotate", help="tune thresholds and edit intervals in a local web page",
+        description="Serve a local page (127.0.0.1, a token in its URL) with the Rerun web "
+                    "viewer of a bag and, beside it, sliders for the segmentation parameters, "
+                    "buttons and keys (those of `tune`) for split, merge, relabel, delete, "
+                    "start, end, flip, undo, redo and save at the viewer's time cursor. Every "
+                    "change is saved to the label file at once. A second annotate of the same "
+                    "bag is read-only.")
+    p.add_argument("bag", type=Path, metavar="BAG", help="ROS 1 .bag, ROS 2 bag folder, .mcap or .db3")
+    p.add_argument("--port", type=int, default=0, help="the page's port (default: a free one)")
+    p.add_argument("--grpc-port", type=int,
+                   help="the recording's gRPC port on 127.0.0.1 (default: a free one)")
+    p.add_argument("--no-browser", action="store_true",
+                   help="print the page's URL only, do not open a browser")
+    p.add_argument("--blueprint", default="audio", help="layout name: audio or default")
+    p.add_argument("--renderer", choices=("webgl", "webgpu"),
+                   help="force the web viewer's renderer (webgl: for browsers without WebGPU)")
+    p.add_argument("--user", help="name recorded with each edit (default: the login name)")
+    common.add_read_options(p)
+    common.add_analysis_options(p)
+    common.add_debug(p)
+    p.set_defaults(func=run)
+
+
+class _TerminatedError(Exception):
+    """SIGTERM arrived."""
+
+
+def _terminate(signum: int, frame: FrameType | None) -> None:
+    raise _TerminatedError
+
+
+def run(args: argparse.Namespace) -> int:
+    from contact_viewer.commands.annotate import AnnotateSettings, open_annotate
+    from contact_viewer.errors import ContactViewerError
+
+    settings = AnnotateSettings(
+        bags=common.bag_settings(args), port=args.port, grpc_port=args.grpc_port,
+        blueprint=args.blueprint, user=args.user, renderer=args.renderer,
+        explicit={k: getattr(args, k) for k in common.PARAM_FLAGS
+                  if getattr(args, k, None) is not None})
+    progress = common.progress(args)
+    previous = signal.signal(signal.SIGTERM, _terminate)
+    run = None
+    try:
+        run = open_annotate(args.bag, settings)
+        print(f"annotate {args.bag}: open {run.url}", flush=True)
+        if run.read_only:
+            common.warn(f"read-only: {run.read_only}")
+        if not args.no_browser:
+            import webbrowser
+
+            threading.Thread(target=webbrowser.open, args=(run.url,), daemon=True).start()
+        try:
+            run.load(progress)
+        except ContactViewerError as err:
+            common.error(str(err))
+            if not args.no_browser or run.page.pages_seen:
+                run.page.wait_error_seen(ERROR_GRACE_S)
+                time.sleep(0.3)  # the answer leaves the socket
+            return err.exit_code
+        print(f"ready: labels in {run.page.label_path}; Ctrl-C stops", flush=True)
+        while True:
+            time.sleep(3600)
+    except KeyboardInterrupt:
+        return _stopped(run, 130, "interrupted")
+    except _TerminatedError:
+        return _stopped(run, 143, "terminated")
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        if run is not None:
+            run.close()
+
+
+def _stopped(run: Any, status: int, why: str) -> int:
+    if run is not None and run.page.label_path is not None and run.read_only is None:
+        print(f"{why}; labels saved in {run.page.label_path}", file=sys.stdout, flush=True)
+    else:
+        print(why, file=sys.stdout, flush=True)
+    return status

@@ -1,0 +1,239 @@
+"""``annotate``: one bag's tune session in a local web page (``contact-viewer annotate``).
+
+:func:`open_annotate` checks the bag and its label file, takes the label file's lock (a
+second ``annotate`` of the bag opens read-only), starts the recording's gRPC server and the
+page server, both on 127.0.0.1, and returns an :class:`AnnotateRun` whose page is
+already served (showing "reading ..."). :meth:`AnnotateRun.load` then reads the bag into the
+recording and starts the session: the same ``viewer.tune.open_live_tune`` as ``tune``, with
+the same layout, edits, history and label file. :meth:`AnnotateRun.close` stops both
+servers and releases the lock; every change was saved when it was made.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import socket
+import uuid
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import TracebackType
+from typing import TYPE_CHECKING, Any
+
+from contact_viewer.annotate.controller import AnnotatePage
+from contact_viewer.annotate.lock import EditLock
+from contact_viewer.commands.progress import Progress
+from contact_viewer.commands.settings import BagSettings
+from contact_viewer.commands.tune import TuneLayout
+
+if TYPE_CHECKING:
+    import rerun as rr
+
+    from contact_viewer.annotate.server import AnnotateServer
+    from contact_viewer.session.tuning import TuneOpening
+    from contact_viewer.viewer.tune import LiveTune
+
+#: The only address either server listens on.
+LOOPBACK = "127.0.0.1"
+
+
+@dataclass(frozen=True)
+class AnnotateSettings:
+    """Everything ``annotate`` needs besides the bag.
+
+    Attributes:
+        bags: reading, segmentation and the labels folder.
+        port: the page's port (0: a free one).
+        grpc_port: the recording's gRPC port (None: a free one).
+        blueprint: the layout, ``audio`` or ``default`` (as ``tune``).
+        user: name recorded with each edit (None: the login name).
+        explicit: parameters given on the command line (they win over the label file's).
+        renderer: the web viewer's renderer named in the page URL (``webgl``, ``webgpu``),
+            or None: the viewer's own choice.
+        memory_limit: what the gRPC server keeps for pages that connect later (Rerun's
+            ``server_memory_limit``: ``"25%"`` of RAM, ``"2GiB"``).
+    """
+
+    bags: BagSettings = field(default_factory=BagSettings)
+    port: int = 0
+    grpc_port: int | None = None
+    blueprint: str = "audio"
+    user: str | None = None
+    explicit: Mapping[str, float] = field(default_factory=dict)
+    renderer: str | None = None
+    memory_limit: str = "25%"
+
+
+@dataclass
+class AnnotateRun:
+    """A served page and its recording (a context manager: leaving it closes both).
+
+    Attributes:
+        bag: the bag.
+        settings: the settings.
+        opening: the label file, read before the bag.
+        page: the page's state and actions.
+        server: the page server (serving).
+        rec: the recording (its gRPC server on 127.0.0.1).
+        grpc_url: the recording's address.
+        lock: the label file's lock (not held: this run is read-only).
+        live: the tune session once :meth:`load` has read the bag (None read-only).
+    """
+
+    bag: Path
+    settings: AnnotateSettings
+    opening: TuneOpening
+    page: AnnotatePage
+    server: AnnotateServer
+    rec: rr.RecordingStream
+    grpc_url: str
+    lock: EditLock
+    live: LiveTune | None = None
+    read_only: str | None = None
+
+    @property
+    def url(self) -> str:
+        """The page's address (with its token)."""
+        return self.server.url
+
+    def load(self, progress: Progress | None = None) -> None:
+        """Read the bag into the recording and start the session (or the read-only view).
+
+        Raises:
+            BagError, StreamError: the bag cannot be read, or it has no audio.
+            LabelFileError: the label file cannot be written.
+            (The page shows the message too: :meth:`AnnotatePage.failed`.)
+        """
+        from contact_viewer.errors import ContactViewerError
+
+        progress = progress or Progress()
+        try:
+            if self.read_only is None:
+                self._load_session(progress)
+            else:
+                self._load_view(self.read_only)
+        except ContactViewerError as err:
+            self.page.failed(str(err))
+            raise
+
+    def _load_session(self, progress: Progress) -> None:
+        from contact_viewer.viewer.tune import open_live_tune
+
+        layout = TuneLayout(self.settings.blueprint)
+        live = open_live_tune(self.bag, self.rec,
+                              settings=self.opening.settings, user=self.settings.user,
+                              layout=layout,
+                              on_roles=lambda roles: layout.send_first(self.rec, roles))
+        self.live = live
+        for warning in live.session.warnings:
+            progress.warn(warning)
+        for note in live.notes:
+            progress.note(note)
+        params = live.session.params
+        pending = {k: v for k, v in self.settings.explicit.items() if getattr(params, k) != v}
+        if pending:  # the command line's parameters win: one undoable change
+            change = live.session.set_params(pending)
+            progress.note(change.what)
+        self.page.ready(live.session)
+
+    def _load_view(self, reason: str) -> None:
+        import blueprints
+        from blueprints import paths
+        from contact_viewer.session.label_file import StoredLabels
+        from contact_viewer.viewer.bag_view import log_session, open_logged
+
+        settings = dataclasses.replace(self.opening.settings, saves_labels=False)
+        stored = self.opening.stored
+        labels = StoredLabels(self.opening.label_path, stored, saves=False) if stored else None
+
+        def send_layout(roles: Any) -> None:
+            cameras = [paths.camera(t) for t in roles.cameras]
+            self.rec.send_blueprint(blueprints.build(self.settings.blueprint, cameras),
+                                    make_active=True, make_default=True)
+
+        session, frames = open_logged(self.bag, self.rec, settings, on_roles=send_layout,
+                                      labels=labels)
+        log_session(session, self.rec, frames_logged=frames)
+        self.rec.flush()
+        self.page.view_only({
+            "duration_s": float(session.data.duration_s),
+            "start_ns": int(session.timebase.to_ns(0.0)),
+            "intervals": [dataclasses.asdict(s) for s in session.segments],
+            "label": session.analysis.label, "saved": True,
+        }, reason)
+
+    def close(self) -> None:
+        """Stop the page server, flush and disconnect the recording, release the lock."""
+        self.server.close()
+        with contextlib.suppress(Exception):
+            self.rec.flush(timeout_sec=5.0)
+        self.rec.disconnect()
+        self.lock.release()
+
+    def __enter__(self) -> AnnotateRun:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()
+
+
+def free_port() -> int:
+    """A TCP port free on 127.0.0.1 now."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind((LOOPBACK, 0))
+        return int(s.getsockname()[1])
+
+
+def open_annotate(bag: Path, settings: AnnotateSettings | None = None) -> AnnotateRun:
+    """Check ``bag`` and its label file, take the lock and serve the page (bag not read yet).
+
+    Raises:
+        BagError: the bag is missing or not a bag.
+        LabelFileError: its label file is corrupt, foreign or newer (never overwritten).
+        ConfigError: an unknown layout, or the web viewer (``rerun-notebook``) missing.
+        ViewerError: a port cannot be bound.
+    """
+    import rerun as rr
+
+    from blueprints import paths
+    from contact_viewer.annotate.assets import viewer_static_dir
+    from contact_viewer.annotate.server import AnnotateServer
+    from contact_viewer.bag.open import check_path
+    from contact_viewer.session.tuning import prepare_tuning
+
+    settings = settings or AnnotateSettings()
+    bag = Path(bag)
+    check_path(bag)
+    TuneLayout(settings.blueprint)  # a bad name fails before any work
+    viewer_dir = viewer_static_dir()
+    opening = prepare_tuning(bag, settings.bags.session_for(bag))
+    timelines = {paths.TIMELINE: "timestamp"}
+    seconds = getattr(paths, "SECONDS_TIMELINE", None)
+    if isinstance(seconds, str):
+        timelines[seconds] = "duration"
+    page = AnnotatePage(bag, opening.label_path, timelines=timelines)
+    grpc_port = settings.grpc_port or free_port()
+    grpc_url = f"rerun+http://{LOOPBACK}:{grpc_port}/proxy"
+    server = AnnotateServer(page, viewer_dir, grpc_url, port=settings.port,
+                            renderer=settings.renderer)
+    lock = EditLock(opening.label_path, what=f"annotate, page on port {server.port}")
+    try:
+        holder = lock.acquire()
+        read_only = None if holder is None else (
+            f"{opening.label_path} is being edited by {holder.describe()}; this page only shows it")
+        rec = rr.RecordingStream(paths.APP_ID, recording_id=f"annotate-{uuid.uuid4()}")
+        rec.set_log_time_enabled(False)
+        rec.set_sinks(rr.GrpcServerSink(
+            bind_ip=LOOPBACK, port=grpc_port, server_memory_limit=settings.memory_limit,
+            cors_allow_origin=[f"http://{LOOPBACK}:{server.port}"]))
+        rec.send_recording_name(f"{bag.name} (annotate)")
+    except BaseException:
+        lock.release()
+        server.close()
+        raise
+    if read_only is not None:
+        page.read_only_reason = read_only
+    return AnnotateRun(bag, settings, opening, page, server.start(), rec, grpc_url, lock,
+                       read_only=read_only)

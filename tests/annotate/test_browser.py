@@ -1,0 +1,184 @@
+"""The annotate page driven in a real browser (Debian's chromium, through its chromedriver),
+as a user would: the time cursor moved, a threshold slider dragged, split and relabel
+clicked, one undo, save; then the label file read back and the viewer's pixels checked.
+
+Chromium renders the Rerun web viewer with SwiftShader's WebGL (``--use-angle=swiftshader``,
+the page URL's ``renderer=webgl``). Without chromium the test skips, unless
+``CONTACT_VIEWER_REQUIRE_VIEWER=1`` (as in CI, which installs it): then it fails.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import shutil
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from annotate_harness import Annotate
+from PIL import Image
+
+from contact_viewer.synthetic import BagTruth
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+CHROMEDRIVER = shutil.which("chromedriver")
+_MISSING = None if CHROMIUM and CHROMEDRIVER else "chromium and chromedriver are not installed"
+needs_browser = pytest.mark.skipif(
+    _MISSING is not None and os.environ.get("CONTACT_VIEWER_REQUIRE_VIEWER") != "1",
+    reason=f"no browser to drive the page: {_MISSING} (Debian: chromium chromium-driver)")
+
+#: Chromium's options: headless, software WebGL (SwiftShader), a fixed window.
+CHROME_ARGS = ("--headless=new", "--no-sandbox", "--disable-dev-shm-usage",
+               "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+               "--window-size=1600,1000", "--no-first-run", "--disable-extensions")
+
+
+@pytest.fixture
+def browser() -> Iterator[Any]:
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+
+    assert CHROMIUM and CHROMEDRIVER, _MISSING
+    options = webdriver.ChromeOptions()
+    options.binary_location = CHROMIUM
+    for arg in CHROME_ARGS:
+        options.add_argument(arg)
+    # The system chromedriver: Selenium Manager never runs (no download at test time).
+    driver = webdriver.Chrome(service=Service(CHROMEDRIVER), options=options)
+    driver.set_script_timeout(30)
+    try:
+        yield driver
+    finally:
+        driver.quit()
+
+
+def _wait(predicate: Callable[[], Any], timeout_s: float, what: str,
+          detail: Callable[[], str] | None = None) -> Any:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(0.1)
+    raise AssertionError(f"timed out after {timeout_s} s waiting for {what}"
+                         + (f": {detail()}" if detail else ""))
+
+
+def _events(driver: Any) -> str:
+    """The viewer's last events and the page's cursor, for a failure's message."""
+    return json.dumps(_page(driver, "{cursor_s: window.annotatePage.cursor_s, "
+                                    "timeline: window.annotatePage.timeline, "
+                                    "events: window.annotatePage.events.slice(-6)}"))
+
+
+def _page(driver: Any, expr: str) -> Any:
+    return driver.execute_script(f"return window.annotatePage && ({expr})")
+
+
+def _click(driver: Any, css: str, generation_before: int | None = None) -> dict[str, Any]:
+    """Click ``css``; wait until the page has the server's answer (a new message)."""
+    from selenium.webdriver.common.by import By
+
+    before = _page(driver, "window.annotatePage.answers")
+    driver.find_element(By.CSS_SELECTOR, css).click()
+    _wait(lambda: _page(driver, "window.annotatePage.answers") > before, 20, f"the answer to {css}")
+    answer: dict[str, Any] = _page(driver, "window.annotatePage.lastAnswer")
+    assert answer["ok"], answer
+    return answer
+
+
+def _colours_in(png: bytes, box: dict[str, float]) -> int:
+    """Distinct colours (5 bits a channel) of the screenshot inside ``box`` (CSS pixels)."""
+    image = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"))
+    x, y = int(box["x"]), int(box["y"])
+    region = image[y:y + int(box["height"]), x:x + int(box["width"])] >> 3
+    return len(np.unique(region.reshape(-1, 3), axis=0))
+
+
+@needs_browser
+def test_page_edits_in_a_browser(leaf_bag: BagTruth, tmp_path: Path,
+                                 start_annotate: Callable[..., Annotate], browser: Any) -> None:
+    from selenium.webdriver.common.action_chains import ActionChains
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.common.keys import Keys
+    from selenium.webdriver.support.ui import Select
+
+    labels = tmp_path / "labels"
+    run = start_annotate(str(leaf_bag.path), "--labels-dir", str(labels), "--renderer", "webgl",
+                         "--user", "ana")
+    run.wait_for(r"^ready: labels in", 90)
+    label_file = labels / "synthetic_leaf1.contact.json"
+
+    browser.get(run.url)
+    _wait(lambda: _page(browser, "window.annotatePage.state?.phase === 'ready'"), 20, "the page")
+    # The viewer has the recording and reports its time cursor.
+    _wait(lambda: _page(browser, "window.annotatePage.events.some(e => e.type === 'recording_open')"),
+          60, "the web viewer to open the recording")
+
+    # 1. Drag the alpha_offset slider's thumb to the right (real mouse events).
+    slider = browser.find_element(By.ID, "range-alpha_offset")
+    before = float(slider.get_attribute("value"))
+    lo, hi = float(slider.get_attribute("min")), float(slider.get_attribute("max"))
+    width = slider.size["width"]
+    thumb_dx = (before - lo) / (hi - lo) * width - width / 2  # from the slider's centre
+    answers = _page(browser, "window.annotatePage.answers")
+    (ActionChains(browser).move_to_element_with_offset(slider, int(thumb_dx), 0)
+     .click_and_hold().move_by_offset(12, 0).move_by_offset(12, 0).release().perform())
+    _wait(lambda: _page(browser, "window.annotatePage.answers") > answers, 20, "the slider's change")
+    dragged = float(slider.get_attribute("value"))
+    assert dragged > before
+    assert _page(browser, "window.annotatePage.lastAnswer.ok")
+    assert _page(browser, "window.annotatePage.state.generation") == 1
+
+    # 2. Move the time cursor with the page's own control; the viewer reports it there.
+    cursor = browser.find_element(By.ID, "cursor")
+    cursor.click()
+    cursor.send_keys(Keys.CONTROL, "a")
+    cursor.send_keys("4", Keys.ENTER)
+    _wait(lambda: _page(browser, "window.annotatePage.events.some(e => e.type === 'time_update'"
+                                 " && Math.abs(window.annotatePage.cursor_s - 4) < 1e-6)"),
+          20, "the viewer's time cursor at 4 s", lambda: _events(browser))
+    card = browser.find_element(By.ID, "current").text
+    assert "leaf" in card and "auto" in card
+
+    # 3. Split at the cursor, relabel the part at the cursor as twig, undo the relabel, save.
+    _click(browser, "button[data-edit=split]")
+    Select(browser.find_element(By.ID, "relabel-class")).select_by_value("twig")
+    relabelled = _click(browser, "button[data-edit=relabel]")
+    assert "relabel" in relabelled["message"]
+    assert "twig" in browser.find_element(By.ID, "current").text
+    _click(browser, "#undo")
+    _click(browser, "#save")
+    assert browser.find_element(By.ID, "label-state").get_attribute("data-saved") == "true"
+
+    # The label file: the planted contacts, the first split at the cursor into two manual
+    # leaf halves (the relabel undone), the dragged alpha, history params + split only.
+    doc = json.loads(label_file.read_text(encoding="utf-8"))
+    assert doc["params"]["alpha_offset"] == pytest.approx(dragged)
+    contacts = [s for s in doc["segments"] if s["contact"]]
+    (c0s, c0e), (c1s, c1e) = leaf_bag.contacts_s
+    assert [s["label"] for s in contacts] == ["leaf", "leaf", "leaf"]
+    first, second, third = contacts
+    assert first["start_s"] == pytest.approx(c0s, abs=0.05)
+    assert first["end_s"] == second["start_s"] == pytest.approx(4.0, abs=1e-6)
+    assert second["end_s"] == pytest.approx(c0e, abs=0.05)
+    assert first["source"] == second["source"] == "manual"
+    assert (third["start_s"], third["end_s"]) == (pytest.approx(c1s, abs=0.05),
+                                                 pytest.approx(c1e, abs=0.05))
+    assert third["source"] == "auto"
+    assert [h["op"] for h in doc["history"]] == ["replace_auto", "split"]
+    assert doc["history"][-1]["user"] == "ana"
+
+    # The viewer rendered: its canvas region of a screenshot holds many colours (the mel
+    # spectrogram, the camera frame, the lanes), not a blank or one-colour loader.
+    time.sleep(1.0)
+    box = browser.find_element(By.ID, "viewer").rect
+    png = browser.get_screenshot_as_png()
+    (tmp_path / "annotate.png").write_bytes(png)
+    assert _colours_in(png, box) > 300, "the viewer's canvas looks blank"
+    assert run.stop() == 143
