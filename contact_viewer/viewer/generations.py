@@ -5,7 +5,7 @@ two changes: the two threshold lines and the interval lane. :class:`GenerationLo
 generation g once, when it first becomes current, on entities of its own
 (``paths.tune_threshold(g, "T_contact")``, ``paths.tune_threshold(g, "T_non_contact")``,
 ``paths.tune_lane(g)``), at the true times (the threshold lines from the audio's first
-sample to its last envelope value). What is seen is the layout's job: after each change the
+sample to its last envelope value, :data:`THRESHOLD_POINTS` points each). What is seen is the layout's job: after each change the
 logger sends the layout made by ``layout(current, previous, moved)`` (``blueprints.build(...,
 tune=...)``), whose views show the current generation, the previous one dimmed and marked
 ``(previous)``, and leave every other generation out. ``moved`` names the previous
@@ -38,6 +38,10 @@ THRESHOLD_STYLE: dict[str, tuple[str, tuple[int, int, int]]] = {
     "T_contact": ("T_contact", (230, 60, 60)),
     "T_non_contact": ("T_non-contact", (60, 200, 230)),
 }
+
+#: Points of each threshold line, evenly spaced from the audio's first sample to its last
+#: envelope value (a dotted line when drawn as points, at any bag length).
+THRESHOLD_POINTS = 240
 
 #: Makes the layout for (current generation, previous generation or None, the previous
 #: generation's thresholds to show: names of :data:`blueprints.paths.THRESHOLD_NAMES`).
@@ -97,15 +101,18 @@ class GenerationLogger:
     def _log_generation(self, generation: Generation) -> None:
         result = generation.result
         last_s = float(result.envelope_times_s[-1]) if result.envelope.size else 0.0
-        span = log.timestamps(self.timebase.audio_s_to_ns([0.0, last_s]), self.timebase.start_ns)
+        # Evenly spaced points, not only the two ends: the layout draws the previous
+        # generation's lines as points (dotted), which two points would not show.
+        times_s = np.linspace(0.0, last_s, THRESHOLD_POINTS)
+        span = log.timestamps(self.timebase.audio_s_to_ns(times_s), self.timebase.start_ns)
         for name, value in (("T_contact", result.t_contact),
                             ("T_non_contact", result.t_non_contact)):
             entity = paths.tune_threshold(generation.number, name)
             label, color = THRESHOLD_STYLE[name]
             self.rec.log(entity, rr.SeriesLines(names=label, colors=color, widths=1.5),
                          static=True)
-            self.rec.send_columns(entity, indexes=span,
-                                  columns=rr.Scalars.columns(scalars=[value, value]))
+            self.rec.send_columns(entity, indexes=span, columns=rr.Scalars.columns(
+                scalars=np.full(THRESHOLD_POINTS, value, dtype=np.float64)))
         lane = paths.tune_lane(generation.number)
         log.log_state_configuration(self.rec, lane)
         times, states = log.state_changes(generation.segments, self.timebase)

@@ -194,11 +194,14 @@ def test_each_generation_is_logged_once_at_the_true_times(
     for g in range(CURRENT + 1):
         lines = [recording.rows[paths.tune_threshold(g, n)] for n in paths.THRESHOLD_NAMES]
         for rows in lines:
-            # Two points, from the audio's first sample to its end.
+            # One value, at evenly spaced points (drawn dotted as the previous generation's)
+            # from the audio's first sample to its end.
             times = [t for _, t, _ in rows]
-            assert len(rows) == 2 and 0 <= times[0] - truth.audio_t0_ns <= latency_ns
-            assert audio_end_ns - 4 * hop_ns <= times[1] <= audio_end_ns + latency_ns
-            assert rows[0][2]["Scalars:scalars"] == rows[1][2]["Scalars:scalars"]
+            assert len(rows) >= 100 and 0 <= times[0] - truth.audio_t0_ns <= latency_ns
+            assert audio_end_ns - 4 * hop_ns <= times[-1] <= audio_end_ns + latency_ns
+            steps = {b - a for a, b in zip(times, times[1:], strict=False)}
+            assert max(steps) - min(steps) <= 1 and max(steps) < NS_PER_S  # even, < 1 s apart
+            assert len({tuple(r[2]["Scalars:scalars"]) for r in rows}) == 1
             spans.add(tuple(times))
         t_contact, t_non_contact = (rows[0][2]["Scalars:scalars"][0] for rows in lines)
         beta = STEPPED_BETA if g == PREVIOUS else BETA
