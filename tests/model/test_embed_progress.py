@@ -4,6 +4,7 @@ stderr (off a terminal: a bag's first batch, its last, and a line at most every 
 
 from __future__ import annotations
 
+import io
 import json
 import math
 import re
@@ -14,6 +15,7 @@ from typing import Any
 import pytest
 
 from contact_viewer.cli import main
+from contact_viewer.commands.progress import Progress
 from contact_viewer.synthetic import BagTruth
 
 TINY = {"fusion": {"d_model": 16, "n_heads": 2, "ff_dim": 32, "n_layers": 1}}
@@ -84,3 +86,30 @@ def test_windows_progress_in_embed_train_and_evaluate(
     # From the cache: no encoder runs, no window lines.
     assert main(["evaluate", *paths, "--model", str(out), "--no-viewer", "--device", "cpu"]) == 0
     assert not LINE.findall(capsys.readouterr().err)
+
+
+class Terminal(io.StringIO):
+    """A stream that says it is a terminal (the bar is drawn on it)."""
+
+    def isatty(self) -> bool:
+        return True
+
+
+def test_on_a_terminal_the_window_count_is_on_the_bar_and_throttled() -> None:
+    stream = Terminal()
+    progress = Progress(stream=stream)
+    progress.begin(1, "embedding")  # one bag: no bar of bags, but the windows are shown
+    progress.start("a.bag")
+    progress.window_draw_s = 3600.0  # nothing but the first and last batch is due
+    for done in (4, 8, 12, 16, 18):
+        progress.windows(done, 18)
+    drawn = [part for part in stream.getvalue().split("\r\x1b[K") if part]
+    assert drawn == ["embedding [..............................] 0/1 a.bag windows 4/18",
+                     "embedding [..............................] 0/1 a.bag windows 18/18"]
+    progress.window_draw_s = 0.0  # every batch due
+    progress.windows(5, 9, "b.bag")
+    assert stream.getvalue().endswith("0/1 b.bag windows 5/9")
+    # Off a terminal nothing is drawn; without a stream nothing at all.
+    quiet = Progress()
+    quiet.windows(1, 2, "c.bag")
+    assert quiet.messages == []
