@@ -87,12 +87,17 @@ def test_every_layout_of_the_demo_renders_whole(recordings: dict[str, Path],
         assert shot.problems == [], f"{shot.png}: {shot.problems}"
         assert shot.png.stat().st_size < 300_000, f"{shot.png} is too large for the README"
     by_layout = {s.layout: {v.origin for v in s.views} for s in taken}
-    # What each layout is for is on screen: the bag's signals, the model's lane and
-    # probabilities beside them, the evaluation's confusion matrix and report.
-    assert {paths.AUDIO_ENVELOPE_ROOT, paths.SEGMENTS_ROOT} <= by_layout["default"]
-    assert paths.MODEL_ROOT in by_layout["model"]
-    assert paths.MODEL_ROOT not in by_layout["default"]
-    assert {paths.SUMMARY_CONFUSION, paths.SUMMARY_REPORT} <= by_layout["evaluation"]
+
+    def under(layout: str, root: str) -> bool:
+        return any(o == root or o.startswith(root + "/") for o in by_layout[layout])
+
+    # What each layout is for is on screen: the camera, audio and lanes of the bag, the
+    # model's views beside them, the evaluation's confusion matrices and report.
+    for root in (paths.CAMERA_ROOT, paths.AUDIO_ROOT, paths.FORCE_ROOT, paths.SEGMENTS_ROOT):
+        assert under("default", root) and under("model", root), root
+    assert under("model", paths.MODEL_ROOT) and not under("default", paths.MODEL_ROOT)
+    assert {paths.SUMMARY_CONFUSION, paths.SUMMARY_BINARY_CONFUSION,
+            paths.SUMMARY_REPORT} <= by_layout["evaluation"]
 
 
 @needs_viewer
@@ -106,7 +111,7 @@ def test_a_layout_with_no_data_is_blank_and_its_views_empty(tmp_path: Path) -> N
     shot = shots.shoot(rrd, _out(tmp_path) / "broken_empty.png", SIZE, time_s=None)
     assert any(p.startswith("blank: ") for p in shot.problems), shot.problems
     empty = {p for p in shot.problems if ": no data under " in p}
-    assert f"view 'intervals': no data under {paths.SEGMENTS_ROOT}" in empty
+    assert any(p.endswith(f": no data under {paths.SEGMENTS_ROOT}") for p in empty), empty
     assert not any(paths.INFO in p for p in empty)  # the one view with data is not named
 
 
@@ -118,8 +123,9 @@ def test_a_lost_view_is_named(recordings: dict[str, Path], tmp_path: Path) -> No
     shot = shots.shoot(recordings["default"], _out(tmp_path) / "broken_lost.png", SIZE,
                        blueprint=other)
     lost = [p for p in shot.problems if p.startswith("lost view ")]
-    assert any("'intervals'" in p for p in lost), shot.problems
-    assert any("'envelope" in p for p in lost), shot.problems
+    # (named with the view's class and origin)
+    assert any(p.endswith(f"(StateTimeline of {paths.SEGMENTS_ROOT})") for p in lost), lost
+    assert any(f"(2D of {paths.CAMERA_ROOT}/" in p for p in lost), lost
 
 
 @needs_viewer
