@@ -1,0 +1,188 @@
+"""The annotate page's server in this process, called as the page calls it (no browser): the
+token, the files, the actions on the tune session (the label file read back against the
+planted contacts), one editing page, loopback-only ports, and a bag that cannot be tuned."""
+
+from __future__ import annotations
+
+import json
+import urllib.error
+import urllib.request
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import psutil
+import pytest
+from rosbags.highlevel import AnyReader
+from rosbags.rosbag1 import Writer
+
+from contact_viewer.annotate.assets import viewer_static_dir
+from contact_viewer.annotate.controller import EDITOR_TIMEOUT_S, AnnotatePage
+from contact_viewer.commands.annotate import AnnotateRun, AnnotateSettings, open_annotate
+from contact_viewer.commands.settings import BagSettings
+from contact_viewer.errors import StreamError
+from contact_viewer.synthetic import BagTruth
+
+
+def _get(url: str, headers: dict[str, str] | None = None) -> tuple[int, dict[str, str], bytes]:
+    request = urllib.request.Request(url, headers=headers or {})
+    try:
+        with urllib.request.urlopen(request, timeout=30) as r:
+            return r.status, dict(r.headers), r.read(4096)
+    except urllib.error.HTTPError as err:
+        return err.code, dict(err.headers), err.read()
+
+
+def _call(run: AnnotateRun, what: str, body: dict[str, Any] | None = None, page: str = "p1"
+          ) -> tuple[int, dict[str, Any]]:
+    url = f"http://127.0.0.1:{run.server.port}/{run.server.token}/api/{what}?page={page}"
+    data = None if body is None else json.dumps(body).encode()
+    request = urllib.request.Request(url, data=data, headers={"Content-Type": "application/json"})
+    try:
+        with urllib.request.urlopen(request, timeout=30) as r:
+            return r.status, json.loads(r.read())
+    except urllib.error.HTTPError as err:
+        return err.code, json.loads(err.read())
+
+
+@pytest.fixture
+def served(leaf_bag: BagTruth, tmp_path: Path) -> Iterator[AnnotateRun]:
+    settings = AnnotateSettings(bags=BagSettings(labels_dir=tmp_path / "labels"), user="ana")
+    with open_annotate(leaf_bag.path, settings) as run:
+        run.load()
+        yield run
+
+
+def _label_file(run: AnnotateRun) -> dict[str, Any]:
+    assert run.page.label_path is not None
+    return json.loads(run.page.label_path.read_text(encoding="utf-8"))
+
+
+def test_every_request_needs_the_token(served: AnnotateRun) -> None:
+    base = f"http://127.0.0.1:{served.server.port}"
+    token = served.server.token
+    assert _get(f"{base}/")[0] == 403
+    assert _get(f"{base}/?token=wrong")[0] == 403
+    assert _get(f"{base}/wrong/api/state")[0] == 403
+    assert _get(f"{base}/api/state")[0] == 403
+    status, _, body = _get(f"{base}/?token={token}")
+    assert status == 200 and b"annotate" in body
+    assert _get(f"{base}/api/state", {"X-Token": token})[0] == 200
+    status, headers, _ = _get(f"{base}/{token}/viewer/widget.js")
+    assert status == 200 and headers["Content-Type"].startswith("text/javascript")
+    status, headers, head = _get(f"{base}/{token}/viewer/re_viewer_bg.wasm")
+    assert status == 200 and headers["Content-Type"] == "application/wasm"
+    assert head[:4] == b"\0asm"
+    wasm = viewer_static_dir() / "re_viewer_bg.wasm"
+    assert int(headers["Content-Length"]) == wasm.stat().st_size
+    assert _get(f"{base}/{token}/static/../../etc/passwd")[0] == 404
+
+
+def test_every_port_is_on_loopback(served: AnnotateRun) -> None:
+    """The page server and the recording's gRPC server listen on 127.0.0.1 only."""
+    listening = [c.laddr for c in psutil.Process().net_connections(kind="inet")
+                 if c.status == psutil.CONN_LISTEN]
+    ports = {a.port for a in listening}
+    grpc_port = int(served.grpc_url.rsplit(":", 1)[1].split("/")[0])
+    assert {served.server.port, grpc_port} <= ports
+    assert {a.ip for a in listening} == {"127.0.0.1"}
+
+
+def test_actions_edit_the_label_file(served: AnnotateRun, leaf_bag: BagTruth) -> None:
+    status, state = _call(served, "state")
+    assert status == 200 and state["phase"] == "ready" and state["read_only"] is None
+    planted = leaf_bag.contacts_s
+    contacts = [(s["start_s"], s["end_s"]) for s in state["intervals"] if s["contact"]]
+    assert contacts == [(pytest.approx(a, abs=0.05), pytest.approx(b, abs=0.05))
+                        for a, b in planted]
+    assert state["label_path"] == str(served.page.label_path) and state["saved"] is True
+
+    status, answer = _call(served, "action", {"op": "set", "param": "alpha_offset", "value": 0.3})
+    assert status == 200 and answer["ok"], answer
+    assert answer["state"]["generation"] == 1
+    assert answer["state"]["t_contact"] > state["t_contact"]  # a higher alpha, a higher T
+    assert _label_file(served)["params"]["alpha_offset"] == 0.3
+
+    t_split = round((planted[1][0] + planted[1][1]) / 2, 3)
+    for body in ({"op": "edit", "name": "split", "t": t_split},
+                 {"op": "edit", "name": "relabel", "t": t_split + 0.5, "label": "trunk"},
+                 {"op": "edit", "name": "relabel", "t": t_split - 0.5, "label": "twig"},
+                 {"op": "undo"}, {"op": "save"}):
+        status, answer = _call(served, "action", body)
+        assert status == 200 and answer["ok"], (body, answer)
+    doc = _label_file(served)
+    contacts = [s for s in doc["segments"] if s["contact"]]
+    assert [(s["label"], s["source"]) for s in contacts] == [
+        ("leaf", "auto"), ("leaf", "manual"), ("trunk", "manual")]
+    assert contacts[1]["end_s"] == contacts[2]["start_s"] == t_split
+    assert contacts[1]["start_s"] == pytest.approx(planted[1][0], abs=0.05)
+    assert contacts[2]["end_s"] == pytest.approx(planted[1][1], abs=0.05)
+    assert [h["op"] for h in doc["history"]] == ["replace_auto", "split", "relabel"]
+    assert {h["user"] for h in doc["history"]} == {"ana"}
+    assert answer["state"]["can_redo"] is True
+
+
+@pytest.mark.parametrize(("body", "why"), [
+    ({"op": "edit", "name": "split", "t": 1e9}, "no interval"),
+    ({"op": "edit", "name": "split", "t": "soon"}, "finite number"),
+    ({"op": "set", "param": "alpha_offset", "value": 7}, "alpha_offset"),
+    ({"op": "set", "param": "frame_length", "value": 256}, "tunable"),
+    ({"op": "edit", "name": "relabel", "t": 4.0}, "needs a class"),
+    ({"op": "launch"}, "unknown action"),
+    ({"op": "redo"}, "redo"),
+])
+def test_bad_actions_are_refused_and_change_nothing(served: AnnotateRun, body: dict[str, Any],
+                                                    why: str) -> None:
+    before = _label_file(served)
+    status, answer = _call(served, "action", body)
+    assert not answer["ok"] and why in answer["message"], answer
+    assert status in (200, 400)
+    assert _label_file(served) == before
+
+
+def test_one_page_edits_the_others_are_read_only(served: AnnotateRun) -> None:
+    assert _call(served, "state", page="first")[1]["read_only"] is None
+    status, state = _call(served, "state", page="second")
+    assert "another page edits" in state["read_only"]
+    before = _label_file(served)
+    status, answer = _call(served, "action", {"op": "edit", "name": "split", "t": 4.0},
+                           page="second")
+    assert status == 409 and "read-only" in answer["message"]
+    assert _label_file(served) == before
+    assert _call(served, "action", {"op": "edit", "name": "split", "t": 4.0},
+                 page="first")[1]["ok"]
+
+
+def test_a_closed_editing_page_hands_over_after_the_timeout(tmp_path: Path) -> None:
+    now = [0.0]
+    page = AnnotatePage(tmp_path / "x.bag", None, clock=lambda: now[0])
+    page.phase = "ready"
+    assert page.state("a")["read_only"] is None
+    now[0] = EDITOR_TIMEOUT_S - 1
+    assert page.state("b")["read_only"]
+    now[0] = 2 * EDITOR_TIMEOUT_S  # "a" has not asked for 10 s: its tab was closed
+    assert page.state("b")["read_only"] is None
+    assert page.state("a")["read_only"]
+
+
+def test_a_bag_that_cannot_be_tuned_is_a_message_on_the_page(leaf_bag: BagTruth,
+                                                             tmp_path: Path) -> None:
+    silent = tmp_path / "noaudio_leaf1.bag"
+    with AnyReader([leaf_bag.path]) as reader, Writer(silent) as writer:
+        conns = {c.id: writer.add_connection(c.topic, c.msgtype, msgdef=c.msgdef.data,
+                                             md5sum=c.digest)
+                 for c in reader.connections if c.topic not in ("/audio", "/audio_info")}
+        for conn, t_ns, raw in reader.messages():
+            if conn.id in conns:
+                writer.write(conns[conn.id], t_ns, raw)
+    settings = AnnotateSettings(bags=BagSettings(labels_dir=tmp_path / "labels"))
+    with open_annotate(silent, settings) as run:
+        assert _call(run, "state")[1]["phase"] == "loading"
+        with pytest.raises(StreamError, match="no audio"):
+            run.load()
+        status, state = _call(run, "state")
+        assert status == 200
+        assert state["phase"] == "failed"
+        assert str(silent) in state["error"] and "no audio" in state["error"]
+        assert _call(run, "action", {"op": "undo"})[0] == 400
+    assert not list((tmp_path / "labels").glob("*.contact.json"))
