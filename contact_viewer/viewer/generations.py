@@ -5,8 +5,8 @@ two changes: the two threshold lines and the interval lane. :class:`GenerationLo
 generation g once, when it first becomes current, on entities of its own
 (``paths.tune_threshold(g, "T_contact")``, ``paths.tune_threshold(g, "T_non_contact")``,
 ``paths.tune_lane(g)``), at the true times (the threshold lines from the audio's first
-sample to its last envelope value, :data:`THRESHOLD_POINTS` points each). What is seen is the layout's job: after each change the
-logger sends the layout made by ``layout(current, previous, moved)`` (``blueprints.build(...,
+sample to its last envelope value, :data:`THRESHOLD_POINTS` points each). What is seen is
+the layout's job: after each change the logger sends the layout made by ``layout(current, previous, moved)`` (``blueprints.build(...,
 tune=...)``), whose views show the current generation, the previous one dimmed and marked
 ``(previous)``, and leave every other generation out. ``moved`` names the previous
 generation's thresholds that differ from the current ones: only those are shown (and in the

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import itertools
 import os
 from collections import defaultdict
 from dataclasses import dataclass, field
@@ -199,7 +200,7 @@ def test_each_generation_is_logged_once_at_the_true_times(
             times = [t for _, t, _ in rows]
             assert len(rows) >= 100 and 0 <= times[0] - truth.audio_t0_ns <= latency_ns
             assert audio_end_ns - 4 * hop_ns <= times[-1] <= audio_end_ns + latency_ns
-            steps = {b - a for a, b in zip(times, times[1:], strict=False)}
+            steps = {b - a for a, b in itertools.pairwise(times)}
             assert max(steps) - min(steps) <= 1 and max(steps) < NS_PER_S  # even, < 1 s apart
             assert len({tuple(r[2]["Scalars:scalars"]) for r in rows}) == 1
             spans.add(tuple(times))
@@ -272,7 +273,7 @@ def test_stale_previous_thresholds_leave_the_view_and_its_legend(
     generations = generation_entities(recording)
     by_current = {}
     for layout in recording.layouts:
-        for name, view in views(layout).items():
+        for name in views(layout):
             if name.startswith("intervals: generation "):
                 by_current[int(name.rsplit(" ", 1)[1])] = views(layout)
     both = paths.THRESHOLD_NAMES
