@@ -6,9 +6,10 @@ generation g once, when it first becomes current, on entities of its own
 (``paths.tune_threshold(g, "T_contact")``, ``paths.tune_threshold(g, "T_non_contact")``,
 ``paths.tune_lane(g)``), at the true times (the threshold lines from the audio's first
 sample to its last envelope value, :data:`THRESHOLD_POINTS` points each). What is seen is
-the layout's job: after each change the logger sends the layout made by ``layout(current, previous, moved)`` (``blueprints.build(...,
-tune=...)``), whose views show the current generation, the previous one dimmed and marked
-``(previous)``, and leave every other generation out. ``moved`` names the previous
+the layout's job: after each change the logger sends the layout made by
+``layout(current, previous, moved)`` (``blueprints.build(..., tune=...)``), whose views show
+the current generation, the previous one dimmed and marked ``(previous)``, and leave every
+other generation out. ``moved`` names the previous
 generation's thresholds that differ from the current ones: only those are shown (and in the
 legend); a threshold an edit or a parameter such as ``delta_min_s`` did not move would only
 hide under the current line and leave a stale ``(previous)`` entry in the legend. Nothing is
