@@ -36,6 +36,11 @@ PREVIOUS_THRESHOLD_STYLE: dict[str, tuple[str, tuple[int, int, int, int]]] = {
 }
 #: The previous generation's lane: the class colours at this opacity.
 PREVIOUS_LANE_DIM = 0.45
+#: The series of a plot without a legend are named in its title (a legend would cover data or,
+#: in a short plot, be clipped).
+_ENVELOPE_DB_NAME = "envelope (dB): E(t) purple, T_contact red, T_non-contact teal"
+_ENVELOPE_NAME = "envelope (linear): E(t) purple, T_contact red, T_non-contact teal"
+_WAVEFORM_NAME = "waveform{}: raw blue, denoised amber"
 #: The top of the probabilities' axis: 0-1 and a margin.
 _PROBABILITY_TOP = 1.08
 
@@ -156,9 +161,8 @@ def _envelope(tune: TuneGenerations | None) -> rrb.View:
     import rerun.blueprint as rrb
 
     if tune is None:
-        return rrb.TimeSeriesView(origin=paths.AUDIO_ENVELOPE_DB_ROOT,
-                                  name="envelope E(t) and thresholds (dB)",
-                                  plot_legend=_legend())
+        return rrb.TimeSeriesView(origin=paths.AUDIO_ENVELOPE_DB_ROOT, name=_ENVELOPE_DB_NAME,
+                                  plot_legend=_legend(False))
     name = "envelope E(t) and thresholds"
     contents = ["+ $origin/**", f"- {paths.AUDIO_T_CONTACT}", f"- {paths.AUDIO_T_NON_CONTACT}",
                 f"- {paths.TUNE_THRESHOLDS_ROOT}/**", f"+ {paths.tune_generation(tune.current)}/**",
@@ -201,11 +205,11 @@ def _waveform(seconds: float | None) -> rrb.View:
     import rerun.blueprint as rrb
 
     if seconds is None:
-        return rrb.TimeSeriesView(origin=paths.AUDIO_WAVEFORM_ROOT, name="waveform",
-                                  plot_legend=_legend())
+        return rrb.TimeSeriesView(origin=paths.AUDIO_WAVEFORM_ROOT,
+                                  name=_WAVEFORM_NAME.format(""), plot_legend=_legend(False))
     return rrb.TimeSeriesView(origin=paths.AUDIO_WAVEFORM_ROOT,
-                              name=f"waveform (cursor ±{seconds:g} s)",
-                              time_ranges=_cursor_window(seconds), plot_legend=_legend())
+                              name=_WAVEFORM_NAME.format(f" ±{seconds:g} s"),
+                              time_ranges=_cursor_window(seconds), plot_legend=_legend(False))
 
 
 def _mel(entity: str, name: str) -> rrb.View:
@@ -239,12 +243,13 @@ def default(cameras: Sequence[str] = DEFAULT_CAMERAS, *, model: bool = False,
     lanes = _lanes(model, tune)
     n_lanes = 5 if model else 3
     right: list[rrb.View | rrb.Container] = [_envelope(tune), _force()]
-    shares: list[float] = [2.2, 1.6] if model else [3.0, 2.2]
+    shares: list[float] = [1.8, 1.3] if model else [3.0, 2.2]
     if model:
         right.append(_probabilities())
-        shares.append(2.0)
+        shares.append(1.8)
     right += lanes
-    shares += [0.8 + 0.35 * n_lanes] + ([1.3] if tune is not None else [])
+    # a lane is ~40 px (its name and its bar): room for all of them at 1280x800
+    shares += [0.4 + (0.7 if model else 0.55) * n_lanes] + ([1.3] if tune is not None else [])
     right.append(_mel(paths.MEL_FULL, "mel (whole bag; line: time cursor)"))
     shares.append(1.6 if model else 2.0)
     left = rrb.Vertical(_info(), _cameras(cameras),
@@ -266,9 +271,8 @@ def audio(cameras: Sequence[str] = DEFAULT_CAMERAS, *, model: bool = False,
     right: list[rrb.View | rrb.Container] = [_envelope(tune)]
     shares: list[float] = [4.0]
     if tune is None:
-        right.append(rrb.TimeSeriesView(origin=paths.AUDIO_ENVELOPE_ROOT,
-                                        name="envelope E(t) and thresholds (linear)",
-                                        plot_legend=_legend()))
+        right.append(rrb.TimeSeriesView(origin=paths.AUDIO_ENVELOPE_ROOT, name=_ENVELOPE_NAME,
+                                        plot_legend=_legend(False)))
         shares.append(2.0)
     right += lanes
     shares += [1.0 + 0.5 * n_lanes] + ([1.4] if tune is not None else [])

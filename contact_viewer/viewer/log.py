@@ -309,7 +309,7 @@ def log_mel(rec: rr.RecordingStream, mel: MelSpectrogram, tb: Timebase) -> None:
     image = to_uint8(mel.db)
     half = round(MEL_LIVE_WINDOW_S / 2 / mel.hop_s)
     for entity, width in ((paths.MEL_FULL_AXIS, full.shape[1]), (paths.MEL_LIVE_AXIS, 2 * half)):
-        rec.log(entity, rr.Points2D(np.column_stack([np.full(rows.size, width * 0.01), rows]),
+        rec.log(entity, rr.Points2D(np.column_stack([np.full(rows.size, width * 0.06), rows]),
                                     labels=labels, radii=0.5, colors=AXIS_COLOR,
                                     show_labels=True), static=True)
     height = float(image.shape[0])

@@ -131,7 +131,7 @@ def log_predictions(rec: rr.RecordingStream, result: BagPredictions) -> None:
                                                 marker_sizes=8.0), static=True)
     pairs = [error_state(t, p) for t in classes for p in classes if t != p]
     rec.log(paths.MODEL_ERROR_LANE, rr.StateConfiguration(
-        values=pairs, labels=[f"error: {s}" for s in pairs], colors=[ERROR_COLOR] * len(pairs)),
+        values=pairs, labels=pairs, colors=[ERROR_COLOR] * len(pairs)),
         static=True)
     if not len(result):
         return
