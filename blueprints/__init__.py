@@ -154,7 +154,28 @@ def _dim(color: tuple[int, int, int]) -> tuple[int, int, int, int]:
     return (*color, round(255 * PREVIOUS_LANE_DIM))
 
 
-def _envelope(tune: TuneGenerations | None) -> rrb.View:
+def _tune_envelope_db(tune: TuneGenerations) -> rrb.View:
+    """For ``tune``: E(t) and the current (and previous) generation's thresholds in dB."""
+    import rerun as rr
+    import rerun.blueprint as rrb
+
+    contents = ["+ $origin/**", f"- {paths.AUDIO_T_CONTACT_DB}",
+                f"- {paths.AUDIO_T_NON_CONTACT_DB}", f"- {paths.TUNE_THRESHOLDS_DB_ROOT}/**",
+                f"+ {paths.tune_generation_db(tune.current)}/**",
+                *(f"+ {paths.tune_threshold_db(tune.previous, n)}"
+                  for n in tune.previous_thresholds if tune.previous is not None)]
+    overrides: dict[Any, Any] = {}  # (the viewer API keys by EntityPathLike)
+    if tune.previous is not None:
+        for threshold, (label, color) in PREVIOUS_THRESHOLD_STYLE.items():
+            if threshold in tune.previous_thresholds:
+                overrides[paths.tune_threshold_db(tune.previous, threshold)] = rr.SeriesPoints(
+                    names=f"{label} (dB)", colors=color, marker_sizes=1.5)
+    return rrb.TimeSeriesView(origin=paths.AUDIO_ENVELOPE_DB_ROOT,
+                              name="envelope (dB) and thresholds", contents=contents,
+                              overrides=overrides, plot_legend=_legend())
+
+
+def _envelope(tune: TuneGenerations | None) -> rrb.View | rrb.Container:
     """E(t) and the thresholds in dB (log_bag's), or, for ``tune``, on the linear scale the
     generations are logged on: the current and the previous generation's."""
     import rerun as rr
@@ -175,8 +196,9 @@ def _envelope(tune: TuneGenerations | None) -> rrb.View:
                 continue
             overrides[paths.tune_threshold(tune.previous, threshold)] = rr.SeriesPoints(
                 names=label, colors=color, marker_sizes=1.5)
-    return rrb.TimeSeriesView(origin=paths.AUDIO_ENVELOPE_ROOT, name=name, contents=contents,
-                              overrides=overrides, plot_legend=_legend())
+    linear = rrb.TimeSeriesView(origin=paths.AUDIO_ENVELOPE_ROOT, name=name, contents=contents,
+                                overrides=overrides, plot_legend=_legend())
+    return rrb.Tabs(_tune_envelope_db(tune), linear)  # dB in front: both thresholds in view
 
 
 def _force() -> rrb.Container:
@@ -273,6 +295,9 @@ def audio(cameras: Sequence[str] = DEFAULT_CAMERAS, *, model: bool = False,
     if tune is None:
         right.append(rrb.TimeSeriesView(origin=paths.AUDIO_ENVELOPE_ROOT, name=_ENVELOPE_NAME,
                                         plot_legend=_legend(False)))
+        shares.append(2.0)
+    if model:
+        right.append(_probabilities())
         shares.append(2.0)
     right += lanes
     shares += [1.0 + 0.5 * n_lanes] + ([1.4] if tune is not None else [])

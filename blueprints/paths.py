@@ -96,6 +96,8 @@ def model_probability(label: str) -> str:
 TUNE_THRESHOLDS_ROOT = "/audio/envelope/generations"
 #: (``1_``: a generation's lane shows first, where the truth lane is.)
 TUNE_LANES_ROOT = "/segments/1_generations"
+#: The same threshold lines in dB (``20 log10``), for the envelope's dB view.
+TUNE_THRESHOLDS_DB_ROOT = "/audio/envelope_db/generations"
 #: Threshold entity names below a generation (``T_contact``, ``T_non_contact``).
 THRESHOLD_NAMES = ("T_contact", "T_non_contact")
 
@@ -103,6 +105,21 @@ THRESHOLD_NAMES = ("T_contact", "T_non_contact")
 def envelope(smoothing_s: float) -> str:
     """E(t) for one smoothing window (seconds) other than the first: ``/audio/envelope/E_<us>us``."""
     return f"{AUDIO_ENVELOPE}_{round(smoothing_s * 1e6)}us"
+
+
+def envelope_db(smoothing_s: float) -> str:
+    """:func:`envelope` in dB: ``/audio/envelope_db/E_<us>us``."""
+    return f"{AUDIO_ENVELOPE_DB}_{round(smoothing_s * 1e6)}us"
+
+
+def tune_generation_db(number: int) -> str:
+    """The thresholds of one tune generation in dB: ``/audio/envelope_db/generations/0007``."""
+    return f"{TUNE_THRESHOLDS_DB_ROOT}/{number:04d}"
+
+
+def tune_threshold_db(number: int, name: str) -> str:
+    """One threshold line of a generation in dB: ``/audio/envelope_db/generations/0007/T_contact``."""
+    return f"{tune_generation_db(number)}/{name}"
 
 
 def tune_generation(number: int) -> str:
@@ -149,6 +166,8 @@ TUNE_LAYOUT: tuple[tuple[str, str], ...] = (
     (f"{TUNE_THRESHOLDS_ROOT}/<g>/T_non_contact", "T_non-contact of generation g (tune)"),
     (f"{TUNE_LANES_ROOT}/<g>", "the intervals of generation g as a state lane (tune)"),
     (f"{AUDIO_ENVELOPE}_<us>us", "E(t) for another smoothing window (tune)"),
+    (f"{TUNE_THRESHOLDS_DB_ROOT}/<g>/T_contact", "the thresholds of generation g in dB (tune)"),
+    (f"{AUDIO_ENVELOPE_DB}_<us>us", "E(t) in dB for another smoothing window (tune)"),
 )
 
 #: What ``--model`` and ``contact-viewer evaluate`` add.

@@ -19,6 +19,8 @@ was shown.
 E(t) depends only on ``smoothing_s``: each smoothing window gets one entity
 (``paths.envelope(smoothing_s)``; the first is ``log_bag``'s ``/audio/envelope/E``), logged
 once, and only the current one is visible (static ``SeriesLines(visible_series=...)``).
+Each threshold line and E(t) also has a dB twin (``paths.tune_threshold_db``,
+``paths.envelope_db``, ``20 log10``) for the layout's dB envelope view.
 """
 
 from __future__ import annotations
@@ -79,6 +81,7 @@ class GenerationLogger:
         self.layout = layout
         self.logged: set[int] = set()
         self._envelopes: dict[float, str] = {smoothing_s: paths.AUDIO_ENVELOPE}
+        self._db_envelopes: dict[float, str] = {smoothing_s: paths.AUDIO_ENVELOPE_DB}
         self._visible_envelope = smoothing_s
 
     def __call__(self, change: TuneChange) -> None:
@@ -114,6 +117,11 @@ class GenerationLogger:
                          static=True)
             self.rec.send_columns(entity, indexes=span, columns=rr.Scalars.columns(
                 scalars=np.full(THRESHOLD_POINTS, value, dtype=np.float64)))
+            db_entity = paths.tune_threshold_db(generation.number, name)  # the dB view's
+            self.rec.log(db_entity, rr.SeriesLines(names=f"{label} (dB)", colors=color,
+                                                   widths=1.5), static=True)
+            self.rec.send_columns(db_entity, indexes=span, columns=rr.Scalars.columns(
+                scalars=np.full(THRESHOLD_POINTS, log.to_db(np.asarray([value]))[0])))
         lane = paths.tune_lane(generation.number)
         log.log_state_configuration(self.rec, lane)
         times, states = log.state_changes(generation.segments, self.timebase)
@@ -138,7 +146,16 @@ class GenerationLogger:
                                   columns=rr.Scalars.columns(
                                       scalars=result.envelope.astype(np.float64)))
             self._envelopes[smoothing] = entity
-        self.rec.log(self._envelopes[self._visible_envelope],
-                     rr.SeriesLines(visible_series=[False]), static=True)
-        self.rec.log(entity, rr.SeriesLines(visible_series=[True]), static=True)
+            db_entity = paths.envelope_db(smoothing)  # the same in dB, for the dB view
+            self.rec.log(db_entity, rr.SeriesLines(
+                names=f"E(t) (dB), smoothing {smoothing * 1e3:g} ms",
+                colors=log.SERIES_COLORS["E(t)"], widths=1.5), static=True)
+            self.rec.send_columns(db_entity, indexes=log.timestamps(env_ns, self.timebase.start_ns),
+                                  columns=rr.Scalars.columns(scalars=log.to_db(
+                                      result.envelope.astype(np.float64))))
+            self._db_envelopes[smoothing] = db_entity
+        for shown in (self._envelopes, self._db_envelopes):
+            self.rec.log(shown[self._visible_envelope], rr.SeriesLines(visible_series=[False]),
+                         static=True)
+            self.rec.log(shown[smoothing], rr.SeriesLines(visible_series=[True]), static=True)
         self._visible_envelope = smoothing
