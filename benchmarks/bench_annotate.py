@@ -11,7 +11,10 @@ slider's value set and its ``change`` event dispatched. For each change it repor
   the layout sent and the recording flushed to its gRPC server (what the viewer streams);
 * **save**: the atomic save of the label file that follows;
 * **page**: from the ``change`` event to the page holding the server's answer (HTTP, server,
-  save and JSON), measured in the page with ``performance.now()``.
+  save and JSON), measured in the page with ``performance.now()``;
+* **network**: the same request from sent to answered as the browser's network stack timed
+  it (``PerformanceResourceTiming``): unlike **page**, not delayed while the viewer holds the
+  page's main thread.
 
     .venv/bin/python benchmarks/bench_annotate.py [--changes 30] [--screenshot docs/images/annotate.png]
 
@@ -78,7 +81,7 @@ def _click(driver: Any, css: str) -> None:
 def _stats(name: str, values: list[float]) -> str:
     ordered = sorted(values)
     p90 = ordered[min(len(ordered) - 1, round(0.9 * (len(ordered) - 1)))]
-    return (f"{name:>7}: median {statistics.median(values):7.1f} ms   p90 {p90:7.1f} ms   "
+    return (f"{name:>8}: median {statistics.median(values):7.1f} ms   p90 {p90:7.1f} ms   "
             f"max {max(values):7.1f} ms   (n={len(values)})")
 
 
@@ -113,11 +116,15 @@ def main() -> int:
             server.append(answer["shown_ms"])
             save.append(answer["save_ms"])
         page = driver.execute_script("return window.annotatePage.latencies")[-args.changes:]
+        network = driver.execute_script(
+            "return window.annotatePage.networkLatencies")[-args.changes:]
         print(f"{args.changes} slider changes (alpha_offset 0.16, 0.17, ...), "
               f"15 s bag, chromium {driver.capabilities.get('browserVersion')}:")
         print(_stats("server", server))
         print(_stats("save", save))
         print(_stats("page", page))
+        if len(network) == len(page):
+            print(_stats("network", network))
         print("page, each (ms): " + " ".join(f"{v:.0f}" for v in page))
         if args.screenshot:
             _set_slider(driver, "alpha_offset", 0.15)

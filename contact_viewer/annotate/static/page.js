@@ -38,8 +38,10 @@ const page = {
   answers: 0,         // the server's answers to actions so far, and the last one
   lastAnswer: null,
   latencies: [],      // ms from a control's change to the server's answer (relogged and saved)
+  networkLatencies: [], // the same requests' ms from sent to answered, as the network saw them
 };
 window.annotatePage = page;
+page.seekTo = (t_s) => seek(t_s);  // for scripts driving the page
 
 const $ = (id) => document.getElementById(id);
 
@@ -166,13 +168,19 @@ async function act(action) {
   if (page.busy) return null;
   page.busy = true;
   const started = performance.now();
+  const url = new URL(API + "action?page=" + PAGE_ID + "&n=" + page.answers, location.href).href;
   try {
-    const r = await fetch(API + "action?page=" + PAGE_ID, {
+    const r = await fetch(url, {
       method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(action),
     });
     const answer = await r.json();
     const ms = performance.now() - started;
-    if (answer.ok && answer.shown_ms != null) page.latencies.push(ms);
+    if (answer.ok && answer.shown_ms != null) {
+      page.latencies.push(ms);
+      // The network's view of the same request (not delayed by a busy main thread).
+      const timing = performance.getEntriesByName(url).pop();
+      if (timing) page.networkLatencies.push(timing.responseEnd - timing.startTime);
+    }
     if (answer.state) render(answer.state);
     showMessage(answer.message, answer.ok);
     page.lastAnswer = answer;
