@@ -83,6 +83,27 @@ def _legend(visible: bool = True) -> rrb.PlotLegend:
     return rrb.PlotLegend(corner="RightTop", visible=visible)
 
 
+def _series(**kwargs: Any) -> rrb.View:
+    """A time series view over the whole bag, its time axis linked to every other one."""
+    import rerun.blueprint as rrb
+
+    return rrb.TimeSeriesView(axis_x=_whole_bag_axis(), **kwargs)
+
+
+def _state_view(**kwargs: Any) -> rrb.View:
+    """A lane view, its time axis linked like :func:`_series`'s."""
+    import rerun.blueprint as rrb
+
+    return rrb.StateTimelineView(time_view=_whole_bag_axis(), **kwargs)
+
+
+def _whole_bag_axis() -> Any:
+    """Linked time axes: zooming or panning one view over the whole bag moves them all."""
+    import rerun.blueprint as rrb
+
+    return rrb.TimeAxis(link="LinkToGlobal")
+
+
 def _cameras(cameras: Sequence[str]) -> rrb.Container | rrb.View:
     import rerun.blueprint as rrb
 
@@ -118,14 +139,13 @@ def _lanes(model: bool, tune: TuneGenerations | None = None) -> list[rrb.View]:
     ``tune``, the current generation's lane in their view and the previous one's, dimmed,
     in a view of its own below."""
     import rerun as rr
-    import rerun.blueprint as rrb
 
     if tune is None:
         name = "lanes: truth, prediction, errors, force check" if model else (
             "lanes: intervals (truth), force check")
-        return [rrb.StateTimelineView(origin=paths.SEGMENTS_ROOT, name=name,
-                                      contents=_lane_entities(model, [paths.SEGMENTS_AUTO]))]
-    current = rrb.StateTimelineView(
+        return [_state_view(origin=paths.SEGMENTS_ROOT, name=name,
+                            contents=_lane_entities(model, [paths.SEGMENTS_AUTO]))]
+    current = _state_view(
         origin=paths.SEGMENTS_ROOT, name=f"intervals: generation {tune.current}",
         contents=_lane_entities(model, [paths.tune_lane(tune.current)]))
     overrides: dict[Any, Any] = {}  # (the viewer API keys by EntityPathLike)
@@ -139,8 +159,8 @@ def _lanes(model: bool, tune: TuneGenerations | None = None) -> list[rrb.View]:
             colors=[_dim(c) for c in colors])
         contents = [lane]
         name = f"previous: generation {tune.previous}"
-    previous = rrb.StateTimelineView(origin=paths.SEGMENTS_ROOT, name=name, contents=contents,
-                                     overrides=overrides)
+    previous = _state_view(origin=paths.SEGMENTS_ROOT, name=name, contents=contents,
+                           overrides=overrides)
     return [current, previous]
 
 
@@ -157,7 +177,6 @@ def _dim(color: tuple[int, int, int]) -> tuple[int, int, int, int]:
 def _tune_envelope_db(tune: TuneGenerations) -> rrb.View:
     """For ``tune``: E(t) and the current (and previous) generation's thresholds in dB."""
     import rerun as rr
-    import rerun.blueprint as rrb
 
     contents = ["+ $origin/**", f"- {paths.AUDIO_T_CONTACT_DB}",
                 f"- {paths.AUDIO_T_NON_CONTACT_DB}", f"- {paths.TUNE_THRESHOLDS_DB_ROOT}/**",
@@ -170,9 +189,9 @@ def _tune_envelope_db(tune: TuneGenerations) -> rrb.View:
             if threshold in tune.previous_thresholds:
                 overrides[paths.tune_threshold_db(tune.previous, threshold)] = rr.SeriesPoints(
                     names=f"{label} (dB)", colors=color, marker_sizes=1.5)
-    return rrb.TimeSeriesView(origin=paths.AUDIO_ENVELOPE_DB_ROOT,
-                              name="envelope (dB) and thresholds", contents=contents,
-                              overrides=overrides, plot_legend=_legend())
+    return _series(origin=paths.AUDIO_ENVELOPE_DB_ROOT,
+                   name="envelope (dB) and thresholds", contents=contents,
+                   overrides=overrides, plot_legend=_legend())
 
 
 def _envelope(tune: TuneGenerations | None) -> rrb.View | rrb.Container:
@@ -182,8 +201,8 @@ def _envelope(tune: TuneGenerations | None) -> rrb.View | rrb.Container:
     import rerun.blueprint as rrb
 
     if tune is None:
-        return rrb.TimeSeriesView(origin=paths.AUDIO_ENVELOPE_DB_ROOT, name=_ENVELOPE_DB_NAME,
-                                  plot_legend=_legend(False))
+        return _series(origin=paths.AUDIO_ENVELOPE_DB_ROOT, name=_ENVELOPE_DB_NAME,
+                       plot_legend=_legend(False))
     name = "envelope E(t) and thresholds"
     contents = ["+ $origin/**", f"- {paths.AUDIO_T_CONTACT}", f"- {paths.AUDIO_T_NON_CONTACT}",
                 f"- {paths.TUNE_THRESHOLDS_ROOT}/**", f"+ {paths.tune_generation(tune.current)}/**",
@@ -196,8 +215,8 @@ def _envelope(tune: TuneGenerations | None) -> rrb.View | rrb.Container:
                 continue
             overrides[paths.tune_threshold(tune.previous, threshold)] = rr.SeriesPoints(
                 names=label, colors=color, marker_sizes=1.5)
-    linear = rrb.TimeSeriesView(origin=paths.AUDIO_ENVELOPE_ROOT, name=name, contents=contents,
-                                overrides=overrides, plot_legend=_legend())
+    linear = _series(origin=paths.AUDIO_ENVELOPE_ROOT, name=name, contents=contents,
+                     overrides=overrides, plot_legend=_legend())
     return rrb.Tabs(_tune_envelope_db(tune), linear)  # dB in front: both thresholds in view
 
 
@@ -205,30 +224,29 @@ def _force() -> rrb.Container:
     import rerun.blueprint as rrb
 
     return rrb.Tabs(
-        rrb.TimeSeriesView(origin=paths.FORCE_ROOT, name="force (N): |F| orange, x y z",
-                           contents=[paths.FORCE_XYZ, paths.FORCE_MAGNITUDE],
-                           plot_legend=_legend(False)),
-        rrb.TimeSeriesView(origin=paths.TORQUE_XYZ, name="torque (N m)", plot_legend=_legend()),
+        _series(origin=paths.FORCE_ROOT, name="force (N): |F| orange, x y z",
+                contents=[paths.FORCE_XYZ, paths.FORCE_MAGNITUDE],
+                plot_legend=_legend(False)),
+        _series(origin=paths.TORQUE_XYZ, name="torque (N m)", plot_legend=_legend()),
     )
 
 
 def _probabilities() -> rrb.View:
     import rerun.blueprint as rrb
 
-    return rrb.TimeSeriesView(origin=paths.MODEL_ROOT,
-                              name="class probabilities (the lanes' colours), errors x",
-                              contents=[f"{paths.MODEL_PROBABILITIES}/**", paths.MODEL_ERRORS],
-                              axis_y=rrb.ScalarAxis(range=(-0.02, _PROBABILITY_TOP),
-                                                    zoom_lock=True),
-                              plot_legend=_legend(False))
+    return _series(origin=paths.MODEL_ROOT,
+                   name="class probabilities (the lanes' colours), errors x",
+                   contents=[f"{paths.MODEL_PROBABILITIES}/**", paths.MODEL_ERRORS],
+                   axis_y=rrb.ScalarAxis(range=(-0.02, _PROBABILITY_TOP), zoom_lock=True),
+                   plot_legend=_legend(False))
 
 
 def _waveform(seconds: float | None) -> rrb.View:
     import rerun.blueprint as rrb
 
     if seconds is None:
-        return rrb.TimeSeriesView(origin=paths.AUDIO_WAVEFORM_ROOT,
-                                  name=_WAVEFORM_NAME.format(""), plot_legend=_legend(False))
+        return _series(origin=paths.AUDIO_WAVEFORM_ROOT,
+                       name=_WAVEFORM_NAME.format(""), plot_legend=_legend(False))
     return rrb.TimeSeriesView(origin=paths.AUDIO_WAVEFORM_ROOT,
                               name=_WAVEFORM_NAME.format(f" ±{seconds:g} s"),
                               time_ranges=_cursor_window(seconds), plot_legend=_legend(False))
@@ -293,8 +311,8 @@ def audio(cameras: Sequence[str] = DEFAULT_CAMERAS, *, model: bool = False,
     right: list[rrb.View | rrb.Container] = [_envelope(tune)]
     shares: list[float] = [4.0]
     if tune is None:
-        right.append(rrb.TimeSeriesView(origin=paths.AUDIO_ENVELOPE_ROOT, name=_ENVELOPE_NAME,
-                                        plot_legend=_legend(False)))
+        right.append(_series(origin=paths.AUDIO_ENVELOPE_ROOT, name=_ENVELOPE_NAME,
+                             plot_legend=_legend(False)))
         shares.append(2.0)
     if model:
         right.append(_probabilities())
