@@ -1,6 +1,7 @@
 """The annotate page driven in a real browser (Debian's chromium, through its chromedriver),
 as a user would: the time cursor moved, a threshold slider dragged, split and relabel
-clicked, one undo, save; then the label file read back and the viewer's pixels checked.
+clicked, one undo (tune's key u), save; then the label file read back and the viewer's
+pixels checked.
 
 Chromium renders the Rerun web viewer with SwiftShader's WebGL (``--use-angle=swiftshader``,
 the page URL's ``renderer=webgl``). Without chromium the test skips, unless
@@ -152,7 +153,13 @@ def test_page_edits_in_a_browser(leaf_bag: BagTruth, tmp_path: Path,
     relabelled = _click(browser, "button[data-edit=relabel]")
     assert "relabel" in relabelled["message"]
     assert "twig" in browser.find_element(By.ID, "current").text
-    _click(browser, "#undo")
+    # Undo with tune's key (u), on the page, not in a field.
+    answers = _page(browser, "window.annotatePage.answers")
+    browser.find_element(By.ID, "bag-name").click()
+    ActionChains(browser).send_keys("u").perform()
+    _wait(lambda: _page(browser, "window.annotatePage.answers") > answers, 20, "the undo key")
+    assert _page(browser, "window.annotatePage.lastAnswer.message").startswith("undid")
+    assert "leaf" in browser.find_element(By.ID, "current").text
     _click(browser, "#save")
     assert browser.find_element(By.ID, "label-state").get_attribute("data-saved") == "true"
 
