@@ -148,7 +148,7 @@ def test_view_shows_the_recomputed_intervals_and_leaves_the_file(
     assert len(leaf) == len(original.contacts_s)
     for (s, _), t in zip(original.contacts_s, leaf, strict=True):
         assert abs(t - s) < TOLERANCE_S
-    twig = [t - start_s for t, state in lane if state == "twig"]
+    twig = [t - start_s for t, state in lane if state == "twig (manual)"]  # marked manual
     assert twig == [pytest.approx(MANUAL.start_s, abs=1e-6)]
 
 
