@@ -36,10 +36,11 @@ from contact_viewer.session.timebase import Timebase
 from contact_viewer.session.tuning import Generation, TuneChange
 from contact_viewer.viewer import log
 
-#: Style of the current generation's threshold lines: (legend name, colour).
+#: Style of the current generation's threshold lines: (legend name, colour): the colours of
+#: ``log_bag``'s lines (the layout dims the same for the previous generation's).
 THRESHOLD_STYLE: dict[str, tuple[str, tuple[int, int, int]]] = {
-    "T_contact": ("T_contact", (230, 60, 60)),
-    "T_non_contact": ("T_non-contact", (60, 200, 230)),
+    "T_contact": ("T_contact", log.SERIES_COLORS["T_contact"]),
+    "T_non_contact": ("T_non-contact", log.SERIES_COLORS["T_non-contact"]),
 }
 
 #: Points of each threshold line, evenly spaced from the audio's first sample to its last
