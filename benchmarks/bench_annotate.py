@@ -1,7 +1,7 @@
 """Latency of ``contact-viewer annotate``: a slider change in the page -> the new intervals and
 thresholds logged into the recording the page's viewer shows.
 
-Runs ``contact-viewer annotate BAG --no-browser --renderer webgl`` on a synthetic 15 s leaf bag
+Runs ``contact-viewer annotate BAG --no-browser`` on a synthetic 15 s leaf bag
 (the tests' bag) and drives its page in headless chromium (Debian's ``chromium`` and
 ``chromium-driver``, SwiftShader WebGL), as a browser does when a slider is released: the
 slider's value set and its ``change`` event dispatched. For each change it reports
@@ -96,7 +96,7 @@ def main() -> int:
     truth = write_bag(work / "synthetic_leaf1.bag", BagSpec(width=160, height=120, fps=10.0))
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     env |= {"XDG_DATA_HOME": str(work / "xdg"), "PYTHONUNBUFFERED": "1"}
-    run = Annotate([str(truth.path), "--labels-dir", str(work / "labels"), "--renderer", "webgl"],
+    run = Annotate([str(truth.path), "--labels-dir", str(work / "labels")],
                    env)
     options = webdriver.ChromeOptions()
     options.binary_location = "/usr/bin/chromium"

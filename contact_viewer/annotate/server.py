@@ -49,7 +49,6 @@ class AnnotateServer:
             (``rerun+http://127.0.0.1:PORT/proxy``).
         port: the port (0: a free one).
         token: the token (None: a new random one).
-        renderer: the web viewer's renderer forced in the page URL (``webgl``), or None.
 
     Raises:
         ViewerError: the port cannot be bound.
@@ -58,12 +57,11 @@ class AnnotateServer:
     host = "127.0.0.1"
 
     def __init__(self, page: AnnotatePage, viewer_dir: Path, grpc_url: str, *, port: int = 0,
-                 token: str | None = None, renderer: str | None = None) -> None:
+                 token: str | None = None) -> None:
         self.page = page
         self.viewer_dir = Path(viewer_dir)
         self.grpc_url = grpc_url
         self.token = token or secrets.token_urlsafe(24)
-        self.renderer = renderer
         handler = type("Handler", (_Handler,), {"app": self})
         try:
             self.httpd = ThreadingHTTPServer((self.host, port), handler)
@@ -76,8 +74,7 @@ class AnnotateServer:
     @property
     def url(self) -> str:
         """The page's address, token included."""
-        extra = f"&renderer={self.renderer}" if self.renderer else ""
-        return f"http://{self.host}:{self.port}/?token={self.token}{extra}"
+        return f"http://{self.host}:{self.port}/?token={self.token}"
 
     def start(self) -> AnnotateServer:
         """Serve in a background thread."""

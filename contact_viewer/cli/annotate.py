@@ -42,8 +42,6 @@ def register(sub: Any) -> None:
     p.add_argument("--no-browser", action="store_true",
                    help="print the page's URL only, do not open a browser")
     p.add_argument("--blueprint", default="audio", help="layout name: audio or default")
-    p.add_argument("--renderer", choices=("webgl", "webgpu"),
-                   help="force the web viewer's renderer (webgl: for browsers without WebGPU)")
     p.add_argument("--user", help="name recorded with each edit (default: the login name)")
     common.add_read_options(p)
     common.add_analysis_options(p)
@@ -65,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
 
     settings = AnnotateSettings(
         bags=common.bag_settings(args), port=args.port, grpc_port=args.grpc_port,
-        blueprint=args.blueprint, user=args.user, renderer=args.renderer,
+        blueprint=args.blueprint, user=args.user,
         explicit={k: getattr(args, k) for k in common.PARAM_FLAGS
                   if getattr(args, k, None) is not None})
     progress = common.progress(args)

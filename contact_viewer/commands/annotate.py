@@ -49,8 +49,6 @@ class AnnotateSettings:
         blueprint: the layout, ``audio`` or ``default`` (as ``tune``).
         user: name recorded with each edit (None: the login name).
         explicit: parameters given on the command line (they win over the label file's).
-        renderer: the web viewer's renderer named in the page URL (``webgl``, ``webgpu``),
-            or None: the viewer's own choice.
         memory_limit: what the gRPC server keeps for pages that connect later (Rerun's
             ``server_memory_limit``: ``"25%"`` of RAM, ``"2GiB"``).
     """
@@ -61,7 +59,6 @@ class AnnotateSettings:
     blueprint: str = "audio"
     user: str | None = None
     explicit: Mapping[str, float] = field(default_factory=dict)
-    renderer: str | None = None
     memory_limit: str = "25%"
 
 
@@ -216,8 +213,7 @@ def open_annotate(bag: Path, settings: AnnotateSettings | None = None) -> Annota
     page = AnnotatePage(bag, opening.label_path, timelines=timelines)
     grpc_port = settings.grpc_port or free_port()
     grpc_url = f"rerun+http://{LOOPBACK}:{grpc_port}/proxy"
-    server = AnnotateServer(page, viewer_dir, grpc_url, port=settings.port,
-                            renderer=settings.renderer)
+    server = AnnotateServer(page, viewer_dir, grpc_url, port=settings.port)
     lock = EditLock(opening.label_path, what=f"annotate, page on port {server.port}")
     try:
         holder = lock.acquire()

@@ -3,9 +3,10 @@ as a user would: the time cursor moved, a threshold slider dragged, split and re
 clicked, one undo (tune's key u), save; then the label file read back and the viewer's
 pixels checked.
 
-Chromium renders the Rerun web viewer with SwiftShader's WebGL (``--use-angle=swiftshader``,
-the page URL's ``renderer=webgl``). Without chromium the test skips, unless
-``CONTACT_VIEWER_REQUIRE_VIEWER=1`` (as in CI, which installs it): then it fails.
+Chromium renders the Rerun web viewer with SwiftShader's WebGL (``--use-angle=swiftshader``;
+headless chromium offers the viewer no WebGPU adapter, so it takes WebGL by itself). Without
+chromium the test skips, unless ``CONTACT_VIEWER_REQUIRE_VIEWER=1`` (as in CI, which installs
+it): then it fails.
 """
 
 from __future__ import annotations
@@ -110,7 +111,7 @@ def test_page_edits_in_a_browser(leaf_bag: BagTruth, tmp_path: Path,
     from selenium.webdriver.support.ui import Select
 
     labels = tmp_path / "labels"
-    run = start_annotate(str(leaf_bag.path), "--labels-dir", str(labels), "--renderer", "webgl",
+    run = start_annotate(str(leaf_bag.path), "--labels-dir", str(labels),
                          "--user", "ana")
     run.wait_for(r"^ready: labels in", 90)
     label_file = labels / "synthetic_leaf1.contact.json"
