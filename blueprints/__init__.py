@@ -5,9 +5,16 @@
 ``blueprints/NAME.rbl`` for a plain ``rerun recording.rrd blueprints/NAME.rbl``.
 Entity paths come from ``blueprints.paths``.
 
+Every layout: the bag's name and info in a view of its own (never a hidden tab); everything
+over the whole bag (envelope and thresholds in dB, force, class probabilities, the lanes,
+the whole-bag mel) in one column with linked time axes, so one instant lines up down the
+screen; legends only where they cover no data (else the title names the series' colours);
+the time panel on ``bag_seconds`` (seconds from the bag's start).
+
 ``build(name, cameras, tune=TuneGenerations(current, previous))`` is the same layout for
-``contact-viewer tune``, sent again after every change: the envelope view shows the current
-generation's thresholds and the previous one's, dimmed and named ``(previous)``; the current
+``contact-viewer tune``, sent again after every change: the envelope views (dB in front, the
+linear one in a tab behind) show the current generation's thresholds and the previous
+one's, dimmed, dotted and named ``(previous)``; the current
 generation's lane is in the intervals view, the previous one's (dimmed) in a ``previous``
 view below it; every other generation is left out of the views (the envelope view's contents
 exclude ``generations/**`` and include back the two shown). The blueprint's size does not
