@@ -113,11 +113,11 @@ def test_page_edits_in_a_browser(leaf_bag: BagTruth, tmp_path: Path,
     labels = tmp_path / "labels"
     run = start_annotate(str(leaf_bag.path), "--labels-dir", str(labels),
                          "--user", "ana")
-    run.wait_for(r"^ready: labels in", 90)
     label_file = labels / "synthetic_leaf1.contact.json"
 
+    # Opened as soon as it is served, while the bag is read (the page says so, then shows it).
     browser.get(run.url)
-    _wait(lambda: _page(browser, "window.annotatePage.state?.phase === 'ready'"), 20, "the page")
+    _wait(lambda: _page(browser, "window.annotatePage.state?.phase === 'ready'"), 90, "the page")
     # The viewer has the recording and reports its time cursor.
     _wait(lambda: _page(browser, "window.annotatePage.events.some(e => e.type === 'recording_open')"),
           60, "the web viewer to open the recording")
