@@ -54,7 +54,7 @@ def test_the_readme_shows_each_layout_at_both_sizes() -> None:
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
     shown = set(re.findall(r"docs/images/([\w.]+\.png)", readme))
     expected = {f"{layout}_{w}x{h}.png" for layout in shots.LAYOUTS for w, h in shots.SIZES}
-    assert shown == expected
+    assert expected <= shown, sorted(expected - shown)  # (other pictures may sit beside)
     for name in sorted(expected):
         png = IMAGES / name
         assert png.is_file(), f"{png} is missing: python examples/screenshots.py docs/images"
