@@ -5,6 +5,9 @@ Run::
 
     .venv/bin/python benchmarks/bench_augment.py                 # seeds 0 1 2 (minutes)
     .venv/bin/python benchmarks/bench_augment.py --seeds 0 --probe 6 --robot 3
+    # the README's rows (3-7 minutes each): DB 0, 12, 20; MODE off, reference
+    .venv/bin/python benchmarks/bench_augment.py --seeds 0 1 2 3 4 --truth planted \
+        --robot-noise-db DB --denoise MODE
 
 For each seed it writes demo bags with the demo generator (``contact_viewer.synthetic.demo``):
 hand-held probe bags (probe noise: hiss and mains hum; no motor noise in them) and robot-like
