@@ -21,6 +21,7 @@ from contact_viewer.commands.progress import Progress
 from contact_viewer.commands.settings import BagSettings
 from contact_viewer.commands.train import TrainRun, TrainSettings, train
 from contact_viewer.commands.view import ViewCommandSettings, ViewerOutput, ViewResult, view_bags
+from contact_viewer.units import span_text
 
 #: Robot demo bags have no AudioInfo: what the reader must be told about their audio
 #: (Hz, channels, coding), as command-line flags.
@@ -61,7 +62,7 @@ def demo(settings: DemoSettings | None = None, progress: Progress | None = None
         truth = write_bag(bag, BagSpec(label=settings.label, seed=settings.seed, width=320,
                                        height=240))
         progress.note(f"wrote {truth.path} (contacts at "
-                      + ", ".join(f"{a:.2f}-{b:.2f} s" for a, b in truth.contacts_s) + ")")
+                      + ", ".join(span_text(a, b) for a, b in truth.contacts_s) + ")")
     return view_bags([bag], ViewCommandSettings(output=settings.output), progress)
 
 

@@ -49,6 +49,7 @@ from contact_viewer.model.metrics import (
 )
 from contact_viewer.segments.classes import AMBIENT
 from contact_viewer.segments.windows import DEFAULT_WINDOW_RULE
+from contact_viewer.units import span_text
 
 PREDICTIONS_FILE = "predictions.csv"
 REPORT_FILE = "report.json"
@@ -330,7 +331,7 @@ def report_text(report: EvaluationReport) -> str:
     if errors:
         parts += ["", "Most confident errors", _table(
             ["Trial", "Time (s)", "Truth", "Prediction", "Confidence"],
-            [[e["trial"], f"{e['t_start_s']:.2f}-{e['t_end_s']:.2f}", e["truth"],
+            [[e["trial"], span_text(e['t_start_s'], e['t_end_s'], unit=""), e["truth"],
               e["prediction"], e["confidence"]] for e in errors])]
     for bag, side in sorted(report.seen_in_training.items()):
         parts.append(f"seen in training: {bag} was a {side} bag of this model (its figures "
@@ -387,7 +388,7 @@ def summary_markdown(report: EvaluationReport) -> str:
     if errors:
         lines += ["| Trial | Time (s) | Truth -> prediction | Confidence |", "|---|---|---|---:|"]
         for e in errors:
-            lines.append(f"| {e['trial']} | {e['t_start_s']:.2f}-{e['t_end_s']:.2f} | "
+            lines.append(f"| {e['trial']} | {span_text(e['t_start_s'], e['t_end_s'], unit='')} | "
                          f"{e['truth']} -> {e['prediction']} | {e['confidence']:.2f} |")
         lines.append("\nOpen the trial's recording and go to that time (its `/events` log "
                      "holds one entry per error; clicking it moves the time cursor there).")

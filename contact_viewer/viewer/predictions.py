@@ -30,6 +30,7 @@ from blueprints import paths
 from contact_viewer.segments.classes import CLASS_COLORS
 from contact_viewer.segments.segment import Segment
 from contact_viewer.segments.windows import DEFAULT_WINDOW_RULE, WindowRule
+from contact_viewer.units import span_text
 from contact_viewer.viewer import log
 
 if TYPE_CHECKING:
@@ -110,7 +111,7 @@ def error_text(truth: str, prediction: str, confidence: float, start_s: float, e
                ) -> str:
     """The text-log entry of one misclassified window (times: seconds from the bag's start)."""
     return (f"{truth} -> {prediction} (confidence {confidence:.2f}), window "
-            f"{start_s:.2f}-{end_s:.2f} s")
+            f"{span_text(start_s, end_s)}")
 
 
 def log_predictions(rec: rr.RecordingStream, result: BagPredictions) -> None:
