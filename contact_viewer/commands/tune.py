@@ -104,7 +104,8 @@ class TuneLayout:
         from blueprints import paths
 
         self.cameras = [paths.camera(t) for t in roles.cameras]
-        rec.send_blueprint(self(0, None), make_active=True, make_default=True)
+        # (generation 0 in the previous view too: see ``viewer.generations``)
+        rec.send_blueprint(self(0, 0, ()), make_active=True, make_default=True)
 
     def __call__(self, current: int, previous: int | None,
                  moved: tuple[str, ...] | None = None) -> Any:

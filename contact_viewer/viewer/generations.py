@@ -97,9 +97,11 @@ class GenerationLogger:
             self._log_generation(previous)
         self._show_envelope(current)
         if self.layout is not None:
+            # Before the first change the previous view shows the opening generation too (no
+            # change yet), not an empty view with the viewer's "no state data" hint.
+            before = previous if previous is not None else current
             self.rec.send_blueprint(
-                self.layout(current.number, previous.number if previous is not None else None,
-                            moved_thresholds(current, previous)),
+                self.layout(current.number, before.number, moved_thresholds(current, previous)),
                 make_active=True, make_default=True)
         self.rec.flush()
 

@@ -289,6 +289,12 @@ def test_stale_previous_thresholds_leave_the_view_and_its_legend(
         assert set(envelope.overrides) == previous, current  # the legend's "(previous)"
         lane_view = layout[f"previous: generation {current - 1}"]
         assert shown(lane_view, entities) & generations == {paths.tune_lane(current - 1)}
+    # At open, before any change, the previous view shows the opening's lane too (no change
+    # yet) instead of an empty view, and no previous threshold is drawn.
+    opening = by_current[0]
+    assert shown(opening["previous: generation 0"], entities) & generations == {
+        paths.tune_lane(0)}
+    assert not opening["envelope E(t) and thresholds"].overrides
 
 
 @needs_viewer
