@@ -19,8 +19,8 @@ driver is enough: Debian ``mesa-vulkan-drivers``):
 
 Each picture is checked before it is kept (:func:`check_shot`): it must not look blank,
 no view may report a problem, every view the recording's own blueprint names must be in the
-viewer's, and every view's origin must hold data. A failed check exits 1 naming the picture
-and the problem. The PNGs are quantised to 256 colours (a screenshot of the viewer loses
+viewer's, and every view's origin and contents must hold data. A failed check exits 1 naming
+the picture and the problem. The PNGs are quantised to 256 colours (a screenshot of the viewer loses
 nothing visible), about 100-200 KB each.
 
 The time cursor is paused :data:`CURSOR_S` seconds into the bag, inside the first contact.
@@ -64,11 +64,13 @@ _NO_AUDIO_DEVICE = "audio output device"
 
 @dataclass(frozen=True)
 class ViewInfo:
-    """One view: its class (``TimeSeries``, ``2D``...), name and origin entity."""
+    """One view: its class (``TimeSeries``, ``2D``...), name, origin entity and contents
+    (entity-query rules, as the blueprint has them; empty when not known)."""
 
     view_class: str
     name: str
     origin: str
+    query: tuple[str, ...] = field(default=(), compare=False)
 
 
 @dataclass
@@ -123,18 +125,25 @@ def blueprint_views(rrd: Path) -> list[ViewInfo]:
     reader = rc.RrdReader(str(rrd))
     latest: tuple[Any, list[ViewInfo]] | None = None
     for entry in reader.blueprints():
-        sent, views = None, []
+        sent = None
+        found: dict[str, tuple[str, str, str]] = {}
+        queries: dict[str, tuple[str, ...]] = {}
         for chunk in reader.stream(store=entry).to_chunks():
+            entity = str(chunk.entity_path)
             for row in chunk.to_record_batch().to_pylist():
                 sent = max(sent, row.get("log_time")) if sent is not None else row.get("log_time")
                 cls = row.get("ViewBlueprint:class_identifier")
                 if cls:
-                    views.append(ViewInfo(cls[0], (row.get("ViewBlueprint:display_name")
-                                                   or [""])[0],
-                                          (row.get("ViewBlueprint:space_origin") or ["/"])[0]))
+                    found[entity] = (cls[0], (row.get("ViewBlueprint:display_name") or [""])[0],
+                                     (row.get("ViewBlueprint:space_origin") or ["/"])[0])
+                if row.get("ViewContents:query") is not None:
+                    queries[entity.removesuffix("/ViewContents")] = tuple(
+                        row["ViewContents:query"])
+        views = [ViewInfo(*info, query=queries.get(entity, ("$origin/**",)))
+                 for entity, info in found.items()]
         if latest is None or (sent is not None and (latest[0] is None or sent > latest[0])):
             latest = (sent, views)
-    return sorted(set(latest[1] if latest else []), key=lambda v: (v.name, v.view_class))
+    return sorted(latest[1] if latest else [], key=lambda v: (v.name, v.view_class))
 
 
 def recorded_entities(rrd: Path) -> set[str]:
@@ -144,6 +153,32 @@ def recorded_entities(rrd: Path) -> set[str]:
     reader = rc.RrdReader(str(rrd))
     return {str(chunk.entity_path) for entry in reader.recordings()
             for chunk in reader.stream(store=entry).to_chunks()}
+
+
+def shown_entities(view: ViewInfo, entities: set[str]) -> set[str]:
+    """The entities of ``entities`` a view's contents take in, by Rerun's entity-query rules
+    (``+``/``-`` rules, ``/**`` for a subtree, ``$origin``; the most specific rule wins, then
+    the last one)."""
+    rules = []
+    for i, raw in enumerate(view.query):
+        text = raw.strip()
+        include = not text.startswith("-")
+        text = text.lstrip("+-").strip().replace("$origin", view.origin.rstrip("/"))
+        subtree = text.endswith("/**")
+        path = "/" + text.removesuffix("/**").strip("/")
+        rules.append((path, subtree, include, i))
+
+    def specificity(rule: tuple[str, bool, bool, int]) -> tuple[int, int, int]:
+        path, subtree, _, i = rule
+        return (len([p for p in path.split("/") if p]), 0 if subtree else 1, i)
+
+    out = set()
+    for entity in entities:
+        hits = [r for r in rules if entity == r[0]
+                or (r[1] and (r[0] == "/" or entity.startswith(r[0] + "/")))]
+        if hits and max(hits, key=specificity)[2]:
+            out.add(entity)
+    return out
 
 
 def has_data(origin: str, entities: set[str]) -> bool:
@@ -236,7 +271,7 @@ def check_shot(png: Path, shown: Sequence[ViewInfo], reports: Sequence[str],
         shown: the views the viewer reported.
         reports: the problems the viewer reported (a view's warning or error icon, a hidden
             view, a warning or error in its log, shown over the views).
-        expected: the views the recording's blueprint names.
+        expected: the views the recording's blueprint names, with their contents.
         entities: the entity paths holding data in the recording.
     """
     problems: list[str] = []
@@ -247,8 +282,14 @@ def check_shot(png: Path, shown: Sequence[ViewInfo], reports: Sequence[str],
     names = {(v.view_class, v.name) for v in shown}
     problems += [f"lost view {v.name!r} ({v.view_class} of {v.origin})" for v in expected
                  if (v.view_class, v.name) not in names]
-    problems += [f"view {v.name!r}: no data under {v.origin}" for v in shown
-                 if not has_data(v.origin, entities)]
+    contents = {(v.view_class, v.name): v for v in expected}
+    for view in shown:
+        if not has_data(view.origin, entities):
+            problems.append(f"view {view.name!r}: no data under {view.origin}")
+        elif (view.view_class, view.name) in contents and not shown_entities(
+                contents[(view.view_class, view.name)], entities):
+            problems.append(f"view {view.name!r}: its contents hold no data "
+                            f"({', '.join(contents[(view.view_class, view.name)].query)})")
     return problems
 
 

@@ -129,6 +129,29 @@ def test_a_lost_view_is_named(recordings: dict[str, Path], tmp_path: Path) -> No
 
 
 @needs_viewer
+def test_a_view_whose_contents_hold_no_data_is_named(tmp_path: Path) -> None:
+    # A lane view that takes in nothing beside one showing the lane (their origin holds it):
+    # the viewer shows its "no state data" hint in the first.
+    rrd = tmp_path / "empty_view.rrd"
+    layout = rrb.Blueprint(rrb.Vertical(
+        rrb.StateTimelineView(origin=paths.SEGMENTS_ROOT, name="lanes"),
+        rrb.StateTimelineView(origin=paths.SEGMENTS_ROOT, name="nothing", contents=[])),
+        collapse_panels=True)
+    rec = rr.RecordingStream(paths.APP_ID, recording_id="screenshots-empty-view")
+    rec.save(rrd, default_blueprint=layout)
+    rec.log(f"{paths.SEGMENTS_ROOT}/lane", rr.StateConfiguration(values=["leaf"]), static=True)
+    for i in range(10):
+        rec.set_time("time", duration=i * 0.5)
+        rec.log(f"{paths.SEGMENTS_ROOT}/lane",
+                rr.StateChange(state="leaf") if i % 2 == 0 else rr.StateChange.cleared())
+    rec.flush()
+    rec.disconnect()
+    shot = shots.shoot(rrd, _out(tmp_path) / "broken_contents.png", SIZE, time_s=1.0)
+    empty = [p for p in shot.problems if "contents hold no data" in p]
+    assert [p.split(":")[0] for p in empty] == ["view 'nothing'"], shot.problems
+
+
+@needs_viewer
 def test_a_view_reporting_a_problem_is_named(tmp_path: Path) -> None:
     rrd = tmp_path / "bad_frame.rrd"
     layout = rrb.Blueprint(rrb.Horizontal(rrb.Spatial2DView(origin="/camera/bad", name="bad"),
