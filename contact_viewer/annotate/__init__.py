@@ -3,12 +3,12 @@
 * :mod:`~contact_viewer.annotate.controller`: the page's actions (parameters, edits at a time,
   undo, redo, save) run on the tune session model (``viewer.tune.LiveTune``, the same edits,
   history and label file as ``contact-viewer tune``) and the page's state as JSON;
-* :mod:`~contact_viewer.annotate.lock`: one editor a label file (a lock file beside it);
 * :mod:`~contact_viewer.annotate.assets`: the web viewer's JavaScript and WebAssembly (from
   the ``rerun-notebook`` package);
 * :mod:`~contact_viewer.annotate.server`: the page server (127.0.0.1, a token in every URL).
 
 The page (``static/``) embeds the web viewer (the notebook widget's ``widget.js`` driven by
 a small model shim), which reads the recording from a gRPC server on 127.0.0.1 and tells
-the page where its time cursor is.
+the page where its time cursor is. One editor a label file: the page takes
+:mod:`contact_viewer.session.edit_lock` as ``tune`` does.
 """

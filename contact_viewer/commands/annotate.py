@@ -22,10 +22,10 @@ from types import TracebackType
 from typing import TYPE_CHECKING, Any
 
 from contact_viewer.annotate.controller import AnnotatePage
-from contact_viewer.annotate.lock import EditLock
 from contact_viewer.commands.progress import Progress
 from contact_viewer.commands.settings import BagSettings
 from contact_viewer.commands.tune import TuneLayout
+from contact_viewer.session.edit_lock import EditLock
 
 if TYPE_CHECKING:
     import rerun as rr

@@ -22,7 +22,8 @@ from typing import TYPE_CHECKING, Any
 
 from contact_viewer.commands.progress import Progress
 from contact_viewer.commands.settings import BagSettings
-from contact_viewer.errors import ConfigError, ViewerError
+from contact_viewer.errors import ConfigError, LabelFileError, ViewerError
+from contact_viewer.session.edit_lock import EditLock
 
 if TYPE_CHECKING:
     import rerun as rr
@@ -127,15 +128,23 @@ class TuneRun:
         live: the session, its generations in the recording and the viewer's cursor.
         viewer: the viewer process started, or None (``connect``, ``save``, no viewer).
         pending: parameters given on the command line that differ from the label file's.
+        lock: the label file's edit lock, held until :meth:`close` (one editor a label file,
+            ``annotate`` included).
     """
 
     live: LiveTune
     viewer: ViewerProcess | None
     pending: dict[str, float]
+    lock: EditLock | None = None
 
     def close(self) -> None:
-        """Flush and disconnect the recording; end the viewer this run started."""
-        close_recording(self.live.rec, self.viewer)
+        """Flush and disconnect the recording; end the viewer this run started; release
+        the label file's lock."""
+        try:
+            close_recording(self.live.rec, self.viewer)
+        finally:
+            if self.lock is not None:
+                self.lock.release()
 
     def __enter__(self) -> TuneRun:
         return self
@@ -154,7 +163,8 @@ def open_tune(bag: Path, settings: TuneSettings | None = None, *,
 
     Raises:
         BagError, StreamError: the bag cannot be read, or it has no audio to tune.
-        LabelFileError: its label file is corrupt, foreign or newer (never overwritten).
+        LabelFileError: its label file is corrupt, foreign or newer (never overwritten), or
+            another editor (``tune`` or ``annotate``) holds it.
         ConfigError: an unknown layout, or no noise reference for ``--denoise reference``.
         ViewerError: the viewer cannot be started or reached.
     """
@@ -162,6 +172,7 @@ def open_tune(bag: Path, settings: TuneSettings | None = None, *,
 
     from blueprints import paths
     from contact_viewer.bag.open import check_path
+    from contact_viewer.session.label_file import find_label_file
     from contact_viewer.viewer.tune import open_live_tune
 
     settings = settings or TuneSettings()
@@ -170,6 +181,7 @@ def open_tune(bag: Path, settings: TuneSettings | None = None, *,
     check_path(bag)
     session_settings = settings.bags.session_for(bag)
     layout = TuneLayout(settings.viewer.blueprint)  # a bad name fails before any work
+    lock = take_edit_lock(find_label_file(bag, session_settings.labels_dir), "tune")
     rec = rr.RecordingStream(paths.APP_ID, recording_id=f"tune-{uuid.uuid4()}")
     viewer, client = None, None
     try:
@@ -181,7 +193,10 @@ def open_tune(bag: Path, settings: TuneSettings | None = None, *,
                               on_roles=(lambda roles: layout.send_first(rec, roles))
                               if shown else None)
     except BaseException:
-        close_recording(rec, viewer)
+        try:
+            close_recording(rec, viewer)
+        finally:
+            lock.release()
         raise
     for warning in live.session.warnings:  # reading, analysis, the label file's check
         progress.warn(warning)
@@ -189,7 +204,22 @@ def open_tune(bag: Path, settings: TuneSettings | None = None, *,
         progress.note(note)
     params = live.session.params
     pending = {k: v for k, v in settings.explicit.items() if getattr(params, k) != v}
-    return TuneRun(live, viewer, pending)
+    return TuneRun(live, viewer, pending, lock)
+
+
+def take_edit_lock(label_path: Path, what: str) -> EditLock:
+    """The edit lock of ``label_path``, taken (``what``: the holder's words for others).
+
+    Raises:
+        LabelFileError: another editor holds it; the message names the file and the holder.
+    """
+    lock = EditLock(label_path, what=what)
+    holder = lock.acquire()
+    if holder is not None:
+        raise LabelFileError(f"{label_path}: being edited by {holder.describe()}; close that "
+                             "editor first (two editors of one label file would overwrite "
+                             "each other's changes)")
+    return lock
 
 
 def close_recording(rec: rr.RecordingStream, viewer: ViewerProcess | None) -> None:

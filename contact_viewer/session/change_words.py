@@ -11,6 +11,7 @@ from contact_viewer.labels.schema import Edit
 from contact_viewer.segments.classes import AMBIENT
 from contact_viewer.segments.params import SegmentationParams
 from contact_viewer.segments.segment import Segment, SegmentationResult
+from contact_viewer.units import span_text
 
 #: The names a user types for the edits of the history (``merge_next`` is ``merge``).
 _EDIT_NAMES = {"merge_next": "merge", "set_start": "start", "set_end": "end",
@@ -18,8 +19,9 @@ _EDIT_NAMES = {"merge_next": "merge", "set_start": "start", "set_end": "end",
 
 
 def span(seg: Segment) -> str:
-    """``3.000-5.500 s``: an interval's times, seconds from the bag's start."""
-    return f"{seg.start_s:.3f}-{seg.end_s:.3f} s"
+    """``3.000-5.500 s``: an interval's times, seconds from the bag's start (``-0.190 to
+    0.610 s`` when it starts before the bag's first message; see ``units.span_text``)."""
+    return span_text(seg.start_s, seg.end_s, digits=3)
 
 
 def describe_edit(edit: Edit, before: tuple[Segment, ...]) -> str:

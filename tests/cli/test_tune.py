@@ -31,6 +31,9 @@ from blueprints import paths
 from contact_viewer.bag.fingerprint import fingerprint
 from contact_viewer.cli import main
 from contact_viewer.cli.tune_commands import TuneCommands
+from contact_viewer.commands.settings import BagSettings
+from contact_viewer.commands.tune import TuneSettings, TuneViewer, open_tune
+from contact_viewer.errors import LabelFileError
 from contact_viewer.labels.schema import SCHEMA_VERSION, LabelFile
 from contact_viewer.labels.store import backup_path, label_path, load_labels
 from contact_viewer.session.settings import SessionSettings
@@ -358,6 +361,43 @@ def test_tune_refuses_a_corrupt_label_file_and_leaves_it(
     assert status == 3
     assert "not valid JSON" in capsys.readouterr().err
     assert path.read_bytes() == before
+
+
+def test_tune_refuses_a_label_file_another_editor_holds(
+        bag: BagTruth, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """One editor a label file, ``annotate`` included: a tune that finds its lock held by a
+    live process stops at once, naming the file and the holder, and writes nothing."""
+    labels = tmp_path / "labels"
+    path = label_path(bag.path, labels)
+    holder = subprocess.Popen(
+        [sys.executable, "-c",
+         "import sys, time; from pathlib import Path; "
+         "from contact_viewer.session.edit_lock import EditLock; "
+         "lock = EditLock(Path(sys.argv[1]), 'annotate, page on port 8123'); "
+         "assert lock.acquire() is None; print('held', flush=True); time.sleep(60)",
+         str(path)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout is not None and holder.stdout.readline().strip() == "held"
+        status = main(["tune", str(bag.path), "--save", str(tmp_path / "l.rrd"),
+                       "--labels-dir", str(labels)])
+        err = capsys.readouterr().err
+        assert status == 3, err
+        assert str(path) in err and f"process {holder.pid}" in err
+        assert "annotate, page on port 8123" in err and "Traceback" not in err
+        assert not path.exists() and not (tmp_path / "l.rrd").exists()
+    finally:
+        holder.kill()
+        holder.wait(timeout=10)
+    # The holder gone (however it ended), the kernel has released its lock: tune opens,
+    # holds the lock while it runs (a second tune is refused) and releases it on closing.
+    settings = TuneSettings(bags=BagSettings(labels_dir=labels),
+                            viewer=TuneViewer(save=tmp_path / "l.rrd"))
+    with open_tune(bag.path, settings):
+        assert path.with_name(path.name + ".lock").exists()
+        with pytest.raises(LabelFileError, match=f"process {os.getpid()}.*tune"):
+            open_tune(bag.path, settings)
+    assert not path.with_name(path.name + ".lock").exists()
+    open_tune(bag.path, settings).close()
 
 
 def _wait_until(predicate: Callable[[], bool], what: str, timeout_s: float = 20.0) -> None:

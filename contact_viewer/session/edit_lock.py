@@ -1,8 +1,10 @@
-"""One editor a label file: a lock file beside it, held with ``flock`` while a page edits.
+"""One editor a label file: a lock file beside it, held with ``flock`` while an editor runs.
 
-``annotate`` takes the lock before it writes anything; a second ``annotate`` of the same bag
-finds it held and opens read-only, naming who holds it. The kernel releases a ``flock``
-when its process ends, however it ends, so a crashed editor leaves no stale lock.
+``annotate`` and ``tune`` take the lock before they write anything. A second ``annotate`` of
+the same bag finds it held and opens read-only, naming who holds it; a ``tune`` finding it
+held stops with a message naming the holder (a terminal editor has no read-only mode).
+The kernel releases a ``flock`` when its process ends, however it ends, so a crashed editor
+leaves no stale lock.
 """
 
 from __future__ import annotations
