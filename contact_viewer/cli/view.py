@@ -16,7 +16,8 @@ def register(sub: Any) -> None:
     p = sub.add_parser("view", help="open bags in Rerun (the default command)",
                        description="Stream camera, waveform, envelope and thresholds, mel "
                                    "spectrogram, force and contact intervals of each bag into "
-                                   "a Rerun recording on the bag_time timeline.")
+                                   "a Rerun recording, on the bag_seconds timeline (seconds from "
+                                   "the bag's first message) and bag_time (its wall clock).")
     p.add_argument("bags", nargs="+", type=Path, metavar="BAG",
                    help="ROS 1 .bag, ROS 2 bag folder, .mcap or .db3; any other folder opens "
                         "every bag found in it (recursively)")

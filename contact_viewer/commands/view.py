@@ -8,6 +8,7 @@ running viewer), logs every bag into its own recording and returns what it showe
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -266,14 +267,23 @@ def view_bags(bags: Sequence[Path], settings: ViewCommandSettings | None = None,
     hook = model_hook(settings.model, settings.runtime)
     resolve_blueprint(settings.output.blueprint, [])  # a bad name fails before any work
     sinks = open_sinks(settings.output, len(found), progress)
+    watching = contextlib.ExitStack()
+    if hook is not None:  # a fusion model's encoders report the windows done within a bag
+        from contact_viewer.model.encoders import observe_batches
+
+        progress.begin(len(found), "predicting")
+        watching.enter_context(observe_batches(progress.windows))
     try:
         for bag in found:
             started = time.perf_counter()
+            progress.start(bag.name)
             try:
                 view = show_bag(bag, sinks, settings.output, settings.session, hook=hook)
             except ContactViewerError as err:
                 result.failures.append(progress.fail(bag, err))
                 continue
+            finally:
+                progress.clear()
             shown = _shown(view, bag, sinks, time.perf_counter() - started)
             result.shown.append(shown)
             if shown.label_file is not None:
@@ -293,5 +303,6 @@ def view_bags(bags: Sequence[Path], settings: ViewCommandSettings | None = None,
         result.serving = finish_outputs(sinks, progress)
         result.recordings = list(sinks.saved)
     finally:
+        watching.close()
         sinks.close()  # also on Ctrl-C / SIGTERM at any point: never leave the server behind
     return result

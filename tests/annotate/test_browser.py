@@ -25,6 +25,7 @@ import pytest
 from annotate_harness import Annotate
 from PIL import Image
 
+from blueprints import paths
 from contact_viewer.synthetic import BagTruth
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -147,6 +148,10 @@ def test_page_edits_in_a_browser(leaf_bag: BagTruth, tmp_path: Path,
           20, "the viewer's time cursor at 4 s", lambda: _events(browser))
     card = browser.find_element(By.ID, "current").text
     assert "leaf" in card and "auto" in card
+    # On the clock the layouts show (seconds from the bag's start), not the wall clock: a
+    # seek on bag_time would switch the viewer's axes to dates.
+    sent = _page(browser, "window.annotatePage.lastTimeCtrl")
+    assert sent["timeline"] == paths.SECONDS_TIMELINE and sent["duration_nanos"] == "4000000000"
 
     # 3. Split at the cursor, relabel the part at the cursor as twig, undo the relabel, save.
     _click(browser, "button[data-edit=split]")

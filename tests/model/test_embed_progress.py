@@ -1,5 +1,5 @@
-"""Progress within one bag's embedding: ``embed``, ``train``'s frozen stage and
-``evaluate``'s model pass report the windows done of the bag's total, a batch at a time, on
+"""Progress within one bag's embedding: ``embed``, ``train``'s frozen stage, ``evaluate``'s
+and ``view --model``'s model pass report the windows done of the bag's total, a batch at a time, on
 stderr (off a terminal: a bag's first batch, its last, and a line at most every 10 s)."""
 
 from __future__ import annotations
@@ -86,6 +86,14 @@ def test_windows_progress_in_embed_train_and_evaluate(
     # From the cache: no encoder runs, no window lines.
     assert main(["evaluate", *paths, "--model", str(out), "--no-viewer", "--device", "cpu"]) == 0
     assert not LINE.findall(capsys.readouterr().err)
+
+    # view --model on a fresh cache: its model pass embeds every window too, batches of 6.
+    monkeypatch.setenv("CONTACT_VIEWER_CACHE", str(tmp_path / "cache3"))
+    assert main(["view", *paths, "--model", str(out), "--save", str(tmp_path / "v.rrd"),
+                 "--device", "cpu", "--batch-size", "6"]) == 0
+    err = capsys.readouterr().err
+    for name, total in totals.items():
+        assert_batches(counts(err, name), total, 6)
 
 
 class Terminal(io.StringIO):

@@ -29,6 +29,7 @@ const page = {
   state: null,        // the server's last state
   cursor_s: 0,        // the viewer's time cursor, seconds from the bag's first message
   timeline: null,     // the viewer's active timeline
+  lastTimeCtrl: null, // the last time_ctrl message sent to the viewer
   viewerReady: false,
   opened: false,      // the viewer has opened the recording
   viewer_s: null,     // the time the viewer last reported
@@ -115,10 +116,18 @@ function onViewerMessage(message) {
 function viewerTimeToSeconds(ns, timeline) {
   const st = page.state;
   if (!st) return null;
-  const kind = st.timelines[timeline || "bag_time"];
+  const kind = st.timelines[timeline || defaultTimeline(st)];
   if (kind === "timestamp") return Number(ns - BigInt(st.start_ns)) / 1e9;
   if (kind === "duration") return Number(ns) / 1e9;
   return null;
+}
+
+// The timeline the layouts show until the viewer names one: seconds from the bag's start (a
+// duration timeline) where the recording has it, else the bag's wall clock. A seek on another
+// timeline would switch the viewer to it.
+function defaultTimeline(st) {
+  const seconds = Object.keys(st.timelines).find((name) => st.timelines[name] === "duration");
+  return seconds || "bag_time";
 }
 
 function seek(t_s) {
@@ -128,7 +137,8 @@ function seek(t_s) {
   page.cursor_s = t_s;
   showCursor();
   const ns = BigInt(Math.round(t_s * 1e9));
-  const timeline = page.timeline && st.timelines[page.timeline] ? page.timeline : "bag_time";
+  const timeline = page.timeline && st.timelines[page.timeline] ? page.timeline
+    : defaultTimeline(st);
   const msg = { type: "time_ctrl", timeline, play: false };
   if (st.timelines[timeline] === "duration") msg.duration_nanos = ns.toString();
   else msg.timestamp_nanos = (BigInt(st.start_ns) + ns).toString();
@@ -147,7 +157,7 @@ function sendSeek() {
   }
   if (pending.tries >= 10) { page.seeking = null; return; }
   pending.tries += 1;
-  if (page.viewerReady) model.post(pending.msg);
+  if (page.viewerReady) { model.post(pending.msg); page.lastTimeCtrl = pending.msg; }
   setTimeout(sendSeek, 300);
 }
 
