@@ -96,8 +96,9 @@ def main() -> int:
     truth = write_bag(work / "synthetic_leaf1.bag", BagSpec(width=160, height=120, fps=10.0))
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     env |= {"XDG_DATA_HOME": str(work / "xdg"), "PYTHONUNBUFFERED": "1"}
-    run = Annotate([str(truth.path), "--labels-dir", str(work / "labels")],
-                   env)
+    # Started in the work folder with relative paths: the page (and the picture) names the
+    # bag and its label file as a user who typed them would see them.
+    run = Annotate([truth.path.name, "--labels-dir", "labels"], env, cwd=str(work))
     options = webdriver.ChromeOptions()
     options.binary_location = "/usr/bin/chromium"
     for arg in CHROME_ARGS:

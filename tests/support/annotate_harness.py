@@ -21,11 +21,11 @@ from urllib.parse import urlsplit
 class Annotate:
     """``contact-viewer annotate BAG --no-browser ...`` with its output read as it comes."""
 
-    def __init__(self, args: list[str], env: dict[str, str]) -> None:
+    def __init__(self, args: list[str], env: dict[str, str], cwd: str | None = None) -> None:
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "contact_viewer.cli", "annotate", "--no-browser", *args],
             stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-            text=True, env=env, bufsize=1)
+            text=True, env=env, bufsize=1, cwd=cwd)
         self.lines: queue.Queue[str | None] = queue.Queue()
         self.seen: list[str] = []
         threading.Thread(target=self._pump, daemon=True).start()
