@@ -47,7 +47,7 @@ from contact_viewer.errors import ContactViewerError
 
 # The headless-viewer harness the tests use (pytest puts tests/support on the path itself).
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "support"))
-from viewer_harness import HeadlessViewer, render_metrics, vulkan_missing
+from viewer_harness import HeadlessViewer, render_metrics, view_contents, vulkan_missing
 
 #: The layouts shot, in the README's order.
 LAYOUTS = ("default", "model", "evaluation")
@@ -156,29 +156,8 @@ def recorded_entities(rrd: Path) -> set[str]:
 
 
 def shown_entities(view: ViewInfo, entities: set[str]) -> set[str]:
-    """The entities of ``entities`` a view's contents take in, by Rerun's entity-query rules
-    (``+``/``-`` rules, ``/**`` for a subtree, ``$origin``; the most specific rule wins, then
-    the last one)."""
-    rules = []
-    for i, raw in enumerate(view.query):
-        text = raw.strip()
-        include = not text.startswith("-")
-        text = text.lstrip("+-").strip().replace("$origin", view.origin.rstrip("/"))
-        subtree = text.endswith("/**")
-        path = "/" + text.removesuffix("/**").strip("/")
-        rules.append((path, subtree, include, i))
-
-    def specificity(rule: tuple[str, bool, bool, int]) -> tuple[int, int, int]:
-        path, subtree, _, i = rule
-        return (len([p for p in path.split("/") if p]), 0 if subtree else 1, i)
-
-    out = set()
-    for entity in entities:
-        hits = [r for r in rules if entity == r[0]
-                or (r[1] and (r[0] == "/" or entity.startswith(r[0] + "/")))]
-        if hits and max(hits, key=specificity)[2]:
-            out.add(entity)
-    return out
+    """The entities of ``entities`` a view's contents take in (Rerun's entity-query rules)."""
+    return view_contents(view.origin, view.query, entities)
 
 
 def has_data(origin: str, entities: set[str]) -> bool:

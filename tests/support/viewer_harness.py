@@ -411,3 +411,33 @@ def looks_rendered(png: Path | bytes) -> tuple[bool, str]:
     if failed:
         return False, f"looks blank: {', '.join(failed)} too low; {figures}"
     return True, f"rendered: {figures}"
+
+
+def view_contents(origin: str, query: Sequence[str], entities: set[str]) -> set[str]:
+    """The entities of ``entities`` a view whose origin is ``origin`` and whose contents are
+    the entity-query rules ``query`` (as a blueprint's ``ViewContents`` holds them) takes in,
+    by Rerun's rules: ``+``/``-`` rules, ``/**`` for a subtree, ``$origin``; the most specific
+    rule wins (deeper path, then an exact path over a subtree), then the last one."""
+    rules = []
+    for i, raw in enumerate(query):
+        text = raw.strip()
+        include = not text.startswith("-")
+        text = text.lstrip("+-").strip().replace("$origin", origin.rstrip("/"))
+        subtree = text.endswith("/**")
+        path = "/" + text.removesuffix("/**").strip("/")
+        rules.append((path, subtree, include, i))
+
+    def matches(rule: tuple[str, bool, bool, int], entity: str) -> bool:
+        path, subtree, _, _ = rule
+        return entity == path or (subtree and (path == "/" or entity.startswith(path + "/")))
+
+    def specificity(rule: tuple[str, bool, bool, int]) -> tuple[int, int, int]:
+        path, subtree, _, i = rule
+        return (len([p for p in path.split("/") if p]), 0 if subtree else 1, i)
+
+    out = set()
+    for entity in entities:
+        hits = [r for r in rules if matches(r, entity)]
+        if hits and max(hits, key=specificity)[2]:
+            out.add(entity)
+    return out

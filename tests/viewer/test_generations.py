@@ -25,7 +25,7 @@ from typing import Any
 import pyarrow as pa
 import pytest
 from rerun.chunk import RrdReader
-from viewer_harness import HeadlessViewer, looks_rendered, vulkan_missing
+from viewer_harness import HeadlessViewer, looks_rendered, view_contents, vulkan_missing
 
 from blueprints import paths
 from contact_viewer.bag.fingerprint import fingerprint
@@ -127,29 +127,7 @@ def views(layout: dict[str, dict[str, Any]]) -> dict[str, View]:
 
 def shown(view: View, entities: set[str]) -> set[str]:
     """The entities a view's contents take in (Rerun's entity-query rules)."""
-    rules = []
-    for i, raw in enumerate(view.query):
-        text = raw.strip()
-        include = not text.startswith("-")
-        text = text.lstrip("+-").strip().replace("$origin", view.origin.rstrip("/"))
-        subtree = text.endswith("/**")
-        path = "/" + text.removesuffix("/**").strip("/")
-        rules.append((path, subtree, include, i))
-
-    def matches(rule: tuple[str, bool, bool, int], entity: str) -> bool:
-        path, subtree, _, _ = rule
-        return entity == path or (subtree and (path == "/" or entity.startswith(path + "/")))
-
-    def specificity(rule: tuple[str, bool, bool, int]) -> tuple[int, int, int]:
-        path, subtree, _, i = rule
-        return (len([p for p in path.split("/") if p]), 0 if subtree else 1, i)
-
-    out = set()
-    for entity in entities:
-        hits = [r for r in rules if matches(r, entity)]
-        if hits and max(hits, key=specificity)[2]:
-            out.add(entity)
-    return out
+    return view_contents(view.origin, view.query, entities)
 
 
 def generation_entities(recording: Recording) -> set[str]:
