@@ -334,7 +334,7 @@ def import_label_file(file: Path, bag: Path, settings: ImportSettings | None = N
     Raises:
         BagError: the bag cannot be read.
         LabelFileError: ``file`` cannot be read or parsed; the bag's label file is corrupt,
-            newer or another bag's (nothing is written).
+            newer or another bag's, or ``tune`` / ``annotate`` edits it (nothing is written).
     """
     from contact_viewer import __version__
     from contact_viewer.bag.fingerprint import fingerprint
@@ -345,7 +345,12 @@ def import_label_file(file: Path, bag: Path, settings: ImportSettings | None = N
     from contact_viewer.labels.values import utc_now
     from contact_viewer.segments.classes import class_from_filename
     from contact_viewer.segments.params import ALGORITHM_VERSION
-    from contact_viewer.session.label_file import current_user, read_bag_labels
+    from contact_viewer.session.edit_lock import take_edit_lock
+    from contact_viewer.session.label_file import (
+        current_user,
+        find_label_file,
+        read_bag_labels,
+    )
 
     settings = settings or ImportSettings()
     progress = progress or Progress()
@@ -353,45 +358,51 @@ def import_label_file(file: Path, bag: Path, settings: ImportSettings | None = N
     fmt = settings.format or format_from_path(file)
     check_path(bag)
     fp = fingerprint(bag)
-    # Raises LabelFileError for a corrupt, newer or foreign file: nothing is written.
-    label_file, doc = read_bag_labels(bag, fp, settings.labels_dir)
-    bag_label = settings.label or (doc.label if doc is not None else None) or \
-        class_from_filename(bag) or "unknown"
+    # One editor a label file: not while tune or annotate edits it (its next save would
+    # undo the import).
+    lock = take_edit_lock(find_label_file(bag, settings.labels_dir), "labels import")
     try:
-        raw = file.read_bytes()
-    except FileNotFoundError as err:
-        raise LabelFileError("no such file", path=file) from err
-    except OSError as err:
-        raise LabelFileError(f"cannot be read: {err.strerror or err}", path=file) from err
-    # Bytes: UTF-8, or UTF-16 as Praat saves a TextGrid with non-ASCII text.
-    warnings: list[str] = []
-    segments = import_labels(raw, fmt, bag_label=bag_label, path=file, warnings=warnings)
-    offset = audio_offset_s(bag, settings.read) if settings.with_audio else None
-    if offset is not None:
-        segments = tuple(s.shifted(offset) for s in segments)
-    span = bag_span_s(bag)
-    if span is not None and segments and segments[-1].end_s > span + 0.5:
-        warnings.append(f"{file}: the last interval ends at {segments[-1].end_s:.3f} s, "
-                        f"after the bag's end ({span:.3f} s): is it the right bag?")
-    for message in warnings:
-        progress.warn(message)
-    now = utc_now()
-    user = settings.user or current_user()
-    edit = Edit("import", {"file": file.name, "format": fmt, "intervals": len(segments),
-                           "replaced": 0 if doc is None else len(doc.segments),
-                           **({} if offset is None else {"audio_offset_s": round(offset, 6)})},
-                user, now)
-    if doc is None:
-        new = LabelFile(
-            bag_name=bag.name, fingerprint=fp.to_dict(), label=bag_label,
-            preset=settings.preset, params=settings.params.to_dict(),
-            algorithm_version=ALGORITHM_VERSION, segments=segments, history=(edit,),
-            created_by=f"{user} (contact-viewer {__version__})", created_at=now,
-            updated_at=now)
-    else:
-        new = doc.replace(segments=segments, history=(*doc.history, edit), updated_at=now,
-                          label=settings.label or doc.label)
-    save_labels(label_file, new)
-    return ImportResult(bag=bag, label_file=label_file, segments=tuple(segments), format=fmt,
-                        replaced=None if doc is None else len(doc.segments),
-                        warnings=tuple(warnings))
+        # Raises LabelFileError for a corrupt, newer or foreign file: nothing is written.
+        label_file, doc = read_bag_labels(bag, fp, settings.labels_dir)
+        bag_label = settings.label or (doc.label if doc is not None else None) or \
+            class_from_filename(bag) or "unknown"
+        try:
+            raw = file.read_bytes()
+        except FileNotFoundError as err:
+            raise LabelFileError("no such file", path=file) from err
+        except OSError as err:
+            raise LabelFileError(f"cannot be read: {err.strerror or err}", path=file) from err
+        # Bytes: UTF-8, or UTF-16 as Praat saves a TextGrid with non-ASCII text.
+        warnings: list[str] = []
+        segments = import_labels(raw, fmt, bag_label=bag_label, path=file, warnings=warnings)
+        offset = audio_offset_s(bag, settings.read) if settings.with_audio else None
+        if offset is not None:
+            segments = tuple(s.shifted(offset) for s in segments)
+        span = bag_span_s(bag)
+        if span is not None and segments and segments[-1].end_s > span + 0.5:
+            warnings.append(f"{file}: the last interval ends at {segments[-1].end_s:.3f} s, "
+                            f"after the bag's end ({span:.3f} s): is it the right bag?")
+        for message in warnings:
+            progress.warn(message)
+        now = utc_now()
+        user = settings.user or current_user()
+        edit = Edit("import", {"file": file.name, "format": fmt, "intervals": len(segments),
+                               "replaced": 0 if doc is None else len(doc.segments),
+                               **({} if offset is None else {"audio_offset_s": round(offset, 6)})},
+                    user, now)
+        if doc is None:
+            new = LabelFile(
+                bag_name=bag.name, fingerprint=fp.to_dict(), label=bag_label,
+                preset=settings.preset, params=settings.params.to_dict(),
+                algorithm_version=ALGORITHM_VERSION, segments=segments, history=(edit,),
+                created_by=f"{user} (contact-viewer {__version__})", created_at=now,
+                updated_at=now)
+        else:
+            new = doc.replace(segments=segments, history=(*doc.history, edit), updated_at=now,
+                              label=settings.label or doc.label)
+        save_labels(label_file, new)
+        return ImportResult(bag=bag, label_file=label_file, segments=tuple(segments), format=fmt,
+                            replaced=None if doc is None else len(doc.segments),
+                            warnings=tuple(warnings))
+    finally:
+        lock.release()

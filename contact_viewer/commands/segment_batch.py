@@ -148,6 +148,7 @@ def segment_one(
         bag does not stop a batch. KeyboardInterrupt is not caught.
     """
     from contact_viewer.session.bag_session import BagSession
+    from contact_viewer.session.edit_lock import take_edit_lock
     from contact_viewer.session.label_file import find_label_file, has_manual_edits
     from contact_viewer.session.settings import SessionSettings
 
@@ -193,7 +194,9 @@ def segment_one(
                                  f"({', '.join(changes)}): its automatic intervals were "
                                  "recomputed for this reading")
         if write and to_write is not None:
-            session.save_labels(to_write)
+            # Not under an open editor (tune, annotate): its next save would undo this one.
+            with take_edit_lock(session.label_file, "segment"):
+                session.save_labels(to_write)
         session.use_segments(reported.segments)  # force is checked on what is reported
         segments = session.segments
         check = session.force

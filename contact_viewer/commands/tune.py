@@ -22,8 +22,8 @@ from typing import TYPE_CHECKING, Any
 
 from contact_viewer.commands.progress import Progress
 from contact_viewer.commands.settings import BagSettings
-from contact_viewer.errors import ConfigError, LabelFileError, ViewerError
-from contact_viewer.session.edit_lock import EditLock
+from contact_viewer.errors import ConfigError, ViewerError
+from contact_viewer.session.edit_lock import EditLock, take_edit_lock
 
 if TYPE_CHECKING:
     import rerun as rr
@@ -206,20 +206,6 @@ def open_tune(bag: Path, settings: TuneSettings | None = None, *,
     pending = {k: v for k, v in settings.explicit.items() if getattr(params, k) != v}
     return TuneRun(live, viewer, pending, lock)
 
-
-def take_edit_lock(label_path: Path, what: str) -> EditLock:
-    """The edit lock of ``label_path``, taken (``what``: the holder's words for others).
-
-    Raises:
-        LabelFileError: another editor holds it; the message names the file and the holder.
-    """
-    lock = EditLock(label_path, what=what)
-    holder = lock.acquire()
-    if holder is not None:
-        raise LabelFileError(f"{label_path}: being edited by {holder.describe()}; close that "
-                             "editor first (two editors of one label file would overwrite "
-                             "each other's changes)")
-    return lock
 
 
 def close_recording(rec: rr.RecordingStream, viewer: ViewerProcess | None) -> None:

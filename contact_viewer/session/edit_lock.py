@@ -19,6 +19,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
 
+from contact_viewer.errors import LabelFileError
+
 
 def lock_path(label_path: Path) -> Path:
     """The lock file of ``label_path``: ``NAME.lock`` beside it."""
@@ -106,3 +108,18 @@ class EditLock:
     def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
                  tb: TracebackType | None) -> None:
         self.release()
+
+
+def take_edit_lock(label_path: Path, what: str) -> EditLock:
+    """The edit lock of ``label_path``, taken (``what``: the holder's words for others).
+
+    Raises:
+        LabelFileError: another editor holds it; the message names the file and the holder.
+    """
+    lock = EditLock(label_path, what=what)
+    holder = lock.acquire()
+    if holder is not None:
+        raise LabelFileError(f"{label_path}: being edited by {holder.describe()}; close that "
+                             "editor first (two editors of one label file would overwrite "
+                             "each other's changes)")
+    return lock

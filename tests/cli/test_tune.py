@@ -25,6 +25,7 @@ import numpy as np
 import pyarrow as pa
 import pytest
 import rerun as rr
+from lock_holder import lock_held_elsewhere
 from viewer_harness import HeadlessViewer, vulkan_missing
 
 from blueprints import paths
@@ -369,25 +370,14 @@ def test_tune_refuses_a_label_file_another_editor_holds(
     live process stops at once, naming the file and the holder, and writes nothing."""
     labels = tmp_path / "labels"
     path = label_path(bag.path, labels)
-    holder = subprocess.Popen(
-        [sys.executable, "-c",
-         "import sys, time; from pathlib import Path; "
-         "from contact_viewer.session.edit_lock import EditLock; "
-         "lock = EditLock(Path(sys.argv[1]), 'annotate, page on port 8123'); "
-         "assert lock.acquire() is None; print('held', flush=True); time.sleep(60)",
-         str(path)], stdout=subprocess.PIPE, text=True)
-    try:
-        assert holder.stdout is not None and holder.stdout.readline().strip() == "held"
+    with lock_held_elsewhere(path) as pid:
         status = main(["tune", str(bag.path), "--save", str(tmp_path / "l.rrd"),
                        "--labels-dir", str(labels)])
         err = capsys.readouterr().err
         assert status == 3, err
-        assert str(path) in err and f"process {holder.pid}" in err
+        assert str(path) in err and f"process {pid}" in err
         assert "annotate, page on port 8123" in err and "Traceback" not in err
         assert not path.exists() and not (tmp_path / "l.rrd").exists()
-    finally:
-        holder.kill()
-        holder.wait(timeout=10)
     # The holder gone (however it ended), the kernel has released its lock: tune opens,
     # holds the lock while it runs (a second tune is refused) and releases it on closing.
     settings = TuneSettings(bags=BagSettings(labels_dir=labels),

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 from command_bags import CONTACTS, assert_planted
+from lock_holder import lock_held_elsewhere
 
 from contact_viewer.commands.labels_io import (
     EXPORT_SUFFIXES,
@@ -16,6 +17,7 @@ from contact_viewer.commands.labels_io import (
     export_label_files,
     import_label_file,
 )
+from contact_viewer.commands.segment import SegmentSettings, segment_bags
 from contact_viewer.commands.settings import BagSettings
 from contact_viewer.errors import ConfigError, LabelFileError
 from contact_viewer.labels.store import load_labels
@@ -65,3 +67,21 @@ def test_a_missing_file_is_a_label_file_error_and_a_format_is_needed(
     with pytest.raises(ConfigError, match="--format"):
         export_label_files([probe_bag.path], ExportSettings(out=tmp_path / "dir",
                                                             out_is_dir=True))
+
+
+def test_labels_import_leaves_a_label_file_an_editor_holds(probe_bag: BagTruth,
+                                                           tmp_path: Path) -> None:
+    labels = tmp_path / "labels"
+    settings = SegmentSettings(session=BagSettings(labels_dir=labels))
+    [made] = segment_bags([probe_bag.path], settings).results
+    assert made.label_file is not None
+    csv = tmp_path / "edited.csv"
+    csv.write_text("start_s,end_s,label,contact\n1.0,2.0,twig,1\n", encoding="utf-8")
+    before = made.label_file.read_bytes()
+    with lock_held_elsewhere(made.label_file) as pid, pytest.raises(
+            LabelFileError, match=f"process {pid}"):
+        import_label_file(csv, probe_bag.path, ImportSettings(labels_dir=labels))
+    assert made.label_file.read_bytes() == before
+    stored = load_labels(made.label_file, expected_fingerprint=None)
+    assert stored is not None
+    assert_planted([(s.start_s, s.end_s) for s in stored.segments if s.contact])

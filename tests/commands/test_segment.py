@@ -7,12 +7,13 @@ from pathlib import Path
 
 import pytest
 from command_bags import ROBOT_READ, assert_planted
+from lock_holder import lock_held_elsewhere
 
 from contact_viewer.commands.progress import Progress
 from contact_viewer.commands.segment import SegmentSettings, segment_bags, summary_table
 from contact_viewer.commands.settings import BagSettings
 from contact_viewer.errors import ConfigError
-from contact_viewer.labels.store import load_labels
+from contact_viewer.labels.store import label_path, load_labels
 from contact_viewer.synthetic import BagTruth
 
 pytestmark = pytest.mark.usefixtures("isolated")
@@ -72,3 +73,19 @@ def test_an_unreadable_bag_is_an_error_result_and_the_others_still_run(
 def test_jobs_must_not_be_negative() -> None:
     with pytest.raises(ConfigError, match="--jobs -1"):
         SegmentSettings(jobs=-1)
+
+
+def test_segment_leaves_a_label_file_an_editor_holds(probe_bag: BagTruth,
+                                                     tmp_path: Path) -> None:
+    labels = tmp_path / "labels"
+    settings = SegmentSettings(session=BagSettings(labels_dir=labels))
+    path = label_path(probe_bag.path, labels)
+    with lock_held_elsewhere(path) as pid:
+        run = segment_bags([probe_bag.path], settings)
+        [result] = run.results
+        assert result.status == "error" and run.exit_status != 0
+        assert str(path) in str(result.error) and f"process {pid}" in str(result.error)
+        assert not path.exists()
+    # The editor closed: the same command writes it.
+    [result] = segment_bags([probe_bag.path], settings).results
+    assert result.status == "new" and path.is_file()

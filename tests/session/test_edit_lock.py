@@ -1,0 +1,44 @@
+"""``session.edit_lock``: one editor a label file. A lock held by a live process is seen and
+named; a dead holder's lock is free again (the kernel released it). The commands that write
+label files refuse one that an editor holds: tests/cli/test_tune.py, tests/annotate,
+tests/commands/test_segment.py, tests/commands/test_labels_io.py."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from lock_holder import lock_held_elsewhere
+
+from contact_viewer.errors import LabelFileError
+from contact_viewer.session.edit_lock import EditLock, lock_path, take_edit_lock
+
+
+def test_a_held_lock_is_named_and_a_dead_holders_lock_is_free(tmp_path: Path) -> None:
+    path = tmp_path / "labels" / "a_leaf1.contact.json"
+    with lock_held_elsewhere(path, "annotate, page on port 8123") as pid:
+        mine = EditLock(path, "tune")
+        holder = mine.acquire()
+        assert holder is not None and not mine.held
+        assert holder.pid == pid and "annotate, page on port 8123" in holder.describe()
+        with pytest.raises(LabelFileError, match=rf"{path}: being edited by process {pid}"):
+            take_edit_lock(path, "tune")
+    # Killed with its lock file left behind: the file is there, the lock is not held.
+    assert lock_path(path).exists()
+    with take_edit_lock(path, "tune") as lock:
+        assert lock.held and lock.holder().pid == os.getpid()
+        # The same lock is exclusive within one process too (a second open file).
+        assert EditLock(path).acquire() is not None
+    assert not lock_path(path).exists()
+
+
+def test_a_lock_is_released_when_its_process_dies_without_releasing(tmp_path: Path) -> None:
+    path = tmp_path / "b_twig1.contact.json"
+    code = ("import os, sys; from pathlib import Path; "
+            "from contact_viewer.session.edit_lock import EditLock; "
+            "assert EditLock(Path(sys.argv[1])).acquire() is None; os._exit(0)")
+    subprocess.run([sys.executable, "-c", code, str(path)], check=True, timeout=60)
+    assert EditLock(path).acquire() is None
