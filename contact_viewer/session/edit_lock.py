@@ -58,10 +58,19 @@ class EditLock:
         return self._fd is not None
 
     def acquire(self) -> Holder | None:
-        """Take the lock: None once taken, else who holds it (the lock is not taken)."""
-        self.path.parent.mkdir(parents=True, exist_ok=True)
+        """Take the lock: None once taken, else who holds it (the lock is not taken).
+
+        Raises:
+            LabelFileError: the lock file cannot be made (a read-only labels folder).
+        """
         for _ in range(20):
-            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            try:
+                self.path.parent.mkdir(parents=True, exist_ok=True)
+                fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            except OSError as err:
+                raise LabelFileError(f"cannot make the lock file {self.path.name} beside the "
+                                     f"label file: {err.strerror or err}",
+                                     path=self.path.parent) from err
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:

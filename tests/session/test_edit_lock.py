@@ -42,3 +42,12 @@ def test_a_lock_is_released_when_its_process_dies_without_releasing(tmp_path: Pa
             "assert EditLock(Path(sys.argv[1])).acquire() is None; os._exit(0)")
     subprocess.run([sys.executable, "-c", code, str(path)], check=True, timeout=60)
     assert EditLock(path).acquire() is None
+
+
+def test_a_lock_file_that_cannot_be_made_is_a_label_file_error(tmp_path: Path) -> None:
+    """A labels folder that cannot hold the lock file (here a plain file stands where the
+    folder should be; a read-only folder is the same to a user) is one message naming it."""
+    folder = tmp_path / "labels"
+    folder.write_text("not a folder")
+    with pytest.raises(LabelFileError, match=rf"{folder}: cannot make the lock file"):
+        take_edit_lock(folder / "c_trunk1.contact.json", "tune")
