@@ -69,7 +69,8 @@ class EditLock:
                 fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
             except OSError as err:
                 raise LabelFileError(f"cannot make the lock file {self.path.name} beside the "
-                                     f"label file: {err.strerror or err}",
+                                     f"label file: {err.strerror or err} (--labels-dir "
+                                     "names a folder to keep label files in)",
                                      path=self.path.parent) from err
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
