@@ -28,7 +28,6 @@ from __future__ import annotations
 import argparse
 import io
 import json
-import os
 import statistics
 import sys
 import tempfile
@@ -39,6 +38,7 @@ from typing import Any
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "support"))
 
 from annotate_harness import Annotate
+from child_env import headless_env
 from PIL import Image
 from selenium import webdriver
 from selenium.webdriver.chrome.service import Service
@@ -94,8 +94,7 @@ def main() -> int:
     args = ap.parse_args()
     work = Path(tempfile.mkdtemp(prefix="bench-annotate-"))
     truth = write_bag(work / "synthetic_leaf1.bag", BagSpec(width=160, height=120, fps=10.0))
-    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
-    env |= {"XDG_DATA_HOME": str(work / "xdg"), "PYTHONUNBUFFERED": "1"}
+    env = headless_env(work / "xdg")
     # Started in the work folder with relative paths: the page (and the picture) names the
     # bag and its label file as a user who typed them would see them.
     run = Annotate([truth.path.name, "--labels-dir", "labels"], env, cwd=str(work))

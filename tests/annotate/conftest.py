@@ -3,13 +3,13 @@ subprocess (``annotate_harness.Annotate``), killed at the end if still running."
 
 from __future__ import annotations
 
-import os
 import signal
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
 from annotate_harness import Annotate
+from child_env import headless_env
 
 from contact_viewer.synthetic import BagSpec, BagTruth, write_bag
 
@@ -25,10 +25,7 @@ def leaf_bag(tmp_path_factory: pytest.TempPathFactory) -> BagTruth:
 @pytest.fixture
 def annotate_env(tmp_path: Path) -> dict[str, str]:
     """No display, a private default labels folder."""
-    e = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
-    e["XDG_DATA_HOME"] = str(tmp_path / "xdg-data")
-    e["PYTHONUNBUFFERED"] = "1"
-    return e
+    return headless_env(tmp_path / "xdg-data")
 
 
 @pytest.fixture

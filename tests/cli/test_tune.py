@@ -25,6 +25,7 @@ import numpy as np
 import pyarrow as pa
 import pytest
 import rerun as rr
+from child_env import headless_env
 from lock_holder import lock_held_elsewhere
 from viewer_harness import HeadlessViewer, vulkan_missing
 
@@ -62,10 +63,7 @@ def bag(tmp_path_factory: pytest.TempPathFactory) -> BagTruth:
 @pytest.fixture
 def env(tmp_path: Path) -> dict[str, str]:
     """No display, and a private default labels folder."""
-    e = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
-    e["XDG_DATA_HOME"] = str(tmp_path / "xdg-data")
-    e["PYTHONUNBUFFERED"] = "1"
-    return e
+    return headless_env(tmp_path / "xdg-data")
 
 
 class Tune:

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from child_env import headless_env
 from viewer_harness import (
     HeadlessViewer,
     LoadedRecording,
@@ -91,7 +92,7 @@ def session(ros1_bag: BagTruth, tmp_path_factory: pytest.TempPathFactory) -> Ses
     tmp = tmp_path_factory.mktemp("real_bag_viewer")
     rrd = tmp / "x.rrd"
     cli = Path(sys.executable).with_name("contact-viewer")
-    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    env = headless_env()
     proc = subprocess.run([str(cli), str(ros1_bag.path), "--save", str(rrd)], capture_output=True,
                           text=True, timeout=120, env=env, check=False)
     assert proc.returncode == 0, proc.stderr
