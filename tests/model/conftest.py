@@ -6,6 +6,7 @@ use), mixed in memory: no bag is written, so a signal costs milliseconds.
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -85,6 +86,19 @@ class TinyEncoders:
     clap: Path
     vit: Path
     vit_file: Path
+
+    def fusion_args(self, folder: Path, *, vit: bool = False) -> list[str]:
+        """Command-line options for a tiny ``fusion`` model on these encoders: its head's
+        config (:data:`TINY_FUSION`) written to ``folder/tiny.json``, and the encoders'
+        folders (AST, CLAP; ViT with ``vit``, else the model runs without images)."""
+        config = folder / "tiny.json"
+        config.write_text(json.dumps(TINY_FUSION))
+        args = ["--model-config", str(config), "--ast", str(self.ast), "--clap", str(self.clap)]
+        return args + (["--vit", str(self.vit)] if vit else [])
+
+
+#: A fusion head small enough for the tests (one layer, 16 wide).
+TINY_FUSION = {"fusion": {"d_model": 16, "n_heads": 2, "ff_dim": 32, "n_layers": 1}}
 
 
 @pytest.fixture(scope="session")

@@ -19,7 +19,6 @@ from contact_viewer.model.encoders import ENCODER_CALLS
 from contact_viewer.synthetic import BagTruth
 from contact_viewer.synthetic.demo import write_noise_references
 
-TINY = {"fusion": {"d_model": 16, "n_heads": 2, "ff_dim": 32, "n_layers": 1}}
 COPIES = 2
 
 
@@ -35,9 +34,7 @@ def test_augmented_copies_are_embedded_once(
     paths = [str(b.path) for b in bags]
     write_noise_references(tmp_path, seed=3, duration_s=2.0)
     noise = tmp_path / "robo_humming.wav"
-    (tmp_path / "tiny.json").write_text(json.dumps(TINY))
-    enc = ["--model-config", str(tmp_path / "tiny.json"), "--ast", str(tiny_encoders.ast),
-           "--clap", str(tiny_encoders.clap), "--device", "cpu"]
+    enc = [*tiny_encoders.fusion_args(tmp_path), "--device", "cpu"]
     aug = ["--augment-noise", str(noise), "--augment-copies", str(COPIES)]
     planned = [prepare_bag(b.path, window_s=0.8, stride_s=0.4).windows for b in bags]
     windows = sum(len(w) for w in planned)

@@ -202,12 +202,9 @@ def test_fusion_train_evaluate_and_view_through_the_cli(
     from contact_viewer.cli import main
 
     monkeypatch.setenv("CONTACT_VIEWER_CACHE", str(tmp_path / "cache"))
-    tiny = {"fusion": {"d_model": 16, "n_heads": 2, "ff_dim": 32, "n_layers": 1}}
-    (tmp_path / "tiny.json").write_text(json.dumps(tiny))
     out = tmp_path / "fusion"
     assert main(["train", str(short_bag.path), "--kind", "fusion", "--out", str(out),
-                 "--model-config", str(tmp_path / "tiny.json"), "--ast", str(tiny_encoders.ast),
-                 "--clap", str(tiny_encoders.clap), "--vit", str(tiny_encoders.vit),
+                 *tiny_encoders.fusion_args(tmp_path, vit=True),
                  "--epochs", "2", "--val", "0"]) == 0
     cfg = json.loads((out / "config.json").read_text())
     assert cfg["fusion"]["input_dims"] == {"ast": 32, "clap": 16, "vit": 32}

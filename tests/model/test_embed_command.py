@@ -6,7 +6,6 @@ need: they add no embeddings entry to the cache (they would, had they run the en
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -17,8 +16,6 @@ from safetensors import safe_open
 from contact_viewer.cli import main
 from contact_viewer.model.bagpass import PassSettings, prepare_bag
 from contact_viewer.synthetic import BagTruth
-
-TINY = {"fusion": {"d_model": 16, "n_heads": 2, "ff_dim": 32, "n_layers": 1}}
 
 
 def entries(cache: Path, kind: str) -> set[Path]:
@@ -39,9 +36,7 @@ def setup(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, tiny_encoders: Any,
                      contacts=((1.4, 3.2),), seed=11),
             make_bag(name="probe_leaf2.bag", label="leaf", duration_s=5.0,
                      contacts=((2.0, 3.8),), seed=12)]
-    (tmp_path / "tiny.json").write_text(json.dumps(TINY))
-    enc = ["--model-config", str(tmp_path / "tiny.json"), "--ast", str(tiny_encoders.ast),
-           "--clap", str(tiny_encoders.clap), "--vit", str(tiny_encoders.vit)]
+    enc = tiny_encoders.fusion_args(tmp_path, vit=True)
     return bags, enc, tmp_path / "cache"
 
 

@@ -5,7 +5,6 @@ stderr (off a terminal: a bag's first batch, its last, and a line at most every 
 from __future__ import annotations
 
 import io
-import json
 import math
 import re
 from collections.abc import Callable
@@ -18,7 +17,6 @@ from contact_viewer.cli import main
 from contact_viewer.commands.progress import Progress
 from contact_viewer.synthetic import BagTruth
 
-TINY = {"fusion": {"d_model": 16, "n_heads": 2, "ff_dim": 32, "n_layers": 1}}
 LINE = re.compile(r"^embedding (\S+): windows (\d+)/(\d+)$", re.MULTILINE)
 
 
@@ -52,9 +50,7 @@ def test_windows_progress_in_embed_train_and_evaluate(
             make_bag(name="probe_leaf2.bag", label="leaf", duration_s=4.0,
                      contacts=((1.0, 2.6),), seed=32)]
     paths = [str(b.path) for b in bags]
-    (tmp_path / "tiny.json").write_text(json.dumps(TINY))
-    enc = ["--model-config", str(tmp_path / "tiny.json"), "--ast", str(tiny_encoders.ast),
-           "--clap", str(tiny_encoders.clap), "--device", "cpu"]
+    enc = [*tiny_encoders.fusion_args(tmp_path), "--device", "cpu"]
     totals = {b.path.name: planted_windows(b) for b in bags}
     assert totals == {"probe_twig1.bag": 13, "probe_leaf2.bag": 8}
 

@@ -4,7 +4,6 @@ is a ConfigError naming the file."""
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -16,8 +15,6 @@ from contact_viewer.config import MODEL_DEVICES, load_config
 from contact_viewer.errors import ConfigError
 from contact_viewer.model.device import DEVICES, EncoderRuntime
 from contact_viewer.synthetic import BagTruth
-
-TINY = {"fusion": {"d_model": 16, "n_heads": 2, "ff_dim": 32, "n_layers": 1}}
 
 
 def test_config_devices_are_the_runtime_devices() -> None:
@@ -80,9 +77,7 @@ def test_commands_read_model_section(tmp_path: Path, monkeypatch: pytest.MonkeyP
     monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "xdg"))
     bag = str(make_bag(name="probe_twig1.bag", label="twig", duration_s=4.0,
                        contacts=((1.2, 2.8),), seed=21).path)
-    (tmp_path / "tiny.json").write_text(json.dumps(TINY))
-    enc = ["--model-config", str(tmp_path / "tiny.json"), "--ast", str(tiny_encoders.ast),
-           "--clap", str(tiny_encoders.clap)]
+    enc = tiny_encoders.fusion_args(tmp_path)
     cpu = _config(tmp_path, '[model]\ndevice = "cpu"\nbatch_size = 2\n')
     out = tmp_path / "model"
     assert main(["train", bag, "--kind", "fusion", "--out", str(out), *enc, "--epochs", "1",
