@@ -360,8 +360,7 @@ def import_label_file(file: Path, bag: Path, settings: ImportSettings | None = N
     fp = fingerprint(bag)
     # One editor a label file: not while tune or annotate edits it (its next save would
     # undo the import).
-    lock = take_edit_lock(find_label_file(bag, settings.labels_dir), "labels import")
-    try:
+    with take_edit_lock(find_label_file(bag, settings.labels_dir), "labels import"):
         # Raises LabelFileError for a corrupt, newer or foreign file: nothing is written.
         label_file, doc = read_bag_labels(bag, fp, settings.labels_dir)
         bag_label = settings.label or (doc.label if doc is not None else None) or \
@@ -404,5 +403,3 @@ def import_label_file(file: Path, bag: Path, settings: ImportSettings | None = N
         return ImportResult(bag=bag, label_file=label_file, segments=tuple(segments), format=fmt,
                             replaced=None if doc is None else len(doc.segments),
                             warnings=tuple(warnings))
-    finally:
-        lock.release()

@@ -282,8 +282,6 @@ def view_bags(bags: Sequence[Path], settings: ViewCommandSettings | None = None,
             except ContactViewerError as err:
                 result.failures.append(progress.fail(bag, err))
                 continue
-            finally:
-                progress.clear()
             shown = _shown(view, bag, sinks, time.perf_counter() - started)
             result.shown.append(shown)
             if shown.label_file is not None:
