@@ -316,7 +316,7 @@ def audio(cameras: Sequence[str] = DEFAULT_CAMERAS, *, model: bool = False,
     lanes = _lanes(model, tune)
     n_lanes = 5 if model else 3
     right: list[rrb.View | rrb.Container] = [_envelope(tune)]
-    shares: list[float] = [3.6]
+    shares: list[float] = [3.4]
     if tune is None:
         right.append(_series(origin=paths.AUDIO_ENVELOPE_ROOT, name=_ENVELOPE_NAME,
                              plot_legend=_legend(False)))
@@ -329,7 +329,7 @@ def audio(cameras: Sequence[str] = DEFAULT_CAMERAS, *, model: bool = False,
     right += [_waveform(None), _mel(paths.MEL_FULL, "mel (whole bag; line: time cursor)")]
     # The whole-bag mel is 8 times wider than tall (log.MEL_FULL_COLUMNS x the mel bands):
     # a row this high lets it span the column at 1280x800 instead of sitting letterboxed.
-    shares += [1.4, 2.6]
+    shares += [1.6, 2.6]
     left = rrb.Vertical(_info(), _cameras(cameras), _events(), row_shares=[1.5, 3.0, 2.5])
     return rrb.Blueprint(
         rrb.Horizontal(left, _timeline(*right, shares=shares), column_shares=[1.0, 3.0]),
