@@ -29,6 +29,7 @@ from urllib.parse import parse_qs, urlsplit
 from contact_viewer.annotate.assets import PAGE_DIR
 from contact_viewer.annotate.controller import ActionError, AnnotatePage
 from contact_viewer.errors import ViewerError
+from contact_viewer.viewer.process import LOOPBACK
 
 #: Content types of the files served.
 _TYPES = {".js": "text/javascript; charset=utf-8", ".css": "text/css; charset=utf-8",
@@ -54,7 +55,7 @@ class AnnotateServer:
         ViewerError: the port cannot be bound.
     """
 
-    host = "127.0.0.1"
+    host = LOOPBACK
 
     def __init__(self, page: AnnotatePage, viewer_dir: Path, grpc_url: str, *, port: int = 0,
                  token: str | None = None) -> None:

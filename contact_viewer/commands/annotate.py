@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import socket
 import uuid
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -24,8 +23,9 @@ from typing import TYPE_CHECKING, Any
 from contact_viewer.annotate.controller import AnnotatePage
 from contact_viewer.commands.progress import Progress
 from contact_viewer.commands.settings import BagSettings
-from contact_viewer.commands.tune import TuneLayout
+from contact_viewer.commands.tune import TuneLayout, report_opening
 from contact_viewer.session.edit_lock import EditLock
+from contact_viewer.viewer.process import LOOPBACK, free_port
 
 if TYPE_CHECKING:
     import rerun as rr
@@ -33,10 +33,6 @@ if TYPE_CHECKING:
     from contact_viewer.annotate.server import AnnotateServer
     from contact_viewer.session.tuning import TuneOpening
     from contact_viewer.viewer.tune import LiveTune
-
-#: The only address either server listens on.
-LOOPBACK = "127.0.0.1"
-
 
 @dataclass(frozen=True)
 class AnnotateSettings:
@@ -123,12 +119,7 @@ class AnnotateRun:
                               layout=layout,
                               on_roles=lambda roles: layout.send_first(self.rec, roles))
         self.live = live
-        for warning in live.session.warnings:
-            progress.warn(warning)
-        for note in live.notes:
-            progress.note(note)
-        params = live.session.params
-        pending = {k: v for k, v in self.settings.explicit.items() if getattr(params, k) != v}
+        pending = report_opening(live, self.settings.explicit, progress)
         if pending:  # the command line's parameters win: one undoable change
             change = live.session.set_params(pending)
             progress.note(change.what)
@@ -174,13 +165,6 @@ class AnnotateRun:
     def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
                  tb: TracebackType | None) -> None:
         self.close()
-
-
-def free_port() -> int:
-    """A TCP port free on 127.0.0.1 now."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind((LOOPBACK, 0))
-        return int(s.getsockname()[1])
 
 
 def open_annotate(bag: Path, settings: AnnotateSettings | None = None) -> AnnotateRun:

@@ -198,13 +198,20 @@ def open_tune(bag: Path, settings: TuneSettings | None = None, *,
         finally:
             lock.release()
         raise
-    for warning in live.session.warnings:  # reading, analysis, the label file's check
+    return TuneRun(live, viewer, report_opening(live, settings.explicit, progress), lock)
+
+
+def report_opening(live: LiveTune, explicit: Mapping[str, float], progress: Progress
+                   ) -> dict[str, float]:
+    """Tell ``progress`` what opening the session noticed (the reading's, the analysis' and
+    the label file's warnings; its notes); return the parameters of ``explicit`` (given on
+    the command line) that differ from the session's, for one undoable change."""
+    for warning in live.session.warnings:
         progress.warn(warning)
     for note in live.notes:
         progress.note(note)
     params = live.session.params
-    pending = {k: v for k, v in settings.explicit.items() if getattr(params, k) != v}
-    return TuneRun(live, viewer, pending, lock)
+    return {k: v for k, v in explicit.items() if getattr(params, k) != v}
 
 
 
