@@ -28,7 +28,8 @@ def rms(y: npt.NDArray[np.floating], *, frame_length: int = 512, hop_length: int
     n_frames = 1 + (padded.size - frame_length) // hop_length
     starts = np.arange(n_frames) * hop_length
     mean_power = (power[starts + frame_length] - power[starts]) / frame_length
-    return np.sqrt(np.maximum(mean_power, 0.0)).astype(np.float32)
+    rms: npt.NDArray[np.float32] = np.sqrt(np.maximum(mean_power, 0.0)).astype(np.float32)
+    return rms
 
 
 def moving_average(x: npt.NDArray[np.floating], window: int) -> npt.NDArray[np.float32]:
@@ -42,7 +43,8 @@ def moving_average(x: npt.NDArray[np.floating], window: int) -> npt.NDArray[np.f
     right = window - 1 - left
     padded = np.concatenate((np.full(left, x[0]), x, np.full(right, x[-1]))).astype(np.float64)
     csum = np.concatenate(([0.0], np.cumsum(padded)))
-    return ((csum[window:] - csum[:-window]) / window).astype(np.float32)
+    averaged: npt.NDArray[np.float32] = ((csum[window:] - csum[:-window]) / window).astype(np.float32)
+    return averaged
 
 
 def smoothed_envelope(y: npt.NDArray[np.floating], sr: float, *, frame_length: int = 512,
