@@ -8,8 +8,9 @@ A bag is one of
 
 Suffixes match whatever their case (``RUN.BAG``, ``take.MCAP``), as recorders on other file
 systems and renamed copies write them. ``view``, ``info``, ``segment``, ``dataset``,
-``train`` and ``evaluate`` all find bags with :func:`find_bags`; ``check_path`` in
-:mod:`contact_viewer.bag.open` uses the same tests for one named bag.
+``train`` and ``evaluate`` all find bags with :func:`find_bags` (by these names). One named
+bag file is read as what its content says, whatever its name (``bag.sniff``, through
+``check_path`` in :mod:`contact_viewer.bag.open`).
 """
 
 from __future__ import annotations

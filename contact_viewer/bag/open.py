@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import contextlib
-import re
 import tempfile
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from contact_viewer.bag.discover import bag_suffix, is_ros1_bag, is_ros2_folder
+from contact_viewer.bag.discover import bag_stem, bag_suffix, is_ros2_folder
+from contact_viewer.bag.sniff import bag_storage
 from contact_viewer.errors import BagError
 
 
@@ -30,8 +30,14 @@ class OpenedBag:
     recovered_from: Path | None = None
 
 
-def check_path(path: Path) -> None:
-    """Raise BagError if ``path`` cannot be a bag (missing, empty, wrong kind of file)."""
+def check_path(path: Path) -> str | None:
+    """Raise BagError if ``path`` cannot be a bag: missing, empty, a folder that is no ROS 2
+    bag, or a file whose content is no bag's (``bag.sniff``: a compressed file, another
+    format, random bytes; an unsupported ROS 1 version).
+
+    Returns the suffix rosbags reads a file as (``.bag``, ``.mcap``, ``.db3``, from its
+    content whatever its name), or None for a ROS 2 bag folder.
+    """
     if not path.exists():
         raise BagError("no such file or folder", path=path)
     if path.is_dir():
@@ -39,62 +45,33 @@ def check_path(path: Path) -> None:
             raise BagError("not a ROS 2 bag folder (it has no metadata.yaml); to open the bags "
                            "inside it, name the folder to contact-viewer, info or segment",
                            path=path)
-        return
+        return None
     if path.stat().st_size == 0:
         raise BagError("file is empty", path=path)
-    if bag_suffix(path) is None:
-        raise BagError(f"not a bag: expected a .bag, .mcap or .db3 file or a ROS 2 bag folder, "
-                       f"got {path.suffix or 'no suffix'}", path=path)
+    return bag_storage(path)
 
 
-def _as_rosbags_reads_it(path: Path, stack: contextlib.ExitStack) -> Path:
+def _as_rosbags_reads_it(path: Path, storage: str | None, stack: contextlib.ExitStack) -> Path:
     """``path``, or a link to it that rosbags reads as what it is.
 
     rosbags tells ROS 1 from ROS 2 by an exact, lower-case ``.bag`` suffix and picks a ROS 2
-    storage by the exact suffix, so ``RUN.BAG`` and ``take.MCAP`` (and a ROS 2 folder named
-    ``x.bag``) get a symbolic link with the suffix it expects, in a temporary folder.
+    storage by the exact suffix, so a file whose suffix is not ``storage`` (the one its
+    content calls for: ``RUN.BAG``, ``take.MCAP``, an MCAP file named ``x.bag`` or with no
+    suffix) and a ROS 2 folder named ``x.bag`` get a symbolic link with the suffix it
+    expects, in a temporary folder (the file itself is not copied).
     """
-    suffix = bag_suffix(path)
     if path.is_dir():
-        if suffix != ".bag":
+        if bag_suffix(path) != ".bag":
             return path
         name = path.name[: -len(path.suffix)] or "bag"
-    elif suffix is None or path.suffix == suffix:
+    elif storage is None or path.suffix == storage:
         return path
     else:
-        name = path.name[: -len(path.suffix)] + suffix
+        name = (bag_stem(path) or "bag") + storage
     tmp = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="cv-bag-")))
     link = tmp / name
     link.symlink_to(path.resolve(), target_is_directory=path.is_dir())
     return link
-
-
-#: First bytes of each kind of bag file (ROS 1 bag: its version line; MCAP; SQLite 3).
-_MCAP_MAGIC = b"\x89MCAP0\r\n"
-_SQLITE_MAGIC = b"SQLite format 3\x00"
-_ROS1_MAGIC = re.compile(rb"#ROSBAG V(\d+)\.(\d+)\n")
-
-
-def _not_a_bag(path: Path) -> str | None:
-    """Why the file ``path`` is no bag of its kind, from its first bytes; None when they fit."""
-    if path.is_dir():
-        return None
-    with path.open("rb") as f:
-        head = f.readline(64)
-    suffix = bag_suffix(path)
-    if suffix == ".bag":
-        version = _ROS1_MAGIC.fullmatch(head)
-        if version is None:
-            return "not a bag (its first bytes are not a ROS bag header)"
-        major, minor = int(version[1]), int(version[2])
-        if (major, minor) != (2, 0):
-            return (f"ROS bag format V{major}.{minor} (version {major * 100 + minor}) is not "
-                    "supported; only V2.0 bags are")
-    elif suffix == ".mcap" and not head.startswith(_MCAP_MAGIC):
-        return "not a bag (its first bytes are not an MCAP header)"
-    elif suffix == ".db3" and not head.startswith(_SQLITE_MAGIC):
-        return "not a bag (its first bytes are not an SQLite database header)"
-    return None
 
 
 def _storage_opens(path: Path, ros1: bool) -> bool:
@@ -133,13 +110,13 @@ def open_bag(path: Path) -> Iterator[OpenedBag]:
     from contact_viewer.bag.msgdefs import typestore_with_audio
 
     path = Path(path)
-    check_path(path)
+    storage = check_path(path)
     warnings: list[str] = []
     # ROS 1 bags embed their definitions; only ROS 2 needs a store (importing one costs ~0.13 s).
-    ros1 = is_ros1_bag(path)
+    ros1 = storage == ".bag"
     store = None if ros1 else typestore_with_audio(2)
     with contextlib.ExitStack() as stack:
-        readable = _as_rosbags_reads_it(path, stack)
+        readable = _as_rosbags_reads_it(path, storage, stack)
         recovered: Path | None = None
         failure: str | None = None
         try:
@@ -147,9 +124,6 @@ def open_bag(path: Path) -> Iterator[OpenedBag]:
             reader.open()
         except AnyReaderError as err:
             failure = str(err)
-            problem = _not_a_bag(path)
-            if problem is not None:
-                raise BagError(problem, path=path) from err
             if _storage_opens(readable, ros1):
                 raise BagError(f"a message definition in the bag is broken: {failure}",
                                path=path) from err
@@ -161,7 +135,7 @@ def open_bag(path: Path) -> Iterator[OpenedBag]:
             from contact_viewer.bag.recovery import recover_ros1
 
             tmp = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="cv-recover-")))
-            recovered = tmp / (path.name[: -len(path.suffix)] + ".bag")
+            recovered = tmp / ((bag_stem(path) or "bag") + ".bag")
             report = recover_ros1(path, recovered)
             warnings.append(f"{path}: bag is damaged ({failure.rstrip('.')}); {report.summary()}")
             reader = AnyReader([recovered])

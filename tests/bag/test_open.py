@@ -108,7 +108,7 @@ def test_not_a_bag(content: bytes, problem: str, tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("name", "content", "problem"),
     [("x.mcap", b"hello, this is text\n" * 20, "not an MCAP header"),
-     ("TAKE.MCAP", b"PK\x03\x04 a zip file" * 10, "not an MCAP header"),
+     ("TAKE.MCAP", b"PK\x03\x04 a zip file" * 10, "a zip file, not a bag: unpack it first"),
      ("x.db3", b"hello, this is text\n" * 20, "not an SQLite database header")],
 )
 def test_not_a_ros2_storage_file(name: str, content: bytes, problem: str, tmp_path: Path) -> None:
@@ -116,8 +116,7 @@ def test_not_a_ros2_storage_file(name: str, content: bytes, problem: str, tmp_pa
     path.write_bytes(content)
     with pytest.raises(BagError) as err, open_bag(path):
         pass
-    assert err.value.path == path and problem in err.value.message
-    assert err.value.__cause__ is not None  # rosbags' own error is kept
+    assert err.value.path == path and problem in err.value.message  # told by its content
 
 
 def test_definition_error_told_by_the_storage_reader_not_its_text(tmp_path: Path) -> None:
