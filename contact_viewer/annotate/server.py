@@ -28,8 +28,7 @@ from urllib.parse import parse_qs, urlsplit
 
 from contact_viewer.annotate.assets import PAGE_DIR
 from contact_viewer.annotate.controller import ActionError, AnnotatePage
-from contact_viewer.errors import ViewerError
-from contact_viewer.viewer.process import LOOPBACK
+from contact_viewer.viewer.process import LOOPBACK, port_error
 
 #: Content types of the files served.
 _TYPES = {".js": "text/javascript; charset=utf-8", ".css": "text/css; charset=utf-8",
@@ -47,7 +46,8 @@ class AnnotateServer:
         page: the state and actions served.
         viewer_dir: the folder of ``widget.js`` and ``re_viewer_bg.wasm``.
         grpc_url: the recording's gRPC proxy URL the viewer reads
-            (``rerun+http://127.0.0.1:PORT/proxy``).
+            (``rerun+http://127.0.0.1:PORT/proxy``); may be set until :meth:`start` (the
+            recording's server allows this page's origin, known once its port is bound).
         port: the port (0: a free one).
         token: the token (None: a new random one).
 
@@ -57,8 +57,8 @@ class AnnotateServer:
 
     host = LOOPBACK
 
-    def __init__(self, page: AnnotatePage, viewer_dir: Path, grpc_url: str, *, port: int = 0,
-                 token: str | None = None) -> None:
+    def __init__(self, page: AnnotatePage, viewer_dir: Path, grpc_url: str = "", *,
+                 port: int = 0, token: str | None = None) -> None:
         self.page = page
         self.viewer_dir = Path(viewer_dir)
         self.grpc_url = grpc_url
@@ -66,8 +66,8 @@ class AnnotateServer:
         handler = type("Handler", (_Handler,), {"app": self})
         try:
             self.httpd = ThreadingHTTPServer((self.host, port), handler)
-        except OSError as err:
-            raise ViewerError(f"cannot serve the page on {self.host}:{port}: {err}") from err
+        except OSError as err:  # bound here and held: no check can be outrun
+            raise port_error(self.host, port, "page", err) from err
         self.httpd.daemon_threads = True
         self.port = int(self.httpd.server_address[1])
         self._thread: threading.Thread | None = None

@@ -24,8 +24,9 @@ from contact_viewer.annotate.controller import AnnotatePage
 from contact_viewer.commands.progress import Progress
 from contact_viewer.commands.settings import BagSettings
 from contact_viewer.commands.tune import TuneLayout, report_opening
+from contact_viewer.errors import ViewerError
 from contact_viewer.session.edit_lock import EditLock
-from contact_viewer.viewer.process import LOOPBACK, free_port
+from contact_viewer.viewer.process import LOOPBACK
 
 if TYPE_CHECKING:
     import rerun as rr
@@ -41,7 +42,8 @@ class AnnotateSettings:
     Attributes:
         bags: reading, segmentation and the labels folder.
         port: the page's port (0: a free one).
-        grpc_port: the recording's gRPC port (None: a free one).
+        grpc_port: the recording's gRPC port (None: a free one). Both ports are bound before
+            the bag is read; one in use is a ViewerError naming it.
         blueprint: the layout, ``audio`` or ``default`` (as ``tune``).
         user: name recorded with each edit (None: the login name).
         explicit: parameters given on the command line (they win over the label file's).
@@ -174,7 +176,7 @@ def open_annotate(bag: Path, settings: AnnotateSettings | None = None) -> Annota
         BagError: the bag is missing or not a bag.
         LabelFileError: its label file is corrupt, foreign or newer (never overwritten).
         ConfigError: an unknown layout, or the web viewer (``rerun-notebook``) missing.
-        ViewerError: a port cannot be bound.
+        ViewerError: a port cannot be bound (in use: named, with the option that sets it).
     """
     import rerun as rr
 
@@ -183,6 +185,7 @@ def open_annotate(bag: Path, settings: AnnotateSettings | None = None) -> Annota
     from contact_viewer.annotate.server import AnnotateServer
     from contact_viewer.bag.open import check_path
     from contact_viewer.session.tuning import prepare_tuning
+    from contact_viewer.viewer.sinks import serve_recording
 
     settings = settings or AnnotateSettings()
     bag = Path(bag)
@@ -195,9 +198,11 @@ def open_annotate(bag: Path, settings: AnnotateSettings | None = None) -> Annota
     if isinstance(seconds, str):
         timelines[seconds] = "duration"
     page = AnnotatePage(bag, opening.label_path, timelines=timelines)
-    grpc_port = settings.grpc_port or free_port()
-    grpc_url = f"rerun+http://{LOOPBACK}:{grpc_port}/proxy"
-    server = AnnotateServer(page, viewer_dir, grpc_url, port=settings.port)
+    try:
+        server = AnnotateServer(page, viewer_dir, port=settings.port)
+    except ViewerError as err:
+        raise ViewerError(f"cannot serve the page: {err}; {_choose('--port', settings.port)}"
+                          ) from err
     lock = EditLock(opening.label_path, what=f"annotate, page on port {server.port}")
     try:
         holder = lock.acquire()
@@ -205,9 +210,13 @@ def open_annotate(bag: Path, settings: AnnotateSettings | None = None) -> Annota
             f"{opening.label_path} is being edited by {holder.describe()}; this page only shows it")
         rec = rr.RecordingStream(paths.APP_ID, recording_id=f"annotate-{uuid.uuid4()}")
         rec.set_log_time_enabled(False)
-        rec.set_sinks(rr.GrpcServerSink(
-            bind_ip=LOOPBACK, port=grpc_port, server_memory_limit=settings.memory_limit,
-            cors_allow_origin=[f"http://{LOOPBACK}:{server.port}"]))
+        try:  # checked before and after Rerun's server binds it (viewer.sinks)
+            server.grpc_url = serve_recording(
+                rec, port=settings.grpc_port or None, memory_limit=settings.memory_limit,
+                allow_origin=f"http://{LOOPBACK}:{server.port}")
+        except ViewerError as err:
+            raise ViewerError(f"cannot serve the recording: {err}; "
+                              f"{_choose('--grpc-port', settings.grpc_port)}") from err
         rec.send_recording_name(f"{bag.name} (annotate)")
     except BaseException:
         lock.release()
@@ -215,5 +224,10 @@ def open_annotate(bag: Path, settings: AnnotateSettings | None = None) -> Annota
         raise
     if read_only is not None:
         page.read_only_reason = read_only
-    return AnnotateRun(bag, settings, opening, page, server.start(), rec, grpc_url, lock,
-                       read_only=read_only)
+    return AnnotateRun(bag, settings, opening, page, server.start(), rec, server.grpc_url,
+                       lock, read_only=read_only)
+
+
+def _choose(flag: str, given: int | None) -> str:
+    """The hint after a port that cannot be bound."""
+    return f"choose a free one with {flag}" + (f" or leave {flag} out" if given else "")

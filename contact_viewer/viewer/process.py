@@ -118,11 +118,16 @@ def check_port_free(host: str, port: int, what: str) -> None:
         try:
             sock.bind((host, port))
         except OSError as err:
-            if err.errno == errno.EADDRINUSE:
-                raise ViewerError(f"port {port} ({what}) on {host} is already in use by another "
-                                  "program") from err
-            raise ViewerError(f"cannot listen on {host} port {port} ({what}): "
-                              f"{err.strerror or err}") from err
+            raise port_error(host, port, what, err) from err
+
+
+def port_error(host: str, port: int, what: str, err: OSError | None = None) -> ViewerError:
+    """The one message for a port that cannot be listened on: in use (``err`` EADDRINUSE, or
+    no ``err``: a server found it taken), or the OS's reason."""
+    if err is None or err.errno == errno.EADDRINUSE:
+        return ViewerError(f"port {port} ({what}) on {host} is already in use by another "
+                           "program")
+    return ViewerError(f"cannot listen on {host} port {port} ({what}): {err.strerror or err}")
 
 
 def accepts(host: str, port: int, timeout_s: float = 0.2) -> bool:

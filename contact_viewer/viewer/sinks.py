@@ -2,6 +2,8 @@
 
 The viewer and the server are started through :mod:`contact_viewer.viewer.process`, bound to
 127.0.0.1 (``--serve`` binds ``--bind``), before any bag is read: a port in use fails at once.
+:func:`serve_recording` serves one recording from this process (``annotate``'s page reads
+it), its port checked the same way.
 """
 
 from __future__ import annotations
@@ -17,9 +19,19 @@ import rerun as rr
 from blueprints.paths import APP_ID
 from contact_viewer.bag.discover import bag_stem
 from contact_viewer.errors import ViewerError
-from contact_viewer.viewer.process import LOOPBACK, ViewerProcess, accepts
+from contact_viewer.viewer.process import (
+    LOOPBACK,
+    ViewerProcess,
+    accepts,
+    check_port_free,
+    free_port,
+    port_error,
+)
 
 Mode = Literal["spawn", "save", "serve", "connect"]
+
+#: Seconds :func:`serve_recording` waits for the recording's server to answer a flush.
+SERVE_CHECK_S = 5.0
 
 
 @dataclass(frozen=True)
@@ -67,6 +79,50 @@ def rrd_path_for(bag: Path, output: Output, n_bags: int, taken: set[Path] | None
     if taken and target in taken:
         target = folder / f"{stem}-{tag}.rrd"
     return target
+
+
+def serve_recording(rec: rr.RecordingStream, *, port: int | None, memory_limit: str,
+                    allow_origin: str) -> str:
+    """Serve ``rec`` over gRPC on 127.0.0.1 from this process; its URL once it listens.
+
+    The port is checked as a viewer's are (``process.check_port_free``) before Rerun's server
+    binds it, and the bind is confirmed after: that server only logs a port it cannot bind
+    and then drops every message, but a flush fails once its thread stopped. A port taken in
+    between is thus caught: one picked here (``port`` None) is replaced by another free one
+    (three tries); one the caller named is a ViewerError naming it.
+
+    Args:
+        rec: the recording (its sinks are replaced).
+        port: the gRPC port, or None for a free one.
+        memory_limit: what the server keeps for viewers that connect later (``"25%"``).
+        allow_origin: the web page origin allowed to read it (``http://127.0.0.1:PORT``).
+
+    Raises:
+        ViewerError: the port is in use or cannot be bound, named.
+    """
+    for attempt in range(3):
+        chosen = free_port(LOOPBACK) if port is None else port
+        try:
+            check_port_free(LOOPBACK, chosen, "gRPC")
+            rec.set_sinks(rr.GrpcServerSink(bind_ip=LOOPBACK, port=chosen,
+                                            server_memory_limit=memory_limit,
+                                            cors_allow_origin=[allow_origin]))
+            confirm_served(rec, chosen)
+        except ViewerError:
+            if port is not None or attempt == 2:
+                raise
+            continue
+        return f"rerun+http://{LOOPBACK}:{chosen}/proxy"
+    raise AssertionError("unreachable")
+
+
+def confirm_served(rec: rr.RecordingStream, port: int) -> None:
+    """Raise ViewerError naming ``port`` unless ``rec``'s gRPC server sink is listening (its
+    flush answers; once the server failed to bind, every flush fails at once)."""
+    try:
+        rec.flush(timeout_sec=SERVE_CHECK_S)
+    except RuntimeError as err:  # "gRPC server thread shut down"
+        raise port_error(LOOPBACK, port, "gRPC") from err
 
 
 class Sinks:

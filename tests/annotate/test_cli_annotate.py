@@ -1,10 +1,12 @@
 """``contact-viewer annotate`` as a process: its faults as a user meets them. SIGTERM and
 Ctrl-C stop it within seconds with the label file loadable; a second annotate of the same
-bag is read-only and says who edits; a file that is not a bag is one line, no traceback."""
+bag is read-only and says who edits; a file that is not a bag is one line, no traceback; a
+port in use is one line naming it, before any page is served."""
 
 from __future__ import annotations
 
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -85,3 +87,28 @@ def test_a_bag_that_cannot_be_read_is_one_line(tmp_path: Path, kind: str) -> Non
     assert "Traceback" not in proc.stderr + proc.stdout
     assert "ready" not in proc.stdout
     assert not list(tmp_path.glob("*.contact.json*"))
+
+
+@pytest.mark.parametrize(("flag", "served", "what"), [("--port", "page", "page"),
+                                                     ("--grpc-port", "recording", "gRPC")])
+def test_a_port_in_use_is_one_line_naming_it(leaf_bag: BagTruth, tmp_path: Path,
+                                             annotate_env: dict[str, str], flag: str,
+                                             served: str, what: str) -> None:
+    """Another program listens on the page's or the recording's port: exit 5 (ViewerError),
+    one line naming the port and the option, no page served, no label file written."""
+    with socket.socket() as other:
+        other.bind(("127.0.0.1", 0))
+        other.listen()
+        port = other.getsockname()[1]
+        labels = tmp_path / "labels"
+        proc = subprocess.run([sys.executable, "-m", "contact_viewer.cli", "annotate",
+                               "--no-browser", flag, str(port), "--labels-dir", str(labels),
+                               str(leaf_bag.path)],
+                              capture_output=True, text=True, timeout=60, env=annotate_env)
+    assert proc.returncode == 5, (proc.stdout, proc.stderr)
+    lines = proc.stderr.strip().splitlines()
+    assert lines == [f"contact-viewer: error: cannot serve the {served}: port {port} ({what}) "
+                     "on 127.0.0.1 is already in use by "
+                     f"another program; choose a free one with {flag} or leave {flag} out"], lines
+    assert "open http" not in proc.stdout and "ready" not in proc.stdout
+    assert not (labels.exists() and list(labels.iterdir()))
