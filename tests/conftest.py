@@ -56,12 +56,14 @@ def make_bag(tmp_path_factory: pytest.TempPathFactory) -> Callable[..., BagTruth
     """Factory: ``make_bag(**spec_fields)`` writes a bag into a fresh folder.
 
     Frames default to 160x120; ``name=`` picks the file (or ROS 2 folder) name, which defaults
-    to ``synthetic_<label>1`` (plus ``.bag`` for ROS 1).
+    to ``synthetic_<label>1`` (plus ``.bag`` for ROS 1). ``recorder=`` starts from that
+    recorder's typical audio (:meth:`BagSpec.for_recorder`).
     """
     counter = itertools.count()
 
     def make(name: str | None = None, **fields: Any) -> BagTruth:
-        spec = BagSpec(**{**SMALL, **fields})
+        recorder = fields.pop("recorder", "audio_common")
+        spec = BagSpec.for_recorder(recorder, **{**SMALL, **fields})
         if name is None:
             name = f"synthetic_{spec.label}1" + (".bag" if spec.ros_version == 1 else "")
         folder: Path = tmp_path_factory.mktemp(f"bag{next(counter)}")

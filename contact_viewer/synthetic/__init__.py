@@ -6,7 +6,8 @@ a :class:`BagTruth` of what was planted (contact intervals, audio sample count a
 sample 0, image times, the first frame). :func:`write_demo_bags` writes a small labelled set
 plus the ``humming.wav`` / ``robo_humming.wav`` noise references. The signal and picture
 generators live in :mod:`.sounds` and :mod:`.scene`; time conventions are documented in
-:mod:`.bag`.
+:mod:`.bag`. ``BagSpec.for_recorder("sounddevice_ros")`` (or ``"foxglove_raw_audio"``,
+``"naoqi"``, ``"generic"``) writes the audio the way that recorder does (:mod:`.recorders`).
 
 Example::
 

@@ -4,6 +4,11 @@ Topics written (a ROS 1 bag names the types without ``/msg/``):
 
 * ``/audio_info``: ``audio_common_msgs/msg/AudioInfo``, one message, optional.
 * ``/audio``: ``audio_common_msgs/msg/AudioData`` (or ``AudioDataStamped``).
+* Or, with ``BagSpec.recorder`` other than ``"audio_common"``, the audio (and info) topics
+  of that recorder, ``sounddevice_ros``, Foxglove ``RawAudio``, NAOqi ``AudioBuffer`` or a
+  generic one-array message, with its block sizes and stamps: see :mod:`.recorders`. The
+  conventions below hold for every recorder, except that only audio_common's AudioInfo is
+  the bag's first message (sounddevice_ros writes one just before every block).
 * ``/camera1/color/image_raw``: ``sensor_msgs/msg/Image`` (raw encodings), or
   ``/camera1/color/image_raw/compressed``: ``sensor_msgs/msg/CompressedImage`` (jpeg, png).
 * ``/ft_sensor``: ``geometry_msgs/msg/WrenchStamped`` (or header-less ``Wrench``).
@@ -47,7 +52,6 @@ topics and the contact profiles) are in :mod:`.spec`; this module only writes.
 
 from __future__ import annotations
 
-import io
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -55,22 +59,28 @@ from typing import Any, Final
 
 import numpy as np
 import numpy.typing as npt
-from PIL import Image
 from rosbags.rosbag1 import Writer as Writer1
 from rosbags.rosbag2 import StoragePlugin
 from rosbags.rosbag2 import Writer as Writer2
 
 from contact_viewer.bag.msgdefs import (
-    AUDIO_DATA,
     AUDIO_DATA_STAMPED,
-    AUDIO_INFO,
+    MSG_FILES,
+    connection_definition,
+    msg_text,
+    register_msg_texts,
     typestore_with_audio,
 )
-from contact_viewer.synthetic.scene import SceneRenderer, to_mono8
+from contact_viewer.synthetic.recorders import (
+    MIC_BLOCK,
+    RECORDERS,
+    audio_message,
+    info_message,
+    mic_block_text,
+)
+from contact_viewer.synthetic.scene import SceneRenderer, compress_frame, image_payload
 from contact_viewer.synthetic.sounds import background_noise, contact_sound
 from contact_viewer.synthetic.spec import (
-    AUDIO_INFO_TOPIC,
-    AUDIO_TOPIC,
     COMPRESSED_FORMATS,
     COMPRESSED_IMAGE_MSG,
     COMPRESSED_IMAGE_TOPIC,
@@ -126,13 +136,17 @@ def _audio_times(spec: BagSpec, audio_t0: int, k: npt.NDArray[np.int64]) -> npt.
         t = audio_t0 + samples_ns((first + 1) * spm, rate).astype(np.int64)
     if spec.bursty:
         t = t + (k % BURST_SIZE) * BURST_SPACING_NS
+    if spec.audio_jitter_ns and k.size:
+        jitter = np.random.default_rng([spec.seed, 3]).random(int(k.max()) + 1)
+        t = t + np.floor(jitter[k] * spec.audio_jitter_ns).astype(np.int64)
     return np.asarray(t + spec.audio_latency_ns, dtype=np.int64)
 
 
 def _plan(spec: BagSpec) -> _Plan:
     start = spec.start_ns
     limit = start + round(spec.duration_s * NS_PER_S)  # every message strictly before this
-    if spec.audio_info or spec.wrench:
+    leading_info = spec.audio_info and spec.recorder == "audio_common"
+    if leading_info or spec.wrench:
         audio_t0 = start + AUDIO_OFFSET_NS
     else:  # the first audio message is the bag's first message
         audio_t0 = start - int(_audio_times(spec, 0, np.zeros(1, np.int64))[0])
@@ -151,7 +165,11 @@ def _plan(spec: BagSpec) -> _Plan:
         n = max(0, int(np.ceil((limit - first) * spec.fps / NS_PER_S)))
         image_ns = first + np.round(np.arange(n) * NS_PER_S / spec.fps).astype(np.int64)
         image_ns = image_ns[image_ns < limit]
-    return _Plan([start] if spec.audio_info else [], audio_ns, wrench_ns, image_ns, audio_t0)
+    if not spec.audio_info:
+        info_ns: list[int] = []
+    else:  # audio_common: once at the start; sounddevice_ros: with every block
+        info_ns = [start] if leading_info else audio_ns.tolist()
+    return _Plan(info_ns, audio_ns, wrench_ns, image_ns, audio_t0)
 
 
 def _sample_at(spec: BagSpec, t_s: float, audio_t0_ns: int) -> int:
@@ -202,36 +220,6 @@ def _encode_audio(y: npt.NDArray[np.float32], audio_format: str) -> npt.NDArray[
     return np.ascontiguousarray(data).reshape(-1).view(np.uint8)
 
 
-def _image_payload(
-    frame: npt.NDArray[np.uint8], encoding: str
-) -> tuple[npt.NDArray[np.uint8], int]:
-    """Flat uint8 data and step (bytes a row) of a raw image in ``encoding``."""
-    h, w = frame.shape[:2]
-    if encoding == "rgb8":
-        pix: npt.NDArray[Any] = frame
-    elif encoding == "bgr8":
-        pix = np.ascontiguousarray(frame[..., ::-1])
-    elif encoding in ("rgba8", "bgra8"):
-        pix = np.empty((h, w, 4), dtype=np.uint8)
-        pix[..., :3] = frame if encoding == "rgba8" else frame[..., ::-1]
-        pix[..., 3] = 255
-    elif encoding == "mono8":
-        pix = to_mono8(frame)
-    else:  # mono16, little-endian
-        pix = (to_mono8(frame).astype("<u2") * 257).astype("<u2")
-    flat = np.ascontiguousarray(pix).reshape(-1).view(np.uint8)
-    return flat, flat.size // h
-
-
-def _compress(frame: npt.NDArray[np.uint8], encoding: str) -> npt.NDArray[np.uint8]:
-    buf = io.BytesIO()
-    if encoding == "jpeg":
-        Image.fromarray(frame).save(buf, format="JPEG", quality=90)
-    else:
-        Image.fromarray(frame).save(buf, format="PNG", compress_level=1)
-    return np.frombuffer(buf.getbuffer(), dtype=np.uint8)
-
-
 class _Output:
     """One ROS 1 or ROS 2 writer behind a common add/write interface."""
 
@@ -245,11 +233,25 @@ class _Output:
                 self.writer.set_compression(Writer1.CompressionFormat.LZ4)
         else:
             self.writer = Writer2(path, version=9, storage_plugin=StoragePlugin.MCAP)
+        # The recorders' own types are embedded with their verbatim .msg texts.
+        self.texts = {name: msg_text(name, spec.ros_version) for name in MSG_FILES}
+        if spec.recorder == "generic":
+            self.texts[MIC_BLOCK] = mic_block_text()
+            register_msg_texts(self.store, {MIC_BLOCK: self.texts[MIC_BLOCK]})
         self.serialize: Callable[[Any, str], memoryview] = (
             self.store.serialize_ros1 if spec.ros_version == 1 else self.store.serialize_cdr
         )
-        self.frame_id = {AUDIO_TOPIC: "contact_mic", WRENCH_TOPIC: "ft_sensor"}
         self.types = self.store.types
+
+    def add_connection(self, topic: str, msgtype: str) -> Any:
+        """A connection of ``msgtype``, defined as its recorder defines it."""
+        if msgtype not in self.texts:
+            return self.writer.add_connection(topic, msgtype, typestore=self.store)
+        msgdef, digest = connection_definition(self.store, msgtype, self.texts[msgtype],
+                                               self.ros_version)
+        if isinstance(self.writer, Writer1):
+            return self.writer.add_connection(topic, msgtype, msgdef=msgdef, md5sum=digest)
+        return self.writer.add_connection(topic, msgtype, msgdef=msgdef, rihs01=digest)
 
     def header(self, seq: int, stamp_ns: int, frame_id: str) -> Any:
         stamp = self.types["builtin_interfaces/msg/Time"](
@@ -295,13 +297,16 @@ def write_bag(path: Path, spec: BagSpec) -> BagTruth:
 
     out = _Output(path, spec)
     t = out.types
-    audio_type = AUDIO_DATA_STAMPED if spec.audio_stamped else AUDIO_DATA
+    recorder = RECORDERS[spec.recorder]
+    audio_topic = recorder.audio_topic
+    audio_type = AUDIO_DATA_STAMPED if spec.audio_stamped else recorder.audio_type
     compressed = spec.image_encoding in COMPRESSED_FORMATS
     image_topic = COMPRESSED_IMAGE_TOPIC if compressed else IMAGE_TOPIC
     topics: dict[str, str] = {}
-    if spec.audio_info:
-        topics[AUDIO_INFO_TOPIC] = AUDIO_INFO
-    topics[AUDIO_TOPIC] = audio_type
+    info_topic = recorder.info_topic if spec.audio_info else None
+    if info_topic is not None and recorder.info_type is not None:
+        topics[info_topic] = recorder.info_type
+    topics[audio_topic] = audio_type
     if spec.wrench:
         topics[WRENCH_TOPIC] = WRENCH_STAMPED_MSG if spec.wrench_stamped else WRENCH_MSG
     if spec.image_encoding is not None:
@@ -318,6 +323,16 @@ def write_bag(path: Path, spec: BagSpec) -> BagTruth:
     off = spec.header_offset_ns
     audio_off = off if spec.audio_header_offset_ns is None else spec.audio_header_offset_ns
     msg_ns = spm * NS_PER_S / spec.sample_rate
+    k_audio = np.arange(plan.audio_ns.size, dtype=np.int64)
+    stamp_marks = "first_sample" if spec.audio_stamped else recorder.stamp
+    if stamp_marks == "receive":
+        audio_stamps: npt.NDArray[np.int64] | None = plan.audio_ns - audio_off
+    elif spec.audio_stamped:  # audio_common's AudioDataStamped, as it always was
+        audio_stamps = plan.audio_t0_ns + np.round(k_audio * msg_ns).astype(np.int64) - audio_off
+    elif stamp_marks == "first_sample":
+        audio_stamps = plan.audio_t0_ns + samples_ns(k_audio * spm, spec.sample_rate) - audio_off
+    else:
+        audio_stamps = None
     flash_frames = tuple(
         int(np.argmin(np.abs(plan.image_ns - (spec.start_ns + round(t_s * NS_PER_S)))))
         for t_s in spec.flashes_s
@@ -359,28 +374,12 @@ def write_bag(path: Path, spec: BagSpec) -> BagTruth:
         for j in order.tolist():
             stream, k, t_ns = int(streams[j]), int(index[j]), int(times[j])
             if stream == 0:
-                bits = 8 * SAMPLE_BYTES[spec.audio_format]
-                yield (
-                    AUDIO_INFO_TOPIC,
-                    t_ns,
-                    t[AUDIO_INFO](
-                        channels=spec.channels,
-                        sample_rate=spec.sample_rate,
-                        sample_format=spec.audio_format,
-                        bitrate=spec.sample_rate * spec.channels * bits,
-                        coding_format="wave",
-                    ),
-                )
+                assert info_topic is not None
+                yield info_topic, t_ns, info_message(spec, t, out.header, k, t_ns - audio_off)
             elif stream == 1:
-                data = t[AUDIO_DATA](data=audio_bytes[k * bytes_per_msg : (k + 1) * bytes_per_msg])
-                if spec.audio_stamped:
-                    first_sample_ns = plan.audio_t0_ns + round(k * msg_ns)
-                    data = t[AUDIO_DATA_STAMPED](
-                        header=out.header(k, first_sample_ns - audio_off,
-                                          out.frame_id[AUDIO_TOPIC]),
-                        audio=data,
-                    )
-                yield AUDIO_TOPIC, t_ns, data
+                block = audio_bytes[k * bytes_per_msg : (k + 1) * bytes_per_msg]
+                stamp = 0 if audio_stamps is None else int(audio_stamps[k])
+                yield audio_topic, t_ns, audio_message(spec, t, out.header, k, block, stamp)
             elif stream == 2:
                 v = wrench_vals[k].tolist()
                 wrench = t[WRENCH_MSG](
@@ -389,7 +388,7 @@ def write_bag(path: Path, spec: BagSpec) -> BagTruth:
                 )
                 if spec.wrench_stamped:
                     wrench = t[WRENCH_STAMPED_MSG](
-                        header=out.header(k, t_ns - off, out.frame_id[WRENCH_TOPIC]),
+                        header=out.header(k, t_ns - off, "ft_sensor"),
                         wrench=wrench,
                     )
                 yield WRENCH_TOPIC, t_ns, wrench
@@ -410,11 +409,11 @@ def write_bag(path: Path, spec: BagSpec) -> BagTruth:
                         t[COMPRESSED_IMAGE_MSG](
                             header=header,
                             format=COMPRESSED_FORMATS[spec.image_encoding],
-                            data=_compress(frame, spec.image_encoding),
+                            data=compress_frame(frame, spec.image_encoding),
                         ),
                     )
                 else:
-                    flat, step = _image_payload(frame, spec.image_encoding)
+                    flat, step = image_payload(frame, spec.image_encoding)
                     yield (
                         image_topic,
                         t_ns,
@@ -432,8 +431,7 @@ def write_bag(path: Path, spec: BagSpec) -> BagTruth:
     end_ns = int(times.max())
     with out.writer as writer:
         conns = {
-            topic: writer.add_connection(topic, msgtype, typestore=out.store)
-            for topic, msgtype in topics.items()
+            topic: out.add_connection(topic, msgtype) for topic, msgtype in topics.items()
         }
         for topic, t_ns, message in messages():
             writer.write(conns[topic], t_ns, out.serialize(message, topics[topic]))
@@ -465,4 +463,11 @@ def write_bag(path: Path, spec: BagSpec) -> BagTruth:
         topics=topics,
         flash_samples=clicks,
         flash_frames=flash_frames,
+        recorder=spec.recorder,
+        audio_topic=audio_topic,
+        audio_info_topic=info_topic,
+        audio_receive_ns=plan.audio_ns.copy(),
+        audio_stamps_ns=audio_stamps,
+        stamp_marks=stamp_marks,
+        audio_header_offset_ns=audio_off,
     )

@@ -9,15 +9,16 @@ sway) of a cached picture plus the probe tip pasted on top, well under a millise
 
 from __future__ import annotations
 
+import io
 import math
 from functools import lru_cache
-from typing import Final
+from typing import Any, Final
 
 import numpy as np
 import numpy.typing as npt
 from PIL import Image, ImageDraw
 
-__all__ = ["LEVELS", "SceneRenderer", "render_frame", "to_mono8"]
+__all__ = ["LEVELS", "SceneRenderer", "compress_frame", "image_payload", "render_frame", "to_mono8"]
 
 RGBArray = npt.NDArray[np.uint8]
 
@@ -258,3 +259,34 @@ def render_frame(
     :class:`SceneRenderer` for a per-bag seed.
     """
     return _renderer(label, width, height).render(contact_level, t_s, rng)
+
+
+def image_payload(
+    frame: npt.NDArray[np.uint8], encoding: str
+) -> tuple[npt.NDArray[np.uint8], int]:
+    """Flat uint8 data and step (bytes a row) of a raw image in ``encoding``."""
+    h, w = frame.shape[:2]
+    if encoding == "rgb8":
+        pix: npt.NDArray[Any] = frame
+    elif encoding == "bgr8":
+        pix = np.ascontiguousarray(frame[..., ::-1])
+    elif encoding in ("rgba8", "bgra8"):
+        pix = np.empty((h, w, 4), dtype=np.uint8)
+        pix[..., :3] = frame if encoding == "rgba8" else frame[..., ::-1]
+        pix[..., 3] = 255
+    elif encoding == "mono8":
+        pix = to_mono8(frame)
+    else:  # mono16, little-endian
+        pix = (to_mono8(frame).astype("<u2") * 257).astype("<u2")
+    flat = np.ascontiguousarray(pix).reshape(-1).view(np.uint8)
+    return flat, flat.size // h
+
+
+def compress_frame(frame: npt.NDArray[np.uint8], encoding: str) -> npt.NDArray[np.uint8]:
+    """The JPEG (quality 90) or PNG bytes of an (H, W, 3) RGB frame, for a CompressedImage."""
+    buf = io.BytesIO()
+    if encoding == "jpeg":
+        Image.fromarray(frame).save(buf, format="JPEG", quality=90)
+    else:
+        Image.fromarray(frame).save(buf, format="PNG", compress_level=1)
+    return np.frombuffer(buf.getbuffer(), dtype=np.uint8)

@@ -9,13 +9,14 @@ and the contact times mean, and when each message is received).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, Final, Literal
 
 import numpy as np
 import numpy.typing as npt
 
+from contact_viewer.synthetic.recorders import RECORDERS, Recorder, recorder_problems
 from contact_viewer.units import NS_PER_S
 
 __all__ = [
@@ -100,6 +101,12 @@ class BagSpec:
             first sample minus this (ns); None: ``header_offset_ns``.
         flashes_s: times (seconds from the bag's first message) of a click in the audio and
             an all-white camera frame.
+        recorder: the audio recorder imitated (:mod:`.recorders`: topics, message types,
+            sample codings, what a stamp marks); ``"audio_common"`` writes what it always
+            did. :meth:`for_recorder` gives a recorder's typical settings.
+        audio_jitter_ns: every audio receive time (and a stamp that marks it) gets an extra
+            latency drawn uniformly from [0, audio_jitter_ns) ns with the spec's seed (< one
+            block, so messages stay in order).
     """
 
     label: str = "leaf"
@@ -129,9 +136,29 @@ class BagSpec:
     audio_latency_ns: int = 0
     audio_header_offset_ns: int | None = None
     flashes_s: tuple[float, ...] = ()
+    recorder: Recorder = "audio_common"
+    audio_jitter_ns: int = 0
+
+    @classmethod
+    def for_recorder(cls, recorder: Recorder, **overrides: Any) -> BagSpec:
+        """A spec with ``recorder``'s typical audio (sample rate, channels, coding, frames a
+        block, whether an info topic is written; :data:`.recorders.RECORDERS`), then
+        ``overrides`` (any field).
+
+        Raises:
+            ValueError: an unknown recorder or field, or a spec that cannot be written.
+        """
+        if recorder not in RECORDERS:
+            msg = f"invalid BagSpec: recorder={recorder!r} must be one of {sorted(RECORDERS)}"
+            raise ValueError(msg)
+        unknown = sorted(set(overrides) - {f.name for f in fields(cls)})
+        if unknown:
+            msg = f"invalid BagSpec: no field(s) {', '.join(unknown)}"
+            raise ValueError(msg)
+        return cls(**{**RECORDERS[recorder].defaults, **overrides, "recorder": recorder})
 
     def __post_init__(self) -> None:
-        problems: list[str] = []
+        problems: list[str] = recorder_problems(self)
         if self.label not in PEAK_FORCE_N:
             problems.append(f"label={self.label!r} must be one of {sorted(PEAK_FORCE_N)}")
         if self.embodiment not in ("probe", "robot"):
@@ -176,6 +203,11 @@ class BagSpec:
         ):
             problems.append("audio header stamps would be negative: "
                             f"audio_header_offset_ns={self.audio_header_offset_ns} is too large")
+        if self.sample_rate > 0 and self.samples_per_message > 0 and not (
+            0 <= self.audio_jitter_ns < samples_ns(self.samples_per_message, self.sample_rate)
+        ):
+            problems.append(f"audio_jitter_ns={self.audio_jitter_ns} must be >= 0 and shorter "
+                            "than one audio message")
         if any(not 0 <= t < self.duration_s for t in self.flashes_s):
             problems.append(f"flashes_s={self.flashes_s} must lie in [0, {self.duration_s}) s")
         prev_end = 0.0
@@ -219,6 +251,18 @@ class BagTruth:
         flash_samples: audio sample index of each flash's click onset.
         flash_frames: index (into ``image_times_ns``) of each flash's white frame; empty
             without camera.
+        recorder: the recorder imitated (``spec.recorder``).
+        audio_topic: the topic of the audio messages.
+        audio_info_topic: the topic of the info messages, or None when none were written.
+        audio_receive_ns: receive time (ns) of every audio message, int64, shape
+            (n_audio_messages,).
+        audio_stamps_ns: the stamp (``header.stamp``, RawAudio's ``timestamp``) of every
+            audio message in ns, int64, same shape; None for messages without a stamp
+            (``AudioData``).
+        stamp_marks: what a stamp marks before the header offset is subtracted:
+            ``"first_sample"`` (the block's first sample), ``"receive"`` (its publish
+            time: the block's end plus latency, = its receive time), ``"none"``.
+        audio_header_offset_ns: what was subtracted from every audio stamp (ns).
     """
 
     path: Path
@@ -240,6 +284,21 @@ class BagTruth:
     topics: dict[str, str] = field(default_factory=dict)
     flash_samples: tuple[int, ...] = ()
     flash_frames: tuple[int, ...] = ()
+    recorder: str = "audio_common"
+    audio_topic: str = AUDIO_TOPIC
+    audio_info_topic: str | None = None
+    audio_receive_ns: npt.NDArray[np.int64] = field(
+        default_factory=lambda: np.zeros(0, np.int64))
+    audio_stamps_ns: npt.NDArray[np.int64] | None = None
+    stamp_marks: str = "none"
+    audio_header_offset_ns: int = 0
+
+    def block_first_sample_ns(self) -> npt.NDArray[np.int64]:
+        """Bag time (ns) of the first sample of every audio message, shape
+        (n_audio_messages,): ``audio_t0_ns + samples_ns(k * samples_per_message, rate)``."""
+        k = np.arange(self.n_audio_messages, dtype=np.int64)
+        return np.asarray(self.audio_t0_ns + samples_ns(k * self.spec.samples_per_message,
+                                                        self.sample_rate), dtype=np.int64)
 
     @property
     def image_topic(self) -> str | None:

@@ -1,0 +1,2 @@
+Header header
+float32[] data

@@ -1,0 +1,4 @@
+Header header
+int32 num_channels
+int32 sample_rate
+string subtype
