@@ -25,7 +25,16 @@ none of the audio packages. This module registers:
                                                       ``msg/AudioBuffer.msg``
   ``naoqi_bridge_msgs/ros2/AudioBuffer.msg``          ros-naoqi/naoqi_bridge_msgs2 @ f345491:
                                                       ``msg/AudioBuffer.msg``
+  ``std_msgs/ros1/Header.msg``                        ros/std_msgs @ f3554d4 (kinetic-devel):
+                                                      ``msg/Header.msg``
+  ``std_msgs/ros2/Header.msg``                        ros2/common_interfaces @ c0c0bc5:
+                                                      ``std_msgs/msg/Header.msg``
+  ``builtin_interfaces/Time.msg``                     ros2/rcl_interfaces @ f6b3741:
+                                                      ``builtin_interfaces/msg/Time.msg``
   ==================================================  ========================================
+
+  The last three are not registered (rosbags knows them); they are the dependencies' texts a
+  recorder embeds after its own.
 
   ``sounddevice_ros`` is a ROS 1 package; its texts serve ROS 2 as well (``Header`` resolves
   to ``std_msgs/msg/Header``). The ROS 1 and ROS 2 texts of the others differ: RawAudio's
@@ -34,9 +43,11 @@ none of the audio packages. This module registers:
 
 ROS 1 md5 sums and ROS 2 RIHS01 hashes are computed by rosbags from these texts, so they are
 what recordings made with the packages carry. :func:`connection_definition` gives the
-definition text a recorder embeds in a bag (the type's own ``.msg`` text verbatim, then its
-dependencies); the bag reader also uses :func:`typestore_with_audio` as the fallback for ROS 2
-bags that do not embed their definitions.
+definition text a recorder embeds in a bag, laid out as ``rosbag record`` (genmsg's
+``compute_full_text``) and ``ros2 bag record`` (rosbag2's ``LocalMessageDefinitionSource``)
+lay it out: the type's own ``.msg`` text verbatim, then each dependency's. The bag reader also
+uses :func:`typestore_with_audio` as the fallback for ROS 2 bags that do not embed their
+definitions.
 """
 
 from __future__ import annotations
@@ -117,8 +128,19 @@ MSG_FILES: Final[dict[str, dict[int, str]]] = {
     },
 }
 
+#: The verbatim texts of the dependencies, by the name a definition gives them, per ROS version.
+_DEPENDENCY_FILES: Final[dict[tuple[str, int], str]] = {
+    ("std_msgs/Header", 1): "std_msgs/ros1/Header.msg",
+    ("std_msgs/Header", 2): "std_msgs/ros2/Header.msg",
+    ("builtin_interfaces/Time", 2): "builtin_interfaces/Time.msg",
+}
 #: The line rosbags and ROS put between a definition and each of its dependencies.
 _SEPARATOR: Final = "=" * 80 + "\n"
+
+
+def _shipped(relative: str) -> str:
+    path = resources.files("contact_viewer.bag").joinpath("msg", *relative.split("/"))
+    return path.read_text(encoding="utf-8")
 
 
 def msg_text(msgtype: str, ros_version: int) -> str:
@@ -127,8 +149,7 @@ def msg_text(msgtype: str, ros_version: int) -> str:
     Raises:
         KeyError: ``msgtype`` has no shipped ``.msg`` file.
     """
-    path = resources.files("contact_viewer.bag").joinpath("msg", *MSG_FILES[msgtype][ros_version].split("/"))
-    return path.read_text(encoding="utf-8")
+    return _shipped(MSG_FILES[msgtype][ros_version])
 
 
 def register_msg_texts(store: Typestore, texts: dict[str, str]) -> None:
@@ -172,9 +193,11 @@ def connection_definition(
     """The definition a recorder embeds for ``msgtype`` in a bag, and its hash.
 
     The text is ``text`` (the type's own ``.msg`` file, verbatim, comments included) followed
-    by each dependency as rosbags writes it (an 80-``=`` line, ``MSG: pkg/Name``, its fields),
-    the layout of ``rosbag record``'s ``message_definition`` and of the ``ros2msg`` schemas of
-    ``ros2 bag record``.
+    by each dependency (the ones rosbags finds, in its order): an 80-``=`` line, ``MSG:
+    pkg/Name``, the dependency's own ``.msg`` text (shipped for ``std_msgs/Header`` and
+    ``builtin_interfaces/Time``, else as rosbags writes it). ROS 1 as genmsg's
+    ``compute_full_text`` joins them (a newline after each text, the last one dropped), ROS 2
+    as rosbag2's ``LocalMessageDefinitionSource`` does (a newline before each separator).
 
     Args:
         store: a typestore in which ``msgtype`` is registered (from ``text``).
@@ -186,7 +209,15 @@ def connection_definition(
         ``(definition, md5sum)`` for ROS 1, ``(definition, rihs01)`` for ROS 2.
     """
     generated, md5 = store.generate_msgdef(msgtype, ros_version=ros_version)
-    own = text if text.endswith("\n") else text + "\n"
-    _, sep, deps = generated.partition(_SEPARATOR)
-    definition = own + sep + deps
+    deps = []
+    for section in generated.split(_SEPARATOR)[1:]:
+        head, _, body = section.partition("\n")
+        name = head.removeprefix("MSG: ")
+        shipped = _DEPENDENCY_FILES.get((name, ros_version))
+        deps.append((name, body if shipped is None else _shipped(shipped)))
+    if ros_version == 1:
+        definition = (text + "\n" + "".join(f"{_SEPARATOR}MSG: {name}\n{body}\n"
+                                            for name, body in deps))[:-1]
+    else:
+        definition = text + "".join(f"\n{_SEPARATOR}MSG: {name}\n{body}" for name, body in deps)
     return definition, (md5 if ros_version == 1 else store.hash_rihs01(msgtype))

@@ -65,17 +65,44 @@ def test_a_sounddevice_block_round_trips_as_float32(ros_version: int) -> None:
     assert back.data.dtype == np.float32 and back.header.stamp.nanosec == 7
 
 
-def test_the_definition_is_the_verbatim_text_then_its_dependencies() -> None:
+SEPARATOR = "=" * 80 + "\n"
+
+
+def test_a_ros1_definition_is_laid_out_as_rosbag_record_does() -> None:
+    # genmsg's compute_full_text: the text, a newline, each dependency's separator, name, text
+    # and a newline, the last newline dropped (std_msgs/Header.msg ends with one already).
     store = typestore_with_audio(1)
     text = msg_text(NAOQI_AUDIO_BUFFER, 1)
     definition, md5 = connection_definition(store, NAOQI_AUDIO_BUFFER, text, 1)
-    own, header = definition.split("=" * 80 + "\n")
+    own, header = definition.split(SEPARATOR)
     assert own == text + "\n" and "# channel order of the current buffer\n" in own
-    assert header == "MSG: std_msgs/Header\nuint32 seq\ntime stamp\nstring frame_id\n"
+    assert header.startswith("MSG: std_msgs/Header\n# Standard metadata for higher-level")
+    assert header.endswith("uint32 seq\n#Two-integer timestamp that is expressed as:\n"
+                           "# * stamp.sec: seconds (stamp_secs) since epoch (in Python the "
+                           "variable is called 'secs')\n# * stamp.nsec: nanoseconds since "
+                           "stamp_secs (in Python the variable is called 'nsecs')\n# "
+                           "time-handling sugar is provided by the client library\ntime stamp"
+                           "\n#Frame this data is associated with\nstring frame_id\n")
     assert md5 == store.generate_msgdef(NAOQI_AUDIO_BUFFER)[1]
-    _, rihs = connection_definition(typestore_with_audio(2), NAOQI_AUDIO_BUFFER,
-                                    msg_text(NAOQI_AUDIO_BUFFER, 2), 2)
-    assert rihs.startswith("RIHS01_") and len(rihs) == 7 + 64
+    # A type without dependencies embeds its text alone.
+    raw = msg_text(FOXGLOVE_RAW_AUDIO, 1)
+    assert connection_definition(store, FOXGLOVE_RAW_AUDIO, raw, 1)[0] == raw
+
+
+def test_a_ros2_definition_is_laid_out_as_ros2_bag_record_does() -> None:
+    # rosbag2's LocalMessageDefinitionSource: the text, then for each dependency (depth first)
+    # a newline, the separator, "MSG: name", its text.
+    store = typestore_with_audio(2)
+    text = msg_text(NAOQI_AUDIO_BUFFER, 2)
+    definition, rihs = connection_definition(store, NAOQI_AUDIO_BUFFER, text, 2)
+    own, header, time = definition.split(SEPARATOR)
+    assert own == text + "\n"
+    assert header.startswith("MSG: std_msgs/Header\n# Standard metadata")
+    assert header.endswith("builtin_interfaces/Time stamp\n\n# Transform frame with which this "
+                           "data is associated.\nstring frame_id\n\n")
+    assert time.startswith("MSG: builtin_interfaces/Time\n# This message communicates ROS Time")
+    assert time.endswith("uint32 nanosec\n")
+    assert rihs == store.hash_rihs01(NAOQI_AUDIO_BUFFER) and rihs.startswith("RIHS01_")
 
 
 def test_unknown_ros_version_is_a_parameter_error() -> None:

@@ -129,12 +129,12 @@ def test_each_recorder_embeds_its_own_definition(
         conn = conns[topic]
         definition = conn.msgdef.data
         # The verbatim text, comments included, then its dependencies' definitions.
-        own = text.rstrip("\n") + "\n"
-        assert definition.startswith(own)
+        assert definition.startswith(text)
         if "Header header" in text:
-            assert definition[len(own):].startswith("=" * 80 + "\nMSG: std_msgs/Header\n")
+            assert definition[len(text):].lstrip("\n").startswith(
+                "=" * 80 + "\nMSG: std_msgs/Header\n# Standard metadata for higher-level")
         elif ros_version == 1:  # RawAudio: a ROS 1 time, no dependency
-            assert definition == own
+            assert definition == text
         if ros_version == 1:
             deps = {"Header": HEADER_MD5, "std_msgs/Header": HEADER_MD5}
             assert conn.digest == ros1_md5(text, deps)
