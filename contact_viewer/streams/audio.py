@@ -1,8 +1,10 @@
-"""Decoding contact-mic audio from ``audio_common_msgs`` messages.
+"""Decoding contact-mic audio: sample bytes of any recorder into one stream.
 
-The format (sample coding, rate, channels) comes from an ``AudioInfo`` message when the bag
-has one, else from options. Sample times come from the sample count and the first message's
-time, never from per-message receive times: real recorders publish in bursts.
+The format (sample coding, rate, channels) comes from an info message or the audio messages
+themselves when the bag has them, else from options (which recorder says what:
+:mod:`contact_viewer.bag.audio_sources`; reading its messages: :mod:`.audio_input`).
+Sample times come from the sample count and the first message's time, never from
+per-message receive times: real recorders publish in bursts.
 
 Stamp conventions (what the first message's time marks; ``n0`` = samples a channel in the
 first message, ``rate`` in Hz):
@@ -74,7 +76,8 @@ class AudioFormat:
         sample_rate: Hz.
         channels: interleaved channel count.
         sample_format: one of SAMPLE_FORMATS (e.g. ``S16LE``).
-        source: ``AudioInfo`` or ``options`` (where the values came from).
+        source: ``AudioInfo``, ``message`` (each audio message says) or ``options`` (where
+            the values came from).
     """
 
     sample_rate: int
@@ -188,11 +191,13 @@ class AudioAssembler:
         stamp: what the times given to :meth:`add` mark (see the module docstring); the
             caller may set it until the first :meth:`add`.
         time_source: ``receive`` or ``header``: where those times came from (for reports).
+        recorder: the recorder family (``bag.audio_sources``), for reports.
     """
 
     def __init__(self, topic: str, fallback: AudioFormat, *, stamp: AudioStamp = "end",
-                 time_source: str = "receive") -> None:
+                 time_source: str = "receive", recorder: str = "audio_common") -> None:
         self.topic = topic
+        self.recorder = recorder
         self.fallback = fallback
         self.stamp: AudioStamp = stamp
         self.time_source = time_source
@@ -214,14 +219,14 @@ class AudioAssembler:
         if self.info_format is None:
             self.info_format = fmt
 
-    def add(self, t_ns: int, payload: bytes | npt.NDArray[np.uint8]) -> None:
+    def add(self, t_ns: int, payload: bytes | memoryview | npt.NDArray[np.uint8]) -> None:
         """Add one message's bytes, received (or stamped) at ``t_ns``."""
         if self.first_ns is None:
             self.first_ns = t_ns
             self.first_bytes = len(payload)
         self.last_ns = t_ns
         self.n_messages += 1
-        self._pending += bytes(payload)
+        self._pending += payload.data if isinstance(payload, np.ndarray) else payload
 
     @property
     def t0_ns(self) -> int | None:
@@ -264,7 +269,7 @@ class AudioAssembler:
         if bad.any():
             warnings.append(f"{self.topic}: {int(bad.sum())} NaN/Inf samples were set to zero")
             samples[bad] = 0.0
-        if fmt.source != "AudioInfo":
+        if fmt.source == "options":
             warnings.append(
                 f"{self.topic}: no AudioInfo; assuming {fmt.sample_format}, {fmt.sample_rate} Hz, "
                 f"{fmt.channels} ch (set --audio-format/--audio-rate/--audio-channels)"
@@ -274,7 +279,7 @@ class AudioAssembler:
         stream = AudioStream(samples=samples, sample_rate=fmt.sample_rate,
                              format=fmt.sample_format, t0_ns=t0_ns, topic=self.topic,
                              warnings=warnings, time_source=self.time_source,
-                             stamp=self.stamp)
+                             stamp=self.stamp, recorder=self.recorder)
         self._check_duration(stream)
         return stream
 

@@ -4,10 +4,11 @@ Frames are never all held in memory: each is handed to ``frame_sink`` as it is r
 viewer compresses and logs it). Audio samples are handed to ``audio_sink`` in blocks as soon
 as their format is known, so a viewer can show the first seconds of a long bag early.
 
-Time bases (``ReadOptions.clock``): bag receive times, or header stamps. Audio sample ``i``
-is at ``t0 + i / rate`` with ``t0`` from the first audio message (see
-:mod:`contact_viewer.streams.audio` for what that time marks). Header stamps more than
-:data:`FOREIGN_CLOCK_S` from their messages' receive times are on another clock (e.g.
+Audio of every recorder family (:mod:`contact_viewer.bag.audio_sources`) is read by
+:class:`~.audio_input.AudioInput`. Time bases (``ReadOptions.clock``): bag receive times, or
+header stamps. Audio sample ``i`` is at ``t0 + i / rate`` with ``t0`` from the first audio
+message (see :mod:`contact_viewer.streams.audio` for what that time marks). Header stamps
+more than :data:`FOREIGN_CLOCK_S` from their messages' receive times are on another clock (e.g.
 ``audio_capture``'s GStreamer pipeline clock, seconds since boot): they are anchored to the
 bag clock at the stream's first receive time, keeping their spacing, with a warning.
 """
@@ -22,20 +23,13 @@ import numpy as np
 import numpy.typing as npt
 
 from contact_viewer.bag.open import open_bag
-from contact_viewer.bag.roles import AUDIO_INFO_TYPES, StreamRoles, detect_roles
+from contact_viewer.bag.roles import StreamRoles, detect_roles
 from contact_viewer.errors import BagError, StreamError
-from contact_viewer.streams.audio import (
-    DEFAULT_CHANNELS,
-    DEFAULT_FORMAT,
-    DEFAULT_SAMPLE_RATE,
-    AudioAssembler,
-    AudioFormat,
-    format_from_info,
-    normalize_format_name,
-)
+from contact_viewer.streams.audio_input import AudioInput
 from contact_viewer.streams.images import decode_compressed_image, decode_raw_image
 from contact_viewer.streams.options import ReadOptions
 from contact_viewer.streams.raw import header_stamp_ns, wrench_values
+from contact_viewer.streams.stamps import FOREIGN_CLOCK_S, foreign_clock_note
 from contact_viewer.streams.types import BagData, ImageFrame, TopicStats, WrenchStream
 from contact_viewer.units import NS_PER_S
 
@@ -45,16 +39,7 @@ AudioSink = Callable[[int, npt.NDArray[np.float32], int, int], None]
 
 _AUDIO_BLOCK_MESSAGES = 64  # hand audio on every ~1.5-3 s (typical 1024-sample messages)
 
-#: Seconds between a header stamp and its receive time beyond which the stamp is taken to be
-#: on another clock. Buffering and transport delay a message by well under a second (an
-#: 8192-sample buffer at 8 kHz lasts 1 s); a monotonic or unset clock is off by years.
-FOREIGN_CLOCK_S = 5.0
-
-
-def _foreign_clock_note(what: str, offset_ns: int, anchor: str) -> str:
-    return (f"{what}: header stamps are {offset_ns / NS_PER_S:+.3f} s from the receive times, not "
-            f"on the bag's clock (more than {FOREIGN_CLOCK_S:g} s off; a monotonic clock?); "
-            f"{anchor}")
+__all__ = ["FOREIGN_CLOCK_S", "AudioSink", "FrameSink", "read_bag"]
 
 
 def _stamp_ns(msg: Any) -> int | None:
@@ -62,12 +47,6 @@ def _stamp_ns(msg: Any) -> int | None:
     if header is None:
         return None
     return int(header.stamp.sec) * NS_PER_S + int(header.stamp.nanosec)
-
-
-def _fallback_format(options: ReadOptions) -> AudioFormat:
-    fmt = normalize_format_name(options.audio_format or DEFAULT_FORMAT)  # checked by ReadOptions
-    return AudioFormat(options.audio_rate or DEFAULT_SAMPLE_RATE,
-                       options.audio_channels or DEFAULT_CHANNELS, fmt, source="options")
 
 
 def _drift_warning(kind: str, receive: list[int], header: list[int], period_s: float
@@ -119,7 +98,8 @@ def read_bag(
         warnings = list(opened.warnings)
         connections = list(reader.connections)
         topic_types = {c.topic: c.msgtype for c in connections}
-        roles = detect_roles(topic_types.items(), options.topics)
+        defs = reader.typestore.fielddefs
+        roles = detect_roles(topic_types.items(), options.topics, defs)
         warnings += list(roles.notes)
         if roles_sink is not None:
             roles_sink(roles)
@@ -132,9 +112,11 @@ def read_bag(
 
         wanted_topics = {roles.audio, roles.audio_info, roles.wrench, *roles.cameras} - {None}
         wanted = [c for c in connections if c.topic in wanted_topics]
-        audio = AudioAssembler(roles.audio, _fallback_format(options)) if roles.audio else None
+        is2 = bool(reader.is2)
+        audio_in = (AudioInput(roles, defs, is2, reader.deserialize, options, start_ns, warnings)
+                    if roles.audio else None)
+        audio = audio_in.assembler if audio_in is not None else None
         use_header = options.clock == "header"
-        audio_use_header = use_header  # until the first audio message says otherwise
         # Per topic: bag clock minus header clock, for header stamps on another clock.
         anchors: dict[str, int] = {}
         image_times: dict[str, list[int]] = {t: [] for t in roles.cameras}
@@ -151,7 +133,6 @@ def read_bag(
         bad_frames: dict[str, int] = {}
         first_bad: dict[str, str] = {}
         decode_frames = frame_sink is not None
-        is2 = bool(reader.is2)
 
         def flush_audio() -> None:
             assert audio is not None
@@ -171,7 +152,7 @@ def read_bag(
                 offset = t_ns - stamp
                 anchors[topic] = offset if abs(offset) > FOREIGN_CLOCK_S * NS_PER_S else 0
                 if anchors[topic] and use_header:
-                    warnings.append(_foreign_clock_note(
+                    warnings.append(foreign_clock_note(
                         what, offset, "placed on the bag clock at the first message's receive "
                         "time, keeping the stamps' spacing"))
             return stamp + anchors[topic]
@@ -193,27 +174,15 @@ def read_bag(
             first_seen.setdefault(topic, t_ns)
             last_seen[topic] = t_ns
             try:
-                if topic == roles.audio and audio is not None:
-                    msg = reader.deserialize(raw, conn.msgtype)
-                    stamped = hasattr(msg, "audio")
-                    payload = msg.audio.data if stamped else msg.data
-                    stamp = _stamp_ns(msg) if (audio_use_header and stamped) else None
-                    if audio.first_ns is None:
-                        audio_use_header = _audio_time_base(audio, options, topic, stamped,
-                                                            t_ns, stamp, warnings)
-                    audio.add(stamp if (audio_use_header and stamp is not None) else t_ns,
-                              payload)
+                if topic == roles.audio and audio_in is not None:
+                    audio_in.add_audio(raw, t_ns)
                     pending_blocks += 1
                     if pending_blocks >= _AUDIO_BLOCK_MESSAGES:
                         pending_blocks = 0
                         flush_audio()
-                elif topic == roles.audio_info and conn.msgtype in AUDIO_INFO_TYPES:
-                    msg = reader.deserialize(raw, conn.msgtype)
-                    if audio is not None and audio.info_format is None:
-                        audio.set_info(format_from_info(
-                            channels=msg.channels, sample_rate=msg.sample_rate,
-                            sample_format=msg.sample_format, coding_format=msg.coding_format,
-                            topic=topic))
+                elif topic == roles.audio_info:
+                    if audio_in is not None:
+                        audio_in.add_info(raw, t_ns)
                 elif topic in image_times:
                     msg = reader.deserialize(raw, conn.msgtype) if decode_frames else None
                     stamp = (_stamp_ns(msg) if msg is not None else
@@ -261,16 +230,19 @@ def read_bag(
 
         if audio is not None and options.audio_rate and audio.info_format is not None and (
                 options.audio_rate != audio.info_format.sample_rate):
-            warnings.append(f"--audio-rate {options.audio_rate} ignored: the bag's AudioInfo "
-                            f"says {audio.info_format.sample_rate} Hz")
+            said = ("AudioInfo says" if audio.info_format.source == "AudioInfo"
+                    else "audio messages say")
+            warnings.append(f"--audio-rate {options.audio_rate} ignored: the bag's {said} "
+                            f"{audio.info_format.sample_rate} Hz")
         if audio is not None and audio_sink is not None:
             flush_audio()  # everything still pending, now with whatever format we have
         audio_stream = audio.finish() if audio is not None else None
         if audio_stream is not None:
             warnings += audio_stream.warnings
         elif roles.audio is None:
-            warnings.append(f"{path}: no audio topic (audio_common_msgs/AudioData or "
-                            "AudioDataStamped); showing the other streams")
+            warnings.append(f"{path}: no audio topic (of audio_common, sounddevice_ros, "
+                            "foxglove RawAudio or naoqi AudioBuffer; or name one with "
+                            "--audio-topic); showing the other streams")
 
         primary = np.asarray(image_times.get(roles.image, []) if roles.image else [], np.int64)
         order = np.argsort(primary, kind="stable")
@@ -312,31 +284,6 @@ def read_bag(
             roles=roles,
             warnings=warnings,
         )
-
-
-def _audio_time_base(audio: AudioAssembler, options: ReadOptions, topic: str, stamped: bool,
-                     t_ns: int, stamp: int | None, warnings: list[str]) -> bool:
-    """Choose the audio's time base at its first message; True: header stamps.
-
-    Sets the assembler's stamp convention (``--audio-stamp`` or by convention: ``end`` for
-    receive times, ``start`` for header stamps) and warns when ``--clock header`` cannot be
-    honoured: plain ``AudioData`` has no stamp, and stamps on another clock than the bag's
-    fall back to the receive times (sample 0 anchored one buffer before the first receive
-    time, the sample count doing the rest).
-    """
-    use_header = options.clock == "header"
-    if use_header and not stamped:
-        warnings.append(f"{topic}: AudioData has no header stamp; the audio keeps its "
-                        "receive time under --clock header")
-        use_header = False
-    elif use_header and stamp is not None and abs(t_ns - stamp) > FOREIGN_CLOCK_S * NS_PER_S:
-        warnings.append(_foreign_clock_note(
-            f"audio {topic}", t_ns - stamp, "audio time taken from the receive times "
-            "(sample 0 one buffer before the first message)"))
-        use_header = False
-    audio.time_source = "header" if use_header else "receive"
-    audio.stamp = options.audio_stamp or ("start" if use_header else "end")
-    return use_header
 
 
 def _decode_frame(msg: Any, msgtype: str, t_ns: int, topic: str) -> ImageFrame:

@@ -38,6 +38,9 @@ def bag_summary(data: BagData, label: str | None) -> dict[str, Any]:
             "duration_s": round(audio.duration_s, 6),
             "samples": audio.n_samples,
             "offset_s": round(data.audio_offset_s, 6),
+            "recorder": audio.recorder,
+            "clock": audio.time_source,
+            "stamp": audio.stamp,
         },
         "images": {"topic": data.image_topic, "count": int(data.image_times_ns.size),
                    "rate_hz": round(_rate(data.image_times_ns), 3)},
@@ -63,7 +66,9 @@ def format_summary(summary: dict[str, Any]) -> str:
     audio = summary["audio"]
     if audio:
         lines += ["", f"audio     {audio['format']}, {audio['sample_rate']} Hz, "
-                      f"{audio['channels']} ch, {audio['samples']} samples = "
+                      f"{audio['channels']} ch from {audio['recorder']} ({audio['clock']} "
+                      f"clock, a message's time marks its block's {audio['stamp']}), "
+                      f"{audio['samples']} samples = "
                       f"{audio['duration_s']:.3f} s, first sample at {audio['offset_s']:+.3f} s "
                       "(seconds from the bag's first message, as every time printed)"]
     else:

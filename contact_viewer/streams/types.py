@@ -32,6 +32,8 @@ class AudioStream:
         time_source: ``receive`` (bag receive times) or ``header`` (header stamps).
         stamp: what the first message's time was taken to mark: ``end`` (its buffer's end)
             or ``start`` (its first sample).
+        recorder: the recorder family it was read as (``audio_common``, ``sounddevice_ros``,
+            ``foxglove_raw_audio``, ``naoqi``, ``generic``: ``bag.audio_sources``).
     """
 
     samples: npt.NDArray[np.float32]
@@ -42,6 +44,7 @@ class AudioStream:
     warnings: list[str] = field(default_factory=list)
     time_source: str = "receive"
     stamp: str = "end"
+    recorder: str = "audio_common"
 
     @property
     def channels(self) -> int:

@@ -38,7 +38,8 @@ def test_roles_of_a_generated_bag(ros1_bag: BagTruth) -> None:
     assert roles.notes == ()
     assert roles.to_dict() == {"audio": "/audio", "audio_info": "/audio_info",
                                "image": ros1_bag.image_topic,
-                               "cameras": [ros1_bag.image_topic], "wrench": "/ft_sensor"}
+                               "cameras": [ros1_bag.image_topic], "wrench": "/ft_sensor",
+                               "recorder": "audio_common"}
 
 
 def test_colour_camera_first_depth_last() -> None:

@@ -52,7 +52,7 @@ def _check_summary(summary: dict[str, Any], truth: BagTruth) -> None:
     assert summary["roles"] == {"audio": "/audio",
                                 "audio_info": "/audio_info" if truth.spec.audio_info else None,
                                 "image": image_topic, "cameras": [image_topic],
-                                "wrench": "/ft_sensor"}
+                                "wrench": "/ft_sensor", "recorder": "audio_common"}
     audio = summary["audio"]
     assert (audio["sample_rate"], audio["channels"], audio["format"], audio["samples"]) == (
         truth.sample_rate, truth.channels, truth.audio_format, truth.n_audio_samples)
