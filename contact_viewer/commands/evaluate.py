@@ -168,14 +168,18 @@ def evaluate(bags: Sequence[Path], settings: EvaluateSettings,
         ViewerError: the viewer or server cannot start.
     """
     from contact_viewer.model import ModelCache
+    from contact_viewer.model.device import unused_runtime
     from contact_viewer.model.report import (
         build_report,
         describe_model,
         report_text,
         write_report,
     )
+
     progress = progress or Progress()
     model = load_model_checked(settings)  # every model-directory problem before any work
+    if unused := unused_runtime(model.config.kind, settings.runtime):
+        progress.warn(f"{settings.model}: {unused}")
     found, failures = discover(bags, progress)
     if not found:
         raise BagError("no bags to work on")

@@ -30,7 +30,7 @@ from contact_viewer.errors import (
     ModelError,
     ParameterError,
 )
-from contact_viewer.model.device import EncoderRuntime
+from contact_viewer.model.device import EncoderRuntime, unused_runtime
 from contact_viewer.segments.windows import DEFAULT_WINDOW_RULE, WINDOW_RULES, WindowRule
 
 if TYPE_CHECKING:
@@ -181,7 +181,8 @@ def model_config(settings: TrainSettings) -> ModelConfig:
     """The starting config: ``model_config`` (if any) with the settings on top.
 
     Raises:
-        ModelError: unreadable or invalid config, a kind mismatch, encoders for features.
+        ModelError: unreadable or invalid config, a kind mismatch, encoders for features, a
+            fusion model without any (naming the options ``--ast`` / ``--clap`` / ``--vit``).
     """
     from contact_viewer.model.config import ModelConfig
 
@@ -213,6 +214,13 @@ def model_config(settings: TrainSettings) -> ModelConfig:
         encoders = dict(data.get("encoders") or {})
         encoders.update({n: str(p) for n, p in overrides.items()})
         data["encoders"] = encoders
+    named = data.get("encoders")
+    if settings.kind == "fusion" and not (isinstance(named, dict)
+                                          and any(named.get(n) for n in ENCODERS)):
+        keys = "encoders.ast / encoders.clap / encoders.vit"
+        where = f"{keys} in {source}" if source is not None else f"{keys} in a --model-config file"
+        raise ModelError("a fusion model needs at least one encoder: give --ast DIR, --clap DIR "
+                         f"and/or --vit FILE (or {where})")
     return ModelConfig.from_dict(data, source=source or "command line")
 
 
@@ -255,6 +263,8 @@ def train(bags: Sequence[Path], settings: TrainSettings,
     progress = progress or Progress()
     require_model_extra("training" if settings.kind == "features" else "the fusion model")
     cfg = model_config(settings)  # every config problem before any bag is read
+    if unused := unused_runtime(cfg.kind, settings.runtime):
+        progress.warn(f"--kind {cfg.kind}: {unused}")
     if cfg.kind == "fusion":
         from contact_viewer.model.encoders import check_encoder_paths
 

@@ -227,7 +227,7 @@ def close_recording(rec: rr.RecordingStream, viewer: ViewerProcess | None) -> No
 def _open_viewer(rec: rr.RecordingStream, choice: TuneViewer, progress: Progress
                  ) -> tuple[ViewerProcess | None, Any, bool]:
     """Point ``rec`` where ``choice`` says; (viewer started, ``ViewerClient`` or None,
-    whether the recording is shown or saved: a recording kept in memory takes no layout)."""
+    whether the recording is shown or saved: a recording nothing shows takes no layout)."""
     from contact_viewer.viewer.process import ViewerProcess, connect_client
     from contact_viewer.viewer.sinks import has_display
 
@@ -252,7 +252,9 @@ def _open_viewer(rec: rr.RecordingStream, choice: TuneViewer, progress: Progress
         if not headless:
             raise
         progress.warn(f"{err}; tuning without a viewer (the time cursor is the last goto)")
-        rec.memory_recording()
+        # Nothing will show it: no sink at all, so what is logged is dropped, not kept in
+        # memory generation after generation (--save streams it to a file instead).
+        rec.set_sinks()
         return None, None, False
     rec.connect_grpc(viewer.url)
     kind = "headless viewer" if headless else "viewer"

@@ -146,18 +146,23 @@ class ViewResult:
         return worst_status(self.failures)
 
 
-def model_hook(model_dir: Path | None,
-               runtime: EncoderRuntime | None = None) -> ModelHook | None:
+def model_hook(model_dir: Path | None, runtime: EncoderRuntime | None = None,
+               progress: Progress | None = None) -> ModelHook | None:
     """The model of ``model_dir`` to show, or None; loading it checks the directory before
-    any bag is read (ModelError)."""
+    any bag is read (ModelError). Device options a features model ignores are a warning to
+    ``progress`` (``model.device.unused_runtime``)."""
     if model_dir is None:
         return None
     from contact_viewer.model import ModelCache, load_model
+    from contact_viewer.model.device import unused_runtime
     from contact_viewer.segments.classes import CLASSES
     from contact_viewer.viewer.predictions import ModelHook
 
-    return ModelHook(model=load_model(model_dir, classes=CLASSES, runtime=runtime),
-                     cache=ModelCache())
+    model = load_model(model_dir, classes=CLASSES, runtime=runtime)
+    if progress is not None and runtime is not None \
+            and (unused := unused_runtime(model.config.kind, runtime)):
+        progress.warn(f"{model_dir}: {unused}")
+    return ModelHook(model=model, cache=ModelCache())
 
 
 def open_sinks(output: ViewerOutput, n_recordings: int, progress: Progress) -> Sinks:
@@ -264,7 +269,7 @@ def view_bags(bags: Sequence[Path], settings: ViewCommandSettings | None = None,
     result = ViewResult(failures=failures)
     if not found:
         return result
-    hook = model_hook(settings.model, settings.runtime)
+    hook = model_hook(settings.model, settings.runtime, progress)
     resolve_blueprint(settings.output.blueprint, [])  # a bad name fails before any work
     sinks = open_sinks(settings.output, len(found), progress)
     watching = contextlib.ExitStack()

@@ -47,6 +47,30 @@ class EncoderRuntime:
             raise ParameterError(f"threads {self.threads!r} must be >= 1")
 
 
+def unused_runtime(kind: str, runtime: EncoderRuntime) -> str | None:
+    """The warning when ``runtime`` asks a model of ``kind`` for what it has no use for.
+
+    A ``features`` model has no encoders: its features and its small MLP run on the CPU (in
+    numpy, milliseconds a bag) whatever the device options say, so ``--device cuda``,
+    ``--half`` and ``--batch-size`` (or the config's ``[model]``) change nothing; the output is
+    the same. A warning, not an error: a config's ``[model] device = "cuda"`` meant for fusion
+    runs must not stop a features run. None for a fusion model, or when nothing was asked
+    that differs from what happens anyway (``auto`` or ``cpu``, full precision, the default
+    batch size).
+    """
+    if kind != "features":
+        return None
+    asked = [what for what, on in (("device cuda", runtime.device == "cuda"),
+                                   ("half precision", runtime.half),
+                                   (f"batch size {runtime.batch_size}",
+                                    runtime.batch_size != DEFAULT_BATCH)) if on]
+    if not asked:
+        return None
+    return (f"{' and '.join(asked)} {'has' if len(asked) == 1 else 'have'} no effect: a features "
+            "model has no encoders and runs on the CPU (--device, --half, --batch-size and "
+            "[model] in the config are for fusion models)")
+
+
 def available_cpus() -> int:
     """CPU cores this process may run on (its affinity mask where the OS has one)."""
     try:

@@ -365,3 +365,72 @@ def test_train_never_splits_a_specimen(specimen_bags: Path, tmp_path: Path) -> N
         _, val_by_bag = split_bags(by_bag, 0.5, seed)
         apart_by_bag += len({c in val_by_bag for c in SPECIMENS[:2]}) == 2
     assert apart_by_bag > 0
+
+
+@pytest.fixture(scope="module")
+def constant_model(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    from constant_model import constant_features_model
+
+    return constant_features_model(tmp_path_factory.mktemp("constant"), "leaf")
+
+
+UNUSED = ("no effect: a features model has no encoders and runs on the CPU (--device, --half, "
+          "--batch-size and [model] in the config are for fusion models)")
+
+
+@pytest.mark.parametrize("command", ["view", "evaluate", "train", "train-config"])
+def test_device_options_with_a_features_model_are_one_warning(
+        command: str, constant_model: Path, bags: dict[str, Path], tmp_path: Path) -> None:
+    """--device cuda / --half / [model] with a model that has no encoders: the run goes on
+    (exit 0, the same output) and one warning line says they change nothing."""
+    bag = sorted(bags["probe"].glob("*.bag"))[0]
+    config = tmp_path / "cv.toml"
+    config.write_text('[model]\ndevice = "cuda"\nhalf = true\n')
+    device = ["--device", "cuda", "--half"]
+    argv, prefix = {
+        "view": ([bag, "--model", constant_model, "--save", tmp_path / "x.rrd", *device],
+                 f"{constant_model}: "),
+        "evaluate": (["evaluate", bag, "--model", constant_model, "--no-viewer", "--out",
+                      tmp_path / "eval", *device], f"{constant_model}: "),
+        "train": (["train", bags["probe"], "--kind", "features", "--out", tmp_path / "m",
+                   "--epochs", "1", "--val", "0", *device], "--kind features: "),
+        "train-config": (["train", bags["probe"], "--kind", "features", "--out", tmp_path / "m",
+                          "--epochs", "1", "--val", "0", "--config", config],
+                         "--kind features: "),
+    }[command]
+    status, _, stderr = run(argv)
+    assert status == 0, stderr
+    warnings = [line for line in stderr.splitlines() if "no effect" in line]
+    assert warnings == [f"contact-viewer: warning: {prefix}device cuda and half precision have "
+                        f"{UNUSED}"], stderr
+    assert "Traceback" not in stderr
+    # Leaving them out (or asking for what happens anyway) says nothing.
+    plain = [a for a in argv if a not in ("--half", "--config", config)]
+    again = {"cuda": "cpu", **{tmp_path / n: tmp_path / f"again-{n}" for n in ("x.rrd", "eval", "m")}}
+    status, _, stderr = run([again.get(a, a) for a in plain])
+    assert status == 0 and "no effect" not in stderr, stderr
+
+
+def test_embed_with_a_features_model_is_refused(constant_model: Path, bags: dict[str, Path]
+                                               ) -> None:
+    """embed only runs encoders: with a features model it is an error (exit 4), whatever the
+    device options."""
+    status, _, stderr = run(["embed", bags["probe"], "--model", constant_model, "--device",
+                             "cuda"])
+    assert status == 4 and "has no encoders to embed with" in stderr, stderr
+    assert len(stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("config", [False, True])
+def test_fusion_without_encoders_names_the_options(config: bool, tmp_path: Path) -> None:
+    start = tmp_path / "fusion.json"
+    start.write_text('{"kind": "fusion"}')
+    status, stdout, stderr = run(["train", tmp_path, "--kind", "fusion", "--out", tmp_path / "m",
+                                  *(["--model-config", start] if config else [])])
+    where = start if config else "a --model-config file"
+    assert status == 4 and stdout == ""
+    assert stderr.strip().splitlines() == [
+        "contact-viewer: error: a fusion model needs at least one encoder: give --ast DIR, "
+        f"--clap DIR and/or --vit FILE (or encoders.ast / encoders.clap / encoders.vit in "
+        f"{where})"]
+    assert not (tmp_path / "m").exists()

@@ -1,16 +1,24 @@
 """``commands.tune.open_tune``: the tune session in its viewer, from typed settings.
 
 Robot bags as the recorder writes them (44.1 kHz stereo float, 8192-sample buffers in
-bursts, no AudioInfo: the reader is told the format); the recording goes to an .rrd file.
+bursts, no AudioInfo: the reader is told the format); the recording goes to an .rrd file, or
+nowhere when no viewer can start.
 """
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
+import gc
+import shutil
 from pathlib import Path
 
+import psutil
 import pytest
+import rerun as rr
 from command_bags import ROBOT_READ, assert_planted
 
+from contact_viewer.commands.progress import Progress
 from contact_viewer.commands.settings import BagSettings
 from contact_viewer.commands.tune import TuneSettings, TuneViewer, open_tune
 from contact_viewer.errors import ConfigError
@@ -52,3 +60,39 @@ def test_a_rbl_layout_or_two_viewers_are_refused_before_any_work(robot_bag: BagT
     assert not (tmp_path / "labels").exists() and not (tmp_path / "x.rrd").exists()
     with pytest.raises(ConfigError, match="choose one viewer, not headless and save"):
         TuneViewer(headless=True, save=tmp_path / "x.rrd")
+
+
+def _rss_after_release(rec: rr.RecordingStream) -> int:
+    """This process's resident memory (bytes) once the recording is flushed and freed memory
+    is handed back to the OS (glibc's ``malloc_trim``, where there is one)."""
+    rec.flush()
+    gc.collect()
+    libc = ctypes.util.find_library("c")
+    if libc is not None and hasattr(ctypes.CDLL(libc), "malloc_trim"):
+        ctypes.CDLL(libc).malloc_trim(0)
+    return int(psutil.Process().memory_info().rss)
+
+
+def test_tune_without_a_viewer_keeps_bounded_memory(robot_bag: BagTruth, tmp_path: Path,
+                                                    monkeypatch: pytest.MonkeyPatch) -> None:
+    """A headless viewer that cannot start (here a "viewer" that exits at once, as one
+    without Vulkan would fail): tune goes on without one, and 150 threshold changes leave
+    the memory where it was. Each generation logged is ~140 kB in memory; the recording
+    that kept them all (``memory_recording``) grew this process by ~21 MB over these 150."""
+    false = shutil.which("false")
+    assert false is not None
+    monkeypatch.setenv("RERUN_CLI_PATH", false)
+    progress = Progress()
+    headless = TuneSettings(bags=BagSettings(read=ROBOT_READ, labels_dir=tmp_path / "labels"),
+                            viewer=TuneViewer(headless=True))
+    with open_tune(robot_bag.path, headless, progress=progress) as run:
+        assert run.viewer is None and run.live.cursor is None
+        assert any("tuning without a viewer" in m for m in progress.messages), progress.messages
+        session = run.live.session
+        for i in range(200):
+            if i == 50:  # past the first changes' one-off allocations
+                before = _rss_after_release(run.live.rec)
+            session.set_param("alpha_offset", 0.3 + 0.001 * (i % 100))
+        growth = _rss_after_release(run.live.rec) - before
+        assert session.generation.number == 200
+    assert growth < 8e6, f"{growth / 1e6:.1f} MB more after 150 changes"
