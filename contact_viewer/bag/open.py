@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import contextlib
+import os
+import shutil
 import tempfile
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -10,7 +12,11 @@ from pathlib import Path
 
 from contact_viewer.bag.discover import bag_stem, bag_suffix, is_ros2_folder
 from contact_viewer.bag.sniff import bag_storage
-from contact_viewer.errors import BagError
+from contact_viewer.errors import BagError, OutputError
+
+#: Free space a recovered copy needs beyond the damaged bag's size, bytes: its new index
+#: (~150 bytes a message) and bz2 chunks written again as lz4 (somewhat larger).
+RECOVERY_MARGIN_BYTES = 64 * 1024 * 1024
 
 
 @dataclass
@@ -102,8 +108,10 @@ def _storage_opens(path: Path, ros1: bool) -> bool:
 def open_bag(path: Path) -> Iterator[OpenedBag]:
     """Open ``path`` (ROS 1 .bag, ROS 2 folder, .mcap, .db3) for reading.
 
-    A truncated or unindexed ROS 1 bag is recovered chunk by chunk into a temporary copy,
-    with a warning saying what was kept. Raises BagError naming the file and the problem.
+    A truncated or unindexed ROS 1 bag is recovered chunk by chunk into a temporary copy
+    (in :func:`recovery_folder`, its free space checked first), with a warning saying what
+    was kept. Raises BagError naming the file and the problem, OutputError when the copy
+    has no room (naming the folder and the sizes).
     """
     from rosbags.highlevel import AnyReader, AnyReaderError
 
@@ -134,9 +142,16 @@ def open_bag(path: Path) -> Iterator[OpenedBag]:
         if failure is not None:
             from contact_viewer.bag.recovery import recover_ros1
 
-            tmp = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="cv-recover-")))
+            folder = recovery_folder()
+            check_room(folder, path.stat().st_size + RECOVERY_MARGIN_BYTES, path)
+            tmp = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="cv-recover-",
+                                                                       dir=folder)))
             recovered = tmp / ((bag_stem(path) or "bag") + ".bag")
-            report = recover_ros1(path, recovered)
+            try:
+                report = recover_ros1(path, recovered)
+            except OSError as err:  # e.g. the disk filled up after all
+                raise OutputError(f"cannot write the recovered copy of {path}: "
+                                  f"{err.strerror or err}", path=folder) from err
             warnings.append(f"{path}: bag is damaged ({failure.rstrip('.')}); {report.summary()}")
             reader = AnyReader([recovered])
             try:
@@ -146,3 +161,40 @@ def open_bag(path: Path) -> Iterator[OpenedBag]:
                                path=path) from err
         stack.callback(reader.close)
         yield OpenedBag(path=path, reader=reader, warnings=warnings, recovered_from=recovered)
+
+
+def recovery_folder() -> Path:
+    """The folder a damaged bag's recovered copy is written in (the copy is as big as the
+    bag, and removed once the bag is closed).
+
+    The temporary folder the user chose (``TMPDIR``, else ``TEMP`` / ``TMP``: the one
+    :func:`tempfile.gettempdir` takes), else ``/var/tmp`` where it is a writable folder:
+    meant for large temporary files and on disk (FHS; systemd's file-hierarchy), where
+    ``/tmp`` is often RAM (tmpfs, Debian's default since 13); else the system's temporary
+    folder. Not beside the bag: bag folders are often read-only, and a copy left there by a
+    killed process would be found as one more bag.
+    """
+    if any(os.environ.get(name) for name in ("TMPDIR", "TEMP", "TMP")):
+        return Path(tempfile.gettempdir())
+    var_tmp = Path("/var/tmp")
+    if os.name == "posix" and var_tmp.is_dir() and os.access(var_tmp, os.W_OK | os.X_OK):
+        return var_tmp
+    return Path(tempfile.gettempdir())
+
+
+def room_problem(need_bytes: int, free_bytes: int) -> str | None:
+    """Why a copy of ``need_bytes`` does not fit in ``free_bytes`` (bytes), or None if it does."""
+    from contact_viewer.bag.recovery import format_bytes
+
+    if free_bytes >= need_bytes:
+        return None
+    return f"{format_bytes(need_bytes)} needed, {format_bytes(free_bytes)} free"
+
+
+def check_room(folder: Path, need_bytes: int, bag: Path) -> None:
+    """Raise OutputError naming ``folder`` and the sizes unless ``need_bytes`` fit there."""
+    problem = room_problem(need_bytes, shutil.disk_usage(folder).free)
+    if problem is not None:
+        raise OutputError(f"not enough free space for the recovered copy of the damaged bag "
+                          f"{bag}: {problem}; set TMPDIR to a folder with more room",
+                          path=folder)

@@ -38,7 +38,7 @@ from rosbags.typesys.msg import normalize_msgtype
 from contact_viewer.errors import BagError
 from contact_viewer.units import NS_PER_S
 
-__all__ = ["RecoveryReport", "recover_ros1"]
+__all__ = ["RecoveryReport", "format_bytes", "recover_ros1"]
 
 _MAGIC = b"#ROSBAG V2.0\n"
 
@@ -103,13 +103,13 @@ class RecoveryReport:
         line = f"recovered {chunks} ({self.messages_recovered:,} messages)"
         if self.bytes_discarded == 0:
             return f"{line}; the index was rebuilt, nothing was lost"
-        lost = _format_bytes(self.bytes_discarded)
+        lost = format_bytes(self.bytes_discarded)
         if self.stop_reason in ("", "incomplete"):
             return f"{line}; {lost} at the end was incomplete and skipped"
         return f"{line}; {lost} at the end was skipped: {self.stop_reason}"
 
 
-def _format_bytes(n: int) -> str:
+def format_bytes(n: int) -> str:
     """``n`` bytes in decimal units ("512 bytes", "12.3 kB", "1.2 MB", "3.4 GB")."""
     if n < 1000:
         return f"{n} byte" + ("" if n == 1 else "s")

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+import shutil
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -9,8 +12,8 @@ import pytest
 from rosbags.rosbag1 import Writer
 
 from contact_viewer.bag.msgdefs import AUDIO_DATA, AUDIO_MSGDEFS, typestore_with_audio
-from contact_viewer.bag.open import check_path, open_bag
-from contact_viewer.errors import BagError
+from contact_viewer.bag.open import check_path, check_room, open_bag, room_problem
+from contact_viewer.errors import BagError, OutputError
 from contact_viewer.synthetic import BagTruth
 
 
@@ -74,6 +77,61 @@ def test_unindexed_bag_is_recovered_completely(ros1_bag: BagTruth, tmp_path: Pat
     with open_bag(killed) as opened:
         assert _count(opened.reader) == total
         assert "not indexed" in opened.warnings[0] and "nothing was lost" in opened.warnings[0]
+
+
+def _temp_env(monkeypatch: pytest.MonkeyPatch, tmpdir: Path | None) -> None:
+    """TMPDIR as a user sets it before starting a command (tempfile reads it afresh)."""
+    for name in ("TMPDIR", "TEMP", "TMP"):
+        monkeypatch.delenv(name, raising=False)
+    if tmpdir is not None:
+        monkeypatch.setenv("TMPDIR", str(tmpdir))
+    monkeypatch.setattr(tempfile, "tempdir", None)
+
+
+def test_the_recovered_copy_is_written_under_tmpdir(ros1_bag: BagTruth, tmp_path: Path,
+                                                   monkeypatch: pytest.MonkeyPatch) -> None:
+    killed = _unindexed(ros1_bag.path, tmp_path / "killed_leaf1.bag")
+    scratch = tmp_path / "scratch"
+    scratch.mkdir()
+    _temp_env(monkeypatch, scratch)
+    with open_bag(killed) as opened:
+        assert opened.recovered_from is not None
+        (folder,) = scratch.iterdir()  # the copy is there while the bag is read
+        assert folder.name.startswith("cv-recover-") and opened.recovered_from.parent == folder
+        assert opened.recovered_from.stat().st_size > 0
+    assert list(scratch.iterdir()) == []
+
+
+def test_without_tmpdir_the_copy_is_written_on_disk_in_var_tmp(
+        ros1_bag: BagTruth, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Not /tmp, which is RAM (tmpfs) on many systems: /var/tmp, for large temporary files."""
+    var_tmp = Path("/var/tmp")
+    if not (var_tmp.is_dir() and os.access(var_tmp, os.W_OK | os.X_OK)):
+        pytest.skip("no writable /var/tmp here")
+    killed = _unindexed(ros1_bag.path, tmp_path / "killed_leaf1.bag")
+    _temp_env(monkeypatch, None)
+    with open_bag(killed) as opened:
+        assert opened.recovered_from is not None
+        assert opened.recovered_from.parent.parent == var_tmp
+        assert opened.recovered_from.exists()
+    assert not opened.recovered_from.exists()
+
+
+def test_room_for_the_copy() -> None:
+    assert room_problem(5_000_000, 5_000_000) is None
+    assert room_problem(2_500_000_000, 300_000_000) == "2.5 GB needed, 300.0 MB free"
+
+
+def test_no_room_for_the_copy_is_one_clear_error(tmp_path: Path) -> None:
+    need = shutil.disk_usage(tmp_path).free + 10**12  # a terabyte more than is free
+    with pytest.raises(OutputError) as err:
+        check_room(tmp_path, need, Path("robot_trunk1.bag"))
+    assert str(err.value).startswith(
+        f"{tmp_path}: not enough free space for the recovered copy of the damaged bag "
+        "robot_trunk1.bag: ")
+    assert " GB needed, " in str(err.value) and " free; set TMPDIR to a folder with more room" \
+        in str(err.value)
+    check_room(tmp_path, 1, Path("robot_trunk1.bag"))  # room: no error
 
 
 def test_missing_empty_and_wrong_suffix(tmp_path: Path) -> None:
