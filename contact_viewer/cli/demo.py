@@ -23,6 +23,12 @@ def register(sub: Any) -> None:
     p.add_argument("--label", choices=["leaf", "twig", "trunk"], default="leaf",
                    help="class of the demo prods (default leaf)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--recorder", choices=["audio_common", "sounddevice_ros"],
+                   default="audio_common",
+                   help="how the bag records its audio: audio_common (default: 22050 Hz mono "
+                        "S16LE AudioData + one AudioInfo) or sounddevice_ros (as the paper's "
+                        "lab records: 44.1 kHz stereo float32 blocks of 1024 frames, an "
+                        "AudioInfo with every block)")
     p.add_argument("--model-demo", action="store_true",
                    help="the model pass end to end: write 6 probe and 3 robot bags into "
                         "OUT/model-demo, train the features model on the probe bags, evaluate "
@@ -48,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
                                            viewer=not args.no_viewer, output=output), progress)
         common.print_recordings(run.evaluation.recordings)
         return run.exit_status
-    result = demo(DemoSettings(out=args.out, label=args.label, seed=args.seed, output=output),
-                  progress)
+    result = demo(DemoSettings(out=args.out, label=args.label, seed=args.seed, output=output,
+                               recorder=args.recorder), progress)
     common.print_recordings(result.recordings)
     return result.exit_status

@@ -1,9 +1,11 @@
 """``demo``: a synthetic probe bag, opened like ``contact-viewer BAG``; and the model pass
 end to end (``demo --model-demo``).
 
-:func:`demo` writes a seeded probe bag (once) and views it. :func:`model_demo` writes six
-probe bags and three robot-like bags (once), trains the ``features`` model on the probe
-bags (:func:`~contact_viewer.commands.train.train`) and evaluates it on the robot bags
+:func:`demo` writes a seeded probe bag (once) and views it: as ``audio_common`` records it
+(the default), or as the paper's lab does with ``sounddevice_ros`` (``recorder``).
+:func:`model_demo` writes six probe bags and three robot-like bags (once), trains the
+``features`` model on the probe bags (:func:`~contact_viewer.commands.train.train`) and
+evaluates it on the robot bags
 (:func:`~contact_viewer.commands.evaluate.evaluate`), which opens each robot bag with its
 predictions beside a summary recording. Nothing is downloaded; the equivalent command lines
 are reported so they can be rerun by hand.
@@ -14,6 +16,7 @@ from __future__ import annotations
 import shlex
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Final, Literal
 
 from contact_viewer.commands.evaluate import EvaluateSettings, EvaluationRun, evaluate
 from contact_viewer.commands.failure import worst_status
@@ -26,6 +29,12 @@ from contact_viewer.units import span_text
 #: Robot demo bags have no AudioInfo: what the reader must be told about their audio
 #: (Hz, channels, coding), as command-line flags.
 ROBOT_AUDIO = ["--audio-rate", "44100", "--audio-channels", "2", "--audio-format", "F32LE"]
+#: The recorders ``demo`` can write its bag as.
+DemoRecorder = Literal["audio_common", "sounddevice_ros"]
+#: The sounddevice_ros demo bag's queue latency and its jitter (ns): each block is published
+#: (stamped and received) this long after its last sample.
+SOUNDDEVICE_LATENCY_NS: Final = 2_000_000
+SOUNDDEVICE_JITTER_NS: Final = 1_000_000
 #: How many demo bags ``model_demo`` writes per embodiment.
 MODEL_DEMO_BAGS = {"probe": 6, "robot": 3}
 
@@ -39,12 +48,17 @@ class DemoSettings:
         label: class of the demo prods (``leaf``, ``twig``, ``trunk``).
         seed: random seed of the bags (and of training in :func:`model_demo`).
         output: where the recordings go.
+        recorder: ``"audio_common"``: 22050 Hz mono S16LE ``AudioData`` with one AudioInfo
+            (``demo_probe_LABEL1.bag``); ``"sounddevice_ros"``: 44.1 kHz stereo float32
+            ``sounddevice_ros/AudioData`` in 1024-frame blocks, an AudioInfo with every
+            block, stamped when published (``demo_sounddevice_ros_probe_LABEL1.bag``).
     """
 
     out: Path = Path("contact-viewer-demo")
     label: str = "leaf"
     seed: int = 0
     output: ViewerOutput = field(default_factory=ViewerOutput)
+    recorder: DemoRecorder = "audio_common"
 
 
 def demo(settings: DemoSettings | None = None, progress: Progress | None = None
@@ -57,10 +71,17 @@ def demo(settings: DemoSettings | None = None, progress: Progress | None = None
     progress = progress or Progress()
     out = Path(settings.out)
     out.mkdir(parents=True, exist_ok=True)
-    bag = out / f"demo_probe_{settings.label}1.bag"
+    if settings.recorder == "audio_common":
+        bag = out / f"demo_probe_{settings.label}1.bag"
+        spec = BagSpec(label=settings.label, seed=settings.seed, width=320, height=240)
+    else:
+        bag = out / f"demo_{settings.recorder}_probe_{settings.label}1.bag"
+        spec = BagSpec.for_recorder(settings.recorder, label=settings.label, seed=settings.seed,
+                                    width=320, height=240,
+                                    audio_latency_ns=SOUNDDEVICE_LATENCY_NS,
+                                    audio_jitter_ns=SOUNDDEVICE_JITTER_NS)
     if not bag.exists():
-        truth = write_bag(bag, BagSpec(label=settings.label, seed=settings.seed, width=320,
-                                       height=240))
+        truth = write_bag(bag, spec)
         progress.note(f"wrote {truth.path} (contacts at "
                       + ", ".join(span_text(a, b) for a, b in truth.contacts_s) + ")")
     return view_bags([bag], ViewCommandSettings(output=settings.output), progress)

@@ -103,6 +103,18 @@ def test_demo_writes_a_bag_with_known_contacts_and_a_recording(tmp_path: Path) -
     assert len(times) >= 4, "two prods: a start and an end each"
 
 
+def test_demo_as_sounddevice_ros_saves_its_audio_without_a_display(tmp_path: Path) -> None:
+    done = _run("demo", "--recorder", "sounddevice_ros", "--out", tmp_path / "demo", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert "no display found" in done.stdout + done.stderr
+    (bag,) = (tmp_path / "demo").glob("*.bag")
+    assert bag.name == "demo_sounddevice_ros_probe_leaf1.bag"
+    (rrd,) = [Path(line.split()[1].rstrip(";")) for line in done.stdout.splitlines()
+              if line.startswith("saved ")]
+    assert _rows(rrd, paths.AUDIO_WAVEFORM) > 0
+    assert _rows(rrd, paths.SEGMENTS_AUTO) >= 4, "two prods: a start and an end each"
+
+
 def test_a_folder_of_ros1_bags_opens_every_bag(make_bag: Callable[..., BagTruth],
                                                tmp_path: Path) -> None:
     """`contact-viewer DIR --save OUT`: one .rrd per bag found, as `segment DIR` finds them."""

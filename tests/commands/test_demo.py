@@ -4,10 +4,14 @@ them."""
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
+import numpy as np
 import pytest
 from command_bags import waveform_samples
+from rosbags.highlevel import AnyReader
 
+from contact_viewer.bag.msgdefs import SOUNDDEVICE_AUDIO_DATA, SOUNDDEVICE_AUDIO_INFO
 from contact_viewer.commands.demo import (
     MODEL_DEMO_BAGS,
     DemoSettings,
@@ -47,3 +51,25 @@ def test_model_demo_trains_on_the_probe_bags_and_evaluates_the_robot_bags(
     assert report is not None and sorted(r.bag for r in report.results) == sorted(run.robot)
     assert run.evaluation.recordings == [] and not (tmp_path / "ignored").exists()
     assert (tmp_path / "model-demo" / "report" / "report.json") in run.evaluation.written
+
+
+def test_demo_as_sounddevice_ros_writes_the_labs_bag_and_shows_its_audio(tmp_path: Path) -> None:
+    out = tmp_path / "rec.rrd"
+    result = demo(DemoSettings(out=tmp_path / "demo", recorder="sounddevice_ros",
+                               output=ViewerOutput(save=out)))
+    bag = tmp_path / "demo" / "demo_sounddevice_ros_probe_leaf1.bag"
+    # The bag as rosbags alone reads it: sounddevice_ros's own types, 44.1 kHz stereo float32.
+    with AnyReader([bag]) as reader:
+        conns = {c.topic: c for c in reader.connections}
+        assert conns["/audio"].msgtype == SOUNDDEVICE_AUDIO_DATA
+        assert conns["/audio_info"].msgtype == SOUNDDEVICE_AUDIO_INFO
+        _, _, raw = next(reader.messages(connections=[conns["/audio"]]))
+        block: Any = reader.deserialize(raw, SOUNDDEVICE_AUDIO_DATA)
+        _, _, raw = next(reader.messages(connections=[conns["/audio_info"]]))
+        info: Any = reader.deserialize(raw, SOUNDDEVICE_AUDIO_INFO)
+    assert block.data.dtype == np.float32 and block.data.size == 1024 * 2
+    assert (info.num_channels, info.sample_rate) == (2, 44100)
+    # Opened like any bag: its audio is in the recording and the demo's prods are found.
+    assert result.recordings == [out]
+    assert waveform_samples(out) > 0
+    assert result.shown[0].contact_intervals == len(BagSpec().contacts)
