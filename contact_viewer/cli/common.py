@@ -86,7 +86,8 @@ def executor_settings(args: argparse.Namespace) -> ExecutorSettings:
 def add_read_options(parser: argparse.ArgumentParser) -> None:
     g = parser.add_argument_group("reading")
     g.add_argument("--config", type=Path, help="TOML config file (topics, audio, denoise, ...)")
-    g.add_argument("--audio-topic", help="contact-mic topic (default: by message type)")
+    g.add_argument("--audio-topic", help="contact-mic topic (default: found by what its "
+                   "messages hold; names any topic whose message has one numeric sample array)")
     g.add_argument("--image-topic", help="primary camera topic (default: by message type)")
     g.add_argument("--wrench-topic", help="force-torque topic (default: by message type)")
     g.add_argument("--audio-rate", type=int, help="Hz, when the bag has no AudioInfo "

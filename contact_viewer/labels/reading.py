@@ -47,6 +47,9 @@ class Reading:
         denoise: ``off``, ``reference`` or ``adaptive`` (``signals.denoise.DENOISE_MODES``).
         noise_ref: the noise reference for ``reference``: ``{"name": file name, "blake2b":
             hex digest of its bytes}``; None otherwise.
+        recorder: the recorder family the audio was read as (``audio_common``,
+            ``sounddevice_ros``, ``foxglove_raw_audio``, ``naoqi``, ``generic``); ``unknown``
+            in a reading of schema 2, which did not record it.
     """
 
     audio_topic: str
@@ -59,6 +62,7 @@ class Reading:
     duration_s: float
     denoise: str = "off"
     noise_ref: Mapping[str, str] | None = None
+    recorder: str = "unknown"
 
     def __post_init__(self) -> None:
         for name in ("audio_offset_s", "duration_s"):
@@ -73,7 +77,7 @@ class Reading:
 
     def problem(self) -> str | None:
         """The first thing wrong with this reading, or None."""
-        for name in ("audio_topic", "format", "clock"):
+        for name in ("audio_topic", "format", "clock", "recorder"):
             value = getattr(self, name)
             if not isinstance(value, str) or not value:
                 return f"{name} must be a non-empty string, found {value!r}"
@@ -104,13 +108,14 @@ class Reading:
             "clock": self.clock, "stamp": self.stamp, "audio_offset_s": self.audio_offset_s,
             "duration_s": self.duration_s, "denoise": self.denoise,
             "noise_ref": None if self.noise_ref is None else dict(self.noise_ref),
+            "recorder": self.recorder,
         }
 
     @classmethod
     def from_dict(cls, data: Any, path: Path | str | None = None) -> Reading:
         """Validate the ``reading`` object of a label file (LabelFileError naming it)."""
         keys = {f.name for f in dataclasses.fields(cls)}
-        if not isinstance(data, dict) or set(data) != keys:
+        if not isinstance(data, dict) or set(data) not in (keys, keys - {"recorder"}):
             found = ", ".join(sorted(data)) if isinstance(data, dict) else type(data).__name__
             raise LabelFileError(f"reading must be null or an object with exactly the keys "
                                  f"{', '.join(sorted(keys))}, found {found}", path=path)
@@ -120,11 +125,11 @@ class Reading:
             raise LabelFileError(err.message, path=path) from err
 
     def describe(self) -> str:
-        """One line for people, e.g. ``F32LE 44100 Hz 2 ch from /audio, receive clock (stamp
-        end), 12.35 s, denoise off``."""
+        """One line for people, e.g. ``F32LE 44100 Hz 2 ch from /audio (sounddevice_ros),
+        receive clock (stamp end), 12.35 s, denoise off``."""
         ref = f" ({self.noise_ref['name']})" if self.noise_ref else ""
         return (f"{self.format} {self.sample_rate_hz} Hz {self.channels} ch from "
-                f"{self.audio_topic}, {self.clock} clock (stamp {self.stamp}), "
+                f"{self.audio_topic} ({self.recorder}), {self.clock} clock (stamp {self.stamp}), "
                 f"{self.duration_s:.2f} s, denoise {self.denoise}{ref}")
 
     def changes_to(self, other: Reading) -> list[str]:
@@ -150,6 +155,8 @@ class Reading:
             a, b = getattr(self, name), getattr(other, name)
             if differs(a, b):
                 out.append(phrase.format(a, b))
+        if "unknown" not in (self.recorder, other.recorder) and self.recorder != other.recorder:
+            out.append(f"recorder {self.recorder} -> {other.recorder}")
         if self.noise_ref != other.noise_ref and self.denoise == other.denoise:
             names = [r["name"] if r else "none" for r in (self.noise_ref, other.noise_ref)]
             same = names[0] == names[1]

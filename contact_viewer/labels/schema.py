@@ -5,7 +5,7 @@ A label file (``BAG.contact.json``) records the intervals of one bag, how they w
 and every edit a person made to them::
 
     {
-      "schema_version": 2,
+      "schema_version": 3,
       "bag_name": "umass_tree1_robot_leaf2.bag",
       "fingerprint": {"size": 412345678, "blake2b_sampled": "9f2c...e1"},
       "label": "leaf",
@@ -14,7 +14,8 @@ and every edit a person made to them::
       "algorithm_version": 1,
       "reading": {"audio_topic": "/audio", "format": "F32LE", "sample_rate_hz": 44100,
                   "channels": 2, "clock": "receive", "stamp": "end", "audio_offset_s": 0.005,
-                  "duration_s": 12.345678, "denoise": "off", "noise_ref": null},
+                  "duration_s": 12.345678, "denoise": "off", "noise_ref": null,
+                  "recorder": "sounddevice_ros"},
       "segments": [
         {"start_s": 0.0, "end_s": 3.2, "contact": false, "label": "ambient", "source": "auto"},
         {"start_s": 3.2, "end_s": 7.85, "contact": true, "label": "leaf", "source": "manual"}
@@ -67,8 +68,9 @@ from contact_viewer.labels.values import (
 )
 from contact_viewer.segments.segment import Segment
 
-#: The schema this version of the tool writes and the newest it reads. 2 added ``reading``.
-SCHEMA_VERSION = 2
+#: The schema this version of the tool writes and the newest it reads. 2 added ``reading``,
+#: 3 its ``recorder`` (a schema-2 reading loads with the recorder ``unknown``).
+SCHEMA_VERSION = 3
 
 _HEX_RE = re.compile(r"^[0-9a-f]+$")
 
@@ -78,7 +80,7 @@ _FIELDS = (
     "updated_at",
 )
 #: The fields of each schema version a file may have (version 1 had no ``reading``).
-_FIELDS_OF = {1: tuple(f for f in _FIELDS if f != "reading"), 2: _FIELDS}
+_FIELDS_OF = {1: tuple(f for f in _FIELDS if f != "reading"), 2: _FIELDS, 3: _FIELDS}
 
 
 @dataclass(frozen=True)

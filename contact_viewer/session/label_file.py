@@ -110,7 +110,7 @@ def reading_of(data: BagData, settings: AnalysisSettings | None = None) -> Readi
                    sample_rate_hz=int(audio.sample_rate), channels=audio.channels,
                    clock=audio.time_source, stamp=audio.stamp,
                    audio_offset_s=Timebase.of(data).audio_offset_s, duration_s=audio.duration_s,
-                   denoise=mode, noise_ref=ref)
+                   denoise=mode, noise_ref=ref, recorder=audio.recorder)
 
 
 # -- checking a label file against the reading ------------------------------------------------

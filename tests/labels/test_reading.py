@@ -71,3 +71,18 @@ def test_from_dict_names_the_file_and_the_keys(tmp_path: Path) -> None:
     with pytest.raises(LabelFileError, match="sample_rate_hz") as info:
         Reading.from_dict({**Reading(**FIELDS).to_dict(), "sample_rate_hz": -5}, path)
     assert info.value.path == path
+
+
+def test_the_recorder_is_recorded_and_a_schema_2_reading_loads_without_it() -> None:
+    sounddevice = Reading(**FIELDS, recorder="sounddevice_ros")
+    assert sounddevice.to_dict()["recorder"] == "sounddevice_ros"
+    assert "from /audio (sounddevice_ros), receive clock (stamp start)" in sounddevice.describe()
+    old = {k: v for k, v in sounddevice.to_dict().items() if k != "recorder"}
+    loaded = Reading.from_dict(old)
+    assert loaded.recorder == "unknown"
+    # A reading that did not record its recorder is no change; another recorder is one.
+    assert loaded.changes_to(sounddevice) == [] and sounddevice.changes_to(loaded) == []
+    assert sounddevice.changes_to(dataclasses.replace(sounddevice, recorder="naoqi")) == [
+        "recorder sounddevice_ros -> naoqi"]
+    with pytest.raises(LabelFileError, match="recorder must be a non-empty string"):
+        Reading(**FIELDS, recorder="")
