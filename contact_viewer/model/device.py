@@ -66,7 +66,8 @@ def unused_runtime(kind: str, runtime: EncoderRuntime) -> str | None:
                                     runtime.batch_size != DEFAULT_BATCH)) if on]
     if not asked:
         return None
-    return (f"{' and '.join(asked)} {'has' if len(asked) == 1 else 'have'} no effect: a features "
+    named = asked[0] if len(asked) == 1 else f"{', '.join(asked[:-1])} and {asked[-1]}"
+    return (f"{named} {'has' if len(asked) == 1 else 'have'} no effect: a features "
             "model has no encoders and runs on the CPU (--device, --half, --batch-size and "
             "[model] in the config are for fusion models)")
 

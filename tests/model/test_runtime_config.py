@@ -13,12 +13,26 @@ import pytest
 from contact_viewer.cli import build_parser, common, main
 from contact_viewer.config import MODEL_DEVICES, load_config
 from contact_viewer.errors import ConfigError
-from contact_viewer.model.device import DEVICES, EncoderRuntime
+from contact_viewer.model.device import DEFAULT_BATCH, DEVICES, EncoderRuntime, unused_runtime
 from contact_viewer.synthetic import BagTruth
 
 
 def test_config_devices_are_the_runtime_devices() -> None:
     assert MODEL_DEVICES == DEVICES
+
+
+def test_what_a_features_model_ignores_is_named() -> None:
+    """Only what would have changed something: cuda, half, another batch size; never for a
+    fusion model, whose encoders use them."""
+    for quiet in (EncoderRuntime(), EncoderRuntime(device="cpu"),
+                  EncoderRuntime(batch_size=DEFAULT_BATCH, threads=2)):
+        assert unused_runtime("features", quiet) is None
+    loud = EncoderRuntime(device="cuda", half=True, batch_size=DEFAULT_BATCH + 1)
+    assert unused_runtime("fusion", loud) is None
+    assert unused_runtime("features", EncoderRuntime(half=True)).startswith(  # type: ignore[union-attr]
+        "half precision has no effect: a features model has no encoders")
+    assert unused_runtime("features", loud).startswith(  # type: ignore[union-attr]
+        f"device cuda, half precision and batch size {DEFAULT_BATCH + 1} have no effect")
 
 
 def _config(tmp_path: Path, text: str) -> Path:
