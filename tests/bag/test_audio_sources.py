@@ -2,19 +2,17 @@
 
 from __future__ import annotations
 
-from recorder_bags import MSGS
 from rosbags.typesys import get_types_from_msg
 
 from contact_viewer.bag.audio_sources import GENERIC, match_audio, match_info
-from contact_viewer.bag.msgdefs import typestore_with_audio
+from contact_viewer.bag.msgdefs import FOXGLOVE_RAW_AUDIO, msg_text, typestore_with_audio
 from contact_viewer.bag.roles import detect_roles
+from contact_viewer.synthetic.recorders import MIC_BLOCK, mic_block_text
 
 
 def _defs(ros_version: int, extra: dict[str, str] | None = None) -> dict[str, object]:
     store = typestore_with_audio(ros_version)
-    for name, texts in MSGS.items():
-        store.register(get_types_from_msg(texts[ros_version], name))
-    for name, text in (extra or {}).items():
+    for name, text in {MIC_BLOCK: mic_block_text(), **(extra or {})}.items():
         store.register(get_types_from_msg(text, name))
     return dict(store.fielddefs)
 
@@ -40,7 +38,7 @@ def test_each_family_by_its_fields() -> None:
 
 def test_a_vendored_copy_is_its_family_and_a_fork_is_not() -> None:
     defs = _defs(2, {"audio_tools/msg/AudioData": "uint8[] data",
-                     "my_msgs/msg/RawAudio": MSGS["foxglove_msgs/msg/RawAudio"][2],
+                     "my_msgs/msg/RawAudio": msg_text(FOXGLOVE_RAW_AUDIO, 2),
                      "fork_msgs/msg/AudioData": "std_msgs/Header header\nfloat64[] data"})
     vendored = match_audio("audio_tools/msg/AudioData", defs)
     assert vendored is not None and vendored.source.recorder == "audio_common"
@@ -57,7 +55,7 @@ def test_generic_needs_exactly_one_variable_array() -> None:
     defs = _defs(1, {"lab_msgs/msg/Two": "float32[] left\nfloat32[] right",
                      "lab_msgs/msg/Fixed": "float64[9] covariance\nint32[] samples",
                      "lab_msgs/msg/Wrapped": "std_msgs/Header header\n"
-                                             "lab_msgs/MicBlock block"})
+                                             "mic_lab_msgs/MicBlock block"})
     assert match_audio("lab_msgs/msg/Two", defs, generic=True) is None
     fixed = match_audio("lab_msgs/msg/Fixed", defs, generic=True)
     assert fixed is not None and (fixed.samples, fixed.coding) == ("samples", "S32LE")

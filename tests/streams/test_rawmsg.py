@@ -6,9 +6,9 @@ from typing import Any
 
 import numpy as np
 import pytest
-from recorder_bags import MSGS
-from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from rosbags.typesys import get_types_from_msg
 
+from contact_viewer.bag.msgdefs import typestore_with_audio
 from contact_viewer.streams.rawmsg import FieldReader, Unreadable
 
 #: A string before a float64 (CDR pads to 8), a sequence of messages before the samples,
@@ -19,9 +19,7 @@ ODD = ("std_msgs/Header header\nstring label\nfloat64 gain\nbool on\n"
 
 
 def _store(ros_version: int) -> Any:
-    store = get_typestore(Stores.ROS1_NOETIC if ros_version == 1 else Stores.ROS2_HUMBLE)
-    for name, texts in MSGS.items():
-        store.register(get_types_from_msg(texts[ros_version], name))
+    store = typestore_with_audio(ros_version)
     store.register(get_types_from_msg(ODD, "lab_msgs/msg/Odd"))
     return store
 
