@@ -25,7 +25,8 @@ and every edit a person made to them::
       ],
       "created_by": "contact-viewer 0.1.0",
       "created_at": "2025-05-01T10:00:00.000Z",
-      "updated_at": "2025-05-01T10:02:03.120Z"
+      "updated_at": "2025-05-01T10:02:03.120Z",
+      "review": {"user": "ana", "time": "2025-05-01T10:05:00.000Z"}
     }
 
 Times of intervals are seconds from the bag's first message, stored to the microsecond
@@ -39,7 +40,9 @@ module) says how the audio was decoded when the automatic intervals were made: t
 bytes read with another rate, channel count or sample coding are another signal, and
 intervals made from it do not fit this one. It is ``null`` when that is not known: a
 schema-1 file loads as schema 2 with ``reading`` null (its intervals are kept as they are;
-``session.label_file.check_labels`` says it cannot check them). What makes each value valid
+``session.label_file.check_labels`` says it cannot check them). ``review`` (schema 4,
+:class:`Review`) says who marked the bag reviewed and when (``annotate DIR``'s dataset page);
+``null`` until someone does, and for every older file. What makes each value valid
 (times, class names, UTC times, interval lists) is in :mod:`.values`.
 """
 
@@ -69,18 +72,22 @@ from contact_viewer.labels.values import (
 from contact_viewer.segments.segment import Segment
 
 #: The schema this version of the tool writes and the newest it reads. 2 added ``reading``,
-#: 3 its ``recorder`` (a schema-2 reading loads with the recorder ``unknown``).
-SCHEMA_VERSION = 3
+#: 3 its ``recorder`` (a schema-2 reading loads with the recorder ``unknown``), 4 ``review``
+#: (older files load with ``review`` null).
+SCHEMA_VERSION = 4
 
 _HEX_RE = re.compile(r"^[0-9a-f]+$")
 
 _FIELDS = (
     "schema_version", "bag_name", "fingerprint", "label", "preset", "params",
     "algorithm_version", "reading", "segments", "history", "created_by", "created_at",
-    "updated_at",
+    "updated_at", "review",
 )
-#: The fields of each schema version a file may have (version 1 had no ``reading``).
-_FIELDS_OF = {1: tuple(f for f in _FIELDS if f != "reading"), 2: _FIELDS, 3: _FIELDS}
+_BEFORE_REVIEW = tuple(f for f in _FIELDS if f != "review")
+#: The fields of each schema version a file may have (version 1 had no ``reading``, versions
+#: before 4 no ``review``).
+_FIELDS_OF = {1: tuple(f for f in _BEFORE_REVIEW if f != "reading"), 2: _BEFORE_REVIEW,
+              3: _BEFORE_REVIEW, 4: _FIELDS}
 
 
 @dataclass(frozen=True)
@@ -108,6 +115,33 @@ class Edit:
         return {"op": self.op, "args": dict(self.args), "user": self.user, "time": self.time}
 
 
+@dataclass(frozen=True)
+class Review:
+    """Who marked a bag reviewed, and when.
+
+    Attributes:
+        user: who (a non-empty name).
+        time: when, ISO-8601 UTC.
+    """
+
+    user: str
+    time: str
+
+    def to_dict(self) -> dict[str, str]:
+        return {"user": self.user, "time": self.time}
+
+    @classmethod
+    def from_dict(cls, data: Any, path: Path | str | None = None) -> Review:
+        if not isinstance(data, dict) or set(data) != {"user", "time"}:
+            raise LabelFileError("review must be null or an object with exactly the keys "
+                                 "time, user", path=path)
+        review = cls(data["user"], data["time"])
+        problem = _review_problem(review)
+        if problem is not None:
+            raise LabelFileError(f"review: {problem}", path=path)
+        return review
+
+
 @dataclass(frozen=True, kw_only=True)
 class LabelFile:
     """The contents of one label file (see the module docstring for the JSON form).
@@ -130,6 +164,7 @@ class LabelFile:
         history: edits in the order they were applied.
         created_by: tool and version that first wrote the file.
         created_at, updated_at: ISO-8601 UTC.
+        review: who marked the bag reviewed and when, or None.
     """
 
     bag_name: str
@@ -144,6 +179,7 @@ class LabelFile:
     created_by: str = f"contact-viewer {__version__}"
     created_at: str = field(default_factory=utc_now)
     updated_at: str = ""
+    review: Review | None = None
     schema_version: int = SCHEMA_VERSION
 
     def __post_init__(self) -> None:
@@ -178,6 +214,7 @@ class LabelFile:
             "created_by": self.created_by,
             "created_at": self.created_at,
             "updated_at": self.updated_at,
+            "review": None if self.review is None else self.review.to_dict(),
         }
 
     def to_json(self) -> str:
@@ -266,6 +303,9 @@ class LabelFile:
         reading = data.get("reading")
         if reading is not None:
             reading = Reading.from_dict(reading, path)
+        review = data.get("review")
+        if review is not None:
+            review = Review.from_dict(review, path)
         try:
             return cls(
                 schema_version=SCHEMA_VERSION,
@@ -281,6 +321,7 @@ class LabelFile:
                 created_by=data["created_by"],
                 created_at=data["created_at"],
                 updated_at=data["updated_at"],
+                review=review,
             )
         except LabelFileError as err:
             raise LabelFileError(err.message, path=path) from err
@@ -328,6 +369,10 @@ def _problem(doc: LabelFile) -> str | None:
         return f"algorithm_version must be a positive integer, found {doc.algorithm_version!r}"
     if doc.reading is not None and not isinstance(doc.reading, Reading):
         return f"reading must be a Reading or None, found {type(doc.reading).__name__}"
+    if doc.review is not None:
+        problem = _review_problem(doc.review)
+        if problem is not None:
+            return f"review: {problem}"
     for name in ("created_at", "updated_at"):
         problem = time_problem(getattr(doc, name), name)
         if problem is not None:
@@ -340,6 +385,14 @@ def _problem(doc: LabelFile) -> str | None:
         if problem is not None:
             return f"history[{i}]: {problem}"
     return None
+
+
+def _review_problem(review: Review) -> str | None:
+    if not isinstance(review, Review):
+        return f"must be a Review or None, found {type(review).__name__}"
+    if not isinstance(review.user, str) or not review.user:
+        return f"user must be a non-empty string, found {review.user!r}"
+    return time_problem(review.time, "time")
 
 
 def _edit_problem(edit: Edit) -> str | None:

@@ -223,7 +223,7 @@ def _schema1_far(bag: Path) -> list[Segment]:
     far = [Segment(20.0, 30.0, False, "ambient"), Segment(30.0, 45.0, True, "leaf"),
            Segment(45.0, 60.0, False, "ambient")]
     data = doc.replace(segments=tuple(far), history=()).to_dict()
-    del data["reading"]
+    del data["reading"], data["review"]  # schema 1 had neither
     data["schema_version"] = 1
     label_path(bag).write_text(json.dumps(data))
     return far

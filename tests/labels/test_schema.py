@@ -9,7 +9,7 @@ from typing import Any
 import pytest
 
 from contact_viewer.errors import LabelFileError
-from contact_viewer.labels.schema import SCHEMA_VERSION, Edit, LabelFile
+from contact_viewer.labels.schema import SCHEMA_VERSION, Edit, LabelFile, Review
 from contact_viewer.segments.segment import Segment
 
 MakeDoc = Callable[..., LabelFile]
@@ -68,6 +68,9 @@ def _mutated(doc: LabelFile, **changes: Any) -> str:
          "user"),
         ({"history": [{"op": "split", "args": [], "user": "a", "time": "2025-05-01T10:00:00Z"}]},
          "args"),
+        ({"review": {"user": "", "time": "2025-05-01T10:00:00Z"}}, "review: user"),
+        ({"review": {"user": "ana", "time": "today"}}, "review: time"),
+        ({"review": {"user": "ana"}}, "review must be null or an object"),
     ],
 )
 def test_invalid_fields_are_named(make_doc: MakeDoc, changes: dict[str, Any],
@@ -156,3 +159,19 @@ def test_edit_args_are_copied() -> None:
     edit = Edit("split", args, "ana", "2025-05-01T10:00:00Z")
     args["t"] = 2.0
     assert edit.args == {"t": 1.0}
+
+
+def test_review_round_trips_and_older_files_load_unreviewed(make_doc: MakeDoc) -> None:
+    doc = make_doc(review=Review("ana", "2025-05-01T10:05:00.000Z"))
+    text = doc.to_json()
+    assert json.loads(text)["review"] == {"user": "ana", "time": "2025-05-01T10:05:00.000Z"}
+    assert LabelFile.from_json(text) == doc
+    # A schema-3 file has no review field (and may not have one): it loads unreviewed.
+    old = json.loads(make_doc().to_json())
+    del old["review"]
+    old["schema_version"] = 3
+    loaded = LabelFile.from_json(json.dumps(old))
+    assert loaded.review is None and loaded.schema_version == SCHEMA_VERSION
+    old["review"] = None
+    with pytest.raises(LabelFileError, match=r"unknown field.*review"):
+        LabelFile.from_json(json.dumps(old))

@@ -134,7 +134,7 @@ def test_denoise_mode_and_reference_are_part_of_the_reading(truth: BagTruth, tmp
 
 def _schema1_text(doc: LabelFile) -> str:
     data = doc.to_dict()
-    del data["reading"]
+    del data["reading"], data["review"]  # schema 1 had neither
     data["schema_version"] = 1
     return json.dumps(data)
 
