@@ -16,7 +16,12 @@ as the median of ``--repeat`` runs:
 * ``peak RSS``: the child's peak resident memory (``ru_maxrss`` from ``os.wait4``);
 * ``--help``: wall time of ``contact-viewer --help`` (the cost of starting the CLI), and of
   ``python -c "import rerun"`` (the floor under any command that logs);
-* ``segmentation``: ``segment_audio`` on the bag's decoded 15 s of audio (median of 50).
+* ``segmentation``: ``segment_audio`` on the bag's decoded 15 s of audio (median of 50);
+* ``audio reading`` (issue 20): two more 15 s bags with 44.1 kHz stereo float32 audio in
+  1024-frame blocks and JPEG frames, one recorded as ``audio_common`` (``uint8[]`` bytes and an
+  AudioInfo) and one as ``sounddevice_ros`` (``float32[]`` arrays and an AudioInfo per block):
+  ``read_bag`` in this process (audio and force decoded, frames not) and ``view --save``.
+  ``--audio-only`` measures only these.
 
 ``rerun-sdk[catalog]`` (the test extra) installs pandas, and pyarrow imports pandas on its
 first ``pa.array`` call when it is installed, which a plain install does not pay;
@@ -50,6 +55,12 @@ SEGMENTATION_REPEAT = 50
 
 #: name -> (encoding, target for the end-to-end view time in seconds)
 BAGS: dict[str, tuple[str, float]] = {"jpeg": ("jpeg", 1.5), "raw": ("rgb8", 4.0)}
+#: name -> (recorder, BagSpec fields beyond the recorder's own): 44.1 kHz stereo float32.
+AUDIO_BAGS: dict[str, tuple[str, dict[str, Any]]] = {
+    "audio_common": ("audio_common", {"sample_rate": 44100, "channels": 2,
+                                      "audio_format": "F32LE", "samples_per_message": 1024}),
+    "sounddevice_ros": ("sounddevice_ros", {}),
+}
 TARGET_PEAK_RSS_MB_RAW = 1500.0
 TARGET_HELP_S = 0.5
 TARGET_SEGMENTATION_MS = 20.0
@@ -78,7 +89,8 @@ def cli_command() -> list[str]:
             "sys.exit(main())"]
 
 
-def bench_bag(work: Path, name: str, encoding: str) -> Path:
+def bench_bag(work: Path, name: str, encoding: str, recorder: str = "audio_common",
+              audio: dict[str, Any] | None = None) -> Path:
     """The cached benchmark bag ``name``; written (atomically, by rename) when missing."""
     # "leaf" in the name gives the bag its class, as in a real data set (no --label warning).
     path = work / f"bench_leaf_{name}_v{BAG_VERSION}_{WIDTH}x{HEIGHT}_{DURATION_S:g}s.bag"
@@ -91,8 +103,9 @@ def bench_bag(work: Path, name: str, encoding: str) -> Path:
     partial.unlink(missing_ok=True)
     started = time.perf_counter()
     print(f"writing {path.name} ...", file=sys.stderr, flush=True)
-    write_bag(partial, BagSpec(label="leaf", duration_s=DURATION_S, width=WIDTH, height=HEIGHT,
-                               image_encoding=encoding))  # type: ignore[arg-type]
+    write_bag(partial, BagSpec.for_recorder(
+        recorder, label="leaf", duration_s=DURATION_S, width=WIDTH, height=HEIGHT,
+        image_encoding=encoding, **(audio or {})))  # type: ignore[arg-type]
     partial.rename(path)
     print(f"  {path.stat().st_size / 1e6:.0f} MB in {time.perf_counter() - started:.1f} s",
           file=sys.stderr, flush=True)
@@ -166,6 +179,40 @@ def segmentation_ms(path: Path, repeat: int) -> list[float]:
     return out
 
 
+def read_bag_s(path: Path) -> float:
+    """Seconds of ``read_bag`` (audio and force decoded, frames not) in this process."""
+    from contact_viewer.streams.read import read_bag
+
+    started = time.perf_counter()
+    data = read_bag(path)
+    elapsed = time.perf_counter() - started
+    if data.audio is None or data.audio.channels != 2:
+        raise RuntimeError(f"{path}: no stereo audio read")
+    return elapsed
+
+
+def measure_audio(work: Path, repeat: int, progress: Callable[[str], None]) -> list[Row]:
+    """``read_bag`` and ``view --save`` on the 44.1 kHz stereo float32 bags of each recorder."""
+    rows: list[Row] = []
+    cli = cli_command()
+    for name, (recorder, audio) in AUDIO_BAGS.items():
+        path = bench_bag(work, f"{name}_44k_stereo_f32", "jpeg", recorder, audio)
+        warm_cache(path)
+        read_bag_s(path)  # imports and first-call caches
+        progress(f"{name}: read_bag x{repeat}")
+        reads = [read_bag_s(path) for _ in range(repeat)]
+        progress(f"{name}: contact-viewer --save x{repeat}")
+        out = work / f"bench_{name}.rrd"
+        walls = []
+        for _ in range(repeat):
+            out.unlink(missing_ok=True)
+            walls.append(run_child([*cli, str(path), "--save", str(out)])[0])
+        out.unlink(missing_ok=True)
+        rows.append(row("read_bag, 44.1 kHz stereo F32", name, reads, "s"))
+        rows.append(row("view --save (wall, with start)", name, walls, "s"))
+    return rows
+
+
 def row(metric: str, bag: str, values: list[float], unit: str, target: float | None = None
         ) -> Row:
     med = statistics.median(values)
@@ -237,6 +284,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="write the figures as JSON to PATH (stdout without PATH)")
     parser.add_argument("--hide-pandas", action="store_true",
                         help="run the children without pandas (as a plain, non-[catalog] install)")
+    parser.add_argument("--audio-only", action="store_true",
+                        help="only the audio reading of each recorder (44.1 kHz stereo bags)")
     args = parser.parse_args(argv)
     if args.repeat < 1:
         parser.error("--repeat must be at least 1")
@@ -246,7 +295,8 @@ def main(argv: list[str] | None = None) -> int:
     def progress(msg: str) -> None:
         print(msg, file=sys.stderr, flush=True)
 
-    rows = measure(args.work, args.repeat, progress)
+    rows = [] if args.audio_only else measure(args.work, args.repeat, progress)
+    rows += measure_audio(args.work, args.repeat, progress)
     report: dict[str, Any] = {
         "repeat": args.repeat,
         "cpus": os.cpu_count(),

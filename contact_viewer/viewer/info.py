@@ -26,7 +26,8 @@ def info_markdown(data: BagData, analysis: Analysis, segments: Sequence[Segment]
     if s["audio"]:
         a = s["audio"]
         out.append(f"\n**audio** {a['format']}, {a['sample_rate']} Hz, {a['channels']} ch, "
-                   f"{a['duration_s']:.2f} s")
+                   f"{a['duration_s']:.2f} s, from {a['recorder']} ({a['clock']} clock, stamp "
+                   f"{a['stamp']})")
     seg = analysis.segmentation
     if seg is not None:
         out += ["", "## segmentation", "", "| parameter | value |", "|---|---:|"]

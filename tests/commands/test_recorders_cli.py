@@ -1,6 +1,7 @@
 """Each recorder's bag, written by the synthetic writer as the recorder writes it, through
 the command line: ``info --json``, ``segment`` (the label file names the recorder and the
-stamp convention) and ``view --save`` (a real .rrd read back)."""
+stamp convention), ``dataset`` from its label file and ``view --save`` (a real .rrd read
+back)."""
 
 from __future__ import annotations
 
@@ -18,7 +19,7 @@ from blueprints import paths
 from contact_viewer.synthetic import BagTruth
 
 CLI = [sys.executable, "-m", "contact_viewer"]
-#: recorder, ROS version, what a receive time marks, options the reader needs.
+#: recorder, ROS version, options the reader needs.
 CASES = [
     ("sounddevice_ros", 1, ()),
     ("foxglove_raw_audio", 2, ()),
@@ -63,6 +64,12 @@ def test_recorder_bag_through_the_cli(make_bag: Callable[..., BagTruth], tmp_pat
     assert len(found) == len(truth.contacts_s), found
     for (s, e), (ps, pe) in zip(found, truth.contacts_s, strict=True):
         assert abs(s - ps) <= 0.1 and abs(e - pe) <= 0.1
+
+    dataset = _run("dataset", truth.path, "--labels-dir", labels, "--out", tmp_path / "ds",
+                   *options, cwd=tmp_path)
+    assert dataset.returncode == 0, dataset.stderr
+    rows = (tmp_path / "ds" / "dataset.csv").read_text().splitlines()[1:]
+    assert {r.split(",")[2] for r in rows} == {"ambient", "twig"}
 
     rrd = tmp_path / "view.rrd"
     view = _run(truth.path, "--save", rrd, *options, cwd=tmp_path)
