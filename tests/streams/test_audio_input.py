@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 from bag_edit import edit_bag
 
+from contact_viewer.bag.msgdefs import AUDIO_INFO, AUDIO_MSGDEFS, typestore_with_audio
 from contact_viewer.bag.roles import TopicOverrides
 from contact_viewer.errors import ConfigError, StreamError
 from contact_viewer.session.analysis import AnalysisSettings, analyze
@@ -170,6 +171,23 @@ def test_a_generic_array_is_named_then_read_with_audio_topic(make_bag: MakeBag,
             data.audio.channels) == ("generic", "S16LE", 44100, 2)
     (note,) = [w for w in data.warnings if "generic audio" in w]
     assert "(int16[] samples) as S16LE" in note and "44100 Hz, 2 ch" in note
+
+
+def test_generic_takes_rate_and_channels_from_an_info_topic(make_bag: MakeBag,
+                                                           tmp_path: Path) -> None:
+    truth = make_bag(recorder="generic", ros_version=2, sample_rate=44100, channels=2, **BAG)
+    info = typestore_with_audio(2).types[AUDIO_INFO](
+        channels=2, sample_rate=44100, sample_format="S16LE", bitrate=0, coding_format="wave")
+    bag = edit_bag(truth.path, tmp_path / "with_info", lambda name, k, msg: (
+        [("/contact_mic/info", info, AUDIO_INFO)] if name == truth.audio_topic and k == 0
+        else []) + [(name, msg)], types=AUDIO_MSGDEFS)
+    data = read_bag(bag, ReadOptions(topics=TopicOverrides(audio=truth.audio_topic)))
+    assert data.roles is not None and data.roles.audio_info == "/contact_mic/info"
+    assert data.audio is not None
+    assert (data.audio.sample_rate, data.audio.channels) == (44100, 2)
+    (note,) = [w for w in data.warnings if "generic audio" in w]
+    assert note.endswith("rate and channels from the info topic /contact_mic/info")
+    assert not [w for w in data.warnings if "assum" in w or "lasts" in w], data.warnings
 
 
 def test_generic_without_rate_says_what_it_assumed(make_bag: MakeBag) -> None:

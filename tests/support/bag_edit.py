@@ -12,15 +12,21 @@ from rosbags.rosbag1 import Writer as Writer1
 from rosbags.rosbag2 import StoragePlugin
 from rosbags.rosbag2 import Writer as Writer2
 
-#: (topic, index of the message on its topic, message) -> the (topic, message) pairs to write.
-Edit = Callable[[str, int, Any], list[tuple[str, Any]]]
+from contact_viewer.bag.msgdefs import register_msg_texts
+
+#: (topic, index of the message on its topic, message) -> the (topic, message) pairs to write,
+#: or (topic, message, message type) for a message of another type.
+Edit = Callable[[str, int, Any], list[tuple[Any, ...]]]
 
 
-def edit_bag(src: Path, dst: Path, edit: Edit) -> Path:
+def edit_bag(src: Path, dst: Path, edit: Edit, types: dict[str, str] | None = None) -> Path:
     """Copy ``src`` to ``dst`` (same storage), each message replaced by what ``edit`` returns
-    (same receive time; a new topic gets the message type of the topic it came from)."""
+    (same receive time; a new topic gets the message type of the topic it came from unless
+    given). ``types``: more ``type name -> .msg text`` the edits write."""
     with AnyReader([src]) as reader:
         store = reader.typestore
+        if types:
+            register_msg_texts(store, types)
         is2 = reader.is2
         writer: Any = (Writer2(dst, version=9, storage_plugin=StoragePlugin.MCAP) if is2
                        else Writer1(dst))
@@ -31,8 +37,10 @@ def edit_bag(src: Path, dst: Path, edit: Edit) -> Path:
             for conn, t_ns, raw in reader.messages():
                 k = counts.get(conn.topic, 0)
                 counts[conn.topic] = k + 1
-                for topic, msg in edit(conn.topic, k, reader.deserialize(raw, conn.msgtype)):
+                for topic, msg, *given in edit(conn.topic, k,
+                                               reader.deserialize(raw, conn.msgtype)):
+                    msgtype = given[0] if given else conn.msgtype
                     if topic not in conns:
-                        conns[topic] = writer.add_connection(topic, conn.msgtype, typestore=store)
-                    writer.write(conns[topic], t_ns, serialize(msg, conn.msgtype))
+                        conns[topic] = writer.add_connection(topic, msgtype, typestore=store)
+                    writer.write(conns[topic], t_ns, serialize(msg, msgtype))
     return dst
