@@ -40,7 +40,8 @@ Stamp = Literal["start", "end"]
 
 TIME: Final = "builtin_interfaces/msg/Time"
 #: Numeric element types a sample array may have, and the coding each is read as (None:
-#: raw bytes whose coding comes from an info message or ``--audio-format``).
+#: raw bytes whose coding comes from an info message or ``--audio-format``; "": a numeric
+#: array of no coding this tool decodes, refused when read).
 ARRAY_CODINGS: Final[dict[str, str | None]] = {
     "int8": "S8", "uint8": None, "int16": "S16LE", "int32": "S32LE", "float32": "F32LE",
     "float64": "F64LE", "uint16": "", "uint32": "", "int64": "", "uint64": "",

@@ -168,22 +168,14 @@ class AudioInput:
             return  # a latched AudioInfo: the first one says it
         values = self._info.read(raw)
         info = self.info
-        coding = self.match.coding
-        if info.format_field is not None and not coding:
-            fmt = format_from_info(
-                channels=int(values[info.channels_field]),
-                sample_rate=int(values[info.rate_field]),
-                sample_format=str(values[info.format_field]),
-                coding_format=str(values[info.coding_field]) if info.coding_field else "",
-                topic=str(self.info_topic))
-        else:
-            if info.coding_field and str(values[info.coding_field]).strip().lower() not in (
-                    "", "wave", "wav", "raw", "pcm"):
-                format_from_info(channels=1, sample_rate=1, sample_format=DEFAULT_FORMAT,
-                                 coding_format=str(values[info.coding_field]),
-                                 topic=str(self.info_topic))  # raises: not PCM
-            fmt = self._checked(int(values[info.rate_field]), int(values[info.channels_field]),
-                                coding or self.assembler.fallback.sample_format, "AudioInfo")
+        # The samples' own coding (a typed array) wins over what the info says.
+        coding = self.match.coding or (str(values[info.format_field]) if info.format_field
+                                       else self.assembler.fallback.sample_format)
+        fmt = format_from_info(
+            channels=int(values[info.channels_field]), sample_rate=int(values[info.rate_field]),
+            sample_format=coding,
+            coding_format=str(values[info.coding_field]) if info.coding_field else "",
+            topic=str(self.info_topic))
         self._agree(fmt, f"{self.info_topic}", t_ns)
 
     # -- the format -------------------------------------------------------------------------
