@@ -1,5 +1,6 @@
-"""``contact-viewer labels export|import``: label files to and from other tools' formats
-(``commands.labels_io.export_label_files`` / ``import_label_file``)."""
+"""``contact-viewer labels export|import|apply-params``: label files to and from other tools'
+formats (``commands.labels_io.export_label_files`` / ``import_label_file``), and one bag's
+parameters carried to the other bags of its embodiment (``commands.params``)."""
 
 from __future__ import annotations
 
@@ -88,6 +89,40 @@ def register(sub: Any) -> None:
     common.add_debug(im)
     im.set_defaults(func=run_import)
 
+    ap = actions.add_parser(
+        "apply-params", help="segment the bags of one embodiment again with one bag's "
+                             "parameters (preview first)",
+        description="Take the segmentation parameters from the label file of the --from bag "
+                    "(fixed there with tune or annotate), segment every bag of its embodiment "
+                    "found in DIR_OR_BAG again with them, print what would change (per bag, "
+                    "then '12 bags change: +3 contact intervals, -1, boundaries moved by up "
+                    "to 0.200 s'), then write the label files (atomically, old ones kept as "
+                    ".bak). Manual intervals are kept; each file's history records where the "
+                    "parameters came from, who applied them and when. A label file an editor "
+                    "holds is skipped. Exit status: 0, or the highest error code of the "
+                    "failed bags.")
+    ap.add_argument("targets", nargs="+", type=Path, metavar="DIR_OR_BAG")
+    ap.add_argument("--from", dest="source", type=Path, required=True, metavar="BAG",
+                    help="the bag whose label file holds the parameters")
+    ap.add_argument("--embodiment", choices=("probe", "robot", "any"),
+                    help="which bags found get them (default: the --from bag's embodiment, "
+                         "from the file names; any: every bag named or found)")
+    ap.add_argument("--dry-run", action="store_true", help="print the preview, write nothing")
+    ap.add_argument("--yes", "-y", action="store_true",
+                    help="write without asking (needed when stdin is no terminal)")
+    g = ap.add_argument_group("denoising (each bag's own) and label files")
+    g.add_argument("--noise-ref", type=Path, help="noise reference WAV of every bag (default: "
+                   "the config's per-embodiment references)")
+    g.add_argument("--denoise", choices=["reference", "adaptive", "off"], default=None,
+                   help="denoise mode (default: reference when the bag has a reference)")
+    g.add_argument("--no-denoise", action="store_true", help="same as --denoise off")
+    g.add_argument("--labels-dir", type=Path, help="folder of label files (default: beside "
+                   "each bag)")
+    common.add_executor_options(ap)
+    common.add_read_options(ap)
+    common.add_debug(ap)
+    ap.set_defaults(func=run_apply_params)
+
 
 def run_export(args: argparse.Namespace) -> int:
     from contact_viewer.commands.labels_io import ExportSettings, export_label_files
@@ -130,3 +165,30 @@ def run_import(args: argparse.Namespace) -> int:
                                        f" (previous version kept as "
                                        f"{result.label_file.name}.bak)"))
     return 0
+
+
+def run_apply_params(args: argparse.Namespace) -> int:
+    from contact_viewer.commands.params import ApplySettings, apply_params, preview_params
+    from contact_viewer.errors import ConfigError
+
+    settings = ApplySettings(session=common.bag_settings(args), embodiment=args.embodiment,
+                             executor=common.executor_settings(args))
+    preview = preview_params(args.source, args.targets, settings,
+                             common.progress(args, lines=True))
+    print(preview.text())
+    if preview.interrupted or args.dry_run or not preview.changing:
+        if args.dry_run:
+            print("(--dry-run: nothing written)")
+        return preview.exit_status
+    if not args.yes:
+        if not sys.stdin.isatty():
+            raise ConfigError("stdin is no terminal: pass --yes to write the label files, or "
+                              "--dry-run to preview only")
+        n = len(preview.changing)
+        answer = input(f"write {n} label file{'s' if n != 1 else ''}? [y/N] ")
+        if answer.strip().lower() not in ("y", "yes"):
+            print("nothing written")
+            return preview.exit_status
+    run = apply_params(preview, progress=common.progress(args, lines=True))
+    print(run.summary())
+    return run.exit_status
