@@ -6,10 +6,11 @@
 Entity paths come from ``blueprints.paths``.
 
 Every layout: the bag's name and info in a view of its own (never a hidden tab); everything
-over the whole bag (envelope and thresholds in dB, force, class probabilities, the lanes,
-the whole-bag mel) in one column with linked time axes, so one instant lines up down the
-screen; legends only where they cover no data (else the title names the series' colours);
-the time panel on ``bag_seconds`` (seconds from the bag's start).
+over the whole bag (envelope and thresholds in dB, force, class probabilities, the lanes)
+in one column with linked time axes; the whole-bag mel, an image whose x Rerun 0.41 does not
+map to that axis (letterboxed), in a tab of the left column, not under the plots;
+legends only where they cover no data (else the title names the series' colours); the time
+panel on ``bag_seconds`` (seconds from the bag's start).
 
 ``build(name, cameras, tune=TuneGenerations(current, previous))`` is the same layout for
 ``contact-viewer tune``, sent again after every change: the envelope views (dB in front, the
@@ -48,6 +49,14 @@ PREVIOUS_LANE_DIM = 0.45
 _ENVELOPE_DB_NAME = "envelope (dB): E(t) purple, T_contact red, T_non-contact teal"
 _ENVELOPE_NAME = "envelope (linear): E(t) purple, T_contact red, T_non-contact teal"
 _WAVEFORM_NAME = "waveform{}: raw blue, denoised amber"
+#: ``tune``'s envelope views: the legend covered the end of the plot, so the title names them.
+_TUNE_ENVELOPE_DB_NAME = ("envelope (dB): E(t) purple, T_contact red, T_non-contact teal; "
+                          "previous generation dotted")
+_TUNE_ENVELOPE_NAME = ("envelope (linear): E(t) purple, T_contact red, T_non-contact teal; "
+                       "previous generation dotted")
+#: The whole-bag spectrogram is an image: Rerun 0.41 letterboxes it, so its x does not follow
+#: the plots' time axis; it sits beside the stack (a tab in the left column), not under it.
+_MEL_FULL_NAME = "mel (whole bag; line: time cursor)"
 #: The top of the probabilities' axis: 0-1 and a margin.
 _PROBABILITY_TOP = 1.08
 
@@ -128,8 +137,9 @@ def _info() -> rrb.View:
     return rrb.TextDocumentView(origin=paths.INFO, name="bag")
 
 
-def _events() -> rrb.Container:
-    """The events (seconds from the bag's start in full) and the playable audio."""
+def _events(*extra: rrb.View) -> rrb.Container:
+    """The events (seconds from the bag's start in full) and the playable audio (and
+    ``extra`` views, as tabs behind them)."""
     import rerun.blueprint as rrb
 
     columns = rrb.TextLogColumns(
@@ -138,7 +148,7 @@ def _events() -> rrb.Container:
         text_log_columns=[rrb.encodings.TextLogColumn("LogLevel"),
                           rrb.encodings.TextLogColumn("Body")])
     return rrb.Tabs(rrb.TextLogView(origin=paths.EVENTS_ROOT, name="events", columns=columns),
-                    rrb.AudioView(origin=paths.AUDIO_CLIP, name="audio"))
+                    rrb.AudioView(origin=paths.AUDIO_CLIP, name="audio"), *extra)
 
 
 def _lanes(model: bool, tune: TuneGenerations | None = None) -> list[rrb.View]:
@@ -161,9 +171,10 @@ def _lanes(model: bool, tune: TuneGenerations | None = None) -> list[rrb.View]:
     if tune.previous is not None:
         lane = paths.tune_lane(tune.previous)
         values, labels, colors = lane_states()
-        overrides[lane] = rr.StateConfiguration(
-            values=values, labels=[f"{s} (previous)" for s in labels],
-            colors=[_dim(c) for c in colors])
+        # (labels as in the lane above: the view's name says which generation this is, and a
+        # " (previous)" suffix only cut the labels short)
+        overrides[lane] = rr.StateConfiguration(values=values, labels=labels,
+                                                colors=[_dim(c) for c in colors])
         contents = [lane]
         name = f"previous: generation {tune.previous}"
     previous = _state_view(origin=paths.SEGMENTS_ROOT, name=name, contents=contents,
@@ -196,9 +207,8 @@ def _tune_envelope_db(tune: TuneGenerations) -> rrb.View:
             if threshold in tune.previous_thresholds:
                 overrides[paths.tune_threshold_db(tune.previous, threshold)] = rr.SeriesPoints(
                     names=f"{label} (dB)", colors=color, marker_sizes=1.5)
-    return _series(origin=paths.AUDIO_ENVELOPE_DB_ROOT,
-                   name="envelope (dB) and thresholds", contents=contents,
-                   overrides=overrides, plot_legend=_legend())
+    return _series(origin=paths.AUDIO_ENVELOPE_DB_ROOT, name=_TUNE_ENVELOPE_DB_NAME,
+                   contents=contents, overrides=overrides, plot_legend=_legend(False))
 
 
 def _envelope(tune: TuneGenerations | None) -> rrb.View | rrb.Container:
@@ -210,7 +220,7 @@ def _envelope(tune: TuneGenerations | None) -> rrb.View | rrb.Container:
     if tune is None:
         return _series(origin=paths.AUDIO_ENVELOPE_DB_ROOT, name=_ENVELOPE_DB_NAME,
                        plot_legend=_legend(False))
-    name = "envelope E(t) and thresholds"
+    name = _TUNE_ENVELOPE_NAME
     contents = ["+ $origin/**", f"- {paths.AUDIO_T_CONTACT}", f"- {paths.AUDIO_T_NON_CONTACT}",
                 f"- {paths.TUNE_THRESHOLDS_ROOT}/**", f"+ {paths.tune_generation(tune.current)}/**",
                 *(f"+ {paths.tune_threshold(tune.previous, n)}" for n in tune.previous_thresholds
@@ -223,7 +233,7 @@ def _envelope(tune: TuneGenerations | None) -> rrb.View | rrb.Container:
             overrides[paths.tune_threshold(tune.previous, threshold)] = rr.SeriesPoints(
                 names=label, colors=color, marker_sizes=1.5)
     linear = _series(origin=paths.AUDIO_ENVELOPE_ROOT, name=name, contents=contents,
-                     overrides=overrides, plot_legend=_legend())
+                     overrides=overrides, plot_legend=_legend(False))
     return rrb.Tabs(_tune_envelope_db(tune), linear)  # dB in front: both thresholds in view
 
 
@@ -282,9 +292,9 @@ def _panels(expanded_time: bool) -> list[Any]:
 
 def default(cameras: Sequence[str] = DEFAULT_CAMERAS, *, model: bool = False,
             tune: TuneGenerations | None = None) -> rrb.Blueprint:
-    """Left: the bag's name and info, camera, live mel, waveform, events and audio. Right, in
-    one column over the whole bag: envelope with thresholds, force, (class probabilities),
-    the lanes, the whole-bag mel."""
+    """Left: the bag's name and info, camera, live mel (the whole-bag mel in a tab behind it),
+    waveform, events and audio. Right, in one column over the whole bag: envelope with
+    thresholds, force, (class probabilities), the lanes."""
     import rerun.blueprint as rrb
 
     lanes = _lanes(model, tune)
@@ -297,10 +307,9 @@ def default(cameras: Sequence[str] = DEFAULT_CAMERAS, *, model: bool = False,
     right += lanes
     # a lane is ~40 px (its name and its bar): room for all of them at 1280x800
     shares += [0.4 + (0.7 if model else 0.55) * n_lanes] + ([1.3] if tune is not None else [])
-    right.append(_mel(paths.MEL_FULL, "mel (whole bag; line: time cursor)"))
-    shares.append(1.6 if model else 2.0)
-    left = rrb.Vertical(_info(), _cameras(cameras),
-                        _mel(paths.MEL_LIVE, "mel (cursor ±1 s, at the line)"),
+    mels = rrb.Tabs(_mel(paths.MEL_LIVE, "mel (cursor ±1 s, at the line)"),
+                    _mel(paths.MEL_FULL, _MEL_FULL_NAME), name="mel")
+    left = rrb.Vertical(_info(), _cameras(cameras), mels,
                         _waveform(2.0), _events(), row_shares=[1.6, 3.2, 2.2, 1.8, 2.4])
     return rrb.Blueprint(
         rrb.Horizontal(left, _timeline(*right, shares=shares), column_shares=[1.0, 2.4]),
@@ -326,11 +335,10 @@ def audio(cameras: Sequence[str] = DEFAULT_CAMERAS, *, model: bool = False,
         shares.append(2.0)
     right += lanes
     shares += [1.0 + 0.5 * n_lanes] + ([1.4] if tune is not None else [])
-    right += [_waveform(None), _mel(paths.MEL_FULL, "mel (whole bag; line: time cursor)")]
-    # The whole-bag mel is 8 times wider than tall (log.MEL_FULL_COLUMNS x the mel bands):
-    # a row this high lets it span the column at 1280x800 instead of sitting letterboxed.
-    shares += [1.6, 2.6]
-    left = rrb.Vertical(_info(), _cameras(cameras), _events(), row_shares=[1.5, 3.0, 2.5])
+    right.append(_waveform(None))
+    shares.append(1.6)
+    left = rrb.Vertical(_info(), _cameras(cameras),
+                        _events(_mel(paths.MEL_FULL, _MEL_FULL_NAME)), row_shares=[1.5, 3.0, 2.5])
     return rrb.Blueprint(
         rrb.Horizontal(left, _timeline(*right, shares=shares), column_shares=[1.0, 3.0]),
         *_panels(expanded_time=False),

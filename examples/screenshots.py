@@ -19,8 +19,10 @@ driver is enough: Debian ``mesa-vulkan-drivers``):
 
 Each picture is checked before it is kept (:func:`check_shot`): it must not look blank,
 no view may report a problem, every view the recording's own blueprint names must be in the
-viewer's, and every view's origin and contents must hold data. A failed check exits 1 naming
-the picture and the problem. The PNGs are quantised to 256 colours (a screenshot of the viewer loses
+viewer's, every view's origin and contents must hold data, and the views stacked in a column
+on the shared time axis must show the time cursor at one x (within :data:`ALIGN_PX`, measured
+in each view's own screenshot, see ``viewer_harness.measure_cursors``). A failed check exits
+1 naming the picture and the problem. The PNGs are quantised to 256 colours (a screenshot of the viewer loses
 nothing visible), about 100-200 KB each.
 
 The time cursor is paused :data:`CURSOR_S` seconds into the bag, inside the first contact.
@@ -47,7 +49,17 @@ from contact_viewer.errors import ContactViewerError
 
 # The headless-viewer harness the tests use (pytest puts tests/support on the path itself).
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "support"))
-from viewer_harness import HeadlessViewer, render_metrics, view_contents, vulkan_missing
+from viewer_harness import (
+    HeadlessViewer,
+    ViewCursor,
+    columns,
+    cursor_spread,
+    measure_cursors,
+    render_metrics,
+    view_contents,
+    view_key,
+    vulkan_missing,
+)
 
 #: The layouts shot, in the README's order.
 LAYOUTS = ("default", "model", "evaluation")
@@ -57,6 +69,9 @@ SIZES = ((1920, 1080), (1280, 800))
 CURSOR_S = 3.5
 #: The timeline the cursor is put on when the recording has no duration timeline.
 WALL_TIMELINE = "bag_time"
+#: Views stacked in one column on the shared time axis must show the time cursor within this
+#: many pixels of each other (issue 16).
+ALIGN_PX = 3.0
 #: Viewer reports that say the machine has no sound card, not that a view is wrong; the
 #: shots run the viewer with ALSA's null device (:func:`silent_audio`), so none is expected.
 _NO_AUDIO_DEVICE = "audio output device"
@@ -65,12 +80,15 @@ _NO_AUDIO_DEVICE = "audio output device"
 @dataclass(frozen=True)
 class ViewInfo:
     """One view: its class (``TimeSeries``, ``2D``...), name, origin entity and contents
-    (entity-query rules, as the blueprint has them; empty when not known)."""
+    (entity-query rules, as the blueprint has them; empty when not known); its id (32 hex
+    digits) and whether its time axis is linked to the shared one (``LinkToGlobal``)."""
 
     view_class: str
     name: str
     origin: str
     query: tuple[str, ...] = field(default=(), compare=False)
+    view_id: str = field(default="", compare=False)
+    shared_time: bool = field(default=False, compare=False)
 
 
 @dataclass
@@ -82,6 +100,8 @@ class Shot:
     png: Path
     #: The views the viewer showed (from its ``get_state()``).
     views: list[ViewInfo] = field(default_factory=list)
+    #: Where each view sat and where its time cursor was (window pixels).
+    cursors: list[ViewCursor] = field(default_factory=list)
     problems: list[str] = field(default_factory=list)
 
 
@@ -128,6 +148,7 @@ def blueprint_views(rrd: Path) -> list[ViewInfo]:
         sent = None
         found: dict[str, tuple[str, str, str]] = {}
         queries: dict[str, tuple[str, ...]] = {}
+        linked: set[str] = set()
         for chunk in reader.stream(store=entry).to_chunks():
             entity = str(chunk.entity_path)
             for row in chunk.to_record_batch().to_pylist():
@@ -136,14 +157,23 @@ def blueprint_views(rrd: Path) -> list[ViewInfo]:
                 if cls:
                     found[entity] = (cls[0], (row.get("ViewBlueprint:display_name") or [""])[0],
                                      (row.get("ViewBlueprint:space_origin") or ["/"])[0])
+                if (row.get("TimeAxis:link") or [None])[0] == _LINK_TO_GLOBAL:
+                    linked.add(entity.removesuffix("/TimeAxis"))
                 if row.get("ViewContents:query") is not None:
                     queries[entity.removesuffix("/ViewContents")] = tuple(
                         row["ViewContents:query"])
-        views = [ViewInfo(*info, query=queries.get(entity, ("$origin/**",)))
+        views = [ViewInfo(*info, query=queries.get(entity, ("$origin/**",)),
+                          view_id=view_key(entity.rsplit("/", 1)[-1]),
+                          shared_time=entity in linked)
                  for entity, info in found.items()]
         if latest is None or (sent is not None and (latest[0] is None or sent > latest[0])):
             latest = (sent, views)
     return sorted(latest[1] if latest else [], key=lambda v: (v.name, v.view_class))
+
+
+#: ``TimeAxis:link`` of a view whose time axis is the shared one (``rrb.TimeAxis(link=
+#: "LinkToGlobal")``).
+_LINK_TO_GLOBAL = 2
 
 
 def recorded_entities(rrd: Path) -> set[str]:
@@ -200,6 +230,7 @@ def shoot(rrd: Path, png: Path, size: tuple[int, int], *, layout: str = "",
                          if kind == "duration"), WALL_TIMELINE)
         viewer.pause_at(loaded, timeline, time_s if timeline in loaded.timelines else None)
         viewer.screenshot(png)
+        cursors = measure_cursors(viewer, png)
         state = viewer.client.get_state()
         logged = [f"viewer {e.level}: {e.message}" for e in viewer.client.get_logs()
                   if e.level in ("WARN", "ERROR")]
@@ -207,9 +238,9 @@ def shoot(rrd: Path, png: Path, size: tuple[int, int], *, layout: str = "",
     reports = [f"view {v.name!r}: {r.severity}: {r.summary}" for v in state.views
                for r in v.reports]
     hidden = [f"view {v.name!r} is hidden" for v in state.views if not v.visible]
-    shot = Shot(layout or rrd.stem, size, png, views)
+    shot = Shot(layout or rrd.stem, size, png, views, cursors)
     shot.problems = check_shot(png, views, reports + hidden + logged, blueprint_views(rrd),
-                               recorded_entities(rrd))
+                               recorded_entities(rrd), cursors)
     return shot
 
 
@@ -241,8 +272,29 @@ def blank_reason(png: Path) -> str | None:
     return None
 
 
+def misaligned(cursors: Sequence[ViewCursor], expected: Sequence[ViewInfo],
+               limit_px: float = ALIGN_PX) -> list[str]:
+    """One line per column of views stacked on the shared time axis (two or more of its views
+    linked, ``ViewInfo.shared_time``) whose views show the time cursor more than ``limit_px``
+    apart; every view of such a column that shows a cursor counts (an image under the plots
+    too)."""
+    shared = {v.view_id for v in expected if v.shared_time}
+    problems = []
+    for column in columns(cursors):
+        if sum(v.view_id in shared for v in column) < 2:
+            continue
+        spread = cursor_spread(column)
+        if spread is not None and spread > limit_px:
+            where = ", ".join(f"{v.cursor_x:.0f} in {v.name!r}" for v in column
+                              if v.cursor_x is not None)
+            problems.append(f"misaligned stack: the time cursor is at x = {where} "
+                            f"({spread:.0f} px apart, at most {limit_px:g})")
+    return problems
+
+
 def check_shot(png: Path, shown: Sequence[ViewInfo], reports: Sequence[str],
-               expected: Sequence[ViewInfo], entities: set[str]) -> list[str]:
+               expected: Sequence[ViewInfo], entities: set[str],
+               cursors: Sequence[ViewCursor] = ()) -> list[str]:
     """What is wrong with a picture: nothing (an empty list) or one line per problem.
 
     Args:
@@ -252,6 +304,7 @@ def check_shot(png: Path, shown: Sequence[ViewInfo], reports: Sequence[str],
             view, a warning or error in its log, shown over the views).
         expected: the views the recording's blueprint names, with their contents.
         entities: the entity paths holding data in the recording.
+        cursors: where each view sat and showed the time cursor (:func:`misaligned`).
     """
     problems: list[str] = []
     blank = blank_reason(png)
@@ -269,7 +322,7 @@ def check_shot(png: Path, shown: Sequence[ViewInfo], reports: Sequence[str],
                 contents[(view.view_class, view.name)], entities):
             problems.append(f"view {view.name!r}: its contents hold no data "
                             f"({', '.join(contents[(view.view_class, view.name)].query)})")
-    return problems
+    return problems + misaligned(cursors, expected)
 
 
 def compress(png: Path) -> int:

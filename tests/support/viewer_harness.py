@@ -36,9 +36,27 @@ from PIL import Image
 from contact_viewer.errors import ViewerError
 from contact_viewer.viewer.process import ViewerProcess, free_port, vulkan_missing
 
-__all__ = ["THRESHOLDS", "Capture", "HeadlessViewer", "LoadedRecording", "RenderMetrics",
-           "capture_recording", "free_port", "looks_rendered", "render_metrics",
-           "screenshot_recording", "vulkan_missing"]
+__all__ = [
+    "THRESHOLDS",
+    "Capture",
+    "HeadlessViewer",
+    "LoadedRecording",
+    "RenderMetrics",
+    "ViewCursor",
+    "behind_tabs",
+    "capture_recording",
+    "columns",
+    "cursor_spread",
+    "cursor_x",
+    "free_port",
+    "locate",
+    "looks_rendered",
+    "measure_cursors",
+    "render_metrics",
+    "screenshot_recording",
+    "view_key",
+    "vulkan_missing",
+]
 
 _POLL_S = 0.1
 
@@ -441,3 +459,164 @@ def view_contents(origin: str, query: Sequence[str], entities: set[str]) -> set[
         if hits and max(hits, key=specificity)[2]:
             out.add(entity)
     return out
+
+
+# -- where is the time cursor in each view? --------------------------------------------------
+
+#: The viewer's own time cursor (plots and lanes): a light grey line (every channel at least
+#: this bright, the channels within :data:`_CURSOR_GREY_SPREAD` of each other)...
+_CURSOR_GREY_MIN = 130
+_CURSOR_GREY_SPREAD = 24
+#: ... or the line the product draws on its spectrogram images (``viewer.log.CURSOR_COLOR``).
+SPECTROGRAM_CURSOR = (0, 200, 255)
+_SPECTROGRAM_CURSOR_TOLERANCE = 60
+#: A column holds the cursor when this share of the view's rows has a cursor-coloured pixel.
+CURSOR_MIN_SHARE = 0.35
+
+
+@dataclass(frozen=True)
+class ViewCursor:
+    """One view on the screen and the column of its time cursor.
+
+    Attributes:
+        name: the view's name; ``view_class`` its class (``TimeSeries``, ``2D``, ...);
+            ``view_id`` its id (32 hex digits, as ``get_state()`` reports it).
+        rect: (left, top, width, height) in window pixels (where its own screenshot sits in
+            the viewer's).
+        cursor_x: the cursor's column in window pixels (the centre of the line), or None
+            when no line was found.
+    """
+
+    name: str
+    view_class: str
+    rect: tuple[int, int, int, int]
+    cursor_x: float | None
+    view_id: str = ""
+
+
+def cursor_x(rgb: np.ndarray, min_share: float = CURSOR_MIN_SHARE) -> float | None:
+    """The column (pixels, fractional: the centre of a line 1-3 px wide) of the time cursor in
+    one view's picture (an (H, W, 3) array), or None.
+
+    The cursor is the column with the most cursor-coloured pixels (the viewer's light grey
+    line, or :data:`SPECTROGRAM_CURSOR` on a spectrogram image), when they cover at least
+    ``min_share`` of the rows; the columns within 80 % of that count are averaged, weighted.
+    """
+    px = rgb.astype(np.int16)
+    hi, lo = px.max(axis=2), px.min(axis=2)
+    grey = (lo >= _CURSOR_GREY_MIN) & (hi - lo <= _CURSOR_GREY_SPREAD)
+    blue = np.abs(px - np.asarray(SPECTROGRAM_CURSOR, np.int16)).max(axis=2) <= (
+        _SPECTROGRAM_CURSOR_TOLERANCE)
+    counts = (grey | blue).sum(axis=0).astype(float)
+    if counts.size == 0 or counts.max() < min_share * rgb.shape[0]:
+        return None
+    best = int(counts.argmax())
+    lo_x, hi_x = best, best
+    while lo_x > 0 and counts[lo_x - 1] >= 0.8 * counts[best]:
+        lo_x -= 1
+    while hi_x < counts.size - 1 and counts[hi_x + 1] >= 0.8 * counts[best]:
+        hi_x += 1
+    cols = np.arange(lo_x, hi_x + 1)
+    return float((cols * counts[cols]).sum() / counts[cols].sum())
+
+
+def locate(part: np.ndarray, whole: np.ndarray) -> tuple[int, int] | None:
+    """Where (left, top) ``part`` (an (h, w, 3) crop) sits in ``whole`` (pixels), or None.
+
+    A crop is found by one of its busiest rows (a 24-pixel run matched exactly, then the
+    whole row within 8 levels a channel), then checked on a few more rows.
+    """
+    h, w = part.shape[:2]
+    if h > whole.shape[0] or w > whole.shape[1] or h == 0 or w < 24:
+        return None
+    a = part.astype(np.int16)
+    b = whole.astype(np.int16)
+    variation = np.abs(np.diff(a, axis=1)).sum(axis=(1, 2))
+    rows = [int(r) for r in np.argsort(variation)[::-1][:3]]
+    probe = a[rows[0], :24]
+    windows = np.lib.stride_tricks.sliding_window_view(b, (24, 3), axis=(1, 2))[:, :, 0]
+    hits = np.argwhere(np.abs(windows - probe).max(axis=(2, 3)) <= 8)
+    checks = [rows[0], *rows[1:], h // 2, h - 1]
+    for y, x in hits:
+        top, left = int(y) - rows[0], int(x)
+        if top < 0 or top + h > b.shape[0] or left + w > b.shape[1]:
+            continue
+        if all(np.abs(b[top + r, left:left + w] - a[r]).mean() <= 8 for r in checks):
+            return left, top
+    return None
+
+
+def columns(views: Sequence[ViewCursor], tolerance_px: int = 3) -> list[list[ViewCursor]]:
+    """The views stacked in one column (same left edge and width within ``tolerance_px``,
+    one above the other), in screen order; each column holds at least two views."""
+    groups: list[list[ViewCursor]] = []
+    for view in sorted(views, key=lambda v: (v.rect[0], v.rect[1])):
+        for group in groups:
+            left, _, width, _ = group[0].rect
+            if abs(view.rect[0] - left) <= tolerance_px and abs(view.rect[2] - width) <= (
+                    tolerance_px):
+                group.append(view)
+                break
+        else:
+            groups.append([view])
+    return [sorted(g, key=lambda v: v.rect[1]) for g in groups if len(g) > 1]
+
+
+def cursor_spread(column: Sequence[ViewCursor]) -> float | None:
+    """The spread (pixels) of the cursor's column down one column of views, or None when
+    fewer than two of them show a cursor."""
+    xs = [v.cursor_x for v in column if v.cursor_x is not None]
+    return max(xs) - min(xs) if len(xs) > 1 else None
+
+
+def measure_cursors(viewer: HeadlessViewer, full_png: Path) -> list[ViewCursor]:
+    """Every visible view of ``viewer`` with its rectangle in the window and the column of its
+    time cursor (see :func:`cursor_x`), from its own screenshot placed in ``full_png`` (the
+    whole window, shot just before at the same time). Views not found in it are left out."""
+    with Image.open(full_png) as img:
+        whole = np.asarray(img.convert("RGB"))
+    behind = behind_tabs(viewer.client.get_blueprint().blueprint)
+    found = []
+    for view in viewer.client.get_state().views:
+        if not view.visible or view_key(view.view_id) in behind:
+            continue  # (asking for a view that is not painted puts an error on the screen)
+        png = viewer.client.take_screenshot(view.view_id)
+        with Image.open(io.BytesIO(png)) as img:
+            part = np.asarray(img.convert("RGB"))
+        where = locate(part, whole)
+        if where is None:
+            continue
+        x = cursor_x(part)
+        found.append(ViewCursor(view.name, view.view_class,
+                                (where[0], where[1], part.shape[1], part.shape[0]),
+                                None if x is None else x + where[0], view_key(view.view_id)))
+    return found
+
+
+def behind_tabs(blueprint: dict[str, Any]) -> set[str]:
+    """The views (:func:`view_key`) in a tab behind another, from a blueprint as
+    ``ViewerClient.get_blueprint().blueprint`` gives it (entity path -> archetype -> fields)."""
+    containers = {path: fields["ContainerBlueprint"] for path, fields in blueprint.items()
+                  if "ContainerBlueprint" in fields}
+
+    def below(path: str) -> Iterator[str]:
+        if path.startswith("/view/"):
+            yield view_key(path.removeprefix("/view/"))
+        for child in containers.get(path, {}).get("contents", []):
+            yield from below(child)
+
+    hidden: set[str] = set()
+    for container in containers.values():
+        contents = list(container.get("contents", []))
+        if container.get("container_kind") == "Tabs" and contents:
+            active = container.get("active_tab") or contents[0]
+            for child in contents:
+                if child != active:
+                    hidden |= set(below(child))
+    return hidden
+
+
+def view_key(view_id: str) -> str:
+    """A view id as 32 lower-case hex digits (a blueprint's ``/view/<uuid>`` or
+    ``get_state()``'s form)."""
+    return view_id.replace("-", "").lower()

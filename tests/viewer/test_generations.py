@@ -31,6 +31,7 @@ from blueprints import paths
 from contact_viewer.bag.fingerprint import fingerprint
 from contact_viewer.cli import main
 from contact_viewer.labels.store import label_path, load_labels
+from contact_viewer.segments.classes import lane_states
 from contact_viewer.synthetic import BagSpec, BagTruth, write_bag
 from contact_viewer.units import NS_PER_S
 
@@ -201,7 +202,7 @@ def test_the_last_layout_shows_one_current_generation_and_the_previous_one(
     entities = set(recording.rows) | set(recording.static)
     generations = generation_entities(recording)
 
-    envelope = by_name["envelope E(t) and thresholds"]
+    envelope = _linear_envelope(by_name)
     lines = shown(envelope, entities)
     # The undo took back a beta step: T_non-contact moved back, T_contact did not, so only
     # the previous T_non-contact is drawn (and named in the legend) beside the current pair.
@@ -220,7 +221,8 @@ def test_the_last_layout_shows_one_current_generation_and_the_previous_one(
     assert lanes == {f"intervals: generation {CURRENT}": {paths.tune_lane(CURRENT)},
                      f"previous: generation {PREVIOUS}": {paths.tune_lane(PREVIOUS)}}
     dimmed = by_name[f"previous: generation {PREVIOUS}"].overrides[paths.tune_lane(PREVIOUS)]
-    assert all(label.endswith("(previous)") for label in dimmed["StateConfiguration:labels"])
+    # (the view's name says "previous"; the labels are the lane's own, so they fit its bars)
+    assert dimmed["StateConfiguration:labels"] == lane_states()[1]
     assert not any(paths.SEGMENTS_AUTO in shown(v, entities) for v in by_name.values())
 
     # The current lane is the label file on disk: the split at 4.0 s kept (the undo took back
@@ -260,7 +262,7 @@ def test_stale_previous_thresholds_leave_the_view_and_its_legend(
     expected_previous = {1: both, 2: (), 3: ("T_non_contact",), 4: ("T_non_contact",)}
     for current, names in expected_previous.items():
         layout = by_current[current]
-        envelope = layout["envelope E(t) and thresholds"]
+        envelope = _linear_envelope(layout)
         lines = shown(envelope, entities) & generations
         previous = {paths.tune_threshold(current - 1, n) for n in names}
         assert lines == {paths.tune_threshold(current, n) for n in both} | previous, current
@@ -272,7 +274,12 @@ def test_stale_previous_thresholds_leave_the_view_and_its_legend(
     opening = by_current[0]
     assert shown(opening["previous: generation 0"], entities) & generations == {
         paths.tune_lane(0)}
-    assert not opening["envelope E(t) and thresholds"].overrides
+    assert not _linear_envelope(opening).overrides
+
+
+def _linear_envelope(layout: dict[str, View]) -> View:
+    """The linear envelope view of a tune layout (its name also names the series)."""
+    return next(v for name, v in layout.items() if name.startswith("envelope (linear)"))
 
 
 @needs_viewer

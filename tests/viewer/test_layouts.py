@@ -2,8 +2,9 @@
 
 Each layout is built as the commands build it (``blueprints.build``) and walked: the bag's
 name (the info document) is in a view of its own in every layout; everything over the whole
-bag (envelope, force, probabilities, lanes, the whole-bag mel) sits in ONE column, so one
-instant lines up down the screen; the envelope view is the dB one; the time panel shows the
+bag (envelope, force, probabilities, lanes) sits in ONE column, so one instant lines up down
+the screen, and the whole-bag mel (an image Rerun 0.41 letterboxes: its x is not that column's
+time) sits in another; the envelope view is the dB one; the time panel shows the
 ``bag_seconds`` timeline. A real ``tune`` recording is read back for the dB lines: each is
 ``20 log10`` of its generation's linear threshold.
 """
@@ -29,7 +30,7 @@ from contact_viewer.synthetic import write_bag
 CLI = [str(Path(sys.executable).with_name("contact-viewer"))]
 AUDIO_FLAGS = ["--audio-rate", "22050", "--audio-channels", "1", "--audio-format", "S16LE"]
 WHOLE_BAG = {paths.AUDIO_ENVELOPE_DB_ROOT, paths.FORCE_ROOT, paths.MODEL_ROOT,
-             paths.SEGMENTS_ROOT, paths.MEL_FULL}
+             paths.SEGMENTS_ROOT}
 LAYOUT_CASES = [(name, model, tune) for name in blueprints.LAYOUTS for model in (False, True)
                 for tune in (None, blueprints.TuneGenerations(3, 2))]
 
@@ -64,12 +65,14 @@ def test_each_layout_names_the_bag_and_keeps_the_whole_bag_in_one_column(
     assert not any(type(c).__name__ == "Tabs" and any(str(v.origin) == paths.INFO
                                                       for v in _views(c))
                    for c in info_column.contents)
-    expected = {paths.AUDIO_ENVELOPE_DB_ROOT, paths.SEGMENTS_ROOT, paths.MEL_FULL}
+    expected = {paths.AUDIO_ENVELOPE_DB_ROOT, paths.SEGMENTS_ROOT}
     expected |= {paths.MODEL_ROOT} if model else set()
     expected |= {paths.FORCE_ROOT} if name == "default" else set()
     assert expected <= origins, origins
     columns = {id(_column_of(root, o)) for o in expected & WHOLE_BAG}
     assert len(columns) == 1, f"{name}: the whole-bag views are split over {len(columns)} columns"
+    assert paths.MEL_FULL in origins
+    assert id(_column_of(root, paths.MEL_FULL)) not in columns  # not under the plots
     # the first envelope view (the one in front) is in dB
     envelope = next(v for v in views if str(v.origin) in (paths.AUDIO_ENVELOPE_DB_ROOT,
                                                            paths.AUDIO_ENVELOPE_ROOT))

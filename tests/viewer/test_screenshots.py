@@ -84,7 +84,9 @@ def test_every_layout_of_the_demo_renders_whole(recordings: dict[str, Path],
     taken = shots.shoot_all(recordings, _out(tmp_path), sizes=[SIZE])
     assert [s.layout for s in taken] == list(shots.LAYOUTS)
     for shot in taken:
-        assert shot.problems == [], f"{shot.png}: {shot.problems}"
+        # (a misaligned stack is issue 16 item 4, measured in tests/viewer/test_alignment.py)
+        problems = [p for p in shot.problems if not p.startswith("misaligned stack: ")]
+        assert problems == [], f"{shot.png}: {problems}"
         assert shot.png.stat().st_size < 300_000, f"{shot.png} is too large for the README"
     by_layout = {s.layout: {v.origin for v in s.views} for s in taken}
 
@@ -170,3 +172,36 @@ def test_a_view_reporting_a_problem_is_named(tmp_path: Path) -> None:
     shot = shots.shoot(rrd, _out(tmp_path) / "broken_frame.png", SIZE, time_s=1.0)
     assert any(p.startswith("view 'bad': error: ") for p in shot.problems), shot.problems
     assert not any("'force'" in p for p in shot.problems), shot.problems
+
+
+@needs_viewer
+def test_a_misaligned_stack_is_named(tmp_path: Path) -> None:
+    # Rows on the shared time axis whose plots start at different x: a plot with "-20"
+    # tick labels (a wide gutter) over a lane view (none). The same rows on their own time
+    # axes are not a stack.
+    def layout(link: str) -> rrb.Blueprint:
+        axis = rrb.TimeAxis(link=link)  # type: ignore[arg-type]
+        return rrb.Blueprint(rrb.Vertical(
+            rrb.TimeSeriesView(origin="/db", name="dB", axis_x=axis),
+            rrb.StateTimelineView(origin="/lane", name="lane", time_view=axis)),
+            collapse_panels=True)
+
+    found = {}
+    for link in ("LinkToGlobal", "Independent"):
+        rrd = tmp_path / f"stack_{link}.rrd"
+        rec = rr.RecordingStream(paths.APP_ID, recording_id=f"screenshots-stack-{link}")
+        rec.save(rrd, default_blueprint=layout(link))
+        rec.log("/lane", rr.StateConfiguration(values=["leaf"]), static=True)
+        for i in range(100):
+            rec.set_time(paths.SECONDS_TIMELINE, duration=i * 0.1)
+            rec.log("/db", rr.Scalars(-15.0 if (i // 20) % 2 else -48.0))
+            if i % 20 == 0:
+                rec.log("/lane", rr.StateChange(state="leaf") if (i // 20) % 2
+                        else rr.StateChange.cleared())
+        rec.flush()
+        rec.disconnect()
+        shot = shots.shoot(rrd, _out(tmp_path) / f"broken_stack_{link}.png", SIZE, time_s=3.0)
+        found[link] = [p for p in shot.problems if p.startswith("misaligned stack: ")]
+    assert len(found["LinkToGlobal"]) == 1, found
+    assert "in 'dB'" in found["LinkToGlobal"][0] and "in 'lane'" in found["LinkToGlobal"][0]
+    assert found["Independent"] == [], found
