@@ -11,10 +11,11 @@ Example ``contact-viewer.toml``::
     wrench = "/ft_sensor"
 
     [audio]          # used only when the bag has no AudioInfo
-    rate = 22050
+    rate = 22050     # Hz, 1000 to 768000
     channels = 1
-    format = "S16LE"
+    format = "S16LE" # or "auto": the reading the bytes fit best, when one clearly wins
     stamp = "end"    # always used: an audio message's time marks its buffer's "end" / "start"
+    force_reading = false  # true: read audio even when its duration misfits its messages
 
     [segmentation]
     preset = "paper"
@@ -114,7 +115,7 @@ def load_config(path: Path | None) -> AppConfig:
     seg = dict(data.get("segmentation", {}))
     _check_keys(path, "topics", topics, {"audio": str, "image": str, "wrench": str})
     _check_keys(path, "audio", audio, {"rate": int, "channels": int, "format": str,
-                                       "clock": str, "stamp": str})
+                                       "clock": str, "stamp": str, "force_reading": bool})
     # Values are checked where they are defined (ReadOptions, SegmentationParams, the denoise
     # modes), with the one idiom (errors.check_parameters); here they get the file's context.
     with _section(path, "audio"):
@@ -126,6 +127,7 @@ def load_config(path: Path | None) -> AppConfig:
             audio_format=audio.get("format"),
             clock=audio.get("clock", "receive"),
             audio_stamp=audio.get("stamp"),
+            force_reading=audio.get("force_reading", False),
         )
     with _section(path, "segmentation"):
         preset_name = seg.pop("preset", "paper")
@@ -213,8 +215,9 @@ def _check_keys(path: Path, section: str, table: dict[str, Any], known: dict[str
     if unknown:
         raise ConfigError(f"unknown key(s) {', '.join(unknown)} in [{section}]; "
                           f"known: {', '.join(known)}", path=path)
+    what = {int: "an integer", str: "a string", bool: "true or false"}
     for key, kind in known.items():
         value = table.get(key)
-        if value is not None and (not isinstance(value, kind) or isinstance(value, bool)):
-            raise ConfigError(f"[{section}] {key} = {value!r} must be a{'n' if kind is int else ''} "
-                              f"{'integer' if kind is int else 'string'}", path=path)
+        if value is not None and (not isinstance(value, kind)
+                                  or (kind is not bool and isinstance(value, bool))):
+            raise ConfigError(f"[{section}] {key} = {value!r} must be {what[kind]}", path=path)

@@ -86,7 +86,9 @@ def test_no_config_and_empty_config_are_the_defaults(tmp_path: Path) -> None:
         ("[segmentation]\npreset = \"fast\"\n", "unknown preset 'fast'"),
         ("[audio]\nsample_rate = 16000\n", "unknown key(s) sample_rate in [audio]"),
         ("[audio]\nrate = \"fast\"\n", "[audio] rate = 'fast' must be an integer"),
-        ("[audio]\nrate = 0\n", "[audio] audio_rate=0 is out of range: must be an integer >= 1"),
+        ("[audio]\nrate = 0\n", "[audio] audio_rate=0 is out of range: must be an integer "
+         "from 1000 to 768000 (Hz, what a sound card records)"),
+        ("[audio]\nforce_reading = 1\n", "[audio] force_reading = 1 must be true or false"),
         ("[audio]\nchannels = -2\n", "[audio] audio_channels=-2 is out of range"),
         ("[audio]\nclock = \"gps\"\n",
          "[audio] clock='gps' is out of range: must be one of 'receive', 'header'"),
@@ -131,10 +133,33 @@ def test_config_audio_format_used_for_a_bag_without_audio_info(stereo_f32_bag: B
     assert (audio["sample_rate"], audio["channels"], audio["format"]) == (44100, 2, "F32LE")
     assert audio["samples"] == stereo_f32_bag.n_audio_samples
 
-    # A command-line option overrides the file.
+    # A command-line option overrides the file (a reading this far off must be forced).
     proc = _info(stereo_f32_bag.path, "--config", cfg, "--audio-rate", "22050")
+    assert proc.returncode == 2 and "--force-reading" in proc.stderr, proc.stderr
+    proc = _info(stereo_f32_bag.path, "--config", cfg, "--audio-rate", "22050",
+                 "--force-reading")
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout)["audio"]["sample_rate"] == 22050
+
+
+def test_config_auto_format_and_force_reading(stereo_f32_bag: BagTruth, tmp_path: Path) -> None:
+    """``format = "auto"`` finds the reading (and says so); ``force_reading = true`` reads a
+    misfit one, as ``--force-reading`` does."""
+    proc = _info(stereo_f32_bag.path, "--config", _write(tmp_path, '[audio]\nformat = "auto"\n'))
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads(proc.stdout)
+    audio = summary["audio"]
+    assert (audio["sample_rate"], audio["channels"], audio["format"]) == (44100, 2, "F32LE")
+    assert any("auto read it as --audio-format F32LE --audio-rate 44100 --audio-channels 2"
+               in w for w in summary["warnings"]), summary["warnings"]
+
+    forced = tmp_path / "forced"
+    forced.mkdir()
+    cfg = _write(forced, "[audio]\nrate = 8000\nforce_reading = true\n")
+    proc = _info(stereo_f32_bag.path, "--config", cfg)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["audio"]["sample_rate"] == 8000
+    assert load_config(cfg).read.force_reading is True
 
 
 def test_cli_bad_config_is_one_line(ros1_bag: BagTruth, tmp_path: Path) -> None:

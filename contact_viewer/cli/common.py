@@ -91,11 +91,16 @@ def add_read_options(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--image-topic", help="primary camera topic (default: by message type)")
     g.add_argument("--wrench-topic", help="force-torque topic (default: by message type)")
     g.add_argument("--audio-rate", type=int, help="Hz, when the bag has no AudioInfo "
-                   "(default 22050)")
+                   "(default 22050; 1000 to 768000)")
     g.add_argument("--audio-channels", type=int, help="when the bag has no AudioInfo "
                    "(default 1)")
     g.add_argument("--audio-format", help="sample coding when the bag has no AudioInfo: "
-                   "S16LE (default), F32LE, S32LE, S24LE, U8, ...")
+                   "S16LE (default), F32LE, S32LE, S24LE, U8, ..., or auto: the coding (and "
+                   "rate and channels where not given) the bytes fit best, when one clearly "
+                   "wins")
+    g.add_argument("--force-reading", action="store_true", default=None,
+                   help="read the audio even when its decoded duration is far from its "
+                   "messages' span (an error otherwise: the reading must be wrong)")
     g.add_argument("--clock", choices=["receive", "header"], default=None,
                    help="time base: bag receive time (default) or header stamps")
     g.add_argument("--audio-stamp", choices=["start", "end"], default=None,
@@ -222,7 +227,9 @@ def read_options(args: argparse.Namespace, config: AppConfig) -> ReadOptions:
                    audio_channels=given(args.audio_channels, base.audio_channels),
                    audio_format=given(args.audio_format, base.audio_format),
                    clock=given(args.clock, base.clock),
-                   audio_stamp=given(getattr(args, "audio_stamp", None), base.audio_stamp))
+                   audio_stamp=given(getattr(args, "audio_stamp", None), base.audio_stamp),
+                   force_reading=given(getattr(args, "force_reading", None),
+                                       base.force_reading))
 
 
 def analysis_choice(args: argparse.Namespace, config: AppConfig) -> AnalysisChoice:

@@ -23,6 +23,7 @@ Either way sample ``i`` is at ``t0 + i / rate``.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
@@ -65,7 +66,17 @@ DEFAULT_FORMAT = "S16LE"
 AudioStamp = Literal["start", "end"]
 AUDIO_STAMPS: tuple[AudioStamp, ...] = ("start", "end")
 
-_COMMON_RATES = (8000, 11025, 16000, 22050, 24000, 32000, 44100, 48000, 88200, 96000)
+#: Sample rates (Hz) a sound card records: a rate outside is a misreading, refused.
+MIN_SAMPLE_RATE = 1000
+MAX_SAMPLE_RATE = 768_000
+
+#: The reading is checked (:attr:`AudioAssembler.check`) once the audio messages span this
+#: many seconds (or at the end of a shorter stream), before any audio is handed on.
+CHECK_SPAN_S = 3.0
+#: ... and once this many messages are in (a span of a few messages says little).
+CHECK_MESSAGES = 8
+#: Payload bytes from the stream's start kept for the check (a few seconds of audio).
+CHECK_SAMPLE_BYTES = 1 << 18
 
 
 @dataclass(frozen=True)
@@ -116,7 +127,15 @@ def format_from_info(
     if channels < 1 or sample_rate < 1:
         raise StreamError(f"audio info on {topic} has channels={channels}, "
                           f"sample_rate={sample_rate}")
+    if not MIN_SAMPLE_RATE <= sample_rate <= MAX_SAMPLE_RATE:
+        raise StreamError(f"audio info on {topic} has sample_rate={sample_rate} Hz, which no "
+                          f"sound card records ({rate_range()}); the AudioInfo is wrong")
     return AudioFormat(int(sample_rate), int(channels), fmt, source="AudioInfo")
+
+
+def rate_range() -> str:
+    """The rates a sound card records, for messages."""
+    return f"{MIN_SAMPLE_RATE} to {MAX_SAMPLE_RATE} Hz"
 
 
 def decode_pcm(raw: bytes | npt.NDArray[np.uint8], fmt: AudioFormat) -> npt.NDArray[np.float32]:
@@ -160,52 +179,50 @@ def first_sample_ns(t_first_ns: int, n_first: int, sample_rate: int, stamp: Audi
     return t_first_ns - samples_ns(n_first, sample_rate) if stamp == "end" else t_first_ns
 
 
-def suggest_formats(n_bytes: int, span_s: float, fmt: AudioFormat) -> list[str]:
-    """Rates / channel counts that would make ``n_bytes`` last ``span_s`` seconds (within 5 %)."""
-    if span_s <= 0:
-        return []
-    hints = []
-    width = SAMPLE_WIDTH[fmt.sample_format]
-    for channels in (1, 2, 4, 8):
-        for rate in _COMMON_RATES:
-            duration = n_bytes / (width * channels * rate)
-            if abs(duration - span_s) <= 0.05 * span_s and (rate, channels) != (
-                    fmt.sample_rate, fmt.channels):
-                hints.append(f"{rate} Hz x {channels} ch")
-    for other, other_width in SAMPLE_WIDTH.items():
-        if other_width != width and other[:1] != "U":
-            duration = n_bytes / (other_width * fmt.channels * fmt.sample_rate)
-            if abs(duration - span_s) <= 0.05 * span_s:
-                hints.append(f"{other} at {fmt.sample_rate} Hz x {fmt.channels} ch")
-    return hints
-
-
 class AudioAssembler:
     """Collects audio message payloads and turns them into one AudioStream.
 
     Payloads are kept as bytes until the format is known (AudioInfo may arrive after the
-    first audio message); ``decode_new()`` hands out the samples decoded since its last call
-    so a viewer can stream them while the bag is still being read.
+    first audio message) and the reading is checked; ``decode_new()`` hands out the samples
+    decoded since its last call so a viewer can stream them while the bag is still being read.
+
+    The check (``check``, called once by :meth:`settle`: when the messages span
+    :data:`CHECK_SPAN_S` and the format is known, or at the end) sees the first messages'
+    times and bytes (:attr:`early`, :attr:`sample`); it may raise (a reading that cannot be
+    right), choose the format (:meth:`set_format`), add :attr:`notes` and the :attr:`hint`
+    for the duration warning.
 
     Attributes:
         stamp: what the times given to :meth:`add` mark (see the module docstring); the
             caller may set it until the first :meth:`add`.
         time_source: ``receive`` or ``header``: where those times came from (for reports).
+        early: (time ns, payload bytes before the message) of each message until settled.
+        notes: warnings about the reading (from the check), reported with the stream.
+        hint: what the duration warning suggests (from the check), e.g. options that fit.
         recorder: the recorder family (``bag.audio_sources``), for reports.
     """
 
     def __init__(self, topic: str, fallback: AudioFormat, *, stamp: AudioStamp = "end",
-                 time_source: str = "receive", recorder: str = "audio_common") -> None:
+                 time_source: str = "receive", recorder: str = "audio_common",
+                 expect_info: bool = False,
+                 check: Callable[[AudioAssembler], None] | None = None) -> None:
         self.topic = topic
         self.recorder = recorder
         self.fallback = fallback
         self.stamp: AudioStamp = stamp
         self.time_source = time_source
+        self.expect_info = expect_info
+        self.check = check
         self.info_format: AudioFormat | None = None
         self.first_ns: int | None = None
         self.first_bytes = 0
         self.last_ns: int | None = None
         self.n_messages = 0
+        self.early: list[tuple[int, int]] = []
+        self.settled = False
+        self.notes: list[str] = []
+        self.hint = ""
+        self._received = 0
         self._n_bytes = 0
         self._pending = bytearray()
         self._decoded: list[npt.NDArray[np.float32]] = []
@@ -219,6 +236,16 @@ class AudioAssembler:
         if self.info_format is None:
             self.info_format = fmt
 
+    def set_format(self, fmt: AudioFormat) -> None:
+        """Replace the fallback format (the check's choice); only before anything is decoded."""
+        assert not self._n_bytes, "the format changes only before the first decode"
+        self.fallback = fmt
+
+    @property
+    def sample(self) -> bytes:
+        """The first payload bytes (at most :data:`CHECK_SAMPLE_BYTES`), before settling."""
+        return bytes(self._pending[:CHECK_SAMPLE_BYTES])
+
     def add(self, t_ns: int, payload: bytes | memoryview | npt.NDArray[np.uint8]) -> None:
         """Add one message's bytes, received (or stamped) at ``t_ns``."""
         if self.first_ns is None:
@@ -226,7 +253,24 @@ class AudioAssembler:
             self.first_bytes = len(payload)
         self.last_ns = t_ns
         self.n_messages += 1
+        if not self.settled:
+            self.early.append((t_ns, self._received))
+        self._received += len(payload)
         self._pending += payload.data if isinstance(payload, np.ndarray) else payload
+        if not self.settled and self.n_messages >= CHECK_MESSAGES and (
+                t_ns - self.first_ns >= CHECK_SPAN_S * NS_PER_S) and (
+                self.info_format is not None or not self.expect_info):
+            self.settle()
+
+    def settle(self) -> None:
+        """Check the reading now (once; nothing is decoded before). Raises what the check
+        raises."""
+        if self.settled or self.first_ns is None:
+            return
+        self.settled = True
+        if self.check is not None:
+            self.check(self)
+        self.early = []
 
     @property
     def t0_ns(self) -> int | None:
@@ -239,10 +283,11 @@ class AudioAssembler:
                                fmt.sample_rate, self.stamp)
 
     def decode_new(self) -> tuple[int, npt.NDArray[np.float32]]:
-        """Decode complete frames received since the last call.
+        """Decode complete frames received since the last call (settling the reading first).
 
         Returns (index of the first new sample, samples of shape (k, channels)).
         """
+        self.settle()
         fmt = self.format
         usable = len(self._pending) - len(self._pending) % fmt.frame_bytes
         block = decode_pcm(bytes(self._pending[:usable]), fmt)
@@ -259,7 +304,7 @@ class AudioAssembler:
             return None
         self.decode_new()
         fmt = self.format
-        warnings: list[str] = []
+        warnings: list[str] = list(self.notes)
         if self._pending:
             warnings.append(f"{self.topic}: dropped {len(self._pending)} trailing bytes that do "
                             f"not fill a {fmt.frame_bytes}-byte frame")
@@ -269,11 +314,6 @@ class AudioAssembler:
         if bad.any():
             warnings.append(f"{self.topic}: {int(bad.sum())} NaN/Inf samples were set to zero")
             samples[bad] = 0.0
-        if fmt.source == "options":
-            warnings.append(
-                f"{self.topic}: no AudioInfo; assuming {fmt.sample_format}, {fmt.sample_rate} Hz, "
-                f"{fmt.channels} ch (set --audio-format/--audio-rate/--audio-channels)"
-            )
         t0_ns = self.t0_ns
         assert t0_ns is not None
         stream = AudioStream(samples=samples, sample_rate=fmt.sample_rate,
@@ -292,9 +332,8 @@ class AudioAssembler:
         span_s = (self.last_ns - self.first_ns) / NS_PER_S + per_msg_s
         if span_s <= 0 or abs(stream.duration_s - span_s) <= 0.05 * span_s:
             return
-        hints = suggest_formats(self._n_bytes, span_s, self.format)
         fmt = self.format
-        hint = f"; {' or '.join(hints[:3])} would fit" if hints else ""
+        hint = f"; {self.hint}" if self.hint else ""
         stream.warnings.append(
             f"{self.topic}: decoded audio lasts {stream.duration_s:.2f} s but its messages span "
             f"{span_s:.2f} s at {fmt.sample_rate} Hz x {fmt.channels} ch {fmt.sample_format}{hint}"

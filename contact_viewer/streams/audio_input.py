@@ -24,10 +24,12 @@ from contact_viewer.streams.audio import (
     DEFAULT_CHANNELS,
     DEFAULT_FORMAT,
     DEFAULT_SAMPLE_RATE,
+    MAX_SAMPLE_RATE,
+    MIN_SAMPLE_RATE,
     AudioAssembler,
     AudioFormat,
     format_from_info,
-    normalize_format_name,
+    rate_range,
 )
 from contact_viewer.streams.options import ReadOptions
 from contact_viewer.streams.rawmsg import FieldReader, Unreadable
@@ -103,7 +105,7 @@ class AudioInput:
             raise StreamError(f"audio on {self.topic}: {match.describe()}: {match.element} "
                               "samples are no coding this tool reads (int8, int16, int32, "
                               "float32, float64, or uint8 bytes)")
-        asked = normalize_format_name(options.audio_format) if options.audio_format else None
+        asked = options.fallback_coding
         if coding and asked and asked != coding:
             warnings.append(f"--audio-format {options.audio_format} ignored: the samples of "
                             f"{self.topic} are {match.element} ({coding})")
@@ -184,6 +186,9 @@ class AudioInput:
         if rate < 1 or channels < 1:
             raise StreamError(f"audio on {self.topic}: {source} says sample_rate={rate}, "
                               f"channels={channels}")
+        if not MIN_SAMPLE_RATE <= rate <= MAX_SAMPLE_RATE:
+            raise StreamError(f"audio on {self.topic}: {source} says sample_rate={rate} Hz, "
+                              f"which no sound card records ({rate_range()})")
         return AudioFormat(rate, channels, coding, source=source)
 
     def _message_format(self, values: dict[str, Any]) -> AudioFormat:

@@ -29,6 +29,7 @@ from contact_viewer.streams.audio_input import AudioInput
 from contact_viewer.streams.images import decode_compressed_image, decode_raw_image
 from contact_viewer.streams.options import ReadOptions
 from contact_viewer.streams.raw import header_stamp_ns, wrench_values
+from contact_viewer.streams.reading_check import ReadingCheck
 from contact_viewer.streams.stamps import FOREIGN_CLOCK_S, foreign_clock_note
 from contact_viewer.streams.types import BagData, ImageFrame, TopicStats, WrenchStream
 from contact_viewer.units import NS_PER_S
@@ -116,6 +117,13 @@ def read_bag(
         audio_in = (AudioInput(roles, defs, is2, reader.deserialize, options, start_ns, warnings)
                     if roles.audio else None)
         audio = audio_in.assembler if audio_in is not None else None
+        if audio is not None:  # its reading is checked at the first seconds
+            assert roles.audio_match is not None
+            audio.expect_info = roles.audio_info is not None
+            audio.check = ReadingCheck(
+                path=Path(path), given_format=options.audio_format_name,
+                given_rate=options.audio_rate, given_channels=options.audio_channels,
+                force=options.force_reading, coding=roles.audio_match.coding or None)
         use_header = options.clock == "header"
         # Per topic: bag clock minus header clock, for header stamps on another clock.
         anchors: dict[str, int] = {}
@@ -136,8 +144,8 @@ def read_bag(
 
         def flush_audio() -> None:
             assert audio is not None
-            if audio_sink is None or (roles.audio_info and audio.info_format is None):
-                return  # the AudioInfo has not arrived yet: do not guess the format
+            if audio_sink is None or not audio.settled:
+                return  # the AudioInfo has not arrived or the reading is not checked yet
             first_index, block = audio.decode_new()
             t0_ns = audio.t0_ns
             if block.size and t0_ns is not None:
@@ -234,6 +242,8 @@ def read_bag(
                     else "audio messages say")
             warnings.append(f"--audio-rate {options.audio_rate} ignored: the bag's {said} "
                             f"{audio.info_format.sample_rate} Hz")
+        if audio is not None:
+            audio.settle()  # a stream shorter than the check's span: check it now
         if audio is not None and audio_sink is not None:
             flush_audio()  # everything still pending, now with whatever format we have
         audio_stream = audio.finish() if audio is not None else None

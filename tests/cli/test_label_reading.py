@@ -67,7 +67,8 @@ def bag(tmp_path: Path, original: BagTruth) -> Path:
     path = tmp_path / "bags" / original.path.name
     path.parent.mkdir()
     shutil.copy(original.path, path)
-    status, _, err = run("segment", path)  # no AudioInfo: S16LE 22050 Hz mono assumed
+    # No AudioInfo: S16LE 22050 Hz mono assumed (a misfit reading, forced).
+    status, _, err = run("segment", path, "--force-reading")
     assert status == 0, err
     doc = load_labels(label_path(path), expected_fingerprint=None)
     assert doc is not None and doc.reading is not None and doc.reading.sample_rate_hz == 22050

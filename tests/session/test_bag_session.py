@@ -94,7 +94,8 @@ def test_label_file_found_loaded_saved_and_checked(bag: Path) -> None:
         "a label file of this reading needs no segmentation"
     # Another reading of the same bytes (44.1 kHz assumed, as a wrong --audio-rate would):
     # the automatic intervals are recomputed and the warning names the file and the change.
-    stale = BagSession.open(bag, SessionSettings(read=ReadOptions(audio_rate=44100)))
+    stale = BagSession.open(bag, SessionSettings(read=ReadOptions(audio_rate=44100,
+                                                                  force_reading=True)))
     assert stale.labels is not None and stale.labels.status == "changed"
     assert "rate 22050 -> 44100 Hz" in stale.labels.changes
     assert any(str(label_path(bag)) in w and "another reading" in w for w in stale.warnings)

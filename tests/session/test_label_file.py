@@ -26,7 +26,7 @@ from contact_viewer.streams.read import read_bag
 from contact_viewer.synthetic import BagSpec, BagTruth, write_bag
 
 RIGHT = ReadOptions(audio_rate=44100, audio_channels=2, audio_format="F32LE")
-WRONG = ReadOptions()  # the defaults: S16LE, 22050 Hz, mono
+WRONG = ReadOptions(force_reading=True)  # the defaults (S16LE, 22050 Hz, mono), forced
 TOLERANCE_S = 0.15
 MANUAL = Segment(0.2, 1.5, True, "twig", "manual")
 

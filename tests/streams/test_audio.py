@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-import re
 from collections.abc import Callable, Iterable
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -114,8 +114,9 @@ def test_stereo_f32_without_audio_info_is_mixed_to_mono(stereo_f32_bag: BagTruth
     # The channels differ (the generator scales the contact on channel 1), so the mix is real.
     assert not np.array_equal(audio.mono, interleaved[:, 0])
 
-    assert any("no AudioInfo" in w for w in data.warnings)
-    assert not [w for w in data.warnings if _DURATION_WARNING in w]
+    # All three options given and right: nothing asks for them again.
+    assert not [w for w in data.warnings if "AudioInfo" in w or "--audio-" in w
+                or _DURATION_WARNING in w], data.warnings
 
 
 def test_bursty_receive_times_sample_times_from_sample_count(stereo_f32_bag: BagTruth) -> None:
@@ -156,33 +157,33 @@ def test_audio_data_stamped(make_bag: Callable[..., BagTruth]) -> None:
     np.testing.assert_array_equal(audio.mono, np.frombuffer(raw, "<i2") / np.float32(32768))
 
 
-def _duration_hints(warnings: list[str]) -> list[tuple[int, int]]:
-    text = next(w for w in warnings if _DURATION_WARNING in w)
-    hints = text.split(";", 1)[1]
-    return [(int(r), int(c)) for r, c in re.findall(r"(\d+) Hz x (\d+) ch", hints)]
-
-
-def test_wrong_rate_warns_and_names_a_rate_that_fits(make_bag: Callable[..., BagTruth]) -> None:
-    truth = make_bag(audio_info=False, sample_rate=16000, duration_s=3.0,
+def test_wrong_rate_is_an_error_naming_the_reading_that_fits(
+        make_bag: Callable[..., BagTruth]) -> None:
+    """A 16 kHz bag without AudioInfo read at 22.05 or 44.1 kHz: refused before the work,
+    naming the options that fit; --force-reading reads it with the warning; the named
+    options read it without one."""
+    truth = make_bag(audio_info=False, sample_rate=16000, duration_s=5.0,
                      contacts=((1.0, 2.0),), image_encoding=None)
-    for options in (ReadOptions(), ReadOptions(audio_rate=22050), ReadOptions(audio_rate=44100)):
-        data = read_bag(truth.path, options)
-        assert data.audio is not None
+    right = "--audio-format S16LE --audio-rate 16000 --audio-channels 1"
+    for options in (ReadOptions(), ReadOptions(audio_rate=44100)):
         rate = options.audio_rate or 22050
-        assert data.audio.sample_rate == rate
-        warning = next(w for w in data.warnings if _DURATION_WARNING in w)
-        assert f"{rate} Hz" in warning
-        hints = _duration_hints(data.warnings)
-        assert (16000, 1) in hints
-        for hint_rate, hint_channels in hints:  # every suggestion really fits (no warning)
-            fitted = read_bag(truth.path, ReadOptions(audio_rate=hint_rate,
-                                                      audio_channels=hint_channels))
-            assert not [w for w in fitted.warnings if _DURATION_WARNING in w], (hint_rate,
-                                                                                hint_channels)
+        with pytest.raises(StreamError) as err:
+            read_bag(truth.path, options)
+        message = str(err.value)
+        assert str(truth.path) in message and f"S16LE, {rate} Hz, 1 ch" in message
+        assert right in message and "--force-reading" in message
+        forced = read_bag(truth.path, replace(options, force_reading=True))
+        assert forced.audio is not None and forced.audio.sample_rate == rate
+        warning = next(w for w in forced.warnings if _DURATION_WARNING in w)
+        assert f"{rate} Hz" in warning and right in warning
 
-    right = read_bag(truth.path, ReadOptions(audio_rate=16000))
-    assert right.audio is not None and right.audio.n_samples == truth.n_audio_samples
-    assert not [w for w in right.warnings if _DURATION_WARNING in w]
+    fitted = read_bag(truth.path, ReadOptions(audio_rate=16000))
+    assert fitted.audio is not None and fitted.audio.n_samples == truth.n_audio_samples
+    assert not [w for w in fitted.warnings if _DURATION_WARNING in w or "look like" in w]
+    # Only the options not given are asked for.
+    assert [w for w in fitted.warnings if "no AudioInfo" in w] == [
+        "/audio: no AudioInfo; assuming S16LE, 16000 Hz, 1 ch (set --audio-format/"
+        "--audio-channels)"]
 
 
 def test_audio_rate_option_ignored_when_bag_has_audio_info(ros1_bag: BagTruth) -> None:

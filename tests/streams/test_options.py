@@ -14,7 +14,13 @@ from contact_viewer.streams.options import ReadOptions
 @pytest.mark.parametrize(
     ("changes", "message"),
     [
-        ({"audio_rate": 0}, "audio_rate=0 is out of range: must be an integer >= 1 (Hz)"),
+        ({"audio_rate": 0}, "audio_rate=0 is out of range: must be an integer from 1000 to "
+         "768000 (Hz, what a sound card records)"),
+        ({"audio_rate": 3}, "audio_rate=3 is out of range: must be an integer from 1000 to "
+         "768000 (Hz, what a sound card records)"),
+        ({"audio_rate": 999}, "audio_rate=999 is out of range"),
+        ({"audio_rate": 768001}, "audio_rate=768001 is out of range"),
+        ({"force_reading": "yes"}, "force_reading='yes' is out of range: must be true or false"),
         ({"audio_rate": 22050.5}, "audio_rate=22050.5 is out of range"),
         ({"audio_rate": True}, "audio_rate=True is out of range"),
         ({"audio_channels": 0}, "audio_channels=0 is out of range: must be an integer >= 1"),
@@ -40,6 +46,12 @@ def test_good_options_pass() -> None:
     assert (options.audio_rate, options.audio_format, options.audio_stamp) == (
         44100, "float32", "start")
     assert ReadOptions().clock == "receive"
+    # What a sound card records, both ends included; ``auto`` is a format.
+    assert ReadOptions(audio_rate=1000).audio_rate == 1000
+    assert ReadOptions(audio_rate=768000).audio_rate == 768000
+    assert ReadOptions(audio_format=" Auto ").audio_format_name == "auto"
+    assert ReadOptions(audio_format="float32").audio_format_name == "F32LE"
+    assert ReadOptions().force_reading is False
 
 
 def test_check_parameters_reports_the_first_failure_only() -> None:
