@@ -22,6 +22,9 @@ def register(sub: Any) -> None:
                    help="ROS 1 .bag, ROS 2 bag folder, .mcap or .db3; any other folder opens "
                         "every bag found in it (recursively)")
     common.add_output_options(p)
+    p.add_argument("--at", type=float, metavar="T",
+                   help="open with the time cursor at T seconds from the bag's first message "
+                        "(the bag_seconds timeline; as evaluate's reports name an error's time)")
     p.add_argument("--model", type=Path, metavar="DIR",
                    help="also show this trained model's predictions: predicted-class lane, "
                         "class probabilities, and where it disagrees with the intervals")
@@ -38,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
 
     settings = ViewCommandSettings(output=common.viewer_output(args),
                                    session=common.bag_settings(args), model=args.model,
-                                   runtime=common.encoder_runtime(args))
+                                   runtime=common.encoder_runtime(args), at_s=args.at)
     result = view_bags(args.bags, settings, common.progress(args))
     common.print_recordings(result.recordings)
     return result.exit_status

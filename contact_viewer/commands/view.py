@@ -9,6 +9,7 @@ running viewer), logs every bag into its own recording and returns what it showe
 from __future__ import annotations
 
 import contextlib
+import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -25,6 +26,7 @@ from contact_viewer.model.device import EncoderRuntime
 if TYPE_CHECKING:
     from contact_viewer.model.bagpass import BagPredictions
     from contact_viewer.viewer.bag_view import BagView
+    from contact_viewer.viewer.layout import LayoutSender
     from contact_viewer.viewer.predictions import ModelHook
     from contact_viewer.viewer.sinks import Output, Sinks
 
@@ -90,12 +92,19 @@ class ViewCommandSettings:
         session: reading, segmentation, noise references, label files.
         model: a trained model directory whose predictions are shown too, or None.
         runtime: device, batch size and precision of a fusion model's encoders.
+        at_s: open with the time cursor at this many seconds from each bag's first message
+            (the ``bag_seconds`` timeline; ``--at``), or None.
     """
 
     output: ViewerOutput = field(default_factory=ViewerOutput)
     session: BagSettings = field(default_factory=BagSettings)
     model: Path | None = None
     runtime: EncoderRuntime = field(default_factory=EncoderRuntime)
+    at_s: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.at_s is not None and not math.isfinite(self.at_s):
+            raise ConfigError(f"--at {self.at_s} must be a finite time in seconds")
 
 
 @dataclass(frozen=True)
@@ -178,10 +187,14 @@ def open_sinks(output: ViewerOutput, n_recordings: int, progress: Progress) -> S
 
 
 def show_bag(bag: Path, sinks: Sinks, output: ViewerOutput, session: BagSettings, *,
-             hook: ModelHook | None = None, label_policy: LabelPolicy = "fallback"
-             ) -> BagView:
+             hook: ModelHook | None = None, label_policy: LabelPolicy = "fallback",
+             at_s: float | None = None, progress: Progress | None = None) -> BagView:
     """Log one bag into a new recording of ``sinks``: the view of its session, and with
     ``hook`` the model's predictions (attached to the session).
+
+    ``at_s``: the recording opens with the time cursor there, seconds from the bag's first
+    message (``viewer.layout.opening_at``), and a viewer that takes time controls is paused
+    there once the bag is logged; what did not work is a warning to ``progress``.
 
     A bag that cannot be read leaves no half-written .rrd behind.
 
@@ -215,9 +228,36 @@ def show_bag(bag: Path, sinks: Sinks, output: ViewerOutput, session: BagSettings
             from contact_viewer.viewer.predictions import log_model_pass
 
             log_model_pass(rec, opened, hook)
+        if at_s is not None and sinks.viewer_url is None:
+            send_layout.send_at(at_s)  # a .rrd or a web viewer: the layout holds the cursor
     finally:
         rec.flush()
+    if at_s is not None:
+        _go_to(bag, view, sinks, send_layout, at_s, progress or Progress())
     return view
+
+
+def _go_to(bag: Path, view: BagView, sinks: Sinks, layout: LayoutSender, at_s: float,
+           progress: Progress) -> None:
+    """Pause a viewer that takes time controls at ``at_s`` (else the layout holds the cursor
+    there: ``viewer.layout.opening_at``); warn about what cannot work."""
+    from contact_viewer.viewer.cursor import seek_viewer
+
+    duration = view.data.duration_s
+    if not 0.0 <= at_s <= duration:
+        progress.warn(f"{bag}: --at {at_s:g} s is outside the bag (0 to {duration:.2f} s "
+                      "from its first message)")
+    if layout.blueprint.endswith(".rbl"):
+        progress.warn(f"{bag}: --at with the layout file {layout.blueprint}: the recording "
+                      "opens where that layout says")
+    url = sinks.viewer_url
+    if url is not None:
+        problem = seek_viewer(url, layout.rec.get_recording_id(), view.session.timebase, at_s)
+        if problem is not None:
+            progress.warn(f"{bag}: --at {at_s:g} s: {problem}; the layout holds the cursor "
+                          "there instead (space pauses it)")
+            if layout.send_at(at_s):
+                layout.rec.flush()
 
 
 def finish_outputs(sinks: Sinks, progress: Progress) -> str | None:
@@ -283,7 +323,8 @@ def view_bags(bags: Sequence[Path], settings: ViewCommandSettings | None = None,
             started = time.perf_counter()
             progress.start(bag.name)
             try:
-                view = show_bag(bag, sinks, settings.output, settings.session, hook=hook)
+                view = show_bag(bag, sinks, settings.output, settings.session, hook=hook,
+                                at_s=settings.at_s, progress=progress)
             except ContactViewerError as err:
                 result.failures.append(progress.fail(bag, err))
                 continue

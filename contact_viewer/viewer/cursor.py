@@ -91,3 +91,24 @@ class ViewerCursor:
             if time.monotonic() >= deadline:
                 return False
             time.sleep(0.02)
+
+
+def seek_viewer(url: str, recording_id: str, timebase: Timebase, t_s: float, *,
+                timeout_s: float = 10.0) -> str | None:
+    """Pause the viewer at ``url`` at ``t_s`` seconds (``bag_seconds``) in the recording
+    ``recording_id``, once it lists it; None when it reports the cursor there, else why not
+    (a sentence for a warning)."""
+    from rerun.experimental import ViewerClient
+
+    try:
+        client = ViewerClient.connect(url)
+    except Exception as err:  # an older viewer, or none there any more
+        return f"the viewer at {url} takes no time control ({err})"
+    cursor = ViewerCursor(client, recording_id, timebase)
+    if not cursor.wait_for_recording(timeout_s):
+        return cursor.last_error or f"the viewer at {url} did not list the recording in " \
+            f"{timeout_s:g} s"
+    if not cursor.seek(t_s):
+        return cursor.last_error or f"the viewer at {url} did not move its cursor to " \
+            f"{t_s:g} s"
+    return None

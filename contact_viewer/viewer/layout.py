@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -11,6 +10,7 @@ import rerun as rr
 from blueprints import paths
 from contact_viewer.bag.roles import StreamRoles
 from contact_viewer.errors import ConfigError
+from contact_viewer.units import NS_PER_S
 
 
 def resolve_blueprint(name: str, cameras: list[str], *, model: bool = False) -> Any:
@@ -33,17 +33,66 @@ def resolve_blueprint(name: str, cameras: list[str], *, model: bool = False) -> 
                           f"{', '.join(blueprints.LAYOUTS)} or a .rbl file") from err
 
 
-def layout_sender(rec: rr.RecordingStream, blueprint: str, *, model: bool = False
-                  ) -> Callable[[StreamRoles], None]:
+def opening_at(layout: Any, at_s: float) -> Any:
+    """``layout`` (an ``rrb.Blueprint``) opening with the time cursor at ``at_s`` seconds on
+    the ``bag_seconds`` timeline.
+
+    Rerun 0.41's blueprint has no field for the cursor itself (``TimePanel`` takes a timeline,
+    a play state, a loop mode and a time selection, no time), and a paused recording opens at
+    its first time. A 1 ns time selection at ``at_s``, looped and playing, holds the cursor
+    there when the recording opens (a .rrd file or a web viewer, nothing connected to it);
+    pausing (space) then leaves it there and scrubbing works as usual. Where a viewer can be
+    reached the command also pauses it at ``at_s`` (``viewer.cursor.ViewerCursor.seek``).
+    """
+    import rerun.blueprint as rrb
+    import rerun.blueprint.components as rrbc
+
+    t_ns = round(at_s * NS_PER_S)
+    layout.time_panel = rrb.TimePanel(
+        state="collapsed", timeline=paths.SECONDS_TIMELINE, play_state="playing",
+        loop_mode="selection", time_selection=rrbc.AbsoluteTimeRange(t_ns, t_ns + 1))
+    return layout
+
+
+class LayoutSender:
     """A ``roles_sink`` that sends the layout ``blueprint`` (a name or a .rbl file) for the
-    bag's cameras, once the reader knows them; ``model`` adds the prediction views."""
+    bag's cameras, once the reader knows them; ``model`` adds the prediction views.
 
-    def send_layout(roles: StreamRoles) -> None:
-        cameras = [paths.camera(t) for t in roles.cameras]
-        layout = resolve_blueprint(blueprint, cameras, model=model)
+    :meth:`send_at` sends it again opening at a time (:func:`opening_at`), once the bag is
+    logged: the viewer clamps a time selection to the times it has when the blueprint
+    arrives, so one sent before the data would land at the bag's first times.
+    """
+
+    def __init__(self, rec: rr.RecordingStream, blueprint: str, *, model: bool = False
+                 ) -> None:
+        self.rec = rec
+        self.blueprint = blueprint
+        self.model = model
+        self.cameras: list[str] | None = None
+
+    def __call__(self, roles: StreamRoles) -> None:
+        self.cameras = [paths.camera(t) for t in roles.cameras]
+        self._send(None)
+
+    def send_at(self, at_s: float) -> bool:
+        """Send the layout again, opening at ``at_s`` seconds (``bag_seconds``); False for a
+        .rbl file (sent as it is) or before the cameras are known."""
+        if self.cameras is None or self.blueprint.endswith(".rbl"):
+            return False
+        self._send(at_s)
+        return True
+
+    def _send(self, at_s: float | None) -> None:
+        layout = resolve_blueprint(self.blueprint, self.cameras or [], model=self.model)
         if layout is None:
-            rec.log_file_from_path(Path(blueprint))
-        else:
-            rec.send_blueprint(layout, make_active=True, make_default=True)
+            self.rec.log_file_from_path(Path(self.blueprint))
+            return
+        if at_s is not None:
+            layout = opening_at(layout, at_s)
+        self.rec.send_blueprint(layout, make_active=True, make_default=True)
 
-    return send_layout
+
+def layout_sender(rec: rr.RecordingStream, blueprint: str, *, model: bool = False
+                  ) -> LayoutSender:
+    """A :class:`LayoutSender` of ``blueprint`` into ``rec``."""
+    return LayoutSender(rec, blueprint, model=model)

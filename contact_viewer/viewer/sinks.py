@@ -177,6 +177,16 @@ class Sinks:
         rec.set_log_time_enabled(False)
         return rec
 
+    @property
+    def viewer_url(self) -> str | None:
+        """The gRPC URL of the viewer the recordings go to, when it is one that takes time
+        controls (``spawn``, ``connect``); None when saving or serving a web viewer."""
+        if self.output.mode == "spawn":
+            return self._url
+        if self.output.mode == "connect":
+            return self.output.url
+        return None
+
     def _spawn(self) -> None:
         """Start the native viewer, detached, listening on 127.0.0.1 only."""
         port = self.output.grpc_port
