@@ -59,6 +59,8 @@ class ModelError(ContactViewerError):
 class OutputError(ContactViewerError):
     """An output file or folder cannot be written (permissions, a full disk, a missing drive)."""
 
+    exit_code = 2
+
 
 class ViewerError(ContactViewerError):
     """The Rerun viewer or sink could not be started."""

@@ -1,4 +1,5 @@
-"""Atomic file writes: the one place the package replaces a file (bottom floor: imports errors).
+"""Atomic file writes: the one place the package replaces a file (bottom floor: imports errors),
+and :func:`check_writable`, the one check that an output can be written, made before the work.
 
 Every file the package writes as a whole (label files, the dataset manifest, model config and
 weights, training and evaluation reports, the feature cache, saved layouts) goes through
@@ -20,7 +21,8 @@ from pathlib import Path
 
 from contact_viewer.errors import OutputError
 
-__all__ = ["atomic_write_bytes", "atomic_write_file", "atomic_write_text", "fsync_dir"]
+__all__ = ["atomic_write_bytes", "atomic_write_file", "atomic_write_text", "check_writable",
+           "fsync_dir"]
 
 #: Mode of a new file (mkstemp creates 0600; outputs are shared like the bags they come from).
 NEW_FILE_MODE = 0o644
@@ -68,13 +70,7 @@ def atomic_write_file(path: Path | str, write: Callable[[Path], None], *,
     """
     path = Path(path)
     folder = path.parent
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-        os.close(fd)
-    except OSError as err:
-        raise OutputError(f"cannot be written: {err.strerror or err}", path=path) from err
-    tmp = Path(tmp_name)
+    tmp = _new_file_in(_make_folder(folder, path), f".{path.name}.", path)
     replaced = False
     try:
         write(tmp)
@@ -96,6 +92,68 @@ def atomic_write_file(path: Path | str, write: Callable[[Path], None], *,
                 tmp.unlink(missing_ok=True)
     fsync_dir(folder)
     return path
+
+
+def check_writable(path: Path | str, *, folder: bool = False) -> Path:
+    """Raise OutputError naming ``path`` unless the command can write it; call it before the
+    work, so that a bad output path costs nothing. Nothing is left behind.
+
+    ``folder``: ``path`` is a folder the command writes files into (``dataset --out``, a label
+    folder, a cache), else a file it writes or replaces. A hidden probe is made and removed
+    where the write will happen: a file in that folder when it exists, else a folder in its
+    nearest existing parent (the folders are created when the output is written). That is
+    the one test that holds for every reason (no permission, a read-only file system,
+    ``/proc``, a file where a folder must be; ``os.access`` says yes to root for all of
+    them). An existing ``path`` must be a folder (``folder``) or a file (not ``folder``).
+    Returns ``path``.
+    """
+    path = Path(path)
+    if folder and path.exists() and not path.is_dir():
+        raise OutputError("cannot be written: it is a file, not a folder", path=path)
+    if not folder and path.is_dir():
+        raise OutputError("cannot be written: it is a folder, not a file", path=path)
+    where = path if folder else path.parent
+    above = next(p for p in (where, *where.parents) if p.exists() or p.is_symlink())
+    if not above.is_dir():
+        kind = "a file" if above.is_file() else "no folder"
+        raise OutputError(f"cannot be written: {above} is {kind}, not a folder", path=path)
+    try:
+        if above == where:
+            _new_file_in(where, ".cv-probe-", path).unlink()
+        else:
+            Path(tempfile.mkdtemp(prefix=".cv-probe-", dir=above)).rmdir()
+    except OSError as err:
+        why = err.strerror or str(err)
+        if above != where:
+            why = f"cannot create the folder {where}: {why}"
+        raise OutputError(f"cannot be written: {why}", path=path) from err
+    return path
+
+
+def _make_folder(folder: Path, named: Path) -> Path:
+    """``folder`` created with its parents; OutputError naming the output ``named`` and why
+    (a file in the way, or the error creating it)."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        above = next((p for p in (folder, *folder.parents) if p.exists()), None)
+        if above is not None and not above.is_dir():
+            why = f"{above} is a file, not a folder"
+        else:
+            why = f"cannot create the folder {folder}: {err.strerror or err}"
+        raise OutputError(f"cannot be written: {why}", path=named) from err
+    return folder
+
+
+def _new_file_in(folder: Path, prefix: str, named: Path) -> Path:
+    """A new, empty file in ``folder`` (mkstemp); OutputError naming ``named`` if it cannot
+    be made."""
+    try:
+        fd, name = tempfile.mkstemp(prefix=prefix, suffix=".tmp", dir=folder)
+        os.close(fd)
+    except OSError as err:
+        raise OutputError(f"cannot be written: {err.strerror or err}", path=named) from err
+    return Path(name)
 
 
 def fsync_dir(folder: Path) -> None:

@@ -1,5 +1,6 @@
 """The one atomic write (contact_viewer/fsio.py): content, modes, failures, and a SIGKILL
-in the middle of a write never leaving a partial file."""
+in the middle of a write never leaving a partial file; the one check that an output can be
+written (check_writable), leaving nothing behind."""
 
 from __future__ import annotations
 
@@ -14,7 +15,12 @@ from pathlib import Path
 import pytest
 
 from contact_viewer.errors import OutputError
-from contact_viewer.fsio import atomic_write_bytes, atomic_write_file, atomic_write_text
+from contact_viewer.fsio import (
+    atomic_write_bytes,
+    atomic_write_file,
+    atomic_write_text,
+    check_writable,
+)
 
 
 def _strays(folder: Path) -> list[Path]:
@@ -138,3 +144,45 @@ def test_sigkill_mid_write_leaves_old_or_new_complete(tmp_path: Path) -> None:
         data = target.read_bytes()
         assert len(data) == size
         assert data in (b"a" * size, b"b" * size)
+
+
+@pytest.mark.parametrize(("named", "folder", "why"), [
+    ("/proc/cv-test/out", True, "cannot create the folder /proc/cv-test/out: "),
+    ("/proc/cv-test/t.rrd", False, "cannot create the folder /proc/cv-test: "),
+    ("{tmp}/a_file/sub/m", True, "{tmp}/a_file is a file, not a folder"),
+    ("{tmp}/a_file/t.rrd", False, "{tmp}/a_file is a file, not a folder"),
+    ("{tmp}/a_file", True, "it is a file, not a folder"),
+    ("{tmp}", False, "it is a folder, not a file"),
+])
+def test_check_writable_names_the_output_and_why(named: str, folder: bool, why: str,
+                                                 tmp_path: Path) -> None:
+    if named.startswith("/proc") and not Path("/proc/self").exists():
+        pytest.skip("no /proc")
+    (tmp_path / "a_file").write_text("x")
+    path = Path(named.format(tmp=tmp_path))
+    with pytest.raises(OutputError) as info:
+        check_writable(path, folder=folder)
+    assert info.value.path == path and info.value.exit_code == 2
+    assert info.value.message.startswith("cannot be written: " + why.format(tmp=tmp_path))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file"]
+
+
+@pytest.mark.skipif(os.name != "posix" or os.geteuid() == 0,
+                    reason="root writes into a read-only folder")
+def test_check_writable_refuses_a_read_only_folder(tmp_path: Path) -> None:
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o555)
+    try:
+        for path, folder in ((ro, True), (ro / "sub", True), (ro / "x.csv", False)):
+            with pytest.raises(OutputError, match="Permission denied"):
+                check_writable(path, folder=folder)
+    finally:
+        ro.chmod(0o755)
+
+
+def test_check_writable_creates_and_leaves_nothing(tmp_path: Path) -> None:
+    for path, folder in ((tmp_path / "new" / "deeper", True), (tmp_path / "n2" / "x.rrd", False),
+                         (tmp_path, True), (tmp_path / "x.csv", False)):
+        assert check_writable(path, folder=folder) == path
+    assert list(tmp_path.iterdir()) == []  # no folder made, no probe left

@@ -29,7 +29,8 @@ def register(sub: Any) -> None:
     p.add_argument("bags", nargs="+", type=Path, metavar="BAG_OR_DIR")
     p.add_argument("--model", type=Path, required=True, metavar="DIR", help="model directory")
     p.add_argument("--out", "-o", type=Path, metavar="REPORT_DIR",
-                   help="write predictions.csv, report.json, report.md, confusion*.png here")
+                   help="write predictions.csv, report.json, report.md, confusion*.png here "
+                        "(and, without a display or --save, the recordings)")
     p.add_argument("--window", type=float, metavar="S",
                    help="window length the model must have been trained on, seconds "
                         "(default: the model's)")

@@ -177,6 +177,7 @@ def open_annotate(bag: Path, settings: AnnotateSettings | None = None) -> Annota
         LabelFileError: its label file is corrupt, foreign or newer (never overwritten).
         ConfigError: an unknown layout, or the web viewer (``rerun-notebook``) missing.
         ViewerError: a port cannot be bound (in use: named, with the option that sets it).
+        OutputError: ``--labels-dir`` cannot be written.
     """
     import rerun as rr
 
@@ -190,6 +191,7 @@ def open_annotate(bag: Path, settings: AnnotateSettings | None = None) -> Annota
     settings = settings or AnnotateSettings()
     bag = Path(bag)
     check_path(bag)
+    settings.bags.check_labels_dir()
     TuneLayout(settings.blueprint)  # a bad name fails before any work
     viewer_dir = viewer_static_dir()
     opening = prepare_tuning(bag, settings.bags.session_for(bag))

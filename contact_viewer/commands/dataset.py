@@ -64,7 +64,7 @@ from contact_viewer.commands.dataset_manifest import (
 )
 from contact_viewer.commands.settings import BagSettings
 from contact_viewer.errors import ContactViewerError, ParameterError
-from contact_viewer.fsio import atomic_write_text
+from contact_viewer.fsio import atomic_write_text, check_writable
 from contact_viewer.segments.classes import AMBIENT
 from contact_viewer.segments.windows import DEFAULT_WINDOW_RULE, WINDOW_RULES, WindowRule
 from contact_viewer.session.analysis import AnalysisSettings
@@ -328,12 +328,13 @@ def build_dataset(
         The result; a bag that fails is listed in ``errors`` and the others still go in.
 
     Raises:
+        OutputError: ``out_dir`` cannot be written (before any bag is read).
         ContactViewerError: ``out_dir`` already holds a dataset and ``overwrite`` is off.
     """
     from contact_viewer.bag.fingerprint import fingerprint
 
     settings = settings or DatasetSettings()
-    out_dir = Path(out_dir)
+    out_dir = check_writable(out_dir, folder=True)  # before any bag is read
     if (out_dir / MANIFEST).exists():
         if not overwrite:
             raise ContactViewerError(

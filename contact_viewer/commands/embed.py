@@ -46,7 +46,8 @@ from contact_viewer.commands.executor import ExecutorSettings, map_bags
 from contact_viewer.commands.failure import Failure, worst_status
 from contact_viewer.commands.progress import Progress
 from contact_viewer.commands.settings import BagSettings
-from contact_viewer.errors import BagError, ContactViewerError, ModelError
+from contact_viewer.errors import BagError, ContactViewerError, ModelError, OutputError
+from contact_viewer.fsio import check_writable
 from contact_viewer.model.device import EncoderRuntime
 from contact_viewer.segments.windows import DEFAULT_WINDOW_RULE, WINDOW_RULES, WindowRule
 
@@ -220,19 +221,25 @@ def embed(bags: Sequence[Path], settings: EmbedSettings,
     Raises:
         ModelError: the model extra is missing, the model or encoders are unusable (all
             before any bag is read).
+        OutputError: the cache folder cannot be written (before any work).
         BagError: no bag at all.
         KeyboardInterrupt: Ctrl-C (the entries stored so far stay valid).
     """
     from contact_viewer.model.base import require_model_extra
-    from contact_viewer.model.cache import ModelCache
+    from contact_viewer.model.cache import ENV_VAR, ModelCache
 
     progress = progress or Progress()
     require_model_extra("the fusion model")
+    cache_dir = ModelCache(settings.cache_dir).directory
+    try:
+        check_writable(cache_dir, folder=True)  # the one thing embed makes, before any work
+    except OutputError as err:
+        raise OutputError(f"{err.message} (the embedding cache; choose another with "
+                          f"${ENV_VAR})", path=err.path) from err
     cfg, paths = embed_config(settings)
     found, failures = discover(bags, progress)
     if not found:
         raise BagError("no bags to work on")
-    cache_dir = ModelCache(settings.cache_dir).directory
     if settings.augment is not None:
         from contact_viewer.model.augment import check_noise_files
 

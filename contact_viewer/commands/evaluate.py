@@ -6,10 +6,12 @@ F1, binary contact F1 (the paper's Tables I and II), confusion matrices and a pe
 table (``model.report.EvaluationReport``). ``out`` writes them as files (see
 ``contact_viewer.model.report``). With a viewer, each bag opens as its own recording (the
 normal view plus the model's lanes) with a summary recording beside them; ``save`` writes
-those as ``DIR/<bag>.rrd`` and ``DIR/evaluation.rrd``.
+those as ``DIR/<bag>.rrd`` and ``DIR/evaluation.rrd``; without a display (and no ``save``)
+they go in ``out`` (or the current folder), replacing earlier ones.
 
-Nothing is overwritten silently: when a recording or a report file already exists,
-:func:`evaluate` stops before any work, naming the files, unless ``overwrite``. A bag none
+Nothing the user named is overwritten silently: when a recording of ``save`` or a report file
+already exists, :func:`evaluate` stops before any work, naming the files, unless
+``overwrite``. A bag none
 of whose windows is labelled (its intervals miss the decoded audio, carry no class of the
 model, or come from a label file made from another reading) is an error naming the cause,
 not a trial scored 0: it is left out of the metrics. Model directory problems (missing,
@@ -39,6 +41,7 @@ from contact_viewer.errors import (
     ModelError,
     ParameterError,
 )
+from contact_viewer.fsio import check_writable
 from contact_viewer.model.device import EncoderRuntime
 from contact_viewer.segments.windows import DEFAULT_WINDOW_RULE, WINDOW_RULES, WindowRule
 
@@ -164,6 +167,7 @@ def evaluate(bags: Sequence[Path], settings: EvaluateSettings,
         ModelError: the model directory is unusable, or ``strict`` and a bag it was
             trained on (both before any bag is read).
         ConfigError: recordings or report files exist and not ``overwrite``.
+        OutputError: ``out`` or ``--save`` cannot be written (before any work).
         BagError: no bag at all.
         ViewerError: the viewer or server cannot start.
     """
@@ -177,6 +181,9 @@ def evaluate(bags: Sequence[Path], settings: EvaluateSettings,
     )
 
     progress = progress or Progress()
+    for folder in (settings.out, settings.output.save):  # before any work
+        if folder is not None:
+            check_writable(folder, folder=True)
     model = load_model_checked(settings)  # every model-directory problem before any work
     if unused := unused_runtime(model.config.kind, settings.runtime):
         progress.warn(f"{settings.model}: {unused}")
@@ -192,7 +199,8 @@ def evaluate(bags: Sequence[Path], settings: EvaluateSettings,
         from contact_viewer.viewer.layout import resolve_blueprint
 
         resolve_blueprint(settings.output.blueprint, [], model=True)  # before any work
-        sinks = open_sinks(settings.output, len(found) + 1, progress)
+        sinks = open_sinks(settings.output, len(found) + 1, progress,
+                           headless_dir=settings.out)
     try:
         refuse_overwrite(settings, found, sinks, progress)
         progress.begin(len(found), "evaluating")
@@ -343,11 +351,14 @@ def _no_labelled_window(result: BagPredictions, model: Model) -> ContactViewerEr
 def refuse_overwrite(settings: EvaluateSettings, bags: Sequence[Path], sinks: Sinks | None,
                      progress: Progress) -> None:
     """Refuse, before any work, to replace existing recordings or report files unless
-    ``overwrite`` (ConfigError naming them)."""
+    ``overwrite`` (ConfigError naming them). Only what the user named is protected: the
+    recordings of ``--save DIR`` and the report files in ``--out``; the recordings saved
+    instead of a viewer without a display (in ``--out``, or the current folder) replace
+    earlier ones."""
     from contact_viewer.model.report import REPORT_FILES
 
     existing: list[Path] = []
-    if sinks is not None and sinks.output.mode == "save":
+    if sinks is not None and settings.output.save is not None:
         from contact_viewer.viewer.sinks import rrd_path_for
 
         # The names Sinks.open gives (a second bag of the same name would get a tag).

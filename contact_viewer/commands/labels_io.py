@@ -154,8 +154,9 @@ def export_label_files(inputs: Sequence[Path], settings: ExportSettings,
 
     Raises:
         ConfigError: no format and none to be had from ``out``; several inputs and one file.
+        OutputError: ``out`` cannot be written (before any input is read).
     """
-    from contact_viewer.fsio import atomic_write_text
+    from contact_viewer.fsio import atomic_write_text, check_writable
     from contact_viewer.labels.formats import export_labels, format_from_path
 
     progress = progress or Progress()
@@ -175,6 +176,8 @@ def export_label_files(inputs: Sequence[Path], settings: ExportSettings,
         raise ConfigError("--with-audio writes OUT.wav beside an Audacity label track: use "
                           "-f audacity -o OUT.txt (or -o DIR/)" if fmt == "audacity" else
                           f"--with-audio is for Audacity label tracks (-f audacity), not {fmt}")
+    if out is not None:
+        check_writable(out, folder=to_dir)  # before any input is read
     run = ExportRun()
     for path in inputs:
         path = Path(path)
@@ -335,10 +338,12 @@ def import_label_file(file: Path, bag: Path, settings: ImportSettings | None = N
         BagError: the bag cannot be read.
         LabelFileError: ``file`` cannot be read or parsed; the bag's label file is corrupt,
             newer or another bag's, or ``tune`` / ``annotate`` edits it (nothing is written).
+        OutputError: the label file (its folder) cannot be written (before any reading).
     """
     from contact_viewer import __version__
     from contact_viewer.bag.fingerprint import fingerprint
     from contact_viewer.bag.open import check_path
+    from contact_viewer.fsio import check_writable
     from contact_viewer.labels.formats import format_from_path, import_labels
     from contact_viewer.labels.schema import Edit, LabelFile
     from contact_viewer.labels.store import save_labels
@@ -358,9 +363,12 @@ def import_label_file(file: Path, bag: Path, settings: ImportSettings | None = N
     fmt = settings.format or format_from_path(file)
     check_path(bag)
     fp = fingerprint(bag)
+    if settings.labels_dir is not None:  # the folder the user named, before any reading
+        check_writable(settings.labels_dir, folder=True)
+    target = check_writable(find_label_file(bag, settings.labels_dir))
     # One editor a label file: not while tune or annotate edits it (its next save would
     # undo the import).
-    with take_edit_lock(find_label_file(bag, settings.labels_dir), "labels import"):
+    with take_edit_lock(target, "labels import"):
         # Raises LabelFileError for a corrupt, newer or foreign file: nothing is written.
         label_file, doc = read_bag_labels(bag, fp, settings.labels_dir)
         bag_label = settings.label or (doc.label if doc is not None else None) or \

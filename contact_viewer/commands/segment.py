@@ -104,11 +104,15 @@ def segment_bags(bags: Sequence[Path], settings: SegmentSettings | None = None,
     Raises:
         ConfigError: settings that no bag can be segmented with (a ``reference`` mode with
             no reference for a bag), before any bag is read.
+        OutputError: ``labels_dir`` cannot be written (unless ``write`` is off), before any
+            bag is read.
     """
     from contact_viewer.session.label_file import find_label_file
 
     settings = settings or SegmentSettings()
     progress = progress or Progress()
+    if settings.write:
+        settings.session.check_labels_dir()
     found, failures = discover(bags, progress)
     run = SegmentRun(failures=failures, n_bags=len(found), single=named_one_bag(bags, found))
     session = settings.session

@@ -16,6 +16,7 @@ from types import MappingProxyType
 from typing import TYPE_CHECKING, Any
 
 from contact_viewer.errors import ConfigError
+from contact_viewer.fsio import check_writable
 from contact_viewer.segments.params import SegmentationParams, preset
 from contact_viewer.signals.denoise import DenoiseMode
 from contact_viewer.streams.options import ReadOptions
@@ -131,6 +132,12 @@ class BagSettings:
         """A config file's reading options, parameters and noise references, as they are."""
         return cls(read=config.read, analysis=AnalysisChoice.from_config(config),
                    labels_dir=labels_dir)
+
+    def check_labels_dir(self) -> None:
+        """For a command that writes label files, before its work: OutputError naming
+        ``labels_dir`` when it is given and cannot be written (created if missing)."""
+        if self.labels_dir is not None:
+            check_writable(self.labels_dir, folder=True)
 
     def analysis_for(self, bag: Path) -> AnalysisSettings:
         """``bag``'s analysis settings (see :meth:`AnalysisChoice.for_bag`)."""

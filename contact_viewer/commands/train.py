@@ -30,6 +30,7 @@ from contact_viewer.errors import (
     ModelError,
     ParameterError,
 )
+from contact_viewer.fsio import check_writable
 from contact_viewer.model.device import EncoderRuntime, unused_runtime
 from contact_viewer.segments.windows import DEFAULT_WINDOW_RULE, WINDOW_RULES, WindowRule
 
@@ -252,6 +253,7 @@ def train(bags: Sequence[Path], settings: TrainSettings,
     Raises:
         ModelError: the model extra is missing, the model config is unusable, an encoder
             path does not exist (all before any bag is read).
+        OutputError: ``out`` cannot be written (before any bag is read).
         BagError: no bag at all.
         ContactViewerError: some bags could not be read (exit status: the worst of theirs).
     """
@@ -270,6 +272,7 @@ def train(bags: Sequence[Path], settings: TrainSettings,
 
         check_encoder_paths({n: p for n in ENCODERS
                              if (p := cfg.resolve_encoder(n, None)) is not None})
+    check_writable(settings.out, folder=True)
     found, failures = discover(bags, progress)
     if not found:
         raise BagError("no bags to work on")

@@ -22,7 +22,8 @@ from typing import TYPE_CHECKING, Any
 
 from contact_viewer.commands.progress import Progress
 from contact_viewer.commands.settings import BagSettings
-from contact_viewer.errors import ConfigError, ViewerError
+from contact_viewer.errors import ConfigError, OutputError, ViewerError
+from contact_viewer.fsio import check_writable
 from contact_viewer.session.edit_lock import EditLock, take_edit_lock
 
 if TYPE_CHECKING:
@@ -167,6 +168,7 @@ def open_tune(bag: Path, settings: TuneSettings | None = None, *,
             another editor (``tune`` or ``annotate``) holds it.
         ConfigError: an unknown layout, or no noise reference for ``--denoise reference``.
         ViewerError: the viewer cannot be started or reached.
+        OutputError: ``--save`` or the label folder cannot be written (before any work).
     """
     import rerun as rr
 
@@ -179,6 +181,9 @@ def open_tune(bag: Path, settings: TuneSettings | None = None, *,
     progress = progress or Progress()
     bag = Path(bag)
     check_path(bag)
+    if settings.viewer.save is not None:
+        check_writable(settings.viewer.save)
+    settings.bags.check_labels_dir()
     session_settings = settings.bags.session_for(bag)
     layout = TuneLayout(settings.viewer.blueprint)  # a bad name fails before any work
     lock = take_edit_lock(find_label_file(bag, session_settings.labels_dir), "tune")
@@ -232,8 +237,11 @@ def _open_viewer(rec: rr.RecordingStream, choice: TuneViewer, progress: Progress
     from contact_viewer.viewer.sinks import has_display
 
     if choice.save is not None:
-        choice.save.parent.mkdir(parents=True, exist_ok=True)
-        rec.save(choice.save)
+        try:
+            check_writable(choice.save).parent.mkdir(parents=True, exist_ok=True)
+            rec.save(choice.save)
+        except (RuntimeError, OSError) as err:
+            raise OutputError(f"cannot be written: {err}", path=choice.save) from err
         progress.note(f"no viewer: recording to {choice.save}; the time cursor is the last goto")
         return None, None, True
     if choice.connect:

@@ -41,7 +41,7 @@ class ViewerOutput:
 
     At most one of ``save``, ``serve`` and ``connect``; none = start the native viewer
     (listening on 127.0.0.1 port ``port``, or the viewer already listening there), or,
-    without a display, save .rrd files in the current folder.
+    without a display, save .rrd files in the current folder (``evaluate``: in its ``out``).
 
     Attributes:
         save: the .rrd file of one bag, or the folder of one .rrd per bag.
@@ -174,12 +174,14 @@ def model_hook(model_dir: Path | None, runtime: EncoderRuntime | None = None,
     return ModelHook(model=model, cache=ModelCache())
 
 
-def open_sinks(output: ViewerOutput, n_recordings: int, progress: Progress) -> Sinks:
-    """Start the output (a server or viewer that cannot start fails here, ViewerError) and
-    report its notes (no display: saving instead)."""
+def open_sinks(output: ViewerOutput, n_recordings: int, progress: Progress,
+               headless_dir: Path | None = None) -> Sinks:
+    """Start the output (a server or viewer that cannot start fails here, ViewerError; a
+    ``save`` file or folder that cannot be written, OutputError) and report its notes (no
+    display: saving in ``headless_dir``, default the current folder, instead)."""
     from contact_viewer.viewer.sinks import Sinks
 
-    sinks = Sinks(output.output(), n_recordings)
+    sinks = Sinks(output.output(), n_recordings, headless_dir)
     for note in sinks.notes:
         progress.warn(note)
     sinks.notes.clear()
@@ -299,6 +301,7 @@ def view_bags(bags: Sequence[Path], settings: ViewCommandSettings | None = None,
     Raises:
         ModelError: ``model`` is not a usable model directory (before any bag is read).
         ConfigError: an unknown blueprint (before any bag is read).
+        OutputError: ``save`` cannot be written (before any bag is read).
         ViewerError: the viewer or server cannot start.
     """
     from contact_viewer.viewer.layout import resolve_blueprint
@@ -309,6 +312,10 @@ def view_bags(bags: Sequence[Path], settings: ViewCommandSettings | None = None,
     result = ViewResult(failures=failures)
     if not found:
         return result
+    if settings.output.save is not None:  # before the model and the layout are loaded
+        from contact_viewer.viewer.sinks import check_save
+
+        check_save(settings.output.output(), len(found))
     hook = model_hook(settings.model, settings.runtime, progress)
     resolve_blueprint(settings.output.blueprint, [])  # a bad name fails before any work
     sinks = open_sinks(settings.output, len(found), progress)

@@ -18,7 +18,8 @@ import rerun as rr
 
 from blueprints.paths import APP_ID
 from contact_viewer.bag.discover import bag_stem
-from contact_viewer.errors import ViewerError
+from contact_viewer.errors import OutputError, ViewerError
+from contact_viewer.fsio import check_writable
 from contact_viewer.viewer.process import (
     LOOPBACK,
     ViewerProcess,
@@ -72,7 +73,7 @@ def rrd_path_for(bag: Path, output: Output, n_bags: int, taken: set[Path] | None
     name already ``taken`` gets ``-<tag>`` (a short fingerprint) appended.
     """
     stem = bag_stem(bag)
-    if n_bags == 1 and output.save_path is not None and output.save_path.suffix == ".rrd":
+    if output.save_path is not None and _one_file(output, n_bags):
         return output.save_path
     folder = Path.cwd() if output.save_path is None else output.save_path
     target = folder / f"{stem}.rrd"
@@ -125,6 +126,18 @@ def confirm_served(rec: rr.RecordingStream, port: int) -> None:
         raise port_error(LOOPBACK, port, "gRPC") from err
 
 
+def _one_file(output: Output, n_bags: int) -> bool:
+    """Whether ``save`` writes the one file ``save_path`` names (else a folder of .rrd)."""
+    return n_bags == 1 and output.save_path is not None and output.save_path.suffix == ".rrd"
+
+
+def check_save(output: Output, n_bags: int) -> None:
+    """OutputError naming the file or folder ``save`` writes (``save_path``, else the current
+    folder) when it cannot be written; nothing for the other modes."""
+    if output.mode == "save":
+        check_writable(output.save_path or Path.cwd(), folder=not _one_file(output, n_bags))
+
+
 class Sinks:
     """Creates one recording per bag and wires it to the chosen output.
 
@@ -132,13 +145,16 @@ class Sinks:
     before any bag is read; ``spawn`` starts one native viewer on 127.0.0.1 port
     ``output.grpc_port``, or uses the viewer already listening there, as ``rr.spawn()`` does.
     Every recording connects to it. Call :meth:`close` in a ``finally``: it stops the server
-    (a native viewer window stays open, detached).
+    (a native viewer window stays open, detached). ``spawn`` without a display saves .rrd
+    files in ``headless_dir`` instead (default: the current folder), replacing earlier ones:
+    the user named none of them. ``save`` checks its file or folder here, before any bag.
 
     Raises:
         ViewerError: the server or viewer could not start (a port in use is named).
+        OutputError: the .rrd file or folder cannot be written.
     """
 
-    def __init__(self, output: Output, n_bags: int) -> None:
+    def __init__(self, output: Output, n_bags: int, headless_dir: Path | None = None) -> None:
         self.output = output
         self.n_bags = n_bags
         self.saved: list[Path] = []
@@ -148,27 +164,32 @@ class Sinks:
         self.viewer: ViewerProcess | None = None
         self._url: str | None = None
         if output.mode == "spawn" and not has_display():
-            self.output = Output(mode="save", save_path=output.save_path)
+            self.output = Output(mode="save", save_path=headless_dir)
+            where = Path.cwd() if headless_dir is None else headless_dir
             self.notes.append("no display found (DISPLAY and WAYLAND_DISPLAY are unset): "
-                              "saving .rrd files instead of opening a viewer")
+                              f"saving .rrd files in {where} instead of opening a viewer")
         elif output.mode == "spawn":
             self._spawn()
         elif output.mode == "serve":
             self._serve()
+        check_save(self.output, n_bags)  # before any bag is read
 
     def open(self, bag: Path, recording_id: str, blueprint: rr.blueprint.Blueprint | None
              ) -> rr.RecordingStream:
         rec = rr.RecordingStream(APP_ID, recording_id=recording_id)
         rec.send_recording_name(bag.name)
         mode = self.output.mode
-        try:
-            if mode == "save":
-                target = rrd_path_for(bag, self.output, self.n_bags, set(self.saved),
-                                      recording_id[:8])
+        if mode == "save":
+            target = check_writable(rrd_path_for(bag, self.output, self.n_bags,
+                                                 set(self.saved), recording_id[:8]))
+            try:
                 target.parent.mkdir(parents=True, exist_ok=True)
                 rec.save(target, default_blueprint=blueprint)
-                self.saved.append(target)
-            elif mode in ("spawn", "serve"):
+            except (RuntimeError, OSError) as err:
+                raise OutputError(f"cannot be written: {err}", path=target) from err
+            self.saved.append(target)
+        try:
+            if mode in ("spawn", "serve"):
                 rec.connect_grpc(self._url, default_blueprint=blueprint)
             elif mode == "connect":
                 rec.connect_grpc(self.output.url, default_blueprint=blueprint)
