@@ -10,7 +10,7 @@ Example ``contact-viewer.toml``::
     image = "/camera1/color/image_raw"
     wrench = "/ft_sensor"
 
-    [audio]          # used only when the bag has no AudioInfo
+    [audio]          # used only where the recorder gives no rate, channels or coding
     rate = 22050     # Hz, 1000 to 768000
     channels = 1
     format = "S16LE" # or "auto": the reading the bytes fit best, when one clearly wins

@@ -243,4 +243,7 @@ def _session_state(session: TuningSession) -> dict[str, Any]:
         "history": len(doc.history),
         "can_undo": edits.can_undo, "can_redo": edits.can_redo,
         "saved": not edits.dirty,
+        # What the audio was read as (recorder, clock, what a stamp marks, ...), as the
+        # label file's ``reading`` records it; None when it could not be told.
+        "reading": None if session.reading is None else session.reading.to_dict(),
     }

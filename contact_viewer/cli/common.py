@@ -90,14 +90,15 @@ def add_read_options(parser: argparse.ArgumentParser) -> None:
                    "messages hold; names any topic whose message has one numeric sample array)")
     g.add_argument("--image-topic", help="primary camera topic (default: by message type)")
     g.add_argument("--wrench-topic", help="force-torque topic (default: by message type)")
-    g.add_argument("--audio-rate", type=int, help="Hz, when the bag has no AudioInfo "
-                   "(default 22050; 1000 to 768000)")
-    g.add_argument("--audio-channels", type=int, help="when the bag has no AudioInfo "
-                   "(default 1)")
-    g.add_argument("--audio-format", help="sample coding when the bag has no AudioInfo: "
+    g.add_argument("--audio-rate", type=int, help="Hz, when the recorder gives no rate (no "
+                   "info topic, none in its messages; default 22050; 1000 to 768000)")
+    g.add_argument("--audio-channels", type=int, help="when the recorder gives no channel "
+                   "count (no info topic, none in its messages; default 1)")
+    g.add_argument("--audio-format", help="sample coding when the recorder gives none "
+                   "(uint8[] bytes with no info topic: audio_common without AudioInfo): "
                    "S16LE (default), F32LE, S32LE, S24LE, U8, ..., or auto: the coding (and "
                    "rate and channels where not given) the bytes fit best, when one clearly "
-                   "wins")
+                   "wins; a typed sample array (float32[], int16[]) is read as its type")
     g.add_argument("--force-reading", action="store_true", default=None,
                    help="read the audio even when its decoded duration is far from its "
                    "messages' span (an error otherwise: the reading must be wrong)")

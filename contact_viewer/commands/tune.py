@@ -209,10 +209,14 @@ def open_tune(bag: Path, settings: TuneSettings | None = None, *,
 def report_opening(live: LiveTune, explicit: Mapping[str, float], progress: Progress
                    ) -> dict[str, float]:
     """Tell ``progress`` what opening the session noticed (the reading's, the analysis' and
-    the label file's warnings; its notes); return the parameters of ``explicit`` (given on
-    the command line) that differ from the session's, for one undoable change."""
+    the label file's warnings; the audio's reading, e.g. ``audio: F32LE 44100 Hz 2 ch from
+    /audio (sounddevice_ros), receive clock (stamp end), ...``; its notes); return the
+    parameters of ``explicit`` (given on the command line) that differ from the session's,
+    for one undoable change."""
     for warning in live.session.warnings:
         progress.warn(warning)
+    if live.session.reading is not None:
+        progress.note(f"audio: {live.session.reading.describe()}")
     for note in live.notes:
         progress.note(note)
     params = live.session.params

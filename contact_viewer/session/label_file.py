@@ -185,10 +185,13 @@ def check_labels(path: Path, stored: LabelFile, data: BagData,
     if current is None:
         return CheckedLabels(path, stored, stored, None, "no_audio")
     if stored.reading is None:
+        imported = next((e for e in reversed(stored.history) if e.op == "import"), None)
+        why = (f"its intervals were imported from {imported.args.get('file')}, not read from "
+               "the audio" if imported is not None else
+               f"a label file from before schema 2, written by {stored.created_by}")
         warnings.append(
-            f"{path}: records no reading of the audio (a label file from before schema 2, "
-            f"written by {stored.created_by}): its intervals cannot be checked against this "
-            f"reading ({current.describe()}) and are used as they are")
+            f"{path}: records no reading of the audio ({why}): its intervals cannot be "
+            f"checked against this reading ({current.describe()}) and are used as they are")
         warnings += _outside_warnings(path, stored.segments, current)
         return CheckedLabels(path, stored, stored, current, "unknown", (), tuple(warnings))
     changes = tuple(stored.reading.changes_to(current))

@@ -57,7 +57,8 @@ SAMPLE_WIDTH: dict[str, int] = {
 #: Container codings that hold raw PCM. Anything else (mp3, opus, ...) is refused.
 PCM_CODINGS = {"", "wave", "wav", "raw", "pcm"}
 
-#: Defaults when the bag has no AudioInfo (the paper's recorder: ~22 kHz, mono, S16LE).
+#: Defaults when the recorder gives no rate, channels or coding (no info topic, none in its
+#: messages; the paper's recorder: ~22 kHz, mono, S16LE).
 DEFAULT_SAMPLE_RATE = 22050
 DEFAULT_CHANNELS = 1
 DEFAULT_FORMAT = "S16LE"

@@ -37,10 +37,11 @@ class ReadOptions:
 
     Attributes:
         topics: topic overrides per role.
-        audio_rate: Hz, used when the bag has no AudioInfo (default 22050); a rate a sound
-            card records (1 to 768 kHz).
-        audio_channels: used when the bag has no AudioInfo (default 1).
-        audio_format: sample coding used when the bag has no AudioInfo (default S16LE), or
+        audio_rate: Hz, used when the recorder gives no rate (no info topic, none in its
+            messages; default 22050); a rate a sound card records (1 to 768 kHz).
+        audio_channels: used when the recorder gives no channel count (default 1).
+        audio_format: sample coding used when the recorder gives none (``uint8[]`` bytes
+            with no info topic; a typed sample array is read as its type; default S16LE), or
             ``auto``: the reading (coding, and rate and channels where not given) its bytes
             fit best (``streams.diagnose``), when one clearly wins.
         clock: ``receive`` (bag receive time, default) or ``header`` (message header stamps).

@@ -104,3 +104,26 @@ def test_embed_refusals_are_one_line(setup: tuple[list[BagTruth], list[str], Pat
     assert main(["embed", str(tmp_path / "missing.bag"), *enc, "--device", "cpu"]) != 0
     assert "missing.bag" in capsys.readouterr().err
     assert not entries(cache, "embeddings")
+
+
+def test_embed_fills_the_cache_for_sounddevice_ros_bags(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, tiny_encoders: Any,
+        make_bag: Callable[..., BagTruth], capsys: pytest.CaptureFixture[str]) -> None:
+    """The paper's lab's recorder (44.1 kHz stereo float32 blocks, an AudioInfo each), ROS 1
+    and ROS 2 (mcap), no reading option: one entry per bag of every window, each encoder's."""
+    monkeypatch.setenv("CONTACT_VIEWER_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "xdg"))
+    bags = [make_bag(recorder="sounddevice_ros", name="probe_twig1.bag", label="twig",
+                     duration_s=5.0, contacts=((1.4, 3.2),), seed=11),
+            make_bag(recorder="sounddevice_ros", ros_version=2, name="probe_leaf2",
+                     label="leaf", duration_s=5.0, contacts=((2.0, 3.8),), seed=12)]
+    paths = [str(b.path) for b in bags]
+    enc = tiny_encoders.fusion_args(tmp_path, vit=True)
+    assert main(["embed", *paths, *enc, "--device", "cpu"]) == 0
+    assert "2 bags embedded, 0 already cached, 0 failed" in capsys.readouterr().out
+    stored = entries(tmp_path / "cache", "embeddings")
+    planned = [len(prepare_bag(b.path, window_s=0.8, stride_s=0.4).windows) for b in bags]
+    assert sorted(next(iter(rows(p).values())) for p in stored) == sorted(planned)
+    assert all(set(rows(p)) == {"ast", "clap", "vit"} for p in stored)
+    assert main(["embed", *paths, *enc, "--device", "cpu"]) == 0
+    assert "0 bags embedded, 2 already cached" in capsys.readouterr().out
