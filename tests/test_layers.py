@@ -16,7 +16,7 @@ ROOT = Path(__file__).resolve().parents[1]
 #: Floor of each part, bottom (0) to top. The README's "For developers" section draws them.
 FLOORS: dict[str, int] = {
     "contact_viewer": 0,  # the package root: __version__ only
-    "errors": 1, "units": 1, "fsio": 1,
+    "errors": 1, "units": 1, "fsio": 1, "stopping": 1,
     "bag": 2,
     "streams": 3,
     "signals": 4, "segments": 4, "synthetic": 4,

@@ -9,11 +9,10 @@ shows the traceback instead.
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 from collections.abc import Sequence
 
-from contact_viewer import __version__
+from contact_viewer import __version__, stopping
 from contact_viewer.cli import (
     annotate,
     dataset,
@@ -54,22 +53,20 @@ def _with_default_command(argv: list[str], parser: argparse.ArgumentParser) -> l
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point; returns the exit status (0 ok, 1 failure, 2 unusable input, ...)."""
-    parser = build_parser()
-    args_list = _with_default_command(list(sys.argv[1:] if argv is None else argv), parser)
-    args = parser.parse_args(args_list)
-    if args.command is None:
-        parser.print_help()
-        return 2
-    from contact_viewer.cli.common import run_guarded
+    """Entry point; returns the exit status (0 ok, 1 failure, 2 unusable input, 130 after
+    Ctrl-C, 143 after SIGTERM, ...)."""
+    # SIGTERM unwinds like Ctrl-C, so servers are stopped and no write is left half-done;
+    # whatever does not stop in time is ended by the watchdog (contact_viewer.stopping).
+    with stopping.handling():
+        parser = build_parser()
+        args_list = _with_default_command(list(sys.argv[1:] if argv is None else argv), parser)
+        args = parser.parse_args(args_list)
+        if args.command is None:
+            parser.print_help()
+            return 2
+        from contact_viewer.cli.common import run_guarded
 
-    # SIGTERM unwinds like Ctrl-C, so servers are stopped and no write is left half-done.
-    signal.signal(signal.SIGTERM, _interrupt)
-    return run_guarded(args.func, args)
-
-
-def _interrupt(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt
+        return run_guarded(args.func, args)
 
 
 if __name__ == "__main__":

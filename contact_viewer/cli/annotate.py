@@ -10,14 +10,13 @@ change was saved to the label file when it was made.
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 import threading
 import time
 from pathlib import Path
-from types import FrameType
 from typing import Any
 
+from contact_viewer import stopping
 from contact_viewer.cli import common
 
 NAMES = ("annotate",)
@@ -49,14 +48,6 @@ def register(sub: Any) -> None:
     p.set_defaults(func=run)
 
 
-class _TerminatedError(Exception):
-    """SIGTERM arrived."""
-
-
-def _terminate(signum: int, frame: FrameType | None) -> None:
-    raise _TerminatedError
-
-
 def run(args: argparse.Namespace) -> int:
     from contact_viewer.commands.annotate import AnnotateSettings, open_annotate
     from contact_viewer.errors import ContactViewerError
@@ -67,7 +58,6 @@ def run(args: argparse.Namespace) -> int:
         explicit={k: getattr(args, k) for k in common.PARAM_FLAGS
                   if getattr(args, k, None) is not None})
     progress = common.progress(args)
-    previous = signal.signal(signal.SIGTERM, _terminate)
     run = None
     try:
         run = open_annotate(args.bag, settings)
@@ -89,12 +79,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"ready: labels in {run.page.label_path}; Ctrl-C stops", flush=True)
         while True:
             time.sleep(3600)
-    except KeyboardInterrupt:
-        return _stopped(run, 130, "interrupted")
-    except _TerminatedError:
-        return _stopped(run, 143, "terminated")
+    except KeyboardInterrupt:  # Ctrl-C or SIGTERM (contact_viewer.stopping)
+        return _stopped(run, stopping.exit_status(), stopping.reason())
     finally:
-        signal.signal(signal.SIGTERM, previous)
         if run is not None:
             run.close()
 

@@ -13,6 +13,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from contact_viewer import stopping
 from contact_viewer.errors import ContactViewerError
 
 if TYPE_CHECKING:
@@ -297,6 +298,6 @@ def run_guarded(func: Callable[[argparse.Namespace], int], args: argparse.Namesp
             traceback.print_exc()
         error(str(err))
         return err.exit_code
-    except KeyboardInterrupt:
-        error("interrupted")
-        return 130
+    except KeyboardInterrupt:  # Ctrl-C or SIGTERM (contact_viewer.stopping)
+        error(stopping.reason())
+        return stopping.exit_status()

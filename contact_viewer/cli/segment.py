@@ -13,6 +13,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from contact_viewer import stopping
 from contact_viewer.cli import common
 
 NAMES = ("segment",)
@@ -86,6 +87,6 @@ def run(args: argparse.Namespace) -> int:
         if finished:
             print(summary_table(finished, dry_run=args.no_write))
     if run.interrupted:
-        common.error(f"interrupted after {len(finished)} of {run.n_bags} bags; every label "
+        common.error(f"{stopping.reason()} after {len(finished)} of {run.n_bags} bags; every label "
                      "file written is complete (atomic writes)")
     return run.exit_status

@@ -52,17 +52,6 @@ def register(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from contact_viewer.cli.tune_ui import TerminatedError, sigterm_ends_session
-
-    try:
-        with sigterm_ends_session():
-            return _run(args)
-    except TerminatedError:
-        common.error("terminated")
-        return 143
-
-
-def _run(args: argparse.Namespace) -> int:
     from contact_viewer.cli.tune_commands import TuneCommands
     from contact_viewer.cli.tune_ui import run_ui
     from contact_viewer.commands.tune import TuneSettings, TuneViewer, open_tune

@@ -15,16 +15,13 @@ saves are atomic, so nothing saved before is lost.
 
 from __future__ import annotations
 
-import contextlib
 import os
 import select
 import shutil
-import signal
 import sys
-from collections.abc import Iterator
-from types import FrameType
 from typing import IO, Any
 
+from contact_viewer import stopping
 from contact_viewer.cli.tune_commands import Outcome, TuneCommands
 
 #: Single-key shortcuts (terminal mode) -> command. ``r`` and ``:`` prompt; ``,``/``.`` and
@@ -65,24 +62,6 @@ KEY_HELP = ("keys: a/A alpha -/+  b/B beta  d/D delta_min  g/G gamma  w/W smooth
 
 #: Seconds between status refreshes while no key is pressed (follows the viewer's cursor).
 REFRESH_S = 0.25
-
-
-class TerminatedError(Exception):
-    """SIGTERM arrived; the session ends as after ``quit``."""
-
-
-def _raise_terminated(signum: int, frame: FrameType | None) -> None:
-    raise TerminatedError
-
-
-@contextlib.contextmanager
-def sigterm_ends_session() -> Iterator[None]:
-    """While inside, SIGTERM raises :class:`TerminatedError` (the previous handler is restored)."""
-    previous = signal.signal(signal.SIGTERM, _raise_terminated)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
 
 
 def format_outcome(line: str, outcome: Outcome) -> str:
@@ -231,9 +210,7 @@ def run_ui(commands: TuneCommands, stdin: IO[str] | None = None,
         if ready:
             print(ready, file=stdout, flush=True)
         return run_lines(commands, stdin, stdout)
-    except KeyboardInterrupt:
-        print(f"interrupted; labels saved in {commands.label_path}", file=stdout, flush=True)
-        return 130
-    except TerminatedError:
-        print(f"terminated; labels saved in {commands.label_path}", file=stdout, flush=True)
-        return 143
+    except KeyboardInterrupt:  # Ctrl-C or SIGTERM (contact_viewer.stopping)
+        print(f"{stopping.reason()}; labels saved in {commands.label_path}", file=stdout,
+              flush=True)
+        return stopping.exit_status()

@@ -19,20 +19,23 @@ the whole map (after cancelling the rest).
             folders and the cache folder at the same paths
 ==========  ==============================================================================
 
-Ctrl-C (KeyboardInterrupt) cancels what has not finished, stops the workers (a local pool
-is terminated, a cluster this call started is closed; an external one keeps running, its
-futures cancelled) and is raised again. Label files, dataset files and cache entries are
+Ctrl-C or SIGTERM (KeyboardInterrupt, see ``contact_viewer.stopping``) cancels what has not
+finished, stops the workers (a local pool is terminated, a cluster this call started is
+closed, its workers killed first; an external one keeps running, its futures cancelled) and
+is raised again. Label files, dataset files and cache entries are
 written atomically (temporary name, rename), so each holds its old or its new content.
 """
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal, TypeVar
 
+from contact_viewer import stopping
 from contact_viewer.errors import ConfigError
 
 T = TypeVar("T")
@@ -150,22 +153,34 @@ def _map_pool(fn: Callable[[T], R], items: Sequence[T], n_workers: int,
     executor = ProcessPoolExecutor(max_workers=n_workers,
                                    mp_context=multiprocessing.get_context("spawn"),
                                    initializer=ignore_sigint)
-    try:
-        pending: dict[Future[R], int] = {executor.submit(fn, item): i
-                                         for i, item in enumerate(items)}
-        while pending:
-            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in finished:
-                done(pending.pop(fut), fut.result)
-    except BaseException:
-        _stop_pool(executor)
-        raise
-    executor.shutdown(wait=True)
+    with stopping.on_deadline(functools.partial(_kill_pool, executor)):
+        try:
+            pending: dict[Future[R], int] = {executor.submit(fn, item): i
+                                             for i, item in enumerate(items)}
+            while pending:
+                finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+                for fut in finished:
+                    done(pending.pop(fut), fut.result)
+        except BaseException:
+            _stop_pool(executor)
+            raise
+        executor.shutdown(wait=True)
+
+
+def _processes(executor: Any) -> list[Any]:
+    return list((getattr(executor, "_processes", None) or {}).values())
+
+
+def _kill_pool(executor: Any) -> None:
+    """The stop watchdog's last step: SIGKILL the pool's workers, without waiting."""
+    for proc in _processes(executor):
+        with contextlib.suppress(Exception):
+            proc.kill()
 
 
 def _stop_pool(executor: Any) -> None:
     """Cancel what has not started and terminate the workers now."""
-    processes = list((getattr(executor, "_processes", None) or {}).values())
+    processes = _processes(executor)
     executor.shutdown(wait=False, cancel_futures=True)
     for proc in processes:
         if proc.is_alive():
@@ -232,4 +247,24 @@ def _map_dask(fn: Callable[[T], R], items: Sequence[T], settings: ExecutorSettin
             client.close()
     finally:
         if cluster is not None:
-            cluster.close()
+            _close_cluster(cluster)
+
+
+def _close_cluster(cluster: Any) -> None:
+    """Close a cluster this call started. After a stop signal its worker processes are
+    killed first: a graceful close waits for the bags they are on (seconds), and an
+    unfinished one holds up the interpreter's exit."""
+    if stopping.received() is not None:
+        import signal
+
+        for nanny in list(getattr(cluster, "workers", {}).values()):
+            # Nanny -> WorkerProcess -> the process; absent in another distributed, where
+            # the stop watchdog ends it all instead.
+            pid = getattr(getattr(getattr(nanny, "process", None), "process", None), "pid", None)
+            if isinstance(pid, int):
+                with contextlib.suppress(OSError):
+                    os.kill(pid, signal.SIGKILL)
+        with contextlib.suppress(Exception):
+            cluster.close(timeout=2.0)
+        return
+    cluster.close()

@@ -14,6 +14,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from contact_viewer import stopping
 from contact_viewer.commands.common import discover, named_one_bag
 from contact_viewer.commands.executor import ExecutorSettings, map_bags
 from contact_viewer.commands.failure import Failure, worst_status
@@ -74,7 +75,7 @@ class SegmentRun:
         failures: folders holding no bag.
         n_bags: the bags found.
         single: one bag was named (shown as one object, with its intervals).
-        interrupted: Ctrl-C stopped the run; ``results`` holds the bags finished (every
+        interrupted: Ctrl-C or SIGTERM stopped the run; ``results`` holds the bags finished (every
             label file written is complete: writes are atomic).
     """
 
@@ -87,7 +88,7 @@ class SegmentRun:
     @property
     def exit_status(self) -> int:
         if self.interrupted:
-            return 130
+            return stopping.exit_status()  # 130 after Ctrl-C, 143 after SIGTERM
         return max(worst_status(self.failures),
                    max((r.exit_code for r in self.results if r.status == "error"), default=0))
 

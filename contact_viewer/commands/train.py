@@ -19,6 +19,7 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Any, Literal
 
+from contact_viewer import stopping
 from contact_viewer.commands.common import discover
 from contact_viewer.commands.failure import Failure, worst_status
 from contact_viewer.commands.progress import Progress
@@ -144,9 +145,9 @@ class TrainRun:
 
     @property
     def exit_status(self) -> int:
-        """0, or the worst failure's status; 130 when Ctrl-C stopped the epochs (the model
-        directory then holds the best epoch so far, complete)."""
-        return 130 if self.interrupted else worst_status(self.failures)
+        """0, or the worst failure's status; 130 when Ctrl-C stopped the epochs, 143 SIGTERM
+        (the model directory then holds the best epoch so far, complete)."""
+        return stopping.exit_status() if self.interrupted else worst_status(self.failures)
 
 
 def augment_settings(config: AppConfig, *, enabled: bool = False,

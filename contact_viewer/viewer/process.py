@@ -12,7 +12,9 @@ tests' headless harness. A :class:`ViewerProcess`
 * waits until every port it serves accepts connections while the process still runs, and
   optionally connects a :class:`rerun.experimental.ViewerClient`;
 * stops its whole process group on :meth:`~ViewerProcess.close`, and at interpreter exit if
-  still running, unless it is *detached* (a native viewer window the user keeps looking at).
+  still running, unless it is *detached* (a native viewer window the user keeps looking at);
+  after a stop signal, the watchdog of ``contact_viewer.stopping`` kills the group if the
+  command has not stopped by its deadline.
 
 Times are seconds.
 """
@@ -29,12 +31,12 @@ import socket
 import subprocess
 import tempfile
 import time
-import weakref
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from types import TracebackType
 from typing import IO, Any
 
+from contact_viewer import stopping
 from contact_viewer.errors import ViewerError
 
 #: The address every viewer and server contact-viewer starts listens on unless told otherwise.
@@ -165,14 +167,28 @@ def connect_client(url: str, *, timeout_s: float = 30.0,
     raise ViewerError(f"no answer from the viewer at {url} in {timeout_s:.0f} s ({last})")
 
 
-#: Processes to stop at interpreter exit if nobody closed them (not the detached ones).
-_RUNNING: weakref.WeakSet[ViewerProcess] = weakref.WeakSet()
+#: Processes to stop at interpreter exit if nobody closed them (not the detached ones); held
+#: here until closed, so one whose owner was dropped (an interrupted start) is stopped too.
+_RUNNING: set[ViewerProcess] = set()
 
 
 @atexit.register
 def _stop_leftovers() -> None:
     for viewer in list(_RUNNING):
         viewer.close()
+
+
+def _kill_leftovers() -> None:
+    """The stop watchdog's last step (``contact_viewer.stopping``): SIGKILL the process group
+    of every viewer still running that is not detached, without waiting."""
+    for viewer in list(_RUNNING):
+        proc = viewer._proc
+        if proc is not None:
+            with contextlib.suppress(ProcessLookupError, PermissionError):
+                os.killpg(proc.pid, signal.SIGKILL)
+
+
+stopping.add_deadline_hook(_kill_leftovers)
 
 
 class ViewerProcess:
@@ -290,6 +306,9 @@ class ViewerProcess:
                         and time.monotonic() < deadline):
                     raise
                 self.port = free_port(self.bind)
+            except BaseException:  # Ctrl-C or SIGTERM while it starts: nothing left running
+                self.close(force=True)
+                raise
         raise AssertionError("unreachable")
 
     def _start_once(self, deadline: float, connect: bool) -> None:
@@ -342,10 +361,11 @@ class ViewerProcess:
         SIGTERM, then SIGKILL after 5 s; safe to call twice and from any ``finally``.
         """
         self.client = None
-        proc, self._proc = self._proc, None
-        _RUNNING.discard(self)
+        proc = self._proc
         if proc is not None and (force or not self.detach):
-            _stop_group(proc)
+            _stop_group(proc)  # still in _RUNNING: the stop watchdog kills it if this hangs
+        self._proc = None
+        _RUNNING.discard(self)
         if self._log is not None:
             self._log.close()
             self._log = None
