@@ -30,6 +30,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Literal
 
+from contact_viewer import stopping
 from contact_viewer.commands.common import discover
 from contact_viewer.commands.executor import ExecutorSettings, map_bags
 from contact_viewer.commands.failure import Failure, worst_status
@@ -199,9 +200,10 @@ class ParamsPreview:
 
     @property
     def exit_status(self) -> int:
-        """0, 130 when interrupted, else the highest exit status of the failed bags."""
+        """0, 130 / 143 when Ctrl-C / SIGTERM interrupted it, else the highest exit status of
+        the failed bags."""
         if self.interrupted:
-            return 130
+            return stopping.exit_status()
         return max(worst_status(self.failures),
                    max((c.exit_code for c in self.changes if c.status == "error"), default=0))
 
