@@ -6,12 +6,14 @@ One job: rank the candidate readings of a byte sample. A reading is judged twice
   bytes a second the messages carried (their byte count over their time span). Its
   ``duration_ratio`` is decoded duration over the messages' span (1: a perfect fit); a
   reading more than :data:`FIT_TOLERANCE` off is no candidate.
-* **Plausibility** of the samples it decodes (:func:`plausibility`): they are finite and inside
-  full scale (int16 bytes read as float32 give NaN, huge values and denormals), not at full
-  scale (``S8`` read as ``U8`` flips between -1 and +1), and smooth: audio is correlated from
-  one sample to the next, bit patterns are not (the low halves of float32 bytes read as int16,
-  byte-swapped integers, misaligned frames), and interleaved channels read as one alternate
-  between them (so the right channel count is the one whose channels are smoothest).
+* **Plausibility** of the samples it decodes (:func:`plausibility`): what coding them costs,
+  in bits a byte, under FLAC's fixed predictors: audio is predictable from one sample to the
+  next and its low bits are quiet, bit patterns are not (the low halves of float32 bytes read
+  as int16, byte-swapped integers, misaligned frames), and interleaved channels read as one
+  alternate between them (so the right channel count is the cheapest); plus a penalty for
+  samples that cannot be audio: not finite or outside full scale (int16 bytes read as float32
+  give NaN, huge values and denormals), pinned at full scale (``S8`` read as ``U8`` flips
+  between -1 and +1), or channels of full-scale white noise.
 
 Readings that differ only in rate decode the same samples: the duration fit alone separates
 them. Pure numpy; the caller samples the bytes (a few seconds are plenty) and measures the
@@ -183,15 +185,16 @@ def plausibility(samples: npt.NDArray[np.floating], *, sample_format: str) -> Pl
     n_frames, n_channels = x.shape
     n_blocks = max(1, n_frames // BLOCK)
     size = n_frames // n_blocks
-    blocks = x[: n_blocks * size].reshape(n_blocks, size, n_channels)
+    # (channels, blocks, frames): every reduction runs along contiguous memory.
+    blocks = np.ascontiguousarray(x[: n_blocks * size].T).reshape(n_channels, n_blocks, size)
     # Residuals of FLAC's fixed predictors of orders 0, 1, 2 (the first samples dropped).
-    residuals = (blocks[:, 2:], np.diff(blocks, 1, axis=1)[:, 1:], np.diff(blocks, 2, axis=1))
-    costs = np.stack([np.log2(np.float32(1) + np.abs(r)).mean(axis=1, dtype=np.float64)
-                      for r in residuals])
-    best = costs.min(axis=0)  # (blocks, channels): the best order per block and channel
+    first = blocks[..., 2:] - blocks[..., 1:-1]
+    residuals = (blocks[..., 2:], first, first - (blocks[..., 1:-1] - blocks[..., :-2]))
+    costs = np.stack([np.log2(np.float32(1) + np.abs(r)).mean(axis=-1) for r in residuals])
+    best = costs.min(axis=0)  # (channels, blocks): the best order per channel and block
     bits_per_byte = float(best.mean()) / width
-    rms = np.sqrt(np.mean(np.square(x / np.float32(grid)), axis=0, dtype=np.float64))
-    white = costs[0].mean(axis=0) <= best.mean(axis=0) + 0.05  # no predictor helps
+    rms = np.sqrt(np.mean(np.square(blocks / np.float32(grid)), axis=(1, 2)))
+    white = costs[0].mean(axis=1) <= best.mean(axis=1) + 0.05  # no predictor helps
     noise = float(np.mean((rms > NOISE_RMS) & white))
     return Plausibility(bits_per_byte=bits_per_byte, valid=n_good / x.size,
                         at_full_scale=at_full, noise_channels=noise)

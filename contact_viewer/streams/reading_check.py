@@ -115,7 +115,8 @@ class ReadingCheck:
             how = "as its AudioInfo says" if from_info else "as"
             ranked = ranked or self._rank(audio, bytes_per_s)
             fits = (f"{_fits(ranked, as_options=False)}: the AudioInfo is wrong" if from_info
-                    else _fits(ranked))
+                    else _fits(ranked) + (" (or pass --audio-format auto)"
+                                          if clear_winner(ranked) is not None else ""))
             raise StreamError(
                 f"{audio.topic}: read {how} {_reading(fmt)}, its audio would last "
                 f"{ratio * span_s:.2f} s where its first messages span {span_s:.2f} s "
