@@ -346,16 +346,24 @@ def audio(cameras: Sequence[str] = DEFAULT_CAMERAS, *, model: bool = False,
 
 
 def evaluation_summary() -> rrb.Blueprint:
-    """``contact-viewer evaluate``'s summary recording: confusion pictures beside the report."""
+    """``contact-viewer evaluate``'s summary recording: what to look at first (notes, trials
+    ranked by errors, the most confident errors with their commands) at the top left, the map
+    of the windows under it; the tables and the confusion pictures on the right."""
     import rerun.blueprint as rrb
 
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Vertical(rrb.Spatial2DView(origin=paths.SUMMARY_CONFUSION, name="confusion"),
-                         rrb.Spatial2DView(origin=paths.SUMMARY_BINARY_CONFUSION,
-                                           name="binary confusion")),
-            rrb.TextDocumentView(origin=paths.SUMMARY_REPORT, name="report"),
-            column_shares=[2, 3],
+            rrb.Vertical(rrb.TextDocumentView(origin=paths.SUMMARY_REVIEW, name="review first"),
+                         rrb.Spatial2DView(origin=paths.SUMMARY_MAP,
+                                           name="windows (PCA of the features; ring: error)"),
+                         row_shares=[3, 2]),
+            rrb.Vertical(rrb.TextDocumentView(origin=paths.SUMMARY_REPORT, name="tables"),
+                         rrb.Horizontal(
+                             rrb.Spatial2DView(origin=paths.SUMMARY_CONFUSION, name="confusion"),
+                             rrb.Spatial2DView(origin=paths.SUMMARY_BINARY_CONFUSION,
+                                               name="binary confusion")),
+                         row_shares=[3, 2]),
+            column_shares=[3, 2],
         ),
         collapse_panels=True,
     )

@@ -72,6 +72,10 @@ SUMMARY_ROOT = "/model/summary"
 SUMMARY_CONFUSION = "/model/summary/confusion"
 SUMMARY_BINARY_CONFUSION = "/model/summary/confusion_binary"
 SUMMARY_REPORT = "/model/summary/report"
+SUMMARY_REVIEW = "/model/summary/review"
+SUMMARY_MAP = "/model/summary/map"
+SUMMARY_MAP_WINDOWS = "/model/summary/map/windows"
+SUMMARY_MAP_ERRORS = "/model/summary/map/errors"
 
 INFO = "/info"
 
@@ -178,5 +182,9 @@ MODEL_LAYOUT: tuple[tuple[str, str], ...] = (
     (MODEL_ERRORS, "a marker (confidence) at each window where prediction and truth differ"),
     (MODEL_ERROR_EVENTS, "text log: truth -> prediction (confidence) per misclassified window"),
     (SUMMARY_CONFUSION, "evaluate's summary: confusion matrix picture (and _binary)"),
-    (SUMMARY_REPORT, "evaluate's summary: metrics, trials ranked by errors, confident errors"),
+    (SUMMARY_REPORT, "evaluate's summary: Tables I and II, per class, confusion, errors by kind"),
+    (SUMMARY_REVIEW, "evaluate's summary: notes, trials ranked by errors, confident errors with "
+                     "their --at commands"),
+    (SUMMARY_MAP_WINDOWS, "evaluate's summary: every window on 2 principal components of its "
+                          "features, coloured by truth (_errors: where the prediction differs)"),
 )

@@ -32,6 +32,10 @@ def register(sub: Any) -> None:
                    help="window length, seconds (default 0.8, or --model-config's)")
     p.add_argument("--stride", type=float, metavar="S",
                    help="hop between windows, seconds (default 0.4, or --model-config's)")
+    p.add_argument("--allow-missing-class", action="store_true",
+                   help="train although a class has no labelled window (a warning, not an "
+                        "error; the model then never predicts it). Fewer than 10 training "
+                        "windows of a class is always a warning")
     p.add_argument("--val", type=float, default=0.2, metavar="FRACTION",
                    help="share of labelled windows (per contact class) held out for "
                         "validation, whole specimens to one side (default 0.2; 0 = none)")
@@ -86,7 +90,7 @@ def run(args: argparse.Namespace) -> int:
         augment=augment_settings(config, enabled=args.augment, noise=args.augment_noise,
                                  copies=args.augment_copies),
         augment_noise=config.augment_noise, augment_seed=args.augment_seed,
-        runtime=common.encoder_runtime(args))
+        runtime=common.encoder_runtime(args), allow_missing_class=args.allow_missing_class)
     run = train(args.bags, settings, common.progress(args))
     print(run.text)
     print(f"saved {run.out_dir} (open predictions with: contact-viewer BAG --model "

@@ -173,12 +173,8 @@ def evaluate(bags: Sequence[Path], settings: EvaluateSettings,
     """
     from contact_viewer.model import ModelCache
     from contact_viewer.model.device import unused_runtime
-    from contact_viewer.model.report import (
-        build_report,
-        describe_model,
-        report_text,
-        write_report,
-    )
+    from contact_viewer.model.report import build_report, describe_model, report_text
+    from contact_viewer.model.report_files import write_report
 
     progress = progress or Progress()
     for folder in (settings.out, settings.output.save):  # before any work
@@ -398,7 +394,9 @@ def seen_in_training(model_dir: Path, bags: Sequence[Path], progress: Progress, 
     path = Path(model_dir) / TRAINING_FILE
     summary = {"file": str(path), "window_rule": record.get("window_rule"),
                "group": record.get("group"),
-               "bags": len([b for b in record.get("bags", []) if isinstance(b, dict)])}
+               "bags": len([b for b in record.get("bags", []) if isinstance(b, dict)]),
+               "class_windows": record.get("class_windows"),
+               "class_warnings": [str(w) for w in record.get("class_warnings", [])]}
     seen: dict[str, str] = {}
     for bag in bags:
         try:

@@ -39,6 +39,7 @@ if TYPE_CHECKING:
     from contact_viewer.config import AppConfig
     from contact_viewer.model.augment import AugmentSettings
     from contact_viewer.model.config import ModelConfig, ModelKind
+    from contact_viewer.model.frozen import BagExamples
     from contact_viewer.model.train import TrainResult
 
 #: The encoders a fusion model names (``--ast``, ``--clap``, ``--vit``).
@@ -72,6 +73,10 @@ class TrainSettings:
             ``[augment.noise]``), used when ``augment.noise`` is empty.
         augment_seed: seed of the augmentation's draws; None = ``seed``.
         runtime: device, batch size and precision of the fusion encoders.
+        allow_missing_class: train although a class of the model has no labelled window
+            (``--allow-missing-class``; a warning instead of a ModelError). Fewer than
+            ``model.class_counts.MIN_CLASS_WINDOWS`` training windows of a class is always
+            a warning.
     """
 
     kind: ModelKind
@@ -91,6 +96,7 @@ class TrainSettings:
         default_factory=lambda: MappingProxyType({}))
     augment_seed: int | None = None
     runtime: EncoderRuntime = field(default_factory=EncoderRuntime)
+    allow_missing_class: bool = False
 
     def augment_for(self, bag: Path) -> AugmentSettings | None:
         """The augmentation of one training bag: ``augment`` with its noise WAVs, else with
@@ -328,6 +334,14 @@ def train(bags: Sequence[Path], settings: TrainSettings,
                                   "leave them out)")
         stop.exit_code = worst_status(failures)
         raise stop
+    from contact_viewer.model.class_counts import class_windows, missing_classes
+
+    labelled_by_class = class_windows(examples, cfg.classes)
+    if (missing := missing_classes(labelled_by_class)) and not settings.allow_missing_class:
+        raise ModelError(f"not training: no labelled {' / '.join(missing)} window in the "
+                         f"{len(found)} bags ({_counts_text(labelled_by_class)}): the model "
+                         "could never predict it; add bags of that class, or pass "
+                         "--allow-missing-class to train without it")
 
     from contact_viewer.fsio import atomic_write_text
     from contact_viewer.model import ModelCache, train_model
@@ -378,12 +392,32 @@ def train(bags: Sequence[Path], settings: TrainSettings,
         "noise_by_bag": {n: augment[n].to_dict()["noise"] for n in result.train_bags
                          if n in augment}}
     record["interrupted"] = result.interrupted
+    _record_class_windows(record, examples, cfg.classes, result.train_bags, progress)
     text = training_text(result, record)
     out = Path(settings.out)
     atomic_write_text(out / TABLES_FILE, text + "\n")
     write_training_record(out, record)
     return TrainRun(out_dir=out, result=result, text=text, record=record,
                     interrupted=result.interrupted)
+
+
+def _counts_text(counts: Mapping[str, int]) -> str:
+    return ", ".join(f"{c} {n}" for c, n in counts.items())
+
+
+def _record_class_windows(record: dict[str, Any], examples: Sequence[BagExamples],
+                          classes: Sequence[str], train_bags: Sequence[str],
+                          progress: Progress) -> None:
+    """Put the labelled windows per class (all bags, training side) and the warnings about
+    thin classes in ``record`` (``training.json``), and warn."""
+    from contact_viewer.model.class_counts import MIN_CLASS_WINDOWS, class_warnings, class_windows
+
+    train_counts = class_windows(examples, classes, set(train_bags))
+    record["class_windows"] = {"all": class_windows(examples, classes),
+                               "train": train_counts, "minimum": MIN_CLASS_WINDOWS}
+    record["class_warnings"] = class_warnings(train_counts, where="training")
+    for w in record["class_warnings"]:
+        progress.warn(w)
 
 
 def training_text(result: TrainResult, record: Mapping[str, Any]) -> str:
@@ -407,4 +441,8 @@ def training_text(result: TrainResult, record: Mapping[str, Any]) -> str:
     if "val" not in result.metrics:
         parts.append("\nno validation bags (--val 0 or too few bags): the figures above are "
                      "on the training windows")
+    counts = record.get("class_windows", {}).get("train")
+    if counts:
+        parts.append(f"\ntraining windows per class: {_counts_text(counts)}")
+    parts += [f"warning: {w}" for w in record.get("class_warnings", [])]
     return "\n".join(parts)

@@ -80,7 +80,11 @@ class BinaryMetrics:
         confusion: shape (2, 2), rows truth, columns prediction, order (contact, no contact).
         precision, recall, f1: of the contact class, the positive one (0 with a flag when
             undefined); sklearn's ``pos_label="contact"``.
-        undefined: names of the quantities that had a zero denominator.
+        undefined: names of the quantities that mean nothing here: a zero denominator, or
+            (``precision`` and ``f1``) a truth without one no-contact window, where no
+            window can be a false positive and precision is 1 whatever the model does.
+            The numbers stay sklearn's; texts show these as undefined
+            (:meth:`undefined_reason`).
     """
 
     confusion: npt.NDArray[np.int64]
@@ -94,12 +98,36 @@ class BinaryMetrics:
         """True contact windows."""
         return int(self.confusion[0].sum())
 
+    @property
+    def support_no_contact(self) -> int:
+        """True no-contact (ambient) windows."""
+        return int(self.confusion[1].sum())
+
+    def undefined_reason(self, name: str) -> str | None:
+        """Why ``precision``, ``recall`` or ``f1`` is undefined (``no ambient window in the
+        truth``), or None when it is defined."""
+        if name not in self.undefined:
+            return None
+        if name == "recall" or (name == "f1" and self.support == 0):
+            return "no contact window in the truth"
+        if self.support_no_contact == 0 and self.support > 0:
+            return "no ambient window in the truth"
+        return "no window predicted as contact" if name == "precision" else \
+            "precision and recall are both 0"
+
+    def shown(self, name: str) -> str:
+        """A figure as tables show it: ``0.83``, or ``undefined (no ambient window in the
+        truth)``."""
+        reason = self.undefined_reason(name)
+        return f"{getattr(self, name):.2f}" if reason is None else f"undefined ({reason})"
+
     def to_dict(self) -> dict[str, Any]:
         return {"confusion": self.confusion.tolist(), "order": ["contact", "no_contact"],
                 "positive": "contact", "precision": self.precision, "recall": self.recall,
                 "f1": self.f1, "support": self.support,
-                "support_no_contact": int(self.confusion[1].sum()),
-                "undefined": list(self.undefined)}
+                "support_no_contact": self.support_no_contact,
+                "undefined": list(self.undefined),
+                "undefined_reasons": {n: self.undefined_reason(n) for n in self.undefined}}
 
 
 @dataclass(frozen=True)
@@ -230,7 +258,9 @@ def metrics_from_confusion(confusion: npt.ArrayLike, classes: Sequence[str] = CL
     bp = b[0, 0] / b_pred if b_pred else 0.0
     br = b[0, 0] / b_true if b_true else 0.0
     bf = 2 * bp * br / (bp + br) if bp + br > 0 else 0.0
-    if bp + br == 0 and undefined:
+    if b[1].sum() == 0 and b_true > 0 and b_pred > 0:
+        undefined.append("precision")  # no negative in the truth: no false positive possible
+    if (bp + br == 0 or "precision" in undefined) and undefined:
         undefined.append("f1")
 
     return ClassificationMetrics(
@@ -254,6 +284,27 @@ def metrics_from_confusion(confusion: npt.ArrayLike, classes: Sequence[str] = CL
         n=n,
         n_unlabeled=n_unlabeled,
     )
+
+
+def absence_notes(m: ClassificationMetrics) -> list[str]:
+    """What the figures of ``m`` cannot say because a class is absent from the truth, one
+    sentence each: ``no ambient window in the truth (91 windows unlabelled): binary
+    precision and F-1 are undefined, not 1.00``; ``no trunk window in the truth: its recall
+    is undefined`` (its precision still counts windows wrongly predicted trunk)."""
+    notes = []
+    unlabelled = f" ({m.n_unlabeled} windows unlabelled)" if m.n_unlabeled else ""
+    b = m.binary
+    if "precision" in b.undefined and b.support_no_contact == 0 and b.support > 0:
+        notes.append(f"no ambient window in the truth{unlabelled}: binary precision and F-1 "
+                     "are undefined, not 1.00 (no window can be a false contact)")
+    for i, c in enumerate(m.classes):
+        if m.support[i] == 0 and m.n:
+            predicted = int(m.confusion[:, i].sum())
+            tail = (f"; {predicted} windows were predicted {c}, all wrong" if predicted
+                    else "")
+            notes.append(f"no {c} window in the truth{unlabelled}: its recall is "
+                         f"undefined{tail}")
+    return notes
 
 
 def classification_metrics(truth: Sequence[Label] | npt.NDArray[Any],

@@ -28,6 +28,10 @@ class Predictions:
         predicted: shape (n,) int64, argmax class index.
         confidence: shape (n,) float32, the argmax probability.
         from_cache: whether the probabilities came from the cache.
+        features: shape (n, d) float32, what the model's head classified for each window
+            (its embeddings, every part flattened and joined in name order: the window
+            features of a ``features`` model, the encoders' embeddings of a ``fusion``
+            one); None when not known (no window).
     """
 
     classes: tuple[str, ...]
@@ -35,6 +39,7 @@ class Predictions:
     predicted: npt.NDArray[np.int64] = field(init=False)
     confidence: npt.NDArray[np.float32] = field(init=False)
     from_cache: bool = False
+    features: npt.NDArray[np.float32] | None = field(default=None, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         p = self.probabilities
@@ -132,15 +137,27 @@ def predict_windows(
         cache = cache or ModelCache()
         key = input_key(cache_key, windows, sr, noise_ref, frame_at is not None)
         hit = cache.get("predictions", {**key, "model": model.model_id})
-        if hit is not None and hit.get("probabilities", np.zeros(0)).shape == (len(windows),
-                                                                                len(classes)):
-            return Predictions(classes, hit["probabilities"].astype(np.float32), from_cache=True)
+        # An entry from before the features were kept is a miss: computed once more.
+        if hit is not None and hit.get("probabilities", np.zeros(0)).shape == (
+                len(windows), len(classes)) and len(hit.get("features", ())) == len(windows):
+            return Predictions(classes, hit["probabilities"].astype(np.float32), from_cache=True,
+                               features=hit["features"].astype(np.float32))
 
     embeddings = _embeddings(model, audio, sr, windows, frame_at, noise_ref, cache, key)
     probs = model.classify(embeddings)
+    features = joined_features(embeddings, len(windows))
     if cache is not None and key is not None:
-        cache.put("predictions", {**key, "model": model.model_id}, {"probabilities": probs})
-    return Predictions(classes, probs)
+        cache.put("predictions", {**key, "model": model.model_id},
+                  {"probabilities": probs, "features": features})
+    return Predictions(classes, probs, features=features)
+
+
+def joined_features(embeddings: Embeddings, n: int) -> npt.NDArray[np.float32]:
+    """Shape (n, d): every part of ``embeddings`` flattened per window and joined in name
+    order (what the head saw)."""
+    parts = [np.asarray(embeddings[k], dtype=np.float32).reshape(n, -1)
+             for k in sorted(embeddings)]
+    return np.concatenate(parts, axis=1) if parts else np.zeros((n, 0), np.float32)
 
 
 def _embeddings(model: Model, audio: npt.NDArray[np.floating], sr: float,

@@ -20,30 +20,34 @@ Tables (plain text, fixed width):
   marked);
 - one row per trial and a pooled ``ALL`` row.
 
-Files (:func:`write_report`): ``predictions.csv`` (``bag,t_start_s,t_end_s,truth,
+Files (``model.report_files.write_report``): ``predictions.csv`` (``bag,t_start_s,t_end_s,truth,
 prediction,confidence,p_<class>...``; times in seconds from the bag's first message, truth
-empty when unlabeled), ``report.json``, ``report.md`` (the tables), ``confusion.png`` and
-``confusion_binary.png``.
+empty when unlabeled), ``report.json``, ``report.md`` (what to look at first, then the
+tables: ``model.summary``), ``confusion.png``, ``confusion_binary.png`` and
+``window_map.csv`` (``model.window_map``).
+
+Figures a class absent from the truth leaves meaningless (binary precision without an ambient
+window, a class's recall without a true window) read ``undefined (why)`` in every text and
+are null in ``report.json``'s ``tables``; ``notes`` says so in words.
 """
 
 from __future__ import annotations
 
-import csv
-import json
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
 
-from contact_viewer.fsio import atomic_write_bytes
 from contact_viewer.model.bagpass import BagPredictions
 from contact_viewer.model.confusion import confusion_picture as confusion_picture
 from contact_viewer.model.confusion import error_cells, error_list
 from contact_viewer.model.metrics import (
     ClassificationMetrics,
+    absence_notes,
     metrics_from_confusion,
     per_trial_table,
 )
@@ -51,11 +55,15 @@ from contact_viewer.segments.classes import AMBIENT
 from contact_viewer.segments.windows import DEFAULT_WINDOW_RULE
 from contact_viewer.units import span_text
 
+if TYPE_CHECKING:
+    from contact_viewer.model.window_map import WindowMap
+
 PREDICTIONS_FILE = "predictions.csv"
 REPORT_FILE = "report.json"
 TABLES_FILE = "report.md"
 CONFUSION_FILE = "confusion.png"
 BINARY_CONFUSION_FILE = "confusion_binary.png"
+MAP_FILE = "window_map.csv"
 
 #: How many of the most confident errors a report lists.
 TOP_ERRORS = 10
@@ -147,16 +155,36 @@ class EvaluationReport:
             pred = r.predicted
             for i in np.flatnonzero(r.errors()).tolist():
                 start_s, end_s = r.span_s(i)
-                rows.append({"trial": trial_name(r), "t_start_s": start_s, "t_end_s": end_s,
-                             "t_center_s": r.timebase.audio_s_to_s(r.windows[i].center_s),
-                             "truth": r.truth[i], "prediction": pred[i],
-                             "confidence": float(conf[i])})
+                t_s = r.timebase.audio_s_to_s(r.windows[i].center_s)
+                rows.append({"trial": trial_name(r), "bag": str(r.bag), "t_start_s": start_s,
+                             "t_end_s": end_s, "t_center_s": t_s, "truth": r.truth[i],
+                             "prediction": pred[i], "confidence": float(conf[i]),
+                             "command": open_command(r.bag, self.model.get("directory"),
+                                                     t_s)})
         rows.sort(key=lambda row: (-row["confidence"], row["trial"], row["t_start_s"]))
         return rows[:k]
+
+    @functools.cached_property
+    def window_map(self) -> WindowMap | None:
+        """The windows on the first two principal components of their features (None when
+        no trial kept them; see ``model.window_map``)."""
+        from contact_viewer.model.window_map import window_map
+
+        return window_map(self.results)
+
+    @property
+    def notes(self) -> list[str]:
+        """What the figures cannot say (``metrics.absence_notes``), and training's own
+        warnings about thin classes (``training.json``)."""
+        notes = absence_notes(self.metrics)
+        if self.training is not None:
+            notes += [f"training: {w}" for w in self.training.get("class_warnings", [])]
+        return notes
 
     def to_dict(self) -> dict[str, Any]:
         """The ``report.json`` document."""
         m = self.metrics
+        b = m.binary
         return {
             "model": self.model,
             "classes": list(self.classes),
@@ -171,9 +199,15 @@ class EvaluationReport:
                                       "weighted_precision": m.weighted_precision,
                                       "weighted_recall": m.weighted_recall,
                                       "accuracy": m.accuracy},
-                       "binary": {"positive": "contact", "f1": m.binary.f1,
-                                  "precision": m.binary.precision,
-                                  "recall": m.binary.recall, "support": m.binary.support}},
+                       "binary": {"positive": "contact",
+                                  **{k: None if k in b.undefined else getattr(b, k)
+                                     for k in ("f1", "precision", "recall")},
+                                  "undefined": {k: b.undefined_reason(k) for k in b.undefined},
+                                  "support": b.support}},
+            "notes": self.notes,
+            "window_map": None if self.window_map is None else {
+                "file": MAP_FILE, "method": "pca", "explained": list(self.window_map.explained),
+                "n_features": self.window_map.n_features, "n_windows": len(self.window_map)},
             "metrics": self.metrics.to_dict(),
             "confusion_errors": error_list(m.confusion, m.classes),
             "per_trial": self.per_trial,
@@ -262,9 +296,8 @@ def metrics_tables(m: ClassificationMetrics, *, name: str) -> str:
     """
     s = summary_row(m)
     over = m.averages_over()
-    per_class = [[c if m.present[i] else f"{c} (absent)", float(m.precision[i]),
-                  float(m.recall[i]), float(m.f1[i]), int(m.support[i])]
-                 for i, c in enumerate(m.classes)]
+    per_class = [[c if m.present[i] else f"{c} (absent)", *class_figures(m, i),
+                  int(m.support[i])] for i, c in enumerate(m.classes)]
     n = int(m.support.sum())
     parts = [
         f"Table I: multiclass classification (macro average over {over} present in truth "
@@ -275,7 +308,7 @@ def metrics_tables(m: ClassificationMetrics, *, name: str) -> str:
         "Table II: binary classification (contact = leaf, twig or trunk, the positive class, "
         f"vs no contact; {m.binary.support} contact windows)",
         _table(["Modality", "F-1", "Precision", "Recall"],
-               [[name, m.binary.f1, m.binary.precision, m.binary.recall]]),
+               [[name, *(m.binary.shown(k) for k in ("f1", "precision", "recall"))]]),
         "",
         f"Per class (as scikit-learn's classification_report; averages over {over})",
         _table(["Class", "Precision", "Recall", "F-1", "Support"],
@@ -293,6 +326,26 @@ def metrics_tables(m: ClassificationMetrics, *, name: str) -> str:
     if m.n_unlabeled:
         parts.append(f"\n{m.n_unlabeled} unlabeled windows were predicted but not counted")
     return "\n".join(parts)
+
+
+def class_figures(m: ClassificationMetrics, i: int) -> list[str]:
+    """Class ``i``'s precision, recall and F-1 as tables show them: ``undefined`` where the
+    class was never predicted (precision) or has no true window (recall; F-1 with it)."""
+    p = "undefined" if m.precision_undefined[i] else f"{m.precision[i]:.2f}"
+    r = "undefined" if m.recall_undefined[i] else f"{m.recall[i]:.2f}"
+    f = "undefined" if m.recall_undefined[i] or m.precision_undefined[i] else f"{m.f1[i]:.2f}"
+    return [p, r, f]
+
+
+def open_command(bag: Path | str, model_dir: str | Path | None, t_s: float) -> str:
+    """The shell command opening ``bag`` with the model's lanes at ``t_s`` seconds from its
+    first message: ``contact-viewer BAG --model DIR --at T`` (shell-quoted)."""
+    import shlex
+
+    words = ["contact-viewer", str(bag)]
+    if model_dir is not None:
+        words += ["--model", str(model_dir)]
+    return shlex.join([*words, "--at", f"{t_s:.3f}"])
 
 
 def confusion_text(confusion: npt.NDArray[np.int64], classes: Sequence[str], *, title: str
@@ -327,12 +380,14 @@ def report_text(report: EvaluationReport) -> str:
     parts = [f"Model: {model_title(report.model)}",
              f"Window rule: {report.window_rule} (which windows have a truth)", "",
              metrics_tables(report.metrics, name=name), "", per_trial_text(report.per_trial)]
+    parts[3:3] = [f"note: {n}" for n in report.notes] + ([""] if report.notes else [])
     errors = report.confident_errors()
     if errors:
-        parts += ["", "Most confident errors", _table(
+        parts += ["", "Most confident errors (the commands after the table open each one)", _table(
             ["Trial", "Time (s)", "Truth", "Prediction", "Confidence"],
             [[e["trial"], span_text(e['t_start_s'], e['t_end_s'], unit=""), e["truth"],
               e["prediction"], e["confidence"]] for e in errors])]
+        parts += [f"  {e['command']}" for e in errors]
     for bag, side in sorted(report.seen_in_training.items()):
         parts.append(f"seen in training: {bag} was a {side} bag of this model (its figures "
                      "are no test)")
@@ -341,145 +396,9 @@ def report_text(report: EvaluationReport) -> str:
     return "\n".join(parts)
 
 
-def summary_markdown(report: EvaluationReport) -> str:
-    """The summary recording's document: the tables, trials ranked by errors, top errors."""
-    m = report.metrics
-    s = summary_row(m)
-    name = report.model.get("modality", "model")
-    over = m.averages_over()
-    n = int(m.support.sum())
-    lines = [f"# Evaluation of {model_title(report.model)}", "",
-             f"Model `{report.model.get('directory')}` ({report.model.get('kind')}, "
-             f"{report.model.get('window_s')} s windows every {report.model.get('stride_s')} s), "
-             f"{len(report.results)} trials, {m.n} labelled windows (window rule "
-             f"`{report.window_rule}`).", ""]
-    for bag, side in sorted(report.seen_in_training.items()):
-        lines.append(f"**Seen in training:** `{bag}` was a {side} bag of this model: its "
-                     "figures are no test of the model.")
-    if report.seen_in_training:
-        lines.append("")
-    lines += [f"## Table I: multiclass (macro over {over}, scikit-learn's default)", "",
-              "| Modality | F-1 | Precision | Recall |",
-              "|---|---:|---:|---:|", f"| {name} | {s['f1']:.2f} | {s['precision']:.2f} | "
-                                       f"{s['recall']:.2f} |", "",
-              "## Table II: binary (contact, the positive class, vs no contact)", "",
-              "| Modality | F-1 | Precision | Recall |", "|---|---:|---:|---:|",
-              f"| {name} | {m.binary.f1:.2f} | {m.binary.precision:.2f} | "
-              f"{m.binary.recall:.2f} |", "", f"## Per class (averages over {over})", "",
-              "| Class | Precision | Recall | F-1 | Support |", "|---|---:|---:|---:|---:|"]
-    for i, c in enumerate(m.classes):
-        label = c if m.present[i] else f"{c} (absent)"
-        lines.append(f"| {label} | {m.precision[i]:.2f} | {m.recall[i]:.2f} | {m.f1[i]:.2f} | "
-                     f"{int(m.support[i])} |")
-    lines += [f"| accuracy | | | {m.accuracy:.2f} | {n} |",
-              f"| macro avg | {m.macro_precision:.2f} | {m.macro_recall:.2f} | "
-              f"{m.macro_f1:.2f} | {n} |",
-              f"| weighted avg | {m.weighted_precision:.2f} | {m.weighted_recall:.2f} | "
-              f"{m.weighted_f1:.2f} | {n} |"]
-    lines += confusion_markdown(m.confusion, m.classes)
-    lines += ["", "## Trials ranked by errors", "",
-              "| Trial | Errors | Windows | Error rate | Macro F-1 (its classes) | Truth from |",
-              "|---|---:|---:|---:|---:|---|"]
-    for r in report.trials_by_errors():
-        lines.append(f"| {r['trial']} | {r['errors']} | {r['n']} | {r['error_rate']:.2f} | "
-                     f"{r['macro_f1']:.2f} | {r['truth_source']} |")
-    errors = report.confident_errors()
-    lines += ["", "## Most confident errors", ""]
-    if errors:
-        lines += ["| Trial | Time (s) | Truth -> prediction | Confidence |", "|---|---|---|---:|"]
-        for e in errors:
-            lines.append(f"| {e['trial']} | {span_text(e['t_start_s'], e['t_end_s'], unit='')} | "
-                         f"{e['truth']} -> {e['prediction']} | {e['confidence']:.2f} |")
-        lines.append("\nOpen the trial's recording and go to that time (its `/events` log "
-                     "holds one entry per error; clicking it moves the time cursor there).")
-    else:
-        lines.append("None.")
-    for f in report.failed:
-        lines.append(f"\n**Not evaluated:** `{f['bag']}`: {f['error']}")
-    return "\n".join(lines) + "\n"
-
-
-def confusion_markdown(confusion: npt.NDArray[np.int64], classes: Sequence[str]) -> list[str]:
-    """The confusion matrix as Markdown lines, error cells in bold, then the errors most
-    windows first."""
-    wrong = error_cells(confusion)
-    lines = ["", "## Confusion matrix (rows truth, columns prediction; windows; errors in "
-                 "bold)", "", "| truth / prediction | " + " | ".join(classes) + " |",
-             "|---|" + "---:|" * len(classes)]
-    lines += [f"| {c} | " + " | ".join(f"**{int(v)}**" if wrong[i, j] else str(int(v))
-                                       for j, v in enumerate(confusion[i])) + " |"
-              for i, c in enumerate(classes)]
-    errors = error_list(confusion, classes)
-    lines += ["", "## Errors by kind", ""]
-    if not errors:
-        return [*lines, "None: every labelled window was predicted right."]
-    lines += ["| Truth -> prediction | Windows | Share of the truth's windows |",
-              "|---|---:|---:|"]
-    return lines + [f"| {e['truth']} -> {e['prediction']} | **{e['windows']}** | "
-                    f"{100 * e['share']:.1f} % |" for e in errors]
-
-
 # -- files ----------------------------------------------------------------------------------------
-
-
-def prediction_rows(results: Sequence[BagPredictions]) -> list[dict[str, Any]]:
-    """One dict per window of every trial, in the ``predictions.csv`` column order."""
-    rows = []
-    for r in results:
-        probs = r.predictions.probabilities
-        pred = r.predicted
-        conf = r.predictions.confidence
-        for i in range(len(r.windows)):
-            start_s, end_s = r.span_s(i)
-            row: dict[str, Any] = {
-                "bag": trial_name(r), "t_start_s": round(start_s, 6),
-                "t_end_s": round(end_s, 6), "truth": r.truth[i] or "",
-                "prediction": pred[i], "confidence": round(float(conf[i]), 6)}
-            for j, c in enumerate(r.classes):
-                row[f"p_{c}"] = round(float(probs[i, j]), 6)
-            rows.append(row)
-    return rows
-
-
-def predictions_columns(classes: Sequence[str]) -> list[str]:
-    return ["bag", "t_start_s", "t_end_s", "truth", "prediction", "confidence",
-            *(f"p_{c}" for c in classes)]
-
 
 #: Every file ``write_report`` writes (``evaluate`` refuses to replace them without
 #: ``--overwrite``).
 REPORT_FILES: tuple[str, ...] = (PREDICTIONS_FILE, REPORT_FILE, TABLES_FILE, CONFUSION_FILE,
-                                 BINARY_CONFUSION_FILE)
-
-
-def write_report(out_dir: Path, report: EvaluationReport) -> list[Path]:
-    """Write the report's files into ``out_dir`` (created; each file replaced atomically)."""
-    import io
-
-    from PIL import Image
-
-    out_dir = Path(out_dir)
-    written = []
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=predictions_columns(report.classes),
-                            lineterminator="\n")
-    writer.writeheader()
-    writer.writerows(prediction_rows(report.results))
-    for name, data in (
-        (PREDICTIONS_FILE, buf.getvalue().encode()),
-        (REPORT_FILE, (json.dumps(report.to_dict(), indent=2) + "\n").encode()),
-        (TABLES_FILE, summary_markdown(report).encode()),
-    ):
-        atomic_write_bytes(out_dir / name, data)
-        written.append(out_dir / name)
-    m = report.metrics
-    for name, picture in (
-        (CONFUSION_FILE, confusion_picture(m.confusion, m.classes, title="confusion (windows)")),
-        (BINARY_CONFUSION_FILE, confusion_picture(m.binary.confusion, ("contact", "no_contact"),
-                                                  title="binary confusion (windows)")),
-    ):
-        png = io.BytesIO()
-        Image.fromarray(picture).save(png, format="PNG")
-        atomic_write_bytes(out_dir / name, png.getvalue())
-        written.append(out_dir / name)
-    return written
+                                 BINARY_CONFUSION_FILE, MAP_FILE)

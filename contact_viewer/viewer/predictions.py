@@ -13,14 +13,17 @@ Per bag (``contact-viewer BAG --model DIR``), logged after the normal view pass:
 - ``paths.MODEL_ERROR_EVENTS``: a text-log entry per such window, ``truth -> prediction
   (confidence 0.87)``, at its centre: selecting it in the log view moves the time cursor.
 
-The summary recording of ``contact-viewer evaluate`` holds the confusion matrices as
-pictures and the report as a Markdown document (:data:`SUMMARY_CONFUSION`,
-:data:`SUMMARY_BINARY_CONFUSION`, :data:`SUMMARY_REPORT`, under ``paths.MODEL_ROOT``).
+The summary recording of ``contact-viewer evaluate`` holds what to look at first
+(``paths.SUMMARY_REVIEW``: notes, trials ranked by errors, the most confident errors with
+their ``--at`` commands), the tables (:data:`SUMMARY_REPORT`), the confusion matrices as
+pictures (:data:`SUMMARY_CONFUSION`, :data:`SUMMARY_BINARY_CONFUSION`) and the map of the
+windows (``paths.SUMMARY_MAP``), under ``paths.MODEL_ROOT``.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -40,6 +43,7 @@ if TYPE_CHECKING:
     from contact_viewer.model.base import Model
     from contact_viewer.model.cache import ModelCache
     from contact_viewer.model.report import EvaluationReport
+    from contact_viewer.model.window_map import WindowMap
     from contact_viewer.session.bag_session import BagSession
 
 ERROR_COLOR = (229, 57, 53)
@@ -189,14 +193,48 @@ def summary_blueprint() -> rrb.Blueprint:
 
 
 def log_summary(rec: rr.RecordingStream, report: EvaluationReport) -> None:
-    """Log the evaluation summary: confusion matrices (pictures) and the Markdown report."""
-    from contact_viewer.model.report import confusion_picture, summary_markdown
+    """Log the evaluation summary: what to look at first and the tables (Markdown), the
+    confusion matrices (pictures) and the map of the windows (:func:`log_window_map`)."""
+    from contact_viewer.model.report import confusion_picture
+    from contact_viewer.model.summary import review_markdown, tables_markdown
 
     m = report.metrics
+    rec.log(paths.SUMMARY_REVIEW, rr.TextDocument(review_markdown(report),
+                                                  media_type=rr.MediaType.MARKDOWN), static=True)
     rec.log(SUMMARY_CONFUSION, rr.Image(confusion_picture(
         m.confusion, m.classes, title="confusion (windows; rows truth)")), static=True)
     rec.log(SUMMARY_BINARY_CONFUSION, rr.Image(confusion_picture(
         m.binary.confusion, ("contact", "no_contact"), title="binary confusion (windows)")),
         static=True)
-    rec.log(SUMMARY_REPORT, rr.TextDocument(summary_markdown(report),
+    rec.log(SUMMARY_REPORT, rr.TextDocument(tables_markdown(report),
                                             media_type=rr.MediaType.MARKDOWN), static=True)
+    if report.window_map is not None:
+        log_window_map(rec, report.window_map, report.model.get("directory"))
+
+
+def log_window_map(rec: rr.RecordingStream, wmap: WindowMap, model_dir: str | None) -> None:
+    """The windows as points (``paths.SUMMARY_MAP_WINDOWS``, the truth's colour, grey when
+    unlabelled), each labelled with its bag, time and classes; under each error a larger
+    ring of the error colour (``paths.SUMMARY_MAP_ERRORS``) labelled with the command that
+    opens it. The y axis is flipped (image coordinates grow downwards)."""
+    from contact_viewer.model.report import open_command
+
+    xy = wmap.xy.copy()
+    xy[:, 1] *= -1.0
+    span = float(np.ptp(xy, axis=0).max()) if len(xy) else 1.0
+    radius = max(span, 1e-9) / 150
+    colors = [CLASS_COLORS.get(t, log.UNKNOWN_COLOR) if t is not None else log.UNKNOWN_COLOR
+              for t in wmap.truth]
+    labels = [f"{Path(b).name} @ {t:.2f} s: {truth or 'unlabelled'} -> {pred}"
+              for b, t, truth, pred in zip(wmap.bags, wmap.t_s, wmap.truth, wmap.prediction,
+                                           strict=True)]
+    rec.log(paths.SUMMARY_MAP_WINDOWS, rr.Points2D(xy, colors=colors, radii=radius,
+                                                   labels=labels, show_labels=False,
+                                                   draw_order=2.0), static=True)
+    wrong = np.flatnonzero(wmap.errors)
+    if len(wrong):
+        rec.log(paths.SUMMARY_MAP_ERRORS, rr.Points2D(
+            xy[wrong], colors=ERROR_COLOR, radii=radius * 2.2, show_labels=False,
+            labels=[f"{labels[i]} ({wmap.confidence[i]:.2f}): "
+                    f"{open_command(wmap.bags[i], model_dir, float(wmap.t_s[i]))}"
+                    for i in wrong.tolist()], draw_order=1.0), static=True)

@@ -198,7 +198,7 @@ def model(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("CONTACT_VIEWER_CACHE", str(root / "cache"))
         status, _, err = run("train", root / "train", "--kind", "features", "--out",
-                             root / "model", "--epochs", "5", "--val", "0.5")
+                             root / "model", "--epochs", "5", "--val", "0.5", "--allow-missing-class")
     assert status == 0, err
     yield root / "model"
 

@@ -338,7 +338,7 @@ def test_train_never_splits_a_specimen(specimen_bags: Path, tmp_path: Path) -> N
     # The command: the chunks of one specimen are on one side, recorded as one group.
     out = tmp_path / "model"
     status, stdout, stderr = run(["train", specimen_bags, "--kind", "features", "--out", out,
-                                  "--epochs", "2", "--val", "0.5"])
+                                  "--epochs", "2", "--val", "0.5", "--allow-missing-class"])
     assert status == 0, stderr
     training = json.loads((out / "training.json").read_text())
     side = {e["bag_id"]: e["split"] for e in training["bags"]}

@@ -55,8 +55,8 @@ def test_augmented_copies_are_embedded_once(
         assert f"{b.path}: {len(wins)} windows ({n} labelled, {COPIES * n} augmented), " \
                "embedded" in said
     out = tmp_path / "model"
-    train = ["train", *paths, "--kind", "fusion", "--out", str(out), *enc, *aug,
-             "--augment-seed", "5", "--val", "0", "--epochs", "2"]
+    train = ["train", *paths, "--kind", "fusion", "--allow-missing-class", "--out", str(out),
+             *enc, *aug, "--augment-seed", "5", "--val", "0", "--epochs", "2"]
     assert encoded(train) == 0  # train read every embedding: originals and copies
     first = capsys.readouterr().out
     assert f"fusion embeddings: 0 windows computed, {labelled * (1 + COPIES)} read" in first

@@ -58,7 +58,8 @@ def test_windows_progress_in_embed_train_and_evaluate(
     # "inside": windows across a contact's edge get no class, so fewer than all.
     out = tmp_path / "model"
     assert main(["train", *paths, "--kind", "fusion", "--out", str(out), *enc, "--epochs", "1",
-                 "--val", "0", "--batch-size", "4", "--window-rule", "inside"]) == 0
+                 "--val", "0", "--batch-size", "4", "--window-rule", "inside",
+                 "--allow-missing-class"]) == 0
     err = capsys.readouterr().err
     for b in bags:
         seen = counts(err, b.path.name)

@@ -153,3 +153,30 @@ def test_per_trial_table_pools_into_all() -> None:
     assert rows[1]["n"] == 2 and rows[1]["n_unlabeled"] == 1
     assert rows[2]["n"] == 4 and rows[2]["accuracy"] == pytest.approx(0.75)
     assert rows[2]["binary_f1"] == pytest.approx(1.0)
+
+
+def test_binary_precision_without_an_ambient_window_is_undefined_not_one() -> None:
+    """Every window of the truth is contact: no window can be a false contact, so the 1.00
+    sklearn computes says nothing; texts show it as undefined, with why."""
+    from contact_viewer.model.metrics import absence_notes
+    from contact_viewer.model.report import metrics_tables
+
+    truth = ["leaf"] * 6 + [None] * 3
+    predicted = ["leaf", "leaf", "twig", "ambient", "leaf", "leaf", "ambient", "leaf", "leaf"]
+    m = classification_metrics(truth, predicted, CLASSES)
+    assert m.binary.precision == 1.0  # sklearn's number is kept
+    assert set(m.binary.undefined) == {"precision", "f1"}
+    assert m.binary.undefined_reason("precision") == "no ambient window in the truth"
+    assert m.binary.shown("precision") == "undefined (no ambient window in the truth)"
+    assert m.binary.shown("recall") == f"{5 / 6:.2f}"  # recall still means something
+    notes = absence_notes(m)
+    assert notes[0].startswith("no ambient window in the truth (3 windows unlabelled): binary "
+                               "precision and F-1 are undefined, not 1.00")
+    assert any(n.startswith("no twig window in the truth") and "1 windows were predicted twig"
+               in n for n in notes)
+    table = metrics_tables(m, name="audio")
+    assert "undefined (no ambient window in the truth)" in table
+    assert "1.00" not in table.split("Table II")[1].split("Per class")[0]
+    # With ambient windows in the truth nothing is undefined.
+    both = classification_metrics(["leaf", "ambient"], ["leaf", "leaf"], CLASSES)
+    assert both.binary.undefined == () and both.binary.shown("precision") == "0.50"

@@ -21,13 +21,12 @@ from contact_viewer.model.confusion import (
 )
 from contact_viewer.model.report import (
     build_report,
-    confusion_markdown,
     confusion_text,
     describe_model,
     model_title,
     report_text,
-    summary_markdown,
 )
+from contact_viewer.model.summary import confusion_markdown, summary_markdown
 from contact_viewer.segments.classes import CLASS_COLORS, CLASSES
 from contact_viewer.synthetic import BagTruth
 

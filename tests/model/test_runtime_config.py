@@ -95,7 +95,7 @@ def test_commands_read_model_section(tmp_path: Path, monkeypatch: pytest.MonkeyP
     cpu = _config(tmp_path, '[model]\ndevice = "cpu"\nbatch_size = 2\n')
     out = tmp_path / "model"
     assert main(["train", bag, "--kind", "fusion", "--out", str(out), *enc, "--epochs", "1",
-                 "--val", "0", "--config", str(cpu)]) == 0
+                 "--val", "0", "--config", str(cpu), "--allow-missing-class"]) == 0
     capsys.readouterr()
     bad = _config(tmp_path, "[model]\nbatch_size = -1\n")
     assert main(["embed", bag, *enc, "--config", str(bad)]) == 2
@@ -105,7 +105,8 @@ def test_commands_read_model_section(tmp_path: Path, monkeypatch: pytest.MonkeyP
         return
     gpu = tmp_path / "gpu.toml"
     gpu.write_text('[model]\ndevice = "cuda"\n')
-    for argv in (["train", bag, "--kind", "fusion", "--out", str(tmp_path / "m2"), *enc],
+    for argv in (["train", bag, "--kind", "fusion", "--out", str(tmp_path / "m2"), *enc,
+                  "--allow-missing-class"],
                  ["evaluate", bag, "--model", str(out), "--no-viewer"],
                  [bag, "--model", str(out), "--save", str(tmp_path / "v.rrd")],
                  ["embed", bag, "--model", str(out)]):

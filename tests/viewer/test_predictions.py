@@ -203,12 +203,30 @@ def test_summary_recording_holds_pictures_and_report(bag: BagTruth, model_dir: P
     rrd = Rrd(out)
     for entity in (SUMMARY_CONFUSION, SUMMARY_BINARY_CONFUSION):
         assert rrd.rows(entity, "Image:buffer", static=True).num_rows == 1
-    (text,) = rrd.rows(SUMMARY_REPORT, "TextDocument:text", static=True)[
-        f"{SUMMARY_REPORT}:TextDocument:text"].to_pylist()
-    text = text[0] if isinstance(text, list) else text
-    assert "Table I" in text and "Trials ranked by errors" in text and bag.path.name in text
+
+    def document(entity: str) -> str:
+        (text,) = rrd.rows(entity, "TextDocument:text", static=True)[
+            f"{entity}:TextDocument:text"].to_pylist()
+        return str(text[0] if isinstance(text, list) else text)
+
+    assert "Table I" in document(SUMMARY_REPORT)
+    review = document(paths.SUMMARY_REVIEW)
+    # First the trials ranked by errors, then the most confident errors with their commands.
+    assert review.index("Trials ranked by errors") < review.index("Most confident errors")
+    assert "Table I" not in review and bag.path.name in review
     errors = report.confident_errors()
-    assert errors and f"{errors[0]['t_start_s']:.2f}" in text
+    assert errors and f"{errors[0]['t_start_s']:.2f}" in review
+    assert f"`{errors[0]['command']}`" in review
+    assert errors[0]["command"] == (f"contact-viewer {bag.path} --model {model_dir} --at "
+                                    f"{errors[0]['t_center_s']:.3f}")
+    # The map: one point per window, a ring under each error whose label is its command.
+    points = rrd.rows(paths.SUMMARY_MAP_WINDOWS, "Points2D:positions", static=True)[
+        f"{paths.SUMMARY_MAP_WINDOWS}:Points2D:positions"].to_pylist()[0]
+    assert len(points) == len(result)
+    rings = rrd.rows(paths.SUMMARY_MAP_ERRORS, "Points2D:labels", static=True)[
+        f"{paths.SUMMARY_MAP_ERRORS}:Points2D:labels"].to_pylist()[0]
+    assert len(rings) == int(result.errors().sum())
+    assert errors[0]["command"] in " ".join(rings)
 
 
 def test_plain_view_imports_no_torch(bag: BagTruth, tmp_path: Path) -> None:
