@@ -23,6 +23,7 @@ import pty
 import signal
 import subprocess
 import sys
+import tempfile
 import textwrap
 import time
 from collections.abc import Iterator
@@ -33,7 +34,6 @@ from child_env import headless_env
 from stop_signals import Point, Run, Stopped, stop_runs
 from viewer_harness import free_port, vulkan_missing
 
-from contact_viewer import stopping
 from contact_viewer.bag.fingerprint import fingerprint
 from contact_viewer.labels.store import load_labels
 from contact_viewer.session.edit_lock import EditLock
@@ -69,8 +69,9 @@ def _child(body: str, *, ignore_sigint: bool = False) -> subprocess.Popen[str]:
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN if ignore_sigint
                              else signal.default_int_handler)
     try:
+        # Not in the checkout: ``python -c`` would import the package from there.
         proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE,
-                                stderr=subprocess.PIPE, text=True)
+                                stderr=subprocess.PIPE, text=True, cwd=tempfile.gettempdir())
     finally:
         signal.signal(signal.SIGINT, previous)
     assert proc.stdout is not None and proc.stdout.readline() == "ready\n"
@@ -117,6 +118,8 @@ def test_except_exception_does_not_swallow_the_stop() -> None:
     """])
 @pytest.mark.parametrize(("sig", "status"), [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
 def test_the_watchdog_ends_what_does_not_stop(body: str, sig: int, status: int) -> None:
+    from contact_viewer import stopping  # here: the command tests below run without it too
+
     proc = _child(body)
     time.sleep(0.3)  # in the sleep: past the bytecode where the main thread would see it
     proc.send_signal(sig)
@@ -155,6 +158,8 @@ def test_an_ignored_sigint_stays_ignored() -> None:
 
 
 def test_handling_gives_back_the_handlers_it_replaced() -> None:
+    from contact_viewer import stopping
+
     before = {s: signal.getsignal(s) for s in stopping.STOP_SIGNALS}
     with stopping.handling():
         assert all(signal.getsignal(s) is not before[s] for s in before)
