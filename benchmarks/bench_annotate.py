@@ -16,7 +16,15 @@ slider's value set and its ``change`` event dispatched. For each change it repor
   it (``PerformanceResourceTiming``): unlike **page**, not delayed while the viewer holds the
   page's main thread.
 
-    .venv/bin/python benchmarks/bench_annotate.py [--changes 30] [--screenshot docs/images/annotate.png]
+* **drag**: an interval's edge dragged in the page's editing strip with the mouse (real
+  mouse events through chromedriver, zoomed in to ~1.9 s with the ``+`` key), from the
+  mouse's release to the lane redrawn in the strip with the server's answer (the move
+  logged into the recording, flushed to its gRPC server and saved: the server's part is
+  reported as **drag server**); the viewer's own repaint that follows is not observable
+  from the page.
+
+    .venv/bin/python benchmarks/bench_annotate.py [--changes 30] [--drags 30]
+        [--screenshot docs/images/annotate.png]
 
 ``--screenshot`` then splits the second contact at its middle, relabels its second half as
 twig, puts the cursor in it and saves a picture of the whole page (a PNG of at most 256
@@ -42,6 +50,8 @@ from child_env import headless_env
 from PIL import Image
 from selenium import webdriver
 from selenium.webdriver.chrome.service import Service
+from selenium.webdriver.common.action_chains import ActionChains
+from selenium.webdriver.common.by import By
 
 from contact_viewer.synthetic import BagSpec, write_bag
 
@@ -78,6 +88,49 @@ def _click(driver: Any, css: str) -> None:
     _wait(driver, f"window.annotatePage.answers > {before}", 30)
 
 
+def _drag_edge(driver: Any, t_from: float, t_to: float) -> dict[str, Any]:
+    """Drag the strip's edge at ``t_from`` to ``t_to`` with the mouse; the server's answer."""
+    canvas = driver.find_element(By.ID, "strip-canvas")
+    rect = canvas.rect
+    g = driver.execute_script("return window.annotatePage.strip.geometry()")
+    lane = next(r for r in g["rows"] if r["key"] == "labels")
+    span = g["t1"] - g["t0"]
+
+    def x(t: float) -> float:
+        return float(g["left"] + g["gutter"] + (t - g["t0"]) / span * g["plotW"] - rect["x"])
+
+    before = driver.execute_script("return window.annotatePage.answers")
+    (ActionChains(driver).move_to_element_with_offset(
+        canvas, round(x(t_from) - rect["width"] / 2),
+        round(lane["top"] + lane["h"] / 2 - rect["y"] - rect["height"] / 2))
+     .click_and_hold().move_by_offset(round(x(t_to) - x(t_from)), 0).release().perform())
+    _wait(driver, f"window.annotatePage.answers > {before}", 30)
+    answer: dict[str, Any] = driver.execute_script("return window.annotatePage.lastAnswer")
+    if not answer["ok"]:
+        raise SystemExit(f"refused: {answer['message']}")
+    return answer
+
+
+def _drags(driver: Any, n: int) -> tuple[list[float], list[float]]:
+    """``n`` drags of the first contact's start, 50 ms back and forth; (page ms, server ms)."""
+    intervals = driver.execute_script("return window.annotatePage.state.intervals")
+    i = next(k for k, s in enumerate(intervals) if s["contact"])
+    driver.execute_script(f"window.annotatePage.seekTo({intervals[i]['start_s']})")
+    driver.find_element(By.ID, "bag-name").click()
+    for _ in range(3):
+        ActionChains(driver).send_keys("+").perform()
+    time.sleep(0.5)
+    server = []
+    done = len(driver.execute_script("return window.annotatePage.dropLatencies"))
+    for k in range(n):
+        edge = driver.execute_script("return window.annotatePage.state.intervals")[i]["start_s"]
+        answer = _drag_edge(driver, edge, edge + (-0.05 if k % 2 == 0 else 0.05))
+        server.append(answer["shown_ms"])
+    page: list[float] = driver.execute_script("return window.annotatePage.dropLatencies")[done:]
+    ActionChains(driver).send_keys("0").perform()
+    return page, server
+
+
 def _stats(name: str, values: list[float]) -> str:
     ordered = sorted(values)
     p90 = ordered[min(len(ordered) - 1, round(0.9 * (len(ordered) - 1)))]
@@ -88,6 +141,8 @@ def _stats(name: str, values: list[float]) -> str:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--changes", type=int, default=30, help="slider changes timed (default 30)")
+    ap.add_argument("--drags", type=int, default=30,
+                    help="edges dragged in the strip and timed (default 30; 0: none)")
     ap.add_argument("--screenshot", type=Path, help="save a picture of the page here")
     ap.add_argument("--settle", type=float, default=20.0,
                     help="seconds the viewer is given before the picture (default 20)")
@@ -107,6 +162,7 @@ def main() -> int:
         run.wait_for(r"^ready", 120)
         driver.get(run.url)
         _wait(driver, "window.annotatePage.events.some(e => e.type === 'recording_open')", 90)
+        _wait(driver, "window.annotatePage.editable && window.annotatePage.strip?.data", 300)
         time.sleep(2.0)
         server, save = [], []
         # alpha_offset over values not seen before (no cached segmentation), on its slider's
@@ -126,6 +182,12 @@ def main() -> int:
         if len(network) == len(page):
             print(_stats("network", network))
         print("page, each (ms): " + " ".join(f"{v:.0f}" for v in page))
+        if args.drags:
+            dragged, drag_server = _drags(driver, args.drags)
+            print(f"{args.drags} edge drags in the strip (release -> lane redrawn):")
+            print(_stats("drag", dragged))
+            print(_stats("drag server", drag_server))
+            print("drag, each (ms): " + " ".join(f"{v:.0f}" for v in dragged))
         if args.screenshot:
             _set_slider(driver, "alpha_offset", 0.15)
             (c0, c1) = truth.contacts_s[1]

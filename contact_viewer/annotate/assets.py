@@ -38,3 +38,7 @@ def viewer_static_dir() -> Path:
 
 #: The page's own files (HTML, JavaScript, CSS), shipped in this package.
 PAGE_DIR = Path(__file__).resolve().parent / "static"
+
+#: The page's files a request may name under ``static/``: the page, its editing strip
+#: (``strip.js``, an ES module page.js imports) and the style sheet.
+PAGE_FILES: tuple[str, ...] = ("page.js", "strip.js", "page.css")

@@ -21,6 +21,7 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
+from contact_viewer.annotate.strip import StripData
 from contact_viewer.errors import ContactViewerError, ParameterError
 from contact_viewer.segments.classes import CLASS_COLORS, CLASSES
 from contact_viewer.segments.params import PRESETS
@@ -82,6 +83,7 @@ class AnnotatePage:
         self._lock = threading.RLock()
         self._fetched_error = threading.Event()
         self._view: dict[str, Any] | None = None
+        self._strip: StripData | None = None
 
     # -- phases ---------------------------------------------------------------------------
 
@@ -89,6 +91,7 @@ class AnnotatePage:
         """The bag is read: edit ``session`` (``read_only``: why no page may)."""
         with self._lock:
             self.session = session
+            self._strip = StripData(session)
             self.label_path = session.label_path
             self.start_ns = int(session.timebase.to_ns(0.0))
             self.read_only_reason = read_only
@@ -173,6 +176,17 @@ class AnnotatePage:
                     "shown_ms": round(change.shown_ms, 2) if change else None,
                     "save_ms": round(change.save_ms, 2) if change else None}
 
+    def strip(self) -> dict[str, Any] | None:
+        """The editing strip's rows (``annotate.strip.StripData.payload``); None until the
+        session is ready (and for a read-only view, which has no session)."""
+        with self._lock:
+            return self._strip.payload() if self._strip is not None else None
+
+    def mel_png(self) -> bytes:
+        """The strip's whole-bag mel image (PNG; empty without a session or audio)."""
+        strip = self._strip  # computed once, outside the page's lock: edits go on meanwhile
+        return strip.mel()[0] if strip is not None else b""
+
     def _claim(self, page: str) -> None:
         now = self._clock()
         self.pages_seen.add(page)
@@ -204,6 +218,8 @@ def _run(session: TuningSession, action: Mapping[str, Any]) -> tuple[str, TuneCh
         t_s = _number(action, "t")
         label = action.get("label")
         change = session.edit(name, t_s, label=str(label) if label else None)
+    elif op == "move":  # an edge dragged in the strip: {"t": where it is, "to": where it goes}
+        change = session.move_edge(_number(action, "t"), _number(action, "to"))
     elif op == "undo":
         change = session.undo()
     elif op == "redo":
@@ -212,8 +228,8 @@ def _run(session: TuningSession, action: Mapping[str, Any]) -> tuple[str, TuneCh
         ms = session.save()
         return f"saved {session.label_path} ({ms:.0f} ms)", None
     else:
-        raise ActionError(f"unknown action {op!r}; known: set, step, preset, edit, undo, redo, "
-                          "save")
+        raise ActionError(f"unknown action {op!r}; known: set, step, preset, edit, move, undo, "
+                          "redo, save")
     text = change.what
     if change.warnings:
         text += " (" + "; ".join(change.warnings) + ")"
@@ -221,6 +237,8 @@ def _run(session: TuningSession, action: Mapping[str, Any]) -> tuple[str, TuneCh
 
 
 def _session_state(session: TuningSession) -> dict[str, Any]:
+    from contact_viewer.viewer.tune import first_frame_s  # where the page's cursor opens
+
     params = session.params
     doc = session.doc
     edits = session.edits
@@ -233,6 +251,7 @@ def _session_state(session: TuningSession) -> dict[str, Any]:
     generation = session.generation
     return {
         "duration_s": float(session.duration_s),
+        "open_s": first_frame_s(session.bag),
         "params": rows,
         "preset": doc.preset,
         "label": doc.label,

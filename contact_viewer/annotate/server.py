@@ -9,6 +9,9 @@ Routes (under ``/TOKEN``):
 * ``GET /static/NAME``: the page's JavaScript and CSS;
 * ``GET /viewer/widget.js``, ``/viewer/re_viewer_bg.wasm``: the web viewer;
 * ``GET /api/state?page=ID``: the page's state (``controller.AnnotatePage.state``);
+* ``GET /api/strip``: the editing strip's rows (``strip.StripData.payload``; 404 until the
+  session is ready);
+* ``GET /api/mel.png``: the strip's whole-bag mel image;
 * ``POST /api/action?page=ID``: a JSON action (``controller.AnnotatePage.act``).
 """
 
@@ -26,15 +29,13 @@ from pathlib import Path
 from typing import Any
 from urllib.parse import parse_qs, urlsplit
 
-from contact_viewer.annotate.assets import PAGE_DIR
+from contact_viewer.annotate.assets import PAGE_DIR, PAGE_FILES
 from contact_viewer.annotate.controller import ActionError, AnnotatePage
 from contact_viewer.viewer.process import LOOPBACK, port_error
 
 #: Content types of the files served.
 _TYPES = {".js": "text/javascript; charset=utf-8", ".css": "text/css; charset=utf-8",
           ".html": "text/html; charset=utf-8", ".wasm": "application/wasm"}
-#: The page's own files that may be fetched.
-_PAGE_FILES = ("page.js", "page.css")
 #: Largest action body accepted, bytes.
 _MAX_BODY = 64 * 1024
 
@@ -121,7 +122,20 @@ class _Handler(BaseHTTPRequestHandler):
             self._send(HTTPStatus.OK, self.app.index_html(), _TYPES[".html"])
         elif parts == ["api", "state"]:
             self._json(HTTPStatus.OK, self.app.page.state(query.get("page", "")))
-        elif len(parts) == 2 and parts[0] == "static" and parts[1] in _PAGE_FILES:
+        elif parts == ["api", "strip"]:
+            strip = self.app.page.strip()
+            if strip is None:
+                self._json(HTTPStatus.NOT_FOUND, {"message": "no strip yet: " +
+                                                  self.app.page.last_message})
+            else:
+                self._json(HTTPStatus.OK, strip)
+        elif parts == ["api", "mel.png"]:
+            png = self.app.page.mel_png()
+            if png:
+                self._send(HTTPStatus.OK, png, "image/png")
+            else:
+                self._send(HTTPStatus.NOT_FOUND, b"no spectrogram\n", "text/plain")
+        elif len(parts) == 2 and parts[0] == "static" and parts[1] in PAGE_FILES:
             self._file(PAGE_DIR / parts[1])
         elif len(parts) == 2 and parts[0] == "viewer" and parts[1] in (
                 "widget.js", "re_viewer_bg.wasm"):

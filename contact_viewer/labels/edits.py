@@ -228,6 +228,39 @@ def add_interval(segs: Segments, start_s: float, end_s: float, label: str) -> Se
     return tuple(sorted((*segs, new), key=lambda s: s.start_s))
 
 
+#: How far from an edge, seconds, ``t`` may be and still name it (a label file keeps
+#: microseconds; a page sends back the times it was given).
+EDGE_TOLERANCE_S = 1e-6
+
+
+def move_edge(segs: Segments, t: float, to: float) -> Segments:
+    """Move the edge at ``t`` to ``to`` (seconds): the end of the interval ending there and
+    the start of the one starting there (both, where two intervals share the boundary, so
+    they stay adjacent). An edge moved into its neighbour across a gap trims the neighbour
+    (the edge moved by hand wins), and each changed interval keeps at least
+    :data:`MIN_DURATION_S`: intervals never overlap and none is removed.
+    """
+    t, to = _check_t(t), _check_t(to)
+    ending = [i for i, s in enumerate(segs) if abs(s.end_s - t) <= EDGE_TOLERANCE_S][:1]
+    starting = [i for i, s in enumerate(segs) if abs(s.start_s - t) <= EDGE_TOLERANCE_S][:1]
+    if not ending and not starting:
+        raise ParameterError(f"no interval starts or ends at t={t:.6f} s{_nearest_hint(segs, t)}")
+    # The interval before the edge (ending there, or the one before the one starting there)
+    # and the one after it: the edge stays inside both.
+    before = ending[0] if ending else starting[0] - 1
+    after = starting[0] if starting else ending[0] + 1
+    low = segs[before].start_s + MIN_DURATION_S if before >= 0 else float("-inf")
+    high = segs[after].end_s - MIN_DURATION_S if after < len(segs) else float("inf")
+    new = min(max(to, low), high)
+    if abs(new - t) <= EDGE_TOLERANCE_S:
+        raise ParameterError(f"the edge at {t:.3f} s cannot move towards {to:.3f} s")
+    out = list(segs)
+    if before >= 0 and (ending or new < segs[before].end_s):
+        out[before] = _manual(segs[before], end_s=new)
+    if after < len(segs) and (starting or new > segs[after].start_s):
+        out[after] = _manual(segs[after], start_s=new)
+    return tuple(out)
+
 def replace_auto_segments(
     segs: Segments, new_auto: Iterable[Segment], *, min_duration_s: float = 0.0
 ) -> Segments:
@@ -258,6 +291,7 @@ OPS: dict[str, Callable[..., Segments]] = {
     "relabel": relabel_at,
     "flip_contact": flip_contact_at,
     "add": add_interval,
+    "move_edge": move_edge,
 }
 
 # Arguments the session fills in itself rather than take from the caller.

@@ -15,7 +15,7 @@ from contact_viewer.units import span_text
 
 #: The names a user types for the edits of the history (``merge_next`` is ``merge``).
 _EDIT_NAMES = {"merge_next": "merge", "set_start": "start", "set_end": "end",
-               "flip_contact": "flip"}
+               "flip_contact": "flip", "move_edge": "move"}
 
 
 def span(seg: Segment) -> str:
@@ -37,6 +37,8 @@ def describe_edit(edit: Edit, before: tuple[Segment, ...]) -> str:
     t = edit.args.get("t")
     if not isinstance(t, (int, float)):
         return name
+    if edit.op == "move_edge":  # ``move edge 3.000 s -> 2.950 s``
+        return f"move edge {t:.3f} s -> {float(edit.args.get('to', t)):.3f} s"
     i = index_at(before, float(t))
     if edit.op == "set_end":  # the interval ending at or around t (see labels.edits)
         i = next((j for j, s in enumerate(before) if s.start_s < t <= s.end_s), i)

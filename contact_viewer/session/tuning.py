@@ -57,15 +57,9 @@ STEPS: dict[str, float] = {
 
 #: Short names accepted for parameters (``set alpha 0.2``).
 ALIASES: dict[str, str] = {
-    "alpha": "alpha_offset",
-    "beta": "beta_factor",
-    "delta": "delta_min_s",
-    "delta_min": "delta_min_s",
-    "gamma": "gamma_squeeze_s",
-    "gamma_squeeze": "gamma_squeeze_s",
-    "smoothing": "smoothing_s",
-    "contrast": "min_contrast",
-    "noise": "noise_percentile",
+    "alpha": "alpha_offset", "beta": "beta_factor", "delta": "delta_min_s",
+    "delta_min": "delta_min_s", "gamma": "gamma_squeeze_s", "gamma_squeeze": "gamma_squeeze_s",
+    "smoothing": "smoothing_s", "contrast": "min_contrast", "noise": "noise_percentile",
     "signal": "signal_percentile",
 }
 
@@ -403,6 +397,12 @@ class TuningSession:
             self.edits.apply(op, t=t_s, label=label)
         else:
             self.edits.apply(op, t=t_s)
+        return self._commit("edit", self.describe(before, self.doc), started)
+
+    def move_edge(self, t_s: float, to_s: float) -> TuneChange:
+        """Move the edge at ``t_s`` to ``to_s`` seconds (``labels.edits.move_edge``)."""
+        started, before = time.perf_counter(), self.doc
+        self.edits.apply("move_edge", t=t_s, to=to_s)
         return self._commit("edit", self.describe(before, self.doc), started)
 
     def undo(self) -> TuneChange:

@@ -3,18 +3,13 @@ as a user would: the time cursor moved, a threshold slider dragged, split and re
 clicked, one undo (tune's key u), save; then the label file read back and the viewer's
 pixels checked.
 
-Chromium renders the Rerun web viewer with SwiftShader's WebGL (``--use-angle=swiftshader``;
-headless chromium offers the viewer no WebGPU adapter, so it takes WebGL by itself). Without
-chromium the test skips, unless ``CONTACT_VIEWER_REQUIRE_VIEWER=1`` (as in CI, which installs
-it): then it fails.
+The browser: ``tests/support/page_driver.py`` (headless chromium, SwiftShader WebGL).
 """
 
 from __future__ import annotations
 
 import io
 import json
-import os
-import shutil
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -23,53 +18,24 @@ from typing import Any
 import numpy as np
 import pytest
 from annotate_harness import Annotate
+from page_driver import needs_browser, page, start_chromium, wait
 from PIL import Image
 
 from blueprints import paths
 from contact_viewer.synthetic import BagTruth
 
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-CHROMEDRIVER = shutil.which("chromedriver")
-_MISSING = None if CHROMIUM and CHROMEDRIVER else "chromium and chromedriver are not installed"
-needs_browser = pytest.mark.skipif(
-    _MISSING is not None and os.environ.get("CONTACT_VIEWER_REQUIRE_VIEWER") != "1",
-    reason=f"no browser to drive the page: {_MISSING} (Debian: chromium chromium-driver)")
-
-#: Chromium's options: headless, software WebGL (SwiftShader), a fixed window.
-CHROME_ARGS = ("--headless=new", "--no-sandbox", "--disable-dev-shm-usage",
-               "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
-               "--window-size=1600,1000", "--no-first-run", "--disable-extensions")
-
 
 @pytest.fixture
 def browser() -> Iterator[Any]:
-    from selenium import webdriver
-    from selenium.webdriver.chrome.service import Service
-
-    assert CHROMIUM and CHROMEDRIVER, _MISSING
-    options = webdriver.ChromeOptions()
-    options.binary_location = CHROMIUM
-    for arg in CHROME_ARGS:
-        options.add_argument(arg)
-    # The system chromedriver: Selenium Manager never runs (no download at test time).
-    driver = webdriver.Chrome(service=Service(CHROMEDRIVER), options=options)
-    driver.set_script_timeout(30)
+    driver = start_chromium(1600, 1000)
     try:
         yield driver
     finally:
         driver.quit()
 
 
-def _wait(predicate: Callable[[], Any], timeout_s: float, what: str,
-          detail: Callable[[], str] | None = None) -> Any:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        value = predicate()
-        if value:
-            return value
-        time.sleep(0.1)
-    raise AssertionError(f"timed out after {timeout_s} s waiting for {what}"
-                         + (f": {detail()}" if detail else ""))
+_wait = wait
+_page = page
 
 
 def _events(driver: Any) -> str:
@@ -77,10 +43,6 @@ def _events(driver: Any) -> str:
     return json.dumps(_page(driver, "{cursor_s: window.annotatePage.cursor_s, "
                                     "timeline: window.annotatePage.timeline, "
                                     "events: window.annotatePage.events.slice(-6)}"))
-
-
-def _page(driver: Any, expr: str) -> Any:
-    return driver.execute_script(f"return window.annotatePage && ({expr})")
 
 
 def _click(driver: Any, css: str, generation_before: int | None = None) -> dict[str, Any]:
@@ -122,6 +84,9 @@ def test_page_edits_in_a_browser(leaf_bag: BagTruth, tmp_path: Path,
     # The viewer has the recording and reports its time cursor.
     _wait(lambda: _page(browser, "window.annotatePage.events.some(e => e.type === 'recording_open')"),
           60, "the web viewer to open the recording")
+    # The edits wait until the viewer holds the bag (it answered the seek to the first frame).
+    _wait(lambda: _page(browser, "window.annotatePage.editable"), 90, "the edits enabled",
+          lambda: _events(browser))
 
     # 1. Drag the alpha_offset slider's thumb to the right (real mouse events).
     slider = browser.find_element(By.ID, "range-alpha_offset")

@@ -11,6 +11,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import psutil
 import pytest
 from rosbags.highlevel import AnyReader
@@ -120,6 +121,66 @@ def test_actions_edit_the_label_file(served: AnnotateRun, leaf_bag: BagTruth) ->
     assert [h["op"] for h in doc["history"]] == ["replace_auto", "split", "relabel"]
     assert {h["user"] for h in doc["history"]} == {"ana"}
     assert answer["state"]["can_redo"] is True
+
+
+def test_the_strip_is_the_sessions_data_on_one_axis(served: AnnotateRun, leaf_bag: BagTruth
+                                                    ) -> None:
+    """api/strip: the current generation's envelope (dB, one value a 5.8 ms frame) and
+    thresholds, the document's intervals, |F| and the force check, the mel's extent; it
+    follows a move (``op: move``) and a slider."""
+    base = f"http://127.0.0.1:{served.server.port}/{served.server.token}/api/"
+    assert _get(f"http://127.0.0.1:{served.server.port}/api/strip")[0] == 403
+    status, strip = _call(served, "strip")
+    assert status == 200
+    session = served.page.session
+    assert session is not None
+    result = session.result
+    assert strip["frame"]["hop_s"] == pytest.approx(128 / 22050)
+    assert len(strip["envelope"]["db"]) == result.envelope.size
+    loud = max(strip["envelope"]["db"])
+    assert loud == pytest.approx(20 * np.log10(result.envelope.max()), abs=0.01)
+    assert strip["thresholds_db"]["contact"] == pytest.approx(20 * np.log10(result.t_contact))
+    assert strip["thresholds_db"]["non_contact"] == pytest.approx(
+        20 * np.log10(result.t_non_contact))
+    # The envelope is above T_contact inside the planted contacts, below outside.
+    env = strip["envelope"]
+    t_of = lambda k: env["t0_s"] + k * env["dt_s"]  # noqa: E731
+    (c0, c1), _ = leaf_bag.contacts_s
+    inside = [v for k, v in enumerate(env["db"]) if c0 + 0.3 < t_of(k) < c1 - 0.3]
+    outside = [v for k, v in enumerate(env["db"]) if 0.5 < t_of(k) < c0 - 0.3]
+    assert min(inside) > strip["thresholds_db"]["contact"] > max(outside)
+    assert [s["start_s"] for s in strip["intervals"]] == [s.start_s for s in session.doc.segments]
+    force = strip["force"]
+    assert len(force["t_s"]) == len(force["n"]) > 100 and force["threshold_n"] > 0
+    assert [tuple(i) for i in force["intervals"]] == [
+        (pytest.approx(a, abs=0.05), pytest.approx(b, abs=0.05)) for a, b in leaf_bag.contacts_s]
+    mel = strip["mel"]
+    assert mel["rows"] == 128 and mel["t0_s"] < 0.01 and abs(mel["t1_s"] - strip["duration_s"]) < 0.05
+    status, headers, head = _get(base + "mel.png")
+    assert status == 200 and headers["Content-Type"] == "image/png" and head[:4] == b"\x89PNG"
+
+    contact = next(i for i, s in enumerate(strip["intervals"]) if s["contact"])
+    edge = strip["intervals"][contact]["start_s"]
+    status, answer = _call(served, "action", {"op": "move", "t": edge, "to": edge - 0.25})
+    assert status == 200 and answer["ok"], answer
+    assert answer["message"] == f"move edge {edge:.3f} s -> {edge - 0.25:.3f} s"
+    _, strip = _call(served, "strip")
+    moved = strip["intervals"][contact]
+    assert moved["start_s"] == pytest.approx(edge - 0.25, abs=1e-6) and moved["manual"]
+    assert _label_file(served)["history"][-1]["op"] == "move_edge"
+    before = strip["thresholds_db"]["contact"]
+    _call(served, "action", {"op": "set", "param": "alpha_offset", "value": 0.4})
+    _, strip = _call(served, "strip")
+    assert strip["thresholds_db"]["contact"] > before and strip["generation"] == 2
+    status, answer = _call(served, "action", {"op": "move", "t": edge + 0.123, "to": 1.0})
+    assert status == 200 and not answer["ok"] and "no interval starts or ends" in answer["message"]
+
+
+def test_the_state_names_where_the_cursor_opens(served: AnnotateRun, leaf_bag: BagTruth) -> None:
+    """open_s: the first camera frame, seconds from the bag's start (the page seeks there)."""
+    _, state = _call(served, "state")
+    first = (int(leaf_bag.image_times_ns[0]) - served.page.start_ns) / 1e9
+    assert state["open_s"] == pytest.approx(first, abs=1e-6) and state["open_s"] > 0
 
 
 @pytest.mark.parametrize(("body", "why"), [

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 
 import pytest
@@ -18,6 +19,7 @@ from contact_viewer.labels.edits import (
     flip_contact_at,
     index_at,
     merge_with_next,
+    move_edge,
     relabel_at,
     replace_auto_segments,
     set_end_at,
@@ -109,6 +111,34 @@ def test_set_end_at_a_shared_boundary_moves_the_earlier_interval() -> None:
         set_end_at(SEGS, 6.0)  # C ends at 6.0 where D starts: nothing to move
 
 
+def test_move_edge_moves_a_shared_boundary_on_both_sides() -> None:
+    out = move_edge(SEGS, 1.5, 1.2)
+    assert (out[0].end_s, out[1].start_s) == (1.2, 1.2)
+    assert out[0].source == out[1].source == "manual"
+    assert out[2:] == SEGS[2:]
+    assert move_edge(SEGS, 1.5 + 1e-7, 2.0)[1].start_s == 2.0  # a label file's microseconds
+
+
+def test_move_edge_across_a_gap_trims_the_neighbour() -> None:
+    assert move_edge(SEGS, 4.25, 4.8)[1:3] == (dataclasses.replace(B, end_s=4.8, source="manual"), C)
+    out = move_edge(SEGS, 4.25, 5.5)  # B's end into C: C starts there
+    assert (out[1].end_s, out[2].start_s, out[2].source) == (5.5, 5.5, "manual")
+    assert move_edge(SEGS, 4.25, 7.0)[2].start_s == pytest.approx(6.0 - MIN_DURATION_S)  # C kept
+    out = move_edge(SEGS, 5.0, 3.0)  # C's start back into B
+    assert (out[1].end_s, out[2].start_s) == (3.0, 3.0)
+    assert move_edge(SEGS, 1.5, 0.0)[0].end_s == pytest.approx(MIN_DURATION_S)  # A kept
+
+
+def test_move_edge_refuses_what_is_not_an_edge_or_cannot_move() -> None:
+    with pytest.raises(ParameterError, match=r"no interval starts or ends at t=2\.000000 s"):
+        move_edge(SEGS, 2.0, 2.5)
+    with pytest.raises(ParameterError, match="cannot move"):
+        move_edge(SEGS, 4.25, 4.25)
+    tiny = Segment(0.0, MIN_DURATION_S, False, "ambient")
+    with pytest.raises(ParameterError, match="cannot move"):  # tiny cannot get shorter
+        move_edge((tiny, Segment(MIN_DURATION_S, 1.0, True, "leaf")), MIN_DURATION_S, 0.0)
+
+
 def test_relabel_sets_contact_from_the_class() -> None:
     out = relabel_at(SEGS, 2.0, "twig")
     assert out[1] == Segment(1.5, 4.25, True, "twig", "manual")
@@ -183,8 +213,11 @@ def test_every_edit_keeps_intervals_valid(op: str) -> None:
         # interval's end, where a gap may begin), half anywhere.
         if segs and data.draw(st.booleans(), label="where it acts"):
             seg = data.draw(st.sampled_from(segs), label="interval")
-            time_s = seg.end_s if op == "add" else data.draw(st.floats(seg.start_s, seg.end_s),
-                                                             label="t")
+            if op == "move_edge":  # it acts on an edge
+                time_s = data.draw(st.sampled_from([seg.start_s, seg.end_s]), label="edge")
+            else:
+                time_s = seg.end_s if op == "add" else data.draw(
+                    st.floats(seg.start_s, seg.end_s), label="t")
         else:
             time_s = data.draw(st.integers(-500, 10_500), label="t_ms") / 1000
         length_s = data.draw(st.sampled_from([0.25, 0.01]), label="length") if op == "add" else 0.0
@@ -193,6 +226,8 @@ def test_every_edit_keeps_intervals_valid(op: str) -> None:
             args["label"] = "trunk"
         if op == "flip_contact":
             args["bag_label"] = "leaf"
+        if op == "move_edge":
+            args["to"] = time_s + data.draw(st.integers(-3000, 3000), label="by_ms") / 1000
         try:
             out = (add_interval(segs, time_s, time_s + length_s, "trunk") if op == "add"
                    else OPS[op](segs, time_s, **args))

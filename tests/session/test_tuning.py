@@ -149,6 +149,20 @@ def test_edits_and_their_undo_say_which_interval_in_seconds(session: TuningSessi
     assert session.undo().what == f"undid: {merge.what}"
 
 
+def test_move_edge_moves_a_boundary_and_undo_restores_it(session: TuningSession, bag: BagTruth
+                                                         ) -> None:
+    contact = next(i for i, s in enumerate(session.doc.segments) if s.contact)
+    start = session.doc.segments[contact].start_s
+    change = session.move_edge(start, 2.9)
+    assert change.what == f"move edge {start:.3f} s -> 2.900 s"
+    segs = session.doc.segments
+    assert segs[contact].start_s == segs[contact - 1].end_s == 2.9
+    assert segs[contact].source == "manual" and session.doc.history[-1].op == "move_edge"
+    assert on_disk(session, bag).segments[contact].start_s == 2.9
+    assert session.undo().what == f"undid: {change.what}"
+    assert session.doc.segments[contact].start_s == start
+
+
 def test_refused_changes_make_no_generation(session: TuningSession, bag: BagTruth) -> None:
     calls: list[TuneChange] = []
     session.listeners.append(calls.append)

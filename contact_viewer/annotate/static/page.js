@@ -2,12 +2,21 @@
 // small stand-in for the anywidget model) beside the tune session's controls. Every action
 // goes to the server (POST api/action), which runs it on the session, logs the new generation
 // into the recording the viewer shows, saves the label file and answers with the new state.
-// Times on the page are seconds from the bag's first message.
+// Times on the page are seconds from the bag's first message. Under the viewer, the aligned
+// editing strip (strip.js) draws the same cursor and intervals on one time axis.
+
+import { Strip } from "./strip.js";
 
 const CONFIG = JSON.parse(document.getElementById("config").textContent);
 const PAGE_ID = (crypto.randomUUID ? crypto.randomUUID() : String(Math.random()).slice(2));
 const API = CONFIG.base + "/api/";
 const POLL_MS = 1000;
+// Seconds after the session is ready before the edits are enabled even if the viewer never
+// confirmed it holds the recording (a browser without WebGL shows no viewer at all).
+const VIEWER_WAIT_S = 60;
+// Tries of the seek to the open time, 300 ms apart: until the viewer answers (a busy machine
+// takes long to stream the recording into it).
+const OPEN_TRIES = 200;
 
 // Class colours of the viewer's lanes (the server's segments.classes.CLASS_COLORS; unknown: grey).
 const classColor = (label) => page.state?.colors?.[label] || "#9e9e9e";
@@ -40,9 +49,15 @@ const page = {
   lastAnswer: null,
   latencies: [],      // ms from a control's change to the server's answer (relogged and saved)
   networkLatencies: [], // the same requests' ms from sent to answered, as the network saw them
+  viewerHasData: false, // the viewer opened the recording and moved its cursor to the open time
+  readySince: null,   // performance.now() when the session was first seen ready
+  selected: null,     // the interval selected in the strip (the edits act on it), or null
+  strip: null,        // the editing strip (strip.js)
+  stripGeneration: null, // the generation whose strip data is shown
+  dropLatencies: [],  // ms from releasing a dragged edge to the lane redrawn in the strip
 };
 window.annotatePage = page;
-page.seekTo = (t_s) => seek(t_s);  // for scripts driving the page
+page.seekTo = (t_s) => userSeek(t_s);  // for scripts driving the page
 
 const $ = (id) => document.getElementById(id);
 
@@ -76,13 +91,14 @@ const model = new WidgetModel({
   _theme: null, _fallback_token: null,
 });
 
-function viewerHeight() { return Math.max(200, Math.floor($("viewer-box").clientHeight || window.innerHeight)); }
+function viewerHeight() { return Math.max(200, Math.floor($("viewer").clientHeight || window.innerHeight)); }
 window.addEventListener("resize", () => model.set("_height", viewerHeight()));
 
 function onViewerMessage(message) {
   if (message === "ready") { page.viewerReady = true; return; }
   let event;
   try { event = typeof message === "string" ? JSON.parse(message) : message; } catch { return; }
+  event.page_ms = Math.round(performance.now());  // when the page got it
   page.events.push(event);
   if (page.events.length > 500) page.events.shift();
   if (event.type === "timeline_change") {
@@ -103,11 +119,16 @@ function onViewerMessage(message) {
     if (page.seeking && Math.abs(t - page.seeking.t_s) >= 1e-6) return;  // not there yet
     page.seeking = null;
     page.cursor_s = t;
+    if (page.opened && !page.viewerHasData && page.openTarget != null &&
+        Math.abs(t - page.openTarget) < 1e-6) {
+      page.viewerHasData = true;  // the viewer has the recording and its time at the open
+      render(page.state);
+    }
     showCursor();
   }
   if (event.type === "recording_open" && !page.opened) {
     page.opened = true;  // start paused at the bag's start, not following the live data
-    setTimeout(() => seek(page.cursor_s), 500);
+    setTimeout(() => seek(page.cursor_s, page.openTarget != null ? OPEN_TRIES : 10), 500);
   }
 }
 
@@ -130,7 +151,10 @@ function defaultTimeline(st) {
   return seconds || "bag_time";
 }
 
-function seek(t_s) {
+// A seek the user asked for (the open no longer moves the cursor to the first frame).
+function userSeek(t_s) { page.userMoved = true; seek(t_s); }
+
+function seek(t_s, tries = 10) {
   const st = page.state;
   if (!st) return;
   t_s = Math.min(Math.max(0, t_s), st.duration_s ?? t_s);
@@ -142,7 +166,7 @@ function seek(t_s) {
   const msg = { type: "time_ctrl", timeline, play: false };
   if (st.timelines[timeline] === "duration") msg.duration_nanos = ns.toString();
   else msg.timestamp_nanos = (BigInt(st.start_ns) + ns).toString();
-  page.seeking = { t_s, msg, tries: 0 };
+  page.seeking = { t_s, msg, tries: 0, most: tries };
   sendSeek();
 }
 
@@ -155,7 +179,7 @@ function sendSeek() {
     page.seeking = null;
     return;
   }
-  if (pending.tries >= 10) { page.seeking = null; return; }
+  if (pending.tries >= pending.most) { page.seeking = null; return; }
   pending.tries += 1;
   if (page.viewerReady) { model.post(pending.msg); page.lastTimeCtrl = pending.msg; }
   setTimeout(sendSeek, 300);
@@ -204,10 +228,54 @@ async function act(action) {
   }
 }
 
+// An edit acts on the selected interval (its start / end moved to the cursor; the others at
+// the cursor where it lies in the selection, else at the selection's middle), or, with none
+// selected, at the cursor.
 function editAction(name) {
-  const action = { op: "edit", name, t: page.cursor_s };
+  const sel = selectedInterval();
+  let action = { op: "edit", name, t: page.cursor_s };
+  if (sel && (name === "start" || name === "end")) {
+    action = { op: "move", t: name === "start" ? sel.start_s : sel.end_s, to: page.cursor_s };
+  } else if (sel && !(sel.start_s < page.cursor_s && page.cursor_s < sel.end_s)) {
+    action.t = (sel.start_s + sel.end_s) / 2;
+  }
   if (name === "relabel") action.label = $("relabel-class").value;
   return act(action);
+}
+
+function selectedInterval() {
+  const i = page.strip?.selected;
+  return i != null ? page.state?.intervals?.[i] ?? null : null;
+}
+
+// -- the strip ------------------------------------------------------------------------------
+
+function startStrip() {
+  $("strip-loading").remove();
+  page.strip = new Strip($("strip-box"), {
+    seek: (t) => userSeek(t),
+    move: (t, to) => moveEdge(t, to),
+    select: (i) => { page.selected = i; showCursor(); },
+    color: (label) => classColor(label),
+  });
+}
+
+async function moveEdge(t, to) {
+  const released = page.strip.released;
+  const answer = await act({ op: "move", t, to });
+  if (answer?.ok) page.dropLatencies.push(page.strip.lastDrawn - released);
+}
+
+// The strip's rows for the current generation (fetched once a generation).
+async function fetchStrip(generation) {
+  if (page.stripGeneration === generation) return;
+  page.stripGeneration = generation;
+  const r = await fetch(API + "strip", { cache: "no-store" });
+  if (!r.ok) { page.stripGeneration = null; return; }
+  const data = await r.json();
+  if (!page.strip) startStrip();
+  page.strip.setData(data, API + "mel.png");
+  if (page.state) page.strip.setIntervals(page.state.intervals);
 }
 
 // -- rendering ------------------------------------------------------------------------------
@@ -245,21 +313,47 @@ function showCursor() {
     card.style.borderLeftColor = classColor(s.label);
   }
   card.dataset.index = String(i);
+  const sel = page.strip?.selected ?? null;
   for (const tr of document.querySelectorAll("#intervals tbody tr")) {
     tr.classList.toggle("current", Number(tr.dataset.index) === i);
+    tr.classList.toggle("selected", Number(tr.dataset.index) === sel);
   }
+  const chosen = selectedInterval();
+  $("edit-target").textContent = chosen
+    ? `on #${sel + 1} ${chosen.label} ${fmt(chosen.start_s)}\u2013${fmt(chosen.end_s)} s (click it again to deselect)`
+    : "at the cursor";
+  page.strip?.setCursor(page.cursor_s);
 }
 
 function render(st) {
   const first = page.state === null;
   page.state = st;
+  if (st.phase === "ready" && st.open_s !== undefined && page.readySince === null) {
+    // Everything is logged: put the cursor on the first camera frame (the frame shown); the
+    // viewer's answer at that time says it has the recording.
+    page.readySince = performance.now();
+    page.openTarget = page.userMoved ? page.cursor_s : st.open_s;
+    setTimeout(() => seek(page.openTarget, OPEN_TRIES), 0);
+    setTimeout(() => {
+      if (page.viewerHasData) return;
+      page.viewerHasData = true;
+      page.viewerUnconfirmed = true;
+      render(page.state);
+    }, VIEWER_WAIT_S * 1000);
+  }
   $("bag-name").textContent = st.bag_name;
   document.title = `${st.bag_name} \u2013 annotate`;
   const banner = $("banner");
   if (st.phase === "failed") {
     banner.hidden = false; banner.className = "banner error"; banner.textContent = st.error;
   } else if (st.phase === "loading") {
-    banner.hidden = false; banner.className = "banner"; banner.textContent = st.message;
+    banner.hidden = false; banner.className = "banner"; banner.textContent = "loading: " + st.message;
+  } else if (st.params !== undefined && !page.viewerHasData) {
+    banner.hidden = false; banner.className = "banner";
+    banner.textContent = "loading: the viewer is receiving the bag; the edits wait for it";
+  } else if (page.viewerUnconfirmed && !page.opened) {
+    banner.hidden = false; banner.className = "banner";
+    banner.textContent = `the viewer has not opened the recording after ${VIEWER_WAIT_S} s; the edits work, the viewer may not show them`;
   } else if (st.read_only) {
     banner.hidden = false; banner.className = "banner"; banner.textContent = "read-only: " + st.read_only;
   } else {
@@ -268,13 +362,19 @@ function render(st) {
   const saved = st.saved === undefined ? "" : st.saved ? "saved" : "UNSAVED";
   $("label-state").textContent = st.label_path ? `${saved} \u2013 ${st.label_path}` : "";
   $("label-state").dataset.saved = String(st.saved);
-  const editable = st.phase === "ready" && !st.read_only && st.params !== undefined;
+  const editable = st.phase === "ready" && !st.read_only && st.params !== undefined &&
+    page.viewerHasData;
+  page.editable = editable;
   for (const el of document.querySelectorAll("#edit-box button, #edit-box select, #params-box input, #params-box select")) {
     el.disabled = !editable;
   }
   if (st.can_undo !== undefined) { $("undo").disabled = !editable || !st.can_undo; $("redo").disabled = !editable || !st.can_redo; }
   renderParams(st, editable);
   renderIntervals(st);
+  if (st.params !== undefined && st.generation !== undefined) {
+    if (page.strip) { page.strip.setEditable(editable); page.strip.setIntervals(st.intervals); }
+    fetchStrip(st.generation).then(() => page.strip?.setEditable(page.editable));
+  }
   if (st.t_contact !== undefined) {
     const lat = st.latency_ms != null ? `; last change shown in ${st.latency_ms.toFixed(0)} ms` : "";
     $("thresholds").textContent = `T_contact ${st.t_contact.toPrecision(3)}, T_non-contact ${st.t_non_contact.toPrecision(3)} (generation ${st.generation}${lat})`;
@@ -342,7 +442,10 @@ function renderIntervals(st) {
     const sw = `<span class="swatch" style="background:${classColor(s.label)}"></span>`;
     tr.innerHTML = `<td>${i + 1}</td><td>${sw}</td><td>${fmt(s.start_s)}</td><td>${fmt(s.end_s)}</td><td>${s.source}</td>`;
     tr.children[1].append(s.label);
-    tr.addEventListener("click", () => seek((s.start_s + s.end_s) / 2));
+    tr.addEventListener("click", () => {
+      userSeek((s.start_s + s.end_s) / 2);
+      page.strip?.select(i);
+    });
     body.append(tr);
   });
 }
@@ -357,18 +460,19 @@ function wire() {
   $("redo").addEventListener("click", () => act({ op: "redo" }));
   $("save").addEventListener("click", () => act({ op: "save" }));
   $("preset").addEventListener("change", () => { if ($("preset").value) act({ op: "preset", name: $("preset").value }); });
-  $("cursor").addEventListener("change", () => seek(Number($("cursor").value)));
+  $("cursor").addEventListener("change", () => userSeek(Number($("cursor").value)));
   for (const [id, dt] of [["nudge-1", -1], ["nudge-01", -0.1], ["nudge+01", 0.1], ["nudge+1", 1]]) {
-    $(id).addEventListener("click", () => seek(page.cursor_s + dt));
+    $(id).addEventListener("click", () => userSeek(page.cursor_s + dt));
   }
   document.addEventListener("keydown", (e) => {
     const tag = (e.target && e.target.tagName) || "";
     if (tag === "INPUT" || tag === "SELECT" || tag === "TEXTAREA" || e.altKey || e.metaKey) return;
     if (e.ctrlKey && e.key === "r") { e.preventDefault(); act({ op: "redo" }); return; }
     if (e.ctrlKey) return;
-    if (e.key in NUDGES) { seek(page.cursor_s + NUDGES[e.key]); e.preventDefault(); return; }
+    if (page.strip && page.strip.key(e)) { e.preventDefault(); return; }
+    if (e.key in NUDGES) { userSeek(page.cursor_s + NUDGES[e.key]); e.preventDefault(); return; }
     const k = KEYS[e.key];
-    if (!k || !page.state || page.state.read_only || page.state.phase !== "ready") return;
+    if (!k || !page.editable) return;
     e.preventDefault();
     if (k[0] === "step") act({ op: "step", param: k[1], direction: k[2] });
     else if (k[0] === "edit") editAction(k[1]);
