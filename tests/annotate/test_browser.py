@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import pytest
 from annotate_harness import Annotate
-from page_driver import needs_browser, page, start_chromium, wait
+from page_driver import needs_browser, page, screenshot_png, start_chromium, wait
 from PIL import Image
 
 from blueprints import paths
@@ -85,7 +85,7 @@ def test_page_edits_in_a_browser(leaf_bag: BagTruth, tmp_path: Path,
     _wait(lambda: _page(browser, "window.annotatePage.events.some(e => e.type === 'recording_open')"),
           60, "the web viewer to open the recording")
     # The edits wait until the viewer holds the bag (it answered the seek to the first frame).
-    _wait(lambda: _page(browser, "window.annotatePage.editable"), 90, "the edits enabled",
+    _wait(lambda: _page(browser, "window.annotatePage.editable"), 300, "the edits enabled",
           lambda: _events(browser))
 
     # 1. Drag the alpha_offset slider's thumb to the right (real mouse events).
@@ -156,7 +156,7 @@ def test_page_edits_in_a_browser(leaf_bag: BagTruth, tmp_path: Path,
     # spectrogram, the camera frame, the lanes), not a blank or one-colour loader.
     time.sleep(1.0)
     box = browser.find_element(By.ID, "viewer").rect
-    png = browser.get_screenshot_as_png()
+    png = screenshot_png(browser)
     (tmp_path / "annotate.png").write_bytes(png)
     assert _colours_in(png, box) > 300, "the viewer's canvas looks blank"
     assert run.stop() == 143

@@ -371,6 +371,9 @@ function render(st) {
   if (st.can_undo !== undefined) { $("undo").disabled = !editable || !st.can_undo; $("redo").disabled = !editable || !st.can_redo; }
   renderParams(st, editable);
   renderIntervals(st);
+  if (st.phase === "ready" && st.params === undefined && $("strip-loading")) {
+    $("strip-loading").textContent = "no editing strip: this page only shows the bag (read-only)";
+  }
   if (st.params !== undefined && st.generation !== undefined) {
     if (page.strip) { page.strip.setEditable(editable); page.strip.setIntervals(st.intervals); }
     fetchStrip(st.generation).then(() => page.strip?.setEditable(page.editable));
