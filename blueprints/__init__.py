@@ -137,9 +137,10 @@ def _info() -> rrb.View:
     return rrb.TextDocumentView(origin=paths.INFO, name="bag")
 
 
-def _events(*extra: rrb.View) -> rrb.Container:
+def _events(*extra: rrb.View, tune: TuneGenerations | None = None) -> rrb.Container:
     """The events (seconds from the bag's start in full) and the playable audio (and
-    ``extra`` views, as tabs behind them)."""
+    ``extra`` views, as tabs behind them). With ``tune``: the current generation's intervals,
+    not the opening's."""
     import rerun.blueprint as rrb
 
     columns = rrb.TextLogColumns(
@@ -147,7 +148,12 @@ def _events(*extra: rrb.View) -> rrb.Container:
                           rrb.encodings.TimelineColumn(paths.TIMELINE, visible=False)],
         text_log_columns=[rrb.encodings.TextLogColumn("LogLevel"),
                           rrb.encodings.TextLogColumn("Body")])
-    return rrb.Tabs(rrb.TextLogView(origin=paths.EVENTS_ROOT, name="events", columns=columns),
+    contents = ["$origin/**"] if tune is None else [
+        "+ $origin/**", f"- {paths.SEGMENT_EVENTS}", f"- {paths.TUNE_EVENTS_ROOT}/**",
+        f"+ {paths.tune_events(tune.current)}"]
+    name = "events" if tune is None else f"events: generation {tune.current}"
+    return rrb.Tabs(rrb.TextLogView(origin=paths.EVENTS_ROOT, name=name, columns=columns,
+                                    contents=contents),
                     rrb.AudioView(origin=paths.AUDIO_CLIP, name="audio"), *extra)
 
 
@@ -192,23 +198,35 @@ def _dim(color: tuple[int, int, int]) -> tuple[int, int, int, int]:
     return (*color, round(255 * PREVIOUS_LANE_DIM))
 
 
-def _tune_envelope_db(tune: TuneGenerations) -> rrb.View:
-    """For ``tune``: E(t) and the current (and previous) generation's thresholds in dB."""
+def _tune_db_rules(tune: TuneGenerations) -> list[str]:
+    """Content rules for tune's dB thresholds: log_bag's and every other generation's out,
+    the current generation's and the previous one's moved thresholds in."""
+    return [f"- {paths.AUDIO_T_CONTACT_DB}", f"- {paths.AUDIO_T_NON_CONTACT_DB}",
+            f"- {paths.TUNE_THRESHOLDS_DB_ROOT}/**",
+            f"+ {paths.tune_generation_db(tune.current)}/**",
+            *(f"+ {paths.tune_threshold_db(tune.previous, n)}"
+              for n in tune.previous_thresholds if tune.previous is not None)]
+
+
+def _previous_db_overrides(tune: TuneGenerations) -> dict[Any, Any]:
+    """The previous generation's moved dB thresholds drawn dimmed and dotted, named
+    ``(previous)`` (the viewer API keys by EntityPathLike)."""
     import rerun as rr
 
-    contents = ["+ $origin/**", f"- {paths.AUDIO_T_CONTACT_DB}",
-                f"- {paths.AUDIO_T_NON_CONTACT_DB}", f"- {paths.TUNE_THRESHOLDS_DB_ROOT}/**",
-                f"+ {paths.tune_generation_db(tune.current)}/**",
-                *(f"+ {paths.tune_threshold_db(tune.previous, n)}"
-                  for n in tune.previous_thresholds if tune.previous is not None)]
-    overrides: dict[Any, Any] = {}  # (the viewer API keys by EntityPathLike)
+    overrides: dict[Any, Any] = {}
     if tune.previous is not None:
         for threshold, (label, color) in PREVIOUS_THRESHOLD_STYLE.items():
             if threshold in tune.previous_thresholds:
                 overrides[paths.tune_threshold_db(tune.previous, threshold)] = rr.SeriesPoints(
                     names=f"{label} (dB)", colors=color, marker_sizes=1.5)
+    return overrides
+
+
+def _tune_envelope_db(tune: TuneGenerations) -> rrb.View:
+    """For ``tune``: E(t) and the current (and previous) generation's thresholds in dB."""
     return _series(origin=paths.AUDIO_ENVELOPE_DB_ROOT, name=_TUNE_ENVELOPE_DB_NAME,
-                   contents=contents, overrides=overrides, plot_legend=_legend(False))
+                   contents=["+ $origin/**", *_tune_db_rules(tune)],
+                   overrides=_previous_db_overrides(tune), plot_legend=_legend(False))
 
 
 def _envelope(tune: TuneGenerations | None) -> rrb.View | rrb.Container:
@@ -275,11 +293,38 @@ def _mel(entity: str, name: str) -> rrb.View:
     return rrb.Spatial2DView(origin=entity, name=name)
 
 
-def _timeline(*views: rrb.View | rrb.Container, shares: Sequence[float]) -> rrb.Container:
-    """Everything over the whole bag in one column, so one instant lines up down the screen."""
+def _flat(item: rrb.View | rrb.Container) -> list[rrb.View]:
+    """The views of ``item`` (a view, or the tabs of a container), to sit as tabs of their
+    own behind the strip."""
     import rerun.blueprint as rrb
 
-    return rrb.Vertical(*views, row_shares=list(shares))
+    if isinstance(item, rrb.View):
+        return [item]
+    return [view for child in item.contents for view in _flat(child)]
+
+
+def _strip(model: bool, tune: TuneGenerations | None) -> rrb.View:
+    """The aligned strip (``contact_viewer.viewer.strip``): E(t) and the thresholds in dB,
+    and above 0 dB the lanes, |F| and (with a model) the probabilities, in one plot, so one
+    instant is one x for all of them (stacked plots each size their own y gutter)."""
+    if tune is None:
+        contents = [f"+ {paths.AUDIO_ENVELOPE_DB_ROOT}/**", f"- {paths.TUNE_THRESHOLDS_DB_ROOT}/**",
+                    f"+ {paths.STRIP_ROOT}/**", f"- {paths.STRIP_TUNE_LANES}/**"]
+        overrides: dict[Any, Any] = {}
+        lanes = ("truth, prediction, errors, force check, force vs audio" if model
+                 else "truth, force check, force vs audio")
+    else:
+        contents = [f"+ {paths.AUDIO_ENVELOPE_DB_ROOT}/**", *_tune_db_rules(tune),
+                    f"+ {paths.STRIP_ROOT}/**", f"- {paths.strip_lane(paths.SEGMENTS_AUTO)}",
+                    f"- {paths.STRIP_TUNE_LANES}/**", f"+ {paths.strip_tune_lane(tune.current)}",
+                    *([f"+ {paths.strip_tune_lane(tune.previous)}/previous"]
+                      if tune.previous is not None else [])]
+        overrides = _previous_db_overrides(tune)
+        lanes = (f"generation {tune.current}, previous (dim), force check, force vs audio")
+    name = (f"E(t) dB purple, T_contact red, T_non-contact teal; above 0 dB: {lanes}, |F| "
+            f"orange{', P(class)' if model else ''} (hover: names)")
+    return _series(origin="/", name=name, contents=contents, overrides=overrides,
+                   plot_legend=_legend(False))
 
 
 def _panels(expanded_time: bool) -> list[Any]:
@@ -293,54 +338,43 @@ def _panels(expanded_time: bool) -> list[Any]:
 def default(cameras: Sequence[str] = DEFAULT_CAMERAS, *, model: bool = False,
             tune: TuneGenerations | None = None) -> rrb.Blueprint:
     """Left: the bag's name and info, camera, live mel (the whole-bag mel in a tab behind it),
-    waveform, events and audio. Right, in one column over the whole bag: envelope with
-    thresholds, force, (class probabilities), the lanes."""
+    waveform, events and audio. Right, over the whole bag: the aligned strip (envelope with
+    thresholds, the lanes, |F|, the class probabilities in one plot), with the detail views
+    (envelope, force in N, torque, probabilities, the lanes with their labels) in tabs
+    behind it."""
     import rerun.blueprint as rrb
 
-    lanes = _lanes(model, tune)
-    n_lanes = 5 if model else 3
-    right: list[rrb.View | rrb.Container] = [_envelope(tune), _force()]
-    shares: list[float] = [1.8, 1.3] if model else [3.0, 2.2]
-    if model:
-        right.append(_probabilities())
-        shares.append(1.8)
-    right += lanes
-    # a lane is ~40 px (its name and its bar): room for all of them at 1280x800
-    shares += [0.4 + (0.7 if model else 0.55) * n_lanes] + ([1.3] if tune is not None else [])
+    details = [*_flat(_envelope(tune)), *_flat(_force()),
+               *([_probabilities()] if model else []), *_lanes(model, tune)]
     mels = rrb.Tabs(_mel(paths.MEL_LIVE, "mel (cursor ±1 s, at the line)"),
                     _mel(paths.MEL_FULL, _MEL_FULL_NAME), name="mel")
     left = rrb.Vertical(_info(), _cameras(cameras), mels,
-                        _waveform(2.0), _events(), row_shares=[1.6, 3.2, 2.2, 1.8, 2.4])
+                        _waveform(2.0), _events(tune=tune), row_shares=[1.6, 3.2, 2.2, 1.8, 2.4])
     return rrb.Blueprint(
-        rrb.Horizontal(left, _timeline(*right, shares=shares), column_shares=[1.0, 2.4]),
+        rrb.Horizontal(left, rrb.Tabs(_strip(model, tune), *details, name="whole bag"),
+                       column_shares=[1.0, 2.4]),
         *_panels(expanded_time=False),
     )
 
 
 def audio(cameras: Sequence[str] = DEFAULT_CAMERAS, *, model: bool = False,
           tune: TuneGenerations | None = None) -> rrb.Blueprint:
-    """For tuning thresholds: envelope and lanes large over the whole bag, camera small."""
+    """For tuning thresholds: the aligned strip large over the whole bag (envelope,
+    thresholds, lanes; the dB and linear envelopes, probabilities, lanes with their labels
+    and the whole-bag waveform in tabs behind it), camera small."""
     import rerun.blueprint as rrb
 
-    lanes = _lanes(model, tune)
-    n_lanes = 5 if model else 3
-    right: list[rrb.View | rrb.Container] = [_envelope(tune)]
-    shares: list[float] = [3.4]
+    details: list[rrb.View] = [*_flat(_envelope(tune))]
     if tune is None:
-        right.append(_series(origin=paths.AUDIO_ENVELOPE_ROOT, name=_ENVELOPE_NAME,
-                             plot_legend=_legend(False)))
-        shares.append(2.0)
-    if model:
-        right.append(_probabilities())
-        shares.append(2.0)
-    right += lanes
-    shares += [1.0 + 0.5 * n_lanes] + ([1.4] if tune is not None else [])
-    right.append(_waveform(None))
-    shares.append(1.6)
+        details.append(_series(origin=paths.AUDIO_ENVELOPE_ROOT, name=_ENVELOPE_NAME,
+                               plot_legend=_legend(False)))
+    details += [*([_probabilities()] if model else []), *_lanes(model, tune), _waveform(None)]
     left = rrb.Vertical(_info(), _cameras(cameras),
-                        _events(_mel(paths.MEL_FULL, _MEL_FULL_NAME)), row_shares=[1.5, 3.0, 2.5])
+                        _events(_mel(paths.MEL_FULL, _MEL_FULL_NAME), tune=tune),
+                        row_shares=[1.5, 3.0, 2.5])
     return rrb.Blueprint(
-        rrb.Horizontal(left, _timeline(*right, shares=shares), column_shares=[1.0, 3.0]),
+        rrb.Horizontal(left, rrb.Tabs(_strip(model, tune), *details, name="whole bag"),
+                       column_shares=[1.0, 3.0]),
         *_panels(expanded_time=False),
     )
 

@@ -79,6 +79,24 @@ SUMMARY_MAP_ERRORS = "/model/summary/map/errors"
 
 INFO = "/info"
 
+#: The aligned strip (``contact_viewer.viewer.strip``): the lanes, |F| and the probabilities
+#: as series on the envelope's plot, each on its own band above 0 dB.
+STRIP_ROOT = "/strip"
+STRIP_FORCE = "/strip/force_magnitude"
+STRIP_PROBABILITIES = "/strip/probability"
+STRIP_ERRORS = "/strip/model_errors"
+STRIP_TUNE_LANES = "/strip/generations"
+
+
+def strip_lane(lane: str) -> str:
+    """The strip's copy of a lane: ``/segments/1_truth`` -> ``/strip/1_truth``."""
+    return f"{STRIP_ROOT}/{lane.rsplit('/', 1)[-1]}"
+
+
+def strip_probability(label: str) -> str:
+    """The strip's copy of one class probability: ``/strip/probability/leaf``."""
+    return f"{STRIP_PROBABILITIES}/{label}"
+
 FORCE_NAMES = ("force_x", "force_y", "force_z")
 TORQUE_NAMES = ("torque_x", "torque_y", "torque_z")
 
@@ -100,6 +118,8 @@ def model_probability(label: str) -> str:
 TUNE_THRESHOLDS_ROOT = "/audio/envelope/generations"
 #: (``1_``: a generation's lane shows first, where the truth lane is.)
 TUNE_LANES_ROOT = "/segments/1_generations"
+#: Each generation's events (its intervals' starts and ends), for the events list.
+TUNE_EVENTS_ROOT = "/events/generations"
 #: The same threshold lines in dB (``20 log10``), for the envelope's dB view.
 TUNE_THRESHOLDS_DB_ROOT = "/audio/envelope_db/generations"
 #: Threshold entity names below a generation (``T_contact``, ``T_non_contact``).
@@ -142,6 +162,16 @@ def tune_lane(number: int) -> str:
     return f"{TUNE_LANES_ROOT}/{number:04d}"
 
 
+def tune_events(number: int) -> str:
+    """The events (interval starts and ends) of one tune generation: ``/events/generations/0007``."""
+    return f"{TUNE_EVENTS_ROOT}/{number:04d}"
+
+
+def strip_tune_lane(number: int) -> str:
+    """The strip's copy of a tune generation's lane: ``/strip/generations/0007``."""
+    return f"{STRIP_TUNE_LANES}/{number:04d}"
+
+
 #: (path, what it holds) for the README table (tests/test_readme.py keeps the two in step).
 LAYOUT: tuple[tuple[str, str], ...] = (
     (camera("/camera1/color/image_raw"), "camera frames (one entity per camera topic)"),
@@ -161,6 +191,8 @@ LAYOUT: tuple[tuple[str, str], ...] = (
     (FORCE_MAGNITUDE, "|F| (N)"),
     (SEGMENTS_AUTO, "the intervals (truth) as a state lane, by class; manual ones marked"),
     (SEGMENT_EVENTS, "text log: one entry per interval start and end"),
+    (strip_lane(SEGMENTS_AUTO), "the truth lane on the aligned strip (and 4_force_check, ...)"),
+    (STRIP_FORCE, "|F| scaled onto its band of the aligned strip"),
     (INFO, "file, topics, rates, parameters, warnings"),
 )
 
@@ -169,6 +201,8 @@ TUNE_LAYOUT: tuple[tuple[str, str], ...] = (
     (f"{TUNE_THRESHOLDS_ROOT}/<g>/T_contact", "T_contact of generation g (tune)"),
     (f"{TUNE_THRESHOLDS_ROOT}/<g>/T_non_contact", "T_non-contact of generation g (tune)"),
     (f"{TUNE_LANES_ROOT}/<g>", "the intervals of generation g as a state lane (tune)"),
+    (f"{STRIP_TUNE_LANES}/<g>", "the same lane on the aligned strip (tune)"),
+    (f"{TUNE_EVENTS_ROOT}/<g>", "text log: the intervals of generation g, start and end (tune)"),
     (f"{AUDIO_ENVELOPE}_<us>us", "E(t) for another smoothing window (tune)"),
     (f"{TUNE_THRESHOLDS_DB_ROOT}/<g>/T_contact", "the thresholds of generation g in dB (tune)"),
     (f"{AUDIO_ENVELOPE_DB}_<us>us", "E(t) in dB for another smoothing window (tune)"),
@@ -180,6 +214,7 @@ MODEL_LAYOUT: tuple[tuple[str, str], ...] = (
     (MODEL_ERROR_LANE, "misclassified windows as a lane (truth -> prediction)"),
     (model_probability("leaf"), "class probabilities per window, one series per class"),
     (MODEL_ERRORS, "a marker (confidence) at each window where prediction and truth differ"),
+    (STRIP_PROBABILITIES + "/<class>", "the probabilities on their band of the aligned strip"),
     (MODEL_ERROR_EVENTS, "text log: truth -> prediction (confidence) per misclassified window"),
     (SUMMARY_CONFUSION, "evaluate's summary: confusion matrix picture (and _binary)"),
     (SUMMARY_REPORT, "evaluate's summary: Tables I and II, per class, confusion, errors by kind"),

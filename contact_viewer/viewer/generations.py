@@ -34,7 +34,7 @@ import rerun as rr
 from blueprints import paths
 from contact_viewer.session.timebase import Timebase
 from contact_viewer.session.tuning import Generation, TuneChange
-from contact_viewer.viewer import log
+from contact_viewer.viewer import log, strip
 
 #: Style of the current generation's threshold lines: (legend name, colour): the colours of
 #: ``log_bag``'s lines (the layout dims the same for the previous generation's).
@@ -131,6 +131,19 @@ class GenerationLogger:
         if times:
             self.rec.send_columns(lane, indexes=log.timestamps(times, self.timebase.start_ns),
                                   columns=rr.StateChange.columns(state=states))
+        # Its intervals in the events list (the layout shows the current generation's only).
+        log.log_interval_events(self.rec, generation.segments, self.timebase,
+                                paths.tune_events(generation.number))
+        # On the aligned strip twice: at the truth's level (shown while it is the current
+        # generation) and, dimmed, at the previous one's (shown while it is the previous).
+        on_strip = paths.strip_tune_lane(generation.number)
+        strip.log_lane(self.rec, on_strip, times, states, self.timebase.start_ns,
+                       level=strip.LANE_LEVELS[paths.strip_lane(paths.SEGMENTS_AUTO)],
+                       name=f"generation {generation.number}")
+        strip.log_lane(self.rec, f"{on_strip}/previous", times, states, self.timebase.start_ns,
+                       level=strip.LANE_LEVELS["previous"],
+                       name=f"previous: generation {generation.number}",
+                       palette=strip.dimmed(strip.lane_palette()))
         self.logged.add(generation.number)
 
     def _show_envelope(self, generation: Generation) -> None:

@@ -31,6 +31,11 @@ from contact_viewer.signals.spectrogram import (
 )
 from contact_viewer.streams.frames import frame_jpeg
 from contact_viewer.streams.types import ImageFrame, WrenchStream
+from contact_viewer.viewer import strip
+
+# (re-exported: ``log.timestamps`` / ``log.set_time`` are what the loggers use)
+from contact_viewer.viewer.timelines import set_time as set_time
+from contact_viewer.viewer.timelines import timestamps as timestamps
 
 UNKNOWN_COLOR = (158, 158, 158)
 MEL_LIVE_RATE_HZ = 5.0
@@ -56,25 +61,6 @@ SERIES_COLORS: dict[str, tuple[int, int, int]] = {
     "T_non-contact": (0, 160, 180),
     "|F|": (245, 124, 0),
 }
-
-
-def timestamps(t_ns: npt.ArrayLike, start_ns: int) -> list[rr.TimeColumn]:
-    """The two time columns of bag times ``t_ns`` (int64 ns): ``bag_time`` (the wall clock)
-    and ``bag_seconds`` (seconds from the bag's start ``start_ns``, a duration timeline).
-
-    Every entity with time is logged on both (``indexes=timestamps(...)``); the columns are
-    datetime64 / timedelta64 nanoseconds (plain ints would mean seconds).
-    """
-    t = np.asarray(t_ns, np.int64)
-    return [rr.TimeColumn(paths.TIMELINE, timestamp=t.astype("datetime64[ns]")),
-            rr.TimeColumn(paths.SECONDS_TIMELINE,
-                          duration=(t - np.int64(start_ns)).astype("timedelta64[ns]"))]
-
-
-def set_time(rec: rr.RecordingStream, t_ns: int, start_ns: int) -> None:
-    """Set both timelines (see :func:`timestamps`) for the next ``rec.log`` calls."""
-    rec.set_time(paths.TIMELINE, timestamp=np.datetime64(int(t_ns), "ns"))
-    rec.set_time(paths.SECONDS_TIMELINE, duration=np.timedelta64(int(t_ns) - int(start_ns), "ns"))
 
 
 class FrameLogger:
@@ -265,13 +251,25 @@ def state_changes(segments: Sequence[Segment], tb: Timebase) -> tuple[list[int],
 
 def log_segments(rec: rr.RecordingStream, segments: Sequence[Segment], tb: Timebase, *,
                  entity: str = paths.SEGMENTS_AUTO, events: bool = True) -> None:
-    """Intervals as a state lane (class colours) plus one text-log entry per start and end."""
+    """Intervals as a state lane (class colours) and on the aligned strip
+    (``viewer.strip``), plus one text-log entry per start and end."""
     rec.log(entity, rr.Clear(recursive=False))  # a re-log replaces the previous lane
     times, states = state_changes(segments, tb)
     if times:
         rec.send_columns(entity, indexes=timestamps(times, tb.start_ns),
                          columns=rr.StateChange.columns(state=states))
-    if not events or not segments:
+    on_strip = paths.strip_lane(entity)
+    strip.log_lane(rec, on_strip, times, states, tb.start_ns,
+                   level=strip.LANE_LEVELS.get(on_strip, strip.LANE_LEVELS[
+                       paths.strip_lane(paths.SEGMENTS_AUTO)]), name="truth", clear=True)
+    if events:
+        log_interval_events(rec, segments, tb)
+
+
+def log_interval_events(rec: rr.RecordingStream, segments: Sequence[Segment], tb: Timebase,
+                        entity: str = paths.SEGMENT_EVENTS) -> None:
+    """One text-log entry per interval start and end (INFO for contact, DEBUG for none)."""
+    if not segments:
         return
     ev_times: list[int] = []
     texts: list[str] = []
@@ -284,7 +282,7 @@ def log_segments(rec: rr.RecordingStream, segments: Sequence[Segment], tb: Timeb
                          f"[{seg.start_s:.3f} s, {seg.end_s:.3f} s] ({seg.source})")
             levels.append("INFO" if seg.contact else "DEBUG")
     order = np.argsort(ev_times, kind="stable")
-    rec.send_columns(paths.SEGMENT_EVENTS,
+    rec.send_columns(entity,
                      indexes=timestamps(np.asarray(ev_times)[order], tb.start_ns),
                      columns=rr.TextLog.columns(text=[texts[i] for i in order],
                                                 level=[levels[i] for i in order]))
@@ -384,8 +382,16 @@ def log_audio_clip(rec: rr.RecordingStream, y: npt.NDArray[np.floating], tb: Tim
 
 
 def log_force(rec: rr.RecordingStream, wrench: WrenchStream, tb: Timebase) -> None:
-    """Force x/y/z (N), torque x/y/z (N m) and |F| (N)."""
+    """Force x/y/z (N), torque x/y/z (N m) and |F| (N); |F| on its band of the aligned strip
+    (``viewer.strip.FORCE_BAND``, the bag's largest |F| at its top)."""
     index = timestamps(wrench.t_ns, tb.start_ns)
+    magnitude = np.asarray(wrench.force_magnitude, np.float64)
+    top = float(magnitude.max()) if magnitude.size else 0.0
+    rec.log(paths.STRIP_FORCE, rr.SeriesLines(names=f"|F| (top of its band: {top:.3g} N)",
+                                              colors=SERIES_COLORS["|F|"], widths=1.5),
+            static=True)
+    rec.send_columns(paths.STRIP_FORCE, indexes=index, columns=rr.Scalars.columns(
+        scalars=strip.to_band(magnitude, strip.FORCE_BAND, top)))
     rec.send_columns(paths.FORCE_XYZ, indexes=index,
                      columns=rr.Scalars.columns(scalars=wrench.values[:, :3]))
     rec.send_columns(paths.TORQUE_XYZ, indexes=index,
@@ -404,15 +410,20 @@ def log_force_lanes(rec: rr.RecordingStream, force_intervals: Sequence[tuple[flo
         values=list(DISAGREEMENT_COLORS), labels=["audio contact, no force", "force, no audio"],
         colors=list(DISAGREEMENT_COLORS.values())), static=True)
     lanes = (
-        (paths.SEGMENTS_FORCE, [Segment(a, b, True, label) for a, b in force_intervals]),
+        (paths.SEGMENTS_FORCE, [Segment(a, b, True, label) for a, b in force_intervals],
+         "force check", None),
         (paths.SEGMENTS_DISAGREEMENT, [Segment(a, b, True, kind)
-                                       for a, b, kind in disagreement.intervals]),
+                                       for a, b, kind in disagreement.intervals],
+         "force vs audio", DISAGREEMENT_COLORS),
     )
-    for entity, segments in lanes:
+    for entity, segments, name, palette in lanes:
         times, states = state_changes(segments, tb)
         if times:
             rec.send_columns(entity, indexes=timestamps(times, tb.start_ns),
                              columns=rr.StateChange.columns(state=states))
+        on_strip = paths.strip_lane(entity)
+        strip.log_lane(rec, on_strip, times, states, tb.start_ns,
+                       level=strip.LANE_LEVELS[on_strip], name=name, palette=palette)
 
 
 def log_info(rec: rr.RecordingStream, markdown: str) -> None:

@@ -34,7 +34,7 @@ from contact_viewer.segments.classes import CLASS_COLORS
 from contact_viewer.segments.segment import Segment
 from contact_viewer.segments.windows import DEFAULT_WINDOW_RULE, WindowRule
 from contact_viewer.units import span_text
-from contact_viewer.viewer import log
+from contact_viewer.viewer import log, strip
 
 if TYPE_CHECKING:
     import rerun.blueprint as rrb
@@ -148,6 +148,7 @@ def log_predictions(rec: rr.RecordingStream, result: BagPredictions) -> None:
     times, states = log.state_changes(prediction_segments(result), result.timebase)
     rec.send_columns(paths.MODEL_PREDICTION, indexes=log.timestamps(times, start),
                      columns=rr.StateChange.columns(state=states))
+    _log_on_strip(rec, result, times, states)
     wrong = result.errors()
     if not wrong.any():
         return
@@ -157,6 +158,12 @@ def log_predictions(rec: rr.RecordingStream, result: BagPredictions) -> None:
     times, states = log.state_changes(prediction_segments(result, errors=True), result.timebase)
     rec.send_columns(paths.MODEL_ERROR_LANE, indexes=log.timestamps(times, start),
                      columns=rr.StateChange.columns(state=states))
+    errors_lane = paths.strip_lane(paths.MODEL_ERROR_LANE)
+    strip.log_lane(rec, errors_lane, times, states, start, level=strip.LANE_LEVELS[errors_lane],
+                   name="errors", palette=dict.fromkeys(pairs, ERROR_COLOR))
+    rec.send_columns(paths.STRIP_ERRORS, indexes=log.timestamps(centres[idx], start),
+                     columns=rr.Scalars.columns(scalars=strip.to_band(
+                         conf[idx], strip.PROBABILITY_BAND, 1.0)))
     rec.send_columns(paths.MODEL_ERRORS, indexes=log.timestamps(centres[idx], start),
                      columns=rr.Scalars.columns(scalars=conf[idx].astype(np.float64)))
     texts = []
@@ -166,6 +173,26 @@ def log_predictions(rec: rr.RecordingStream, result: BagPredictions) -> None:
         texts.append(error_text(truth, pred[i], float(conf[i]), *result.span_s(i)))
     rec.send_columns(paths.MODEL_ERROR_EVENTS, indexes=log.timestamps(centres[idx], start),
                      columns=rr.TextLog.columns(text=texts, level=["WARN"] * len(texts)))
+
+
+def _log_on_strip(rec: rr.RecordingStream, result: BagPredictions, times: list[int],
+                  states: list[str]) -> None:
+    """The prediction lane, the probabilities and the error markers' style on the aligned
+    strip (``viewer.strip``: the probabilities 0-1 over ``PROBABILITY_BAND``)."""
+    start = result.timebase.start_ns
+    lane = paths.strip_lane(paths.MODEL_PREDICTION)
+    strip.log_lane(rec, lane, times, states, start, level=strip.LANE_LEVELS[lane],
+                   name="prediction")
+    index = log.timestamps(result.centres_ns(), start)
+    for j, c in enumerate(result.classes):
+        entity = paths.strip_probability(c)
+        rec.log(entity, rr.SeriesLines(names=f"P({c})", colors=CLASS_COLORS.get(
+            c, log.UNKNOWN_COLOR), widths=1.5), static=True)
+        rec.send_columns(entity, indexes=index, columns=rr.Scalars.columns(scalars=strip.to_band(
+            result.predictions.probabilities[:, j], strip.PROBABILITY_BAND, 1.0)))
+    rec.log(paths.STRIP_ERRORS, rr.SeriesPoints(names="misclassified (confidence)",
+                                                colors=ERROR_COLOR, markers="cross",
+                                                marker_sizes=8.0), static=True)
 
 
 def log_model_pass(rec: rr.RecordingStream, session: BagSession, hook: ModelHook

@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 import rerun as rr
 import rerun.blueprint as rrb
+from PIL import Image
 from viewer_harness import (
     HeadlessViewer,
     ViewCursor,
@@ -183,10 +184,38 @@ def native(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     return {"default": made["default"], "model": made["model"], "tune": tune}
 
 
-def _measure(rrd: Path, size: tuple[int, int], out: Path) -> list[str]:
-    """Misaligned columns of ``rrd``'s layout at each of :data:`TIMES_S`."""
+def _row_cursors(viewer: HeadlessViewer, png: Path, shared: set[str]) -> list[ViewCursor]:
+    """The views on the shared time axis, each cut into :data:`ROWS` horizontal rows (the
+    strip's bands: lanes, |F|, envelope), with the cursor's column in each row; the other
+    views as :func:`measure_cursors` gives them."""
+    with Image.open(png) as img:
+        whole = np.asarray(img.convert("RGB"))
+    out = []
+    for view in measure_cursors(viewer, png):
+        if view.view_id not in shared:
+            out.append(view)
+            continue
+        left, top, width, height = view.rect
+        for i in range(ROWS):
+            y0, y1 = top + i * height // ROWS, top + (i + 1) * height // ROWS
+            x = cursor_x(whole[y0:y1, left:left + width])
+            out.append(ViewCursor(f"{view.name} (row {i + 1} of {ROWS})", view.view_class,
+                                  (left, y0, width, y1 - y0), None if x is None else x + left,
+                                  view.view_id))
+    return out
+
+
+#: Rows each view on the shared time axis is cut into for the measure.
+ROWS = 4
+
+
+def _measure(rrd: Path, size: tuple[int, int], out: Path) -> tuple[list[str], list[str]]:
+    """(problems, measures) of ``rrd``'s layout at each of :data:`TIMES_S`: a column of views
+    (or rows of one view) on the shared time axis whose cursors are more than
+    ``shots.ALIGN_PX`` apart, or a row without a cursor; one line of columns a time."""
     expected = shots.blueprint_views(rrd)
-    problems = []
+    shared = {v.view_id for v in expected if v.shared_time}
+    problems, measures = [], []
     with shots.silent_audio(), HeadlessViewer([rrd], size=size, timeout_s=180) as viewer:
         loaded = viewer.wait_loaded()
         _, start, end = loaded.timelines[paths.SECONDS_TIMELINE]
@@ -195,17 +224,30 @@ def _measure(rrd: Path, size: tuple[int, int], out: Path) -> list[str]:
             at = t if t >= 0 else (end - start) / 1e9 + t
             viewer.pause_at(loaded, paths.SECONDS_TIMELINE, at)
             png = viewer.screenshot(out / f"{rrd.stem}_{size[0]}x{size[1]}_{at:.1f}.png")
-            problems += [f"{png.name}: {p}"
-                         for p in shots.misaligned(measure_cursors(viewer, png), expected)]
-    return problems
+            found = _row_cursors(viewer, png, shared)
+            rows = [v for v in found if v.view_id in shared]
+            if not rows:
+                problems.append(f"{png.name}: no view on the shared time axis")
+            problems += [f"{png.name}: no cursor in {v.name!r}" for v in rows
+                         if v.cursor_x is None]
+            problems += [f"{png.name}: {p}" for p in shots.misaligned(found, expected)]
+            measures += [f"{png.name}: x = " + ", ".join(
+                f"{v.cursor_x:.1f}" if v.cursor_x is not None else "-" for v in column)
+                + f" ({len(column)} rows of {column[0].name.split(' (row ')[0][:30]!r}...)"
+                for column in columns(found) if any(v.view_id in shared for v in column)]
+    return problems, measures
 
 
 @needs_viewer
-@pytest.mark.xfail(strict=True, reason="issue 16 item 4 is open: the lanes are a "
-                   "StateTimelineView (no y gutter) under time-series plots whose gutters "
-                   "follow their own tick labels")
 @pytest.mark.parametrize("layout", ["default", "model", "tune"])
 def test_the_native_layouts_show_one_instant_down_each_column(
         native: dict[str, Path], layout: str, tmp_path: Path) -> None:
-    problems = [p for size in SIZES for p in _measure(native[layout], size, _out(tmp_path))]
+    # Every row of the views over the whole bag (the strip's lanes, |F|, probabilities and
+    # envelope; any other view stacked with it) shows the cursor at one x.
+    problems, measures = [], []
+    for size in SIZES:
+        found, measured = _measure(native[layout], size, _out(tmp_path))
+        problems += found
+        measures += measured
+    print("\n".join(measures))  # (pytest -s: the table of the report)
     assert problems == []

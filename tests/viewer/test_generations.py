@@ -236,6 +236,16 @@ def test_the_last_layout_shows_one_current_generation_and_the_previous_one(
               s.label + (" (manual)" if s.source == "manual" else "") for s in doc.segments}
     assert {t: state for t, state in lane if state} == starts
     assert starts[truth.start_ns + round(SPLIT_S * NS_PER_S)] == "leaf (manual)"
+    # The events list shows the current generation's intervals (the split's two halves
+    # included), not the opening's.
+    events = by_name[f"events: generation {CURRENT}"]
+    every = {paths.SEGMENT_EVENTS} | {paths.tune_events(g) for g in range(CURRENT + 1)}
+    assert shown(events, entities) & every == {paths.tune_events(CURRENT)}
+    logged = recording.rows[paths.tune_events(CURRENT)]
+    assert len(logged) == 2 * len(doc.segments)
+    assert {t for _, t, _ in logged} == {truth.start_ns + round(t * NS_PER_S) for s in doc.segments
+                                         for t in (s.start_s, s.end_s)}
+    assert truth.start_ns + round(SPLIT_S * NS_PER_S) in {t for _, t, _ in logged}
     for start, end in truth.contacts_s:
         inside = [s for s in doc.segments if s.contact and start - TOLERANCE_S < s.start_s
                   and s.end_s < end + TOLERANCE_S]

@@ -56,6 +56,8 @@ MAIN_COMPONENT = {
     paths.SEGMENTS_AUTO: "StateChange:state",
     paths.SEGMENT_EVENTS: "TextLog:text",
     paths.INFO: "TextDocument:text",
+    paths.strip_lane(paths.SEGMENTS_AUTO): "Scalars:scalars",
+    paths.STRIP_FORCE: "Scalars:scalars",
 }
 #: Logged static (no bag_time): the whole-bag spectrogram and the info panel.
 STATIC_ENTITIES = {paths.MEL_FULL, paths.MEL_FULL_AXIS, paths.INFO}
@@ -74,7 +76,7 @@ def expected_entities(truth: BagTruth) -> set[str]:
     if truth.image_topic is not None:
         out.add(paths.camera(truth.image_topic))
     if not truth.spec.wrench:
-        out -= {paths.FORCE_XYZ, paths.TORQUE_XYZ, paths.FORCE_MAGNITUDE}
+        out -= {paths.FORCE_XYZ, paths.TORQUE_XYZ, paths.FORCE_MAGNITUDE, paths.STRIP_FORCE}
     return out
 
 
@@ -252,7 +254,7 @@ def check_layout(rrd: Rrd, truth: BagTruth) -> None:
     assert not missing, f"{rrd.path.name}: no data for {missing}; has {sorted(rrd.entities)}"
     # Nothing lands outside the documented tree (blueprint-free recording paths only).
     documented_roots = ("/audio", "/camera", "/force", "/segments", "/events", "/info",
-                        "/model", "/__properties")
+                        "/model", "/strip", "/__properties")
     stray = sorted(e for e in rrd.entities if not e.startswith(documented_roots))
     assert not stray, f"entities outside the layout: {stray}"
     if truth.image_topic is None:
