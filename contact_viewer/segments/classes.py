@@ -23,20 +23,24 @@ CLASS_COLORS: dict[str, tuple[int, int, int]] = {
 
 #: The state of a manual interval of class ``c`` on a lane: ``c + MANUAL_SUFFIX``.
 MANUAL_SUFFIX = " (manual)"
+#: What a lane's bar reads for a manual interval: ``leaf·m`` (short, so it fits a bar; the
+#: state itself stays ``leaf (manual)``).
+MANUAL_LABEL_SUFFIX = "·m"
 UNKNOWN_COLOR = (158, 158, 158)
 
 
 def lane_states() -> tuple[list[str], list[str], list[tuple[int, int, int]]]:
     """(values, labels, colours) of an interval lane's states: each class, automatic and
-    manual (``leaf (manual)``, the class colour too), and ``unknown``."""
+    manual (``leaf (manual)``, the class colour too), and ``unknown``. The labels are what a
+    lane's bars read, short so they fit: the class (``ambient`` is no contact), ``leaf·m``
+    for a manual interval."""
     values: list[str] = []
     labels: list[str] = []
     colors: list[tuple[int, int, int]] = []
     for state in [*CLASSES, "unknown"]:
-        label = state if state != AMBIENT else "ambient (no contact)"
         color = CLASS_COLORS.get(state, UNKNOWN_COLOR)
         values += [state, state + MANUAL_SUFFIX]
-        labels += [label, label + MANUAL_SUFFIX]
+        labels += [state, state + MANUAL_LABEL_SUFFIX]
         colors += [color, color]
     return values, labels, colors
 
