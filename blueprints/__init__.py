@@ -6,20 +6,23 @@
 Entity paths come from ``blueprints.paths``.
 
 Every layout: the bag's name and info in a view of its own (never a hidden tab); everything
-over the whole bag (envelope and thresholds in dB, force, class probabilities, the lanes)
-in one column with linked time axes; the whole-bag mel, an image whose x Rerun 0.41 does not
-map to that axis (letterboxed), in a tab of the left column, not under the plots;
-legends only where they cover no data (else the title names the series' colours); the time
-panel on ``bag_seconds`` (seconds from the bag's start).
+over the whole bag in ONE plot on the right, the aligned strip (``contact_viewer.viewer.strip``:
+envelope and thresholds in dB, the lanes, |F| and the class probabilities on bands above 0 dB),
+so one instant is one x (stacked plots size their y gutters apart, a lane view has none); the
+detail views (envelope, force in N, torque, probabilities, lanes with their labels) in tabs
+behind it; the whole-bag mel, an image whose x Rerun 0.41 does not map to the time axis
+(letterboxed), in a tab of the left column; legends only where they cover no data (else the
+title names the series' colours); the time panel on ``bag_seconds`` (seconds from the bag's
+start).
 
 ``build(name, cameras, tune=TuneGenerations(current, previous))`` is the same layout for
-``contact-viewer tune``, sent again after every change: the envelope views (dB in front, the
-linear one in a tab behind) show the current generation's thresholds and the previous
-one's, dimmed, dotted and named ``(previous)``; the current
-generation's lane is in the intervals view, the previous one's (dimmed) in a ``previous``
-view below it; every other generation is left out of the views (the envelope view's contents
-exclude ``generations/**`` and include back the two shown). The blueprint's size does not
-grow with the history.
+``contact-viewer tune``, sent again after every change: the strip and the envelope views show
+the current generation's thresholds and the previous one's, dimmed, dotted and named
+``(previous)``; the current generation's lane is on the strip's truth row and in the intervals
+view, the previous one's (dimmed) a row above it and in a ``previous`` view; the events list
+shows the current generation's intervals; every other generation is left out of the views
+(their contents exclude ``generations/**`` and include back the two shown). The blueprint's
+size does not grow with the history.
 """
 
 from __future__ import annotations
