@@ -265,7 +265,8 @@ def _force() -> rrb.Container:
         _series(origin=paths.FORCE_ROOT, name="force (N): |F| orange, x y z",
                 contents=[paths.FORCE_XYZ, paths.FORCE_MAGNITUDE],
                 plot_legend=_legend(False)),
-        _series(origin=paths.TORQUE_XYZ, name="torque (N m)", plot_legend=_legend()),
+        _series(origin=paths.TORQUE_XYZ, name="torque (N m): x pink, y light green, z light blue",
+                plot_legend=_legend(False)),
     )
 
 
