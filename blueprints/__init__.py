@@ -383,16 +383,21 @@ def audio(cameras: Sequence[str] = DEFAULT_CAMERAS, *, model: bool = False,
     )
 
 
-def evaluation_summary() -> rrb.Blueprint:
+def evaluation_summary(map_bounds: tuple[float, float, float, float] | None = None
+                       ) -> rrb.Blueprint:
     """``contact-viewer evaluate``'s summary recording: what to look at first (notes, trials
     ranked by errors, the most confident errors with their commands) at the top left, the map
-    of the windows under it; the tables and the confusion pictures on the right."""
+    of the windows under it (showing ``map_bounds``, x0, x1, y0, y1, when given: the viewer's
+    own fit cuts points off); the tables and the confusion pictures on the right."""
     import rerun.blueprint as rrb
+
+    bounds = None if map_bounds is None else rrb.VisualBounds2D(
+        x_range=map_bounds[:2], y_range=map_bounds[2:])
 
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(rrb.TextDocumentView(origin=paths.SUMMARY_REVIEW, name="review first"),
-                         rrb.Spatial2DView(origin=paths.SUMMARY_MAP,
+                         rrb.Spatial2DView(origin=paths.SUMMARY_MAP, visual_bounds=bounds,
                                            name="windows (PCA of the features; ring: error)"),
                          row_shares=[3, 2]),
             rrb.Vertical(rrb.TextDocumentView(origin=paths.SUMMARY_REPORT, name="tables"),

@@ -250,7 +250,7 @@ def evaluate(bags: Sequence[Path], settings: EvaluateSettings,
             from contact_viewer.commands.view import finish_outputs
             from contact_viewer.viewer.predictions import log_summary, summary_blueprint
 
-            rec = sinks.open(Path(SUMMARY_NAME), _summary_id(report), summary_blueprint())
+            rec = sinks.open(Path(SUMMARY_NAME), _summary_id(report), summary_blueprint(report))
             log_summary(rec, report)
             rec.flush()
             run.serving = finish_outputs(sinks, progress)

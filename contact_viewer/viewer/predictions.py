@@ -212,11 +212,24 @@ def log_model_pass(rec: rr.RecordingStream, session: BagSession, hook: ModelHook
     return result
 
 
-def summary_blueprint() -> rrb.Blueprint:
-    """The summary recording's layout (kept with every other layout in ``blueprints``)."""
+def summary_blueprint(report: EvaluationReport | None = None) -> rrb.Blueprint:
+    """The summary recording's layout (kept with every other layout in ``blueprints``),
+    its map framed on the report's windows (:func:`map_bounds`)."""
     import blueprints
 
-    return blueprints.evaluation_summary()
+    wmap = None if report is None else report.window_map
+    return blueprints.evaluation_summary(None if wmap is None else map_bounds(wmap))
+
+
+def map_bounds(wmap: WindowMap, margin: float = 0.08) -> tuple[float, float, float, float]:
+    """(x0, x1, y0, y1) around every point of the map as :func:`log_window_map` logs it (y
+    flipped), ``margin`` of the extent added on each side."""
+    xy = wmap.xy.copy()
+    xy[:, 1] *= -1.0
+    lo, hi = xy.min(axis=0), xy.max(axis=0)
+    pad = np.maximum((hi - lo) * margin, 1e-6)
+    return (float(lo[0] - pad[0]), float(hi[0] + pad[0]), float(lo[1] - pad[1]),
+            float(hi[1] + pad[1]))
 
 
 def log_summary(rec: rr.RecordingStream, report: EvaluationReport) -> None:

@@ -94,3 +94,4 @@ def test_report_md_puts_the_errors_and_their_commands_first(
     # Its truth holds no twig or trunk window: their recall is undefined, and it says so.
     assert any(n.startswith("no trunk window in the truth") for n in doc["notes"])
     assert "**Note:** no twig window in the truth" in md
+

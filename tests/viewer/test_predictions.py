@@ -235,3 +235,17 @@ def test_plain_view_imports_no_torch(bag: BagTruth, tmp_path: Path) -> None:
     status, _, heavy = run_cli_child([str(bag.path), "--save", str(tmp_path / "x.rrd")],
                                      tmp_path / "cache")
     assert status == 0 and heavy == [], heavy
+
+
+def test_the_summary_map_is_framed_on_every_point() -> None:
+    from contact_viewer.model.window_map import WindowMap, window_map
+    from contact_viewer.viewer.predictions import map_bounds
+
+    assert window_map([]) is None
+    xy = np.random.default_rng(1).normal(0, 3, (50, 2))
+    wmap = WindowMap(bags=("b",) * 50, t_s=np.zeros(50), xy=xy, truth=(None,) * 50,
+                     prediction=("leaf",) * 50, confidence=np.ones(50), explained=(0.5, 0.2),
+                     n_features=3)
+    x0, x1, y0, y1 = map_bounds(wmap)
+    assert x0 < xy[:, 0].min() and x1 > xy[:, 0].max()
+    assert y0 < (-xy[:, 1]).min() and y1 > (-xy[:, 1]).max()  # logged with y flipped
