@@ -2,7 +2,8 @@
 
 ``contact_viewer.cli.main`` runs every command inside :func:`handling`. While it is active:
 
-* The first SIGINT or SIGTERM raises :class:`Stopped` in the main thread. It is a
+* The first SIGINT or SIGTERM raises :class:`Stopped` in the main thread (at the end of a
+  :func:`deferred` block, when it came inside one). It is a
   ``KeyboardInterrupt``, so not an ``Exception``: the ``except Exception`` of a library (Rerun's
   logging calls turn exceptions into warnings; a viewer poll that treats any error as "not
   reachable") lets it through, and the code that handles Ctrl-C (servers and viewers
@@ -54,6 +55,8 @@ class Stopped(KeyboardInterrupt):
 
 _received: int | None = None
 _hooks: list[Callable[[], None]] = []
+_deferring = 0
+_pending: int | None = None
 
 
 def received() -> int | None:
@@ -90,14 +93,34 @@ def add_deadline_hook(hook: Callable[[], None]) -> None:
     _hooks.append(hook)
 
 
+@contextlib.contextmanager
+def deferred() -> Iterator[None]:
+    """While inside, a stop signal is held back and raised on leaving: for a step that must
+    not be cut in two, such as starting a child process and taking note of it (a
+    ``subprocess.Popen`` interrupted after the fork leaves a process nobody knows of). The
+    watchdog's deadline still runs from the signal."""
+    global _deferring, _pending
+    _deferring += 1
+    try:
+        yield
+    finally:
+        _deferring -= 1
+        if _deferring == 0 and _pending is not None:
+            signum, _pending = _pending, None
+            raise Stopped(signum)
+
+
 def _raise_stopped(signum: int, frame: FrameType | None) -> None:
-    global _received
+    global _received, _pending
     if _received is not None:
         return  # the first one is being handled; the watchdog ends the process now
     _received = signum
     # An object whose __init__ the signal cut short may fail in its __del__ (Rerun's
     # RecordingStream does); that is the stop's doing, not a fault to print a traceback for.
     sys.unraisablehook = _ignore_unraisable
+    if _deferring:
+        _pending = signum
+        return
     raise Stopped(signum)
 
 
@@ -146,11 +169,11 @@ def handling() -> Iterator[None]:
     exit hangs (a thread that does not end) still ends, and exceptions raised in ``__del__``
     of objects the stop cut short stay unprinted.
     """
-    global _received
+    global _received, _pending
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    _received = None
+    _received = _pending = None
     read_fd, write_fd = os.pipe()
     os.set_blocking(write_fd, False)
     previous_fd = signal.set_wakeup_fd(write_fd, warn_on_full_buffer=False)

@@ -4,7 +4,7 @@ label files loadable (``contact_viewer.stopping``).
 The mechanism first, in small child processes: the stop is not an ``Exception``, so ``except
 Exception`` lets it through; code that swallows it anyway, or a main thread stuck where no
 Python handler runs, is ended by the watchdog with the signal's status; a second signal
-ends it at once; an ignored SIGINT stays ignored.
+ends it at once; a deferred step finishes first; an ignored SIGINT stays ignored.
 
 Then the commands. Each test runs the command three times side by side, as a user would start it, and signals
 each run at one point of its start-up: right after its URL is printed, while the bag is read
@@ -49,7 +49,7 @@ SIGNALS = {"url": (signal.SIGTERM, signal.SIGINT, signal.SIGTERM),
            "logging": (signal.SIGINT, signal.SIGTERM, signal.SIGINT),
            "ready": (signal.SIGTERM, signal.SIGINT, signal.SIGTERM)}
 #: Seconds after the URL at which the three runs of the logging point are signalled.
-LOGGING_DELAYS_S = (0.2, 0.5, 0.8)
+LOGGING_DELAYS_S = (0.1, 0.3, 0.5)
 
 
 def _child(body: str, *, ignore_sigint: bool = False) -> subprocess.Popen[str]:
@@ -144,6 +144,20 @@ def test_a_second_signal_ends_it_at_once() -> None:
     code, out, err, seconds = _ended(proc, 5)
     assert code == 130 and "stopped" not in out and "another SIGINT after SIGINT" in err
     assert seconds < 1.0
+
+
+def test_a_deferred_step_finishes_before_the_stop() -> None:
+    """As starting a viewer process and taking note of it."""
+    proc = _child("""
+        with stopping.deferred():
+            print("ready", flush=True)
+            time.sleep(1.0)
+            print("step done", flush=True)
+        print("after the step", flush=True)
+        """)
+    proc.send_signal(signal.SIGTERM)
+    code, out, err, _ = _ended(proc, 5)
+    assert (code, out, err) == (143, "step done\nstopped terminated 143\n", "")
 
 
 def test_an_ignored_sigint_stays_ignored() -> None:

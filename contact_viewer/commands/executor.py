@@ -155,8 +155,9 @@ def _map_pool(fn: Callable[[T], R], items: Sequence[T], n_workers: int,
                                    initializer=ignore_sigint)
     with stopping.on_deadline(functools.partial(_kill_pool, executor)):
         try:
-            pending: dict[Future[R], int] = {executor.submit(fn, item): i
-                                             for i, item in enumerate(items)}
+            with stopping.deferred():  # submit starts the workers: none left unknown
+                pending: dict[Future[R], int] = {executor.submit(fn, item): i
+                                                 for i, item in enumerate(items)}
             while pending:
                 finished, _ = wait(pending, return_when=FIRST_COMPLETED)
                 for fut in finished:

@@ -325,10 +325,12 @@ class ViewerProcess:
         self._log = (self.log_path or Path(self._tmp.name) / "viewer.log").open("wb")
         # Its own session and process group: close() signals the group, so nothing it starts
         # outlives it, and Ctrl-C in the terminal does not reach a detached viewer.
-        self._proc = subprocess.Popen(self.command(), stdin=subprocess.DEVNULL, stdout=self._log,
-                                      stderr=subprocess.STDOUT, env=env, start_new_session=True)
-        if not self.detach:
-            _RUNNING.add(self)
+        with stopping.deferred():  # a stop now would leave a process no close() knows of
+            self._proc = subprocess.Popen(self.command(), stdin=subprocess.DEVNULL,
+                                          stdout=self._log, stderr=subprocess.STDOUT, env=env,
+                                          start_new_session=True)
+            if not self.detach:
+                _RUNNING.add(self)
         waiting = dict(self.ports)
         while waiting:
             if self._proc.poll() is not None:
