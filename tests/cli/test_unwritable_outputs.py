@@ -44,7 +44,8 @@ def _unwritable(where: str, tmp_path: Path) -> Path:
 COMMANDS: dict[str, tuple[str, Callable[[Path, Path, Path, Path], list[str]], bool]] = {
     "dataset --out": (FOLDER, lambda b, o, m, c: ["dataset", str(b), "--out", str(o)], False),
     "train --out": (FOLDER, lambda b, o, m, c: ["train", str(b), "--kind", "features",
-                                                "--out", str(o), "--epochs", "1"], False),
+                                                "--out", str(o), "--epochs", "1",
+                                                "--allow-missing-class"], False),
     "evaluate --out": (FOLDER, lambda b, o, m, c: ["evaluate", str(b), "--model", str(m),
                                                    "--no-viewer", "--out", str(o)], False),
     "evaluate --save": (FOLDER, lambda b, o, m, c: ["evaluate", str(b), "--model", str(m),

@@ -205,7 +205,7 @@ def test_fusion_train_evaluate_and_view_through_the_cli(
     out = tmp_path / "fusion"
     assert main(["train", str(short_bag.path), "--kind", "fusion", "--out", str(out),
                  *tiny_encoders.fusion_args(tmp_path, vit=True),
-                 "--epochs", "2", "--val", "0"]) == 0
+                 "--epochs", "2", "--val", "0", "--allow-missing-class"]) == 0
     cfg = json.loads((out / "config.json").read_text())
     assert cfg["fusion"]["input_dims"] == {"ast": 32, "clap": 16, "vit": 32}
     report = tmp_path / "report"

@@ -65,7 +65,8 @@ def test_embed_fills_what_train_and_evaluate_read(
 
     out = tmp_path / "model"
     assert main(["train", *paths, "--kind", "fusion", "--out", str(out), *enc, *rule,
-                 "--epochs", "2", "--val", "0", "--device", "cpu", "--batch-size", "2"]) == 0
+                 "--epochs", "2", "--val", "0", "--device", "cpu", "--batch-size", "2",
+                 "--allow-missing-class"]) == 0
     assert entries(cache, "embeddings") == stored  # train ran no encoder
     assert main(["evaluate", *paths, "--model", str(out), "--no-viewer", "--device", "cpu",
                  "--out", str(tmp_path / "report")]) == 0
@@ -76,7 +77,8 @@ def test_embed_fills_what_train_and_evaluate_read(
 
     if not torch.cuda.is_available():  # a GPU asked for and none there: one line, exit 2
         for argv in (["train", paths[0], "--kind", "fusion", "--out", str(tmp_path / "m2"),
-                      *enc], ["evaluate", paths[0], "--model", str(out), "--no-viewer"],
+                      *enc, "--allow-missing-class"],
+                     ["evaluate", paths[0], "--model", str(out), "--no-viewer"],
                      [paths[0], "--model", str(out), "--save", str(tmp_path / "v.rrd")]):
             assert main([*argv, "--device", "cuda"]) == 2
             err = capsys.readouterr().err
