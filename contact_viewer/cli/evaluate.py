@@ -22,14 +22,17 @@ def register(sub: Any) -> None:
         description="Predict every window of each bag with a trained model and compare with "
                     "the truth (the label file's intervals, else the automatic segmentation). "
                     "Prints per-class precision/recall/F1, macro F1, binary contact F1, "
-                    "confusion matrices and a per-trial table; --out writes predictions.csv, "
-                    "report.json, report.md and confusion pictures. Opens one recording per "
-                    "bag plus a summary (or --save DIR, or --no-viewer). Folders are searched "
-                    "for bags recursively.")
+                    "confusion matrices and a per-trial table, then the most confident errors "
+                    "each with the command that opens it (contact-viewer BAG --model DIR --at "
+                    "T); figures a class absent from the truth leaves meaningless read "
+                    "'undefined'. --out writes predictions.csv, report.json, report.md, "
+                    "confusion pictures and window_map.csv (PCA of the windows' features). "
+                    "Opens one recording per bag plus a summary (or --save DIR, or "
+                    "--no-viewer). Folders are searched for bags recursively.")
     p.add_argument("bags", nargs="+", type=Path, metavar="BAG_OR_DIR")
     p.add_argument("--model", type=Path, required=True, metavar="DIR", help="model directory")
     p.add_argument("--out", "-o", type=Path, metavar="REPORT_DIR",
-                   help="write predictions.csv, report.json, report.md, confusion*.png here "
+                   help="write predictions.csv, report.json, report.md, confusion*.png, window_map.csv here "
                         "(and, without a display or --save, the recordings)")
     p.add_argument("--window", type=float, metavar="S",
                    help="window length the model must have been trained on, seconds "
