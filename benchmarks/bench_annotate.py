@@ -91,19 +91,14 @@ def _click(driver: Any, css: str) -> None:
 def _drag_edge(driver: Any, t_from: float, t_to: float) -> dict[str, Any]:
     """Drag the strip's edge at ``t_from`` to ``t_to`` with the mouse; the server's answer."""
     canvas = driver.find_element(By.ID, "strip-canvas")
-    rect = canvas.rect
-    g = driver.execute_script("return window.annotatePage.strip.geometry()")
-    lane = next(r for r in g["rows"] if r["key"] == "labels")
-    span = g["t1"] - g["t0"]
-
-    def x(t: float) -> float:
-        return float(g["left"] + g["gutter"] + (t - g["t0"]) / span * g["plotW"] - rect["x"])
-
+    # Canvas coordinates from the strip's own mapping; Selenium offsets from the centre.
+    x0, x1, y, w, h = driver.execute_script(
+        "const s = window.annotatePage.strip, r = s.row('labels');"
+        "return [s.xOf(arguments[0]), s.xOf(arguments[1]), r.top + r.h / 2, s.width, s.height]",
+        t_from, t_to)
     before = driver.execute_script("return window.annotatePage.answers")
-    (ActionChains(driver).move_to_element_with_offset(
-        canvas, round(x(t_from) - rect["width"] / 2),
-        round(lane["top"] + lane["h"] / 2 - rect["y"] - rect["height"] / 2))
-     .click_and_hold().move_by_offset(round(x(t_to) - x(t_from)), 0).release().perform())
+    (ActionChains(driver).move_to_element_with_offset(canvas, round(x0 - w / 2), round(y - h / 2))
+     .click_and_hold().move_by_offset(round(x1 - x0), 0).release().perform())
     _wait(driver, f"window.annotatePage.answers > {before}", 30)
     answer: dict[str, Any] = driver.execute_script("return window.annotatePage.lastAnswer")
     if not answer["ok"]:

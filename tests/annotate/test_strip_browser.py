@@ -89,6 +89,15 @@ def _answers(driver: Any) -> int:
     return n
 
 
+def _at(driver: Any, t: float, row: str) -> tuple[int, int]:
+    """Selenium's offset (from the canvas's centre, whole CSS pixels) of time ``t`` in the
+    middle of the strip's ``row``: from the strip's own mapping (canvas coordinates)."""
+    x, y, w, h = page(driver, f"(() => {{ const s = window.annotatePage.strip; "
+                              f"const r = s.row({json.dumps(row)}); "
+                              f"return [s.xOf({t}), r.top + r.h / 2, s.width, s.height]; }})()")
+    return round(x - w / 2), round(y - h / 2)
+
+
 def _drag(driver: Any, t_from: float, t_to: float, *, release: bool = True,
           before_release: Callable[[], None] | None = None) -> None:
     """Press on the labels lane at ``t_from``, move to ``t_to`` in two steps, release."""
@@ -96,17 +105,10 @@ def _drag(driver: Any, t_from: float, t_to: float, *, release: bool = True,
     from selenium.webdriver.common.by import By
 
     canvas = driver.find_element(By.ID, "strip-canvas")
-    rect = canvas.rect
-    g = _geometry(driver)
-    lane = next(r for r in g["rows"] if r["key"] == "labels")
-    x0 = _expected_column(g, t_from) - rect["x"]
-    x1 = _expected_column(g, t_to) - rect["x"]
-    y = lane["top"] + lane["h"] / 2 - rect["y"]
-    # Offsets from the element's centre (Selenium 4), whole pixels.
-    ox, oy = round(x0 - rect["width"] / 2), round(y - rect["height"] / 2)
-    half = round((x1 - x0) / 2)
-    (ActionChains(driver).move_to_element_with_offset(canvas, ox, oy).click_and_hold()
-     .move_by_offset(half, 0).move_by_offset(round(x1 - x0) - half, 0).perform())
+    (x0, y), (x1, _) = _at(driver, t_from, "labels"), _at(driver, t_to, "labels")
+    half = (x1 - x0) // 2
+    (ActionChains(driver).move_to_element_with_offset(canvas, x0, y).click_and_hold()
+     .move_by_offset(half, 0).move_by_offset(x1 - x0 - half, 0).perform())
     if before_release is not None:
         before_release()
     if release:
@@ -168,6 +170,17 @@ def test_strip_aligns_and_edits(leaf_bag: BagTruth, tmp_path: Path,
             off = {k: c - expected for k, c in columns.items() if abs(c - expected) > 1.0}
             assert not off, f"{width}x{height}, {t} s: rows off their column: {off}"
             assert max(columns.values()) - min(columns.values()) <= 1, columns
+
+    # A click on the strip's background moves the viewer's time cursor (time_ctrl sent).
+    canvas = browser.find_element(By.ID, "strip-canvas")
+    g = _geometry(browser)
+    ActionChains(browser).move_to_element_with_offset(canvas, *_at(browser, 6.0, "envelope")
+                                                      ).click().perform()
+    px_s = (g["t1"] - g["t0"]) / g["plotW"]
+    sent = wait(lambda: page(browser, "window.annotatePage.lastTimeCtrl"), 10, "a time_ctrl")
+    wait(lambda: abs(int(page(browser, "window.annotatePage.lastTimeCtrl.duration_nanos"))
+                     / 1e9 - 6.0) <= px_s, 10, "the viewer sent to 6 s", lambda: str(sent))
+    assert abs(page(browser, "window.annotatePage.strip.cursor_s") - 6.0) <= px_s
 
     # At a planted boundary the lane's colour changes at the cursor's column.
     intervals = page(browser, "window.annotatePage.state.intervals")
@@ -238,14 +251,8 @@ def test_strip_aligns_and_edits(leaf_bag: BagTruth, tmp_path: Path,
     s2 = intervals[second]
     inside = round(s2["end_s"] - 0.5, 3)
     _seek(browser, inside)
-    g = _geometry(browser)
-    canvas = browser.find_element(By.ID, "strip-canvas")
-    rect = canvas.rect
-    lane = next(r for r in g["rows"] if r["key"] == "labels")
-    x = _expected_column(g, (s2["start_s"] + inside) / 2) - rect["x"]
     ActionChains(browser).move_to_element_with_offset(
-        canvas, round(x - rect["width"] / 2),
-        round(lane["top"] + lane["h"] / 2 - rect["y"] - rect["height"] / 2)).click().perform()
+        canvas, *_at(browser, (s2["start_s"] + inside) / 2, "labels")).click().perform()
     wait(lambda: page(browser, f"window.annotatePage.strip.selected === {second}"), 5,
          "the interval selected")
     assert f"#{second + 1}" in browser.find_element(By.ID, "edit-target").text

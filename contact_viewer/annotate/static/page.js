@@ -264,6 +264,7 @@ async function moveEdge(t, to) {
   const released = page.strip.released;
   const answer = await act({ op: "move", t, to });
   if (answer?.ok) page.dropLatencies.push(page.strip.lastDrawn - released);
+  else { page.strip.pending = null; page.strip.draw(); }
 }
 
 // The strip's rows for the current generation (fetched once a generation).

@@ -51,7 +51,8 @@ export class Strip {
     this.cursor_s = 0;
     this.t0 = 0; this.t1 = 1; // the visible span
     this.selected = null;    // index of the selected interval
-    this.drag = null;        // {kind: "edge"|"seek"|"pan", ...}
+    this.drag = null;        // {kind: "edge"|"seek"|"pan"|"select", ...}
+    this.pending = null;     // a dropped edge {t, to} drawn until the server answers
     this.editable = false;
     this.mel = null;         // the mel image, once loaded
     this.draws = 0;          // frames drawn (tests and the benchmark read it)
@@ -96,6 +97,7 @@ export class Strip {
   }
 
   setIntervals(intervals) {
+    this.pending = null;  // the server's intervals replace a move drawn ahead of them
     const before = this.selected != null ? this.intervals[this.selected] : null;
     this.intervals = intervals || [];
     if (before) {  // keep the selection on the interval it was (its edges may have moved)
@@ -228,7 +230,7 @@ export class Strip {
       if (e.button !== 0 || !this.data) return;
       const [x, y] = pos(e);
       const row = rowAt(y);
-      c.focus();
+      c.focus({ preventScroll: true });
       e.preventDefault();
       if (e.shiftKey || row?.key === "axis" || x < GUTTER) {
         this.drag = { kind: "pan", x, t0: this.t0, t1: this.t1 };
@@ -273,7 +275,10 @@ export class Strip {
       this.readout.hidden = true;
       if (d.kind === "edge") {
         this.released = performance.now();
-        if (Math.abs(d.to - d.t) > 1e-9) this.hooks.move(d.t, d.to);
+        if (Math.abs(d.to - d.t) > 1e-9) {
+          this.pending = { t: d.t, to: d.to };  // drawn there until the server answers
+          this.hooks.move(d.t, d.to);
+        }
         this.draw();
       } else if (d.kind === "select") {
         this.select(d.i >= 0 && d.i !== this.selected ? d.i : null);
@@ -454,9 +459,9 @@ export class Strip {
     this._hline(row, th.non_contact, lo, hi, THRESHOLD_COLORS.non_contact, th.non_contact.toFixed(0));
   }
 
-  _shown() {  // the intervals as drawn: a dragged edge at its new place
-    const d = this.drag;
-    if (d?.kind !== "edge") return this.intervals;
+  _shown() {  // the intervals as drawn: a dragged (or released, unanswered) edge at its place
+    const d = this.drag?.kind === "edge" ? this.drag : this.pending;
+    if (!d) return this.intervals;
     return this.intervals.map((s) => ({
       ...s,
       start_s: Math.abs(s.start_s - d.t) < 1e-9 ? d.to : s.start_s,
