@@ -13,6 +13,11 @@ Routes (under ``/TOKEN``):
   session is ready);
 * ``GET /api/mel.png``: the strip's whole-bag mel image;
 * ``POST /api/action?page=ID``: a JSON action (``controller.AnnotatePage.act``).
+
+With a dataset (``annotate DIR``: :attr:`AnnotateServer.dataset`), ``/?token=T`` is the
+dataset page (``static/dataset.html``), ``/T/bag`` the open bag's editing page (the page
+above, with a bar back to the dataset and to the next and previous bag), and
+``/T/dataset/api/NAME`` the dataset's JSON API (``commands.annotate_dataset.DatasetRun``).
 """
 
 from __future__ import annotations
@@ -26,7 +31,7 @@ from collections.abc import Mapping
 from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 from urllib.parse import parse_qs, urlsplit
 
 from contact_viewer.annotate.assets import PAGE_DIR, PAGE_FILES
@@ -36,8 +41,18 @@ from contact_viewer.viewer.process import LOOPBACK, port_error
 #: Content types of the files served.
 _TYPES = {".js": "text/javascript; charset=utf-8", ".css": "text/css; charset=utf-8",
           ".html": "text/html; charset=utf-8", ".wasm": "application/wasm"}
+#: The dataset page's own files.
+_DATASET_FILES = ("dataset.js", "dataset.css", "bag_bar.js", "dataset_open.js")
 #: Largest action body accepted, bytes.
 _MAX_BODY = 64 * 1024
+
+
+class DatasetApi(Protocol):
+    """The dataset page's API (``commands.annotate_dataset.DatasetRun``)."""
+
+    def get(self, parts: list[str], query: dict[str, str]) -> tuple[int, Any]: ...
+
+    def post(self, parts: list[str], body: dict[str, Any]) -> tuple[int, Any]: ...
 
 
 class AnnotateServer:
@@ -63,6 +78,8 @@ class AnnotateServer:
         self.page = page
         self.viewer_dir = Path(viewer_dir)
         self.grpc_url = grpc_url
+        #: The dataset served (``annotate DIR``), or None for one bag.
+        self.dataset: DatasetApi | None = None
         self.token = token or secrets.token_urlsafe(24)
         handler = type("Handler", (_Handler,), {"app": self})
         try:
@@ -97,10 +114,14 @@ class AnnotateServer:
     def check_token(self, value: str | None) -> bool:
         return value is not None and hmac.compare_digest(value.encode(), self.token.encode())
 
-    def index_html(self) -> bytes:
-        config = {"token": self.token, "grpc_url": self.grpc_url, "base": f"/{self.token}"}
-        html = (PAGE_DIR / "index.html").read_text(encoding="utf-8")
+    def index_html(self, name: str = "index.html") -> bytes:
+        config = {"token": self.token, "grpc_url": self.grpc_url, "base": f"/{self.token}",
+                  "dataset": self.dataset is not None}
+        html = (PAGE_DIR / name).read_text(encoding="utf-8")
         html = html.replace("__BASE__", f"/{self.token}")
+        if self.dataset is not None and name == "index.html":  # the bar to the dataset
+            html = html.replace("</body>", f'<script type="module" src="/{self.token}'
+                                '/static/bag_bar.js"></script>\n</body>', 1)
         return html.replace("__CONFIG__", json.dumps(config).replace("</", "<\\/")).encode()
 
 
@@ -118,8 +139,17 @@ class _Handler(BaseHTTPRequestHandler):
         parts, query = self._route()
         if parts is None:
             return
+        dataset = self.app.dataset
         if parts == []:
+            page = "index.html" if dataset is None else "dataset.html"
+            self._send(HTTPStatus.OK, self.app.index_html(page), _TYPES[".html"])
+        elif dataset is not None and parts == ["bag"]:
             self._send(HTTPStatus.OK, self.app.index_html(), _TYPES[".html"])
+        elif dataset is not None and parts[:2] == ["dataset", "api"]:
+            status, value = dataset.get(parts[2:], query)
+            self._json(HTTPStatus(status), value)
+        elif len(parts) == 2 and parts[0] == "static" and parts[1] in _DATASET_FILES:
+            self._file(PAGE_DIR / parts[1])
         elif parts == ["api", "state"]:
             self._json(HTTPStatus.OK, self.app.page.state(query.get("page", "")))
         elif parts == ["api", "strip"]:
@@ -147,12 +177,26 @@ class _Handler(BaseHTTPRequestHandler):
         parts, query = self._route()
         if parts is None:
             return
-        if parts != ["api", "action"]:
+        dataset = self.app.dataset
+        to_dataset = dataset is not None and parts[:2] == ["dataset", "api"]
+        if parts != ["api", "action"] and not to_dataset:
             self._send(HTTPStatus.NOT_FOUND, b"not found\n", "text/plain")
             return
         length = int(self.headers.get("Content-Length") or 0)
         if length > _MAX_BODY:
             self._json(HTTPStatus.REQUEST_ENTITY_TOO_LARGE, {"ok": False, "message": "too large"})
+            return
+        if to_dataset and dataset is not None:
+            try:
+                body = json.loads(self.rfile.read(length) or b"{}")
+            except ValueError:
+                body = None
+            if not isinstance(body, dict):
+                self._json(HTTPStatus.BAD_REQUEST, {"ok": False,
+                                                    "message": "a request is a JSON object"})
+                return
+            status, value = dataset.post(parts[2:], body)
+            self._json(HTTPStatus(status), value)
             return
         try:
             action = json.loads(self.rfile.read(length) or b"{}")

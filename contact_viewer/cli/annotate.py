@@ -33,8 +33,17 @@ def register(sub: Any) -> None:
                     "buttons and keys (those of `tune`) for split, merge, relabel, delete, "
                     "start, end, flip, undo, redo and save at the viewer's time cursor. Every "
                     "change is saved to the label file at once. A second annotate of the same "
-                    "bag is read-only.")
-    p.add_argument("bag", type=Path, metavar="BAG", help="ROS 1 .bag, ROS 2 bag folder, .mcap or .db3")
+                    "bag is read-only. A folder (or several bags) opens the dataset page: a "
+                    "table of every bag (class, embodiment, duration, contacts, label-file "
+                    "state, warnings, audio-force disagreement, reviewed, model errors with "
+                    "--evaluation), sortable and filterable, with a 'review first' order; a "
+                    "click opens the bag's editing page, n / p the next and previous bag.")
+    p.add_argument("bags", type=Path, nargs="+", metavar="BAG_OR_DIR",
+                   help="ROS 1 .bag, ROS 2 bag folder, .mcap or .db3; a folder of bags (or "
+                        "several bags): the dataset page")
+    p.add_argument("--evaluation", type=Path, metavar="DIR",
+                   help="an evaluation folder (contact-viewer evaluate --out DIR): the "
+                        "dataset page shows each trial's errors and a table of every error")
     p.add_argument("--port", type=int, default=0, help="the page's port (default: a free one)")
     p.add_argument("--grpc-port", type=int,
                    help="the recording's gRPC port on 127.0.0.1 (default: a free one)")
@@ -48,6 +57,14 @@ def register(sub: Any) -> None:
     p.set_defaults(func=run)
 
 
+def _is_dataset(args: argparse.Namespace) -> bool:
+    from contact_viewer.bag.discover import is_ros2_folder
+
+    bags: list[Path] = args.bags
+    return (len(bags) > 1 or args.evaluation is not None
+            or (bags[0].is_dir() and not is_ros2_folder(bags[0])))
+
+
 def run(args: argparse.Namespace) -> int:
     from contact_viewer.commands.annotate import AnnotateSettings, open_annotate
     from contact_viewer.errors import ContactViewerError
@@ -58,6 +75,9 @@ def run(args: argparse.Namespace) -> int:
         explicit={k: getattr(args, k) for k in common.PARAM_FLAGS
                   if getattr(args, k, None) is not None})
     progress = common.progress(args)
+    if _is_dataset(args):
+        return _run_dataset(args, settings, progress)
+    args.bag = args.bags[0]
     run = None
     try:
         run = open_annotate(args.bag, settings)
@@ -81,6 +101,30 @@ def run(args: argparse.Namespace) -> int:
             time.sleep(3600)
     except KeyboardInterrupt:  # Ctrl-C or SIGTERM (contact_viewer.stopping)
         return _stopped(run, stopping.exit_status(), stopping.reason())
+    finally:
+        if run is not None:
+            run.close()
+
+
+def _run_dataset(args: argparse.Namespace, settings: Any, progress: Any) -> int:
+    from contact_viewer.commands.annotate_dataset import open_dataset
+
+    run = None
+    try:
+        run = open_dataset(args.bags, settings, evaluation=args.evaluation, progress=progress)
+        names = " ".join(str(b) for b in args.bags)
+        print(f"annotate {names}: open {run.url}", flush=True)
+        if not args.no_browser:
+            import webbrowser
+
+            threading.Thread(target=webbrowser.open, args=(run.url,), daemon=True).start()
+        print(f"ready: {len(run.bags)} bags; Ctrl-C stops", flush=True)
+        while True:
+            time.sleep(3600)
+    except KeyboardInterrupt:  # Ctrl-C or SIGTERM (contact_viewer.stopping)
+        print(f"{stopping.reason()}; every change was saved in the label files when it was "
+              "made", flush=True)
+        return stopping.exit_status()
     finally:
         if run is not None:
             run.close()

@@ -153,9 +153,11 @@ class AnnotateRun:
             "label": session.analysis.label, "saved": True,
         }, reason)
 
-    def close(self) -> None:
-        """Stop the page server, flush and disconnect the recording, release the lock."""
-        self.server.close()
+    def close(self, *, keep_server: bool = False) -> None:
+        """Stop the page server (unless ``keep_server``: the dataset page opens another
+        bag on it), flush and disconnect the recording, release the lock."""
+        if not keep_server:
+            self.server.close()
         with contextlib.suppress(Exception):
             self.rec.flush(timeout_sec=5.0)
         self.rec.disconnect()
@@ -179,32 +181,70 @@ def open_annotate(bag: Path, settings: AnnotateSettings | None = None) -> Annota
         ViewerError: a port cannot be bound (in use: named, with the option that sets it).
         OutputError: ``--labels-dir`` cannot be written.
     """
-    import rerun as rr
-
-    from blueprints import paths
-    from contact_viewer.annotate.assets import viewer_static_dir
-    from contact_viewer.annotate.server import AnnotateServer
     from contact_viewer.bag.open import check_path
-    from contact_viewer.session.tuning import prepare_tuning
-    from contact_viewer.viewer.sinks import serve_recording
 
     settings = settings or AnnotateSettings()
-    bag = Path(bag)
-    check_path(bag)
+    check_path(Path(bag))
     settings.bags.check_labels_dir()
+    server = open_server(settings)
+    try:
+        run = attach_bag(bag, settings, server)
+    except BaseException:
+        server.close()
+        raise
+    server.start()
+    return run
+
+
+def open_server(settings: AnnotateSettings, page: AnnotatePage | None = None) -> AnnotateServer:
+    """The page server (not serving yet), on ``settings.port``.
+
+    Raises:
+        ConfigError: an unknown layout, or the web viewer (``rerun-notebook``) missing.
+        ViewerError: the port cannot be bound (named, with the option that sets it).
+    """
+    from contact_viewer.annotate.assets import viewer_static_dir
+    from contact_viewer.annotate.server import AnnotateServer
+
     TuneLayout(settings.blueprint)  # a bad name fails before any work
     viewer_dir = viewer_static_dir()
-    opening = prepare_tuning(bag, settings.bags.session_for(bag))
+    page = page or AnnotatePage(Path(), None, timelines=viewer_timelines())
+    try:
+        return AnnotateServer(page, viewer_dir, port=settings.port)
+    except ViewerError as err:
+        raise ViewerError(f"cannot serve the page: {err}; {_choose('--port', settings.port)}"
+                          ) from err
+
+
+def viewer_timelines() -> dict[str, str]:
+    """The viewer's timelines the page may see (``AnnotatePage``'s ``timelines``)."""
+    from blueprints import paths
+
     timelines = {paths.TIMELINE: "timestamp"}
     seconds = getattr(paths, "SECONDS_TIMELINE", None)
     if isinstance(seconds, str):
         timelines[seconds] = "duration"
-    page = AnnotatePage(bag, opening.label_path, timelines=timelines)
-    try:
-        server = AnnotateServer(page, viewer_dir, port=settings.port)
-    except ViewerError as err:
-        raise ViewerError(f"cannot serve the page: {err}; {_choose('--port', settings.port)}"
-                          ) from err
+    return timelines
+
+
+def attach_bag(bag: Path, settings: AnnotateSettings, server: AnnotateServer) -> AnnotateRun:
+    """Serve ``bag`` on ``server`` (its page replaced): read its label file, take its lock
+    (held elsewhere: read-only), start its recording's gRPC server (bag not read yet).
+
+    Raises:
+        BagError, LabelFileError, ViewerError: as :func:`open_annotate`.
+    """
+    import rerun as rr
+
+    from blueprints import paths
+    from contact_viewer.bag.open import check_path
+    from contact_viewer.session.tuning import prepare_tuning
+    from contact_viewer.viewer.sinks import serve_recording
+
+    bag = Path(bag)
+    check_path(bag)
+    opening = prepare_tuning(bag, settings.bags.session_for(bag))
+    page = AnnotatePage(bag, opening.label_path, timelines=viewer_timelines())
     lock = EditLock(opening.label_path, what=f"annotate, page on port {server.port}")
     try:
         holder = lock.acquire()
@@ -213,7 +253,7 @@ def open_annotate(bag: Path, settings: AnnotateSettings | None = None) -> Annota
         rec = rr.RecordingStream(paths.APP_ID, recording_id=f"annotate-{uuid.uuid4()}")
         rec.set_log_time_enabled(False)
         try:  # checked before and after Rerun's server binds it (viewer.sinks)
-            server.grpc_url = serve_recording(
+            grpc_url = serve_recording(
                 rec, port=settings.grpc_port or None, memory_limit=settings.memory_limit,
                 allow_origin=f"http://{LOOPBACK}:{server.port}")
         except ViewerError as err:
@@ -222,12 +262,12 @@ def open_annotate(bag: Path, settings: AnnotateSettings | None = None) -> Annota
         rec.send_recording_name(f"{bag.name} (annotate)")
     except BaseException:
         lock.release()
-        server.close()
         raise
     if read_only is not None:
         page.read_only_reason = read_only
-    return AnnotateRun(bag, settings, opening, page, server.start(), rec, server.grpc_url,
-                       lock, read_only=read_only)
+    server.page, server.grpc_url = page, grpc_url
+    return AnnotateRun(bag, settings, opening, page, server, rec, grpc_url, lock,
+                       read_only=read_only)
 
 
 def _choose(flag: str, given: int | None) -> str:

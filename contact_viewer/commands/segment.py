@@ -158,7 +158,30 @@ def segment_bags(bags: Sequence[Path], settings: SegmentSettings | None = None,
         run.interrupted = True
     progress.close()
     run.results = [r for r in results if r is not None]
+    if settings.write:
+        record_summaries(run.results, session.labels_dir)
     return run
+
+
+def record_summaries(results: Sequence[BagResult], labels_dir: Path | None) -> None:
+    """Keep what segmenting found of each bag (warnings, force/audio disagreement, the
+    reading and its duration) in the summary cache the dataset page reads
+    (``session.summary_cache``), so that page decodes no bag."""
+    from contact_viewer.session.summary_cache import SummaryCache, cache_path
+
+    cache = SummaryCache(cache_path(labels_dir))
+    for result in results:
+        if result.status == "error" or result.document is None:
+            continue
+        try:
+            fp = cache.fingerprint(result.bag)
+        except OSError:
+            continue
+        reading = result.document.get("reading")
+        duration = reading.get("duration_s") if isinstance(reading, dict) else None
+        cache.put(fp, warnings=list(result.warnings), disagreement_s=result.disagreement_s,
+                  reading=reading, duration_s=duration, segmented=True)
+    cache.save()
 
 
 def run_jobs(jobs: Sequence[SegmentJob], n_workers: int,

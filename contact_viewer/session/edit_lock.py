@@ -120,6 +120,25 @@ class EditLock:
         self.release()
 
 
+def lock_holder(label_path: Path) -> Holder | None:
+    """Who holds ``label_path``'s lock now, or None; creates nothing and takes nothing (a
+    shared ``flock`` probe of an existing lock file), so listing many bags is cheap."""
+    path = lock_path(Path(label_path))
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return None
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return EditLock(label_path).holder()
+        fcntl.flock(fd, fcntl.LOCK_UN)
+        return None
+    finally:
+        os.close(fd)
+
+
 def take_edit_lock(label_path: Path, what: str) -> EditLock:
     """The edit lock of ``label_path``, taken (``what``: the holder's words for others).
 

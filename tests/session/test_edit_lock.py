@@ -14,7 +14,7 @@ import pytest
 from lock_holder import lock_held_elsewhere
 
 from contact_viewer.errors import LabelFileError
-from contact_viewer.session.edit_lock import EditLock, lock_path, take_edit_lock
+from contact_viewer.session.edit_lock import EditLock, lock_holder, lock_path, take_edit_lock
 
 
 def test_a_held_lock_is_named_and_a_dead_holders_lock_is_free(tmp_path: Path) -> None:
@@ -51,3 +51,16 @@ def test_a_lock_file_that_cannot_be_made_is_a_label_file_error(tmp_path: Path) -
     folder.write_text("not a folder")
     with pytest.raises(LabelFileError, match=rf"{folder}: cannot make the lock file"):
         take_edit_lock(folder / "c_trunk1.contact.json", "tune")
+
+
+def test_lock_holder_probes_without_taking_or_making_anything(tmp_path: Path) -> None:
+    label = tmp_path / "x.contact.json"
+    assert lock_holder(label) is None and not lock_path(label).exists()
+    with lock_held_elsewhere(label, "annotate, page on port 9") as pid:
+        holder = lock_holder(label)
+        assert holder is not None and holder.pid == pid and "port 9" in holder.describe()
+    assert lock_holder(label) is None
+    with EditLock(label) as mine:
+        assert mine.acquire() is None
+        holder = lock_holder(label)  # this process's own lock, reported as its own
+        assert holder is not None and holder.pid == os.getpid()

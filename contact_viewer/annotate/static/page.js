@@ -36,7 +36,8 @@ const NUDGES = { ",": -0.1, ".": 0.1, "<": -1, ">": 1 };
 
 const page = {
   state: null,        // the server's last state
-  cursor_s: 0,        // the viewer's time cursor, seconds from the bag's first message
+  // the viewer's time cursor, seconds from the bag's first message (?t=SECONDS: where it opens)
+  cursor_s: Number(new URLSearchParams(location.search).get("t")) || 0,
   timeline: null,     // the viewer's active timeline
   lastTimeCtrl: null, // the last time_ctrl message sent to the viewer
   viewerReady: false,

@@ -1,0 +1,117 @@
+"""The dataset page's server in this process, called as the page calls it (no browser): the
+table, opening a bag (its lock taken, the previous bag's released, the editing page's
+state switched to it), marking reviewed (closing the open bag first), and a bad request."""
+
+from __future__ import annotations
+
+import json
+import time
+import urllib.error
+import urllib.request
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+from dataset_bags import write_dataset
+
+from contact_viewer.commands.annotate import AnnotateSettings
+from contact_viewer.commands.annotate_dataset import DatasetRun, open_dataset
+from contact_viewer.commands.segment import SegmentSettings, segment_bags
+from contact_viewer.commands.settings import BagSettings
+from contact_viewer.session.edit_lock import lock_holder
+
+
+def _call(run: DatasetRun, what: str, body: dict[str, Any] | None = None
+          ) -> tuple[int, Any]:
+    url = f"http://127.0.0.1:{run.server.port}/{run.server.token}/{what}"
+    data = None if body is None else json.dumps(body).encode()
+    request = urllib.request.Request(url, data=data, headers={"Content-Type": "application/json"})
+    try:
+        with urllib.request.urlopen(request, timeout=30) as r:
+            raw = r.read()
+            return r.status, json.loads(raw) if r.headers["Content-Type"] == "application/json" \
+                else raw.decode()
+    except urllib.error.HTTPError as err:
+        return err.code, json.loads(err.read())
+
+
+@pytest.fixture
+def served(tmp_path_factory: pytest.TempPathFactory, tmp_path: Path) -> Iterator[DatasetRun]:
+    bags = write_dataset(tmp_path_factory.mktemp("ds") / "bags", 4)
+    labels = tmp_path / "labels"
+    segment_bags(bags[:3], SegmentSettings(session=BagSettings(labels_dir=labels)))
+    settings = AnnotateSettings(bags=BagSettings(labels_dir=labels), user="ana")
+    with open_dataset([bags[0].parent], settings) as run:
+        yield run
+
+
+def _ready(run: DatasetRun, name: str) -> dict[str, Any]:
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        _, state = _call(run, "api/state?page=p1")
+        if state["phase"] != "loading" and state["bag_name"] == name:
+            return dict(state)
+        time.sleep(0.1)
+    raise AssertionError(f"{name} never became ready: {state}")
+
+
+def test_open_switches_the_editing_page_and_the_locks(served: DatasetRun) -> None:
+    url = f"http://127.0.0.1:{served.server.port}/dataset/api/table"
+    with pytest.raises(urllib.error.HTTPError, match="403"):
+        urllib.request.urlopen(url, timeout=30)  # no token
+    url = f"http://127.0.0.1:{served.server.port}/?token={served.server.token}"
+    with urllib.request.urlopen(url, timeout=30) as r:
+        assert "dataset.js" in r.read().decode()
+    code, table = _call(served, "dataset/api/table")
+    rows = table["rows"]
+    assert code == 200 and sorted(r["state"] for r in rows) == ["automatic"] * 3 + ["none"]
+    assert table["current"] is None and "review first" in table["review_rule"]
+    fresh = next(r["index"] for r in rows if r["state"] == "none")
+    done = next(r["index"] for r in rows if r["state"] != "none")
+
+    code, answer = _call(served, "dataset/api/open", {"index": done})
+    assert code == 200 and answer["ok"], answer
+    state = _ready(served, rows[done]["name"])
+    assert state["phase"] == "ready" and state["read_only"] is None
+    first_label = Path(rows[done]["label_path"])
+    assert lock_holder(first_label) is not None
+    code, html = _call(served, "bag")
+    assert code == 200 and "bag_bar.js" in html and "page.js" in html
+
+    # The next bag (no label file yet): the first one's lock released, the new one's taken
+    # and its label file made when it is read.
+    code, answer = _call(served, "dataset/api/open", {"index": fresh})
+    assert code == 200 and answer["ok"]
+    _ready(served, rows[fresh]["name"])
+    assert lock_holder(first_label) is None
+    assert lock_holder(Path(rows[fresh]["label_path"])) is not None
+    deadline = time.monotonic() + 10  # its row is read again once the bag is
+    while time.monotonic() < deadline:
+        code, table = _call(served, "dataset/api/table")
+        if table["rows"][fresh]["state"] != "none":
+            break
+        time.sleep(0.1)
+    assert table["current"] == fresh
+    assert table["rows"][fresh]["state"] == "automatic" and table["rows"][fresh]["contacts"] >= 1
+
+    # Reviewed: the open bag is closed first (its session would save over the mark).
+    code, answer = _call(served, "dataset/api/review", {"index": fresh})
+    assert code == 200 and answer["row"]["reviewed_by"] == "ana", answer
+    assert lock_holder(Path(rows[fresh]["label_path"])) is None
+    written = json.loads(Path(rows[fresh]["label_path"]).read_text(encoding="utf-8"))
+    assert written["review"]["user"] == "ana"
+    assert _call(served, "dataset/api/table")[1]["current"] is None
+
+
+def test_bad_requests_are_refused_with_a_message(served: DatasetRun) -> None:
+    code, answer = _call(served, "dataset/api/open", {"index": 99})
+    assert code == 400 and "no bag 99" in answer["message"]
+    code, answer = _call(served, "dataset/api/open", {"index": "0"})
+    assert code == 400 and "integer" in answer["message"]
+    code, answer = _call(served, "dataset/api/preview", {})
+    assert code == 400 and "open the bag" in answer["message"]
+    code, answer = _call(served, "dataset/api/apply", {})
+    assert code == 400 and "preview first" in answer["message"]
+    code, answer = _call(served, "dataset/api/nothing", {})
+    assert code == 404
