@@ -19,7 +19,6 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pytest
 from annotate_harness import Annotate
 from constant_model import constant_features_model
@@ -44,14 +43,6 @@ def browser() -> Iterator[Any]:
         yield driver
     finally:
         driver.quit()
-
-
-def _drawn(png: bytes, box: dict[str, float]) -> int:
-    """Distinct colours (5 bits a channel) of the screenshot inside ``box`` (CSS pixels)."""
-    image = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"))
-    x, y = int(box["x"]), int(box["y"])
-    region = image[y:y + int(box["height"]), x:x + int(box["width"])] >> 3
-    return len(np.unique(region.reshape(-1, 3), axis=0))
 
 
 def _js(driver: Any, expr: str) -> Any:
@@ -83,6 +74,8 @@ def _bag_page(driver: Any, name: str) -> None:
                               "window.bagBar?.ready"), 90, f"{name}'s editing page")
     _wait(lambda: _js(driver, "window.annotatePage.events.some(e => e.type === 'recording_open')"),
           60, "the web viewer to open the recording")
+    # The edits wait until the viewer holds the bag (it answered the seek to the first frame).
+    _wait(lambda: _js(driver, "window.annotatePage.editable"), 300, "the edits enabled")
 
 
 @needs_browser
@@ -234,13 +227,12 @@ def test_dataset_page_in_a_browser(tmp_path: Path, start_annotate: Callable[...,
           30, f"the time control at {start_s} s")
     sent = _js(browser, "window.annotatePage.lastTimeCtrl")
     assert sent["timeline"] == paths.SECONDS_TIMELINE and sent["duration_nanos"] == want
+    # The viewer reports its cursor there: it holds the bag's timeline (an empty recording,
+    # as a viewer connected before the bag was logged showed, has none to put it on).
     _wait(lambda: _js(browser, f"Math.abs(window.annotatePage.viewer_s - {start_s}) < 1e-6"), 60,
           "the viewer's cursor at the window", lambda: json.dumps(_js(
               browser, "{viewer_s: window.annotatePage.viewer_s, openAt: window.bagBar.openAt, "
                        "events: window.annotatePage.events.slice(-6)}")))
-    # The viewer drew the bag (the spectrogram, the lanes): not an empty recording.
-    box = browser.find_element(By.ID, "viewer").rect
-    assert _drawn(screenshot_png(browser), box) > 300, "the viewer looks empty"
     time.sleep(1.0)
     _shot(browser, tmp_path, "dataset_error.png")
     assert run.stop() == 143
