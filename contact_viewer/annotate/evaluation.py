@@ -4,7 +4,9 @@
 (the bag's file or folder name), ``t_start_s``, ``t_end_s`` (seconds from the bag's first
 message), ``truth`` (empty when unlabelled), ``prediction``, ``confidence`` (0-1), then one
 ``p_<class>`` column per class) and ``report.json``. An error is a labelled window whose
-prediction is not its truth.
+prediction is not its truth. :func:`read_trial` reads one trial's windows back and
+:func:`trial_predictions` makes them the model pass's ``BagPredictions`` of the opened bag, so
+the viewer's prediction and error lanes are logged from the file (no model runs).
 """
 
 from __future__ import annotations
@@ -13,11 +15,19 @@ import csv
 import json
 import math
 from collections import Counter
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import numpy.typing as npt
 
 from contact_viewer.errors import ConfigError
+
+if TYPE_CHECKING:
+    from contact_viewer.model.bagpass import BagPredictions
+    from contact_viewer.session.bag_session import BagSession
 
 #: The files of an evaluation folder this page reads (``model.report`` writes them).
 PREDICTIONS_FILE = "predictions.csv"
@@ -82,12 +92,84 @@ def read_evaluation(folder: Path) -> Evaluation:
             (the message names the file and the line).
     """
     folder = Path(folder)
+    errors: list[WindowError] = []
+    windows: Counter[str] = Counter()
+    for _, _, window in _windows(folder):
+        if not window.truth:
+            continue
+        windows[window.bag] += 1
+        if window.truth != window.prediction:
+            errors.append(window)
+    errors.sort(key=lambda e: (-e.confidence, e.bag, e.start_s))
+    return Evaluation(folder, tuple(errors), dict(windows), _model_title(folder / REPORT_FILE))
+
+
+@dataclass(frozen=True)
+class TrialWindows:
+    """Every window of one trial in ``predictions.csv``, labelled or not, in file order.
+
+    Attributes:
+        bag: the bag's file or folder name.
+        classes: the probability columns' classes (``p_<class>``, in column order).
+        start_s, end_s: the windows, seconds from the bag's first message, shape (n,).
+        truth: each window's truth, None when unlabelled.
+        probabilities: shape (n, len(classes)), float32.
+    """
+
+    bag: str
+    classes: tuple[str, ...]
+    start_s: npt.NDArray[np.float64]
+    end_s: npt.NDArray[np.float64]
+    truth: tuple[str | None, ...]
+    probabilities: npt.NDArray[np.float32]
+
+    def __len__(self) -> int:
+        return len(self.truth)
+
+
+def read_trial(folder: Path, bag: str) -> TrialWindows | None:
+    """The windows of trial ``bag`` (a bag's file or folder name) in ``folder``'s
+    ``predictions.csv``, or None when it has none.
+
+    Raises:
+        ConfigError: as :func:`read_evaluation`, or a row without its probabilities.
+    """
+    folder = Path(folder)
+    path = folder / PREDICTIONS_FILE
+    classes: tuple[str, ...] = ()
+    starts: list[float] = []
+    ends: list[float] = []
+    truth: list[str | None] = []
+    probs: list[list[float]] = []
+    for line, row, window in _windows(folder):
+        if window.bag != bag:
+            continue
+        classes = tuple(c[2:] for c in row if c and c.startswith("p_"))
+        if not classes:
+            raise ConfigError(f"{path}: no p_<class> column (the windows' probabilities)")
+        try:
+            probs.append([float(row["p_" + c]) for c in classes])
+        except (TypeError, ValueError) as err:
+            raise ConfigError(f"{path}: line {line}: {err}") from err
+        starts.append(window.start_s)
+        ends.append(window.end_s)
+        truth.append(window.truth or None)
+    if not truth:
+        return None
+    p = np.asarray(probs, np.float32)
+    if not np.isfinite(p).all():
+        raise ConfigError(f"{path}: a probability of {bag} is not finite")
+    return TrialWindows(bag, classes, np.asarray(starts, np.float64),
+                        np.asarray(ends, np.float64), tuple(truth), p)
+
+
+def _windows(folder: Path) -> Iterator[tuple[int, dict[str, str], WindowError]]:
+    """(line, row, the row as a window) for every row of ``folder``'s predictions.csv (truth
+    empty when unlabelled)."""
     path = folder / PREDICTIONS_FILE
     if not path.is_file():
         raise ConfigError(f"{folder}: no {PREDICTIONS_FILE} (write one with contact-viewer "
                           "evaluate ... --out DIR)")
-    errors: list[WindowError] = []
-    windows: Counter[str] = Counter()
     try:
         with path.open(encoding="utf-8", newline="") as f:
             reader = csv.DictReader(f)
@@ -95,26 +177,37 @@ def read_evaluation(folder: Path) -> Evaluation:
             if missing:
                 raise ConfigError(f"{path}: missing column(s) {', '.join(missing)}")
             for line, row in enumerate(reader, start=2):
-                if not row.get("truth"):
-                    continue
                 try:
-                    error = WindowError(row["bag"], float(row["t_start_s"]),
-                                        float(row["t_end_s"]), row["truth"], row["prediction"],
-                                        float(row["confidence"]))
+                    window = WindowError(row["bag"], float(row["t_start_s"]),
+                                         float(row["t_end_s"]), row["truth"] or "",
+                                         row["prediction"], float(row["confidence"]))
                 except (TypeError, ValueError) as err:
                     raise ConfigError(f"{path}: line {line}: {err}") from err
-                if not all(math.isfinite(x) for x in (error.start_s, error.end_s,
-                                                       error.confidence)):
+                if not all(math.isfinite(x) for x in (window.start_s, window.end_s,
+                                                       window.confidence)):
                     raise ConfigError(f"{path}: line {line}: a time or confidence is not finite")
-                windows[error.bag] += 1
-                if error.truth != error.prediction:
-                    errors.append(error)
+                yield line, row, window
     except OSError as err:
         raise ConfigError(f"{path}: cannot be read: {err.strerror or err}") from err
     except UnicodeDecodeError as err:
         raise ConfigError(f"{path}: not UTF-8 text ({err.reason})") from err
-    errors.sort(key=lambda e: (-e.confidence, e.bag, e.start_s))
-    return Evaluation(folder, tuple(errors), dict(windows), _model_title(folder / REPORT_FILE))
+
+
+def trial_predictions(trial: TrialWindows, session: BagSession) -> BagPredictions:
+    """``trial``'s windows as the model pass gives them for ``session``'s bag (its timebase:
+    seconds from the first audio sample), for ``viewer.predictions.log_predictions``; no
+    model runs. Truth and probabilities are the file's."""
+    from contact_viewer.model.bagpass import BagPredictions
+    from contact_viewer.model.predict import Predictions
+    from contact_viewer.segments.windows import Window
+
+    tb = session.timebase
+    a = tb.s_to_audio_s(trial.start_s)
+    b = tb.s_to_audio_s(trial.end_s)
+    windows = [Window(i, float(x), float(y), float(x + y) / 2, t, None)
+               for i, (x, y, t) in enumerate(zip(a, b, trial.truth, strict=True))]
+    return BagPredictions(session.path, windows, list(trial.truth),
+                          Predictions(trial.classes, trial.probabilities), tb, "given")
 
 
 def _model_title(path: Path) -> str:

@@ -33,6 +33,7 @@ if TYPE_CHECKING:
 
     from contact_viewer.annotate.server import AnnotateServer
     from contact_viewer.session.tuning import TuneOpening
+    from contact_viewer.viewer.bag_view import BagView
     from contact_viewer.viewer.tune import LiveTune
 
 @dataclass(frozen=True)
@@ -49,6 +50,8 @@ class AnnotateSettings:
         explicit: parameters given on the command line (they win over the label file's).
         memory_limit: what the gRPC server keeps for pages that connect later (Rerun's
             ``server_memory_limit``: ``"25%"`` of RAM, ``"2GiB"``).
+        copy_dir: a folder where each bag's recording is also written, as it is served
+            (``BAG.rrd``; tests read back what the page was sent); None: none.
     """
 
     bags: BagSettings = field(default_factory=BagSettings)
@@ -58,6 +61,7 @@ class AnnotateSettings:
     user: str | None = None
     explicit: Mapping[str, float] = field(default_factory=dict)
     memory_limit: str = "25%"
+    copy_dir: Path | None = None
 
 
 @dataclass
@@ -74,6 +78,9 @@ class AnnotateRun:
         grpc_url: the recording's address.
         lock: the label file's lock (not held: this run is read-only).
         live: the tune session once :meth:`load` has read the bag (None read-only).
+        model: the layouts show a model's prediction and error lanes (set before
+            :meth:`load`; the caller logs them, ``viewer.predictions``).
+        view: what :meth:`load` logged (the bag's session), or None before.
     """
 
     bag: Path
@@ -86,6 +93,8 @@ class AnnotateRun:
     lock: EditLock
     live: LiveTune | None = None
     read_only: str | None = None
+    model: bool = False
+    view: BagView | None = None
 
     @property
     def url(self) -> str:
@@ -115,12 +124,12 @@ class AnnotateRun:
     def _load_session(self, progress: Progress) -> None:
         from contact_viewer.viewer.tune import open_live_tune
 
-        layout = TuneLayout(self.settings.blueprint)
+        layout = TuneLayout(self.settings.blueprint, model=self.model)
         live = open_live_tune(self.bag, self.rec,
                               settings=self.opening.settings, user=self.settings.user,
                               layout=layout,
                               on_roles=lambda roles: layout.send_first(self.rec, roles))
-        self.live = live
+        self.live, self.view = live, live.view
         pending = report_opening(live, self.settings.explicit, progress)
         if pending:  # the command line's parameters win: one undoable change
             change = live.session.set_params(pending)
@@ -139,12 +148,13 @@ class AnnotateRun:
 
         def send_layout(roles: Any) -> None:
             cameras = [paths.camera(t) for t in roles.cameras]
-            self.rec.send_blueprint(blueprints.build(self.settings.blueprint, cameras),
+            self.rec.send_blueprint(blueprints.build(self.settings.blueprint, cameras,
+                                                     model=self.model),
                                     make_active=True, make_default=True)
 
         session, frames = open_logged(self.bag, self.rec, settings, on_roles=send_layout,
                                       labels=labels)
-        log_session(session, self.rec, frames_logged=frames)
+        self.view = log_session(session, self.rec, frames_logged=frames)
         self.rec.flush()
         self.page.view_only({
             "duration_s": float(session.data.duration_s),
@@ -255,7 +265,9 @@ def attach_bag(bag: Path, settings: AnnotateSettings, server: AnnotateServer) ->
         try:  # checked before and after Rerun's server binds it (viewer.sinks)
             grpc_url = serve_recording(
                 rec, port=settings.grpc_port or None, memory_limit=settings.memory_limit,
-                allow_origin=f"http://{LOOPBACK}:{server.port}")
+                allow_origin=f"http://{LOOPBACK}:{server.port}",
+                also=() if settings.copy_dir is None else (
+                    rr.FileSink(str(Path(settings.copy_dir) / f"{bag.name}.rrd")),))
         except ViewerError as err:
             raise ViewerError(f"cannot serve the recording: {err}; "
                               f"{_choose('--grpc-port', settings.grpc_port)}") from err

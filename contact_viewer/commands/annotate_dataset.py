@@ -27,7 +27,12 @@ from types import TracebackType
 from typing import TYPE_CHECKING, Any
 
 from contact_viewer.annotate.dataset import DatasetTable, mark_reviewed
-from contact_viewer.annotate.evaluation import Evaluation, read_evaluation
+from contact_viewer.annotate.evaluation import (
+    Evaluation,
+    read_evaluation,
+    read_trial,
+    trial_predictions,
+)
 from contact_viewer.commands.annotate import (
     AnnotateRun,
     AnnotateSettings,
@@ -131,6 +136,8 @@ class DatasetRun:
             self.close_bag()
             run = self._worker.submit(attach_bag, self.bags[index], self.settings,
                                       self.server).result()
+            run.model = self.evaluation is not None \
+                and self.bags[index].name in self.evaluation.windows
             self.current, self.index = run, index
             self._loading = self._worker.submit(self._load, run, index)
             return run
@@ -139,12 +146,29 @@ class DatasetRun:
         # Not under self._lock: close_bag holds it while it waits for this thread.
         try:
             run.load(Progress())
+            if run.model:
+                self._log_trial(run)
         except ContactViewerError:
             pass  # the page shows it (AnnotatePage.failed)
         except Exception as err:  # a bug: on the page, not lost in a worker thread
             run.page.failed(f"internal error: {type(err).__name__}: {err}")
         if self.current is run:
             self.table.refresh(index)  # a new label file, or the reading rechecked
+
+    def _log_trial(self, run: AnnotateRun) -> None:
+        """The evaluation's windows of the open bag as the viewer's prediction, probability
+        and error lanes (``viewer.predictions.log_predictions``; read from predictions.csv,
+        no model runs)."""
+        from contact_viewer.viewer.predictions import log_predictions
+
+        assert self.evaluation is not None and run.view is not None
+        trial = read_trial(self.evaluation.folder, run.bag.name)
+        if trial is None:
+            return
+        result = trial_predictions(trial, run.view.session)
+        log_predictions(run.rec, result)
+        run.view.predictions = result
+        run.rec.flush()
 
     def close_bag(self) -> None:
         """Close the open bag (its recording, its lock); its row is read again."""

@@ -89,7 +89,7 @@ class TuneLayout:
             generation: tune sends its layout again after every change).
     """
 
-    def __init__(self, name: str) -> None:
+    def __init__(self, name: str, *, model: bool = False) -> None:
         import blueprints
 
         if name not in blueprints.LAYOUTS:
@@ -99,6 +99,7 @@ class TuneLayout:
             raise ConfigError(f"unknown blueprint {name!r} for tune; known: "
                               f"{', '.join(blueprints.LAYOUTS)}{why}")
         self.name = name
+        self.model = model  # the model's prediction and error lanes too
         self.cameras: list[str] = []
 
     def send_first(self, rec: rr.RecordingStream, roles: StreamRoles) -> None:
@@ -117,8 +118,9 @@ class TuneLayout:
         from blueprints import paths
 
         shown = paths.THRESHOLD_NAMES if moved is None else moved
-        return blueprints.build(self.name, self.cameras, tune=blueprints.TuneGenerations(
-            current, previous, previous_thresholds=tuple(shown)))
+        generations = blueprints.TuneGenerations(current, previous,
+                                                 previous_thresholds=tuple(shown))
+        return blueprints.build(self.name, self.cameras, model=self.model, tune=generations)
 
 
 @dataclass

@@ -10,9 +10,10 @@ from __future__ import annotations
 
 import os
 import sys
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import rerun as rr
 
@@ -83,7 +84,7 @@ def rrd_path_for(bag: Path, output: Output, n_bags: int, taken: set[Path] | None
 
 
 def serve_recording(rec: rr.RecordingStream, *, port: int | None, memory_limit: str,
-                    allow_origin: str) -> str:
+                    allow_origin: str, also: Sequence[Any] = ()) -> str:
     """Serve ``rec`` over gRPC on 127.0.0.1 from this process; its URL once it listens.
 
     The port is checked as a viewer's are (``process.check_port_free``) before Rerun's server
@@ -97,6 +98,7 @@ def serve_recording(rec: rr.RecordingStream, *, port: int | None, memory_limit: 
         port: the gRPC port, or None for a free one.
         memory_limit: what the server keeps for viewers that connect later (``"25%"``).
         allow_origin: the web page origin allowed to read it (``http://127.0.0.1:PORT``).
+        also: more sinks the recording goes to (a ``rr.FileSink``: a copy on disk).
 
     Raises:
         ViewerError: the port is in use or cannot be bound, named.
@@ -107,7 +109,7 @@ def serve_recording(rec: rr.RecordingStream, *, port: int | None, memory_limit: 
             check_port_free(LOOPBACK, chosen, "gRPC")
             rec.set_sinks(rr.GrpcServerSink(bind_ip=LOOPBACK, port=chosen,
                                             server_memory_limit=memory_limit,
-                                            cors_allow_origin=[allow_origin]))
+                                            cors_allow_origin=[allow_origin]), *also)
             confirm_served(rec, chosen)
         except ViewerError:
             if port is not None or attempt == 2:

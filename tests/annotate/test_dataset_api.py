@@ -1,6 +1,7 @@
 """The dataset page's server in this process, called as the page calls it (no browser): the
 table, opening a bag (its lock taken, the previous bag's released, the editing page's
-state switched to it), marking reviewed (closing the open bag first), and a bad request."""
+state switched to it), marking reviewed (closing the open bag first), a bad request, and a
+bag opened from an evaluation folder with the trial's prediction and error lanes."""
 
 from __future__ import annotations
 
@@ -12,11 +13,16 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
+from constant_model import constant_features_model
 from dataset_bags import write_dataset
 
+from blueprints import paths
+from contact_viewer.annotate.evaluation import read_evaluation
 from contact_viewer.commands.annotate import AnnotateSettings
 from contact_viewer.commands.annotate_dataset import DatasetRun, open_dataset
+from contact_viewer.commands.evaluate import EvaluateSettings, evaluate
 from contact_viewer.commands.segment import SegmentSettings, segment_bags
 from contact_viewer.commands.settings import BagSettings
 from contact_viewer.session.edit_lock import lock_holder
@@ -115,3 +121,67 @@ def test_bad_requests_are_refused_with_a_message(served: DatasetRun) -> None:
     assert code == 400 and "preview first" in answer["message"]
     code, answer = _call(served, "dataset/api/nothing", {})
     assert code == 404
+
+
+class Rrd:
+    """A recording's rows per entity, read back from its .rrd (``rerun.chunk``)."""
+
+    def __init__(self, path: Path) -> None:
+        from rerun.chunk import RrdReader
+
+        self.store = RrdReader(path).stream().collect()
+        self.entities = set(self.store.schema().entity_paths())
+
+    def series(self, entity: str, component: str) -> tuple[list[int], list[Any]]:
+        import pyarrow as pa
+        import pyarrow.compute as pc
+
+        table = self.store.reader(index=paths.SECONDS_TIMELINE, contents=entity).to_arrow_table()
+        name = f"{entity}:{component}"
+        table = table.filter(pc.is_valid(table[name])).sort_by(paths.SECONDS_TIMELINE)
+        times = table[paths.SECONDS_TIMELINE].cast(pa.int64()).to_pylist()
+        return times, [v[0] if isinstance(v, list) and len(v) == 1 else v
+                       for v in table[name].to_pylist()]
+
+
+def test_a_bag_opened_from_an_evaluation_carries_its_prediction_and_error_lanes(
+        tmp_path_factory: pytest.TempPathFactory, tmp_path: Path) -> None:
+    """The trial's windows of predictions.csv logged into the bag's recording as the viewer's
+    prediction, error and probability lanes (no model runs): read back from the recording's
+    copy on disk, the error events at the wrong windows' centres; a bag the evaluation did
+    not score gets none."""
+    bags = write_dataset(tmp_path_factory.mktemp("ds") / "bags", 3)
+    labels, copies = tmp_path / "labels", tmp_path / "rrd"
+    copies.mkdir()
+    session = BagSettings(labels_dir=labels)
+    segment_bags(bags, SegmentSettings(session=session))
+    model = constant_features_model(tmp_path / "always_ambient", "ambient")
+    evaluate(bags[:2], EvaluateSettings(model=model, session=session, out=tmp_path / "ev",
+                                        viewer=False, cache=False))
+    evaluation = read_evaluation(tmp_path / "ev")
+    wrong = [e for e in evaluation.errors if e.bag == bags[0].name]
+    assert wrong, "the constant model gets every contact window of the bag wrong"
+    settings = AnnotateSettings(bags=session, user="ana", copy_dir=copies)
+    with open_dataset([bags[0].parent], settings, evaluation=tmp_path / "ev") as run:
+        for bag in (bags[0], bags[2]):
+            index = run.bags.index(bag)
+            assert _call(run, "dataset/api/open", {"index": index})[0] == 200
+            _ready(run, bag.name)
+            run.close_bag()  # the recording flushed and closed
+
+    rrd = Rrd(copies / f"{bags[0].name}.rrd")
+    _, predicted = rrd.series(paths.MODEL_PREDICTION, "StateChange:state")
+    assert {s for s in predicted if s} == {"ambient"}  # ("" ends a state)
+    _, lane = rrd.series(paths.MODEL_ERROR_LANE, "StateChange:state")
+    assert {s for s in lane if s} == {f"{e.truth} -> ambient" for e in wrong}
+    times, texts = rrd.series(paths.MODEL_ERROR_EVENTS, "TextLog:text")
+    assert len(texts) == len(wrong) and all("-> ambient (confidence" in t for t in texts)
+    # At each wrong window's centre, seconds from the bag's first message (1 ms: the CSV's
+    # rounding).
+    centres = sorted((e.start_s + e.end_s) / 2 for e in wrong)
+    assert np.allclose(np.array(times) / 1e9, centres, atol=1e-3)
+    assert paths.strip_lane(paths.MODEL_ERROR_LANE) in rrd.entities
+    assert paths.model_probability("ambient") in rrd.entities
+    unscored = Rrd(copies / f"{bags[2].name}.rrd")
+    assert paths.SEGMENTS_AUTO in unscored.entities
+    assert not {e for e in unscored.entities if e.startswith(paths.MODEL_ROOT)}
