@@ -20,8 +20,8 @@ slider's value set and its ``change`` event dispatched. For each change it repor
   mouse events through chromedriver, zoomed in to ~1.9 s with the ``+`` key), from the
   mouse's release to the lane redrawn in the strip with the server's answer (the move
   logged into the recording, flushed to its gRPC server and saved: the server's part is
-  reported as **drag server**); the viewer's own repaint that follows is not observable
-  from the page.
+  reported as **drag server**, the request as the browser's network timed it as **drag
+  network**); the viewer's own repaint that follows is not observable from the page.
 
     .venv/bin/python benchmarks/bench_annotate.py [--changes 30] [--drags 30]
         [--screenshot docs/images/annotate.png]
@@ -106,8 +106,9 @@ def _drag_edge(driver: Any, t_from: float, t_to: float) -> dict[str, Any]:
     return answer
 
 
-def _drags(driver: Any, n: int) -> tuple[list[float], list[float]]:
-    """``n`` drags of the first contact's start, 50 ms back and forth; (page ms, server ms)."""
+def _drags(driver: Any, n: int) -> tuple[list[float], list[float], list[float]]:
+    """``n`` drags of the first contact's start, 50 ms back and forth; (page ms, server ms,
+    network ms: the request as the browser's network stack timed it)."""
     intervals = driver.execute_script("return window.annotatePage.state.intervals")
     i = next(k for k, s in enumerate(intervals) if s["contact"])
     driver.execute_script(f"window.annotatePage.seekTo({intervals[i]['start_s']})")
@@ -117,13 +118,16 @@ def _drags(driver: Any, n: int) -> tuple[list[float], list[float]]:
     time.sleep(0.5)
     server = []
     done = len(driver.execute_script("return window.annotatePage.dropLatencies"))
+    sent = len(driver.execute_script("return window.annotatePage.networkLatencies"))
     for k in range(n):
         edge = driver.execute_script("return window.annotatePage.state.intervals")[i]["start_s"]
         answer = _drag_edge(driver, edge, edge + (-0.05 if k % 2 == 0 else 0.05))
         server.append(answer["shown_ms"])
     page: list[float] = driver.execute_script("return window.annotatePage.dropLatencies")[done:]
+    network: list[float] = driver.execute_script(
+        "return window.annotatePage.networkLatencies")[sent:]
     ActionChains(driver).send_keys("0").perform()
-    return page, server
+    return page, server, network
 
 
 def _stats(name: str, values: list[float]) -> str:
@@ -178,10 +182,12 @@ def main() -> int:
             print(_stats("network", network))
         print("page, each (ms): " + " ".join(f"{v:.0f}" for v in page))
         if args.drags:
-            dragged, drag_server = _drags(driver, args.drags)
+            dragged, drag_server, drag_network = _drags(driver, args.drags)
             print(f"{args.drags} edge drags in the strip (release -> lane redrawn):")
             print(_stats("drag", dragged))
             print(_stats("drag server", drag_server))
+            if len(drag_network) == len(dragged):
+                print(_stats("drag network", drag_network))
             print("drag, each (ms): " + " ".join(f"{v:.0f}" for v in dragged))
         if args.screenshot:
             _set_slider(driver, "alpha_offset", 0.15)

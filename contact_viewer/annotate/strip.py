@@ -25,6 +25,7 @@ import numpy as np
 import numpy.typing as npt
 
 from contact_viewer.segments.force import force_magnitude
+from contact_viewer.segments.segment import SegmentationResult
 from contact_viewer.session.tuning import TuningSession
 from contact_viewer.signals.spectrogram import downsample_frames, mel_spectrogram, to_uint8
 
@@ -79,6 +80,8 @@ class StripData:
         self.session = session
         self._lock = threading.Lock()
         self._mel: tuple[bytes, dict[str, Any]] | None = None
+        self._envelope: tuple[SegmentationResult, dict[str, Any]] | None = None  # its rows
+        self._force_series: dict[str, Any] | None = None
 
     def payload(self) -> dict[str, Any]:
         """The strip's rows as JSON-ready values.
@@ -96,14 +99,7 @@ class StripData:
         hop_s = float(result.params.hop_length) / float(result.sample_rate)
         t0_s = float(tb.audio_s_to_s(float(result.envelope_times_s[0]))) \
             if result.envelope_times_s.size else float(tb.audio_offset_s)
-        db = level_db(result.envelope)
-        envelope: dict[str, Any]
-        if db.size <= MAX_ENVELOPE_POINTS:
-            envelope = {"t0_s": t0_s, "dt_s": hop_s, "db": _rounded(db, 2)}
-        else:
-            lo, hi, size = min_max(db, MAX_ENVELOPE_POINTS // 2)
-            envelope = {"t0_s": t0_s - hop_s / 2, "dt_s": hop_s * size,
-                        "min_db": _rounded(lo, 2), "max_db": _rounded(hi, 2)}
+        envelope = self._envelope_rows(result, t0_s, hop_s)
         doc = session.doc
         return {
             "generation": session.generation.number,
@@ -120,20 +116,37 @@ class StripData:
             "mel": self.mel()[1],
         }
 
+    def _envelope_rows(self, result: SegmentationResult, t0_s: float, hop_s: float
+                       ) -> dict[str, Any]:
+        """The envelope's rows, kept for the segmentation they came from (an edit keeps it)."""
+        if self._envelope is not None and self._envelope[0] is result:
+            return self._envelope[1]
+        db = level_db(result.envelope)
+        envelope: dict[str, Any]
+        if db.size <= MAX_ENVELOPE_POINTS:
+            envelope = {"t0_s": t0_s, "dt_s": hop_s, "db": _rounded(db, 2)}
+        else:
+            lo, hi, size = min_max(db, MAX_ENVELOPE_POINTS // 2)
+            envelope = {"t0_s": t0_s - hop_s / 2, "dt_s": hop_s * size,
+                        "min_db": _rounded(lo, 2), "max_db": _rounded(hi, 2)}
+        self._envelope = (result, envelope)
+        return envelope
+
     def _force(self) -> dict[str, Any] | None:
         bag = self.session.bag
         wrench = bag.data.wrench
         if wrench is None or wrench.t_ns.size == 0:
             return None
-        t_s = np.asarray(self.session.timebase.to_s(wrench.t_ns), dtype=np.float64)
-        magnitude = force_magnitude(wrench.values[:, :3])
-        out: dict[str, Any]
-        if t_s.size <= MAX_FORCE_POINTS:
-            out = {"t_s": _rounded(t_s, 6), "n": _rounded(magnitude, 4)}
-        else:
-            lo, hi, size = min_max(magnitude, MAX_FORCE_POINTS // 2)
-            out = {"t_s": _rounded(t_s[::size], 6), "min_n": _rounded(lo, 4),
-                   "max_n": _rounded(hi, 4)}
+        if self._force_series is None:  # the bag's force does not change: made once
+            t_s = np.asarray(self.session.timebase.to_s(wrench.t_ns), dtype=np.float64)
+            magnitude = force_magnitude(wrench.values[:, :3])
+            if t_s.size <= MAX_FORCE_POINTS:
+                self._force_series = {"t_s": _rounded(t_s, 6), "n": _rounded(magnitude, 4)}
+            else:
+                lo, hi, size = min_max(magnitude, MAX_FORCE_POINTS // 2)
+                self._force_series = {"t_s": _rounded(t_s[::size], 6), "min_n": _rounded(lo, 4),
+                                      "max_n": _rounded(hi, 4)}
+        out = dict(self._force_series)
         check = bag.force
         if check is not None:
             out.update(check.to_dict())
