@@ -488,7 +488,9 @@ function wire() {
 async function poll() {
   try {
     const st = await fetchState();
-    if (!page.busy) render(st);
+    // The polls' timings are not read: dropped, so the browser's buffer (250 entries by
+    // default) keeps room for the actions' (act reads each right after its answer).
+    if (!page.busy) { performance.clearResourceTimings(); render(st); }
   } catch (err) {
     const banner = $("banner");
     banner.hidden = false; banner.className = "banner error";
