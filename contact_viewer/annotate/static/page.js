@@ -50,6 +50,7 @@ const page = {
   lastAnswer: null,
   latencies: [],      // ms from a control's change to the server's answer (relogged and saved)
   networkLatencies: [], // the same requests' ms from sent to answered, as the network saw them
+  userMoved: new URLSearchParams(location.search).has("t"), // the cursor was placed (?t=)
   viewerHasData: false, // the viewer opened the recording and moved its cursor to the open time
   readySince: null,   // performance.now() when the session was first seen ready
   selected: null,     // the interval selected in the strip (the edits act on it), or null
