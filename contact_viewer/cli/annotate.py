@@ -36,14 +36,19 @@ def register(sub: Any) -> None:
                     "bag is read-only. A folder (or several bags) opens the dataset page: a "
                     "table of every bag (class, embodiment, duration, contacts, label-file "
                     "state, warnings, audio-force disagreement, reviewed, model errors with "
-                    "--evaluation), sortable and filterable, with a 'review first' order; a "
-                    "click opens the bag's editing page, n / p the next and previous bag.")
+                    "--evaluation or --model), sortable and filterable, with a 'review first' "
+                    "order; a click opens the bag's editing page, n / p the next and previous bag.")
     p.add_argument("bags", type=Path, nargs="+", metavar="BAG_OR_DIR",
                    help="ROS 1 .bag, ROS 2 bag folder, .mcap or .db3; a folder of bags (or "
                         "several bags): the dataset page")
     p.add_argument("--evaluation", type=Path, metavar="DIR",
                    help="an evaluation folder (contact-viewer evaluate --out DIR): the "
-                        "dataset page shows each trial's errors and a table of every error")
+                        "dataset page shows each trial's errors and a table of every error; "
+                        "a bag opened from it shows the prediction and error lanes")
+    p.add_argument("--model", type=Path, metavar="DIR",
+                   help="a trained model: evaluated on the bags first (as evaluate "
+                        "--no-viewer, into a folder beside the labels), then shown as "
+                        "--evaluation")
     p.add_argument("--port", type=int, default=0, help="the page's port (default: a free one)")
     p.add_argument("--grpc-port", type=int,
                    help="the recording's gRPC port on 127.0.0.1 (default: a free one)")
@@ -61,7 +66,7 @@ def _is_dataset(args: argparse.Namespace) -> bool:
     from contact_viewer.bag.discover import is_ros2_folder
 
     bags: list[Path] = args.bags
-    return (len(bags) > 1 or args.evaluation is not None
+    return (len(bags) > 1 or args.evaluation is not None or args.model is not None
             or (bags[0].is_dir() and not is_ros2_folder(bags[0])))
 
 
@@ -111,7 +116,8 @@ def _run_dataset(args: argparse.Namespace, settings: Any, progress: Any) -> int:
 
     run = None
     try:
-        run = open_dataset(args.bags, settings, evaluation=args.evaluation, progress=progress)
+        run = open_dataset(args.bags, settings, evaluation=args.evaluation, model=args.model,
+                           progress=progress)
         names = " ".join(str(b) for b in args.bags)
         print(f"annotate {names}: open {run.url}", flush=True)
         if not args.no_browser:

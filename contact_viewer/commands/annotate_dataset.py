@@ -351,24 +351,71 @@ def _params_module() -> Any:
                            f"commands.params, which this install lacks ({err})") from err
 
 
+#: Where ``annotate DIR --model MODEL`` writes its evaluation, beside the summary cache.
+EVALUATIONS_DIR = ".evaluations"
+
+
+def evaluation_folder(labels_dir: Path | None, model: Path) -> Path:
+    """The folder ``annotate DIR --model MODEL`` evaluates into: one per model directory,
+    beside the summary cache of ``labels_dir`` (``session.summary_cache.cache_path``)."""
+    import hashlib
+
+    model = Path(model).expanduser().resolve()
+    tag = hashlib.blake2b(str(model).encode(), digest_size=4).hexdigest()
+    return cache_path(labels_dir).parent / EVALUATIONS_DIR / f"{model.name}-{tag}"
+
+
+def evaluate_for_page(bags: Sequence[Path], model: Path, settings: AnnotateSettings,
+                      progress: Progress) -> Path:
+    """``evaluate BAGS --model MODEL --no-viewer --out FOLDER`` (:func:`evaluation_folder`,
+    replaced; the prediction cache used): the folder the page then reads as
+    ``--evaluation``. A ``features`` model runs without torch.
+
+    Raises:
+        ModelError: the model directory is unusable, or no bag has a labelled window.
+        OutputError: the folder cannot be written.
+    """
+    from contact_viewer.commands.evaluate import EvaluateSettings, evaluate
+    from contact_viewer.errors import ModelError
+
+    out = evaluation_folder(settings.bags.labels_dir, model)
+    done = evaluate(bags, EvaluateSettings(model=Path(model), session=settings.bags, out=out,
+                                           viewer=False, overwrite=True), progress)
+    if done.report is None:
+        raise ModelError(f"{model}: no bag could be scored (none has a labelled window: "
+                         "segment the bags or make their label files first)")
+    return out
+
+
 def open_dataset(paths: Sequence[Path], settings: AnnotateSettings | None = None, *,
-                 evaluation: Path | None = None, progress: Progress | None = None
-                 ) -> DatasetRun:
-    """Find the bags under ``paths``, read the table and serve the dataset page.
+                 evaluation: Path | None = None, model: Path | None = None,
+                 progress: Progress | None = None) -> DatasetRun:
+    """Find the bags under ``paths``, read the table and serve the dataset page; with
+    ``model``, evaluate it on the bags first (:func:`evaluate_for_page`) and show that
+    evaluation as ``evaluation`` would.
 
     Raises:
         BagError: no bag found.
-        ConfigError: the evaluation folder cannot be read; the web viewer is missing.
+        ConfigError: the evaluation folder cannot be read, or both it and a model given; the
+            web viewer is missing.
+        ModelError: the model cannot be used, or scores no bag.
         ViewerError: the page's port cannot be bound.
-        OutputError: ``--labels-dir`` cannot be written.
+        OutputError: ``--labels-dir`` (or the evaluation's folder) cannot be written.
     """
+    from contact_viewer.errors import ConfigError
+
     settings = settings or AnnotateSettings()
     progress = progress or Progress()
+    if evaluation is not None and model is not None:
+        raise ConfigError("give --model (evaluated here) or --evaluation (a folder evaluate "
+                          "wrote), not both")
     settings.bags.check_labels_dir()
     found, failures = discover(paths, progress)
     if not found:
         raise BagError("no bag found in " + ", ".join(str(p) for p in paths)
                        + ("" if not failures else f" ({failures[0].message})"))
+    if model is not None:
+        evaluation = evaluate_for_page(found, model, settings, progress)
     evaluated = read_evaluation(evaluation) if evaluation is not None else None
     labels_dir = settings.bags.labels_dir
     table = DatasetTable(found, labels_dir, SummaryCache(cache_path(labels_dir)),

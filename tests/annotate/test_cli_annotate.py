@@ -1,7 +1,8 @@
 """``contact-viewer annotate`` as a process: its faults as a user meets them. SIGTERM and
 Ctrl-C stop it within seconds with the label file loadable; a second annotate of the same
 bag is read-only and says who edits; a file that is not a bag is one line, no traceback; a
-port in use is one line naming it, before any page is served."""
+port in use is one line naming it, before any page is served; so is a --model that cannot
+be used."""
 
 from __future__ import annotations
 
@@ -112,3 +113,23 @@ def test_a_port_in_use_is_one_line_naming_it(leaf_bag: BagTruth, tmp_path: Path,
                      f"another program; choose a free one with {flag} or leave {flag} out"], lines
     assert "open http" not in proc.stdout and "ready" not in proc.stdout
     assert not (labels.exists() and list(labels.iterdir()))
+
+
+@pytest.mark.parametrize("case", ["not_a_model", "both"])
+def test_a_model_that_cannot_be_used_is_one_line(leaf_bag: BagTruth, tmp_path: Path,
+                                                 annotate_env: dict[str, str], case: str
+                                                 ) -> None:
+    """``annotate DIR --model M``: a folder that holds no model, or --model with
+    --evaluation, is one line before any page is served."""
+    empty = tmp_path / "no_model"
+    empty.mkdir()
+    extra = ["--evaluation", str(tmp_path)] if case == "both" else []
+    proc = subprocess.run([sys.executable, "-m", "contact_viewer.cli", "annotate", "--no-browser",
+                           "--labels-dir", str(tmp_path / "labels"), str(leaf_bag.path),
+                           "--model", str(empty), *extra],
+                          capture_output=True, text=True, timeout=60, env=annotate_env)
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode != 0 and len(lines) == 1, proc.stderr
+    assert lines[0].startswith("contact-viewer: error: ")
+    assert ("not both" in lines[0]) if case == "both" else (str(empty) in lines[0])
+    assert "Traceback" not in proc.stderr + proc.stdout and "open http" not in proc.stdout

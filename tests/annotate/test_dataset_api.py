@@ -21,7 +21,7 @@ from dataset_bags import write_dataset
 from blueprints import paths
 from contact_viewer.annotate.evaluation import read_evaluation
 from contact_viewer.commands.annotate import AnnotateSettings
-from contact_viewer.commands.annotate_dataset import DatasetRun, open_dataset
+from contact_viewer.commands.annotate_dataset import DatasetRun, evaluation_folder, open_dataset
 from contact_viewer.commands.evaluate import EvaluateSettings, evaluate
 from contact_viewer.commands.segment import SegmentSettings, segment_bags
 from contact_viewer.commands.settings import BagSettings
@@ -144,30 +144,42 @@ class Rrd:
                        for v in table[name].to_pylist()]
 
 
+@pytest.mark.parametrize("given", ["evaluation", "model"])
 def test_a_bag_opened_from_an_evaluation_carries_its_prediction_and_error_lanes(
-        tmp_path_factory: pytest.TempPathFactory, tmp_path: Path) -> None:
+        tmp_path_factory: pytest.TempPathFactory, tmp_path: Path, given: str) -> None:
     """The trial's windows of predictions.csv logged into the bag's recording as the viewer's
     prediction, error and probability lanes (no model runs): read back from the recording's
     copy on disk, the error events at the wrong windows' centres; a bag the evaluation did
-    not score gets none."""
+    not score gets none. With ``model`` (``annotate DIR --model``) the page evaluates the
+    model on every bag first, into a folder beside the labels."""
     bags = write_dataset(tmp_path_factory.mktemp("ds") / "bags", 3)
     labels, copies = tmp_path / "labels", tmp_path / "rrd"
     copies.mkdir()
     session = BagSettings(labels_dir=labels)
     segment_bags(bags, SegmentSettings(session=session))
     model = constant_features_model(tmp_path / "always_ambient", "ambient")
-    evaluate(bags[:2], EvaluateSettings(model=model, session=session, out=tmp_path / "ev",
-                                        viewer=False, cache=False))
-    evaluation = read_evaluation(tmp_path / "ev")
-    wrong = [e for e in evaluation.errors if e.bag == bags[0].name]
-    assert wrong, "the constant model gets every contact window of the bag wrong"
     settings = AnnotateSettings(bags=session, user="ana", copy_dir=copies)
-    with open_dataset([bags[0].parent], settings, evaluation=tmp_path / "ev") as run:
+    if given == "evaluation":
+        evaluate(bags[:2], EvaluateSettings(model=model, session=session, out=tmp_path / "ev",
+                                            viewer=False, cache=False))
+        opened = open_dataset([bags[0].parent], settings, evaluation=tmp_path / "ev")
+    else:
+        opened = open_dataset([bags[0].parent], settings, model=model)
+    with opened as run:
+        assert run.evaluation is not None
+        folder = run.evaluation.folder
+        code, listed = _call(run, "dataset/api/errors")
+        assert code == 200 and listed["errors"] and listed["folder"] == str(folder)
         for bag in (bags[0], bags[2]):
             index = run.bags.index(bag)
             assert _call(run, "dataset/api/open", {"index": index})[0] == 200
             _ready(run, bag.name)
             run.close_bag()  # the recording flushed and closed
+    if given == "model":
+        assert folder == evaluation_folder(labels, model) and folder.parent.parent == labels
+    evaluation = read_evaluation(folder)
+    wrong = [e for e in evaluation.errors if e.bag == bags[0].name]
+    assert wrong, "the constant model gets every contact window of the bag wrong"
 
     rrd = Rrd(copies / f"{bags[0].name}.rrd")
     _, predicted = rrd.series(paths.MODEL_PREDICTION, "StateChange:state")
@@ -182,6 +194,7 @@ def test_a_bag_opened_from_an_evaluation_carries_its_prediction_and_error_lanes(
     assert np.allclose(np.array(times) / 1e9, centres, atol=1e-3)
     assert paths.strip_lane(paths.MODEL_ERROR_LANE) in rrd.entities
     assert paths.model_probability("ambient") in rrd.entities
-    unscored = Rrd(copies / f"{bags[2].name}.rrd")
-    assert paths.SEGMENTS_AUTO in unscored.entities
-    assert not {e for e in unscored.entities if e.startswith(paths.MODEL_ROOT)}
+    other = Rrd(copies / f"{bags[2].name}.rrd")
+    assert paths.SEGMENTS_AUTO in other.entities
+    model_lanes = {e for e in other.entities if e.startswith(paths.MODEL_ROOT)}
+    assert bool(model_lanes) == (given == "model")  # scored only when the page evaluated it
