@@ -299,16 +299,6 @@ class _Job:
     time: str
 
 
-def _held_by(label_file: Path) -> str | None:
-    """Who holds ``label_file``'s edit lock (a phrase), or None when it is free."""
-    from contact_viewer.session.edit_lock import EditLock
-
-    lock = EditLock(label_file, "apply-params preview")
-    holder = lock.acquire()
-    lock.release()
-    return None if holder is None else holder.describe()
-
-
 def _held_note(holder: str) -> str:
     return f"its label file is being edited by {holder}; close that editor and apply again"
 
@@ -340,9 +330,12 @@ def _preview(job: _Job) -> BagChange:
     session = BagSession.open(job.bag, SessionSettings(
         read=job.read, analysis=base, labels_dir=job.session.labels_dir, saves_labels=True))
     path = session.label_file
-    holder = _held_by(path)
+    from contact_viewer.session.edit_lock import lock_holder
+
+    holder = lock_holder(path)  # a probe: creates and takes nothing
     if holder is not None:
-        return BagChange(bag=job.bag, status="skipped", label_file=path, note=_held_note(holder))
+        return BagChange(bag=job.bag, status="skipped", label_file=path,
+                         note=_held_note(holder.describe()))
     stored = session.stored_labels
     settings = replace(base, params=params, preset=source.preset,
                        label=stored.label if stored is not None else base.label)
