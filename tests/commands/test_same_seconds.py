@@ -195,7 +195,7 @@ def test_the_model_is_named_in_info_and_on_the_summary(
     [info] = _rrd_texts(rrd_dir / "probe_leaf1.rrd", paths.INFO, "TextDocument:text",
                         static=True)
     assert f"**model** {title}" in info
-    [summary] = _rrd_texts(rrd_dir / "evaluation.rrd", paths.SUMMARY_REPORT,
+    [summary] = _rrd_texts(rrd_dir / "evaluation.rrd", paths.SUMMARY_REVIEW,
                            "TextDocument:text", static=True)
     assert summary.startswith(f"# Evaluation of {title}")
     assert printed.startswith(f"Model: {title}")
