@@ -82,6 +82,7 @@ class StripData:
         self._mel: tuple[bytes, dict[str, Any]] | None = None
         self._envelope: tuple[SegmentationResult, dict[str, Any]] | None = None  # its rows
         self._force_series: dict[str, Any] | None = None
+        self._model: tuple[object, dict[str, Any]] | None = None  # (predictions, their rows)
 
     def payload(self) -> dict[str, Any]:
         """The strip's rows as JSON-ready values.
@@ -91,7 +92,10 @@ class StripData:
         (one value a frame, centred at ``t0_s + k * dt_s``) or ``min_db``/``max_db`` (one
         bucket of ``dt_s`` seconds from ``t0_s + k * dt_s``); ``thresholds_db`` the two
         thresholds; ``intervals`` the document's; ``force`` |F| (bias-free, N), its
-        threshold and the force check's lanes, or None; ``mel`` the image's extent, or None.
+        threshold and the force check's lanes, or None; ``mel`` the image's extent, or None;
+        ``model`` a model's lanes (``prediction`` and ``errors``: ``[start_s, end_s, state]``,
+        as ``viewer.predictions.prediction_segments``) when the session has predictions
+        (``BagSession.predictions``), else None.
         """
         session = self.session
         tb = session.timebase
@@ -114,7 +118,22 @@ class StripData:
                           for s in doc.segments],
             "force": self._force(),
             "mel": self.mel()[1],
+            "model": self._model_rows(),
         }
+
+    def _model_rows(self) -> dict[str, Any] | None:
+        from contact_viewer.model.bagpass import BagPredictions
+        from contact_viewer.viewer.predictions import prediction_segments
+
+        result = self.session.bag.predictions
+        if not isinstance(result, BagPredictions):
+            return None
+        if self._model is None or self._model[0] is not result:
+            rows = {name: [[round(g.start_s, 6), round(g.end_s, 6), g.label]
+                           for g in prediction_segments(result, errors=errors)]
+                    for name, errors in (("prediction", False), ("errors", True))}
+            self._model = (result, rows)
+        return self._model[1]
 
     def _envelope_rows(self, result: SegmentationResult, t0_s: float, hop_s: float
                        ) -> dict[str, Any]:

@@ -14,7 +14,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import uuid
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import TracebackType
@@ -81,6 +81,8 @@ class AnnotateRun:
         model: the layouts show a model's prediction and error lanes (set before
             :meth:`load`; the caller logs them, ``viewer.predictions``).
         view: what :meth:`load` logged (the bag's session), or None before.
+        on_logged: called with this run once the bag is logged, before the page is ready
+            (the dataset page logs the model's lanes there), or None.
     """
 
     bag: Path
@@ -95,6 +97,7 @@ class AnnotateRun:
     read_only: str | None = None
     model: bool = False
     view: BagView | None = None
+    on_logged: Callable[[AnnotateRun], None] | None = None
 
     @property
     def url(self) -> str:
@@ -134,6 +137,8 @@ class AnnotateRun:
         if pending:  # the command line's parameters win: one undoable change
             change = live.session.set_params(pending)
             progress.note(change.what)
+        if self.on_logged is not None:
+            self.on_logged(self)
         self.page.ready(live.session)
 
     def _load_view(self, reason: str) -> None:
@@ -155,6 +160,8 @@ class AnnotateRun:
         session, frames = open_logged(self.bag, self.rec, settings, on_roles=send_layout,
                                       labels=labels)
         self.view = log_session(session, self.rec, frames_logged=frames)
+        if self.on_logged is not None:
+            self.on_logged(self)
         self.rec.flush()
         self.page.view_only({
             "duration_s": float(session.data.duration_s),

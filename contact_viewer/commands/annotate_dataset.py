@@ -138,6 +138,8 @@ class DatasetRun:
                                       self.server).result()
             run.model = self.evaluation is not None \
                 and self.bags[index].name in self.evaluation.windows
+            if run.model:
+                run.on_logged = self._log_trial
             self.current, self.index = run, index
             self._loading = self._worker.submit(self._load, run, index)
             return run
@@ -146,8 +148,6 @@ class DatasetRun:
         # Not under self._lock: close_bag holds it while it waits for this thread.
         try:
             run.load(Progress())
-            if run.model:
-                self._log_trial(run)
         except ContactViewerError:
             pass  # the page shows it (AnnotatePage.failed)
         except Exception as err:  # a bug: on the page, not lost in a worker thread
@@ -168,7 +168,7 @@ class DatasetRun:
         result = trial_predictions(trial, run.view.session)
         log_predictions(run.rec, result)
         run.view.predictions = result
-        run.rec.flush()
+        run.view.session.predictions = result  # the page's strip draws them too
 
     def close_bag(self) -> None:
         """Close the open bag (its recording, its lock); its row is read again."""

@@ -170,10 +170,13 @@ def test_a_bag_opened_from_an_evaluation_carries_its_prediction_and_error_lanes(
         folder = run.evaluation.folder
         code, listed = _call(run, "dataset/api/errors")
         assert code == 200 and listed["errors"] and listed["folder"] == str(folder)
+        strips = {}
         for bag in (bags[0], bags[2]):
             index = run.bags.index(bag)
             assert _call(run, "dataset/api/open", {"index": index})[0] == 200
             _ready(run, bag.name)
+            code, strips[bag] = _call(run, "api/strip")  # the page's editing strip
+            assert code == 200
             run.close_bag()  # the recording flushed and closed
     if given == "model":
         assert folder == evaluation_folder(labels, model) and folder.parent.parent == labels
@@ -193,6 +196,12 @@ def test_a_bag_opened_from_an_evaluation_carries_its_prediction_and_error_lanes(
     centres = sorted((e.start_s + e.end_s) / 2 for e in wrong)
     assert np.allclose(np.array(times) / 1e9, centres, atol=1e-3)
     assert paths.strip_lane(paths.MODEL_ERROR_LANE) in rrd.entities
+    # The page's strip has the same two lanes, as [start_s, end_s, state].
+    lanes = strips[bags[0]]["model"]
+    assert {s for _, _, s in lanes["prediction"]} == {"ambient"}
+    assert {s for _, _, s in lanes["errors"]} == {f"{e.truth} -> ambient" for e in wrong}
+    assert all(a < b for a, b, _ in lanes["errors"])
+    assert (strips[bags[2]]["model"] is not None) == (given == "model")
     assert paths.model_probability("ambient") in rrd.entities
     other = Rrd(copies / f"{bags[2].name}.rrd")
     assert paths.SEGMENTS_AUTO in other.entities

@@ -233,6 +233,10 @@ def test_dataset_page_in_a_browser(tmp_path: Path, start_annotate: Callable[...,
           "the viewer's cursor at the window", lambda: json.dumps(_js(
               browser, "{viewer_s: window.annotatePage.viewer_s, openAt: window.bagBar.openAt, "
                        "events: window.annotatePage.events.slice(-6)}")))
+    # The evaluation's prediction and error lanes: rows of the page's strip too.
+    rows = "window.annotatePage.strip?.geometry().rows.map(r => r.key) || []"
+    _wait(lambda: {"prediction", "errors"} <= set(_js(browser, rows)), 30,
+          "the strip's model rows", lambda: json.dumps(_js(browser, rows)))
     time.sleep(1.0)
     _shot(browser, tmp_path, "dataset_error.png")
     assert run.stop() == 143

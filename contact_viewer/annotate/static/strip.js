@@ -26,7 +26,10 @@ const ROWS = [
   { key: "force_check", h: 12, label: "force vs audio disagreement", needs: "force" },
   { key: "force", h: 58, label: "|F| (N, bias-free)", needs: "force" },
   { key: "mel", h: 66, label: "mel spectrogram (whole bag)", needs: "mel" },
+  { key: "prediction", h: 12, label: "model prediction", needs: "model" },
+  { key: "errors", h: 12, label: "model errors (truth -> prediction)", needs: "model" },
 ];
+const ERROR_COLOR = "#e53935";
 
 const clamp = (x, lo, hi) => Math.min(Math.max(x, lo), hi);
 const fmt = (t) => Number(t).toFixed(3);
@@ -540,6 +543,14 @@ export class Strip {
   _draw_force_check(row) {
     const spans = (this.data.force.disagreements || []).map((d) => [d.start_s, d.end_s, d.kind]);
     this._spans(row, spans, (k) => DISAGREEMENT_COLORS[k] || "#999");
+  }
+
+  _draw_prediction(row) {
+    this._spans(row, this.data.model.prediction, (k) => this.hooks.color(k));
+  }
+
+  _draw_errors(row) {
+    this._spans(row, this.data.model.errors, ERROR_COLOR);
   }
 
   _draw_force(row) {
