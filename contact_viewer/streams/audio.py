@@ -125,13 +125,32 @@ def format_from_info(
     if fmt not in SAMPLE_FORMATS:
         raise StreamError(f"audio on {topic} has unsupported sample format {sample_format!r}; "
                           f"supported: {', '.join(SAMPLE_FORMATS)}")
-    if channels < 1 or sample_rate < 1:
-        raise StreamError(f"audio info on {topic} has channels={channels}, "
-                          f"sample_rate={sample_rate}")
-    if not MIN_SAMPLE_RATE <= sample_rate <= MAX_SAMPLE_RATE:
-        raise StreamError(f"audio info on {topic} has sample_rate={sample_rate} Hz, which no "
-                          f"sound card records ({rate_range()}); the AudioInfo is wrong")
-    return AudioFormat(int(sample_rate), int(channels), fmt, source="AudioInfo")
+    return checked_format(int(sample_rate), int(channels), fmt, source="AudioInfo",
+                          where=f"audio info on {topic}", blame="; the AudioInfo is wrong")
+
+
+def checked_format(rate: int, channels: int, coding: str, *, source: str, where: str,
+                   blame: str = "") -> AudioFormat:
+    """An AudioFormat of a rate (Hz) and channel count a recorder gave, refused when no sound
+    card records it (the one check of an info message's or an audio message's own fields).
+
+    Args:
+        rate: samples a second a channel, Hz.
+        channels: interleaved channels.
+        coding: one of SAMPLE_FORMATS.
+        source: where the values came from (``AudioInfo``, ``message``), kept in the format.
+        where: the start of the message, naming the topic (``audio info on /audio_info``).
+        blame: said after the reason (e.g. ``; the AudioInfo is wrong``).
+
+    Raises:
+        StreamError: a count below 1, or a rate outside MIN_SAMPLE_RATE..MAX_SAMPLE_RATE.
+    """
+    if rate < 1 or channels < 1:
+        raise StreamError(f"{where}: {source} says sample_rate={rate}, channels={channels}")
+    if not MIN_SAMPLE_RATE <= rate <= MAX_SAMPLE_RATE:
+        raise StreamError(f"{where}: {source} says sample_rate={rate} Hz, which no sound card "
+                          f"records ({rate_range()}){blame}")
+    return AudioFormat(rate, channels, coding, source=source)
 
 
 def rate_range() -> str:

@@ -24,12 +24,10 @@ from contact_viewer.streams.audio import (
     DEFAULT_CHANNELS,
     DEFAULT_FORMAT,
     DEFAULT_SAMPLE_RATE,
-    MAX_SAMPLE_RATE,
-    MIN_SAMPLE_RATE,
     AudioAssembler,
     AudioFormat,
+    checked_format,
     format_from_info,
-    rate_range,
 )
 from contact_viewer.streams.options import ReadOptions
 from contact_viewer.streams.rawmsg import FieldReader, Unreadable
@@ -183,13 +181,7 @@ class AudioInput:
     # -- the format -------------------------------------------------------------------------
 
     def _checked(self, rate: int, channels: int, coding: str, source: str) -> AudioFormat:
-        if rate < 1 or channels < 1:
-            raise StreamError(f"audio on {self.topic}: {source} says sample_rate={rate}, "
-                              f"channels={channels}")
-        if not MIN_SAMPLE_RATE <= rate <= MAX_SAMPLE_RATE:
-            raise StreamError(f"audio on {self.topic}: {source} says sample_rate={rate} Hz, "
-                              f"which no sound card records ({rate_range()})")
-        return AudioFormat(rate, channels, coding, source=source)
+        return checked_format(rate, channels, coding, source=source, where=f"audio on {self.topic}")
 
     def _message_format(self, values: dict[str, Any]) -> AudioFormat:
         src = self.source
