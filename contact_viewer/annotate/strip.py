@@ -26,6 +26,7 @@ import numpy.typing as npt
 
 from contact_viewer.segments.force import force_magnitude
 from contact_viewer.segments.segment import SegmentationResult
+from contact_viewer.segments.windows import window_truths
 from contact_viewer.session.tuning import TuningSession
 from contact_viewer.signals.spectrogram import downsample_frames, mel_spectrogram, to_uint8
 
@@ -82,7 +83,8 @@ class StripData:
         self._mel: tuple[bytes, dict[str, Any]] | None = None
         self._envelope: tuple[SegmentationResult, dict[str, Any]] | None = None  # its rows
         self._force_series: dict[str, Any] | None = None
-        self._model: tuple[object, dict[str, Any]] | None = None  # (predictions, their rows)
+        #: (predictions, generation, their rows)
+        self._model: tuple[object, int, dict[str, Any]] | None = None
 
     def payload(self) -> dict[str, Any]:
         """The strip's rows as JSON-ready values.
@@ -94,8 +96,8 @@ class StripData:
         thresholds; ``intervals`` the document's; ``force`` |F| (bias-free, N), its
         threshold and the force check's lanes, or None; ``mel`` the image's extent, or None;
         ``model`` a model's lanes (``prediction`` and ``errors``: ``[start_s, end_s, state]``,
-        as ``viewer.predictions.prediction_segments``) when the session has predictions
-        (``BagSession.predictions``), else None.
+        as ``viewer.predictions.prediction_segments``, errors against the current
+        intervals) when the session has predictions (``BagSession.predictions``), else None.
         """
         session = self.session
         tb = session.timebase
@@ -122,18 +124,28 @@ class StripData:
         }
 
     def _model_rows(self) -> dict[str, Any] | None:
+        """The model's ``prediction`` row (``viewer.predictions.prediction_segments``) and
+        ``errors`` row: the windows whose prediction is not their truth under the *current*
+        intervals (``segments.windows.window_truths``, the predictions' window rule), so an
+        edit that fixes the truth clears them; kept per predictions and generation."""
         from contact_viewer.model.bagpass import BagPredictions
         from contact_viewer.viewer.predictions import prediction_segments
 
         result = self.session.bag.predictions
         if not isinstance(result, BagPredictions):
             return None
-        if self._model is None or self._model[0] is not result:
+        generation = self.session.generation.number
+        if self._model is None or self._model[0] is not result or self._model[1] != generation:
+            spans = np.array([result.span_s(i) for i in range(len(result))],
+                             dtype=np.float64).reshape(-1, 2)
+            truth, _ = window_truths(spans[:, 0], spans[:, 1], self.session.doc.segments,
+                                     rule=result.window_rule)
+            current = dataclasses.replace(result, truth=truth)
             rows = {name: [[round(g.start_s, 6), round(g.end_s, 6), g.label]
-                           for g in prediction_segments(result, errors=errors)]
+                           for g in prediction_segments(current, errors=errors)]
                     for name, errors in (("prediction", False), ("errors", True))}
-            self._model = (result, rows)
-        return self._model[1]
+            self._model = (result, generation, rows)
+        return self._model[2]
 
     def _envelope_rows(self, result: SegmentationResult, t0_s: float, hop_s: float
                        ) -> dict[str, Any]:

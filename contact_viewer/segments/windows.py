@@ -109,6 +109,51 @@ def _overlap(starts: npt.NDArray[np.float64], ends: npt.NDArray[np.float64],
     return overlap
 
 
+def window_truths(starts: npt.NDArray[np.float64], ends: npt.NDArray[np.float64],
+                  segments: Sequence[Segment], *, rule: WindowRule = DEFAULT_WINDOW_RULE,
+                  classes: Sequence[str] | None = CLASSES
+                  ) -> tuple[list[str | None], list[int | None]]:
+    """The truth of windows ``starts``..``ends`` (seconds, the same clock as ``segments``)
+    under ``rule``, and the index in ``segments`` of the truth's interval overlapping each
+    most (None where a window has no truth). ``classes`` as :func:`plan_windows`.
+    """
+    n = starts.size
+    window_s = ends - starts
+    accepted = set(classes) if classes is not None else None
+    usable = [(i, s) for i, s in enumerate(segments)
+              if accepted is None or s.label in accepted]
+    labels = sorted({s.label for _, s in usable})
+
+    # Per class: seconds of each window covered by the class's intervals (their union), and
+    # the class's interval overlapping each window most. Vectorised over windows because a
+    # long bag has thousands of them and this runs on every edit of the labels.
+    cover = np.zeros((n, len(labels)), dtype=np.float64)
+    nearest = np.full((n, len(labels)), -1, dtype=np.int64)
+    for c, label in enumerate(labels):
+        members = [(i, s) for i, s in usable if s.label == label]
+        seg_start = np.array([s.start_s for _, s in members], dtype=np.float64)
+        seg_end = np.array([s.end_s for _, s in members], dtype=np.float64)
+        overlap = _overlap(starts, ends, seg_start, seg_end)
+        nearest[:, c] = np.array([i for i, _ in members])[np.argmax(overlap, axis=1)]
+        cover[:, c] = _overlap(starts, ends, *_union(seg_start, seg_end)).sum(axis=1)
+
+    winner = np.full(n, -1, dtype=np.int64)
+    if labels:
+        best = np.argmax(cover, axis=1)
+        best_cover = cover[np.arange(n), best]
+        if rule == "majority":
+            # At least half, and no other class with half as well (an exact even split).
+            halves = (cover >= window_s[:, None] / 2 - _EPS_S).sum(axis=1)
+            ok = (best_cover >= window_s / 2 - _EPS_S) & (halves == 1)
+        else:
+            ok = best_cover >= window_s - _EPS_S
+        winner = np.where(ok, best, -1)
+
+    truth = [labels[int(c)] if c >= 0 else None for c in winner]
+    segment = [int(nearest[k, c]) if c >= 0 else None for k, c in enumerate(winner.tolist())]
+    return truth, segment
+
+
 def plan_windows(
     duration_s: float,
     segments: Sequence[Segment],
@@ -151,46 +196,12 @@ def plan_windows(
     starts = np.arange(n, dtype=np.float64) * stride_s
     ends = starts + window_s
 
-    accepted = set(classes) if classes is not None else None
-    usable = [(i, s) for i, s in enumerate(segments)
-              if accepted is None or s.label in accepted]
-    labels = sorted({s.label for _, s in usable})
-
-    # Per class: seconds of each window covered by the class's intervals (their union), and
-    # the class's interval overlapping each window most. Vectorised over windows because a
-    # long bag has thousands of them and this runs on every edit of the labels.
-    cover = np.zeros((n, len(labels)), dtype=np.float64)
-    nearest = np.full((n, len(labels)), -1, dtype=np.int64)
-    for c, label in enumerate(labels):
-        members = [(i, s) for i, s in usable if s.label == label]
-        seg_start = np.array([s.start_s for _, s in members], dtype=np.float64)
-        seg_end = np.array([s.end_s for _, s in members], dtype=np.float64)
-        overlap = _overlap(starts, ends, seg_start, seg_end)
-        nearest[:, c] = np.array([i for i, _ in members])[np.argmax(overlap, axis=1)]
-        cover[:, c] = _overlap(starts, ends, *_union(seg_start, seg_end)).sum(axis=1)
-
-    winner = np.full(n, -1, dtype=np.int64)
-    if labels:
-        best = np.argmax(cover, axis=1)
-        best_cover = cover[np.arange(n), best]
-        if rule == "majority":
-            # At least half, and no other class with half as well (an exact even split).
-            halves = (cover >= window_s / 2 - _EPS_S).sum(axis=1)
-            ok = (best_cover >= window_s / 2 - _EPS_S) & (halves == 1)
-        else:
-            ok = best_cover >= window_s - _EPS_S
-        winner = np.where(ok, best, -1)
+    truth, segment = window_truths(starts, ends, segments, rule=rule, classes=classes)
 
     windows: list[Window] = []
     for k in range(n):
-        c = int(winner[k])
         start = float(starts[k])
-        windows.append(Window(
-            index=k,
-            start_s=start,
-            end_s=start + window_s,
-            center_s=start + window_s / 2,
-            truth=labels[c] if c >= 0 else None,
-            segment=int(nearest[k, c]) if c >= 0 else None,
-        ))
+        windows.append(Window(index=k, start_s=start, end_s=start + window_s,
+                              center_s=start + window_s / 2, truth=truth[k],
+                              segment=segment[k]))
     return windows

@@ -19,9 +19,11 @@ from rosbags.rosbag1 import Writer
 
 from contact_viewer.annotate.assets import viewer_static_dir
 from contact_viewer.annotate.controller import EDITOR_TIMEOUT_S, AnnotatePage
+from contact_viewer.annotate.evaluation import TrialWindows, trial_predictions
 from contact_viewer.commands.annotate import AnnotateRun, AnnotateSettings, open_annotate
 from contact_viewer.commands.settings import BagSettings
 from contact_viewer.errors import StreamError
+from contact_viewer.segments.classes import CLASSES
 from contact_viewer.synthetic import BagTruth
 
 
@@ -247,3 +249,46 @@ def test_a_bag_that_cannot_be_tuned_is_a_message_on_the_page(leaf_bag: BagTruth,
         assert str(silent) in state["error"] and "no audio" in state["error"]
         assert _call(run, "action", {"op": "undo"})[0] == 400
     assert not list((tmp_path / "labels").glob("*.contact.json"))
+
+
+def test_the_strip_has_the_models_rows_only_with_predictions(served: AnnotateRun,
+                                                             leaf_bag: BagTruth) -> None:
+    """api/strip with a model's windows (``BagSession.predictions``, as ``annotate DIR
+    --evaluation`` sets them from predictions.csv): a ``prediction`` row (the predicted class,
+    one stride around each window's centre) and an ``errors`` row (``truth -> prediction``
+    where the prediction is not the truth under the *current* intervals: a moved edge
+    changes them); none without."""
+    _, strip = _call(served, "strip")
+    assert strip["model"] is None
+    session = served.page.session
+    assert session is not None
+    # Windows of 0.8 s every 0.4 s over the bag, every one predicted the planted class.
+    starts = np.arange(0.0, strip["duration_s"] - 0.8, 0.4)
+    probs = np.zeros((starts.size, len(CLASSES)), np.float32)
+    probs[:, CLASSES.index(leaf_bag.label)] = 1.0
+    trial = TrialWindows(leaf_bag.path.name, tuple(CLASSES), starts, starts + 0.8,
+                         (None,) * starts.size, probs)
+    session.bag.predictions = trial_predictions(trial, session.bag)  # as the dataset page does
+    _, strip = _call(served, "strip")
+    [(a, b, label)] = strip["model"]["prediction"]  # one class throughout: one merged slot
+    assert label == leaf_bag.label
+    assert a == pytest.approx(starts[0] + 0.2, abs=1e-5)
+    assert b == pytest.approx(starts[-1] + 0.6, abs=1e-5)
+    (c0, c1), _ = leaf_bag.contacts_s
+    others = {s.label for s in session.doc.segments if not s.contact}
+
+    def wrong_at(errors: list[list[Any]], t: float) -> bool:
+        return any(a <= t < b for a, b, _ in errors)
+
+    errors = strip["model"]["errors"]
+    assert errors and {kind for _, _, kind in errors} <= {f"{o} -> {leaf_bag.label}"
+                                                         for o in others}
+    assert wrong_at(errors, c0 - 0.6) and not wrong_at(errors, (c0 + c1) / 2)
+    # The truth follows the intervals as edited: the contact started 1.2 s earlier, its
+    # windows are no longer errors.
+    contact = next(s for s in session.doc.segments if s.contact)
+    status, answer = _call(served, "action", {"op": "move", "t": contact.start_s,
+                                              "to": contact.start_s - 1.2})
+    assert status == 200 and answer["ok"], answer
+    _, strip = _call(served, "strip")
+    assert not wrong_at(strip["model"]["errors"], c0 - 0.6) and wrong_at(errors, c0 - 0.6)

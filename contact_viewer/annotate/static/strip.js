@@ -22,12 +22,12 @@ const ROWS = [
   { key: "axis", h: 18, label: "" },
   { key: "envelope", h: 96, label: "envelope E (dB)" },
   { key: "labels", h: 26, label: "labels" },
+  { key: "prediction", h: 12, label: "model prediction", needs: "model" },
+  { key: "errors", h: 12, label: "model errors (truth -> prediction)", needs: "model" },
   { key: "force_contact", h: 12, label: "force contact", needs: "force" },
   { key: "force_check", h: 12, label: "force vs audio disagreement", needs: "force" },
   { key: "force", h: 58, label: "|F| (N, bias-free)", needs: "force" },
   { key: "mel", h: 66, label: "mel spectrogram (whole bag)", needs: "mel" },
-  { key: "prediction", h: 12, label: "model prediction", needs: "model" },
-  { key: "errors", h: 12, label: "model errors (truth -> prediction)", needs: "model" },
 ];
 const ERROR_COLOR = "#e53935";
 
@@ -309,6 +309,10 @@ export class Strip {
         if (s) text = `#${i + 1} ${s.label} ${fmt(s.start_s)}\u2013${fmt(s.end_s)} s (${s.source})`;
         if (this.editable && this._edgeAt(x) != null) { c.style.cursor = "ew-resize"; text += "; drag the edge to move it"; }
         else c.style.cursor = "pointer";
+      } else if (row?.key === "prediction" || row?.key === "errors") {
+        const w = this.data.model[row.key].find(([a, b]) => a <= t && t < b);
+        if (w) text = `${row.key === "errors" ? "error" : "predicted"}: ${w[2]} ${fmt(w[0])}\u2013${fmt(w[1])} s`;
+        c.style.cursor = "crosshair";
       } else c.style.cursor = row?.key === "axis" ? "grab" : "crosshair";
       c.title = text;
     });
