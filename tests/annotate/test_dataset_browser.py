@@ -19,11 +19,12 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 from annotate_harness import Annotate
 from constant_model import constant_features_model
 from dataset_bags import write_dataset
-from page_driver import needs_browser, screenshot_png, start_chromium
+from page_driver import needs_browser, screenshot_png, start_chromium, strip_column, strip_cursor_columns
 from page_driver import wait as _wait
 from PIL import Image
 
@@ -238,5 +239,12 @@ def test_dataset_page_in_a_browser(tmp_path: Path, start_annotate: Callable[...,
     _wait(lambda: {"prediction", "errors"} <= set(_js(browser, rows)), 30,
           "the strip's model rows", lambda: json.dumps(_js(browser, rows)))
     time.sleep(1.0)
+    # One instant, one column: the strip's cursor (at the window) in the model rows too.
+    shot = np.asarray(Image.open(io.BytesIO(screenshot_png(browser))).convert("RGB"))
+    geometry = _js(browser, "window.annotatePage.strip.geometry()")
+    at = strip_column(geometry, _js(browser, "window.annotatePage.strip.cursor_s"))
+    columns = strip_cursor_columns(shot, geometry)
+    for key in ("labels", "prediction", "errors", "envelope"):
+        assert abs(columns[key] - at) <= 1.0, (key, columns, at)
     _shot(browser, tmp_path, "dataset_error.png")
     assert run.stop() == 143

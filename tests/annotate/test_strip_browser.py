@@ -23,13 +23,19 @@ from typing import Any
 import numpy as np
 import pytest
 from annotate_harness import Annotate
-from page_driver import needs_browser, page, screenshot_png, start_chromium, wait
+from page_driver import (
+    needs_browser,
+    page,
+    screenshot_png,
+    start_chromium,
+    strip_column,
+    strip_cursor_columns,
+    wait,
+)
 from PIL import Image
 
 from contact_viewer.synthetic import BagTruth
 
-#: The strip's cursor colour (strip.js CURSOR_COLOR), RGB.
-CURSOR = (0, 255, 255)
 #: Window sizes the alignment is measured at.
 SIZES = ((1280, 800), (1920, 1080))
 #: Cursor times, seconds from the bag's start.
@@ -49,22 +55,6 @@ def _screenshot(driver: Any) -> np.ndarray:
     return np.asarray(Image.open(io.BytesIO(screenshot_png(driver))).convert("RGB"))
 
 
-def _cursor_columns(image: np.ndarray, geometry: dict[str, Any]) -> dict[str, int]:
-    """The cursor's column in each row of the strip (page pixels), from a screenshot."""
-    left = int(geometry["left"] + geometry["gutter"])
-    right = int(geometry["left"] + geometry["gutter"] + geometry["plotW"])
-    out: dict[str, int] = {}
-    for row in geometry["rows"]:
-        top, h = round(row["top"]), int(row["h"])
-        band = image[top + 1:top + h - 1, left:right]
-        hits = np.all(band == CURSOR, axis=2).sum(axis=0)
-        columns = np.flatnonzero(hits >= 0.8 * band.shape[0])
-        assert columns.size, f"no cursor column in the {row['key']} row"
-        assert columns.max() - columns.min() <= 1, (row["key"], columns + left)
-        out[row["key"]] = int(columns[0]) + left
-    return out
-
-
 def _seek(driver: Any, t: float) -> None:
     driver.execute_script(f"window.annotatePage.seekTo({t})")
     wait(lambda: page(driver, f"Math.abs(window.annotatePage.strip.cursor_s - {t}) < 1e-9"),
@@ -76,12 +66,6 @@ def _seek(driver: Any, t: float) -> None:
 def _geometry(driver: Any) -> dict[str, Any]:
     geometry: dict[str, Any] = page(driver, "window.annotatePage.strip.geometry()")
     return geometry
-
-
-def _expected_column(geometry: dict[str, Any], t: float) -> float:
-    span = geometry["t1"] - geometry["t0"]
-    x: float = geometry["left"] + geometry["gutter"] + (t - geometry["t0"]) / span * geometry["plotW"]
-    return x
 
 
 def _answers(driver: Any) -> int:
@@ -164,8 +148,8 @@ def test_strip_aligns_and_edits(leaf_bag: BagTruth, tmp_path: Path,
         for t in TIMES:
             _seek(browser, t)
             g = _geometry(browser)
-            columns = _cursor_columns(_screenshot(browser), g)
-            expected = _expected_column(g, t)
+            columns = strip_cursor_columns(_screenshot(browser), g)
+            expected = strip_column(g, t)
             assert set(columns) >= {"axis", "envelope", "labels", "force", "mel"}
             off = {k: c - expected for k, c in columns.items() if abs(c - expected) > 1.0}
             assert not off, f"{width}x{height}, {t} s: rows off their column: {off}"
@@ -189,7 +173,7 @@ def test_strip_aligns_and_edits(leaf_bag: BagTruth, tmp_path: Path,
     _seek(browser, edge)
     g = _geometry(browser)
     image = _screenshot(browser)
-    column = _cursor_columns(image, g)["labels"]
+    column = strip_cursor_columns(image, g)["labels"]
     lane = next(r for r in g["rows"] if r["key"] == "labels")
     y = int(lane["top"] + lane["h"] * 0.75)
     greenish = [int(px[1]) - max(int(px[0]), int(px[2])) > 40

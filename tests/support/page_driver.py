@@ -85,3 +85,33 @@ def screenshot_png(driver: Any, tries: int = 6) -> bytes:
                 raise
             time.sleep(2.0)
     raise AssertionError("unreachable")
+
+
+#: The annotate strip's cursor colour (strip.js CURSOR_COLOR), RGB.
+STRIP_CURSOR = (0, 255, 255)
+
+
+def strip_cursor_columns(image: Any, geometry: dict[str, Any]) -> dict[str, int]:
+    """The cursor's column in each row of the annotate strip (page pixels), from a screenshot
+    (an (H, W, 3) uint8 array) and the strip's ``geometry()``."""
+    import numpy as np
+
+    left = int(geometry["left"] + geometry["gutter"])
+    right = int(geometry["left"] + geometry["gutter"] + geometry["plotW"])
+    out: dict[str, int] = {}
+    for row in geometry["rows"]:
+        top, h = round(row["top"]), int(row["h"])
+        band = image[top + 1:top + h - 1, left:right]
+        hits = np.all(band == STRIP_CURSOR, axis=2).sum(axis=0)
+        columns = np.flatnonzero(hits >= 0.8 * band.shape[0])
+        assert columns.size, f"no cursor column in the {row['key']} row"
+        assert columns.max() - columns.min() <= 1, (row["key"], columns + left)
+        out[row["key"]] = int(columns[0]) + left
+    return out
+
+
+def strip_column(geometry: dict[str, Any], t: float) -> float:
+    """The page x (CSS pixels) where the strip maps ``t`` seconds, from its ``geometry()``."""
+    span = geometry["t1"] - geometry["t0"]
+    x: float = geometry["left"] + geometry["gutter"] + (t - geometry["t0"]) / span * geometry["plotW"]
+    return x
