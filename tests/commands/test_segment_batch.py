@@ -17,6 +17,7 @@ from contact_viewer.cli import main
 from contact_viewer.commands.segment_batch import segment_one
 from contact_viewer.labels.edits import EditSession
 from contact_viewer.labels.store import backup_path, label_path, load_labels, save_labels
+from contact_viewer.session.summary_cache import CACHE_NAME
 from contact_viewer.streams.options import ReadOptions
 from contact_viewer.streams.read import read_bag
 from contact_viewer.synthetic import BagSpec, BagTruth, write_bag
@@ -280,7 +281,8 @@ def test_label_file_shared_by_two_bags_is_refused(
     assert table[str(_bags(folder)["leaf"])][-1] == "new"
     assert table[str(twin)][-1] == "error"
     assert "same name" in err
-    assert [p.name for p in labels.iterdir()] == ["probe_leaf1.contact.json"]
+    # One label file; beside it only the dataset page's summary cache that segment keeps.
+    assert sorted(p.name for p in labels.iterdir()) == [CACHE_NAME, "probe_leaf1.contact.json"]
 
 
 def test_segment_one_result(folder: Path) -> None:
