@@ -9,6 +9,7 @@ shows the traceback instead.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 
@@ -66,7 +67,24 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 2
         from contact_viewer.cli.common import run_guarded
 
-        return run_guarded(args.func, args)
+        try:
+            return run_guarded(args.func, args)
+        except BrokenPipeError:
+            return _reader_went_away()
+
+
+#: Exit status when the reader of standard output closed it (``contact-viewer info BAG | head``):
+#: 128 + SIGPIPE, what a shell reports for a command ended by the broken pipe.
+BROKEN_PIPE_STATUS = 141
+
+
+def _reader_went_away() -> int:
+    """Standard output's reader left early: not an error of ours, and no traceback. Point
+    stdout at /dev/null so the interpreter's final flush of the dead pipe does not fail too
+    (the Python documentation's advice for SIGPIPE)."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    return BROKEN_PIPE_STATUS
 
 
 if __name__ == "__main__":
