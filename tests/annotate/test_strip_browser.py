@@ -146,9 +146,15 @@ def test_strip_aligns_and_edits(leaf_bag: BagTruth, tmp_path: Path,
         wait(lambda w=width: page(browser, f"window.annotatePage.strip.width > {w} - 700"), 10,
              "the strip laid out")
         for t in TIMES:
-            _seek(browser, t)
-            g = _geometry(browser)
-            columns = strip_cursor_columns(_screenshot(browser), g)
+            # The viewer may still echo an earlier seek's time and move the cursor back after
+            # this one: measure a shot only with the cursor at t before and after it.
+            for _ in range(5):
+                _seek(browser, t)
+                g = _geometry(browser)
+                shot = _screenshot(browser)
+                if page(browser, f"Math.abs(window.annotatePage.strip.cursor_s - {t}) < 1e-9"):
+                    break
+            columns = strip_cursor_columns(shot, g)
             expected = strip_column(g, t)
             assert set(columns) >= {"axis", "envelope", "labels", "force", "mel"}
             off = {k: c - expected for k, c in columns.items() if abs(c - expected) > 1.0}
