@@ -5,6 +5,8 @@
 // preview first (what would change, from labels apply-params' library), then the write, with
 // progress. Every request goes to /dataset/api/ (commands.annotate_dataset.DatasetRun).
 
+import { postJSON } from "./dataset_open.js";
+
 const CONFIG = JSON.parse(document.getElementById("config").textContent);
 const API = CONFIG.base + "/dataset/api/";
 const STORE = "cv-dataset:" + CONFIG.token.slice(0, 8);
@@ -18,15 +20,7 @@ function saved() {
 }
 
 async function post(name, body) {
-  let answer;
-  try {
-    const r = await fetch(API + name, {
-      method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(body || {}),
-    });
-    answer = await r.json();
-  } catch (err) {
-    answer = { ok: false, message: "the server does not answer: " + err };
-  }
+  const answer = await postJSON(API + name, body);
   say(answer.message || (answer.ok ? "" : "refused"), answer.ok);
   bar.lastAnswer = answer;
   bar.answers += 1;

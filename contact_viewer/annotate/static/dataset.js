@@ -5,7 +5,7 @@
 // The view (sort, filters, selection) is kept in sessionStorage, so coming back restores it,
 // and the order shown is what the bag page's n / p walk through.
 
-import { openBag as open } from "./dataset_open.js";
+import { openBag as open, postJSON } from "./dataset_open.js";
 
 const CONFIG = JSON.parse(document.getElementById("config").textContent);
 const API = CONFIG.base + "/dataset/api/";
@@ -65,15 +65,7 @@ async function getJSON(name) {
 }
 
 async function post(name, body) {
-  let answer;
-  try {
-    const r = await fetch(API + name, {
-      method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(body || {}),
-    });
-    answer = await r.json();
-  } catch (err) {
-    answer = { ok: false, message: "the server does not answer: " + err };
-  }
+  const answer = await postJSON(API + name, body);
   showMessage(answer.message, answer.ok);
   view.lastAnswer = answer;
   view.answers += 1;

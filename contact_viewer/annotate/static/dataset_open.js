@@ -5,19 +5,24 @@
 
 const WAIT_MS = 250;
 
+// POST `body` as JSON to `url`; resolves to the server's answer ({ok, message, ...}), or, when
+// the server cannot be reached, to a refusal saying so (the one POST of the dataset pages).
+export async function postJSON(url, body) {
+  try {
+    const r = await fetch(url, {
+      method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(body || {}),
+    });
+    return await r.json();
+  } catch (err) {
+    return { ok: false, message: "the server does not answer: " + err };
+  }
+}
+
 // Open row `index`; `say(text, ok)` shows progress; `t_s`: the viewer's time there (seconds
 // from the bag's first message). Resolves to the server's answer (not ok: nothing happened).
 export async function openBag(base, index, say, t_s = null) {
   const api = base + "/dataset/api/";
-  let answer;
-  try {
-    const r = await fetch(api + "open", {
-      method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify({ index }),
-    });
-    answer = await r.json();
-  } catch (err) {
-    answer = { ok: false, message: "the server does not answer: " + err };
-  }
+  const answer = await postJSON(api + "open", { index });
   say(answer.message, answer.ok);
   if (!answer.ok) return answer;
   const started = performance.now();
