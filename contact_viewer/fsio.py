@@ -1,5 +1,6 @@
 """Atomic file writes: the one place the package replaces a file (bottom floor: imports errors),
-and :func:`check_writable`, the one check that an output can be written, made before the work.
+:func:`check_writable`, the one check that an output can be written, made before the work, and
+:func:`file_digest`, the one content hash of a whole file (noise WAVs, model weights).
 
 Every file the package writes as a whole (label files, the dataset manifest, model config and
 weights, training and evaluation reports, the feature cache, saved layouts) goes through
@@ -14,15 +15,16 @@ one (at worst a stray ``.NAME.*.tmp`` beside it); an error removes the temporary
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import os
 import tempfile
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
-from contact_viewer.errors import OutputError
+from contact_viewer.errors import ContactViewerError, OutputError
 
 __all__ = ["atomic_write_bytes", "atomic_write_file", "atomic_write_text", "check_writable",
-           "fsync_dir"]
+           "file_digest", "fsync_dir"]
 
 #: Mode of a new file (mkstemp creates 0600; outputs are shared like the bags they come from).
 NEW_FILE_MODE = 0o644
@@ -92,6 +94,25 @@ def atomic_write_file(path: Path | str, write: Callable[[Path], None], *,
                 tmp.unlink(missing_ok=True)
     fsync_dir(folder)
     return path
+
+
+def file_digest(path: Path | str, *, what: str, error: type[ContactViewerError]) -> str:
+    """Hex BLAKE2b-128 (16-byte digest, 32 hex characters) of the whole file's bytes, read in
+    1 MiB pieces; equal to ``hashlib.blake2b(data, digest_size=16).hexdigest()`` (label files
+    and ``training.json`` store it, so it must not change).
+
+    ``what`` names the file in the message (``noise reference``), ``error`` is the error kind
+    of the caller (ConfigError for a file a setting names, ModelError for model weights): a
+    file that cannot be read raises ``error("WHAT cannot be read: WHY", path=path)``.
+    """
+    h = hashlib.blake2b(digest_size=16)
+    try:
+        with Path(path).open("rb") as f:
+            for chunk in iter(lambda: f.read(1 << 20), b""):
+                h.update(chunk)
+    except OSError as err:
+        raise error(f"{what} cannot be read: {err.strerror or err}", path=path) from err
+    return h.hexdigest()
 
 
 def check_writable(path: Path | str, *, folder: bool = False) -> Path:

@@ -1,9 +1,11 @@
 """The one atomic write (contact_viewer/fsio.py): content, modes, failures, and a SIGKILL
 in the middle of a write never leaving a partial file; the one check that an output can be
-written (check_writable), leaving nothing behind."""
+written (check_writable), leaving nothing behind; the one file digest (file_digest), equal to
+the digests label files and training reports already store."""
 
 from __future__ import annotations
 
+import hashlib
 import os
 import signal
 import subprocess
@@ -14,12 +16,13 @@ from pathlib import Path
 
 import pytest
 
-from contact_viewer.errors import OutputError
+from contact_viewer.errors import ConfigError, ModelError, OutputError
 from contact_viewer.fsio import (
     atomic_write_bytes,
     atomic_write_file,
     atomic_write_text,
     check_writable,
+    file_digest,
 )
 
 
@@ -111,6 +114,41 @@ def test_unwritable_folder_is_one_error_naming_the_file(tmp_path: Path) -> None:
         atomic_write_text(target, "x")
     assert str(info.value).startswith(f"{target}: cannot be written")
     assert isinstance(info.value.__cause__, OSError)
+
+
+@pytest.mark.parametrize("size", [0, 1, (1 << 20) - 1, 1 << 20, (3 << 20) + 7])
+def test_file_digest_is_the_stored_blake2b_of_the_whole_file(tmp_path: Path, size: int) -> None:
+    data = bytes(range(256)) * (size // 256) + bytes(range(size % 256))
+    path = tmp_path / "noise.wav"
+    path.write_bytes(data)
+    # What label files' noise_ref and training.json's noise entries have always stored.
+    stored = hashlib.blake2b(data, digest_size=16).hexdigest()
+    assert file_digest(path, what="noise reference", error=ConfigError) == stored
+    assert file_digest(str(path), what="noise reference", error=ConfigError) == stored
+
+
+def test_file_digest_of_known_bytes_never_changes(tmp_path: Path) -> None:
+    path = tmp_path / "hum.wav"
+    path.write_bytes(b"contact-viewer noise reference\n")
+    # Pinned: a label file written before this helper holds this value for these bytes.
+    assert file_digest(path, what="noise reference",
+                       error=ConfigError) == "193f55ac866dfa15110a4cf51156b2b1"
+    path.write_bytes(b"contact-viewer noise reference!")
+    assert file_digest(path, what="noise reference",
+                       error=ConfigError) != "193f55ac866dfa15110a4cf51156b2b1"
+
+
+@pytest.mark.parametrize("error", [ConfigError, ModelError])
+def test_file_digest_of_an_unreadable_file_is_the_callers_error_naming_it(
+        tmp_path: Path, error: type[ConfigError | ModelError]) -> None:
+    missing = tmp_path / "missing.wav"
+    with pytest.raises(error) as info:
+        file_digest(missing, what="noise reference", error=error)
+    assert type(info.value) is error and info.value.path == missing
+    assert str(info.value) == f"{missing}: noise reference cannot be read: No such file or directory"
+    assert isinstance(info.value.__cause__, FileNotFoundError)
+    with pytest.raises(error, match="weights file cannot be read: Is a directory"):
+        file_digest(tmp_path, what="weights file", error=error)
 
 
 _WRITER = textwrap.dedent("""

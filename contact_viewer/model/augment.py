@@ -24,7 +24,6 @@ same settings, seed and bag give the same copy in any order of bags.
 
 from __future__ import annotations
 
-import hashlib
 import zlib
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
@@ -34,7 +33,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from contact_viewer.errors import ConfigError, ParameterError, check_parameters
+from contact_viewer.errors import ConfigError, check_parameters
+from contact_viewer.fsio import file_digest
 from contact_viewer.model.base import FrameSource
 from contact_viewer.segments.windows import Window
 
@@ -102,16 +102,9 @@ class AugmentSettings:
 
 
 def noise_digests(paths: Sequence[Path]) -> list[str]:
-    """BLAKE2b (16 bytes, hex) of each noise WAV's bytes; raises ParameterError naming a
-    file that cannot be read."""
-    out = []
-    for p in paths:
-        try:
-            out.append(hashlib.blake2b(Path(p).read_bytes(), digest_size=16).hexdigest())
-        except OSError as err:
-            raise ParameterError(f"augmentation noise {p}: cannot be read: "
-                                 f"{err.strerror or err}") from err
-    return out
+    """BLAKE2b (16 bytes, hex: :func:`~contact_viewer.fsio.file_digest`) of each noise WAV's
+    bytes; raises ConfigError naming a file that cannot be read."""
+    return [file_digest(p, what="augmentation noise", error=ConfigError) for p in paths]
 
 
 def check_noise_files(paths: Sequence[Path]) -> None:

@@ -82,15 +82,6 @@ def array_digest(a: npt.NDArray[Any] | None) -> str | None:
     return digest(str(c.dtype), str(c.shape), c.tobytes())
 
 
-def file_digest(path: Path) -> str:
-    """Digest of a whole file (model weights are small enough: ~30 MB for a fusion head)."""
-    h = hashlib.blake2b(digest_size=16)
-    with path.open("rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
 def sampled_tree_digest(path: Path, *, sample: int = 1 << 16) -> str:
     """Cheap identity of an encoder file or directory: every file's name, size and sampled bytes.
 

@@ -9,7 +9,8 @@ from typing import Any
 import numpy.typing as npt
 
 from contact_viewer.errors import ModelError
-from contact_viewer.model.base import Model, digest, file_digest, require_model_extra
+from contact_viewer.fsio import file_digest
+from contact_viewer.model.base import Model, digest, require_model_extra
 from contact_viewer.model.config import CONFIG_FILE, ENCODER_NAMES, WEIGHTS_FILE, ModelConfig
 from contact_viewer.model.device import EncoderRuntime
 
@@ -64,7 +65,8 @@ def load_model(
     if unknown:
         raise ModelError(f"unknown encoder name(s) {unknown}; known: {', '.join(ENCODER_NAMES)}")
 
-    model_id = digest(config.kind, (d / CONFIG_FILE).read_bytes(), file_digest(d / WEIGHTS_FILE))
+    weights_digest = file_digest(d / WEIGHTS_FILE, what="weights file", error=ModelError)
+    model_id = digest(config.kind, (d / CONFIG_FILE).read_bytes(), weights_digest)
     weights = _read_weights(d / WEIGHTS_FILE)
 
     if config.kind == "features":

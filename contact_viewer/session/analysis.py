@@ -75,31 +75,6 @@ class AnalysisSettings:
         """The resolved mode: ``off``, ``reference`` or ``adaptive``."""
         return self.denoise or "off"
 
-    def denoise_provenance(self) -> dict[str, Any]:
-        """How the segmented signal was denoised, for label files and ``info``.
-
-        ``{"mode": "off" | "reference" | "adaptive", "method": what that runs,
-        "reference": the reference WAV's absolute path or None, "reference_blake2b": the
-        hex BLAKE2b-128 digest of its bytes (None without a reference or when it cannot be
-        read)}``. The reference is only named in ``reference`` mode (the only one that uses
-        it).
-        """
-        from contact_viewer.signals.denoise import METHODS
-
-        mode = self.denoise_mode
-        ref = self.noise_ref if mode == "reference" else None
-        digest = None
-        if ref is not None:
-            import hashlib
-
-            try:
-                digest = hashlib.blake2b(Path(ref).read_bytes(), digest_size=16).hexdigest()
-            except OSError:
-                digest = None
-        return {"mode": mode, "method": METHODS[mode],
-                "reference": str(Path(ref).resolve()) if ref is not None else None,
-                "reference_blake2b": digest}
-
 
 @dataclass
 class Analysis:

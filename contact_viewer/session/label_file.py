@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import dataclasses
 import getpass
-import hashlib
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,6 +23,7 @@ from typing import Literal
 from contact_viewer import __version__
 from contact_viewer.bag.fingerprint import Fingerprint
 from contact_viewer.errors import ConfigError, ParameterError
+from contact_viewer.fsio import file_digest
 from contact_viewer.labels.reading import Reading
 from contact_viewer.labels.schema import Edit, LabelFile
 from contact_viewer.labels.store import default_label_path, default_labels_dir, label_path, load_labels
@@ -83,12 +83,8 @@ def has_manual_edits(doc: LabelFile) -> bool:
 def noise_ref_identity(path: Path) -> dict[str, str]:
     """``{"name": file name, "blake2b": 128-bit hex digest of its bytes}`` of a noise
     reference. Raises ConfigError naming the file when it cannot be read."""
-    try:
-        digest = hashlib.blake2b(Path(path).read_bytes(), digest_size=16).hexdigest()
-    except OSError as err:
-        raise ConfigError(f"noise reference cannot be read: {err.strerror or err}",
-                          path=path) from err
-    return {"name": Path(path).name, "blake2b": digest}
+    return {"name": Path(path).name,
+            "blake2b": file_digest(path, what="noise reference", error=ConfigError)}
 
 
 def reading_of(data: BagData, settings: AnalysisSettings | None = None) -> Reading | None:

@@ -31,13 +31,6 @@ DenoiseMode = Literal["off", "reference", "adaptive"]
 #: The three modes, in the order ``--help`` lists them.
 DENOISE_MODES: Final[tuple[str, ...]] = get_args(DenoiseMode)
 
-#: What each mode runs, for ``--help``, ``info`` and label files.
-METHODS: Final[dict[str, str]] = {
-    "off": "no denoising",
-    "reference": "stationary spectral gating against the noise reference's spectrum",
-    "adaptive": "noisereduce non-stationary spectral gating, no reference",
-}
-
 #: Frames of STFT processed at once (bounds memory on long recordings).
 _BLOCK_FRAMES: Final = 2048
 

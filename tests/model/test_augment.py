@@ -291,3 +291,7 @@ def test_digests_in_the_record_are_the_files_bytes(tmp_path: Path) -> None:
     noise = AugmentSettings(noise=(wav,)).to_dict()["noise"]
     assert noise == [{"path": str(wav),
                       "blake2b": hashlib.blake2b(wav.read_bytes(), digest_size=16).hexdigest()}]
+    gone = tmp_path / "gone.wav"
+    with pytest.raises(ConfigError, match="augmentation noise cannot be read") as err:
+        AugmentSettings(noise=(gone,)).to_dict()
+    assert err.value.path == gone

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import shutil
 import subprocess
@@ -233,6 +234,7 @@ def test_config_references_are_chosen_by_embodiment_and_each_one_matters(
         tmp_path: Path, ros1_bag: BagTruth, stereo_f32_bag: BagTruth) -> None:
     from contact_viewer.cli import build_parser
     from contact_viewer.cli.common import analysis_settings, load_app_config
+    from contact_viewer.session.label_file import reading_of
     from contact_viewer.synthetic.demo import write_noise_references
     from contact_viewer.viewer.info import info_markdown
 
@@ -254,15 +256,18 @@ def test_config_references_are_chosen_by_embodiment_and_each_one_matters(
     assert settings(robot_bag, "--no-denoise").denoise == "off"
     assert settings(robot_bag, "--no-denoise").noise_ref is None
 
-    provenance = settings(robot_bag).denoise_provenance()
-    assert provenance["mode"] == "reference"
-    assert provenance["reference"] == str(robot_ref.resolve())
-    assert isinstance(provenance["reference_blake2b"], str)
-    assert settings(robot_bag, "--denoise", "adaptive").denoise_provenance()["reference"] is None
-
-    # The robot bag gated against its own reference and against the probe's: different.
+    # The label file's reading names the reference by name and content (BLAKE2b-128).
     options = ReadOptions(audio_rate=44100, audio_channels=2, audio_format="F32LE")
     data = read_bag(robot_bag, options)
+    reading = reading_of(data, settings(robot_bag))
+    assert reading is not None and reading.denoise == "reference"
+    assert reading.noise_ref == {
+        "name": "robo_humming.wav",
+        "blake2b": hashlib.blake2b(robot_ref.read_bytes(), digest_size=16).hexdigest()}
+    adaptive_reading = reading_of(data, settings(robot_bag, "--denoise", "adaptive"))
+    assert adaptive_reading is not None and adaptive_reading.noise_ref is None
+
+    # The robot bag gated against its own reference and against the probe's: different.
     own = analyze(data, settings(robot_bag))
     other = analyze(data, settings(robot_bag, "--noise-ref", str(probe_ref)))
     assert own.denoised is not None and other.denoised is not None

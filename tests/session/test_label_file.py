@@ -7,6 +7,7 @@ generator planted (sample count, rate, channels, contacts), not from the code un
 
 from __future__ import annotations
 
+import hashlib
 import json
 from pathlib import Path
 from typing import Any
@@ -14,7 +15,7 @@ from typing import Any
 import pytest
 
 from contact_viewer.bag.fingerprint import fingerprint
-from contact_viewer.errors import LabelFileError
+from contact_viewer.errors import ConfigError, LabelFileError
 from contact_viewer.labels.edits import EditSession
 from contact_viewer.labels.schema import SCHEMA_VERSION, LabelFile
 from contact_viewer.labels.store import label_path, load_labels, save_labels
@@ -126,10 +127,17 @@ def test_denoise_mode_and_reference_are_part_of_the_reading(truth: BagTruth, tmp
     denoised = AnalysisSettings(noise_ref=ref)
     reading = reading_of(data, denoised)
     assert reading is not None and reading.noise_ref is not None
-    assert reading.noise_ref["name"] == "humming.wav" and reading.denoise != "off"
+    assert reading.noise_ref == {
+        "name": "humming.wav",
+        "blake2b": hashlib.blake2b(ref.read_bytes(), digest_size=16).hexdigest()}
+    assert reading.denoise != "off"
     checked = check_labels(tmp_path / "x.contact.json", stored, data, denoised)
     assert checked.status == "changed"
     assert any(c.startswith("denoise off -> ") for c in checked.changes)
+    gone = tmp_path / "gone.wav"
+    with pytest.raises(ConfigError, match="noise reference cannot be read") as err:
+        reading_of(data, AnalysisSettings(noise_ref=gone))
+    assert err.value.path == gone
 
 
 def _schema1_text(doc: LabelFile) -> str:
