@@ -1,6 +1,6 @@
 """Every Rerun entity path and timeline name the project logs to, in one place.
 
-The README's "Entity layout" table is this module. The layouts (this package) name the
+The entity table of docs/entity-layout.md is this module. The layouts (this package) name the
 entities the viewer (``contact_viewer.viewer``) logs to, so the names live here, beside the
 layouts: the viewer imports ``blueprints``, ``blueprints`` never imports the viewer. The
 logger, the model pass, the layouts and the tests all take their paths from here.
@@ -172,7 +172,8 @@ def strip_tune_lane(number: int) -> str:
     return f"{STRIP_TUNE_LANES}/{number:04d}"
 
 
-#: (path, what it holds) for the README table (tests/test_readme.py keeps the two in step).
+#: (path, what it holds) for the docs/entity-layout.md table (tests/test_readme.py keeps the two
+#: in step).
 LAYOUT: tuple[tuple[str, str], ...] = (
     (camera("/camera1/color/image_raw"), "camera frames (one entity per camera topic)"),
     (AUDIO_WAVEFORM, "contact-mic waveform, mono mix"),

@@ -13,7 +13,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
-#: Floor of each part, bottom (0) to top. The README's "For developers" section draws them.
+#: Floor of each part, bottom (0) to top. docs/architecture.md's floor table is this
+#: (tests/test_docs.py keeps the two equal).
 FLOORS: dict[str, int] = {
     "contact_viewer": 0,  # the package root: __version__ only
     "errors": 1, "units": 1, "fsio": 1, "stopping": 1,
@@ -80,7 +81,7 @@ def _edges() -> Iterator[tuple[str, str, str]]:
 
 def test_every_part_has_a_floor() -> None:
     parts = {part for _, part in _sources()}
-    assert parts - set(FLOORS) == set(), "give the new part a floor in FLOORS (and the README)"
+    assert parts - set(FLOORS) == set(), "give the new part a floor in FLOORS (and docs/architecture.md)"
 
 
 def test_imports_go_down_or_sideways() -> None:

@@ -1,4 +1,5 @@
-"""The README's promises that a test can hold: CI runs its test command, its tables match."""
+"""The README's promises that a test can hold: CI runs its test command; the tables of its
+reference pages (docs/entity-layout.md, docs/segmentation.md) match the code."""
 
 from __future__ import annotations
 
@@ -10,6 +11,8 @@ from contact_viewer.segments.params import PRESETS
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
+ENTITIES = (ROOT / "docs" / "entity-layout.md").read_text()
+SEGMENTATION = (ROOT / "docs" / "segmentation.md").read_text()
 
 
 def _commands() -> list[str]:
@@ -28,20 +31,20 @@ def test_readme_has_two_setup_commands_and_ci_runs_the_test_one() -> None:
     assert tests in ci, "CI must run the README's test command verbatim"
 
 
-def test_readme_lists_every_entity_path() -> None:
+def test_the_entity_page_lists_every_entity_path() -> None:
     for path, _ in paths.LAYOUT + paths.MODEL_LAYOUT:
         if path.startswith(paths.CAMERA_ROOT):
             continue  # one per camera topic, documented as /camera/<topic>
         if path.startswith(paths.MODEL_PROBABILITIES):
             path = f"{paths.MODEL_PROBABILITIES}/<class>"
-        assert f"`{path}`" in README, path
+        assert f"`{path}`" in ENTITIES, path
     for path, _ in paths.TUNE_LAYOUT:
-        assert f"`{path}`" in README, path
+        assert f"`{path}`" in ENTITIES, path
 
 
-def test_readme_preset_table_matches_the_code() -> None:
+def test_the_segmentation_page_preset_table_matches_the_code() -> None:
     rows = {m.group(1): m.groups()[1:] for m in re.finditer(
-        r"^\| (\w+)(?: \([^)]*\))? \|[^|]*\| ([\d.]+) \| ([\d.]+) \|", README, re.M)}
+        r"^\| (\w+)(?: \([^)]*\))? \|[^|]*\| ([\d.]+) \| ([\d.]+) \|", SEGMENTATION, re.M)}
     for name in ("alpha_offset", "beta_factor", "delta_min_s", "gamma_squeeze_s",
                  "smoothing_s", "min_contrast", "frame_length", "hop_length"):
         paper, tree = rows[name]

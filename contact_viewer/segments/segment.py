@@ -15,11 +15,16 @@ runs where E stays below T_non-contact for at least ``delta_min_s``. What lies b
 two thresholds belongs to neither (a dead band).
 
 The thresholds are relative, so the equations alone find "contact" in noise alone. The noise
-guard separates the two from the envelope's own distribution: the noise part of E (iterative
-3-sigma clipping, started from its lowest ``2 * noise_percentile`` %) gives the noise floor's
-median and robust standard deviation (1.4826 MAD, at least 1 % of the median), and
-``T_noise = median + noise_k * std``. E counts as contact only above both T_contact and
-T_noise (T_contact is raised to T_noise when the paper's value lies inside the noise), and a
+guard separates the two from the envelope's own distribution, in dB (:func:`noise_floor`):
+on the level L = 20 log10 E (E floored at 1e-9 of its largest value), the noise part starts
+as the levels at or below L's ``2 * noise_percentile``-th percentile (at least the 1st, at
+most the 100th), then becomes every level below its median + :data:`NOISE_CLIP_SIGMAS` (3)
+robust standard deviations, again and again until it stops changing. Its median
+level (dB) and robust standard deviation (1.4826 times the median absolute deviation of L,
+in dB, at least :data:`MIN_NOISE_STD_DB` = 0.1 dB) give ``T_noise``, the level
+``noise_k`` standard deviations above that median: ``10 ** ((median_db + noise_k * std_db)
+/ 20)``, in E's units. E counts as contact only above both T_contact and T_noise
+(T_contact is raised to T_noise when the paper's value lies inside the noise), and a
 contact interval is kept only if E is above that threshold for at least ``delta_min_s`` in
 total inside it.
 """
