@@ -5,7 +5,7 @@ its key (n), a threshold changed there and carried to its embodiment through the
 the label files read back; then an error of the evaluation clicked: the viewer's time sent
 to that window, in the bag it belongs to.
 
-With ``CONTACT_VIEWER_SHOTS=DIR`` the README's pictures are saved there (dataset.png,
+With ``CONTACT_VIEWER_SHOTS=DIR`` docs/editing.md's pictures are saved there (dataset.png,
 dataset_error.png). Without chromium the test skips (unless CONTACT_VIEWER_REQUIRE_VIEWER=1).
 """
 
