@@ -165,7 +165,14 @@ def noise_floor(env: FloatArray, *, start_percentile: float = 20.0) -> tuple[flo
     Returns:
         (median_db, std_db): dB re 1 signal unit, and dB.
     """
-    levels = np.sort(level_db(env))
+    return noise_floor_sorted(np.sort(level_db(env)), start_percentile=start_percentile)
+
+
+def noise_floor_sorted(levels: npt.NDArray[np.float64], *, start_percentile: float = 20.0
+                       ) -> tuple[float, float]:
+    """:func:`noise_floor` from an envelope's levels already taken and sorted
+    (``np.sort(level_db(env))``, dB): the same values, without the sort (a segmentation
+    of the same envelope with other thresholds, ``segments.resegment``)."""
     part = levels[levels <= np.percentile(levels, start_percentile)]
     median = std = 0.0
     for _ in range(200):
@@ -199,10 +206,39 @@ def segment_audio(
         A SegmentationResult with times in seconds from the first sample.
     """
     params = params or SegmentationParams()
+    return segment_envelope(envelope(y, sr, params=params), sr, y.size, params=params,
+                            label=label)
+
+
+def segment_envelope(
+    env: FloatArray,
+    sr: float,
+    n_samples: int,
+    *,
+    params: SegmentationParams,
+    label: str = "unknown",
+    times_s: FloatArray | None = None,
+    sorted_levels: npt.NDArray[np.float64] | None = None,
+) -> SegmentationResult:
+    """:func:`segment_audio` from the signal's envelope: the thresholds and intervals only.
+
+    Args:
+        env: ``envelope(y, sr, params=params)`` (E, one value a hop).
+        sr: the signal's sample rate, Hz.
+        n_samples: the signal's length, samples.
+        params: the parameters ``env`` was computed with (frame, hop, smoothing) and the
+            thresholds' parameters.
+        label: as for :func:`segment_audio`.
+        times_s: ``env``'s times (``np.arange(env.size) * hop_length / sr``, seconds),
+            when the caller keeps them; made here otherwise.
+        sorted_levels: ``np.sort(level_db(env))`` (dB), when the caller keeps them.
+
+    Returns:
+        What :func:`segment_audio` returns for the same signal and parameters.
+    """
     hop_s = params.hop_length / sr
-    duration_s = y.size / sr
-    env = envelope(y, sr, params=params)
-    times = np.arange(env.size, dtype=np.float64) * hop_s
+    duration_s = n_samples / sr
+    times = times_s if times_s is not None else np.arange(env.size, dtype=np.float64) * hop_s
     if env.size == 0:
         return SegmentationResult(params, sr, env, times, 0.0, 0.0, 0.0, 0.0, False, (),
                                   ("no audio samples to segment",))
@@ -210,8 +246,9 @@ def segment_audio(
     f_noise = float(np.percentile(env, params.noise_percentile))
     f_signal = float(np.percentile(env, params.signal_percentile))
     t_contact_paper = f_noise + (f_signal - f_noise) * params.alpha_offset
-    noise_db, noise_std_db = noise_floor(env, start_percentile=min(
-        100.0, max(2 * params.noise_percentile, 1.0)))
+    start = min(100.0, max(2 * params.noise_percentile, 1.0))
+    noise_db, noise_std_db = (noise_floor(env, start_percentile=start) if sorted_levels is None
+                              else noise_floor_sorted(sorted_levels, start_percentile=start))
     noise_median = 10.0 ** (noise_db / 20.0)
     t_noise = 10.0 ** ((noise_db + params.noise_k * noise_std_db) / 20.0)
     t_contact = max(t_contact_paper, t_noise)

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections import OrderedDict
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,7 +35,8 @@ from contact_viewer.labels.edits import EditSession, index_at
 from contact_viewer.labels.schema import LabelFile
 from contact_viewer.labels.values import utc_now
 from contact_viewer.segments.params import PRESETS, SegmentationParams, preset
-from contact_viewer.segments.segment import Segment, SegmentationResult, segment_audio
+from contact_viewer.segments.resegment import Resegmenter
+from contact_viewer.segments.segment import Segment, SegmentationResult
 from contact_viewer.session.bag_session import BagSession
 from contact_viewer.session.change_words import describe_edit, describe_params
 from contact_viewer.session.label_file import StoredLabels, current_user, read_bag_labels
@@ -79,8 +79,6 @@ ChangeKind = Literal["params", "edit", "undo", "redo"]
 
 #: Timings kept in :class:`TuneStats` (the most recent).
 _MAX_TIMINGS = 10_000
-#: Segmentations kept for parameter sets seen before (undo, stepping back and forth).
-_RESULT_CACHE = 64
 
 
 def resolve_param(name: str) -> str:
@@ -293,8 +291,9 @@ class TuningSession:
         self.signal: npt.NDArray[np.float32] = analysis.analysed
         self.reading = bag.reading
         self._base_params = opening.settings.analysis.params
-        self._results: OrderedDict[tuple[float | int, ...], SegmentationResult] = OrderedDict()
-        self._results[_params_key(analysis.segmentation.params)] = analysis.segmentation
+        #: Segmentations of this signal: the envelope computed once per smoothing, not per
+        #: change (``segments.resegment``), starting from the analysis's own.
+        self.segmenter = Resegmenter(self.signal, self.sample_rate)
         doc: LabelFile
         checked = bag.labels
         #: What reading the bag, its analysis and its label file's check noticed (the
@@ -312,6 +311,7 @@ class TuningSession:
             self._write(doc)
             self.notes.append(f"created {self.label_path} from the automatic intervals")
         self._label = doc.label
+        self.segmenter.keep_result(analysis.segmentation, label=self._label)
         self.edits = EditSession(doc, user or current_user(), clock=clock)
         self._generation = Generation(0, doc.segments, self._result(self.params))
         self._previous: Generation | None = None
@@ -479,20 +479,7 @@ class TuningSession:
         assert written == self.label_path, (written, self.label_path)
 
     def _result(self, params: SegmentationParams) -> SegmentationResult:
-        key = _params_key(params)
-        cached = self._results.get(key)
-        if cached is not None:
-            self._results.move_to_end(key)
-            return cached
-        result = segment_audio(self.signal, self.sample_rate, params=params, label=self._label)
-        self._results[key] = result
-        while len(self._results) > _RESULT_CACHE:
-            self._results.popitem(last=False)
-        return result
-
-
-def _params_key(params: SegmentationParams) -> tuple[float | int, ...]:
-    return tuple(params.to_dict().values())
+        return self.segmenter.segment(params, label=self._label)
 
 
 def _keep(values: list[float], value: float) -> None:

@@ -51,5 +51,10 @@ def smoothed_envelope(y: npt.NDArray[np.floating], sr: float, *, frame_length: i
                       hop_length: int = 128, smoothing_s: float = 0.02
                       ) -> npt.NDArray[np.float32]:
     """RMS envelope smoothed by a ``smoothing_s``-second moving average, one value per hop."""
-    window = max(1, round(smoothing_s * sr / hop_length))
-    return moving_average(rms(y, frame_length=frame_length, hop_length=hop_length), window)
+    return moving_average(rms(y, frame_length=frame_length, hop_length=hop_length),
+                          smoothing_window(sr, hop_length, smoothing_s))
+
+
+def smoothing_window(sr: float, hop_length: int, smoothing_s: float) -> int:
+    """The moving average's window of :func:`smoothed_envelope`, envelope values (>= 1)."""
+    return max(1, round(smoothing_s * sr / hop_length))

@@ -13,12 +13,14 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from segmentation_oracle import assert_same_result, count_rms_passes
 
 from contact_viewer.bag.fingerprint import fingerprint
 from contact_viewer.errors import ParameterError, StreamError
 from contact_viewer.labels.schema import LabelFile
 from contact_viewer.labels.store import load_labels
 from contact_viewer.segments.params import PRESETS
+from contact_viewer.segments.segment import segment_audio
 from contact_viewer.session.settings import SessionSettings
 from contact_viewer.session.tuning import (
     STEPS,
@@ -225,3 +227,22 @@ def test_the_model_imports_no_rerun() -> None:
             "print(sorted(m for m in sys.modules if m.split('.')[0] in ('rerun', 'torch')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_threshold_changes_reuse_the_envelope_and_equal_the_full_path(
+        session: TuningSession, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A threshold's change re-segments from the envelope the bag's analysis computed (no
+    pass over the audio), with what segment_audio on the signal gives (the oracle)."""
+    passes = count_rms_passes(monkeypatch)
+    for name, direction in (("alpha_offset", 1), ("alpha_offset", 1), ("beta_factor", -1),
+                            ("delta_min_s", -1), ("gamma_squeeze_s", 1), ("noise_k", -1),
+                            ("noise_percentile", 1), ("signal_percentile", -1)):
+        session.step_param(name, direction)
+    assert passes == []
+    session.set_param("smoothing_s", 0.05)  # a new E(t): one pass, once
+    session.set_param("alpha_offset", 0.4)
+    assert passes == [session.signal.size]
+    for change in (session.previous, session.generation):
+        assert change is not None
+        assert_same_result(change.result, segment_audio(session.signal, session.sample_rate,
+                                                 params=change.params, label=session.doc.label))
