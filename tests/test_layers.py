@@ -16,7 +16,7 @@ ROOT = Path(__file__).resolve().parents[1]
 #: Floor of each part, bottom (0) to top. docs/architecture.md's floor table is this
 #: (tests/test_docs.py keeps the two equal).
 FLOORS: dict[str, int] = {
-    "contact_viewer": 0,  # the package root: __version__ only
+    "version": 0, "lazy": 0,  # the version, and the lazy names a package gives (PEP 562)
     "errors": 1, "units": 1, "fsio": 1, "stopping": 1,
     "bag": 2,
     "streams": 3,
@@ -28,6 +28,7 @@ FLOORS: dict[str, int] = {
     "annotate": 9,  # the page server: the tune session and the viewer, served to a browser
     "commands": 10,
     "cli": 11, "__main__": 11, "notebook": 11,
+    "contact_viewer": 12,  # the package root: the front door (``import contact_viewer as cv``)
 }
 #: Imports a floor rule alone would allow but the design does not: (from, to, why).
 FORBIDDEN: tuple[tuple[str, str, str], ...] = (

@@ -12,3 +12,34 @@ a small model shim), which reads the recording from a gRPC server on 127.0.0.1 a
 the page where its time cursor is. One editor a label file: the page takes
 :mod:`contact_viewer.session.edit_lock` as ``tune`` does.
 """
+
+from contact_viewer.lazy import lazy_names
+
+TYPE_CHECKING = False
+if TYPE_CHECKING:
+    from contact_viewer.annotate.assets import viewer_static_dir
+    from contact_viewer.annotate.controller import AnnotatePage
+    from contact_viewer.annotate.dataset import BagRow, DatasetTable
+    from contact_viewer.annotate.evaluation import Evaluation, read_evaluation
+    from contact_viewer.annotate.server import AnnotateServer
+    from contact_viewer.annotate.strip import StripData
+else:
+    __getattr__, __dir__ = lazy_names(__name__, {
+        "contact_viewer.annotate.assets": ("viewer_static_dir",),
+        "contact_viewer.annotate.controller": ("AnnotatePage",),
+        "contact_viewer.annotate.dataset": ("BagRow", "DatasetTable"),
+        "contact_viewer.annotate.evaluation": ("Evaluation", "read_evaluation"),
+        "contact_viewer.annotate.server": ("AnnotateServer",),
+        "contact_viewer.annotate.strip": ("StripData",),
+    })
+
+__all__ = [
+    "AnnotatePage",
+    "AnnotateServer",
+    "BagRow",
+    "DatasetTable",
+    "Evaluation",
+    "StripData",
+    "read_evaluation",
+    "viewer_static_dir",
+]

@@ -13,7 +13,7 @@ import os
 import sys
 from collections.abc import Sequence
 
-from contact_viewer import __version__, stopping
+from contact_viewer import stopping
 from contact_viewer.cli import (
     annotate,
     dataset,
@@ -27,6 +27,9 @@ from contact_viewer.cli import (
     tune,
     view,
 )
+from contact_viewer.version import __version__
+
+__all__ = ["BROKEN_PIPE_STATUS", "COMMANDS", "build_parser", "main"]
 
 COMMANDS = (view, info, segment, demo, labels, dataset, tune, annotate, train, evaluate,
             embed)

@@ -340,7 +340,6 @@ def import_label_file(file: Path, bag: Path, settings: ImportSettings | None = N
             newer or another bag's, or ``tune`` / ``annotate`` edits it (nothing is written).
         OutputError: the label file (its folder) cannot be written (before any reading).
     """
-    from contact_viewer import __version__
     from contact_viewer.bag.fingerprint import fingerprint
     from contact_viewer.bag.open import check_path
     from contact_viewer.fsio import check_writable
@@ -356,6 +355,7 @@ def import_label_file(file: Path, bag: Path, settings: ImportSettings | None = N
         find_label_file,
         read_bag_labels,
     )
+    from contact_viewer.version import __version__
 
     settings = settings or ImportSettings()
     progress = progress or Progress()

@@ -57,7 +57,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from contact_viewer import __version__
 from contact_viewer.errors import LabelFileError
 from contact_viewer.labels.reading import Reading
 from contact_viewer.labels.values import (
@@ -70,6 +69,7 @@ from contact_viewer.labels.values import (
     utc_now,
 )
 from contact_viewer.segments.segment import Segment
+from contact_viewer.version import __version__
 
 #: The schema this version of the tool writes and the newest it reads. 2 added ``reading``,
 #: 3 its ``recorder`` (a schema-2 reading loads with the recorder ``unknown``), 4 ``review``

@@ -20,7 +20,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
-from contact_viewer import __version__
 from contact_viewer.bag.fingerprint import Fingerprint
 from contact_viewer.errors import ConfigError, ParameterError
 from contact_viewer.fsio import file_digest
@@ -33,6 +32,7 @@ from contact_viewer.segments.segment import Segment, segment_audio
 from contact_viewer.session.analysis import Analysis, AnalysisSettings, analyze
 from contact_viewer.session.timebase import Timebase
 from contact_viewer.streams.types import BagData
+from contact_viewer.version import __version__
 
 #: What :func:`check_labels` found: the readings agree; they differ (automatic intervals
 #: recomputed); the file records no reading; or the bag has no audio to compare.

@@ -1,1 +1,34 @@
 """Pure signal functions on numpy arrays: mel spectrogram, denoising, resampling."""
+
+from contact_viewer.lazy import lazy_names
+
+TYPE_CHECKING = False
+if TYPE_CHECKING:
+    from contact_viewer.signals.denoise import DENOISE_MODES, load_noise_reference, spectral_gate
+    from contact_viewer.signals.envelope import moving_average, rms, smoothed_envelope
+    from contact_viewer.signals.spectrogram import (
+        MelSpectrogram,
+        mel_spectrogram,
+        power_spectrogram,
+        power_to_db,
+    )
+else:
+    __getattr__, __dir__ = lazy_names(__name__, {
+        "contact_viewer.signals.denoise": ("DENOISE_MODES", "load_noise_reference", "spectral_gate"),
+        "contact_viewer.signals.envelope": ("moving_average", "rms", "smoothed_envelope"),
+        "contact_viewer.signals.spectrogram": ("MelSpectrogram", "mel_spectrogram", "power_spectrogram",
+                                               "power_to_db"),
+    })
+
+__all__ = [
+    "DENOISE_MODES",
+    "MelSpectrogram",
+    "load_noise_reference",
+    "mel_spectrogram",
+    "moving_average",
+    "power_spectrogram",
+    "power_to_db",
+    "rms",
+    "smoothed_envelope",
+    "spectral_gate",
+]

@@ -1,1 +1,40 @@
 """Everything Rerun: entity paths, logging a bag into a recording, sinks. The only rerun importer."""
+
+from contact_viewer.lazy import lazy_names
+
+TYPE_CHECKING = False
+if TYPE_CHECKING:
+    from contact_viewer.viewer.bag_view import BagView, log_bag, log_session, open_logged
+    from contact_viewer.viewer.cursor import ViewerCursor, seek_viewer
+    from contact_viewer.viewer.generations import GenerationLogger
+    from contact_viewer.viewer.predictions import ModelHook, log_predictions
+    from contact_viewer.viewer.process import ViewerProcess
+    from contact_viewer.viewer.sinks import Output, Sinks
+    from contact_viewer.viewer.tune import LiveTune, open_live_tune
+else:
+    __getattr__, __dir__ = lazy_names(__name__, {
+        "contact_viewer.viewer.bag_view": ("BagView", "log_bag", "log_session", "open_logged"),
+        "contact_viewer.viewer.cursor": ("ViewerCursor", "seek_viewer"),
+        "contact_viewer.viewer.generations": ("GenerationLogger",),
+        "contact_viewer.viewer.predictions": ("ModelHook", "log_predictions"),
+        "contact_viewer.viewer.process": ("ViewerProcess",),
+        "contact_viewer.viewer.sinks": ("Output", "Sinks"),
+        "contact_viewer.viewer.tune": ("LiveTune", "open_live_tune"),
+    })
+
+__all__ = [
+    "BagView",
+    "GenerationLogger",
+    "LiveTune",
+    "ModelHook",
+    "Output",
+    "Sinks",
+    "ViewerCursor",
+    "ViewerProcess",
+    "log_bag",
+    "log_predictions",
+    "log_session",
+    "open_live_tune",
+    "open_logged",
+    "seek_viewer",
+]
