@@ -29,6 +29,7 @@ from contact_viewer.signals.spectrogram import mel_spectrogram
 from contact_viewer.streams.types import BagData
 from contact_viewer.viewer import log
 from contact_viewer.viewer.info import info_markdown
+from contact_viewer.viewer.waveform import WaveformLogger, log_waveform
 
 if TYPE_CHECKING:
     from contact_viewer.model.bagpass import BagPredictions
@@ -88,6 +89,7 @@ def open_logged(path: Path, rec: rr.RecordingStream, settings: SessionSettings |
     """
     log.log_styles(rec)
     frames = log.FrameLogger(rec, raw=raw_images)
+    waveform = WaveformLogger(rec, paths.AUDIO_WAVEFORM)
 
     def bag_start(start_ns: int) -> None:
         frames.start_ns = start_ns  # the zero of the ``bag_seconds`` timeline, told before the pass
@@ -96,13 +98,14 @@ def open_logged(path: Path, rec: rr.RecordingStream, settings: SessionSettings |
                     t0_ns: int) -> None:
         # While the bag is read: the audio's clock (sample -> bag ns) and the bag's start.
         start = t0_ns if frames.start_ns is None else frames.start_ns
-        log.log_audio_block(rec, first, block, Timebase(start, t0_ns, sample_rate))
+        waveform.add(first, block, Timebase(start, t0_ns, sample_rate))
 
     try:
         session = BagSession.open(path, settings, frame_sink=frames, audio_sink=audio_block,
                                   roles_sink=on_roles, start_sink=bag_start, labels=labels)
     finally:
         frames.close()
+        waveform.close()
     return session, frames.count
 
 
@@ -119,7 +122,7 @@ def log_session(session: BagSession, rec: rr.RecordingStream, *,
     tb = session.timebase
     if audio is not None and analysis.segmentation is not None:
         if analysis.denoised is not None:
-            log.log_audio_block(rec, 0, analysis.denoised, tb, entity=paths.AUDIO_DENOISED)
+            log_waveform(rec, analysis.denoised, tb, paths.AUDIO_DENOISED)
         log.log_envelope(rec, analysis.segmentation, tb)
         log.log_mel(rec, mel_spectrogram(analysis.mono, audio.sample_rate), tb)
         log.log_audio_clip(rec, analysis.mono, tb)

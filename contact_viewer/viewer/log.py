@@ -148,10 +148,12 @@ class FrameLogger:
 def log_styles(rec: rr.RecordingStream) -> None:
     """Static series styles (names, colours) and the class colours of the state lanes."""
     c = SERIES_COLORS
-    rec.log(paths.AUDIO_WAVEFORM, rr.SeriesLines(names="raw", colors=c["raw"], widths=1.0),
-            static=True)
+    # MinMax: each pixel column shows the extent of the samples under it (viewer.waveform).
+    rec.log(paths.AUDIO_WAVEFORM, rr.SeriesLines(names="raw", colors=c["raw"], widths=1.0,
+                                                 aggregation_policy="MinMax"), static=True)
     rec.log(paths.AUDIO_DENOISED, rr.SeriesLines(names="denoised", colors=c["denoised"],
-                                                 widths=1.0), static=True)
+                                                 widths=1.0, aggregation_policy="MinMax"),
+            static=True)
     for env, t_c, t_nc, unit in ((paths.AUDIO_ENVELOPE, paths.AUDIO_T_CONTACT,
                                   paths.AUDIO_T_NON_CONTACT, ""),
                                  (paths.AUDIO_ENVELOPE_DB, paths.AUDIO_T_CONTACT_DB,
@@ -178,19 +180,6 @@ def log_state_configuration(rec: rr.RecordingStream, entity: str) -> None:
     values, labels, colors = lane_states()
     rec.log(entity, rr.StateConfiguration(values=values, labels=labels, colors=colors),
             static=True)
-
-
-def log_audio_block(rec: rr.RecordingStream, first_index: int, block: npt.NDArray[np.float32],
-                    tb: Timebase, entity: str = paths.AUDIO_WAVEFORM) -> None:
-    """Log samples ``first_index ...`` of the mono mix at their bag times
-    (``tb.sample_to_ns``: first sample + i / sample_rate)."""
-    if block.size == 0:
-        return
-    mono = block.mean(axis=1) if block.ndim == 2 else block
-    index = np.arange(first_index, first_index + mono.shape[0], dtype=np.int64)
-    t_ns = tb.sample_to_ns(index)
-    rec.send_columns(entity, indexes=timestamps(t_ns, tb.start_ns),
-                     columns=rr.Scalars.columns(scalars=np.asarray(mono, np.float64)))
 
 
 def log_envelope(rec: rr.RecordingStream, result: SegmentationResult, tb: Timebase) -> None:
@@ -304,13 +293,12 @@ def log_mel(rec: rr.RecordingStream, mel: MelSpectrogram, tb: Timebase) -> None:
     rec.log(paths.MEL_FULL, rr.DepthImage(full, colormap="magma", depth_range=(0.0, 255.0)),
             static=True)
     rows, labels = mel_axis(mel)
-    image = to_uint8(mel.db)
+    height = float(mel.db.shape[0])
     half = round(MEL_LIVE_WINDOW_S / 2 / mel.hop_s)
     for entity, width in ((paths.MEL_FULL_AXIS, full.shape[1]), (paths.MEL_LIVE_AXIS, 2 * half)):
         rec.log(entity, rr.Points2D(np.column_stack([np.full(rows.size, width * 0.06), rows]),
                                     labels=labels, radii=0.5, colors=AXIS_COLOR,
                                     show_labels=True), static=True)
-    height = float(image.shape[0])
     rec.log(paths.MEL_LIVE_CURSOR, rr.LineStrips2D([[(half, 0.0), (half, height)]],
                                                    colors=CURSOR_COLOR, radii=0.4), static=True)
     duration_s = mel.n_frames * mel.hop_s
@@ -324,17 +312,32 @@ def log_mel(rec: rr.RecordingStream, mel: MelSpectrogram, tb: Timebase) -> None:
                      indexes=timestamps(tb.audio_s_to_ns(cursor_s), tb.start_ns),
                      columns=rr.LineStrips2D.columns(strips=list(strips)))
     step = max(1, round(1.0 / MEL_LIVE_RATE_HZ / mel.hop_s))
-    padded = np.pad(image, ((0, 0), (half, half)))
     rec.log(paths.MEL_LIVE, rr.DepthImage.from_fields(colormap="magma",
                                                       depth_range=(0.0, 255.0)), static=True)
-    fmt = rr.components.ImageFormat(width=2 * half, height=image.shape[0],
+    fmt = rr.components.ImageFormat(width=2 * half, height=mel.db.shape[0],
                                     channel_datatype=ChannelDatatype.U8)
     centres = np.arange(0, mel.n_frames, step)
     for batch in np.array_split(centres, max(1, int(np.ceil(centres.size / MEL_LIVE_BATCH)))):
-        windows = np.stack([padded[:, c:c + 2 * half].ravel() for c in batch])
+        if not batch.size:
+            continue
+        windows = live_windows(mel.db, batch, half)
         t_ns = tb.audio_s_to_ns(batch * mel.hop_s)
         rec.send_columns(paths.MEL_LIVE, indexes=timestamps(t_ns, tb.start_ns),
                          columns=rr.DepthImage.columns(buffer=windows, format=[fmt] * len(batch)))
+
+
+def live_windows(db: npt.NDArray[np.float32], centres: npt.NDArray[np.int64], half: int
+                 ) -> npt.NDArray[np.uint8]:
+    """The cursor-following spectrogram images centred on frames ``centres`` (ascending):
+    ``2 * half`` frames each (black past the ends), as :func:`to_uint8` rows, one raveled
+    image a row. Only the frames these windows cover are converted."""
+    first, last = int(centres[0]) - half, int(centres[-1]) + half
+    n = db.shape[1]
+    span = np.zeros((db.shape[0], last - first), np.uint8)  # 0: the floor, as past the ends
+    lo, hi = max(first, 0), min(last, n)
+    if hi > lo:
+        span[:, lo - first:hi - first] = to_uint8(db[:, lo:hi])
+    return np.stack([span[:, c - half - first:c + half - first].ravel() for c in centres])
 
 
 AXIS_COLOR = (200, 200, 200)
@@ -353,18 +356,28 @@ def mel_axis(mel: MelSpectrogram) -> tuple[npt.NDArray[np.float64], list[str]]:
     return n_mels - 1 - band + 0.5, labels
 
 
-def wav_bytes(y: npt.NDArray[np.floating], sample_rate: int) -> bytes:
-    """16-bit PCM WAV of a mono float signal (peak-normalised when it would clip)."""
-    peak = float(np.max(np.abs(y))) if y.size else 0.0
+#: Samples converted to 16-bit PCM at a time (bounds the conversion's temporaries).
+_PCM_BLOCK = 1 << 20
+
+
+def wav_bytes(y: npt.NDArray[np.floating], sample_rate: int, lead: int = 0) -> bytes:
+    """16-bit PCM WAV of a mono float signal (peak-normalised when it would clip), after
+    ``lead`` samples of silence; converted in blocks, so the WAV is the one whole-signal
+    copy made."""
+    peak = max(float(np.max(y)), -float(np.min(y))) if y.size else 0.0
     scale = 1.0 / peak if peak > 1.0 else 1.0
-    pcm = (np.clip(np.asarray(y, np.float64) * scale, -1.0, 1.0) * 32767).astype("<i2")
     buf = io.BytesIO()
     with wave.open(buf, "wb") as w:
         w.setnchannels(1)
         w.setsampwidth(2)
         w.setframerate(int(sample_rate))
-        w.writeframes(pcm.tobytes())
-    return buf.getvalue()
+        w.setnframes(lead + int(y.size))
+        for start in range(0, lead, _PCM_BLOCK):
+            w.writeframesraw(bytes(2 * min(_PCM_BLOCK, lead - start)))
+        for start in range(0, y.size, _PCM_BLOCK):
+            block = np.asarray(y[start:start + _PCM_BLOCK], np.float64) * scale
+            w.writeframesraw((np.clip(block, -1.0, 1.0) * 32767).astype("<i2").tobytes())
+    return buf.getvalue()  # BytesIO hands over its buffer: no second copy
 
 
 def log_audio_clip(rec: rr.RecordingStream, y: npt.NDArray[np.floating], tb: Timebase) -> None:
@@ -375,9 +388,8 @@ def log_audio_clip(rec: rr.RecordingStream, y: npt.NDArray[np.floating], tb: Tim
     error) whenever the cursor sits before it, e.g. at the start of the timeline.
     """
     lead = max(0, -tb.s_to_sample(0.0))  # samples from the bag's start to the first one
-    padded = np.concatenate((np.zeros(lead, np.float32), np.asarray(y, np.float32)))
     set_time(rec, min(tb.start_ns, tb.audio_start_ns), tb.start_ns)
-    rec.log(paths.AUDIO_CLIP, rr.AssetAudio(contents=wav_bytes(padded, tb.sample_rate),
+    rec.log(paths.AUDIO_CLIP, rr.AssetAudio(contents=wav_bytes(y, tb.sample_rate, lead),
                                             media_type="audio/wav"))
 
 

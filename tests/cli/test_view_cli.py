@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
+from command_bags import audio_bins, waveform_bins
 from rerun.chunk import RrdReader
 
 from blueprints import paths
@@ -63,8 +64,8 @@ def test_noise_reference_denoises_and_segments_the_denoised_signal(
     out = tmp_path / "denoised.rrd"
     done = _run(truth.path, "--noise-ref", robot_ref, "--save", out, cwd=tmp_path)
     assert done.returncode == 0, done.stderr
-    assert _rows(out, paths.AUDIO_DENOISED) == truth.n_audio_samples
-    assert _rows(out, paths.AUDIO_WAVEFORM) == truth.n_audio_samples
+    assert waveform_bins(out, truth, paths.AUDIO_DENOISED) == audio_bins(truth)
+    assert waveform_bins(out, truth) == audio_bins(truth)
 
 
 def test_without_a_display_it_says_so_and_saves_an_rrd(ros1_bag: BagTruth, tmp_path: Path) -> None:
@@ -136,7 +137,7 @@ def test_a_folder_of_ros1_bags_opens_every_bag(make_bag: Callable[..., BagTruth]
     saved = {p.stem: p for p in out.glob("*.rrd")}
     assert set(saved) == set(planted)
     for stem, truth in planted.items():
-        assert _rows(saved[stem], paths.AUDIO_WAVEFORM) == truth.n_audio_samples, stem
+        assert waveform_bins(saved[stem], truth) == audio_bins(truth), stem
 
     empty = tmp_path / "empty"
     empty.mkdir()

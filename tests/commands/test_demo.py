@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from command_bags import waveform_samples
+from command_bags import waveform_points
 from rosbags.highlevel import AnyReader
 
 from contact_viewer.bag.msgdefs import SOUNDDEVICE_AUDIO_DATA, SOUNDDEVICE_AUDIO_INFO
@@ -32,7 +32,7 @@ def test_demo_writes_its_bag_once_and_returns_its_recording(tmp_path: Path) -> N
     first = demo(settings)
     bag = tmp_path / "demo" / "demo_probe_twig1.bag"
     assert first.recordings == [out] and bag.exists()
-    assert waveform_samples(out) > 0
+    assert waveform_points(out).size > 0
     assert first.shown[0].label == "twig"
     assert first.shown[0].contact_intervals == len(BagSpec().contacts)  # the demo's prods
     written = bag.stat().st_mtime_ns
@@ -71,5 +71,5 @@ def test_demo_as_sounddevice_ros_writes_the_labs_bag_and_shows_its_audio(tmp_pat
     assert (info.num_channels, info.sample_rate) == (2, 44100)
     # Opened like any bag: its audio is in the recording and the demo's prods are found.
     assert result.recordings == [out]
-    assert waveform_samples(out) > 0
+    assert waveform_points(out).size > 0
     assert result.shown[0].contact_intervals == len(BagSpec().contacts)

@@ -7,7 +7,7 @@ import shutil
 from pathlib import Path
 
 import pytest
-from command_bags import ROBOT_READ, assert_planted, contact_lane, waveform_samples
+from command_bags import ROBOT_READ, assert_planted, audio_bins, contact_lane, waveform_bins
 
 from contact_viewer.commands.progress import Progress
 from contact_viewer.commands.settings import BagSettings
@@ -17,12 +17,12 @@ from contact_viewer.synthetic import BagTruth
 from contact_viewer.units import NS_PER_S
 
 
-def test_view_bags_returns_the_rrd_with_every_planted_sample_and_contact(
+def test_view_bags_returns_the_rrd_with_every_planted_millisecond_and_contact(
         probe_bag: BagTruth, tmp_path: Path) -> None:
     out = tmp_path / "x.rrd"
     result = view_bags([probe_bag.path], ViewCommandSettings(output=ViewerOutput(save=out)))
     assert result.recordings == [out] and result.failures == [] and result.exit_status == 0
-    assert waveform_samples(out) == probe_bag.n_audio_samples
+    assert waveform_bins(out, probe_bag) == audio_bins(probe_bag)
     assert_planted(contact_lane(out, probe_bag.start_ns))
     shown = result.shown[0]
     assert shown.recording == out and shown.label == probe_bag.label
@@ -31,14 +31,14 @@ def test_view_bags_returns_the_rrd_with_every_planted_sample_and_contact(
                                              abs=1e-6)
 
 
-def test_a_robot_bag_needs_the_recorder_format_and_keeps_every_sample(
+def test_a_robot_bag_needs_the_recorder_format_and_keeps_every_millisecond(
         robot_bag: BagTruth, tmp_path: Path) -> None:
     out = tmp_path / "robot.rrd"
     settings = ViewCommandSettings(output=ViewerOutput(save=out),
                                    session=BagSettings(read=ROBOT_READ))
     result = view_bags([robot_bag.path], settings)
     assert result.recordings == [out]
-    assert waveform_samples(out) == robot_bag.n_audio_samples  # per channel: the mono mix
+    assert waveform_bins(out, robot_bag) == audio_bins(robot_bag)  # the mono mix
     assert_planted(contact_lane(out, robot_bag.start_ns))
 
 
@@ -52,7 +52,7 @@ def test_a_folder_with_a_broken_bag_saves_the_good_one_and_names_the_bad(
     result = view_bags([folder], ViewCommandSettings(output=ViewerOutput(save=tmp_path / "rrd")),
                        progress)
     assert result.recordings == [tmp_path / "rrd" / "good_leaf1.rrd"]
-    assert waveform_samples(result.recordings[0]) == probe_bag.n_audio_samples
+    assert waveform_bins(result.recordings[0], probe_bag) == audio_bins(probe_bag)
     assert [f.path.name for f in result.failures] == ["broken_leaf2.bag"]
     assert result.exit_status == 2 == result.failures[0].exit_code
     assert not (tmp_path / "rrd" / "broken_leaf2.rrd").exists(), "no half-written recording"

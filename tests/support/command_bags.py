@@ -7,14 +7,17 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import numpy.typing as npt
+import pyarrow as pa
 import pyarrow.compute as pc
 from rerun.chunk import RrdReader
 
 from blueprints import paths
 from contact_viewer.segments.classes import AMBIENT
 from contact_viewer.streams.options import ReadOptions
-from contact_viewer.synthetic import BagSpec
+from contact_viewer.synthetic import BagSpec, BagTruth
 from contact_viewer.units import NS_PER_S
+from contact_viewer.viewer.waveform import bin_samples
 
 #: Planted contacts, seconds from the bag's first message.
 CONTACTS = ((2.0, 4.0), (5.5, 7.0))
@@ -53,12 +56,26 @@ def _store(rrd: Path) -> object:
     return reader.stream().collect()
 
 
-def waveform_samples(rrd: Path) -> int:
-    """Samples logged on the raw waveform entity of a saved recording."""
+def waveform_points(rrd: Path, entity: str = paths.AUDIO_WAVEFORM
+                    ) -> npt.NDArray[np.int64]:
+    """Bag times (ns) of the points logged on a waveform entity of a saved recording."""
     table = _store(rrd).reader(index=paths.TIMELINE,  # type: ignore[attr-defined]
-                               contents=paths.AUDIO_WAVEFORM).to_arrow_table()
-    column = f"{paths.AUDIO_WAVEFORM}:Scalars:scalars"
-    return int(pc.sum(pc.is_valid(table[column])).as_py())
+                               contents=entity).to_arrow_table()
+    table = table.filter(pc.is_valid(table[f"{entity}:Scalars:scalars"]))
+    return np.asarray(table[paths.TIMELINE].cast(pa.int64()).to_numpy(), np.int64)
+
+
+def waveform_bins(rrd: Path, truth: BagTruth, entity: str = paths.AUDIO_WAVEFORM) -> int:
+    """How many of the audio's waveform bins (``viewer.waveform``: per 1 ms its lowest and
+    highest sample) hold a point of ``entity``; :func:`audio_bins` when none is missing."""
+    t = waveform_points(rrd, entity)
+    index = np.round((t - truth.audio_t0_ns) * truth.sample_rate / NS_PER_S).astype(np.int64)
+    return int(np.unique(index // bin_samples(truth.sample_rate)).size)
+
+
+def audio_bins(truth: BagTruth) -> int:
+    """Waveform bins of the planted audio (the last one partial)."""
+    return -(-truth.n_audio_samples // bin_samples(truth.sample_rate))
 
 
 def contact_lane(rrd: Path, start_ns: int) -> list[tuple[float, float]]:

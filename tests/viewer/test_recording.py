@@ -27,10 +27,12 @@ from rerun.chunk import RrdReader
 
 from blueprints import paths
 from contact_viewer.session.settings import SessionSettings
+from contact_viewer.streams.read import read_bag
 from contact_viewer.synthetic import BagTruth
 from contact_viewer.units import NS_PER_S
 from contact_viewer.viewer import bag_view
 from contact_viewer.viewer.bag_view import log_bag
+from contact_viewer.viewer.waveform import bin_samples
 
 #: The installed console script, as a user runs it.
 CLI = [str(Path(sys.executable).with_name("contact-viewer"))]
@@ -263,14 +265,27 @@ def check_layout(rrd: Rrd, truth: BagTruth) -> None:
         assert not rrd.has_data(paths.FORCE_XYZ) and not rrd.has_data(paths.TORQUE_XYZ)
 
 
+def waveform_samples(rrd: Rrd, truth: BagTruth) -> tuple[npt.NDArray[np.int64],
+                                                        npt.NDArray[np.float64]]:
+    """(sample index, value) of every point of the raw waveform (its times back to samples)."""
+    t, y = rrd.scalars(paths.AUDIO_WAVEFORM)
+    index = np.round((t - truth.audio_t0_ns) * truth.sample_rate / NS_PER_S).astype(np.int64)
+    return index, y[:, 0]
+
+
 def check_audio(rrd: Rrd, truth: BagTruth) -> None:
     t, y = rrd.scalars(paths.AUDIO_WAVEFORM)
-    assert y.shape == (truth.n_audio_samples, 1), "waveform is the mono mix, every sample"
+    assert y.shape[1] == 1, "waveform is the mono mix"
     assert np.all(np.diff(t) > 0), "waveform times strictly increase"
-    assert t[0] == truth.audio_t0_ns
-    duration_s = truth.n_audio_samples / truth.sample_rate
-    span_s = (t[-1] - t[0]) / NS_PER_S + 1 / truth.sample_rate
-    assert abs(span_s - duration_s) < 1e-3, (span_s, duration_s)
+    # Per 1 ms bin its lowest and highest sample (viewer.waveform): one or two points in
+    # every bin from the first sample's to the last one's, at sample times.
+    index, _ = waveform_samples(rrd, truth)
+    step = bin_samples(truth.sample_rate)
+    per_bin = np.bincount(index // step)
+    n_bins = -(-truth.n_audio_samples // step)
+    assert per_bin.size == n_bins and per_bin.min() >= 1 and per_bin.max() <= 2, (
+        per_bin.size, n_bins)
+    assert index[0] >= 0 and index[-1] < truth.n_audio_samples
     assert np.abs(y).max() <= 1.0 and np.abs(y).max() > 0.05, "full-scale floats, not silence"
     # Envelope and thresholds cover the audio; T_contact is above T_non-contact.
     t_env, _ = rrd.scalars(paths.AUDIO_ENVELOPE)
@@ -359,15 +374,28 @@ def test_every_layout_entity_is_filled(ros1_rrd: Rrd, ros1_bag: BagTruth) -> Non
     assert not ros1_rrd.has_data(paths.AUDIO_DENOISED), "denoised without a noise reference"
 
 
-def test_audio_waveform_keeps_every_sample_and_its_duration(ros1_rrd: Rrd,
-                                                            ros1_bag: BagTruth) -> None:
+def test_audio_waveform_is_each_milliseconds_lowest_and_highest_sample(
+        ros1_rrd: Rrd, ros1_bag: BagTruth) -> None:
     check_audio(ros1_rrd, ros1_bag)
-    # Sample-exact content: S16LE codes k come back as k / 32768, louder in the contact.
-    _, y = ros1_rrd.scalars(paths.AUDIO_WAVEFORM)
-    i0, i1 = ros1_bag.contact_samples[0]
-    codes = y[:, 0] * 32768
+    # Sample-exact content: the points are the samples the reader decodes (S16LE codes k
+    # come back as k / 32768), and in each bin its lowest and highest one.
+    index, y = waveform_samples(ros1_rrd, ros1_bag)
+    data = read_bag(ros1_bag.path)
+    assert data.audio is not None
+    mono = data.audio.mono
+    np.testing.assert_array_equal(y, mono[index])
+    step = bin_samples(ros1_bag.sample_rate)
+    for k in range(0, mono.size // step):
+        got = y[index // step == k]
+        b = mono[k * step:(k + 1) * step]
+        assert set(got.tolist()) == {float(b.min()), float(b.max())}, k
+    codes = y * 32768
     np.testing.assert_array_equal(codes, np.round(codes))
-    assert np.sqrt(np.mean(y[i0:i1, 0] ** 2)) > 2 * np.sqrt(np.mean(y[: i0 // 2, 0] ** 2))
+    # louder in the contact: its bins span more
+    i0, i1 = ros1_bag.contact_samples[0]
+    inside = (index >= i0) & (index < i1)
+    before = index < i0 // 2
+    assert np.abs(y[inside]).mean() > 2 * np.abs(y[before]).mean()
 
 
 def test_camera_rows_match_frames_and_raw_frames_become_jpeg(ros1_rrd: Rrd,

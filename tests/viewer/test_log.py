@@ -1,0 +1,78 @@
+"""viewer.log: frames are not held while a bag is logged, the clip's WAV, the live spectrogram's
+windows."""
+
+from __future__ import annotations
+
+import io
+import wave
+import weakref
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rerun as rr
+from rerun.chunk import RrdReader
+
+from blueprints import paths
+from contact_viewer.streams.read import read_bag
+from contact_viewer.streams.types import ImageFrame
+from contact_viewer.synthetic import BagTruth
+from contact_viewer.viewer.log import FrameLogger, live_windows, to_uint8, wav_bytes
+
+
+@pytest.mark.parametrize("encoding", ["rgb8", "jpeg"])
+def test_frames_are_let_go_once_logged(make_bag: Callable[..., BagTruth], tmp_path: Path,
+                                       encoding: str) -> None:
+    """However many frames the bag has, at most the logger's bounded queue of them is alive
+    at any time (raw ones wait for their JPEG, encoded ones are passed on as bytes)."""
+    truth = make_bag(duration_s=12.0, fps=30.0, image_encoding=encoding,
+                     contacts=((2.0, 3.0),))
+    rec = rr.RecordingStream(paths.APP_ID, recording_id=f"frames-{encoding}")
+    out = tmp_path / "frames.rrd"
+    rec.save(str(out))
+    logger = FrameLogger(rec, raw=False)
+    seen: list[weakref.ref[ImageFrame]] = []
+    most_alive = 0
+
+    def sink(frame: ImageFrame) -> None:
+        nonlocal most_alive
+        seen.append(weakref.ref(frame))
+        logger(frame)
+        most_alive = max(most_alive, sum(r() is not None for r in seen[-200:]))
+
+    data = read_bag(truth.path, frame_sink=sink, start_sink=lambda ns: setattr(
+        logger, "start_ns", ns))
+    logger.close()
+    rec.flush()
+    rec.disconnect()
+    n = truth.image_times_ns.size
+    assert n >= 300 and len(seen) == n == data.image_times_ns.size
+    assert most_alive <= logger._max_pending + 1 < n // 4, (most_alive, logger._max_pending)
+    assert sum(r() is not None for r in seen) == 0, "frames still held after the pass"
+    rows = sum(c.to_record_batch().num_rows for c in RrdReader(out).stream().filter(
+        content=paths.camera(truth.image_topic or "")).to_chunks() if not c.is_static)
+    assert rows == n
+
+
+def test_the_clip_is_16_bit_pcm_after_its_lead_of_silence() -> None:
+    y = np.array([0.0, 0.5, -0.5, 1.0, -1.0, 0.25], np.float32)
+    with wave.open(io.BytesIO(wav_bytes(y, 22050, lead=3))) as w:
+        assert (w.getnchannels(), w.getsampwidth(), w.getframerate()) == (1, 2, 22050)
+        pcm = np.frombuffer(w.readframes(w.getnframes()), "<i2")
+    np.testing.assert_array_equal(pcm, [0, 0, 0, 0, 16383, -16383, 32767, -32767, 8191])
+    # louder than full scale: normalised to its peak
+    with wave.open(io.BytesIO(wav_bytes(np.array([2.0, -1.0], np.float32), 8000))) as w:
+        np.testing.assert_array_equal(np.frombuffer(w.readframes(2), "<i2"), [32767, -16383])
+
+
+def test_live_windows_are_the_cursors_frames_black_past_the_ends() -> None:
+    rng = np.random.default_rng(1)
+    db = -80.0 * rng.random((4, 30)).astype(np.float32)
+    half = 5
+    padded = np.pad(to_uint8(db), ((0, 0), (half, half)))  # the whole bag's image, padded
+    centres = np.array([0, 3, 12, 29])
+    windows = live_windows(db, centres, half)
+    assert windows.shape == (4, 4 * 2 * half) and windows.dtype == np.uint8
+    for row, c in zip(windows, centres, strict=True):
+        np.testing.assert_array_equal(row, padded[:, c:c + 2 * half].ravel())
