@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import json
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -139,3 +140,77 @@ def test_cache_hit_identical_and_embeddings_reused(fusion_dir: Path, tmp_path: P
     again = predict_windows(model, audio, sr, wins, frame_at=frame_at, noise_ref=ref,
                             cache_key=key, cache=cache)
     np.testing.assert_allclose(again.probabilities, first.probabilities, atol=1e-6)
+
+
+
+#: Smallest change of a class probability counted as "changed" (float32 round-off is ~1e-7;
+#: the changes measured in the test below were 2.6e-4 to 0.2).
+CHANGED = 1e-5
+
+
+def _changes(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Per window, the largest change of a class probability."""
+    out: np.ndarray = np.abs(a - b).max(axis=1)
+    return out
+
+
+def test_every_input_changes_the_output(fusion_dir: Path, bags: list[tuple[Any, ...]]) -> None:
+    """Another bag's audio (same camera frames) and another camera's frames (same audio)
+    change every window's probabilities; so does each encoder's embedding alone, swapped for
+    the next window's. A head that drops an input passes the shape, sum and repeatability
+    checks above, not this."""
+    model = load_model(fusion_dir)
+    _, audio, sr, wins, frame_at, ref = bags[0]
+    wins = wins[:3]  # three windows: each encoder runs three times here
+    other_audio, other_frames = bags[1][1], bags[1][4]
+    embeddings = model.embed(audio, sr, wins, frame_at=frame_at, noise_ref=ref)
+    probabilities = model.classify(embeddings)
+    heard = predict_windows(model, other_audio, sr, wins, frame_at=frame_at, noise_ref=ref)
+    seen = predict_windows(model, audio, sr, wins, frame_at=other_frames, noise_ref=ref)
+    assert (_changes(probabilities, heard.probabilities) > CHANGED).all()
+    assert (_changes(probabilities, seen.probabilities) > CHANGED).all()
+    for name in ("ast", "clap", "vit"):
+        swapped = {**embeddings, name: np.roll(embeddings[name], 1, axis=0)}
+        assert not np.array_equal(swapped[name], embeddings[name])
+        change = _changes(probabilities, model.classify(swapped))
+        assert (change > CHANGED).all(), (name, change)
+
+
+@pytest.fixture
+def one_thread() -> Iterator[None]:
+    """torch on one thread (as train_model sets for the features kind): on a shared, loaded
+    machine two threads made this test's training 7 times slower."""
+    import torch
+
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(previous)
+
+
+@pytest.mark.parametrize("informative", ["ast", "clap", "vit"])
+def test_the_head_learns_from_each_input_alone(one_thread: None, informative: str) -> None:
+    """Two classes told apart by one encoder's embedding only (the others are noise): the
+    fusion head, fitted as train_model fits it, classifies windows it has not seen by that
+    embedding (a head that zeroes it scores about 0.56 here)."""
+    from contact_viewer.model.train import _fit
+
+    dims = {"ast": 32, "clap": 16, "vit": 32}
+    cfg = ModelConfig(kind="fusion")
+    cfg = replace(cfg, classes=("leaf", "ambient"), fusion=replace(
+        cfg.fusion, d_model=16, n_heads=2, ff_dim=32, n_layers=1, input_dims=dims))
+    rng = np.random.default_rng(7)
+    direction = rng.standard_normal(dims[informative]).astype(np.float32)
+    direction *= 3.0 / np.linalg.norm(direction)
+
+    def windows(n: int) -> tuple[dict[str, np.ndarray], np.ndarray]:
+        y = rng.integers(0, 2, n)
+        x = {k: rng.standard_normal((n, d)).astype(np.float32) for k, d in dims.items()}
+        x[informative] += np.where(y[:, None] == 0, direction, -direction)
+        return x, y.astype(np.int64)
+
+    x_train, y_train = windows(48)
+    x_unseen, y_unseen = windows(64)
+    metrics = _fit("fusion", cfg, x_train, y_train, x_unseen, y_unseen, seed=0, epochs=12,
+                   lr=1e-2, weight_decay=0.0, batch_size=16, patience=12)[4]
+    assert metrics["val"].accuracy >= 0.9, metrics["val"].accuracy
