@@ -8,7 +8,14 @@ import re
 from pathlib import Path
 
 import pytest
-from command_bags import CONTACTS, assert_planted, contact_lane, robot_spec, waveform_samples
+from command_bags import (
+    CONTACTS,
+    assert_planted,
+    audio_bins,
+    contact_lane,
+    robot_spec,
+    waveform_bins,
+)
 
 from contact_viewer.synthetic import write_bag
 
@@ -50,4 +57,4 @@ def test_the_readme_script_example_runs(tmp_path: Path, monkeypatch: pytest.Monk
     assert [Path(p) for p in shown.recordings] == [Path("run.rrd")]  # type: ignore[attr-defined]
     rrd = tmp_path / "run.rrd"
     assert_planted(contact_lane(rrd, truth.start_ns), CONTACTS)
-    assert waveform_samples(rrd) == truth.n_audio_samples
+    assert waveform_bins(rrd, truth) == audio_bins(truth)  # every millisecond of the audio
