@@ -3,6 +3,8 @@
 Usage::
 
     .venv/bin/python benchmarks/bench_view.py [--work DIR] [--repeat N] [--json [PATH]]
+    .venv/bin/python benchmarks/bench_view.py --long            # + 60 s, 15 min, 60 min bags
+    .venv/bin/python benchmarks/bench_view.py --durations 60 900 --only-durations
 
 Generates (once, cached in ``--work``, default ``/tmp/contact-viewer-bench``) two 15 s
 synthetic bags with 640x480 camera frames at 30 fps, 22.05 kHz mono audio and 250 Hz wrench:
@@ -22,6 +24,14 @@ as the median of ``--repeat`` runs:
   AudioInfo) and one as ``sounddevice_ros`` (``float32[]`` arrays and an AudioInfo per block):
   ``read_bag`` in this process (audio and force decoded, frames not) and ``view --save``.
   ``--audio-only`` measures only these.
+
+* ``--long`` / ``--durations S ...`` (issue 19): JPEG bags of those lengths, written once
+  and cached beside the 15 s ones (``bench_bag(..., duration_s=S)``; the 60 min bag is
+  ~4.9 GB and takes minutes to write). Per length, one row each: rosbags raw iteration,
+  ``import rerun``, their sum (the floor), ``view --save`` and its ratio to the floor (target
+  2x; 1.5x for the 15 s JPEG bag, in the 15 s rows), peak RSS (target 600 MB at any length)
+  and the ``.rrd``'s size over the bag's. :func:`measure_view` is the same for one bag, as a
+  dict (``benchmarks/bench_long.py`` uses it). ``--only-durations`` skips the 15 s bags.
 
 ``rerun-sdk[catalog]`` (the test extra) installs pandas, and pyarrow imports pandas on its
 first ``pa.array`` call when it is installed, which a plain install does not pay;
@@ -62,6 +72,13 @@ AUDIO_BAGS: dict[str, tuple[str, dict[str, Any]]] = {
     "sounddevice_ros": ("sounddevice_ros", {}),
 }
 TARGET_PEAK_RSS_MB_RAW = 1500.0
+#: Issue 19: view --save within this factor of (raw iteration + import rerun) at any length,
+#: and the 15 s JPEG bag within TARGET_FLOOR_RATIO_15S; peak RSS within TARGET_PEAK_RSS_MB.
+TARGET_FLOOR_RATIO = 2.0
+TARGET_FLOOR_RATIO_15S = 1.5
+TARGET_PEAK_RSS_MB = 600.0
+#: ``--long``: the lengths measured, seconds.
+LONG_DURATIONS_S = (60.0, 900.0, 3600.0)
 TARGET_HELP_S = 0.5
 TARGET_SEGMENTATION_MS = 20.0
 
@@ -90,10 +107,11 @@ def cli_command() -> list[str]:
 
 
 def bench_bag(work: Path, name: str, encoding: str, recorder: str = "audio_common",
-              audio: dict[str, Any] | None = None) -> Path:
-    """The cached benchmark bag ``name``; written (atomically, by rename) when missing."""
+              audio: dict[str, Any] | None = None, duration_s: float = DURATION_S) -> Path:
+    """The cached benchmark bag ``name`` of ``duration_s`` seconds; written (atomically, by
+    rename) when missing."""
     # "leaf" in the name gives the bag its class, as in a real data set (no --label warning).
-    path = work / f"bench_leaf_{name}_v{BAG_VERSION}_{WIDTH}x{HEIGHT}_{DURATION_S:g}s.bag"
+    path = work / f"bench_leaf_{name}_v{BAG_VERSION}_{WIDTH}x{HEIGHT}_{duration_s:g}s.bag"
     if path.is_file():
         return path
     from contact_viewer.synthetic import BagSpec, write_bag
@@ -104,7 +122,7 @@ def bench_bag(work: Path, name: str, encoding: str, recorder: str = "audio_commo
     started = time.perf_counter()
     print(f"writing {path.name} ...", file=sys.stderr, flush=True)
     write_bag(partial, BagSpec.for_recorder(
-        recorder, label="leaf", duration_s=DURATION_S, width=WIDTH, height=HEIGHT,
+        recorder, label="leaf", duration_s=duration_s, width=WIDTH, height=HEIGHT,
         image_encoding=encoding, **(audio or {})))  # type: ignore[arg-type]
     partial.rename(path)
     print(f"  {path.stat().st_size / 1e6:.0f} MB in {time.perf_counter() - started:.1f} s",
@@ -261,6 +279,91 @@ def measure(work: Path, repeat: int, progress: Callable[[str], None]) -> list[Ro
     return rows
 
 
+def import_rerun_s() -> float:
+    """Wall seconds of ``python -c "import rerun"`` in a child (the floor under any logging
+    command besides reading the bag)."""
+    return run_child([sys.executable, "-c", "import rerun"])[0]
+
+
+def measure_view(path: Path, repeat: int = 1, work: Path | None = None,
+                 target_ratio: float = TARGET_FLOOR_RATIO) -> dict[str, Any]:
+    """``contact-viewer BAG --save OUT.rrd`` on one bag against its floor, side by side.
+
+    Each figure is the median of ``repeat`` runs (peak RSS: the largest), the page cache
+    warmed first. The .rrd is written in ``work`` (default: beside the bag) and removed.
+
+    Returns:
+        ``bag``, ``bag_mb``; ``raw_iteration_s`` (rosbags iterating every message, no
+        deserialisation), ``import_rerun_s``, ``floor_s`` (their sum); ``view_s`` (the CLI as
+        a child, start and imports included), ``ratio`` (view / floor), ``target_ratio``;
+        ``peak_rss_mb`` (the child's ``ru_maxrss``), ``target_rss_mb``; ``rrd_mb``,
+        ``rrd_ratio`` (.rrd / bag); ``ok_time``, ``ok_rss``.
+    """
+    if repeat < 1:
+        raise ValueError("repeat must be at least 1")
+    out = (work or path.parent) / f".bench-view-{os.getpid()}-{path.stem}.rrd"
+    warm_cache(path)
+    raw = [raw_iteration_s(path) for _ in range(repeat)]
+    imports = [import_rerun_s() for _ in range(repeat)]
+    walls, rss = [], []
+    try:
+        for _ in range(repeat):
+            out.unlink(missing_ok=True)
+            wall, peak = run_child([*cli_command(), str(path), "--save", str(out)])
+            walls.append(wall)
+            rss.append(peak)
+        rrd_mb = out.stat().st_size / 1e6
+    finally:
+        out.unlink(missing_ok=True)
+    bag_mb = path.stat().st_size / 1e6
+    floor = statistics.median(raw) + statistics.median(imports)
+    view = statistics.median(walls)
+    return {
+        "bag": str(path), "bag_mb": bag_mb, "repeat": repeat,
+        "raw_iteration_s": statistics.median(raw), "import_rerun_s": statistics.median(imports),
+        "floor_s": floor, "view_s": view, "view_runs_s": walls, "ratio": view / floor,
+        "target_ratio": target_ratio, "peak_rss_mb": max(rss),
+        "target_rss_mb": TARGET_PEAK_RSS_MB, "rrd_mb": rrd_mb, "rrd_ratio": rrd_mb / bag_mb,
+        "ok_time": view / floor <= target_ratio, "ok_rss": max(rss) <= TARGET_PEAK_RSS_MB,
+    }
+
+
+def view_rows(label: str, m: dict[str, Any]) -> list[Row]:
+    """The table's rows of one :func:`measure_view` result."""
+    def one(metric: str, value: float, unit: str, target: str = "",
+            ok: bool | None = None) -> Row:
+        return Row(metric, label, value, value, value, unit, target, ok)
+
+    return [
+        one("bag size", m["bag_mb"], "MB"),
+        one("rosbags raw iteration", m["raw_iteration_s"], "s"),
+        one("  python -c 'import rerun'", m["import_rerun_s"], "s"),
+        one("  floor (raw iteration + import rerun)", m["floor_s"], "s"),
+        Row("view --save (wall, with start)", label, m["view_s"], min(m["view_runs_s"]),
+            max(m["view_runs_s"]), "s"),
+        one("  ratio to the floor", m["ratio"], "x", f"<= {m['target_ratio']:g} x",
+            m["ok_time"]),
+        one("peak RSS of view --save", m["peak_rss_mb"], "MB",
+            f"<= {m['target_rss_mb']:g} MB", m["ok_rss"]),
+        one("  .rrd size / bag size", m["rrd_ratio"], "x"),
+    ]
+
+
+def measure_durations(work: Path, durations: list[float], repeat: int,
+                      progress: Callable[[str], None]) -> tuple[list[Row], list[dict[str, Any]]]:
+    """:func:`measure_view` on the JPEG bag of each length (written once, cached)."""
+    rows: list[Row] = []
+    found: list[dict[str, Any]] = []
+    for seconds in durations:
+        path = bench_bag(work, "jpeg", "jpeg", duration_s=seconds)
+        progress(f"jpeg {seconds:g} s: raw iteration, import rerun, view --save x{repeat}")
+        target = TARGET_FLOOR_RATIO_15S if seconds == DURATION_S else TARGET_FLOOR_RATIO
+        m = measure_view(path, repeat, work, target)
+        found.append({"duration_s": seconds, **m})
+        rows += view_rows(f"jpeg {seconds:g} s", m)
+    return rows, found
+
+
 def table(rows: list[Row], repeat: int) -> str:
     head = ("metric", "bag", "median", "min", "max", "target", "")
     body = [(r.metric, r.bag, f"{r.median:.3f} {r.unit}", f"{r.low:.3f}", f"{r.high:.3f}",
@@ -286,7 +389,18 @@ def main(argv: list[str] | None = None) -> int:
                         help="run the children without pandas (as a plain, non-[catalog] install)")
     parser.add_argument("--audio-only", action="store_true",
                         help="only the audio reading of each recorder (44.1 kHz stereo bags)")
+    parser.add_argument("--long", action="store_true",
+                        help="also the JPEG bags of 60 s, 15 min and 60 min (issue 19)")
+    parser.add_argument("--durations", type=float, nargs="+", metavar="S",
+                        help="also the JPEG bags of these lengths, seconds")
+    parser.add_argument("--only-durations", action="store_true",
+                        help="only the --long / --durations bags")
     args = parser.parse_args(argv)
+    durations = list(args.durations or (LONG_DURATIONS_S if args.long else []))
+    if args.only_durations and not durations:
+        parser.error("--only-durations needs --long or --durations")
+    if any(d <= 0 for d in durations):
+        parser.error("--durations must be positive seconds")
     if args.repeat < 1:
         parser.error("--repeat must be at least 1")
     if args.hide_pandas:
@@ -295,8 +409,14 @@ def main(argv: list[str] | None = None) -> int:
     def progress(msg: str) -> None:
         print(msg, file=sys.stderr, flush=True)
 
-    rows = [] if args.audio_only else measure(args.work, args.repeat, progress)
-    rows += measure_audio(args.work, args.repeat, progress)
+    rows: list[Row] = []
+    lengths: list[dict[str, Any]] = []
+    if not args.only_durations:
+        rows += [] if args.audio_only else measure(args.work, args.repeat, progress)
+        rows += measure_audio(args.work, args.repeat, progress)
+    if durations:
+        long_rows, lengths = measure_durations(args.work, durations, args.repeat, progress)
+        rows += long_rows
     report: dict[str, Any] = {
         "repeat": args.repeat,
         "cpus": os.cpu_count(),
@@ -304,6 +424,7 @@ def main(argv: list[str] | None = None) -> int:
         "python": platform.python_version(),
         "pandas_hidden": args.hide_pandas,
         "rows": [asdict(r) for r in rows],
+        "lengths": lengths,
         "all_targets_met": all(r.ok for r in rows if r.ok is not None),
     }
     if args.json == "-":
