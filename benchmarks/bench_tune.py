@@ -1,7 +1,7 @@
 """Latency of ``contact-viewer tune``: a parameter change -> intervals and thresholds re-logged.
 
 In-process, as ``contact-viewer tune`` runs: a synthetic bag (15 s by default) is opened with
-``viewer.tune.open_live_tune`` and the CLI's layout (``commands.tune.TuneLayout``, sent after every
+``viewer.tune.open_live_tune`` and the CLI's layout (``viewer.layout.TuneLayout``, sent after every
 change; ``--no-layout`` leaves it out), its recording going to an .rrd file (default), to
 memory, or to a real headless viewer over gRPC; then parameters are stepped up and down
 (alpha, beta, delta_min, gamma; smoothing on request) through the command front end
@@ -27,10 +27,10 @@ import rerun as rr
 
 from blueprints import paths
 from contact_viewer.cli.tune_commands import TuneCommands
-from contact_viewer.commands.tune import TuneLayout
 from contact_viewer.segments.segment import segment_audio
 from contact_viewer.session.settings import SessionSettings
 from contact_viewer.synthetic import BagSpec, write_bag
+from contact_viewer.viewer.layout import TuneLayout
 from contact_viewer.viewer.tune import open_live_tune
 
 TARGET_MS = 100.0

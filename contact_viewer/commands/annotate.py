@@ -21,11 +21,12 @@ from types import TracebackType
 from typing import TYPE_CHECKING, Any
 
 from contact_viewer.annotate.controller import AnnotatePage
+from contact_viewer.commands.common import report_opening
 from contact_viewer.commands.progress import Progress
 from contact_viewer.commands.settings import BagSettings
-from contact_viewer.commands.tune import TuneLayout, report_opening
 from contact_viewer.errors import ViewerError
 from contact_viewer.session.edit_lock import EditLock
+from contact_viewer.viewer.layout import TuneLayout
 from contact_viewer.viewer.process import LOOPBACK
 
 if TYPE_CHECKING:

@@ -1,13 +1,18 @@
 """What the commands share: finding the bags named (each path that is no bag becomes a
-:class:`~contact_viewer.commands.failure.Failure`)."""
+:class:`~contact_viewer.commands.failure.Failure`); telling what opening a tune session
+noticed (``tune`` and ``annotate``)."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from contact_viewer.commands.failure import Failure
 from contact_viewer.commands.progress import Progress
+
+if TYPE_CHECKING:
+    from contact_viewer.viewer.tune import LiveTune
 
 
 def discover(paths: Sequence[Path], progress: Progress | None = None
@@ -34,3 +39,20 @@ def named_one_bag(paths: Sequence[Path], bags: Sequence[Path]) -> bool:
 
     return len(paths) == 1 and len(bags) == 1 and (
         not Path(paths[0]).is_dir() or is_ros2_folder(Path(paths[0])))
+
+
+def report_opening(live: LiveTune, explicit: Mapping[str, float], progress: Progress
+                   ) -> dict[str, float]:
+    """Tell ``progress`` what opening the tune session ``live`` noticed (the reading's, the
+    analysis' and the label file's warnings; the audio's reading, e.g. ``audio: F32LE 44100
+    Hz 2 ch from /audio (sounddevice_ros), receive clock (stamp end), ...``; its notes);
+    return the parameters of ``explicit`` (given on the command line) that differ from the
+    session's, for one undoable change."""
+    for warning in live.session.warnings:
+        progress.warn(warning)
+    if live.session.reading is not None:
+        progress.note(f"audio: {live.session.reading.describe()}")
+    for note in live.notes:
+        progress.note(note)
+    params = live.session.params
+    return {k: v for k, v in explicit.items() if getattr(params, k) != v}

@@ -1,4 +1,5 @@
-"""The layout a recording is shown with: a named blueprint (``blueprints/``) or a .rbl file."""
+"""The layout a recording is shown with: a named blueprint (``blueprints/``) or a .rbl file;
+for ``tune`` and ``annotate``, the layout of the generations shown (:class:`TuneLayout`)."""
 
 from __future__ import annotations
 
@@ -96,3 +97,43 @@ def layout_sender(rec: rr.RecordingStream, blueprint: str, *, model: bool = Fals
                   ) -> LayoutSender:
     """A :class:`LayoutSender` of ``blueprint`` into ``rec``."""
     return LayoutSender(rec, blueprint, model=model)
+
+
+class TuneLayout:
+    """The layout ``name`` for ``tune`` and ``annotate``, made for the generations shown
+    (``blueprints.build(..., tune=...)``); a ``viewer.generations.LayoutMaker``.
+
+    Raises:
+        ConfigError: ``name`` is not a layout name (a ``.rbl`` file cannot show the current
+            generation: tune sends its layout again after every change).
+    """
+
+    def __init__(self, name: str, *, model: bool = False) -> None:
+        import blueprints
+
+        if name not in blueprints.LAYOUTS:
+            why = (" (tune sends its layout again after every change, to show the current "
+                   "generation of thresholds and intervals; a .rbl file cannot do that)"
+                   if name.endswith(".rbl") else "")
+            raise ConfigError(f"unknown blueprint {name!r} for tune; known: "
+                              f"{', '.join(blueprints.LAYOUTS)}{why}")
+        self.name = name
+        self.model = model  # the model's prediction and error lanes too
+        self.cameras: list[str] = []
+
+    def send_first(self, rec: rr.RecordingStream, roles: StreamRoles) -> None:
+        """A roles sink: the layout for the bag's cameras, sent before the bag is read."""
+        self.cameras = [paths.camera(t) for t in roles.cameras]
+        # (generation 0 in the previous view too: see ``viewer.generations``)
+        rec.send_blueprint(self(0, 0, ()), make_active=True, make_default=True)
+
+    def __call__(self, current: int, previous: int | None,
+                 moved: tuple[str, ...] | None = None) -> Any:
+        """The layout showing generation ``current``, ``previous`` beside it and, of the
+        previous generation's thresholds, those in ``moved`` (None: both)."""
+        import blueprints
+
+        shown = paths.THRESHOLD_NAMES if moved is None else moved
+        generations = blueprints.TuneGenerations(current, previous,
+                                                 previous_thresholds=tuple(shown))
+        return blueprints.build(self.name, self.cameras, model=self.model, tune=generations)

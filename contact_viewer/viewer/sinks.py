@@ -2,16 +2,19 @@
 
 The viewer and the server are started through :mod:`contact_viewer.viewer.process`, bound to
 127.0.0.1 (``--serve`` binds ``--bind``), before any bag is read: a port in use fails at once.
-:func:`serve_recording` serves one recording from this process (``annotate``'s page reads
-it), its port checked the same way.
+:class:`Sinks` routes the recordings of ``contact-viewer BAG``; :func:`open_live` routes
+``tune``'s one recording; :func:`serve_recording` serves one recording from this process
+(``annotate``'s page reads it), its port checked the same way. Each wraps what fails in one
+error naming it (``save_to``, ``connect_to``, ``start_viewer``).
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
@@ -133,6 +136,129 @@ def _one_file(output: Output, n_bags: int) -> bool:
     return n_bags == 1 and output.save_path is not None and output.save_path.suffix == ".rrd"
 
 
+def save_to(rec: rr.RecordingStream, target: Path, blueprint: Any = None) -> None:
+    """Stream ``rec`` to the .rrd ``target`` (its folder made).
+
+    Raises:
+        OutputError: ``target`` cannot be written, named.
+    """
+    check_writable(target)
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        rec.save(target, default_blueprint=blueprint)
+    except (RuntimeError, OSError) as err:
+        raise OutputError(f"cannot be written: {err}", path=target) from err
+
+
+def connect_to(rec: rr.RecordingStream, url: str, mode: str, blueprint: Any = None, *,
+               path: Path | None = None) -> None:
+    """Send ``rec`` to the viewer or server at the gRPC ``url``.
+
+    Raises:
+        ViewerError: it cannot be opened (``mode`` and ``path`` name what for).
+    """
+    try:
+        rec.connect_grpc(url, default_blueprint=blueprint)
+    except (RuntimeError, OSError) as err:
+        raise ViewerError(f"cannot open the {mode} output: {err}", path=path) from err
+
+
+def start_viewer(viewer: ViewerProcess, *, connect: bool = True) -> ViewerProcess:
+    """Start ``viewer`` (its ports checked first, ``ViewerProcess.start``).
+
+    Raises:
+        ViewerError: it cannot start: ``cannot start the viewer: `` and why (a port in use
+            is named).
+    """
+    try:
+        return viewer.start(connect=connect)
+    except ViewerError as err:
+        raise ViewerError(f"cannot start the viewer: {err}") from err
+
+
+@dataclass
+class LiveOutput:
+    """Where a live recording (``tune``'s, re-laid out after every change) went.
+
+    Attributes:
+        viewer: the viewer started here, or None (``save``, ``connect``, or none could start).
+        client: a ``rerun.experimental.ViewerClient`` of the viewer showing it (for its time
+            cursor), or None.
+        shown: whether the recording is shown or saved (one nothing shows takes no layout).
+        notes: where it went, for the user.
+        warnings: what failed without stopping the command (a headless viewer that could not
+            start: the recording then goes nowhere).
+    """
+
+    viewer: ViewerProcess | None = None
+    client: Any = None
+    shown: bool = True
+    notes: list[str] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+
+
+def open_live(rec: rr.RecordingStream, *, save: Path | None = None, connect: str | None = None,
+              headless: bool = False, bind: str = LOOPBACK, port: int | None = None
+              ) -> LiveOutput:
+    """Point ``rec`` at the .rrd ``save``, the running viewer at ``connect``, or a viewer
+    started here on ``bind:port`` (None: a free port; headless when asked or when there is
+    no display, left running for the user otherwise). A headless viewer that cannot start
+    is a warning: nothing shows the recording, so it gets no sink at all (what is logged is
+    dropped, not kept in memory generation after generation).
+
+    Raises:
+        OutputError: ``save`` cannot be written.
+        ViewerError: the viewer at ``connect`` does not answer, or a native viewer cannot
+            start (a port in use is named).
+    """
+    from contact_viewer.viewer.process import connect_client
+
+    if save is not None:
+        save_to(rec, save)
+        return LiveOutput(notes=[f"no viewer: recording to {save}; the time cursor is the "
+                                 "last goto"])
+    if connect:
+        client = connect_client(connect, timeout_s=15.0)
+        connect_to(rec, connect, "connect")
+        return LiveOutput(client=client, notes=[f"viewer at {connect}"])
+    out = LiveOutput()
+    without_display = not headless and not has_display()
+    if without_display:
+        out.notes.append("no display (DISPLAY and WAYLAND_DISPLAY are unset): starting the "
+                         "viewer headless; connect to it with `rerun --connect URL` to look")
+    headless = headless or without_display
+    viewer = ViewerProcess(headless=headless, bind=bind, port=port, detach=not headless)
+    if not headless:
+        out.viewer = start_viewer(viewer)
+    else:
+        try:
+            out.viewer = viewer.start()
+        except ViewerError as err:
+            out.warnings.append(f"{err}; tuning without a viewer (the time cursor is the last "
+                                "goto)")
+            rec.set_sinks()
+            out.shown = False
+            return out
+    try:
+        connect_to(rec, out.viewer.url, "viewer")
+    except BaseException:
+        out.viewer.close()
+        raise
+    out.client = out.viewer.client
+    kind = "headless viewer" if headless else "viewer"
+    out.notes.append(f"{kind} at {out.viewer.url} (pid {out.viewer.pid})")
+    return out
+
+
+def close_live(rec: rr.RecordingStream, viewer: ViewerProcess | None) -> None:
+    """Flush and disconnect ``rec``; end ``viewer`` (when one was started)."""
+    with contextlib.suppress(Exception):
+        rec.flush(timeout_sec=5.0)
+    rec.disconnect()
+    if viewer is not None:
+        viewer.close()
+
+
 def check_save(output: Output, n_bags: int) -> None:
     """OutputError naming the file or folder ``save`` writes (``save_path``, else the current
     folder) when it cannot be written; nothing for the other modes."""
@@ -182,21 +308,14 @@ class Sinks:
         rec.send_recording_name(bag.name)
         mode = self.output.mode
         if mode == "save":
-            target = check_writable(rrd_path_for(bag, self.output, self.n_bags,
-                                                 set(self.saved), recording_id[:8]))
-            try:
-                target.parent.mkdir(parents=True, exist_ok=True)
-                rec.save(target, default_blueprint=blueprint)
-            except (RuntimeError, OSError) as err:
-                raise OutputError(f"cannot be written: {err}", path=target) from err
+            target = rrd_path_for(bag, self.output, self.n_bags, set(self.saved),
+                                  recording_id[:8])
+            save_to(rec, target, blueprint)
             self.saved.append(target)
-        try:
-            if mode in ("spawn", "serve"):
-                rec.connect_grpc(self._url, default_blueprint=blueprint)
-            elif mode == "connect":
-                rec.connect_grpc(self.output.url, default_blueprint=blueprint)
-        except (RuntimeError, OSError) as err:
-            raise ViewerError(f"cannot open the {mode} output: {err}", path=bag) from err
+        elif mode in ("spawn", "serve"):
+            connect_to(rec, self._url or "", mode, blueprint, path=bag)
+        elif mode == "connect":
+            connect_to(rec, self.output.url or "", mode, blueprint, path=bag)
         rec.set_log_time_enabled(False)
         return rec
 
@@ -221,11 +340,7 @@ class Sinks:
         # What rr.spawn() passes, but bound to loopback (its viewer listens on 0.0.0.0).
         viewer = ViewerProcess(["--memory-limit", "75%", "--expect-data-soon"], bind=LOOPBACK,
                                port=port, detach=True)
-        try:
-            viewer.start(connect=False)
-        except ViewerError as err:
-            raise ViewerError(f"cannot start the viewer: {err}") from err
-        self.viewer = viewer
+        self.viewer = start_viewer(viewer, connect=False)
         self._url = viewer.url
 
     def _serve(self) -> None:
