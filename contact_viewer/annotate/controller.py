@@ -167,6 +167,8 @@ class AnnotatePage:
                 ok = True
             except ParameterError as err:
                 message, change, ok = str(err), None, False
+            except ActionError:  # a malformed request: the server answers 400
+                raise
             except ContactViewerError as err:  # a save failed: the page must say so
                 message, change, ok = f"error: {err}", None, False
             if change is not None:
