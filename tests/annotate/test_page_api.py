@@ -24,6 +24,7 @@ from contact_viewer.commands.annotate import AnnotateRun, AnnotateSettings, open
 from contact_viewer.commands.settings import BagSettings
 from contact_viewer.errors import StreamError
 from contact_viewer.segments.classes import CLASSES
+from contact_viewer.session.tuning import STEPS
 from contact_viewer.synthetic import BagTruth
 
 
@@ -185,21 +186,64 @@ def test_the_state_names_where_the_cursor_opens(served: AnnotateRun, leaf_bag: B
     assert state["open_s"] == pytest.approx(first, abs=1e-6) and state["open_s"] > 0
 
 
-@pytest.mark.parametrize(("body", "why"), [
-    ({"op": "edit", "name": "split", "t": 1e9}, "no interval"),
-    ({"op": "edit", "name": "split", "t": "soon"}, "finite number"),
-    ({"op": "set", "param": "alpha_offset", "value": 7}, "alpha_offset"),
-    ({"op": "set", "param": "frame_length", "value": 256}, "tunable"),
-    ({"op": "edit", "name": "relabel", "t": 4.0}, "needs a class"),
-    ({"op": "launch"}, "unknown action"),
-    ({"op": "redo"}, "redo"),
-])
-def test_bad_actions_are_refused_and_change_nothing(served: AnnotateRun, body: dict[str, Any],
-                                                    why: str) -> None:
+def _post(run: AnnotateRun, data: bytes, page: str = "p1") -> tuple[int, dict[str, Any]]:
+    """POST ``data`` as it is to api/action: (status, JSON answer)."""
+    url = f"http://127.0.0.1:{run.server.port}/{run.server.token}/api/action?page={page}"
+    request = urllib.request.Request(url, data=data, headers={"Content-Type": "application/json"})
+    try:
+        with urllib.request.urlopen(request, timeout=30) as r:
+            return r.status, json.loads(r.read())
+    except urllib.error.HTTPError as err:
+        return err.code, json.loads(err.read())
+
+
+def _not_json(text: str) -> str:
+    try:
+        json.loads(text)
+    except ValueError as err:
+        return str(err)
+    raise AssertionError(f"{text!r} is JSON")
+
+
+#: Malformed requests (not an object, not JSON, a value of the wrong type, an unknown op):
+#: 400, {ok: false, message, state}. Well-formed actions the session refuses: 200, an
+#: action's answer with ok false and no timings, the page's message "refused: ...".
+@pytest.mark.parametrize(("body", "status", "message"), [
+    ({"op": "edit", "name": "split", "t": 1e9}, 200,
+     "cannot split: no interval at t=1000000000.000 s (nearest: {last})"),
+    ({"op": "set", "param": "alpha_offset", "value": 7}, 200,
+     "alpha_offset=7.0 is out of range: must be in [0, 1]"),
+    ({"op": "set", "param": "frame_length", "value": 256}, 200,
+     "unknown or non-tunable parameter 'frame_length'; tunable: " + ", ".join(STEPS)),
+    ({"op": "edit", "name": "relabel", "t": 4.0}, 200, "relabel needs a class"),
+    ({"op": "redo"}, 200, "nothing to redo"),
+    ({"op": "edit", "name": "split", "t": "soon"}, 400, "'t' must be a finite number, not 'soon'"),
+    ({"op": "step", "param": "alpha_offset", "direction": True}, 400,
+     "'direction' must be a finite number, not True"),
+    ({"op": "launch"}, 400,
+     "unknown action 'launch'; known: set, step, preset, edit, move, undo, redo, save"),
+    ([{"op": "undo"}], 400, "an action is a JSON object"),
+    ("{op: undo}", 400, _not_json("{op: undo}")),
+], ids=["split_nowhere", "out_of_range", "not_tunable", "relabel_no_class", "nothing_to_redo",
+        "t_not_a_number", "direction_bool", "unknown_op", "not_an_object", "not_json"])
+def test_bad_actions_are_refused_and_change_nothing(served: AnnotateRun, body: Any,
+                                                    status: int, message: str) -> None:
     before = _label_file(served)
-    status, answer = _call(served, "action", body)
-    assert not answer["ok"] and why in answer["message"], answer
-    assert status in (200, 400)
+    _, state = _call(served, "state")
+    last = state["intervals"][-1]
+    message = message.format(last=f"{last['label']} [{last['start_s']:.3f}, "
+                                  f"{last['end_s']:.3f}] s")
+    data = body.encode() if isinstance(body, str) else json.dumps(body).encode()
+    got, answer = _post(served, data)
+    assert (got, answer["ok"], answer["message"]) == (status, False, message), answer
+    if status == 200:
+        assert (answer["shown_ms"], answer["save_ms"]) == (None, None)
+        assert answer["state"]["message"] == f"refused: {message}"
+    else:
+        assert set(answer) == {"ok", "message", "state"}
+        assert answer["state"]["message"] == state["message"]  # not taken for an action
+    kept = ("intervals", "history", "generation", "params", "can_undo", "can_redo", "saved")
+    assert {k: answer["state"][k] for k in kept} == {k: state[k] for k in kept}
     assert _label_file(served) == before
 
 
@@ -247,7 +291,8 @@ def test_a_bag_that_cannot_be_tuned_is_a_message_on_the_page(leaf_bag: BagTruth,
         assert status == 200
         assert state["phase"] == "failed"
         assert str(silent) in state["error"] and "no audio" in state["error"]
-        assert _call(run, "action", {"op": "undo"})[0] == 400
+        assert _call(run, "action", {"op": "undo"}) == (400, {
+            "ok": False, "message": f"nothing to edit: {state['error']}", "state": state})
     assert not list((tmp_path / "labels").glob("*.contact.json"))
 
 
