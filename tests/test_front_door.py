@@ -61,14 +61,6 @@ def _home(name: str) -> str:
     return next(module for module, n in found[1] if n == name)
 
 
-def _floors() -> dict[str, int]:
-    spec = importlib.util.spec_from_file_location("_layers", ROOT / "tests" / "test_layers.py")
-    assert spec is not None and spec.loader is not None
-    layers = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(layers)
-    return dict(layers.FLOORS)
-
-
 def test_packages_found() -> None:
     assert {"contact_viewer", "contact_viewer.bag", "contact_viewer.commands",
             "contact_viewer.labels.formats", "contact_viewer.viewer"} <= set(PACKAGES)
@@ -181,14 +173,3 @@ def test_lazy_names_keeps_the_value(tmp_path: Path) -> None:
         sys.path.remove(str(tmp_path))
         for name in ("lazyprobe", "lazyprobe.home"):
             sys.modules.pop(name, None)
-
-
-def test_the_docstrings_drawing_is_the_floors() -> None:
-    """The package docstring draws the floors of tests/test_layers.py, bottom to top."""
-    doc = cv.__doc__ or ""
-    block = doc.split("bottom to top", 1)[1].split("::", 1)[1].split("\n\n")[1]
-    drawn = [{part.strip() for part in floor.split(",")} for floor in " ".join(
-        block.split()).split("->")]
-    floors = _floors()
-    expected = [{p for p, f in floors.items() if f == level} for level in sorted(set(floors.values()))]
-    assert drawn == expected

@@ -1,15 +1,23 @@
 """``contact-viewer annotate``: the Rerun web viewer and the tune session's controls in one page.
 
 * :mod:`~contact_viewer.annotate.controller`: the page's actions (parameters, edits at a time,
-  undo, redo, save) run on the tune session model (``viewer.tune.LiveTune``, the same edits,
-  history and label file as ``contact-viewer tune``) and the page's state as JSON;
+  undo, redo, save) run on the tune session (``viewer.tune.LiveTune``: the same
+  ``session.tuning.TuningSession``, history and label file as ``contact-viewer tune``) and
+  the page's state as JSON;
+* :mod:`~contact_viewer.annotate.strip`: the data of the aligned editing strip (JSON and a
+  PNG of the mel spectrogram);
+* :mod:`~contact_viewer.annotate.dataset`: the dataset page's table (``annotate DIR``), from
+  label files and the summary cache only;
+* :mod:`~contact_viewer.annotate.evaluation`: an evaluation folder's predictions read back,
+  for the prediction and error lanes;
 * :mod:`~contact_viewer.annotate.assets`: the web viewer's JavaScript and WebAssembly (from
   the ``rerun-notebook`` package);
 * :mod:`~contact_viewer.annotate.server`: the page server (127.0.0.1, a token in every URL).
 
 The page (``static/``) embeds the web viewer (the notebook widget's ``widget.js`` driven by
 a small model shim), which reads the recording from a gRPC server on 127.0.0.1 and tells
-the page where its time cursor is. One editor a label file: the page takes
+the page where its time cursor is. Nothing here imports rerun: ``commands.annotate`` makes
+the recording and serves it. One editor a label file: the page takes
 :mod:`contact_viewer.session.edit_lock` as ``tune`` does.
 """
 

@@ -1,4 +1,14 @@
-"""Reading ROS 1 / ROS 2 bags through rosbags: opening, recovery, stream roles, fingerprints."""
+"""Bag files through rosbags: what a file is, opening it, recovering it, and what its topics are.
+
+``sniff`` tells a bag from other files by its first bytes; ``discover`` finds the bags in the
+paths given (ROS 1 ``.bag``, ROS 2 folders, ``.mcap``, ``.db3``); ``open`` opens one with
+rosbags' ``AnyReader`` (clear errors; a damaged ROS 1 bag is re-indexed into a temporary copy
+by ``recovery``); ``msgdefs`` registers the audio recorders' message definitions (``msg/``) in
+rosbags' type store; ``audio_sources`` is the table of audio recorders and ``roles`` finds the
+audio, info, camera and force topics; ``fingerprint`` identifies a bag's bytes (its size and
+a BLAKE2b of three 1 MiB samples) for label files and caches. Decoding the messages is
+``streams``.
+"""
 
 from contact_viewer.lazy import lazy_names
 

@@ -1,9 +1,12 @@
-"""``contact-viewer``: the command line, a thin shell over the library.
+"""``contact-viewer``: the command line, a shell over the library's commands.
 
-Each subcommand lives in its own module with ``register(subparsers)`` and ``run(args)``.
-``contact-viewer BAG...`` is short for ``contact-viewer view BAG...``. Errors of the
-library (ContactViewerError) become one line on stderr and an exit status; ``--debug``
-shows the traceback instead.
+Each subcommand lives in its own module with ``register(subparsers)`` and ``run(args)``, which
+turns the options into a command's settings (``contact_viewer.commands``), calls it and prints
+what it returns; ``common`` holds the options and settings several share and ``run_guarded``.
+Two modules are more than argument parsing: ``tune_commands`` is tune's command interpreter
+(``set PARAM VALUE``, ``undo``, ...) and ``tune_ui`` its terminal UI. ``contact-viewer BAG...``
+is short for ``contact-viewer view BAG...``. Errors of the library (ContactViewerError) become
+one line on stderr and an exit status; ``--debug`` shows the traceback instead.
 """
 
 from __future__ import annotations

@@ -1,8 +1,12 @@
 """One library function per command, typed settings in, what it made out.
 
-Scripts and notebooks call these; ``contact_viewer.cli`` only turns the command line into
-their settings, calls one of them and prints what it returns. Nothing here reads
-``argparse`` or ``sys.argv``.
+Scripts and notebooks call these (``import contact_viewer as cv`` gives the same names, and
+``cv.train``, ``cv.evaluate``, ``cv.embed``, ``cv.demo``, whose modules here share their
+names); ``contact_viewer.cli`` only turns the command line into their settings, calls one of
+them and prints what it returns. Nothing here reads ``argparse`` or ``sys.argv``. Shared by
+the commands: ``settings`` (``BagSettings``: reading, analysis, labels folder),
+``executor`` (per-bag work in this process, local processes or on Dask), ``progress`` (the
+one reporter), ``failure`` (a bag that failed, and the exit status).
 """
 
 from contact_viewer.lazy import lazy_names

@@ -4,9 +4,11 @@ Two kinds share one interface (:func:`load_model`, :func:`predict_windows`,
 :func:`train_model`):
 
 - ``features``: handcrafted audio features normalised against each bag's noise floor and a
-  small MLP; numpy + librosa at prediction time (torch only to train).
+  small MLP; predicting needs numpy, scipy (the MFCCs' DCT), soxr (resampling) and
+  safetensors (the weights), all core dependencies; torch only to train.
 - ``fusion``: the paper's frozen AST + CLAP + ViT-B/16 embeddings fused by a small
-  transformer; needs torch, transformers and timm, and local encoder checkpoints.
+  transformer; needs torch, transformers and timm (the ``model`` extra), and local encoder
+  checkpoints.
 
 Importing this package is cheap: torch, transformers and timm load only when a fusion model
 is used or a model is trained.

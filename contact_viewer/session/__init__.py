@@ -1,4 +1,13 @@
-"""One bag as one object: its reading, timebase, analysis, label file and tuning, Rerun-free."""
+"""One bag as one object, Rerun-free: its reading, timebase, analysis, label file and tuning.
+
+``bag_session.BagSession`` reads a bag once and gives its ``timebase.Timebase`` (the only bag ns
+<-> seconds from the bag's start <-> audio sample conversion), its analysis (``analysis``:
+class, denoising, segments, force check), its label file (``label_file``: find, load, check
+against the reading, save; ``edit_lock``: one editor a label file) and its window plan
+(``windows``). ``tuning`` is the undoable tune session on it, ``change_words`` says each change
+in words, ``split`` is the validation split rule and ``summary_cache`` keeps a folder's
+per-bag summaries for the dataset page. ``settings.SessionSettings`` is what a session needs besides the bag.
+"""
 
 from contact_viewer.lazy import lazy_names
 

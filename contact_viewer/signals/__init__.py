@@ -1,4 +1,11 @@
-"""Pure signal functions on numpy arrays: mel spectrogram, denoising, resampling."""
+"""Signal functions on numpy arrays (seconds, Hz and samples in their docstrings).
+
+``envelope``: frame RMS and the smoothed envelope; ``spectrogram``: the one STFT and mel
+spectrogram (the viewer's, the annotate strip's and the model features'); ``resample``: soxr's
+resampler; ``denoise``: spectral gating against a noise reference in numpy, noisereduce's
+adaptive gating, and reading a noise reference WAV (soundfile). Arrays in, arrays out: no
+bags, no segments (``tests/test_layers.py`` forbids importing ``segments``).
+"""
 
 from contact_viewer.lazy import lazy_names
 

@@ -1,4 +1,13 @@
-"""Decoded streams of a bag: audio, camera frames, force-torque, as numpy arrays with int64 ns times."""
+"""Decoded streams of a bag: audio, camera frames, force-torque, as numpy arrays with int64 ns times.
+
+``read.read_bag`` reads them in one pass (``options.ReadOptions``: topics, the audio format to
+assume when the recorder gives none, clock and stamp), into a ``types.BagData``. ``audio`` and
+``audio_input`` turn each recorder's audio messages into one stream (formats, decoding, the
+time of sample 0), ``images`` / ``frames`` decode camera frames, ``raw`` / ``rawmsg`` read
+fields from raw message bytes by their definitions, ``reading_check`` checks the reading at
+the first seconds and ``diagnose`` tells a coding from its bytes; ``summary`` is what ``info``
+prints.
+"""
 
 from contact_viewer.lazy import lazy_names
 from contact_viewer.streams.types import AudioStream, BagData, ImageFrame, TopicStats, WrenchStream

@@ -15,7 +15,7 @@ Example::
     from contact_viewer.synthetic import BagSpec, write_bag
 
     truth = write_bag(Path("twig1.bag"), BagSpec(label="twig", width=320, height=240))
-    truth.contacts_s  # ((3.0, 5.5), (9.0, 11.5)) seconds from the bag's first message
+    truth.contacts_s  # ~((3.0, 5.5), (9.0, 11.5)): seconds from the bag's first message
 """
 
 from contact_viewer.synthetic.bag import write_bag
