@@ -1,11 +1,13 @@
 """``contact-viewer annotate`` as a process: its faults as a user meets them. SIGTERM and
-Ctrl-C stop it within seconds with the label file loadable; a second annotate of the same
-bag is read-only and says who edits; a file that is not a bag is one line, no traceback; a
-port in use is one line naming it, before any page is served; so is a --model that cannot
-be used."""
+Ctrl-C during an edit stop it within seconds with every answered edit in the label file; a
+second annotate of the same bag is read-only and says who edits; a file that is not a bag is
+one line, no traceback; a port in use is one line naming it, before any page is served; so
+is a --model that cannot be used."""
 
 from __future__ import annotations
 
+import http.client
+import json
 import signal
 import socket
 import subprocess
@@ -13,36 +15,77 @@ import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
+from urllib.parse import urlsplit
 
 import pytest
 from annotate_harness import Annotate
+from stop_signals import STOP_WITHIN_S
 
 from contact_viewer.bag.fingerprint import fingerprint
 from contact_viewer.labels.store import load_labels
 from contact_viewer.synthetic import BagTruth
 
+#: Edits answered before the signal; more are sent until the process stops answering.
+EDITS_BEFORE = 8
+
+
+def _split(t_s: float) -> bytes:
+    return json.dumps({"op": "edit", "name": "split", "t": t_s}).encode()
+
 
 @pytest.mark.parametrize(("sig", "status", "word"), [(signal.SIGTERM, 143, "terminated"),
                                                      (signal.SIGINT, 130, "interrupted")])
-def test_a_signal_stops_it_with_the_labels_saved(leaf_bag: BagTruth, tmp_path: Path,
-                                                 start_annotate: Callable[..., Annotate],
-                                                 sig: int, status: int, word: str) -> None:
+def test_a_signal_during_an_edit_keeps_every_answered_edit(
+        leaf_bag: BagTruth, tmp_path: Path, start_annotate: Callable[..., Annotate],
+        sig: int, status: int, word: str) -> None:
+    """Splits are sent back to back, as fast as they are answered, on one connection, and the
+    signal goes while one is on its way (sent, not answered). The process stops by itself
+    within STOP_WITHIN_S with the signal's status (not the watchdog's doing), every split it
+    answered (before and after the signal) is in the label file, which loads, and the lock is
+    released. tests/test_stopping.py stops annotate at its URL, while a long bag is logged and
+    once ready, idle; a stop that waits for a page's open connection (the page server's
+    threads joined on close) passes there and fails here."""
     labels = tmp_path / "labels"
     run = start_annotate(str(leaf_bag.path), "--labels-dir", str(labels))
     run.wait_for(r"^ready: labels in", 90)
-    code, answer = run.api("action", {"op": "edit", "name": "split", "t": 4.0})
-    assert code == 200 and answer["ok"], answer
-    started = time.monotonic()
-    assert run.stop(sig, timeout_s=10.0) == status
-    assert time.monotonic() - started < 10.0
+    assert run.wait_phase("ready")["read_only"] is None  # this test's page edits
+    conn = http.client.HTTPConnection(urlsplit(run.base).netloc, timeout=STOP_WITHIN_S)
+    path = f"/{run.token}/api/action?page={run.page_id}"
+    answered: list[float] = []
+    signalled = None
+    for k in range(400):
+        t_s = round(0.5 + 0.025 * k, 3)  # inside the interval the previous split made
+        try:
+            conn.request("POST", path, _split(t_s), {"Content-Type": "application/json"})
+            if k == EDITS_BEFORE:
+                run.proc.send_signal(sig)
+                signalled = time.monotonic()
+            response = conn.getresponse()
+            answer = json.loads(response.read())
+        except (OSError, http.client.HTTPException):
+            break  # the process has stopped serving
+        assert response.status == 200 and answer["ok"], answer
+        answered.append(t_s)
+    else:
+        raise AssertionError(f"annotate still answered {len(answered)} edits after {word}")
+    conn.close()
+    assert signalled is not None and len(answered) >= EDITS_BEFORE
+    code = run.proc.wait(timeout=STOP_WITHIN_S)
+    seconds = time.monotonic() - signalled
     out = run.output()
+    print(f"{len(answered)} edits answered ({len(answered) - EDITS_BEFORE} after the signal), "
+          f"stopped in {seconds:.2f} s")  # shown with -s
+    assert (code, seconds < STOP_WITHIN_S) == (status, True), (code, seconds, out)
     label_file = labels / "synthetic_leaf1.contact.json"
     assert any(line == f"{word}; labels saved in {label_file}" for line in out), out
+    assert not any("Traceback" in line or "still running" in line for line in out), out
     doc = load_labels(label_file, expected_fingerprint=fingerprint(leaf_bag.path).to_dict())
-    assert doc is not None and [h.op for h in doc.history] == ["split"]
-    assert any(s.end_s == 4.0 and s.source == "manual" for s in doc.segments)
+    assert doc is not None
+    ends = {round(seg.end_s, 3) for seg in doc.segments if seg.source == "manual"}
+    assert set(answered) <= ends, sorted(set(answered) - ends)
+    ops = [h.op for h in doc.history]
+    assert set(ops) == {"split"} and len(answered) <= len(ops) <= len(answered) + 1, ops
     assert not (labels / "synthetic_leaf1.contact.json.lock").exists()
-    assert not any("Traceback" in line for line in out)
 
 
 def test_a_second_annotate_of_the_bag_is_read_only(leaf_bag: BagTruth, tmp_path: Path,
