@@ -81,7 +81,8 @@ class StripData:
         self.session = session
         self._lock = threading.Lock()
         self._mel: tuple[bytes, dict[str, Any]] | None = None
-        self._envelope: tuple[SegmentationResult, dict[str, Any]] | None = None  # its rows
+        #: The envelope's rows, for the envelope array they came from.
+        self._envelope: tuple[npt.NDArray[np.floating], dict[str, Any]] | None = None
         self._force_series: dict[str, Any] | None = None
         #: (predictions, generation, their rows)
         self._model: tuple[object, int, dict[str, Any]] | None = None
@@ -149,8 +150,10 @@ class StripData:
 
     def _envelope_rows(self, result: SegmentationResult, t0_s: float, hop_s: float
                        ) -> dict[str, Any]:
-        """The envelope's rows, kept for the segmentation they came from (an edit keeps it)."""
-        if self._envelope is not None and self._envelope[0] is result:
+        """The envelope's rows, kept for the envelope they came from: an edit keeps it, and
+        so does a threshold's change (its segmentation shares the envelope's array,
+        ``segments.resegment``); a new smoothing makes new rows."""
+        if self._envelope is not None and self._envelope[0] is result.envelope:
             return self._envelope[1]
         db = level_db(result.envelope)
         envelope: dict[str, Any]
@@ -160,7 +163,7 @@ class StripData:
             lo, hi, size = min_max(db, MAX_ENVELOPE_POINTS // 2)
             envelope = {"t0_s": t0_s - hop_s / 2, "dt_s": hop_s * size,
                         "min_db": _rounded(lo, 2), "max_db": _rounded(hi, 2)}
-        self._envelope = (result, envelope)
+        self._envelope = (result.envelope, envelope)
         return envelope
 
     def _force(self) -> dict[str, Any] | None:

@@ -6,7 +6,8 @@ threshold's parameter (``alpha_offset``, ``beta_factor``, ``delta_min_s``,
 ``gamma_squeeze_s``, ``min_contrast``, ``noise_k``, the two percentiles) needs none of it, and
 a change of ``smoothing_s`` needs only the moving average over the frames. A
 :class:`Resegmenter` keeps the frame-wise RMS of each (``frame_length``, ``hop_length``) and,
-for the last few smoothing windows, the smoothed envelope E, its times and its sorted levels;
+for the last few smoothing windows, the smoothed envelope E, its times, its percentiles and
+its noise floors:
 :meth:`Resegmenter.segment` gives what ``segment_audio`` gives on the same signal (the same
 functions on the same arrays: equal to the last bit).
 """
@@ -21,9 +22,9 @@ import numpy.typing as npt
 
 from contact_viewer.segments.params import SegmentationParams
 from contact_viewer.segments.segment import (
+    EnvelopeStats,
     FloatArray,
     SegmentationResult,
-    level_db,
     segment_envelope,
 )
 from contact_viewer.signals.envelope import moving_average, rms, smoothing_window
@@ -42,12 +43,12 @@ class Envelope:
     Attributes:
         values: E, one value a hop (``segment.envelope``), signal units.
         times_s: each value's time, seconds from the first sample.
-        sorted_levels: ``np.sort(level_db(values))``, dB.
+        stats: its percentiles and noise floors, each computed once.
     """
 
     values: npt.NDArray[np.float32]
     times_s: npt.NDArray[np.float64]
-    sorted_levels: npt.NDArray[np.float64]
+    stats: EnvelopeStats
 
 
 class Resegmenter:
@@ -110,7 +111,7 @@ class Resegmenter:
                params: SegmentationParams) -> Envelope:
         hop_s = params.hop_length / self.sr
         found = Envelope(values, np.arange(values.size, dtype=np.float64) * hop_s,
-                         np.sort(level_db(values)))
+                         EnvelopeStats(values))
         self._envelopes[key] = found
         while len(self._envelopes) > self.keep:
             self._envelopes.popitem(last=False)
@@ -128,7 +129,7 @@ class Resegmenter:
         env = self.envelope(params)
         return self._remember(key, segment_envelope(
             env.values, self.sr, int(self.y.size), params=params, label=label,
-            times_s=env.times_s, sorted_levels=env.sorted_levels))
+            times_s=env.times_s, stats=env.stats))
 
     def _remember(self, key: tuple[object, ...], result: SegmentationResult
                   ) -> SegmentationResult:

@@ -171,8 +171,7 @@ def noise_floor(env: FloatArray, *, start_percentile: float = 20.0) -> tuple[flo
 def noise_floor_sorted(levels: npt.NDArray[np.float64], *, start_percentile: float = 20.0
                        ) -> tuple[float, float]:
     """:func:`noise_floor` from an envelope's levels already taken and sorted
-    (``np.sort(level_db(env))``, dB): the same values, without the sort (a segmentation
-    of the same envelope with other thresholds, ``segments.resegment``)."""
+    (``np.sort(level_db(env))``, dB): the same values, without the sort."""
     part = levels[levels <= np.percentile(levels, start_percentile)]
     median = std = 0.0
     for _ in range(200):
@@ -183,6 +182,39 @@ def noise_floor_sorted(levels: npt.NDArray[np.float64], *, start_percentile: flo
             break
         part = levels[:count]
     return median, std
+
+
+class EnvelopeStats:
+    """The percentiles and noise floors of one envelope E, each computed once: what the
+    thresholds need of E (``np.percentile(env, q)``, :func:`noise_floor`), so that a
+    segmentation of the same E with other thresholds does not compute them again.
+
+    Args:
+        env: the envelope (not copied; must not change).
+    """
+
+    def __init__(self, env: FloatArray) -> None:
+        self.env = env
+        self._sorted_levels: npt.NDArray[np.float64] | None = None
+        self._percentiles: dict[float, float] = {}
+        self._floors: dict[float, tuple[float, float]] = {}
+
+    def percentile(self, q: float) -> float:
+        """``np.percentile(env, q)``, signal units."""
+        found = self._percentiles.get(q)
+        if found is None:
+            found = self._percentiles[q] = float(np.percentile(self.env, q))
+        return found
+
+    def noise_floor(self, start_percentile: float) -> tuple[float, float]:
+        """``noise_floor(env, start_percentile=start_percentile)``: (median dB, std dB)."""
+        found = self._floors.get(start_percentile)
+        if found is None:
+            if self._sorted_levels is None:
+                self._sorted_levels = np.sort(level_db(self.env))
+            found = noise_floor_sorted(self._sorted_levels, start_percentile=start_percentile)
+            self._floors[start_percentile] = found
+        return found
 
 
 def segment_audio(
@@ -218,7 +250,7 @@ def segment_envelope(
     params: SegmentationParams,
     label: str = "unknown",
     times_s: FloatArray | None = None,
-    sorted_levels: npt.NDArray[np.float64] | None = None,
+    stats: EnvelopeStats | None = None,
 ) -> SegmentationResult:
     """:func:`segment_audio` from the signal's envelope: the thresholds and intervals only.
 
@@ -231,7 +263,7 @@ def segment_envelope(
         label: as for :func:`segment_audio`.
         times_s: ``env``'s times (``np.arange(env.size) * hop_length / sr``, seconds),
             when the caller keeps them; made here otherwise.
-        sorted_levels: ``np.sort(level_db(env))`` (dB), when the caller keeps them.
+        stats: ``EnvelopeStats(env)``, when the caller keeps it for other thresholds.
 
     Returns:
         What :func:`segment_audio` returns for the same signal and parameters.
@@ -243,12 +275,11 @@ def segment_envelope(
         return SegmentationResult(params, sr, env, times, 0.0, 0.0, 0.0, 0.0, False, (),
                                   ("no audio samples to segment",))
 
-    f_noise = float(np.percentile(env, params.noise_percentile))
-    f_signal = float(np.percentile(env, params.signal_percentile))
+    stats = stats if stats is not None else EnvelopeStats(env)
+    f_noise = stats.percentile(params.noise_percentile)
+    f_signal = stats.percentile(params.signal_percentile)
     t_contact_paper = f_noise + (f_signal - f_noise) * params.alpha_offset
-    start = min(100.0, max(2 * params.noise_percentile, 1.0))
-    noise_db, noise_std_db = (noise_floor(env, start_percentile=start) if sorted_levels is None
-                              else noise_floor_sorted(sorted_levels, start_percentile=start))
+    noise_db, noise_std_db = stats.noise_floor(min(100.0, max(2 * params.noise_percentile, 1.0)))
     noise_median = 10.0 ** (noise_db / 20.0)
     t_noise = 10.0 ** ((noise_db + params.noise_k * noise_std_db) / 20.0)
     t_contact = max(t_contact_paper, t_noise)

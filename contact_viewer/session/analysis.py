@@ -197,13 +197,17 @@ class ForceCheck:
 
 
 def force_check(data: BagData, segments: Sequence[Segment],
-                settings: ForceSettings | None = None) -> ForceCheck | None:
+                settings: ForceSettings | None = None, *,
+                contact: ForceCheck | None = None) -> ForceCheck | None:
     """Force contact of ``data`` compared with the audio contact ``segments``.
 
     Args:
         data: the bag's streams (its ``wrench`` is used; frames are not needed).
         segments: audio intervals, seconds from the bag's first message.
         settings: threshold and minimum disagreement.
+        contact: an earlier check of the same ``data`` and ``settings``: its threshold and
+            force contact are taken (they do not depend on ``segments``), only the
+            comparison is made again.
 
     Returns:
         None when the bag has no force-torque samples. The comparison covers the time where
@@ -215,11 +219,13 @@ def force_check(data: BagData, segments: Sequence[Segment],
         return None
     tb = Timebase.of(data)
     t_s = tb.to_s(wrench.t_ns)
-    force_n = wrench.values[:, :3]
-    threshold = settings.threshold_n
-    if threshold is None:
-        threshold = force_threshold(force_magnitude(force_n))
-    intervals = force_contact(t_s, force_n, threshold_n=threshold)
+    if contact is not None:
+        threshold, intervals = contact.threshold_n, contact.intervals
+    else:
+        force_n = wrench.values[:, :3]
+        given = settings.threshold_n
+        threshold = force_threshold(force_magnitude(force_n)) if given is None else given
+        intervals = force_contact(t_s, force_n, threshold_n=threshold)
     lo, hi = float(t_s[0]), float(t_s[-1])
     if data.audio is not None and data.audio.n_samples:
         lo = max(lo, tb.audio_offset_s)

@@ -249,8 +249,9 @@ class BagSession:
     @property
     def force(self) -> ForceCheck | None:
         """Force contact compared with :attr:`segments`, or None without force data."""
-        if not self._force_done:
-            self._force = force_check(self.data, self.segments, self.settings.force)
+        if not self._force_done:  # the force contact once, the comparison per intervals
+            self._force = force_check(self.data, self.segments, self.settings.force,
+                                      contact=self._force)
             self._force_done = True
         return self._force
 

@@ -211,3 +211,33 @@ def test_nearest_frames_are_the_bags_frames(bag: Path, recorded: BagTruth) -> No
         assert px is not None
         np.testing.assert_array_equal(source(w.center_s), px)
     assert source.loaded and set(source.frames or {}) == set(plan.frame_times_ns.tolist())
+
+
+def test_new_intervals_compare_with_the_force_contact_found_once(
+        bag: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Each change of the intervals redoes the force check's comparison (equal to a fresh
+    check of the same intervals) but not the force contact, which depends on the force only."""
+    from contact_viewer.session import analysis
+
+    session = BagSession.open(bag)
+    first = session.force
+    assert first is not None and first.disagreement.seconds < 0.5  # the planted contacts
+    found: list[int] = []
+    real = analysis.force_contact
+
+    def counted(*args: Any, **kwargs: Any) -> Any:
+        found.append(1)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(analysis, "force_contact", counted)
+    shifted = tuple(Segment(s.start_s + 0.6, s.end_s + 0.6, s.contact, s.label, "manual")
+                    for s in session.segments)
+    for segments in (shifted, ()):
+        session.use_segments(segments)
+        check = session.force
+        assert check is not None and found == []
+        assert (check.threshold_n, check.intervals) == (first.threshold_n, first.intervals)
+        fresh = analysis.force_check(session.data, segments)  # the oracle
+        found.clear()
+        assert check == fresh and check.disagreement != first.disagreement
+    assert session.force is check
