@@ -1,8 +1,9 @@
 """Latency of ``contact-viewer tune``: a parameter change -> intervals and thresholds re-logged.
 
-from contact_viewer.viewer.layout import TuneLayout
-from contact_viewer.viewer.tune import LiveTune, open_live_tune
-change; ``--no-layout`` leaves it out), its recording going to an .rrd file (default), to
+In-process, as ``contact-viewer tune`` runs: a synthetic bag (15 s by default; ``--bag``: an
+existing one, e.g. the long bags in ``/tmp/contact-viewer-bench/``) is opened with
+``viewer.tune.open_live_tune`` and the CLI's layout (``viewer.layout.TuneLayout``, sent after
+every change; ``--no-layout`` leaves it out), its recording going to an .rrd file (default), to
 memory, or to a real headless viewer over gRPC; then parameters are stepped up and down
 (alpha, beta, delta_min, gamma; smoothing on request) through the command front end
 (``cli.tune_commands.TuneCommands``) and each change's latency is taken from the session
