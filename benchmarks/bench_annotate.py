@@ -59,7 +59,6 @@ from pathlib import Path
 from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "support"))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from annotate_harness import Annotate
 from child_env import headless_env

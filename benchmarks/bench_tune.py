@@ -37,7 +37,7 @@ from pathlib import Path
 
 import rerun as rr
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "support"))
 
 from tree_rss import TreeRss
 
