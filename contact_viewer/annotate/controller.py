@@ -25,6 +25,7 @@ from contact_viewer.annotate.strip import StripData
 from contact_viewer.errors import ContactViewerError, ParameterError
 from contact_viewer.segments.classes import CLASS_COLORS, CLASSES
 from contact_viewer.segments.params import PRESETS
+from contact_viewer.session.tune_input import NUDGE_KEYS, TUNE_KEYS
 from contact_viewer.session.tuning import EDITS, STEPS, TuneChange, TuningSession
 
 #: Seconds without a request from the editing page before another page may edit.
@@ -196,6 +197,23 @@ class AnnotatePage:
                 now - self._editor_seen > EDITOR_TIMEOUT_S:
             self._editor = page
             self._editor_seen = now
+
+
+def page_keys() -> dict[str, Any]:
+    """The keys the page binds, from the table ``contact-viewer tune``'s terminal binds too
+    (``session.tune_input``): ``actions``, key -> the action it sends (:meth:`AnnotatePage.act`'s;
+    an ``edit`` names the edit, the page adds where), and ``nudges``, key -> seconds the time
+    cursor moves. The server puts them in the page's configuration."""
+    actions: dict[str, dict[str, Any]] = {}
+    for key, command in TUNE_KEYS.items():
+        op, *args = command.split()
+        if op == "step":
+            actions[key] = {"op": "step", "param": args[0], "direction": int(args[1])}
+        elif op in EDITS:
+            actions[key] = {"op": "edit", "name": op}
+        else:
+            actions[key] = {"op": op}
+    return {"actions": actions, "nudges": dict(NUDGE_KEYS)}
 
 
 def _number(action: Mapping[str, Any], key: str) -> float:

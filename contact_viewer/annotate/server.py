@@ -35,7 +35,7 @@ from typing import Any, Protocol
 from urllib.parse import parse_qs, urlsplit
 
 from contact_viewer.annotate.assets import PAGE_DIR, PAGE_FILES
-from contact_viewer.annotate.controller import ActionError, AnnotatePage
+from contact_viewer.annotate.controller import ActionError, AnnotatePage, page_keys
 from contact_viewer.viewer.process import LOOPBACK, port_error
 
 #: Content types of the files served.
@@ -116,7 +116,7 @@ class AnnotateServer:
 
     def index_html(self, name: str = "index.html") -> bytes:
         config = {"token": self.token, "grpc_url": self.grpc_url, "base": f"/{self.token}",
-                  "dataset": self.dataset is not None}
+                  "dataset": self.dataset is not None, "keys": page_keys()}
         html = (PAGE_DIR / name).read_text(encoding="utf-8")
         html = html.replace("__BASE__", f"/{self.token}")
         if self.dataset is not None and name == "index.html":  # the bar to the dataset

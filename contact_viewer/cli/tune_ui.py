@@ -5,8 +5,9 @@ Two modes, picked by what stdin is:
 * **Lines** (stdin is a pipe or file, e.g. a script or a test): one command a line (see
   ``contact_viewer.cli.tune_commands.HELP``); each is echoed as ``> command`` followed by its
   message (``error: ...`` when refused). Ends at ``quit`` or at the end of the input.
-* **Keys** (stdin is a terminal): single-key shortcuts (:data:`KEYS`), ``:`` for a command
-  line, ``r`` to relabel (asks for the class), and a status line (parameters, time cursor,
+* **Keys** (stdin is a terminal): single-key shortcuts (the table the annotate page binds
+  too, ``session.tune_input``; :func:`bound_command`), ``:`` for a command line, ``r`` to
+  relabel (asks for the class), and a status line (parameters, time cursor,
   interval under it, last message) that follows the viewer's cursor as it moves.
 
 Ctrl-C and SIGTERM end the session cleanly; every change was saved when it was made, and
@@ -23,38 +24,17 @@ from typing import IO, Any
 
 from contact_viewer import stopping
 from contact_viewer.cli.tune_commands import Outcome, TuneCommands
+from contact_viewer.session.tune_input import NUDGE_KEYS, TERMINAL_KEYS, TUNE_KEYS
 
-#: Single-key shortcuts (terminal mode) -> command. ``r`` and ``:`` prompt; ``,``/``.`` and
-#: ``<``/``>`` move the cursor by 0.1 s / 1 s.
-KEYS: dict[str, str] = {
-    "a": "step alpha_offset -1",
-    "A": "step alpha_offset +1",
-    "b": "step beta_factor -1",
-    "B": "step beta_factor +1",
-    "d": "step delta_min_s -1",
-    "D": "step delta_min_s +1",
-    "g": "step gamma_squeeze_s -1",
-    "G": "step gamma_squeeze_s +1",
-    "w": "step smoothing_s -1",
-    "W": "step smoothing_s +1",
-    "s": "split",
-    "x": "delete",
-    "m": "merge",
-    "[": "start",
-    "]": "end",
-    "f": "flip",
-    "u": "undo",
-    "U": "redo",
-    "\x12": "redo",  # ctrl-r
-    "i": "intervals",
-    "S": "save",
-    "?": "help",
-    "h": "help",
-    "q": "quit",
-}
 
-#: Cursor nudges (terminal mode), seconds.
-NUDGES: dict[str, float] = {",": -0.1, ".": 0.1, "<": -1.0, ">": 1.0}
+def bound_command(key: str) -> str | None:
+    """The command the terminal binds to ``key`` (one character as read, a control key as
+    its control character), from the table both front ends share
+    (``session.tune_input.TUNE_KEYS``) or the terminal's own (``TERMINAL_KEYS``); None for
+    a key bound to no command (the cursor nudges, ``:`` and the unbound)."""
+    name = f"ctrl+{chr(ord(key) + 96)}" if len(key) == 1 and 0 < ord(key) < 27 else key
+    return TUNE_KEYS.get(name) or TERMINAL_KEYS.get(name)
+
 
 KEY_HELP = ("keys: a/A alpha -/+  b/B beta  d/D delta_min  g/G gamma  w/W smoothing | "
             "s split  x delete  m merge  [ start  ] end  r relabel  f flip | u undo  U/^R redo | "
@@ -164,11 +144,11 @@ def run_keys(commands: TuneCommands, stdin: IO[str], stdout: IO[str], ready: str
                 if status != term.status:
                     term.show_status(status)
                 continue
-            command: str | None = KEYS.get(key)
-            if key in NUDGES:
-                t = min(max(commands.cursor_s() + NUDGES[key], 0.0), commands.duration_s)
+            command = bound_command(key)
+            if key in NUDGE_KEYS:
+                t = min(max(commands.cursor_s() + NUDGE_KEYS[key], 0.0), commands.duration_s)
                 command = f"goto {t:.3f}"
-            elif key == "r":
+            elif command == "relabel":  # the class is asked for
                 label = term.prompt("relabel the interval at the cursor as: ")
                 command = f"relabel {label}" if label else None
             elif key == ":":

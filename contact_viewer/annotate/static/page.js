@@ -21,18 +21,11 @@ const OPEN_TRIES = 200;
 // Class colours of the viewer's lanes (the server's segments.classes.CLASS_COLORS; unknown: grey).
 const classColor = (label) => page.state?.colors?.[label] || "#9e9e9e";
 
-// Shortcuts: the same keys as `contact-viewer tune` (cli/tune_ui.py KEYS).
-const KEYS = {
-  a: ["step", "alpha_offset", -1], A: ["step", "alpha_offset", 1],
-  b: ["step", "beta_factor", -1], B: ["step", "beta_factor", 1],
-  d: ["step", "delta_min_s", -1], D: ["step", "delta_min_s", 1],
-  g: ["step", "gamma_squeeze_s", -1], G: ["step", "gamma_squeeze_s", 1],
-  w: ["step", "smoothing_s", -1], W: ["step", "smoothing_s", 1],
-  s: ["edit", "split"], x: ["edit", "delete"], m: ["edit", "merge"],
-  "[": ["edit", "start"], "]": ["edit", "end"], f: ["edit", "flip"], r: ["edit", "relabel"],
-  u: ["undo"], U: ["redo"], S: ["save"],
-};
-const NUDGES = { ",": -0.1, ".": 0.1, "<": -1, ">": 1 };
+// Shortcuts: the keys `contact-viewer tune` binds on a terminal, sent by the server
+// (CONFIG.keys: session/tune_input.py's table): actions, key -> the action it sends (an edit
+// names the edit; editAction adds where), and nudges, key -> seconds the cursor moves.
+const KEYS = CONFIG.keys.actions;
+const NUDGES = CONFIG.keys.nudges;
 
 const page = {
   state: null,        // the server's last state
@@ -473,17 +466,23 @@ function wire() {
   document.addEventListener("keydown", (e) => {
     const tag = (e.target && e.target.tagName) || "";
     if (tag === "INPUT" || tag === "SELECT" || tag === "TEXTAREA" || e.altKey || e.metaKey) return;
-    if (e.ctrlKey && e.key === "r") { e.preventDefault(); act({ op: "redo" }); return; }
-    if (e.ctrlKey) return;
+    if (e.ctrlKey) {  // ctrl+r: redo, not the browser's reload
+      const k = KEYS["ctrl+" + e.key];
+      if (k) { e.preventDefault(); keyAction(k); }
+      return;
+    }
     if (page.strip && page.strip.key(e)) { e.preventDefault(); return; }
     if (e.key in NUDGES) { userSeek(page.cursor_s + NUDGES[e.key]); e.preventDefault(); return; }
     const k = KEYS[e.key];
     if (!k || !page.editable) return;
     e.preventDefault();
-    if (k[0] === "step") act({ op: "step", param: k[1], direction: k[2] });
-    else if (k[0] === "edit") editAction(k[1]);
-    else act({ op: k[0] });
+    keyAction(k);
   });
+}
+
+function keyAction(k) {
+  if (k.op === "edit") editAction(k.name);
+  else act(k);
 }
 
 async function poll() {
