@@ -304,7 +304,7 @@ def view_bags(bags: Sequence[Path], settings: ViewCommandSettings | None = None,
         OutputError: ``save`` cannot be written (before any bag is read).
         ViewerError: the viewer or server cannot start.
     """
-    from contact_viewer.viewer.layout import resolve_blueprint
+    from contact_viewer.viewer.layout import check_blueprint
 
     settings = settings or ViewCommandSettings()
     progress = progress or Progress()
@@ -317,7 +317,7 @@ def view_bags(bags: Sequence[Path], settings: ViewCommandSettings | None = None,
 
         check_save(settings.output.output(), len(found))
     hook = model_hook(settings.model, settings.runtime, progress)
-    resolve_blueprint(settings.output.blueprint, [])  # a bad name fails before any work
+    check_blueprint(settings.output.blueprint)  # a bad name fails before any work
     sinks = open_sinks(settings.output, len(found), progress)
     watching = contextlib.ExitStack()
     if hook is not None:  # a fusion model's encoders report the windows done within a bag

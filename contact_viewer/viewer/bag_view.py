@@ -125,7 +125,8 @@ def log_session(session: BagSession, rec: rr.RecordingStream, *,
             log_waveform(rec, analysis.denoised, tb, paths.AUDIO_DENOISED)
         log.log_envelope(rec, analysis.segmentation, tb)
         log.log_mel(rec, mel_spectrogram(analysis.mono, audio.sample_rate), tb)
-        log.log_audio_clip(rec, analysis.mono, tb)
+        mono = analysis.mono
+        log.log_audio_clip(rec, lambda: [mono], mono.size, tb)
     log.log_segments(rec, segments, tb)
     check = None
     if data.wrench is not None:

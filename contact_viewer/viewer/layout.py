@@ -14,6 +14,19 @@ from contact_viewer.errors import ConfigError
 from contact_viewer.units import NS_PER_S
 
 
+def check_blueprint(name: str) -> None:
+    """Refuse what :func:`resolve_blueprint` would refuse (ConfigError: an unknown name, a .rbl
+    file that does not exist) without building the layout."""
+    import blueprints
+
+    if name.endswith(".rbl"):
+        if not Path(name).is_file():
+            raise ConfigError("blueprint file not found", path=name)
+    elif name not in blueprints.LAYOUTS:
+        raise ConfigError(f"unknown blueprint {name!r}; known: "
+                          f"{', '.join(blueprints.LAYOUTS)} or a .rbl file")
+
+
 def resolve_blueprint(name: str, cameras: list[str], *, model: bool = False) -> Any:
     """The layout ``name`` for these camera entities, or None for a .rbl file (sent as a
     file, see :func:`layout_sender`).
@@ -23,15 +36,10 @@ def resolve_blueprint(name: str, cameras: list[str], *, model: bool = False) -> 
     """
     import blueprints
 
+    check_blueprint(name)
     if name.endswith(".rbl"):
-        if not Path(name).is_file():
-            raise ConfigError("blueprint file not found", path=name)
         return None
-    try:
-        return blueprints.build(name, cameras, model=model)
-    except KeyError as err:
-        raise ConfigError(f"unknown blueprint {name!r}; known: "
-                          f"{', '.join(blueprints.LAYOUTS)} or a .rbl file") from err
+    return blueprints.build(name, cameras, model=model)
 
 
 def opening_at(layout: Any, at_s: float) -> Any:

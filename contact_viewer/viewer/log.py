@@ -10,7 +10,7 @@ from __future__ import annotations
 import io
 import wave
 from collections import deque
-from collections.abc import Sequence
+from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 
 import numpy as np
@@ -66,28 +66,42 @@ SERIES_COLORS: dict[str, tuple[int, int, int]] = {
 class FrameLogger:
     """Receives camera frames in bag order and logs them in column batches.
 
+    Frames the bag holds compressed are passed through (no re-encode) and sent
+    ``passthrough_batch`` frames or ``passthrough_bytes`` at a time, whichever comes first
+    (Rerun's cost per ``send_columns`` call is as large as a few frames' bytes, so 15-frame
+    batches of JPEGs spent about twice the CPU of 60-frame ones). Raw frames are compressed on
+    worker threads and sent ``batch`` at a time, at most ``batch * (workers + 2)`` of them
+    waiting (a raw 640x480 frame is 0.9 MB). Nothing else of a frame is kept.
+
     Args:
         rec: the recording.
         start_ns: the bag's start (ns), the zero of the ``bag_seconds`` timeline; None until the
             reader says it (set :attr:`start_ns` before the first frame).
         raw: log decoded frames uncompressed (``--raw-images``; ~20x larger recordings).
         jpeg_quality: quality of the JPEG made from raw frames.
-        batch: frames per ``send_columns`` call.
+        batch: raw frames per ``send_columns`` call.
         workers: compression threads.
+        passthrough_batch: compressed frames per ``send_columns`` call at most.
+        passthrough_bytes: their bytes per call at most.
     """
 
     def __init__(self, rec: rr.RecordingStream, start_ns: int | None = None, *,
                  raw: bool = False, jpeg_quality: int = 85, batch: int = 15,
-                 workers: int = 2) -> None:
+                 workers: int = 2, passthrough_batch: int = 60,
+                 passthrough_bytes: int = 8 << 20) -> None:
         self.rec = rec
         self.start_ns = start_ns
         self.raw = raw
         self.quality = jpeg_quality
         self.batch = batch
+        self.passthrough_batch = passthrough_batch
+        self.passthrough_bytes = passthrough_bytes
         self._pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="cv-jpeg")
-        # (topic, t_ns, future of (bytes, media type)) in bag order, bounded in length.
-        self._pending: deque[tuple[str, int, Future[tuple[bytes, str]]]] = deque()
+        # (entity, t_ns, bytes or the future of (bytes, media type), media type) in bag order.
+        self._pending: deque[tuple[str, int, bytes | Future[tuple[bytes, str]], str]] = deque()
         self._max_pending = batch * (workers + 2)
+        self._compressing = 0  # futures among the pending
+        self._pending_bytes = 0  # bytes of the passed-through pending
         self.count = 0
 
     def _start(self) -> int:
@@ -99,11 +113,15 @@ class FrameLogger:
         self.count += 1
         entity = paths.camera(frame.topic)
         if frame.encoded is not None:
-            done: Future[tuple[bytes, str]] = Future()
-            done.set_result((frame.encoded, frame.media_type or "image/jpeg"))
-            self._pending.append((entity, frame.t_ns, done))
-        elif frame.color_model == "depth" or self.raw:
-            self._flush(all_done=True)  # keep bag order on the entity
+            self._pending.append((entity, frame.t_ns, frame.encoded,
+                                  frame.media_type or "image/jpeg"))
+            self._pending_bytes += len(frame.encoded)
+            if (len(self._pending) >= self.passthrough_batch
+                    or self._pending_bytes >= self.passthrough_bytes):
+                self._send(len(self._pending))
+            return
+        if frame.color_model == "depth" or self.raw:
+            self._send(len(self._pending))  # keep bag order on the entity
             set_time(self.rec, frame.t_ns, self._start())
             assert frame.pixels is not None
             if frame.color_model == "depth":
@@ -111,37 +129,41 @@ class FrameLogger:
             else:
                 self.rec.log(entity, rr.Image(frame.pixels, color_model=frame.color_model))  # type: ignore[arg-type]
             return
-        else:
-            self._pending.append((entity, frame.t_ns,
-                                  self._pool.submit(self._compress, frame)))
-        if len(self._pending) >= self._max_pending:
-            self._flush(all_done=False)
+        self._pending.append((entity, frame.t_ns, self._pool.submit(self._compress, frame),
+                              "image/jpeg"))
+        self._compressing += 1
+        if self._compressing >= self._max_pending:
+            # every whole batch, oldest first, waiting on the futures in order
+            whole = len(self._pending) - len(self._pending) % self.batch
+            for _ in range(whole // self.batch):
+                self._send(self.batch)
 
     def _compress(self, frame: ImageFrame) -> tuple[bytes, str]:
         return frame_jpeg(frame, self.quality), "image/jpeg"
 
-    def _flush(self, *, all_done: bool) -> None:
-        # Send the oldest full batch(es); wait on futures in order (bag order is kept).
-        while self._pending and (all_done or len(self._pending) >= self.batch):
-            take = len(self._pending) if all_done else self.batch
-            group: dict[str, tuple[list[int], list[bytes], list[str]]] = {}
-            for _ in range(min(take, len(self._pending))):
-                entity, t_ns, future = self._pending.popleft()
-                blob, media = future.result()
-                times, blobs, medias = group.setdefault(entity, ([], [], []))
-                times.append(t_ns)
-                blobs.append(blob)
-                medias.append(media)
-            for entity, (times, blobs, medias) in group.items():
-                self.rec.send_columns(entity, indexes=timestamps(times, self._start()),
-                                      columns=rr.EncodedImage.columns(blob=blobs,
-                                                                      media_type=medias))
-            if all_done:
-                break
+    def _send(self, count: int) -> None:
+        """Send the oldest ``count`` pending frames (bag order is kept)."""
+        group: dict[str, tuple[list[int], list[bytes], list[str]]] = {}
+        for _ in range(min(count, len(self._pending))):
+            entity, t_ns, item, media = self._pending.popleft()
+            if isinstance(item, Future):
+                blob, media = item.result()
+                self._compressing -= 1
+            else:
+                blob = item
+                self._pending_bytes -= len(blob)
+            times, blobs, medias = group.setdefault(entity, ([], [], []))
+            times.append(t_ns)
+            blobs.append(blob)
+            medias.append(media)
+        for entity, (times, blobs, medias) in group.items():
+            self.rec.send_columns(entity, indexes=timestamps(times, self._start()),
+                                  columns=rr.EncodedImage.columns(blob=blobs,
+                                                                  media_type=medias))
 
     def close(self) -> None:
         """Log what is still pending and stop the workers."""
-        self._flush(all_done=True)
+        self._send(len(self._pending))
         self._pool.shutdown(wait=True)
 
 
@@ -362,35 +384,50 @@ _PCM_BLOCK = 1 << 20
 
 def wav_bytes(y: npt.NDArray[np.floating], sample_rate: int, lead: int = 0) -> bytes:
     """16-bit PCM WAV of a mono float signal (peak-normalised when it would clip), after
-    ``lead`` samples of silence; converted in blocks, so the WAV is the one whole-signal
-    copy made."""
-    peak = max(float(np.max(y)), -float(np.min(y))) if y.size else 0.0
+    ``lead`` samples of silence (:func:`wav_from_blocks` of ``y``)."""
+    return wav_from_blocks(lambda: (y[i:i + _PCM_BLOCK] for i in range(0, y.size, _PCM_BLOCK)),
+                           int(y.size), sample_rate, lead)
+
+
+def wav_from_blocks(blocks: Callable[[], Iterable[npt.NDArray[np.floating]]], n_samples: int,
+                    sample_rate: int, lead: int = 0) -> bytes:
+    """16-bit PCM WAV of a mono float signal given as consecutive blocks (``blocks()`` is
+    called twice: for the peak, then for the samples; ``n_samples`` in all), peak-normalised
+    when it would clip, after ``lead`` samples of silence. Converted block by block, so the
+    WAV is the one whole-signal copy made."""
+    peak = 0.0
+    for block in blocks():
+        if block.size:
+            peak = max(peak, float(np.max(block)), -float(np.min(block)))
     scale = 1.0 / peak if peak > 1.0 else 1.0
     buf = io.BytesIO()
     with wave.open(buf, "wb") as w:
         w.setnchannels(1)
         w.setsampwidth(2)
         w.setframerate(int(sample_rate))
-        w.setnframes(lead + int(y.size))
+        w.setnframes(lead + n_samples)
         for start in range(0, lead, _PCM_BLOCK):
             w.writeframesraw(bytes(2 * min(_PCM_BLOCK, lead - start)))
-        for start in range(0, y.size, _PCM_BLOCK):
-            block = np.asarray(y[start:start + _PCM_BLOCK], np.float64) * scale
-            w.writeframesraw((np.clip(block, -1.0, 1.0) * 32767).astype("<i2").tobytes())
+        for block in blocks():
+            scaled = np.asarray(block, np.float64) * scale
+            w.writeframesraw((np.clip(scaled, -1.0, 1.0) * 32767).astype("<i2").tobytes())
     return buf.getvalue()  # BytesIO hands over its buffer: no second copy
 
 
-def log_audio_clip(rec: rr.RecordingStream, y: npt.NDArray[np.floating], tb: Timebase) -> None:
-    """The audio as a WAV asset logged at the bag's start, silence-padded up to its first
-    sample (when that comes after the bag's first message).
+def log_audio_clip(rec: rr.RecordingStream,
+                   blocks: Callable[[], Iterable[npt.NDArray[np.floating]]], n_samples: int,
+                   tb: Timebase) -> None:
+    """The audio (its mono mix as consecutive blocks: :func:`wav_from_blocks`) as a WAV asset
+    logged at the bag's start, silence-padded up to its first sample (when that comes after
+    the bag's first message).
 
     Logged at the first audio sample instead, the audio view would have no data (and show an
     error) whenever the cursor sits before it, e.g. at the start of the timeline.
     """
     lead = max(0, -tb.s_to_sample(0.0))  # samples from the bag's start to the first one
     set_time(rec, min(tb.start_ns, tb.audio_start_ns), tb.start_ns)
-    rec.log(paths.AUDIO_CLIP, rr.AssetAudio(contents=wav_bytes(y, tb.sample_rate, lead),
-                                            media_type="audio/wav"))
+    wav = wav_from_blocks(blocks, n_samples, tb.sample_rate, lead)
+    rec.log(paths.AUDIO_CLIP, rr.AssetAudio(contents=wav, media_type="audio/wav"))
 
 
 def log_force(rec: rr.RecordingStream, wrench: WrenchStream, tb: Timebase) -> None:
