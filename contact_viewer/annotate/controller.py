@@ -14,7 +14,6 @@ Times are seconds from the bag's first message; parameters are in their own unit
 from __future__ import annotations
 
 import dataclasses
-import math
 import threading
 import time
 from collections.abc import Callable, Mapping
@@ -25,7 +24,7 @@ from contact_viewer.annotate.strip import StripData
 from contact_viewer.errors import ContactViewerError, ParameterError
 from contact_viewer.segments.classes import CLASS_COLORS, CLASSES
 from contact_viewer.segments.params import PRESETS
-from contact_viewer.session.tune_input import NUDGE_KEYS, TUNE_KEYS
+from contact_viewer.session.tune_input import NUDGE_KEYS, TUNE_KEYS, finite_number
 from contact_viewer.session.tuning import EDITS, STEPS, TuneChange, TuningSession
 
 #: Seconds without a request from the editing page before another page may edit.
@@ -216,11 +215,9 @@ def page_keys() -> dict[str, Any]:
     return {"actions": actions, "nudges": dict(NUDGE_KEYS)}
 
 
-def _number(action: Mapping[str, Any], key: str) -> float:
-    value = action.get(key)
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise ActionError(f"{key!r} must be a finite number, not {value!r}")
-    return float(value)
+def _field(action: Mapping[str, Any], key: str) -> float:
+    """The field ``key`` of ``action``, a finite number (else the request is malformed)."""
+    return finite_number(action.get(key), key, error=ActionError)
 
 
 def _run(session: TuningSession, action: Mapping[str, Any]) -> tuple[str, TuneChange | None]:
@@ -228,18 +225,18 @@ def _run(session: TuningSession, action: Mapping[str, Any]) -> tuple[str, TuneCh
     op = action.get("op")
     change: TuneChange
     if op == "set":
-        change = session.set_param(str(action.get("param")), _number(action, "value"))
+        change = session.set_param(str(action.get("param")), _field(action, "value"))
     elif op == "step":
-        change = session.step_param(str(action.get("param")), int(_number(action, "direction")))
+        change = session.step_param(str(action.get("param")), int(_field(action, "direction")))
     elif op == "preset":
         change = session.apply_preset(str(action.get("name")))
     elif op == "edit":
         name = str(action.get("name"))
-        t_s = _number(action, "t")
+        t_s = _field(action, "t")
         label = action.get("label")
         change = session.edit(name, t_s, label=str(label) if label else None)
     elif op == "move":  # an edge dragged in the strip: {"t": where it is, "to": where it goes}
-        change = session.move_edge(_number(action, "t"), _number(action, "to"))
+        change = session.move_edge(_field(action, "t"), _field(action, "to"))
     elif op == "undo":
         change = session.undo()
     elif op == "redo":

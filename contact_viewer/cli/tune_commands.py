@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from contact_viewer.errors import ContactViewerError, ParameterError
+from contact_viewer.session.tune_input import finite_number
 from contact_viewer.session.tuning import EDITS, TuneChange, TuningSession
 from contact_viewer.viewer.tune import LiveTune
 
@@ -146,7 +147,7 @@ class TuneCommands:
             return Outcome(True, HELP)
         if cmd == "set":
             want(2, "set PARAM VALUE")
-            return self._params(session.set_param(args[0], _number(args[1])))
+            return self._params(session.set_param(args[0], finite_number(args[1])))
         if cmd == "step":
             want(2, "step PARAM +1|-1")
             return self._params(session.step_param(args[0], _direction(args[1])))
@@ -155,7 +156,7 @@ class TuneCommands:
             return self._params(session.apply_preset(args[0]))
         if cmd == "goto":
             want(1, "goto T (seconds from the bag's start)")
-            return self.goto(_number(args[0]))
+            return self.goto(finite_number(args[0]))
         if cmd in EDITS:
             if cmd == "relabel":
                 want(1, "relabel LABEL")
@@ -216,16 +217,6 @@ class TuneCommands:
 def _message(err: ContactViewerError) -> str:
     """A refusal's message (a parameter names no file); other errors name theirs."""
     return err.message if isinstance(err, ParameterError) else str(err)
-
-
-def _number(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError as err:
-        raise ParameterError(f"{text!r} is not a number") from err
-    if not math.isfinite(value):
-        raise ParameterError(f"{text!r} must be a finite number")
-    return value
 
 
 def _direction(text: str) -> int:

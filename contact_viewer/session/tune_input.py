@@ -1,4 +1,4 @@
-"""What tune's two front ends take from the user: keys.
+"""What tune's two front ends take from the user: keys and numbers.
 
 The terminal UI of ``contact-viewer tune`` (``cli.tune_ui``) and the annotate page
 (``annotate/static/page.js``, which the server sends the map: ``annotate.controller.page_keys``)
@@ -14,9 +14,16 @@ table both read. Each front end also has keys of its own, not tune commands:
 
 Keys are named as a browser's ``KeyboardEvent.key`` names them (the character typed);
 control keys as ``ctrl+<letter>``.
+
+A command's numbers (``set PARAM VALUE``, ``goto T``; the page's JSON fields) are read by
+:func:`finite_number`.
 """
 
 from __future__ import annotations
+
+import math
+
+from contact_viewer.errors import ContactViewerError, ParameterError
 
 #: The keys both front ends bind: key -> the tune command it runs (the command language of
 #: ``cli.tune_commands.HELP``). ``relabel`` asks for the class: the terminal prompts for it,
@@ -56,3 +63,30 @@ TERMINAL_KEYS: dict[str, str] = {
     "q": "quit",
 }
 
+
+def finite_number(value: object, field: str | None = None, *,
+                  error: type[ContactViewerError] = ParameterError) -> float:
+    """``value`` as a float, refused unless it is a finite number.
+
+    Args:
+        value: a word of a typed command (text, ``field`` None), or the value of the JSON
+            field ``field`` of a page's request (a number; text and booleans are refused).
+        field: the request's field, for the message; None for a typed word.
+        error: the error raised (the page's requests raise their own).
+
+    Raises:
+        ParameterError (or ``error``): a typed word: ``'x' is not a number`` or ``'inf' must
+            be a finite number``; a field: ``'t' must be a finite number, not 'soon'``.
+    """
+    if field is not None:
+        if isinstance(value, bool) or not isinstance(value, int | float) \
+                or not math.isfinite(value):
+            raise error(f"{field!r} must be a finite number, not {value!r}")
+        return float(value)
+    try:
+        number = float(str(value))
+    except ValueError as err:
+        raise error(f"{value!r} is not a number") from err
+    if not math.isfinite(number):
+        raise error(f"{value!r} must be a finite number")
+    return number

@@ -17,7 +17,7 @@ import rerun as rr
 
 from blueprints import paths
 from contact_viewer.cli.tune_commands import Outcome, TuneCommands
-from contact_viewer.cli.tune_ui import run_keys
+from contact_viewer.cli.tune_ui import run_keys, run_lines
 from contact_viewer.session.settings import SessionSettings
 from contact_viewer.session.tune_input import NUDGE_KEYS, TERMINAL_KEYS, TUNE_KEYS
 from contact_viewer.synthetic import BagSpec, BagTruth, write_bag
@@ -130,3 +130,18 @@ def test_the_terminal_binds_the_shared_table(commands: Recorded) -> None:
     assert bound == expected
     assert nudged == NUDGE_KEYS
     assert "quit" in commands.lines and commands.lines[-1] == "quit"
+
+
+def test_lines_refuse_what_is_no_number(commands: Recorded) -> None:
+    """Lines mode: a word that is no finite number is refused with its message
+    (``session.tune_input.finite_number``), and nothing changes."""
+    before = commands.session.params
+    out = io.StringIO()
+    script = "set alpha_offset abc\ngoto inf\nset beta_factor nan\nset alpha_offset 0.2\n"
+    assert run_lines(commands, io.StringIO(script), out) == 0
+    lines = out.getvalue().splitlines()
+    assert lines[:6] == ["> set alpha_offset abc", "error: 'abc' is not a number",
+                         "> goto inf", "error: 'inf' must be a finite number",
+                         "> set beta_factor nan", "error: 'nan' must be a finite number"]
+    assert lines[6] == "> set alpha_offset 0.2" and lines[7].startswith("alpha_offset")
+    assert commands.session.params == before.replace(alpha_offset=0.2)
