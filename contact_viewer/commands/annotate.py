@@ -50,7 +50,9 @@ class AnnotateSettings:
         user: name recorded with each edit (None: the login name).
         explicit: parameters given on the command line (they win over the label file's).
         memory_limit: what the gRPC server keeps for pages that connect later (Rerun's
-            ``server_memory_limit``: ``"25%"`` of RAM, ``"2GiB"``).
+            ``server_memory_limit``: ``"512MiB"``, ``"25%"`` of RAM; the oldest data goes
+            first). Bounded, not a share of RAM: the served recording of a 30-minute bag is
+            ~3 GB, and a page open while it is read gets all of it anyway.
         copy_dir: a folder where each bag's recording is also written, as it is served
             (``BAG.rrd``; tests read back what the page was sent); None: none.
     """
@@ -61,7 +63,7 @@ class AnnotateSettings:
     blueprint: str = "audio"
     user: str | None = None
     explicit: Mapping[str, float] = field(default_factory=dict)
-    memory_limit: str = "25%"
+    memory_limit: str = "512MiB"
     copy_dir: Path | None = None
 
 
