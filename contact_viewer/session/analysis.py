@@ -6,10 +6,10 @@ No Rerun here: ``contact-viewer segment`` and notebooks use this directly.
 from __future__ import annotations
 
 import re
-from collections.abc import Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
@@ -25,10 +25,14 @@ from contact_viewer.segments.force import (
 )
 from contact_viewer.segments.intervals import Interval
 from contact_viewer.segments.params import SegmentationParams
-from contact_viewer.segments.segment import Segment, SegmentationResult, segment_audio
+from contact_viewer.segments.segment import Segment, SegmentationResult, segment_envelope
 from contact_viewer.session.timebase import Timebase
 from contact_viewer.signals.denoise import DENOISE_MODES, DenoiseMode
-from contact_viewer.streams.types import BagData
+from contact_viewer.signals.envelope import RmsStream, moving_average, smoothing_window
+from contact_viewer.streams.types import AUDIO_BLOCK_SAMPLES, AudioStream, BagData
+
+if TYPE_CHECKING:
+    from contact_viewer.signals.spectrogram import MelSpectrogram
 
 UNKNOWN = "unknown"
 
@@ -80,27 +84,34 @@ class AnalysisSettings:
 class Analysis:
     """Results for one bag; every time in seconds from the bag's first message.
 
+    The audio is not copied: :attr:`mono` and :meth:`analysed_blocks` read the bag's
+    compact samples (``AudioStream.stored``) when asked.
+
     Attributes:
         label: the bag's class.
         embodiment: ``probe`` or ``robot``.
-        mono: mono mix of the audio (empty without audio).
+        audio: the bag's audio (None without audio).
         denoised: the denoised mono signal, or None when denoising is off.
-        denoise: the mode that made ``denoised`` (``off``, ``reference``, ``adaptive``).
-        noise_ref: the reference WAV ``denoised`` was gated against (``reference`` mode).
         segmentation: the segmentation result (its own times are from the first sample).
         segments: the intervals, shifted to seconds from the bag's first message.
         warnings: what the analysis noticed.
+        denoise: the mode that made ``denoised`` (``off``, ``reference``, ``adaptive``).
+        noise_ref: the reference WAV ``denoised`` was gated against (``reference`` mode).
+        mel: the mono mix's mel spectrogram (``signals.spectrogram.mel_spectrogram``'s
+            defaults) when computed: by ``analyze(..., with_mel=True)`` in the envelope's
+            pass, or by :meth:`mel_spectrogram`.
     """
 
     label: str
     embodiment: str
-    mono: npt.NDArray[np.float32]
+    audio: AudioStream | None
     denoised: npt.NDArray[np.float32] | None
     segmentation: SegmentationResult | None
     segments: tuple[Segment, ...]
     warnings: list[str] = field(default_factory=list)
     denoise: DenoiseMode = "off"
     noise_ref: Path | None = None
+    mel: MelSpectrogram | None = None
 
     @property
     def denoise_text(self) -> str:
@@ -110,13 +121,74 @@ class Analysis:
         return "adaptive (no reference)" if self.denoise == "adaptive" else "off"
 
     @property
+    def mono(self) -> npt.NDArray[np.float32]:
+        """Mono mix of the audio, float32, shape (n,) (empty without audio): a new array each
+        call, 4 bytes a sample (prefer :meth:`analysed_blocks` on long bags)."""
+        return self.audio.mono if self.audio is not None else np.zeros(0, np.float32)
+
+    @property
     def analysed(self) -> npt.NDArray[np.float32]:
         """The signal the segmentation ran on (denoised when denoising is on)."""
         return self.denoised if self.denoised is not None else self.mono
 
+    def analysed_blocks(self, block_samples: int = AUDIO_BLOCK_SAMPLES
+                        ) -> Iterator[tuple[int, npt.NDArray[np.float32]]]:
+        """:attr:`analysed` as (index of the first sample, float32 samples) in consecutive
+        blocks, never the whole of it as a new array."""
+        if self.denoised is not None:
+            for start in range(0, self.denoised.size, block_samples):
+                yield start, self.denoised[start:start + block_samples]
+        elif self.audio is not None:
+            yield from self.audio.mono_blocks(block_samples)
 
-def analyze(data: BagData, settings: AnalysisSettings | None = None) -> Analysis:
-    """Class label, optional denoise, and segmentation of a bag's audio."""
+    def mel_spectrogram(self) -> MelSpectrogram:
+        """:attr:`mel`, computed from the audio in blocks on first use."""
+        if self.mel is None:
+            from contact_viewer.signals.spectrogram import mel_spectrogram_blocks
+
+            rate = self.audio.sample_rate if self.audio is not None else 1
+            self.mel = mel_spectrogram_blocks(
+                (b for _, b in self.audio.mono_blocks()) if self.audio is not None else [],
+                rate)
+        return self.mel
+
+
+def segment_signal(analysis: Analysis, params: SegmentationParams, label: str,
+                   *, also: Callable[[npt.NDArray[np.float32]], None] | None = None
+                   ) -> SegmentationResult:
+    """Segment the analysed signal of ``analysis`` under ``params``, its samples streamed in
+    blocks (the same values as ``segment_audio(analysis.analysed, ...)``).
+
+    Args:
+        analysis: the bag's analysis (its audio, and denoised signal when denoising is on).
+        params: segmentation parameters.
+        label: the bag's class.
+        also: given each block of the analysed signal too, in the same pass (e.g. a
+            ``signals.spectrogram.MelStream``'s ``push``).
+    """
+    assert analysis.audio is not None
+    sr = analysis.audio.sample_rate
+    stream = RmsStream(frame_length=params.frame_length, hop_length=params.hop_length)
+    parts = []
+    for _, block in analysis.analysed_blocks():
+        parts.append(stream.push(block))
+        if also is not None:
+            also(block)
+    parts.append(stream.finish())
+    window = smoothing_window(sr, params.hop_length, params.smoothing_s)
+    env = moving_average(np.concatenate(parts), window)
+    return segment_envelope(env, sr, analysis.audio.n_samples, params=params, label=label)
+
+
+def analyze(data: BagData, settings: AnalysisSettings | None = None, *,
+            with_mel: bool = False) -> Analysis:
+    """Class label, optional denoise, and segmentation of a bag's audio.
+
+    The audio is read in blocks (the envelope streamed: memory does not grow with the bag
+    beyond its compact samples and, when denoising, the denoised signal). ``with_mel``: the
+    mono mix's mel spectrogram too (:attr:`Analysis.mel`), in the envelope's pass when
+    denoising is off.
+    """
     settings = settings or AnalysisSettings()
     warnings: list[str] = []
     label = settings.label or class_from_filename(data.path)
@@ -125,25 +197,39 @@ def analyze(data: BagData, settings: AnalysisSettings | None = None) -> Analysis
         warnings.append(f"{data.path}: no class (leaf, twig, trunk, ambient) in the file name; "
                         "contact intervals are labelled 'unknown' (use --label)")
     embodiment = embodiment_from_filename(data.path)
-    if data.audio is None or data.audio.n_samples == 0:
-        return Analysis(label, embodiment, np.zeros(0, np.float32), None, None, (), warnings)
-    mono = data.audio.mono
+    audio = data.audio
+    if audio is None or audio.n_samples == 0:
+        return Analysis(label, embodiment, audio, None, None, (), warnings)
     denoised = None
     mode = settings.denoise_mode
+    sr = audio.sample_rate
     if mode != "off":
         from contact_viewer.signals.denoise import denoise, load_noise_reference
 
-        sr = data.audio.sample_rate
         noise = None
         if mode == "reference" and settings.noise_ref is not None:
             noise = load_noise_reference(settings.noise_ref, sr)
-        denoised = denoise(mono, sr, noise, mode=mode)
-    signal = denoised if denoised is not None else mono
-    result = segment_audio(signal, data.audio.sample_rate, params=settings.params, label=label)
+        denoised = denoise(audio.mono, sr, noise, mode=mode)
+    analysis = Analysis(label, embodiment, audio, denoised, None, (), warnings, mode,
+                        settings.noise_ref if mode == "reference" else None)
+    columns: list[npt.NDArray[np.float32]] = []
+    mel = None
+    if with_mel and denoised is None:  # the mel of the mono mix, in the envelope's pass
+        from contact_viewer.signals.spectrogram import MelStream
+
+        mel = MelStream(sr)
+    result = segment_signal(analysis, settings.params, label,
+                            also=(lambda block: columns.append(mel.push(block)))
+                            if mel is not None else None)
+    if mel is not None:
+        columns.append(mel.finish())
+        analysis.mel = mel.spectrogram(columns)
+    elif with_mel:
+        analysis.mel_spectrogram()
     warnings += [f"{data.path}: {w}" for w in result.warnings]
-    segments = Timebase.of(data).segments_to_s(result.segments)
-    return Analysis(label, embodiment, mono, denoised, result, segments, warnings, mode,
-                    settings.noise_ref if mode == "reference" else None)
+    analysis.segmentation = result
+    analysis.segments = Timebase.of(data).segments_to_s(result.segments)
+    return analysis
 
 
 #: Force / audio disagreements shorter than this, seconds, are slivers at contact edges.

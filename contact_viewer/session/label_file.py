@@ -28,8 +28,8 @@ from contact_viewer.labels.schema import Edit, LabelFile
 from contact_viewer.labels.store import default_label_path, default_labels_dir, label_path, load_labels
 from contact_viewer.labels.values import utc_now
 from contact_viewer.segments.params import ALGORITHM_VERSION, SegmentationParams
-from contact_viewer.segments.segment import Segment, segment_audio
-from contact_viewer.session.analysis import Analysis, AnalysisSettings, analyze
+from contact_viewer.segments.segment import Segment
+from contact_viewer.session.analysis import Analysis, AnalysisSettings, analyze, segment_signal
 from contact_viewer.session.timebase import Timebase
 from contact_viewer.streams.types import BagData
 from contact_viewer.version import __version__
@@ -226,8 +226,7 @@ def _recomputed(stored: LabelFile, data: BagData, settings: AnalysisSettings,
         new_auto = analysis.segments
     else:
         assert data.audio is not None  # current is not None
-        result = segment_audio(analysis.analysed, data.audio.sample_rate, params=params,
-                               label=stored.label)
+        result = segment_signal(analysis, params, stored.label)
         new_auto = Timebase.of(data).segments_to_s(result.segments)
     segments = replace_auto_segments(stored.segments, new_auto,
                                      min_duration_s=params.delta_min_s)

@@ -8,7 +8,7 @@ against librosa.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -100,11 +100,23 @@ def power_blocks(y: npt.NDArray[np.floating], *, n_fft: int, hop_length: int,
     pad = n_fft // 2
     padded = np.pad(y32, (pad, max(pad, n_fft - pad - y32.size)))
     n_frames = stft_frames(y32.size, n_fft=n_fft, hop_length=hop_length)
-    window = (0.5 - 0.5 * np.cos(2 * np.pi * np.arange(n_fft) / n_fft)).astype(np.float32)
+    window = _hann(n_fft)
     frames = np.lib.stride_tricks.sliding_window_view(padded, n_fft)[::hop_length]
     for start in range(0, n_frames, block_frames):
-        spectrum = np.fft.rfft(frames[start:start + block_frames] * window, axis=1)
-        yield start, (spectrum.real**2 + spectrum.imag**2).astype(np.float32)
+        yield start, _power(frames[start:start + block_frames], window)
+
+
+def _hann(n_fft: int) -> npt.NDArray[np.float32]:
+    """Periodic Hann window of ``n_fft`` samples (``librosa.stft``'s)."""
+    return (0.5 - 0.5 * np.cos(2 * np.pi * np.arange(n_fft) / n_fft)).astype(np.float32)
+
+
+def _power(frames: npt.NDArray[np.float32], window: npt.NDArray[np.float32]
+           ) -> npt.NDArray[np.float32]:
+    """|rfft|^2 of each windowed frame (rows), float32, shape (frames, 1 + n_fft // 2)."""
+    spectrum = np.fft.rfft(frames * window, axis=1)
+    power: npt.NDArray[np.float32] = (spectrum.real**2 + spectrum.imag**2).astype(np.float32)
+    return power
 
 
 def power_spectrogram(y: npt.NDArray[np.floating], *, n_fft: int,
@@ -115,6 +127,76 @@ def power_spectrogram(y: npt.NDArray[np.floating], *, n_fft: int,
     return np.ascontiguousarray(np.concatenate(blocks, axis=0).T)
 
 
+class MelStream:
+    """Mel power spectrogram of a signal handed over in consecutive blocks of any length.
+
+    Frames as :func:`power_blocks` (centred, zero-padded, periodic Hann), computed in the
+    same batches of ``block_frames`` frames, so the columns are bit for bit those of
+    :func:`mel_spectrogram` before its dB step; at most one batch's samples are held.
+
+    Args:
+        sr: sample rate, Hz.
+        n_mels: mel bands.
+        n_fft: FFT size, samples.
+        hop_length: hop, samples.
+        block_frames: frames transformed at once.
+    """
+
+    def __init__(self, sr: float, *, n_mels: int = 128, n_fft: int = 1024,
+                 hop_length: int = 256, block_frames: int = 4096) -> None:
+        self.sr, self.n_mels, self.n_fft, self.hop_length = sr, n_mels, n_fft, hop_length
+        self.block_frames = block_frames
+        self.filters = mel_filterbank(sr=sr, n_fft=n_fft, n_mels=n_mels)
+        self._window = _hann(n_fft)
+        self._buffer = np.zeros(n_fft // 2, np.float32)  # padded samples from frame _next on
+        self._next = 0  # the next frame to give
+        self.n_samples = 0
+
+    @property
+    def hop_s(self) -> float:
+        """Seconds between frames."""
+        return self.hop_length / self.sr
+
+    def push(self, y: npt.NDArray[np.floating]) -> npt.NDArray[np.float32]:
+        """Add the next samples (shape (k,)); returns the mel power of the whole batches of
+        frames they complete, shape (n_mels, frames), float32 (signal units squared)."""
+        y32 = np.asarray(y, dtype=np.float32).reshape(-1)
+        self.n_samples += y32.size
+        self._buffer = np.concatenate((self._buffer, y32))
+        hop, batch = self.hop_length, self.block_frames
+        span = (batch - 1) * hop + self.n_fft  # samples a whole batch covers
+        n_batches = max(0, (self._buffer.size - span) // (batch * hop) + 1)
+        return self._emit(n_batches * batch)
+
+    def finish(self) -> npt.NDArray[np.float32]:
+        """The last frames (reaching into the trailing zero padding), as :meth:`push`."""
+        pad = self.n_fft // 2
+        self._buffer = np.concatenate(
+            (self._buffer, np.zeros(max(pad, self.n_fft - pad - self.n_samples), np.float32)))
+        total = stft_frames(self.n_samples, n_fft=self.n_fft, hop_length=self.hop_length)
+        return self._emit(total - self._next)
+
+    def spectrogram(self, columns: Sequence[npt.NDArray[np.float32]], *,
+                    top_db: float = 80.0) -> MelSpectrogram:
+        """The spectrogram in dB of the columns :meth:`push` and :meth:`finish` gave, in order
+        (dB relative to their loudest bin, floored at ``-top_db``)."""
+        mel = np.concatenate(columns, axis=1) if len(columns) != 1 else columns[0]
+        return MelSpectrogram(db=power_to_db(mel, top_db=top_db), hop_s=self.hop_s,
+                              sample_rate=self.sr)
+
+    def _emit(self, n_frames: int) -> npt.NDArray[np.float32]:
+        mel = np.empty((self.n_mels, n_frames), dtype=np.float32)
+        if n_frames:
+            frames = np.lib.stride_tricks.sliding_window_view(self._buffer, self.n_fft)[
+                ::self.hop_length]
+            for start in range(0, n_frames, self.block_frames):
+                power = _power(frames[start:start + self.block_frames], self._window)
+                mel[:, start:start + power.shape[0]] = self.filters @ power.T
+            self._next += n_frames
+            self._buffer = self._buffer[n_frames * self.hop_length:].copy()
+        return mel
+
+
 def mel_spectrogram(y: npt.NDArray[np.floating], sr: float, *, n_mels: int = 128,
                     n_fft: int = 1024, hop_length: int = 256, top_db: float = 80.0,
                     block_frames: int = 4096) -> MelSpectrogram:
@@ -123,7 +205,8 @@ def mel_spectrogram(y: npt.NDArray[np.floating], sr: float, *, n_mels: int = 128
     Same values as ``librosa.power_to_db(librosa.feature.melspectrogram(y=y, sr=sr,
     n_fft=n_fft, hop_length=hop_length, n_mels=n_mels), ref=np.max)`` (centred, zero-padded
     frames, periodic Hann window), computed in blocks of ``block_frames`` frames so an
-    hour of audio never holds its whole complex STFT in memory.
+    hour of audio never holds its whole complex STFT in memory (:class:`MelStream`; a
+    signal given in blocks: :func:`mel_spectrogram_blocks`).
 
     Args:
         y: mono signal, shape (n,).
@@ -133,14 +216,21 @@ def mel_spectrogram(y: npt.NDArray[np.floating], sr: float, *, n_mels: int = 128
         hop_length: hop, samples.
         top_db: dynamic range kept below the peak, dB.
     """
-    filters = mel_filterbank(sr=sr, n_fft=n_fft, n_mels=n_mels)
-    mel = np.empty((n_mels, stft_frames(len(y), n_fft=n_fft, hop_length=hop_length)),
-                   dtype=np.float32)
-    for start, power in power_blocks(y, n_fft=n_fft, hop_length=hop_length,
-                                     block_frames=block_frames):
-        mel[:, start:start + power.shape[0]] = filters @ power.T
-    return MelSpectrogram(db=power_to_db(mel, top_db=top_db), hop_s=hop_length / sr,
-                          sample_rate=sr)
+    return mel_spectrogram_blocks([y], sr, n_mels=n_mels, n_fft=n_fft, hop_length=hop_length,
+                                  top_db=top_db, block_frames=block_frames)
+
+
+def mel_spectrogram_blocks(blocks: Iterable[npt.NDArray[np.floating]], sr: float, *,
+                           n_mels: int = 128, n_fft: int = 1024, hop_length: int = 256,
+                           top_db: float = 80.0, block_frames: int = 4096) -> MelSpectrogram:
+    """:func:`mel_spectrogram` of the signal made of ``blocks`` (consecutive pieces, shape
+    (k,)), the samples streamed (:class:`MelStream`); the mel columns (n_mels float32 a
+    hop: 44 KB a second at 22.05 kHz, 128 mels) are held whole for the dB step."""
+    stream = MelStream(sr, n_mels=n_mels, n_fft=n_fft, hop_length=hop_length,
+                       block_frames=block_frames)
+    parts = [stream.push(block) for block in blocks]
+    parts.append(stream.finish())
+    return stream.spectrogram(parts, top_db=top_db)
 
 
 def to_uint8(db: npt.NDArray[np.float32], *, top_db: float = 80.0) -> npt.NDArray[np.uint8]:

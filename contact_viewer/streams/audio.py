@@ -31,7 +31,7 @@ import numpy as np
 import numpy.typing as npt
 
 from contact_viewer.errors import StreamError
-from contact_viewer.streams.types import AudioStream
+from contact_viewer.streams.types import AudioStream, to_float32
 from contact_viewer.units import NS_PER_S
 
 #: Sample codings we decode: numpy dtype and full-scale divisor (None: already float).
@@ -78,6 +78,9 @@ CHECK_SPAN_S = 3.0
 CHECK_MESSAGES = 8
 #: Payload bytes from the stream's start kept for the check (a few seconds of audio).
 CHECK_SAMPLE_BYTES = 1 << 18
+#: Once the reading is checked, payload bytes are decoded to their stored form whenever
+#: this many are pending (the raw bytes are never all held).
+DECODE_BYTES = 1 << 20
 
 
 @dataclass(frozen=True)
@@ -158,27 +161,50 @@ def rate_range() -> str:
     return f"{MIN_SAMPLE_RATE} to {MAX_SAMPLE_RATE} Hz"
 
 
+#: How each coding is stored (``AudioStream.stored``): numpy dtype (native byte order).
+STORED_DTYPES: dict[str, str] = {
+    "S8": "i1", "U8": "i1", "S16LE": "i2", "S16BE": "i2", "S24LE": "i4", "S32LE": "i4",
+    "S32BE": "i4", "F32LE": "f4", "F32BE": "f4", "F64LE": "f4",
+}
+
+
+def full_scale(sample_format: str) -> float | None:
+    """What the stored integers of ``sample_format`` are divided by (None: float)."""
+    return 128.0 if sample_format == "U8" else SAMPLE_FORMATS[sample_format][1]
+
+
+def decode_stored(raw: bytes | npt.NDArray[np.uint8], fmt: AudioFormat
+                  ) -> npt.NDArray[np.generic]:
+    """Decode interleaved PCM bytes to their stored form, shape (n, channels).
+
+    Integers keep their values in native byte order (``S24LE`` widened to int32, ``U8``
+    shifted to int8: ``u - 128``); ``F64LE`` is narrowed to float32 (what every consumer
+    reads). A trailing partial frame is dropped (the caller warns).
+    ``types.to_float32(stored, full_scale(fmt.sample_format))`` gives :func:`decode_pcm`.
+    """
+    buf = np.frombuffer(raw, dtype=np.uint8)
+    usable = buf.size - buf.size % fmt.frame_bytes
+    buf = buf[:usable]
+    dtype = SAMPLE_FORMATS[fmt.sample_format][0]
+    stored_dtype = np.dtype(STORED_DTYPES[fmt.sample_format])
+    if fmt.sample_format == "S24LE":
+        b = buf.reshape(-1, 3).astype(np.int32)
+        ints = b[:, 0] | (b[:, 1] << 8) | (b[:, 2] << 16)
+        values = np.where(ints >= 1 << 23, ints - (1 << 24), ints).astype(stored_dtype)
+    elif fmt.sample_format == "U8":
+        values = (buf.astype(np.int16) - 128).astype(stored_dtype)
+    else:
+        values = buf.view(dtype).astype(stored_dtype)
+    return values.reshape(-1, fmt.channels)
+
+
 def decode_pcm(raw: bytes | npt.NDArray[np.uint8], fmt: AudioFormat) -> npt.NDArray[np.float32]:
     """Decode interleaved PCM bytes to float32 samples of shape (n, channels).
 
     Integer codings are scaled to [-1, 1). A trailing partial frame is dropped (the caller
     warns). ``U8`` is offset binary (128 = silence).
     """
-    buf = np.frombuffer(raw, dtype=np.uint8)
-    usable = buf.size - buf.size % fmt.frame_bytes
-    buf = buf[:usable]
-    dtype, scale = SAMPLE_FORMATS[fmt.sample_format]
-    if fmt.sample_format == "S24LE":
-        b = buf.reshape(-1, 3).astype(np.int32)
-        ints = b[:, 0] | (b[:, 1] << 8) | (b[:, 2] << 16)
-        ints = np.where(ints >= 1 << 23, ints - (1 << 24), ints)
-        values = ints.astype(np.float32) / np.float32(scale)
-    elif fmt.sample_format == "U8":
-        values = (buf.astype(np.float32) - 128.0) / 128.0
-    else:
-        arr = buf.view(dtype)
-        values = arr.astype(np.float32) if scale is None else arr.astype(np.float32) / np.float32(scale)
-    return values.reshape(-1, fmt.channels)
+    return to_float32(decode_stored(raw, fmt), full_scale(fmt.sample_format))
 
 
 def samples_ns(n: int, sample_rate: int) -> int:
@@ -245,8 +271,12 @@ class AudioAssembler:
         self._received = 0
         self._n_bytes = 0
         self._pending = bytearray()
-        self._decoded: list[npt.NDArray[np.float32]] = []
+        self._decoded: list[npt.NDArray[np.generic]] = []  # stored form, in order
         self._n_decoded = 0
+        self._handed = 0  # chunks of _decoded handed out by decode_new
+        self._n_handed = 0
+        self._n_bad = 0  # NaN / Inf samples zeroed
+        self.keep = True  # False: samples counted, not kept (``read_bag(keep_audio=False)``)
 
     @property
     def format(self) -> AudioFormat:
@@ -281,6 +311,8 @@ class AudioAssembler:
                 t_ns - self.first_ns >= CHECK_SPAN_S * NS_PER_S) and (
                 self.info_format is not None or not self.expect_info):
             self.settle()
+        if self.settled and len(self._pending) >= DECODE_BYTES:
+            self._decode_pending()
 
     def settle(self) -> None:
         """Check the reading now (once; nothing is decoded before). Raises what the check
@@ -302,44 +334,76 @@ class AudioAssembler:
         return first_sample_ns(self.first_ns, self.first_bytes // fmt.frame_bytes,
                                fmt.sample_rate, self.stamp)
 
+    def _decode_pending(self) -> None:
+        """Decode the complete frames pending into their stored form (NaN / Inf zeroed)."""
+        fmt = self.format
+        usable = len(self._pending) - len(self._pending) % fmt.frame_bytes
+        if not usable:
+            return
+        with memoryview(self._pending) as view, view[:usable] as head:
+            block = decode_stored(np.frombuffer(head, np.uint8), fmt)
+        self._n_bytes += usable
+        del self._pending[:usable]
+        if block.dtype.kind == "f":
+            bad = ~np.isfinite(block)
+            if bad.any():
+                self._n_bad += int(bad.sum())
+                block[bad] = 0.0
+        self._n_decoded += block.shape[0]
+        if not self.keep:
+            block = block[:0]
+        self._decoded.append(block)
+
     def decode_new(self) -> tuple[int, npt.NDArray[np.float32]]:
         """Decode complete frames received since the last call (settling the reading first).
 
-        Returns (index of the first new sample, samples of shape (k, channels)).
+        Returns (index of the first new sample, float32 samples of shape (k, channels)).
         """
         self.settle()
+        self._decode_pending()
         fmt = self.format
-        usable = len(self._pending) - len(self._pending) % fmt.frame_bytes
-        block = decode_pcm(bytes(self._pending[:usable]), fmt)
-        self._n_bytes += usable
-        del self._pending[:usable]
-        start = self._n_decoded
-        self._decoded.append(block)
-        self._n_decoded += block.shape[0]
-        return start, block
+        new = self._decoded[self._handed:]
+        start = self._n_handed
+        self._handed = len(self._decoded)
+        self._n_handed = self._n_decoded
+        if not new:
+            return start, np.zeros((0, fmt.channels), np.float32)
+        stored = new[0] if len(new) == 1 else np.concatenate(new)
+        return start, to_float32(stored, full_scale(fmt.sample_format))
 
     def finish(self) -> AudioStream | None:
         """The whole stream, with warnings for NaN/Inf, partial frames and duration mismatch."""
         if self.first_ns is None:
             return None
-        self.decode_new()
+        self.settle()
+        self._decode_pending()
         fmt = self.format
         warnings: list[str] = list(self.notes)
         if self._pending:
             warnings.append(f"{self.topic}: dropped {len(self._pending)} trailing bytes that do "
                             f"not fill a {fmt.frame_bytes}-byte frame")
-        samples = (np.concatenate(self._decoded) if self._decoded
-                   else np.zeros((0, fmt.channels), np.float32))
-        bad = ~np.isfinite(samples)
-        if bad.any():
-            warnings.append(f"{self.topic}: {int(bad.sum())} NaN/Inf samples were set to zero")
-            samples[bad] = 0.0
+        dtype = np.dtype(STORED_DTYPES[fmt.sample_format])
+        if self.keep:
+            # One array, filled chunk by chunk while the chunks are let go (never two copies).
+            samples = np.empty((self._n_decoded, fmt.channels), dtype)
+            pos = 0
+            for i, chunk in enumerate(self._decoded):
+                samples[pos:pos + chunk.shape[0]] = chunk
+                pos += chunk.shape[0]
+                self._decoded[i] = chunk[:0]
+        else:
+            samples = np.broadcast_to(np.zeros((1, fmt.channels), dtype),
+                                      (self._n_decoded, fmt.channels))
+        self._decoded = []
+        if self._n_bad:
+            warnings.append(f"{self.topic}: {self._n_bad} NaN/Inf samples were set to zero")
         t0_ns = self.t0_ns
         assert t0_ns is not None
-        stream = AudioStream(samples=samples, sample_rate=fmt.sample_rate,
-                             format=fmt.sample_format, t0_ns=t0_ns, topic=self.topic,
-                             warnings=warnings, time_source=self.time_source,
-                             stamp=self.stamp, recorder=self.recorder)
+        stream = AudioStream(stored=samples, full_scale=full_scale(fmt.sample_format),
+                             sample_rate=fmt.sample_rate, format=fmt.sample_format,
+                             t0_ns=t0_ns, topic=self.topic, warnings=warnings,
+                             time_source=self.time_source, stamp=self.stamp,
+                             recorder=self.recorder, kept=self.keep)
         self._check_duration(stream)
         return stream
 

@@ -15,7 +15,8 @@ bag clock at the stream's first receive time, keeping their spacing, with a warn
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from array import array
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -50,7 +51,7 @@ def _stamp_ns(msg: Any) -> int | None:
     return int(header.stamp.sec) * NS_PER_S + int(header.stamp.nanosec)
 
 
-def _drift_warning(kind: str, receive: list[int], header: list[int], period_s: float
+def _drift_warning(kind: str, receive: Sequence[int], header: Sequence[int], period_s: float
                    ) -> str | None:
     """Warn when receive time minus header stamp varies by more than one frame period."""
     if len(receive) < 2 or period_s <= 0:
@@ -73,6 +74,7 @@ def read_bag(
     audio_sink: AudioSink | None = None,
     roles_sink: Callable[[StreamRoles], None] | None = None,
     start_sink: Callable[[int], None] | None = None,
+    keep_audio: bool = True,
 ) -> BagData:
     """Read a bag's audio, force and camera frames in one pass.
 
@@ -85,6 +87,8 @@ def read_bag(
         roles_sink: told the chosen topics before the pass (e.g. to lay out the viewer).
         start_sink: told the bag's start (its first message's time, ns: ``BagData.start_ns``)
             before the pass (the viewer times everything it logs from it).
+        keep_audio: False: the audio is decoded and counted (its format, duration and
+            warnings) but its samples are not kept (``AudioStream.kept``; ``info``).
 
     Raises:
         BagError: the bag cannot be opened or holds no messages.
@@ -118,6 +122,7 @@ def read_bag(
                     if roles.audio else None)
         audio = audio_in.assembler if audio_in is not None else None
         if audio is not None:  # its reading is checked at the first seconds
+            audio.keep = keep_audio
             assert roles.audio_match is not None
             audio.expect_info = roles.audio_info is not None
             audio.check = ReadingCheck(
@@ -130,10 +135,12 @@ def read_bag(
         image_times: dict[str, list[int]] = {t: [] for t in roles.cameras}
         image_recv: list[int] = []
         image_hdr: list[int] = []
-        wrench_t: list[int] = []
-        wrench_v: list[tuple[float, ...]] = []
-        wrench_recv: list[int] = []
-        wrench_hdr: list[int] = []
+        # Force: compact arrays (a list of tuples costs ~200 bytes a sample, 180 MB an hour
+        # at 250 Hz; these 8 bytes a value).
+        wrench_t = array("q")
+        wrench_v = array("d")
+        wrench_recv = array("q")
+        wrench_hdr = array("q")
         counts: dict[str, int] = {}
         first_seen: dict[str, int] = {}
         last_seen: dict[str, int] = {}
@@ -224,7 +231,7 @@ def read_bag(
                     if stamp is not None:
                         wrench_recv.append(t_ns)
                         wrench_hdr.append(stamp)
-                    wrench_v.append(values)
+                    wrench_v.extend(values)
             except KeyError as err:
                 raise BagError(f"cannot decode {topic} ({conn.msgtype}): unknown type {err}",
                                path=path) from err
@@ -268,10 +275,11 @@ def read_bag(
 
         wrench_stream = None
         if wrench_v:
-            t_arr = np.asarray(wrench_t, np.int64)
+            t_arr = np.frombuffer(wrench_t, np.int64)
             idx = np.argsort(t_arr, kind="stable")
             wrench_stream = WrenchStream(t_ns=t_arr[idx],
-                                         values=np.asarray(wrench_v, np.float64)[idx],
+                                         values=np.frombuffer(wrench_v, np.float64).reshape(
+                                             -1, 6)[idx],
                                          topic=roles.wrench or "")
 
         topics = []

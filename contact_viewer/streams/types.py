@@ -7,6 +7,7 @@ the bag's first message and audio sample indices convert through the bag session
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -16,13 +17,35 @@ import numpy.typing as npt
 from contact_viewer.bag.roles import StreamRoles
 from contact_viewer.units import NS_PER_S
 
+#: Mono samples handed out at once by :meth:`AudioStream.mono_blocks` (~3 s at 22.05 kHz).
+AUDIO_BLOCK_SAMPLES = 1 << 16
+
+
+def to_float32(stored: npt.NDArray[np.generic], full_scale: float | None
+               ) -> npt.NDArray[np.float32]:
+    """Stored samples as float32: integers divided by their full scale (a power of two, so
+    the division is exact), floats as they are (a copy)."""
+    values = stored.astype(np.float32)
+    if full_scale is not None:
+        values /= np.float32(full_scale)
+    return values
+
 
 @dataclass
 class AudioStream:
-    """Decoded contact-mic audio.
+    """Decoded contact-mic audio, stored compactly.
+
+    The samples are kept as the recorder coded them (``int16`` for ``S16LE``, ``int8`` for
+    ``S8`` / ``U8``, ``int32`` for ``S24LE`` / ``S32LE``, ``float32`` for float codings) and
+    turned into float32 full scale [-1, 1] only where asked (:attr:`samples`, :meth:`block`,
+    :meth:`mono_blocks`), so an hour of 22.05 kHz mono S16 costs 159 MB, not 318 MB.
+    The float32 values are exactly those of decoding the bytes to float32 directly.
 
     Attributes:
-        samples: shape (n, channels), float32, full scale [-1, 1] for integer codings.
+        stored: shape (n, channels), the coded values (see above); ``U8`` is stored
+            shifted to signed (``u - 128``).
+        full_scale: what an integer coding is divided by (``2**15`` for S16), None for
+            float codings.
         sample_rate: Hz.
         format: the decoded coding, e.g. ``S16LE`` or ``F32LE``.
         t0_ns: bag time of the first sample (ns): the first audio message's time, minus its
@@ -34,9 +57,13 @@ class AudioStream:
             or ``start`` (its first sample).
         recorder: the recorder family it was read as (``audio_common``, ``sounddevice_ros``,
             ``foxglove_raw_audio``, ``naoqi``, ``generic``: ``bag.audio_sources``).
+        kept: False when the reader counted the samples without keeping them
+            (``read_bag(keep_audio=False)``, for ``info``): the shape is right, the values
+            cannot be read.
     """
 
-    samples: npt.NDArray[np.float32]
+    stored: npt.NDArray[np.generic]
+    full_scale: float | None
     sample_rate: int
     format: str
     t0_ns: int
@@ -45,26 +72,56 @@ class AudioStream:
     time_source: str = "receive"
     stamp: str = "end"
     recorder: str = "audio_common"
+    kept: bool = True
 
     @property
     def channels(self) -> int:
-        return int(self.samples.shape[1])
+        return int(self.stored.shape[1])
 
     @property
     def n_samples(self) -> int:
-        return int(self.samples.shape[0])
+        return int(self.stored.shape[0])
 
     @property
     def duration_s(self) -> float:
         return self.n_samples / self.sample_rate
 
     @property
-    def mono(self) -> npt.NDArray[np.float32]:
-        """The channels mixed to mono (their mean), shape (n,)."""
+    def nbytes(self) -> int:
+        """Bytes the stored samples take."""
+        return int(self.stored.nbytes) if self.kept else 0
+
+    def block(self, start: int, stop: int) -> npt.NDArray[np.float32]:
+        """Samples ``start .. stop - 1`` (clipped to the stream) as float32, shape (k, channels)."""
+        if not self.kept:
+            raise ValueError(f"audio of {self.topic} was counted, not kept")
+        return to_float32(self.stored[max(0, start):max(0, stop)], self.full_scale)
+
+    def mono_block(self, start: int, stop: int) -> npt.NDArray[np.float32]:
+        """Samples ``start .. stop - 1`` mixed to mono (the channels' mean), shape (k,), float32."""
+        samples = self.block(start, stop)
         if self.channels == 1:
-            return self.samples[:, 0]
-        mixed: npt.NDArray[np.float32] = self.samples.mean(axis=1, dtype=np.float32)
+            return samples[:, 0]
+        mixed: npt.NDArray[np.float32] = samples.mean(axis=1, dtype=np.float32)
         return mixed
+
+    def mono_blocks(self, block_samples: int = AUDIO_BLOCK_SAMPLES
+                    ) -> Iterator[tuple[int, npt.NDArray[np.float32]]]:
+        """(index of the first sample, mono float32 samples) in consecutive blocks: the
+        whole stream without ever holding it as float32."""
+        for start in range(0, self.n_samples, block_samples):
+            yield start, self.mono_block(start, start + block_samples)
+
+    @property
+    def samples(self) -> npt.NDArray[np.float32]:
+        """All samples as float32 full scale, shape (n, channels): a new array each call
+        (4 bytes a sample: prefer :meth:`block` / :meth:`mono_blocks` on long streams)."""
+        return self.block(0, self.n_samples)
+
+    @property
+    def mono(self) -> npt.NDArray[np.float32]:
+        """The channels mixed to mono (their mean), shape (n,), float32: a new array each call."""
+        return self.mono_block(0, self.n_samples)
 
     def times_ns(self) -> npt.NDArray[np.int64]:
         """Bag time of every sample: t0 + i / sample_rate (from the sample count)."""
