@@ -108,8 +108,8 @@ def smoothed_envelope(y: npt.NDArray[np.floating], sr: float, *, frame_length: i
                       hop_length: int = 128, smoothing_s: float = 0.02
                       ) -> npt.NDArray[np.float32]:
     """RMS envelope smoothed by a ``smoothing_s``-second moving average, one value per hop."""
-    return smoothed_envelope_blocks([y], sr, frame_length=frame_length,
-                                    hop_length=hop_length, smoothing_s=smoothing_s)
+    return moving_average(rms(y, frame_length=frame_length, hop_length=hop_length),
+                          smoothing_window(sr, hop_length, smoothing_s))
 
 
 def smoothing_window(sr: float, hop_length: int, smoothing_s: float) -> int:
