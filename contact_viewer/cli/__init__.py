@@ -71,6 +71,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command is None:
             parser.print_help()
             return 2
+        if argv is None and args.command in view.NAMES:
+            view.keep_pandas_out()  # this process is the command (see keep_pandas_out)
         from contact_viewer.cli.common import run_guarded
 
         try:

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -33,6 +34,28 @@ def register(sub: Any) -> None:
     common.add_analysis_options(p)
     common.add_debug(p)
     p.set_defaults(func=run)
+
+
+class _NoPandas:
+    """An import finder that answers ``pandas`` as not installed (ModuleNotFoundError)."""
+
+    @staticmethod
+    def find_spec(name: str, path: object = None, target: object = None) -> None:
+        if name == "pandas" or name.startswith("pandas."):
+            raise ModuleNotFoundError(f"No module named {name!r}", name=name)
+
+
+def keep_pandas_out() -> None:
+    """Make pandas look not installed in this process, unless it is imported already.
+
+    pyarrow imports pandas, when it is installed (``rerun-sdk[catalog]``, dask), at its first
+    conversion of a Python list, which Rerun's logging makes: about 0.4 s of CPU at every
+    start of ``view``, which never uses it (pyarrow and Rerun work without pandas, as on a
+    plain install). ``main()`` calls this only when the process is the command (reading
+    ``sys.argv``): a caller of the library, or of ``main(argv)``, keeps its pandas.
+    """
+    if "pandas" not in sys.modules and _NoPandas not in sys.meta_path:
+        sys.meta_path.insert(0, _NoPandas)
 
 
 def run(args: argparse.Namespace) -> int:

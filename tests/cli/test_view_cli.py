@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import subprocess
 import sys
@@ -10,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
+import pytest
 from command_bags import audio_bins, waveform_bins
 from rerun.chunk import RrdReader
 
@@ -145,3 +147,47 @@ def test_a_folder_of_ros1_bags_opens_every_bag(make_bag: Callable[..., BagTruth]
     assert bad.returncode == 2 and "Traceback" not in bad.stderr
     assert str(empty) in bad.stderr and "no bags found" in bad.stderr
     assert not (tmp_path / "none").exists()
+
+
+def _contents(rrd: Path) -> dict[str, list[str]]:
+    """Every column of every data entity (row ids and log times left out), as text."""
+    out: dict[str, list[str]] = {}
+    roots = ("/audio", "/camera", "/force", "/segments", "/events", "/info", "/strip")
+    for chunk in RrdReader(rrd).stream().to_chunks():
+        if not chunk.entity_path.startswith(roots):
+            continue
+        batch = chunk.to_record_batch()
+        for name, column in zip(batch.schema.names, batch.columns, strict=True):
+            if "RowId" not in name and name not in ("log_time", "log_tick"):
+                key = f"{chunk.entity_path} {name} {'static' if chunk.is_static else ''}"
+                out.setdefault(key, []).append(str(column.to_pylist()))
+    return {k: sorted(v) for k, v in out.items()}
+
+
+def test_the_command_leaves_pandas_out_and_writes_the_same_recording(
+        ros1_bag: BagTruth, tmp_path: Path) -> None:
+    """pyarrow would import pandas (installed here, by the test extra) at Rerun's first
+    list; the command's process keeps it out (cli.view.keep_pandas_out), and the recording
+    is the one a process with pandas writes."""
+    pytest.importorskip("pandas")
+    child = tmp_path / "child.rrd"
+    script = ("import sys; from contact_viewer.cli import main; "
+              f"sys.argv = ['contact-viewer', {str(ros1_bag.path)!r}, '--save', {str(child)!r}]; "
+              "rc = main(); print('pandas' in sys.modules); sys.exit(rc)")
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          env=env, timeout=180, check=False, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip().splitlines()[-1] == "False", "pandas was imported"
+    assert "RerunWarning" not in done.stderr, done.stderr
+
+    from contact_viewer.cli import main
+
+    here = tmp_path / "here.rrd"
+    assert main([str(ros1_bag.path), "--save", str(here)]) == 0  # main(argv): pandas allowed
+    assert importlib.util.find_spec("pandas") is not None, "a library caller keeps pandas"
+
+    mine, theirs = _contents(child), _contents(here)
+    assert mine.keys() == theirs.keys()
+    different = [k for k in mine if mine[k] != theirs[k]]
+    assert not different, different
