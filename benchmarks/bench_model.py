@@ -35,6 +35,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -168,7 +169,7 @@ def bench_before_after(results: dict[str, Any], paths: dict[str, Path],
     for label in ("before", "after"):
         cfg = ModelConfig(kind="fusion")
         if label == "before":
-            cfg.fusion.ast_frames = "checkpoint"
+            cfg = replace(cfg, fusion=replace(cfg.fusion, ast_frames="checkpoint"))
             enc = BeforeEncoders.make(cfg, paths, EncoderRuntime(device="cpu", batch_size=1))
         else:
             enc = FusionEncoders(cfg, paths, EncoderRuntime(device="cpu",
@@ -258,13 +259,12 @@ def bench_fusion(results: dict[str, Any], tmp: Path, batch_size: int = 8,
 
     # A fusion model directory with the paper's head (random weights, untrained).
     cfg = ModelConfig(kind="fusion")
-    for name, p in paths.items():
-        setattr(cfg.encoders, name, str(p))
+    cfg = replace(cfg, encoders=cfg.encoders.with_refs({n: str(p) for n, p in paths.items()}))
     enc = FusionEncoders(cfg, paths, EncoderRuntime(device="cpu", batch_size=batch_size))
     t = time.perf_counter()
     enc.load()
     results["fusion_load_encoders_s"] = round(time.perf_counter() - t, 1)
-    cfg.fusion.input_dims = enc.dims()
+    cfg = replace(cfg, fusion=replace(cfg.fusion, input_dims=enc.dims()))
     f = cfg.fusion
     head = FusionHead(f.input_dims, token_groups(list(paths), f.tokens), len(cfg.classes),
                       d_model=f.d_model, n_layers=f.n_layers, n_heads=f.n_heads,

@@ -4,14 +4,17 @@ from __future__ import annotations
 
 import functools
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from blueprints import LAYOUTS
 from blueprints.paths import APP_ID
 from contact_viewer.fsio import atomic_write_file
 
+if TYPE_CHECKING:
+    import rerun.blueprint as rrb
 
-def _save(blueprint: Any, path: Path) -> None:
+
+def _save(blueprint: rrb.Blueprint, path: Path) -> None:
     blueprint.save(APP_ID, str(path))
 
 

@@ -32,7 +32,6 @@ import threading
 import time
 from collections.abc import Callable, Iterator
 from types import FrameType
-from typing import Any
 
 #: Seconds from the first signal to the end of a process that has not stopped by itself.
 GRACE_S = 3.5
@@ -124,7 +123,7 @@ def _raise_stopped(signum: int, frame: FrameType | None) -> None:
     raise Stopped(signum)
 
 
-def _ignore_unraisable(unraisable: Any) -> None:
+def _ignore_unraisable(unraisable: sys.UnraisableHookArgs) -> None:
     return None
 
 

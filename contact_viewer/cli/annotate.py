@@ -14,10 +14,14 @@ import sys
 import threading
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from contact_viewer import stopping
 from contact_viewer.cli import common
+
+if TYPE_CHECKING:
+    from contact_viewer.commands.annotate import AnnotateRun, AnnotateSettings
+    from contact_viewer.commands.progress import Progress
 
 NAMES = ("annotate",)
 
@@ -25,7 +29,7 @@ NAMES = ("annotate",)
 ERROR_GRACE_S = 10.0
 
 
-def register(sub: Any) -> None:
+def register(sub: common.Subcommands) -> None:
     p = sub.add_parser(
         "annotate", help="tune thresholds and edit intervals in a local web page",
         description="Serve a local page (127.0.0.1, a token in its URL) with the Rerun web "
@@ -111,7 +115,8 @@ def run(args: argparse.Namespace) -> int:
             run.close()
 
 
-def _run_dataset(args: argparse.Namespace, settings: Any, progress: Any) -> int:
+def _run_dataset(args: argparse.Namespace, settings: AnnotateSettings, progress: Progress
+                 ) -> int:
     from contact_viewer.commands.annotate_dataset import open_dataset
 
     run = None
@@ -136,7 +141,7 @@ def _run_dataset(args: argparse.Namespace, settings: Any, progress: Any) -> int:
             run.close()
 
 
-def _stopped(run: Any, status: int, why: str) -> int:
+def _stopped(run: AnnotateRun | None, status: int, why: str) -> int:
     if run is not None and run.page.label_path is not None and run.read_only is None:
         print(f"{why}; labels saved in {run.page.label_path}", file=sys.stdout, flush=True)
     else:

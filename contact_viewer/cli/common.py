@@ -11,7 +11,7 @@ import sys
 import traceback
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, TypeAlias, TypeVar
 
 from contact_viewer import stopping
 from contact_viewer.errors import ContactViewerError
@@ -25,6 +25,11 @@ if TYPE_CHECKING:
     from contact_viewer.model.device import EncoderRuntime
     from contact_viewer.session.analysis import AnalysisSettings
     from contact_viewer.streams.options import ReadOptions
+
+#: What each subcommand's ``register(sub)`` is given: ``parser.add_subparsers()``.
+Subcommands: TypeAlias = "argparse._SubParsersAction[argparse.ArgumentParser]"
+
+_T = TypeVar("_T")
 
 #: ``--window-rule`` choices and default of ``dataset``, ``train`` and ``evaluate`` (the
 #: library's ``segments.windows.WINDOW_RULES`` / ``DEFAULT_WINDOW_RULE``, written out so
@@ -220,7 +225,7 @@ def read_options(args: argparse.Namespace, config: AppConfig) -> ReadOptions:
     topics = TopicOverrides(audio=args.audio_topic or base.topics.audio,
                             image=args.image_topic or base.topics.image,
                             wrench=args.wrench_topic or base.topics.wrench)
-    def given(value: Any, fallback: Any) -> Any:
+    def given(value: _T | None, fallback: _T) -> _T:
         # `is None`, not `or`: --audio-rate 0 is a value to refuse, not "not given".
         return fallback if value is None else value
 

@@ -7,14 +7,13 @@ from __future__ import annotations
 import argparse
 from collections import Counter
 from pathlib import Path
-from typing import Any
 
 from contact_viewer.cli import common
 
 NAMES = ("dataset",)
 
 
-def register(sub: Any) -> None:
+def register(sub: common.Subcommands) -> None:
     p = sub.add_parser(
         "dataset", help="cut labelled bags into a training set (WAV + JPEG + dataset.csv)",
         description="For windows labelled by the window rule (the label file's intervals, "

@@ -5,14 +5,13 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import Any
 
 from contact_viewer.cli import common
 
 NAMES = ("demo",)
 
 
-def register(sub: Any) -> None:
+def register(sub: common.Subcommands) -> None:
     p = sub.add_parser("demo", help="write a synthetic probe bag and open it",
                        description="Write a seeded synthetic probe bag (AudioData S16LE + "
                                    "AudioInfo, raw rgb8 camera at 30 Hz, WrenchStamped at "

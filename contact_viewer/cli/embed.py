@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import Any
 
 from contact_viewer.cli import common
 from contact_viewer.cli.train import add_augment_options
@@ -15,7 +14,7 @@ from contact_viewer.cli.train import add_augment_options
 NAMES = ("embed",)
 
 
-def register(sub: Any) -> None:
+def register(sub: common.Subcommands) -> None:
     p = sub.add_parser(
         "embed", help="compute and cache the fusion embeddings of bags",
         description="Run the fusion model's frozen encoders (AST / CLAP / ViT-B/16) over "

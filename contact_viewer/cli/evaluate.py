@@ -9,14 +9,13 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import Any
 
 from contact_viewer.cli import common
 
 NAMES = ("evaluate",)
 
 
-def register(sub: Any) -> None:
+def register(sub: common.Subcommands) -> None:
     p = sub.add_parser(
         "evaluate", help="metrics of a trained model on labelled bags, shown in the viewer",
         description="Predict every window of each bag with a trained model and compare with "

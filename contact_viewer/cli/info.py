@@ -6,14 +6,13 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
-from typing import Any
 
 from contact_viewer.cli import common
 
 NAMES = ("info",)
 
 
-def register(sub: Any) -> None:
+def register(sub: common.Subcommands) -> None:
     p = sub.add_parser("info", help="print topics, rates, roles and the decoded audio format")
     p.add_argument("bags", nargs="+", type=Path, metavar="BAG",
                    help="ROS 1 .bag, ROS 2 bag folder, .mcap or .db3; any other folder: every "

@@ -8,7 +8,6 @@ import argparse
 import os
 import sys
 from pathlib import Path
-from typing import Any
 
 from contact_viewer.cli import common
 
@@ -25,14 +24,19 @@ EXPORT_SUFFIXES = {"csv": ".csv", "tsv": ".tsv", "json": ".intervals.json",
 FORMATS = tuple(EXPORT_SUFFIXES)
 
 
-def register(sub: Any) -> None:
+def register(sub: common.Subcommands) -> None:
     p = sub.add_parser("labels", help="export label files to, or import them from, other "
                                       "tools' formats",
                        description="Export intervals to CSV, TSV, JSON, Audacity label tracks "
                                    "or Praat TextGrids, and import them back into a bag's "
                                    "label file. Times are seconds from the bag's first "
                                    "message.")
-    p.set_defaults(func=lambda _args: (p.print_help(), 2)[1])
+
+    def usage(_args: argparse.Namespace) -> int:  # ``labels`` without an action
+        p.print_help()
+        return 2
+
+    p.set_defaults(func=usage)
     actions = p.add_subparsers(dest="labels_command", metavar="ACTION")
 
     ex = actions.add_parser(

@@ -11,7 +11,6 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
-from typing import Any
 
 from contact_viewer import stopping
 from contact_viewer.cli import common
@@ -19,7 +18,7 @@ from contact_viewer.cli import common
 NAMES = ("segment",)
 
 
-def register(sub: Any) -> None:
+def register(sub: common.Subcommands) -> None:
     p = sub.add_parser(
         "segment", help="segment bags (or folders of bags) into their label files",
         description="Run the paper's segmentation on each bag's audio and write the bag's "

@@ -6,14 +6,13 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import Any
 
 from contact_viewer.cli import common
 
 NAMES = ("train",)
 
 
-def register(sub: Any) -> None:
+def register(sub: common.Subcommands) -> None:
     p = sub.add_parser(
         "train", help="train a contact classifier on labelled bags",
         description="Train the features model (handcrafted audio features + MLP; seconds on "

@@ -13,14 +13,13 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import Any
 
 from contact_viewer.cli import common
 
 NAMES = ("tune",)
 
 
-def register(sub: Any) -> None:
+def register(sub: common.Subcommands) -> None:
     p = sub.add_parser(
         "tune", help="tune the thresholds and edit intervals live in the viewer",
         description="Open a bag in the viewer and tune the segmentation thresholds and edit its "

@@ -6,14 +6,13 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import Any
 
 from contact_viewer.cli import common
 
 NAMES = ("view",)
 
 
-def register(sub: Any) -> None:
+def register(sub: common.Subcommands) -> None:
     p = sub.add_parser("view", help="open bags in Rerun (the default command)",
                        description="Stream camera, waveform, envelope and thresholds, mel "
                                    "spectrogram, force and contact intervals of each bag into "

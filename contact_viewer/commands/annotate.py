@@ -18,7 +18,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import TracebackType
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from contact_viewer.annotate.controller import AnnotatePage
 from contact_viewer.commands.common import report_opening
@@ -33,6 +33,7 @@ if TYPE_CHECKING:
     import rerun as rr
 
     from contact_viewer.annotate.server import AnnotateServer
+    from contact_viewer.bag.roles import StreamRoles
     from contact_viewer.session.tuning import TuneOpening
     from contact_viewer.viewer.bag_view import BagView
     from contact_viewer.viewer.tune import LiveTune
@@ -150,11 +151,11 @@ class AnnotateRun:
         from contact_viewer.session.label_file import StoredLabels
         from contact_viewer.viewer.bag_view import log_session, open_logged
 
-        settings = dataclasses.replace(self.opening.settings, saves_labels=False)
+        settings = self.opening.settings
         stored = self.opening.stored
-        labels = StoredLabels(self.opening.label_path, stored, saves=False) if stored else None
+        labels = StoredLabels(self.opening.label_path, stored) if stored else None
 
-        def send_layout(roles: Any) -> None:
+        def send_layout(roles: StreamRoles) -> None:
             cameras = [paths.camera(t) for t in roles.cameras]
             self.rec.send_blueprint(blueprints.build(self.settings.blueprint, cameras,
                                                      model=self.model),
@@ -240,11 +241,7 @@ def viewer_timelines() -> dict[str, str]:
     """The viewer's timelines the page may see (``AnnotatePage``'s ``timelines``)."""
     from blueprints import paths
 
-    timelines = {paths.TIMELINE: "timestamp"}
-    seconds = getattr(paths, "SECONDS_TIMELINE", None)
-    if isinstance(seconds, str):
-        timelines[seconds] = "duration"
-    return timelines
+    return {paths.TIMELINE: "timestamp", paths.SECONDS_TIMELINE: "duration"}
 
 
 def attach_bag(bag: Path, settings: AnnotateSettings, server: AnnotateServer) -> AnnotateRun:

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import importlib
 import threading
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -47,6 +47,7 @@ from contact_viewer.session.summary_cache import SummaryCache, cache_path
 
 if TYPE_CHECKING:
     from contact_viewer.annotate.server import AnnotateServer
+    from contact_viewer.commands.params import ParamsPreview
 
 
 class RequestError(ContactViewerError):
@@ -73,7 +74,7 @@ class Job:
     changes: list[dict[str, Any]] = field(default_factory=list)
     error: str | None = None
     finished: bool = False
-    result: Any = None
+    result: ParamsPreview | None = None
 
     def to_json(self) -> dict[str, Any]:
         return {"kind": self.kind, "done": self.progress.done, "total": self.progress.total,
@@ -109,7 +110,7 @@ class DatasetRun:
     #: thread does for ``annotate BAG``); requests wait on it.
     _worker: ThreadPoolExecutor = field(default_factory=lambda: ThreadPoolExecutor(
         max_workers=1, thread_name_prefix="annotate-bag"))
-    _preview: Any = None
+    _preview: ParamsPreview | None = None
 
     @property
     def url(self) -> str:
@@ -218,8 +219,8 @@ class DatasetRun:
             job = Job("preview")
             self.job = job
 
-            def work() -> Any:
-                preview = params.preview_params(source, targets, apply_settings,
+            def work() -> ParamsPreview:
+                preview: ParamsPreview = params.preview_params(source, targets, apply_settings,
                                                 progress=job.progress)
                 self._preview = preview
                 return preview
@@ -239,8 +240,8 @@ class DatasetRun:
             job = Job("apply")
             self.job = job
 
-            def work() -> Any:
-                done = params.apply_params(preview, progress=job.progress)
+            def work() -> ParamsPreview:
+                done: ParamsPreview = params.apply_params(preview, progress=job.progress)
                 with self._lock:
                     index = {b.resolve(): i for i, b in enumerate(self.bags)}
                     for change in done.changes:
@@ -252,7 +253,7 @@ class DatasetRun:
             self._run_job(job, work)
             return job
 
-    def _run_job(self, job: Job, work: Any) -> None:
+    def _run_job(self, job: Job, work: Callable[[], ParamsPreview]) -> None:
         def target() -> None:
             try:
                 result = work()

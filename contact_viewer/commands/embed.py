@@ -207,8 +207,9 @@ def embed_config(settings: EmbedSettings) -> tuple[ModelConfig, dict[str, Path]]
     problems = cfg.validate()
     if problems:
         raise ModelError("invalid model config: " + "; ".join(problems))
-    for n in ENCODERS:  # train records absolute encoder paths: the same identity here
-        setattr(cfg.encoders, n, str(paths[n]) if n in paths else None)
+    # train records absolute encoder paths: the same identity here
+    cfg = replace(cfg, encoders=cfg.encoders.with_refs(
+        {n: str(paths[n]) if n in paths else None for n in ENCODERS}))
     check_encoder_paths(paths)
     return cfg, paths
 

@@ -33,10 +33,14 @@ import functools
 import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, Literal, TypeVar
+from typing import TYPE_CHECKING, Any, Literal, TypeVar
 
 from contact_viewer import stopping
 from contact_viewer.errors import ConfigError
+
+if TYPE_CHECKING:
+    from concurrent.futures import ProcessPoolExecutor
+    from multiprocessing.process import BaseProcess
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -168,18 +172,18 @@ def _map_pool(fn: Callable[[T], R], items: Sequence[T], n_workers: int,
         executor.shutdown(wait=True)
 
 
-def _processes(executor: Any) -> list[Any]:
+def _processes(executor: ProcessPoolExecutor) -> list[BaseProcess]:
     return list((getattr(executor, "_processes", None) or {}).values())
 
 
-def _kill_pool(executor: Any) -> None:
+def _kill_pool(executor: ProcessPoolExecutor) -> None:
     """The stop watchdog's last step: SIGKILL the pool's workers, without waiting."""
     for proc in _processes(executor):
         with contextlib.suppress(Exception):
             proc.kill()
 
 
-def _stop_pool(executor: Any) -> None:
+def _stop_pool(executor: ProcessPoolExecutor) -> None:
     """Cancel what has not started and terminate the workers now."""
     processes = _processes(executor)
     executor.shutdown(wait=False, cancel_futures=True)

@@ -328,7 +328,7 @@ def _preview(job: _Job) -> BagChange:
     params = SegmentationParams().replace(**dict(source.params))  # ParameterError
     base = job.session.analysis_for(job.bag)
     session = BagSession.open(job.bag, SessionSettings(
-        read=job.read, analysis=base, labels_dir=job.session.labels_dir, saves_labels=True))
+        read=job.read, analysis=base, labels_dir=job.session.labels_dir))
     path = session.label_file
     from contact_viewer.session.edit_lock import lock_holder
 

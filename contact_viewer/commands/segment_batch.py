@@ -160,7 +160,7 @@ def segment_one(
         # file raises here and is left as it is.
         session = BagSession.open(bag, SessionSettings(
             read=read or ReadOptions(), analysis=settings, labels_dir=labels_dir,
-            saves_labels=write, force=force or ForceSettings()))
+            force=force or ForceSettings()), saves_labels=write)
         data = session.data
         existing = session.stored_labels
         analysis = session.analysis

@@ -13,7 +13,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from contact_viewer.errors import ConfigError
 from contact_viewer.fsio import check_writable
@@ -24,7 +24,7 @@ from contact_viewer.streams.options import ReadOptions
 if TYPE_CHECKING:
     from contact_viewer.config import AppConfig
     from contact_viewer.session.analysis import AnalysisSettings
-    from contact_viewer.session.settings import SessionSettings
+    from contact_viewer.session.settings import LabelPolicy, SessionSettings
 
 
 def _frozen(mapping: Mapping[str, Path]) -> Mapping[str, Path]:
@@ -143,9 +143,9 @@ class BagSettings:
         """``bag``'s analysis settings (see :meth:`AnalysisChoice.for_bag`)."""
         return self.analysis.for_bag(bag)
 
-    def session_for(self, bag: Path, **more: Any) -> SessionSettings:
-        """``bag``'s session settings; ``more`` sets the other fields (``label_policy``,
-        ``force``, ``saves_labels``).
+    def session_for(self, bag: Path, *, label_policy: LabelPolicy = "use") -> SessionSettings:
+        """``bag``'s session settings, its label file used under ``label_policy`` (``view``
+        falls back to the automatic intervals: ``fallback``).
 
         Raises:
             ConfigError: no noise reference for a ``reference`` mode.
@@ -153,4 +153,4 @@ class BagSettings:
         from contact_viewer.session.settings import SessionSettings
 
         return SessionSettings(read=self.read, analysis=self.analysis_for(bag),
-                               labels_dir=self.labels_dir, **more)
+                               labels_dir=self.labels_dir, label_policy=label_policy)

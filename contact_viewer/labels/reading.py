@@ -112,7 +112,7 @@ class Reading:
         }
 
     @classmethod
-    def from_dict(cls, data: Any, path: Path | str | None = None) -> Reading:
+    def from_dict(cls, data: object, path: Path | str | None = None) -> Reading:
         """Validate the ``reading`` object of a label file (LabelFileError naming it)."""
         keys = {f.name for f in dataclasses.fields(cls)}
         if not isinstance(data, dict) or set(data) not in (keys, keys - {"recorder"}):
@@ -137,7 +137,7 @@ class Reading:
         ``rate 22050 -> 44100 Hz``; empty when they are the same reading."""
         out: list[str] = []
 
-        def differs(a: Any, b: Any) -> bool:
+        def differs(a: object, b: object) -> bool:
             if is_number(a) and is_number(b) and not (is_int(a) and is_int(b)):
                 return abs(float(a) - float(b)) > READING_TIME_TOLERANCE_S
             return bool(a != b)

@@ -131,7 +131,7 @@ class Review:
         return {"user": self.user, "time": self.time}
 
     @classmethod
-    def from_dict(cls, data: Any, path: Path | str | None = None) -> Review:
+    def from_dict(cls, data: object, path: Path | str | None = None) -> Review:
         if not isinstance(data, dict) or set(data) != {"user", "time"}:
             raise LabelFileError("review must be null or an object with exactly the keys "
                                  "time, user", path=path)
@@ -262,7 +262,7 @@ class LabelFile:
         return cls.from_dict(data, path)
 
     @classmethod
-    def from_dict(cls, data: Any, path: Path | str | None = None) -> LabelFile:
+    def from_dict(cls, data: object, path: Path | str | None = None) -> LabelFile:
         """Validate a decoded JSON object (see ``from_json``)."""
         if not isinstance(data, dict):
             raise LabelFileError(f"expected a JSON object, found {type(data).__name__}",
@@ -411,7 +411,7 @@ def _edit_problem(edit: Edit) -> str | None:
     return time_problem(edit.time, "time")
 
 
-def _segment_from(item: Any, where: str, path: Path | str | None) -> Segment:
+def _segment_from(item: object, where: str, path: Path | str | None) -> Segment:
     keys = {"start_s", "end_s", "contact", "label", "source"}
     if not isinstance(item, dict):
         raise LabelFileError(f"{where} must be an object", path=path)
@@ -428,7 +428,7 @@ def _segment_from(item: Any, where: str, path: Path | str | None) -> Segment:
                    item["source"])
 
 
-def _edit_from(item: Any, where: str, path: Path | str | None) -> Edit:
+def _edit_from(item: object, where: str, path: Path | str | None) -> Edit:
     keys = {"op", "args", "user", "time"}
     if not isinstance(item, dict) or set(item) != keys:
         raise LabelFileError(f"{where} must be an object with exactly the keys "

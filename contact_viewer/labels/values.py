@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import re
 from datetime import UTC, datetime, timedelta
+from typing import TypeGuard
 
 from contact_viewer.segments.segment import Segment
 
@@ -40,7 +41,7 @@ def is_int(value: object) -> bool:
     return isinstance(value, int) and not isinstance(value, bool)
 
 
-def is_number(value: object) -> bool:
+def is_number(value: object) -> TypeGuard[int | float]:
     """``value`` is an int or a float and not a bool."""
     return isinstance(value, int | float) and not isinstance(value, bool)
 

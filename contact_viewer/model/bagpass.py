@@ -1,7 +1,8 @@
 """The model pass over one bag: windows, ground truth, camera frames and predictions.
 
-From a bag on disk to what the viewer, ``contact-viewer train`` and ``contact-viewer
-evaluate`` need: fixed windows over its audio with their ground truth (the label file's
+From a bag session (``session.BagSession``, opened by the command) to what the viewer,
+``contact-viewer train``, ``embed`` and ``evaluate`` need (:func:`prepare_session`,
+:func:`predict_session`): fixed windows over its audio with their ground truth (the label file's
 intervals when the bag has one, else the automatic segmentation), the camera frame nearest
 each window's centre (only for models that use images), the noise reference of the bag's
 embodiment, and the model's per-window probabilities through the on-disk cache.
@@ -12,7 +13,7 @@ seconds from the bag's first message (label files, exports) and to bag nanosecon
 Rerun) by the session's ``Timebase`` only.
 
 Every window on the stride grid is predicted; its truth follows the window rule
-(``PassSettings.window_rule``, ``--window-rule``: ``majority`` or ``inside``, counted per
+(``window_rule``, ``--window-rule``: ``majority`` or ``inside``, counted per
 class, see ``contact_viewer.segments.windows``), else None (unlabeled, left out of
 training and metrics). The window plan places and labels the windows of ``dataset``,
 ``train`` and ``evaluate`` alike. Windows that would run past the end of
@@ -45,13 +46,11 @@ from contact_viewer.segments.classes import AMBIENT, class_from_filename
 from contact_viewer.segments.segment import Segment
 from contact_viewer.segments.windows import (
     DEFAULT_WINDOW_RULE,
-    WINDOW_RULES,
     Window,
     WindowRule,
 )
-from contact_viewer.session.analysis import AnalysisSettings, embodiment_from_filename
+from contact_viewer.session.analysis import embodiment_from_filename
 from contact_viewer.session.bag_session import BagSession
-from contact_viewer.session.settings import SessionSettings
 from contact_viewer.session.timebase import Timebase
 from contact_viewer.session.windows import (
     DEFAULT_MAX_FRAME_GAP_S,
@@ -59,7 +58,6 @@ from contact_viewer.session.windows import (
     TruthSource,
     WindowPlan,
 )
-from contact_viewer.streams.options import ReadOptions
 from contact_viewer.streams.types import BagData
 
 if TYPE_CHECKING:
@@ -71,40 +69,6 @@ if TYPE_CHECKING:
     from contact_viewer.model.predict import Predictions
     from contact_viewer.model.train import BagExamples
     from contact_viewer.session.label_file import CheckedLabels
-
-
-@dataclass(frozen=True)
-class PassSettings:
-    """How a bag is read and labelled for the model pass.
-
-    Attributes:
-        read: topics, fallback audio format, clock.
-        analysis: segmentation parameters and class (used when the bag has no label file),
-            and the noise reference (``noise_ref``; None = no denoising). The reference is
-            given to the model, which uses it as the noise floor (``features``) or denoises
-            with it (``fusion`` with ``fusion.denoise``).
-        stride_s: hop between windows, seconds; None = the model's ``stride_s``.
-        max_frame_gap_s: a window whose nearest camera frame is farther than this from its
-            centre gets no image, seconds.
-        window_rule: which windows get a truth, ``majority`` or ``inside`` (see
-            ``contact_viewer.segments.windows``).
-    """
-
-    read: ReadOptions = field(default_factory=ReadOptions)
-    analysis: AnalysisSettings = field(default_factory=AnalysisSettings)
-    stride_s: float | None = None
-    max_frame_gap_s: float = DEFAULT_MAX_FRAME_GAP_S
-    window_rule: WindowRule = DEFAULT_WINDOW_RULE
-
-    def __post_init__(self) -> None:
-        if self.window_rule not in WINDOW_RULES:
-            raise ParameterError(f"window rule {self.window_rule!r} is unknown; known: "
-                                 f"{', '.join(WINDOW_RULES)}")
-
-    def session(self, labels_dir: Path | None = None) -> SessionSettings:
-        """The session settings of a bag read this way (a label file that cannot be used is
-        an error: a model is never scored against the automatic intervals behind its back)."""
-        return SessionSettings(read=self.read, analysis=self.analysis, labels_dir=labels_dir)
 
 
 # -- one bag, prepared ------------------------------------------------------------------------
@@ -242,30 +206,6 @@ def prepare_session(session: BagSession, *, window_s: float, stride_s: float,
     return BagInput(session=session, plan=plan, audio=data.audio.mono, sr=sr, noise_ref=noise,
                     noise_ref_path=ref_path, frame_at=frame_at, cache_key=key,
                     warnings=session.warnings)
-
-
-def prepare_bag(bag: Path, *, window_s: float, stride_s: float,
-                settings: PassSettings | None = None, labels_dir: Path | None = None,
-                needs_images: bool = False) -> BagInput:
-    """Read a bag into a session and :func:`prepare_session` it (``train``'s pass).
-
-    Args:
-        bag: the bag.
-        window_s, stride_s: the window grid, seconds.
-        settings: reading, segmentation, noise reference, window rule, frame gap.
-        labels_dir: folder of label files (see ``session.label_file.find_label_file``).
-        needs_images: give a frame source (the model uses camera frames).
-
-    Raises:
-        BagError, StreamError: the bag cannot be read or has no audio.
-        LabelFileError: the label file is corrupt, foreign or newer.
-        ConfigError: the noise reference cannot be read.
-    """
-    settings = settings or PassSettings()
-    session = BagSession.open(Path(bag), settings.session(labels_dir))
-    return prepare_session(session, window_s=window_s, stride_s=stride_s,
-                           window_rule=settings.window_rule,
-                           max_frame_gap_s=settings.max_frame_gap_s, needs_images=needs_images)
 
 
 # -- predictions ------------------------------------------------------------------------------
@@ -409,29 +349,6 @@ def predict_session(session: BagSession, model: Model, *, cache: ModelCache | No
         reading=session.reading, labels=prepared.labels)
     session.predictions = result
     return result
-
-
-def predict_bag(bag: Path, model: Model, *, settings: PassSettings | None = None,
-                labels_dir: Path | None = None, cache: ModelCache | None = None
-                ) -> BagPredictions:
-    """Read a bag into a session and :func:`predict_session` it (``evaluate``'s pass).
-
-    Args:
-        bag: the bag.
-        model: from :func:`~contact_viewer.model.load_model`.
-        settings: reading, segmentation, noise reference, stride, window rule.
-        labels_dir: folder of label files.
-        cache: where predictions (and fusion embeddings) are cached; None = no cache.
-
-    Raises:
-        ModelError, BagError, StreamError, LabelFileError, ConfigError: see
-            :func:`predict_session`; the bag cannot be read.
-    """
-    settings = settings or PassSettings()
-    session = BagSession.open(Path(bag), settings.session(labels_dir))
-    return predict_session(session, model, cache=cache, stride_s=settings.stride_s,
-                           window_rule=settings.window_rule,
-                           max_frame_gap_s=settings.max_frame_gap_s)
 
 
 def training_examples(prepared: BagInput, bag_id: str, group: str | None = None

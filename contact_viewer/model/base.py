@@ -69,7 +69,7 @@ def digest(*parts: bytes | str, size: int = 16) -> str:
     return h.hexdigest()
 
 
-def json_digest(obj: Any) -> str:
+def json_digest(obj: object) -> str:
     """Digest of a JSON-serialisable object in canonical form (sorted keys)."""
     return digest(json.dumps(obj, sort_keys=True, separators=(",", ":"), default=str))
 

@@ -17,6 +17,7 @@ import dataclasses
 import itertools
 import json
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -36,7 +37,7 @@ ModelKind = Literal["features", "fusion"]
 ENCODER_NAMES: tuple[str, ...] = ("ast", "clap", "vit")
 
 
-@dataclass
+@dataclass(frozen=True)
 class FeatureSettings:
     """Handcrafted features (features kind).
 
@@ -90,7 +91,7 @@ class FeatureSettings:
         return problems
 
 
-@dataclass
+@dataclass(frozen=True)
 class EncoderRefs:
     """Where the frozen encoders of the fusion kind live (local paths only).
 
@@ -115,8 +116,18 @@ class EncoderRefs:
         """Encoder name -> reference, for the encoders in use."""
         return {n: getattr(self, n) for n in ENCODER_NAMES if getattr(self, n) is not None}
 
+    def with_refs(self, refs: Mapping[str, str | None]) -> EncoderRefs:
+        """These references with ``refs`` (encoder name -> path, or None to leave it out) in
+        their place; ModelError for a name that is not an encoder."""
+        unknown = sorted(set(refs) - set(ENCODER_NAMES))
+        if unknown:
+            raise ModelError(f"unknown encoder name(s) {unknown}; known: "
+                             f"{', '.join(ENCODER_NAMES)}")
+        return dataclasses.replace(self, ast=refs.get("ast", self.ast),
+                                   clap=refs.get("clap", self.clap), vit=refs.get("vit", self.vit))
 
-@dataclass
+
+@dataclass(frozen=True)
 class FusionSettings:
     """The paper's fusion transformer and the audio preprocessing in front of the encoders.
 
@@ -172,7 +183,7 @@ class FusionSettings:
         return problems
 
 
-@dataclass
+@dataclass(frozen=True)
 class ModelConfig:
     """Everything needed to rebuild a model, except its weights.
 
@@ -239,7 +250,7 @@ class ModelConfig:
         return d
 
     @classmethod
-    def from_dict(cls, data: Any, *, source: Path | str | None = None) -> ModelConfig:
+    def from_dict(cls, data: object, *, source: Path | str | None = None) -> ModelConfig:
         """Build and validate a config from parsed JSON; ModelError names every problem."""
         if not isinstance(data, dict):
             raise ModelError("model config must be a JSON object", path=source)
@@ -294,6 +305,14 @@ class ModelConfig:
             raise ModelError(f"model config is not valid JSON: {err}", path=path) from err
         return cls.from_dict(data, source=path)
 
+    def with_absolute_encoders(self) -> ModelConfig:
+        """This config with its encoder references made absolute (a relative one read from
+        the working folder): what ``train`` saves, since a saved config's relative references
+        are read relative to its model directory."""
+        absolute = {n: str(p.resolve()) for n in ENCODER_NAMES
+                    if (p := self.resolve_encoder(n, None)) is not None}
+        return dataclasses.replace(self, encoders=self.encoders.with_refs(absolute))
+
     def resolve_encoder(self, name: str, model_dir: Path | None) -> Path | None:
         """Absolute path of encoder ``name`` (relative references are model-dir relative)."""
         ref = getattr(self.encoders, name)
@@ -305,7 +324,7 @@ class ModelConfig:
         return p
 
 
-def _sub(kind: type, data: Any, where: str) -> dict[str, Any]:
+def _sub(kind: type, data: object, where: str) -> dict[str, Any]:
     """Check a JSON object's keys against a dataclass's fields (typos are errors)."""
     if not isinstance(data, dict):
         raise ValueError(f"{where} must be a JSON object")

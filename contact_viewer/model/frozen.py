@@ -106,8 +106,8 @@ def embedder(cfg: ModelConfig, cache: ModelCache | None,
     """A function (bag, windows) -> embeddings of the config's kind.
 
     Args:
-        cfg: the model config (its kind; for fusion its encoders, made absolute in place:
-            the saved config must name them so).
+        cfg: the model config (its kind; for fusion its encoders, read from the working
+            folder when relative: ``ModelConfig.with_absolute_encoders``).
         cache, cache_keys: the cache and each bag id's key; a bag without a key is embedded
             and not stored (None: no bag has one).
         runtime: device, batch size and precision of the fusion encoders.
@@ -132,10 +132,6 @@ def embedder(cfg: ModelConfig, cache: ModelCache | None,
     if enc is None:
         paths = {n: p.resolve() for n in ("ast", "clap", "vit")
                  if (p := cfg.resolve_encoder(n, None)) is not None}
-        # The saved config must name the encoders absolutely: relative references are read
-        # relative to the model directory.
-        for n, p in paths.items():
-            setattr(cfg.encoders, n, str(p))
         enc = FusionEncoders(cfg, paths, runtime)
     fusion = enc
 

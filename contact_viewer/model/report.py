@@ -56,6 +56,8 @@ from contact_viewer.segments.windows import DEFAULT_WINDOW_RULE
 from contact_viewer.units import span_text
 
 if TYPE_CHECKING:
+    from contact_viewer.model.base import Model
+    from contact_viewer.model.config import ModelConfig
     from contact_viewer.model.window_map import WindowMap
 
 PREDICTIONS_FILE = "predictions.csv"
@@ -74,7 +76,7 @@ def trial_name(result: BagPredictions) -> str:
     return result.bag.name
 
 
-def modality_name(config: Any) -> str:
+def modality_name(config: ModelConfig) -> str:
     """How the paper's tables name a model: ``Audio-only features``, ``Audio-image DualAudio``."""
     if config.kind == "features":
         return "Audio-image features" if config.features.image_stats else "Audio-only features"
@@ -224,7 +226,7 @@ class EvaluationReport:
         }
 
 
-def describe_model(model: Any, *, stride_s: float | None = None) -> dict[str, Any]:
+def describe_model(model: Model, *, stride_s: float | None = None) -> dict[str, Any]:
     """The ``model`` block of a report."""
     cfg = model.config
     return {"name": model.directory.name if model.directory else None,
@@ -270,7 +272,7 @@ def build_report(results: Sequence[BagPredictions], model: dict[str, Any], *,
 
 def _table(header: Sequence[str], rows: Sequence[Sequence[Any]], *, first_width: int = 0
            ) -> str:
-    def cell(v: Any) -> str:
+    def cell(v: object) -> str:
         return f"{v:.2f}" if isinstance(v, float) else str(v)
 
     cells = [[cell(v) for v in row] for row in rows]

@@ -216,12 +216,12 @@ def train_model(
     bags = [b if isinstance(b, BagExamples) else BagExamples(*b) for b in examples_by_bag]
     if not bags:
         raise ModelError("no bags to train on")
-    cfg = copy.deepcopy(config) if config is not None else ModelConfig(kind=kind)
+    cfg = config if config is not None else ModelConfig(kind=kind)
     if cfg.kind != kind:
         raise ModelError(f"config is of kind {cfg.kind!r}, asked to train {kind!r}")
     if encoders:
-        for name, path in encoders.items():
-            setattr(cfg.encoders, name, str(path))
+        cfg = replace(cfg, encoders=cfg.encoders.with_refs(
+            {name: str(path) for name, path in encoders.items()}))
     problems = cfg.validate()
     if problems:
         raise ModelError("invalid model config: " + "; ".join(problems))
@@ -250,6 +250,8 @@ def train_model(
 
     # -- the frozen stage, once per bag ---------------------------------------------------
     stats = EmbedStats()
+    if cfg.kind == "fusion":
+        cfg = cfg.with_absolute_encoders()  # the saved config names them so
     embed = embedder(cfg, cache, keys if cache_keys is not None else None, runtime,
                      on_embed=on_embed, stats=stats)
     per_bag: dict[str, tuple[Embeddings, npt.NDArray[np.int64]]] = {}
@@ -268,7 +270,8 @@ def train_model(
         # Sizes as the encoders produced them (read from their configs), so bags served
         # from the cache never force the encoders to load.
         first = per_bag[train_ids[0]][0]
-        cfg.fusion = replace(cfg.fusion, input_dims={n: int(v.shape[1]) for n, v in first.items()})
+        cfg = replace(cfg, fusion=replace(cfg.fusion, input_dims={
+            n: int(v.shape[1]) for n, v in first.items()}))
 
     def stack(ids: list[str]) -> tuple[Embeddings, npt.NDArray[np.int64]]:
         names = per_bag[ids[0]][0].keys()

@@ -14,7 +14,6 @@ through :attr:`BagSession.timebase` only.
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Protocol
@@ -69,13 +68,15 @@ class BagSession:
         data: what reading it gave (no frames).
         settings: how it was read and is analysed.
         timebase: its ns <-> seconds <-> sample conversions.
+        saves_labels: the command writes the checked label document back (``tune``,
+            ``segment``); only the wording of the recomputation warning depends on it.
         predictions: a model's predictions over its windows, attached by the model pass
             (``model.bagpass.predict_session``), or None.
     """
 
     def __init__(self, data: BagData, settings: SessionSettings | None = None, *,
                  stored: LabelFile | None = None, label_path: Path | None = None,
-                 label_warnings: Sequence[str] = ()) -> None:
+                 label_warnings: Sequence[str] = (), saves_labels: bool = False) -> None:
         """A session over ``data``; ``stored`` / ``label_path``: the label file as already
         loaded (:meth:`open` loads it before reading the bag); else it is loaded on first
         use."""
@@ -83,6 +84,7 @@ class BagSession:
         self.data = data
         self.settings = settings or SessionSettings()
         self.timebase = Timebase.of(data)
+        self.saves_labels = saves_labels
         self.predictions: SessionPredictions | None = None
         self._fingerprint: Fingerprint | None = None
         self._label_path = label_path
@@ -103,13 +105,13 @@ class BagSession:
              frame_sink: FrameSink | None = None, audio_sink: AudioSink | None = None,
              roles_sink: Callable[[StreamRoles], None] | None = None,
              start_sink: Callable[[int], None] | None = None,
-             labels: StoredLabels | None = None) -> BagSession:
+             labels: StoredLabels | None = None, saves_labels: bool = False) -> BagSession:
         """Read ``path`` (one pass; see ``streams.read.read_bag`` for the sinks).
 
         The label file is found and loaded first (a JSON file), so under the ``use``
         policy a corrupt, foreign or newer one fails before the bag is read. ``labels``: the
         label file as the caller already loaded it (``tune`` reads its parameters first);
-        it is used instead (``labels.saves`` sets ``saves_labels``).
+        it is used instead. ``saves_labels``: the command writes the checked document back.
 
         Raises:
             BagError, StreamError: the bag cannot be read.
@@ -125,8 +127,6 @@ class BagSession:
         fp = None
         if labels is not None:
             stored, label_path = labels.doc, labels.path
-            if labels.saves and not settings.saves_labels:
-                settings = dataclasses.replace(settings, saves_labels=True)
         elif settings.label_policy != "ignore":
             from contact_viewer.bag.fingerprint import fingerprint
 
@@ -135,7 +135,7 @@ class BagSession:
         data = read_bag(path, settings.read, frame_sink=frame_sink, audio_sink=audio_sink,
                         roles_sink=roles_sink, start_sink=start_sink)
         session = cls(data, settings, stored=stored, label_path=label_path,
-                      label_warnings=notes)
+                      label_warnings=notes, saves_labels=saves_labels)
         session._fingerprint = fp
         session._stored_loaded = True
         return session
@@ -181,7 +181,7 @@ class BagSession:
             if stored is not None:
                 self._labels = check_labels(self.label_file, stored, self.data,
                                             self.settings.analysis, analysis=self._analysis,
-                                            saves=self.settings.saves_labels)
+                                            saves=self.saves_labels)
             self._labels_checked = True
         return self._labels
 

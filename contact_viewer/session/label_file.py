@@ -59,7 +59,7 @@ def read_bag_labels(bag: Path, fingerprint: Fingerprint, labels_dir: Path | None
     file.
 
     This does not check the document against a reading of the bag: pass it to
-    :func:`check_labels` once the bag is read (or use :func:`load_checked_labels`).
+    :func:`check_labels` once the bag is read.
     """
     path = find_label_file(bag, labels_dir)
     return path, load_labels(path, expected_fingerprint=fingerprint.to_dict())
@@ -253,36 +253,16 @@ def _outside_warnings(path: Path, segments: Sequence[Segment], reading: Reading)
 
 @dataclass(frozen=True)
 class StoredLabels:
-    """A label file as loaded, before the bag is read (the viewer checks it after reading).
+    """A label file as loaded, before the bag is read (``BagSession.open`` checks it once
+    the bag is read).
 
     Attributes:
         path: the label file.
         doc: its document.
-        saves: the command writes the checked document back (``tune``; only changes the
-            wording of the warning).
     """
 
     path: Path
     doc: LabelFile
-    saves: bool = False
-
-    def check(self, data: BagData, settings: AnalysisSettings | None = None, *,
-              analysis: Analysis | None = None) -> CheckedLabels:
-        """:func:`check_labels` of this file against ``data``."""
-        return check_labels(self.path, self.doc, data, settings, analysis=analysis,
-                            saves=self.saves)
-
-
-def load_checked_labels(bag: Path, fingerprint: Fingerprint, data: BagData,
-                        settings: AnalysisSettings | None = None, *,
-                        labels_dir: Path | None = None, analysis: Analysis | None = None,
-                        saves: bool = False) -> tuple[Path, CheckedLabels | None]:
-    """:func:`read_bag_labels` then :func:`check_labels`: (path, checked or None when the bag
-    has no label file). Raises LabelFileError for a corrupt, foreign or newer file."""
-    path, stored = read_bag_labels(bag, fingerprint, labels_dir)
-    if stored is None:
-        return path, None
-    return path, check_labels(path, stored, data, settings, analysis=analysis, saves=saves)
 
 
 # -- making one -------------------------------------------------------------------------------

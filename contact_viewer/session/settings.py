@@ -43,8 +43,6 @@ class SessionSettings:
         labels_dir: folder of label files; None = beside the bag (or the default labels
             folder when that is read-only), see ``label_file.find_label_file``.
         label_policy: see :data:`LabelPolicy`.
-        saves_labels: the command writes the checked label document back (``tune``,
-            ``segment``); only changes the wording of the recomputation warning.
         force: how force contact is found and compared with the audio intervals.
     """
 
@@ -52,7 +50,6 @@ class SessionSettings:
     analysis: AnalysisSettings = field(default_factory=AnalysisSettings)
     labels_dir: Path | None = None
     label_policy: LabelPolicy = "use"
-    saves_labels: bool = False
     force: ForceSettings = field(default_factory=ForceSettings)
 
     def __post_init__(self) -> None:

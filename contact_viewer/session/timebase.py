@@ -81,13 +81,6 @@ class Timebase:
             return cls(int(data.start_ns), int(data.start_ns), 0)
         return cls(int(data.start_ns), int(audio.t0_ns), int(audio.sample_rate))
 
-    @classmethod
-    def of_audio(cls, audio_start_ns: int, sample_rate: int) -> Timebase:
-        """The audio's clock alone, while a bag is still being read (its first message's
-        time is then taken to be the first sample's): only the sample and audio-second
-        conversions are meaningful."""
-        return cls(int(audio_start_ns), int(audio_start_ns), int(sample_rate))
-
     @property
     def has_audio(self) -> bool:
         return self.sample_rate > 0

@@ -200,8 +200,7 @@ class TuneOpening:
         bag: the bag.
         label_path: its label file (existing, or where a new one goes).
         stored: the document on disk, or None.
-        settings: the session settings, with the file's parameters, preset and class, and
-            ``saves_labels`` (tune writes the checked document back).
+        settings: the session settings, with the file's parameters, preset and class.
         notes: what the user should read (unusable parameters in the file).
     """
 
@@ -214,7 +213,7 @@ class TuneOpening:
     @property
     def stored_labels(self) -> StoredLabels | None:
         """The file as loaded, for ``BagSession.open`` to check against its reading."""
-        return StoredLabels(self.label_path, self.stored, saves=True) if self.stored else None
+        return StoredLabels(self.label_path, self.stored) if self.stored else None
 
 
 def prepare_tuning(bag: Path, settings: SessionSettings | None = None) -> TuneOpening:
@@ -228,7 +227,7 @@ def prepare_tuning(bag: Path, settings: SessionSettings | None = None) -> TuneOp
     """
     bag = Path(bag)
     check_path(bag)
-    settings = dataclasses.replace(settings or SessionSettings(), saves_labels=True)
+    settings = settings or SessionSettings()
     path, doc = read_bag_labels(bag, fingerprint(bag), settings.labels_dir)
     notes: list[str] = []
     if doc is not None:
@@ -242,14 +241,6 @@ def prepare_tuning(bag: Path, settings: SessionSettings | None = None) -> TuneOp
         settings = dataclasses.replace(settings, analysis=dataclasses.replace(
             analysis, params=params, preset=doc.preset, label=doc.label))
     return TuneOpening(bag, path, doc, settings, tuple(notes))
-
-
-def open_tuning(bag: Path, settings: SessionSettings | None = None, *,
-                user: str | None = None, clock: Callable[[], str] = utc_now) -> TuningSession:
-    """Read ``bag`` (no viewer) and start tuning it; see :class:`TuningSession`."""
-    opening = prepare_tuning(bag, settings)
-    session = BagSession.open(opening.bag, opening.settings, labels=opening.stored_labels)
-    return TuningSession(session, opening, user=user, clock=clock)
 
 
 # -- the session ------------------------------------------------------------------------------

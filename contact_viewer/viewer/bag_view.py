@@ -74,7 +74,8 @@ class BagView:
 def open_logged(path: Path, rec: rr.RecordingStream, settings: SessionSettings | None = None,
                 *, raw_images: bool = False,
                 on_roles: Callable[[StreamRoles], None] | None = None,
-                labels: StoredLabels | None = None) -> tuple[BagSession, int]:
+                labels: StoredLabels | None = None, saves_labels: bool = False
+                ) -> tuple[BagSession, int]:
     """Read ``path`` into a session, logging camera frames and audio into ``rec`` as they
     are read; returns (session, frames logged).
 
@@ -86,6 +87,8 @@ def open_logged(path: Path, rec: rr.RecordingStream, settings: SessionSettings |
         on_roles: told the chosen topics before the pass (the command sends its layout then).
         labels: the bag's label file, already loaded by the caller (``tune``), or None (the
             session finds it under its ``label_policy``).
+        saves_labels: the caller writes the checked label document back (``tune``; see
+            ``BagSession.saves_labels``).
     """
     log.log_styles(rec)
     frames = log.FrameLogger(rec, raw=raw_images)
@@ -102,7 +105,8 @@ def open_logged(path: Path, rec: rr.RecordingStream, settings: SessionSettings |
 
     try:
         session = BagSession.open(path, settings, frame_sink=frames, audio_sink=audio_block,
-                                  roles_sink=on_roles, start_sink=bag_start, labels=labels)
+                                  roles_sink=on_roles, start_sink=bag_start, labels=labels,
+                                  saves_labels=saves_labels)
     finally:
         frames.close()
         waveform.close()

@@ -10,13 +10,16 @@ cursor on ``bag_seconds``.
 from __future__ import annotations
 
 import time
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from blueprints import paths
 from contact_viewer.session.timebase import Timebase
 from contact_viewer.units import NS_PER_S
+
+if TYPE_CHECKING:
+    from rerun.experimental import ViewerClient
 
 
 class ViewerCursor:
@@ -29,7 +32,7 @@ class ViewerCursor:
         timebase: the bag's; cursor times are seconds from its first message.
     """
 
-    def __init__(self, client: Any, recording_id: str, timebase: Timebase) -> None:
+    def __init__(self, client: ViewerClient, recording_id: str, timebase: Timebase) -> None:
         self.client = client
         self.recording_id = recording_id
         self.timebase = timebase

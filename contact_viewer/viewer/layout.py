@@ -4,7 +4,7 @@ for ``tune`` and ``annotate``, the layout of the generations shown (:class:`Tune
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import rerun as rr
 
@@ -12,6 +12,9 @@ from blueprints import paths
 from contact_viewer.bag.roles import StreamRoles
 from contact_viewer.errors import ConfigError
 from contact_viewer.units import NS_PER_S
+
+if TYPE_CHECKING:
+    import rerun.blueprint as rrb
 
 
 def check_blueprint(name: str) -> None:
@@ -42,7 +45,7 @@ def resolve_blueprint(name: str, cameras: list[str], *, model: bool = False) -> 
     return blueprints.build(name, cameras, model=model)
 
 
-def opening_at(layout: Any, at_s: float) -> Any:
+def opening_at(layout: rrb.Blueprint, at_s: float) -> rrb.Blueprint:
     """``layout`` (an ``rrb.Blueprint``) opening with the time cursor at ``at_s`` seconds on
     the ``bag_seconds`` timeline.
 

@@ -34,10 +34,13 @@ import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from types import TracebackType
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING
 
 from contact_viewer import stopping
 from contact_viewer.errors import ViewerError
+
+if TYPE_CHECKING:
+    from rerun.experimental import ViewerClient
 
 #: The address every viewer and server contact-viewer starts listens on unless told otherwise.
 LOOPBACK = "127.0.0.1"
@@ -142,7 +145,7 @@ def accepts(host: str, port: int, timeout_s: float = 0.2) -> bool:
 
 
 def connect_client(url: str, *, timeout_s: float = 30.0,
-                   proc: subprocess.Popen[bytes] | None = None) -> Any:
+                   proc: subprocess.Popen[bytes] | None = None) -> ViewerClient:
     """A ``rerun.experimental.ViewerClient`` connected to ``url`` once it answers ``get_state``.
 
     Raises:
@@ -223,7 +226,7 @@ class ViewerProcess:
         self.env = dict(env or {})
         self.log_path = log_path
         self.timeout_s = timeout_s
-        self.client: Any = None
+        self.client: ViewerClient | None = None
         self._proc: subprocess.Popen[bytes] | None = None
         self._log: IO[bytes] | None = None
         self._tmp: tempfile.TemporaryDirectory[str] | None = None

@@ -16,7 +16,7 @@ import contextlib
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import rerun as rr
 
@@ -28,6 +28,9 @@ from contact_viewer.session.tuning import TuningSession, prepare_tuning
 from contact_viewer.viewer.bag_view import BagView, log_session, open_logged
 from contact_viewer.viewer.cursor import ViewerCursor
 from contact_viewer.viewer.generations import GenerationLogger, LayoutMaker
+
+if TYPE_CHECKING:
+    from rerun.experimental import ViewerClient
 
 
 @dataclass
@@ -61,7 +64,7 @@ class LiveTune:
 
 def open_live_tune(bag: Path, rec: rr.RecordingStream, *,
                    settings: SessionSettings | None = None, user: str | None = None,
-                   client: Any = None, raw_images: bool = False,
+                   client: ViewerClient | None = None, raw_images: bool = False,
                    on_roles: Callable[[StreamRoles], None] | None = None,
                    layout: LayoutMaker | None = None,
                    clock: Callable[[], str] = utc_now) -> LiveTune:
@@ -90,7 +93,8 @@ def open_live_tune(bag: Path, rec: rr.RecordingStream, *,
     # The bag's session checks the file against this reading of the audio (recomputing its
     # automatic intervals when it was made from another one).
     bag_session, frames = open_logged(opening.bag, rec, opening.settings, raw_images=raw_images,
-                                      on_roles=on_roles, labels=opening.stored_labels)
+                                      on_roles=on_roles, labels=opening.stored_labels,
+                                      saves_labels=True)
     view = log_session(bag_session, rec, frames_logged=frames)
     session = TuningSession(bag_session, opening, user=user, clock=clock)
     logger = GenerationLogger(rec, session.timebase,

@@ -7,11 +7,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from tuning_session import open_tuning
 
 from contact_viewer.annotate import strip
 from contact_viewer.annotate.strip import FLOOR_DB, StripData, level_db, magma, min_max
 from contact_viewer.session.settings import SessionSettings
-from contact_viewer.session.tuning import open_tuning
 from contact_viewer.synthetic import BagTruth
 
 

@@ -104,6 +104,7 @@ def test_segment_with_the_right_reading_recomputes_auto_keeps_manual(
     status, out, err = run("segment", bag, *RIGHT)
     assert status == 0, err
     _names_file_and_change(out + err, bag)
+    assert "manual intervals kept as they were; the file is updated" in out + err
     assert out.splitlines()[-2].endswith("updated")
     doc = load_labels(label_path(bag), expected_fingerprint=None)
     assert doc is not None and doc.reading is not None
@@ -141,7 +142,7 @@ def test_view_shows_the_recomputed_intervals_and_leaves_the_file(
     status, _, err = run("view", bag, *RIGHT, "--save", rrd)
     assert status == 0, err
     _names_file_and_change(err, bag)
-    assert "left as it is" in err
+    assert "the file is left as it is (`contact-viewer segment` with these options" in err
     assert label_path(bag).read_bytes() == before  # view never writes the label file
     lane = _lane(rrd)
     start_s = original.start_ns / 1e9
@@ -177,6 +178,7 @@ def test_tune_recomputes_and_saves_what_it_shows(
     status, out, err = run("tune", bag, *RIGHT, "--save", tmp_path / "tune.rrd")
     assert status == 0, err
     _names_file_and_change(out + err, bag)
+    assert "manual intervals kept as they were; the file is updated" in out + err
     doc = load_labels(label_path(bag), expected_fingerprint=None)
     assert doc is not None and doc.reading is not None and doc.reading.sample_rate_hz == 44100
     assert [s for s in doc.segments if s.source == "manual"] == [MANUAL]

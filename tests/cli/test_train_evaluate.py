@@ -332,7 +332,9 @@ def specimen_bags(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def test_train_never_splits_a_specimen(specimen_bags: Path, tmp_path: Path) -> None:
-    from contact_viewer.model.bagpass import prepare_bag, training_examples
+    from model_pass import prepare_bag
+
+    from contact_viewer.model.bagpass import training_examples
     from contact_viewer.model.train import split_bags
 
     # The command: the chunks of one specimen are on one side, recorded as one group.

@@ -179,7 +179,7 @@ def test_dataset_train_and_evaluate_label_the_same_windows(
         bags: dict[str, BagTruth], majority: list[dict[str, str]], tmp_path: Path) -> None:
     """One rule: the windows ``dataset`` exports are those ``train`` learns from and
     ``evaluate`` scores, with the same class."""
-    from contact_viewer.model.bagpass import prepare_bag
+    from model_pass import prepare_bag
 
     for truth in bags.values():
         prepared = prepare_bag(truth.path, window_s=0.8, stride_s=0.4)

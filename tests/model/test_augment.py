@@ -256,15 +256,15 @@ def test_ctrl_c_during_the_epochs_keeps_the_best_epoch_so_far(
 def test_fusion_embeds_augmented_windows_once_under_their_identity(
         tmp_path: Path, tiny_encoders: Any, synth_audio: Callable[..., Any]) -> None:
     from contact_viewer.model import ModelCache, train_model
-    from contact_viewer.model.config import ModelConfig
+    from contact_viewer.model.config import EncoderRefs, FusionSettings, ModelConfig
 
     bags = []
     for i, label in enumerate(("leaf", "twig")):
         s = synth_audio(label, "probe", 16000, seed=60 + i, duration_s=2.4)
         bags.append((f"bag{i}", s.audio, s.sr, plan_windows(s.duration_s, s.segments)))
-    cfg = ModelConfig(kind="fusion")
-    cfg.encoders.ast, cfg.encoders.clap = str(tiny_encoders.ast), str(tiny_encoders.clap)
-    cfg.fusion.d_model, cfg.fusion.n_heads, cfg.fusion.ff_dim, cfg.fusion.n_layers = 16, 2, 32, 1
+    cfg = ModelConfig(kind="fusion",
+                      encoders=EncoderRefs(ast=str(tiny_encoders.ast), clap=str(tiny_encoders.clap)),
+                      fusion=FusionSettings(d_model=16, n_heads=2, ff_dim=32, n_layers=1))
     keys = {b[0]: {"bag": {"name": b[0]}} for b in bags}
     cache = ModelCache(tmp_path / "cache")
 

@@ -12,9 +12,9 @@ from typing import Any
 
 import pytest
 import soundfile as sf
+from model_pass import prepare_bag
 
 from contact_viewer.cli import main
-from contact_viewer.model.bagpass import prepare_bag
 from contact_viewer.model.encoders import ENCODER_CALLS
 from contact_viewer.synthetic import BagTruth
 from contact_viewer.synthetic.demo import write_noise_references

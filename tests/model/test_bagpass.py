@@ -10,18 +10,14 @@ from typing import Any
 import numpy as np
 import pytest
 import soundfile as sf
+from model_pass import predict_bag, prepare_bag
 
 from contact_viewer.bag.fingerprint import fingerprint
 from contact_viewer.errors import ModelError
 from contact_viewer.labels.schema import LabelFile
 from contact_viewer.labels.store import label_path, save_labels
 from contact_viewer.model import ModelCache, ModelConfig, load_model
-from contact_viewer.model.bagpass import (
-    predict_bag,
-    predict_session,
-    prepare_bag,
-    prepare_session,
-)
+from contact_viewer.model.bagpass import predict_session, prepare_session
 from contact_viewer.model.features import feature_names
 from contact_viewer.segments.params import SegmentationParams
 from contact_viewer.segments.segment import Segment

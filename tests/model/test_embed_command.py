@@ -11,10 +11,10 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from model_pass import prepare_bag
 from safetensors import safe_open
 
 from contact_viewer.cli import main
-from contact_viewer.model.bagpass import PassSettings, prepare_bag
 from contact_viewer.synthetic import BagTruth
 
 
@@ -54,7 +54,7 @@ def test_embed_fills_what_train_and_evaluate_read(
     # Per bag: every window (evaluate / view) and the labelled ones (train); one entry when
     # the window rule labels them all (ambient is a class too).
     planned = [prepare_bag(b.path, window_s=0.8, stride_s=0.4,
-                           settings=PassSettings(window_rule="inside")).windows for b in bags]
+                           window_rule="inside").windows for b in bags]
     expected = []
     for wins in planned:
         n_labelled = sum(w.truth is not None for w in wins)

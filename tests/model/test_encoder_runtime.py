@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from contact_viewer.errors import ParameterError
-from contact_viewer.model import ModelConfig
+from contact_viewer.model import EncoderRefs, FusionSettings, ModelConfig
 from contact_viewer.model.device import EncoderRuntime, resolve_device
 from contact_viewer.model.encoder_inputs import ast_frame_count, clap_log_mel
 from contact_viewer.model.encoders import FusionEncoders
@@ -23,8 +23,8 @@ from contact_viewer.segments.windows import plan_windows
 
 
 def encoders(enc: Any, *, ast_frames: str = "window", batch: int = 8) -> FusionEncoders:
-    cfg = ModelConfig(kind="fusion")
-    cfg.fusion.ast_frames = ast_frames  # type: ignore[assignment]
+    cfg = ModelConfig(kind="fusion",
+                      fusion=FusionSettings(ast_frames=ast_frames))  # type: ignore[arg-type]
     return FusionEncoders(cfg, {"ast": enc.ast, "clap": enc.clap, "vit": enc.vit},
                           EncoderRuntime(device="cpu", batch_size=batch))
 
@@ -126,8 +126,7 @@ def test_runtime_refuses(bad: dict[str, Any]) -> None:
 
 
 def test_config_written_before_ast_frames_loads_padded(tmp_path: Path) -> None:
-    cfg = ModelConfig(kind="fusion")
-    cfg.encoders.ast = "ast"
+    cfg = ModelConfig(kind="fusion", encoders=EncoderRefs(ast="ast"))
     cfg.save(tmp_path)
     assert ModelConfig.load(tmp_path).fusion.ast_frames == "window"
     data = json.loads((tmp_path / "config.json").read_text())

@@ -13,6 +13,8 @@ import pytest
 
 from contact_viewer.errors import ModelError
 from contact_viewer.model import (
+    EncoderRefs,
+    FusionSettings,
     ModelCache,
     ModelConfig,
     load_model,
@@ -25,13 +27,12 @@ CONTACT = ("leaf", "twig", "trunk")
 
 
 def tiny_config(enc: Any, *, vit: bool = True, tokens: str = "per_encoder") -> ModelConfig:
-    cfg = ModelConfig(kind="fusion")
-    cfg.encoders.ast = str(enc.ast)
-    cfg.encoders.clap = str(enc.clap)
-    cfg.encoders.vit = str(enc.vit) if vit else None
-    f = cfg.fusion
-    f.d_model, f.n_heads, f.ff_dim, f.n_layers, f.tokens = 16, 2, 32, 1, tokens  # type: ignore[assignment]
-    return cfg
+    return ModelConfig(
+        kind="fusion",
+        encoders=EncoderRefs(ast=str(enc.ast), clap=str(enc.clap),
+                             vit=str(enc.vit) if vit else None),
+        fusion=FusionSettings(d_model=16, n_heads=2, ff_dim=32, n_layers=1,
+                              tokens=tokens))  # type: ignore[arg-type]
 
 
 @pytest.fixture(scope="module")
@@ -110,8 +111,8 @@ def test_audio_only_fusion_from_a_vit_file_and_per_modality(
     assert p.probabilities.shape == (len(wins), 4)
 
     cfg = tiny_config(tiny_encoders, tokens="per_modality")
-    cfg.encoders.vit = str(tiny_encoders.vit_file)
-    cfg.encoders.vit_args = {"embed_dim": 32, "depth": 1, "num_heads": 2, "mlp_ratio": 2.0}
+    cfg = replace(cfg, encoders=replace(cfg.encoders, vit=str(tiny_encoders.vit_file), vit_args={
+        "embed_dim": 32, "depth": 1, "num_heads": 2, "mlp_ratio": 2.0}))
     train_model("fusion", [(name, audio, sr, wins, frame_at)], out_dir=tmp_path / "b",
                 epochs=1, val_fraction=0.0, config=cfg)
     p = predict_windows(load_model(tmp_path / "b"), audio, sr, wins, frame_at=frame_at)

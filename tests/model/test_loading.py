@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from collections.abc import Callable
 from pathlib import Path
@@ -10,7 +11,13 @@ import numpy as np
 import pytest
 
 from contact_viewer.errors import ModelError
-from contact_viewer.model import ModelConfig, load_model, predict_windows, train_model
+from contact_viewer.model import (
+    EncoderRefs,
+    ModelConfig,
+    load_model,
+    predict_windows,
+    train_model,
+)
 from contact_viewer.segments.windows import plan_windows
 
 
@@ -32,13 +39,30 @@ def copy_model(src: Path, dst: Path) -> Path:
 
 
 def test_config_round_trip(tmp_path: Path) -> None:
-    cfg = ModelConfig(kind="fusion", window_s=0.5)
-    cfg.encoders.ast = "encoders/ast"
+    cfg = ModelConfig(kind="fusion", window_s=0.5, encoders=EncoderRefs(ast="encoders/ast"))
     cfg.save(tmp_path)
     back = ModelConfig.load(tmp_path)
     assert back == cfg
     assert back.resolve_encoder("ast", tmp_path) == tmp_path / "encoders" / "ast"
     assert back.resolve_encoder("vit", tmp_path) is None
+
+
+def test_config_is_frozen_and_changed_by_copies(tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+                                                ) -> None:
+    cfg = ModelConfig(kind="fusion", encoders=EncoderRefs(ast="encoders/ast"))
+    for target, name in ((cfg, "window_s"), (cfg.fusion, "d_model"), (cfg.encoders, "ast"),
+                         (cfg.features, "n_fft")):
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            setattr(target, name, 1)
+    monkeypatch.chdir(tmp_path)
+    absolute = cfg.with_absolute_encoders()
+    assert absolute.encoders.ast == str(tmp_path.resolve() / "encoders" / "ast")
+    assert cfg.encoders.ast == "encoders/ast", "the original is unchanged"
+    assert (absolute.encoders.clap, absolute.encoders.vit) == (None, None)
+    both = cfg.encoders.with_refs({"clap": "/c", "ast": None})
+    assert (both.ast, both.clap, both.vit) == (None, "/c", None)
+    with pytest.raises(ModelError, match="unknown encoder name"):
+        cfg.encoders.with_refs({"vit2": "/v"})
 
 
 def test_missing_directory(tmp_path: Path) -> None:

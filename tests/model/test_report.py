@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 from constant_model import constant_features_model
+from model_pass import predict_bag
 
 from contact_viewer.model import load_model
-from contact_viewer.model.bagpass import predict_bag
 from contact_viewer.model.confusion import (
     ERROR_OUTLINE,
     cell_box,

@@ -13,9 +13,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 from constant_model import constant_features_model
+from model_pass import predict_bag
 
 from contact_viewer.model import ModelCache, load_model
-from contact_viewer.model.bagpass import predict_bag
 from contact_viewer.model.report import build_report, describe_model, open_command
 from contact_viewer.model.report_files import write_report
 from contact_viewer.model.window_map import MAP_COLUMNS, principal_components

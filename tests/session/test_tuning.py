@@ -14,6 +14,7 @@ from pathlib import Path
 
 import pytest
 from segmentation_oracle import assert_same_result, count_rms_passes
+from tuning_session import open_tuning
 
 from contact_viewer.bag.fingerprint import fingerprint
 from contact_viewer.errors import ParameterError, StreamError
@@ -26,7 +27,6 @@ from contact_viewer.session.tuning import (
     STEPS,
     TuneChange,
     TuningSession,
-    open_tuning,
     resolve_param,
 )
 from contact_viewer.synthetic import BagSpec, BagTruth, write_bag

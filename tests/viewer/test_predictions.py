@@ -16,11 +16,12 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pytest
 import rerun as rr
+from model_pass import predict_bag
 from rerun.chunk import RrdReader
 
 from blueprints import paths
 from contact_viewer.model import ModelCache, ModelConfig, load_model
-from contact_viewer.model.bagpass import BagPredictions, predict_bag
+from contact_viewer.model.bagpass import BagPredictions
 from contact_viewer.model.features import feature_names
 from contact_viewer.model.report import build_report, describe_model
 from contact_viewer.session.timebase import Timebase
