@@ -9,7 +9,7 @@ predictions are not this module's: the command adds them (``viewer.predictions``
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -25,7 +25,6 @@ from contact_viewer.session.analysis import Analysis, ForceCheck
 from contact_viewer.session.bag_session import BagSession
 from contact_viewer.session.settings import SessionSettings
 from contact_viewer.session.timebase import Timebase
-from contact_viewer.signals.spectrogram import mel_spectrogram
 from contact_viewer.streams.types import BagData
 from contact_viewer.viewer import log
 from contact_viewer.viewer.info import info_markdown
@@ -128,9 +127,14 @@ def log_session(session: BagSession, rec: rr.RecordingStream, *,
         if analysis.denoised is not None:
             log_waveform(rec, analysis.denoised, tb, paths.AUDIO_DENOISED)
         log.log_envelope(rec, analysis.segmentation, tb)
-        log.log_mel(rec, mel_spectrogram(analysis.mono, audio.sample_rate), tb)
-        mono = analysis.mono
-        log.log_audio_clip(rec, lambda: [mono], mono.size, tb)
+        def mono() -> Iterator[npt.NDArray[np.float32]]:  # never the whole mix as float32
+            return (block for _, block in audio.mono_blocks())
+
+        if analysis.mel is not None:
+            log.log_mel(rec, analysis.mel, tb)
+        else:  # streamed twice: the whole-bag spectrogram is never held
+            log.log_mel_stream(rec, mono, audio.n_samples, audio.sample_rate, tb)
+        log.log_audio_clip(rec, mono, audio.n_samples, tb)
     log.log_segments(rec, segments, tb)
     check = None
     if data.wrench is not None:

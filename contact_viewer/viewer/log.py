@@ -2,7 +2,8 @@
 
 Bulk data goes through ``send_columns`` (one call per block, not one ``log`` per sample);
 raw camera frames are JPEG-compressed on worker threads, a bounded number at a time, so
-memory stays flat however long the bag is.
+memory stays flat however long the bag is. The waveform panels are ``viewer.waveform``'s,
+the spectrogram panels ``viewer.mel``'s.
 """
 
 from __future__ import annotations
@@ -16,40 +17,31 @@ from concurrent.futures import Future, ThreadPoolExecutor
 import numpy as np
 import numpy.typing as npt
 import rerun as rr
-from rerun.encodings import ChannelDatatype
 
 from blueprints import paths
 from contact_viewer.segments.classes import MANUAL_SUFFIX, lane_states
 from contact_viewer.segments.force import Disagreement
 from contact_viewer.segments.segment import Segment, SegmentationResult
 from contact_viewer.session.timebase import Timebase
-from contact_viewer.signals.spectrogram import (
-    MelSpectrogram,
-    downsample_frames,
-    hz_to_mel,
-    to_uint8,
-)
 from contact_viewer.streams.frames import frame_jpeg
 from contact_viewer.streams.types import ImageFrame, WrenchStream
 from contact_viewer.viewer import strip
+
+# (re-exported: the spectrogram panels live in viewer.mel)
+from contact_viewer.viewer.mel import CURSOR_COLOR as CURSOR_COLOR
+from contact_viewer.viewer.mel import log_mel as log_mel
+from contact_viewer.viewer.mel import log_mel_stream as log_mel_stream
 
 # (re-exported: ``log.timestamps`` / ``log.set_time`` are what the loggers use)
 from contact_viewer.viewer.timelines import set_time as set_time
 from contact_viewer.viewer.timelines import timestamps as timestamps
 
 UNKNOWN_COLOR = (158, 158, 158)
-MEL_LIVE_RATE_HZ = 5.0
-MEL_LIVE_BATCH = 300
-MEL_LIVE_WINDOW_S = 2.0
-#: Columns of the whole-bag spectrogram, whatever the bag's length: 8:1 with 128 mel rows,
-#: about the aspect of its panel.
-MEL_FULL_COLUMNS = 1024
-#: Frequencies labelled beside the spectrograms' rows, Hz (those below sr / 2).
-MEL_AXIS_HZ = (500, 1000, 2000, 4000, 8000, 16000)
-#: The whole-bag spectrogram's time cursor is logged this often, per second of bag.
-MEL_CURSOR_RATE_HZ = 10.0
 #: Floor of the dB envelope view (E(t) and thresholds as ``20 log10``), dB.
 DB_FLOOR = -120.0
+#: Force and envelope samples per ``send_columns`` call (bounds the calls' temporaries on
+#: long bags).
+FORCE_BLOCK = 1 << 16
 
 #: Series colours, each readable on the viewer's dark and light themes (relative luminance
 #: 0.08-0.8; tests/viewer/test_colours.py reads them back from a recording).
@@ -207,15 +199,17 @@ def log_state_configuration(rec: rr.RecordingStream, entity: str) -> None:
 def log_envelope(rec: rr.RecordingStream, result: SegmentationResult, tb: Timebase) -> None:
     """E(t) and the two threshold lines (each a two-point line over the whole signal);
     ``result``'s times are seconds from the first audio sample."""
-    env_ns = tb.audio_s_to_ns(result.envelope_times_s)
-    index = timestamps(env_ns, tb.start_ns)
-    envelope = result.envelope.astype(np.float64)
-    rec.send_columns(paths.AUDIO_ENVELOPE, indexes=index,
-                     columns=rr.Scalars.columns(scalars=envelope))
-    rec.send_columns(paths.AUDIO_ENVELOPE_DB, indexes=index,
-                     columns=rr.Scalars.columns(scalars=to_db(envelope)))
+    times_s = result.envelope_times_s
+    for start in range(0, result.envelope.size, FORCE_BLOCK):  # bounded temporaries
+        part = slice(start, start + FORCE_BLOCK)
+        index = timestamps(tb.audio_s_to_ns(times_s[part]), tb.start_ns)
+        envelope = result.envelope[part].astype(np.float64)
+        rec.send_columns(paths.AUDIO_ENVELOPE, indexes=index,
+                         columns=rr.Scalars.columns(scalars=envelope))
+        rec.send_columns(paths.AUDIO_ENVELOPE_DB, indexes=index,
+                         columns=rr.Scalars.columns(scalars=to_db(envelope)))
     t0_ns = tb.audio_start_ns
-    end_ns = int(env_ns[-1]) if result.envelope.size else t0_ns
+    end_ns = int(tb.audio_s_to_ns(times_s[-1:])[0]) if result.envelope.size else t0_ns
     span = timestamps([t0_ns, end_ns], tb.start_ns)
     for entity, db_entity, value in (
             (paths.AUDIO_T_CONTACT, paths.AUDIO_T_CONTACT_DB, result.t_contact),
@@ -299,85 +293,6 @@ def log_interval_events(rec: rr.RecordingStream, segments: Sequence[Segment], tb
                                                 level=[levels[i] for i in order]))
 
 
-def log_mel(rec: rr.RecordingStream, mel: MelSpectrogram, tb: Timebase) -> None:
-    """The whole-bag spectrogram (static) and a 2 s window that follows the time cursor, each
-    with frequency labels beside its rows and a line at the time cursor.
-
-    The cursor window is logged ``MEL_LIVE_RATE_HZ`` times a second (22 KB each for 128 mels),
-    in batches, so an hour of audio costs ~400 MB of recording and never that much memory;
-    the whole-bag one's cursor line ``MEL_CURSOR_RATE_HZ`` times a second.
-    """
-    averaged = downsample_frames(mel.db, MEL_FULL_COLUMNS)
-    # stretched to MEL_FULL_COLUMNS (nearest column): column x shows audio second
-    # x / MEL_FULL_COLUMNS * duration
-    full = to_uint8(averaged[:, (np.arange(MEL_FULL_COLUMNS) * averaged.shape[1])
-                             // MEL_FULL_COLUMNS])
-    rec.log(paths.MEL_FULL, rr.DepthImage(full, colormap="magma", depth_range=(0.0, 255.0)),
-            static=True)
-    rows, labels = mel_axis(mel)
-    height = float(mel.db.shape[0])
-    half = round(MEL_LIVE_WINDOW_S / 2 / mel.hop_s)
-    for entity, width in ((paths.MEL_FULL_AXIS, full.shape[1]), (paths.MEL_LIVE_AXIS, 2 * half)):
-        rec.log(entity, rr.Points2D(np.column_stack([np.full(rows.size, width * 0.06), rows]),
-                                    labels=labels, radii=0.5, colors=AXIS_COLOR,
-                                    show_labels=True), static=True)
-    rec.log(paths.MEL_LIVE_CURSOR, rr.LineStrips2D([[(half, 0.0), (half, height)]],
-                                                   colors=CURSOR_COLOR, radii=0.4), static=True)
-    duration_s = mel.n_frames * mel.hop_s
-    cursor_s = np.arange(0.0, duration_s, 1.0 / MEL_CURSOR_RATE_HZ)
-    x = cursor_s / duration_s * MEL_FULL_COLUMNS
-    strips = np.stack([np.column_stack([x, np.zeros_like(x)]),
-                       np.column_stack([x, np.full_like(x, height)])], axis=1)
-    rec.log(paths.MEL_FULL_CURSOR, rr.LineStrips2D.from_fields(colors=CURSOR_COLOR, radii=1.0),
-            static=True)
-    rec.send_columns(paths.MEL_FULL_CURSOR,
-                     indexes=timestamps(tb.audio_s_to_ns(cursor_s), tb.start_ns),
-                     columns=rr.LineStrips2D.columns(strips=list(strips)))
-    step = max(1, round(1.0 / MEL_LIVE_RATE_HZ / mel.hop_s))
-    rec.log(paths.MEL_LIVE, rr.DepthImage.from_fields(colormap="magma",
-                                                      depth_range=(0.0, 255.0)), static=True)
-    fmt = rr.components.ImageFormat(width=2 * half, height=mel.db.shape[0],
-                                    channel_datatype=ChannelDatatype.U8)
-    centres = np.arange(0, mel.n_frames, step)
-    for batch in np.array_split(centres, max(1, int(np.ceil(centres.size / MEL_LIVE_BATCH)))):
-        if not batch.size:
-            continue
-        windows = live_windows(mel.db, batch, half)
-        t_ns = tb.audio_s_to_ns(batch * mel.hop_s)
-        rec.send_columns(paths.MEL_LIVE, indexes=timestamps(t_ns, tb.start_ns),
-                         columns=rr.DepthImage.columns(buffer=windows, format=[fmt] * len(batch)))
-
-
-def live_windows(db: npt.NDArray[np.float32], centres: npt.NDArray[np.int64], half: int
-                 ) -> npt.NDArray[np.uint8]:
-    """The cursor-following spectrogram images centred on frames ``centres`` (ascending):
-    ``2 * half`` frames each (black past the ends), as :func:`to_uint8` rows, one raveled
-    image a row. Only the frames these windows cover are converted."""
-    first, last = int(centres[0]) - half, int(centres[-1]) + half
-    n = db.shape[1]
-    span = np.zeros((db.shape[0], last - first), np.uint8)  # 0: the floor, as past the ends
-    lo, hi = max(first, 0), min(last, n)
-    if hi > lo:
-        span[:, lo - first:hi - first] = to_uint8(db[:, lo:hi])
-    return np.stack([span[:, c - half - first:c + half - first].ravel() for c in centres])
-
-
-AXIS_COLOR = (200, 200, 200)
-CURSOR_COLOR = (0, 200, 255)
-
-
-def mel_axis(mel: MelSpectrogram) -> tuple[npt.NDArray[np.float64], list[str]]:
-    """(image row, label) of each frequency in :data:`MEL_AXIS_HZ` below ``sr / 2``: the
-    row (pixels from the top, low frequencies at the bottom) of the mel band centred there."""
-    n_mels = mel.db.shape[0]
-    top = mel.sample_rate / 2
-    centres = np.linspace(float(hz_to_mel(0.0)), float(hz_to_mel(top)), n_mels + 2)[1:-1]
-    wanted = [f for f in MEL_AXIS_HZ if f < top]
-    band = np.interp(hz_to_mel(np.asarray(wanted, np.float64)), centres, np.arange(n_mels))
-    labels = [f"{f // 1000} kHz" if f >= 1000 else f"{f} Hz" for f in wanted]
-    return n_mels - 1 - band + 0.5, labels
-
-
 #: Samples converted to 16-bit PCM at a time (bounds the conversion's temporaries).
 _PCM_BLOCK = 1 << 20
 
@@ -432,21 +347,24 @@ def log_audio_clip(rec: rr.RecordingStream,
 
 def log_force(rec: rr.RecordingStream, wrench: WrenchStream, tb: Timebase) -> None:
     """Force x/y/z (N), torque x/y/z (N m) and |F| (N); |F| on its band of the aligned strip
-    (``viewer.strip.FORCE_BAND``, the bag's largest |F| at its top)."""
-    index = timestamps(wrench.t_ns, tb.start_ns)
+    (``viewer.strip.FORCE_BAND``, the bag's largest |F| at its top). Sent
+    :data:`FORCE_BLOCK` samples at a time."""
     magnitude = np.asarray(wrench.force_magnitude, np.float64)
     top = float(magnitude.max()) if magnitude.size else 0.0
     rec.log(paths.STRIP_FORCE, rr.SeriesLines(names=f"|F| (top of its band: {top:.3g} N)",
                                               colors=SERIES_COLORS["|F|"], widths=1.5),
             static=True)
-    rec.send_columns(paths.STRIP_FORCE, indexes=index, columns=rr.Scalars.columns(
-        scalars=strip.to_band(magnitude, strip.FORCE_BAND, top)))
-    rec.send_columns(paths.FORCE_XYZ, indexes=index,
-                     columns=rr.Scalars.columns(scalars=wrench.values[:, :3]))
-    rec.send_columns(paths.TORQUE_XYZ, indexes=index,
-                     columns=rr.Scalars.columns(scalars=wrench.values[:, 3:]))
-    rec.send_columns(paths.FORCE_MAGNITUDE, indexes=index,
-                     columns=rr.Scalars.columns(scalars=wrench.force_magnitude))
+    for start in range(0, magnitude.size, FORCE_BLOCK):
+        part = slice(start, start + FORCE_BLOCK)
+        index = timestamps(wrench.t_ns[part], tb.start_ns)
+        rec.send_columns(paths.STRIP_FORCE, indexes=index, columns=rr.Scalars.columns(
+            scalars=strip.to_band(magnitude[part], strip.FORCE_BAND, top)))
+        rec.send_columns(paths.FORCE_XYZ, indexes=index,
+                         columns=rr.Scalars.columns(scalars=wrench.values[part, :3]))
+        rec.send_columns(paths.TORQUE_XYZ, indexes=index,
+                         columns=rr.Scalars.columns(scalars=wrench.values[part, 3:]))
+        rec.send_columns(paths.FORCE_MAGNITUDE, indexes=index,
+                         columns=rr.Scalars.columns(scalars=magnitude[part]))
 
 
 DISAGREEMENT_COLORS = {"audio_only": (229, 57, 53), "force_only": (142, 36, 170)}

@@ -1,5 +1,4 @@
-"""viewer.log: frames are not held while a bag is logged, the clip's WAV, the live spectrogram's
-windows."""
+"""viewer.log: frames are not held while a bag is logged, the clip's WAV."""
 
 from __future__ import annotations
 
@@ -18,7 +17,7 @@ from blueprints import paths
 from contact_viewer.streams.read import read_bag
 from contact_viewer.streams.types import ImageFrame
 from contact_viewer.synthetic import BagTruth
-from contact_viewer.viewer.log import FrameLogger, live_windows, to_uint8, wav_bytes
+from contact_viewer.viewer.log import FrameLogger, wav_bytes
 
 
 @pytest.mark.parametrize("encoding", ["rgb8", "jpeg"])
@@ -64,15 +63,3 @@ def test_the_clip_is_16_bit_pcm_after_its_lead_of_silence() -> None:
     # louder than full scale: normalised to its peak
     with wave.open(io.BytesIO(wav_bytes(np.array([2.0, -1.0], np.float32), 8000))) as w:
         np.testing.assert_array_equal(np.frombuffer(w.readframes(2), "<i2"), [32767, -16383])
-
-
-def test_live_windows_are_the_cursors_frames_black_past_the_ends() -> None:
-    rng = np.random.default_rng(1)
-    db = -80.0 * rng.random((4, 30)).astype(np.float32)
-    half = 5
-    padded = np.pad(to_uint8(db), ((0, 0), (half, half)))  # the whole bag's image, padded
-    centres = np.array([0, 3, 12, 29])
-    windows = live_windows(db, centres, half)
-    assert windows.shape == (4, 4 * 2 * half) and windows.dtype == np.uint8
-    for row, c in zip(windows, centres, strict=True):
-        np.testing.assert_array_equal(row, padded[:, c:c + 2 * half].ravel())

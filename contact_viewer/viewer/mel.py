@@ -1,0 +1,204 @@
+"""The spectrogram panels: the whole bag's mel spectrogram and a 2 s window that follows the
+time cursor, each with frequency labels and a line at the cursor.
+
+Both come from the mel spectrogram in dB, relative to its loudest bin (``signals.spectrogram``:
+``power_to_db``). :func:`log_mel` logs a :class:`MelSpectrogram` already computed;
+:func:`log_mel_stream` computes it from the audio in blocks, twice: the first pass finds the
+loudest bin (the dB reference), the second converts each block, logs the cursor windows it
+completes and averages the whole-bag image's columns, so the bag's whole spectrogram (44 KB a
+second of audio as float32) is never held. The two log the same values.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Iterator
+
+import numpy as np
+import numpy.typing as npt
+import rerun as rr
+from rerun.encodings import ChannelDatatype
+
+from blueprints import paths
+from contact_viewer.session.timebase import Timebase
+from contact_viewer.signals.spectrogram import (
+    MelSpectrogram,
+    MelStream,
+    hz_to_mel,
+    stft_frames,
+    to_uint8,
+)
+from contact_viewer.viewer.timelines import timestamps
+
+MEL_LIVE_RATE_HZ = 5.0
+MEL_LIVE_BATCH = 300
+MEL_LIVE_WINDOW_S = 2.0
+#: Columns of the whole-bag spectrogram, whatever the bag's length: 8:1 with 128 mel rows,
+#: about the aspect of its panel.
+MEL_FULL_COLUMNS = 1024
+#: Frequencies labelled beside the spectrograms' rows, Hz (those below sr / 2).
+MEL_AXIS_HZ = (500, 1000, 2000, 4000, 8000, 16000)
+#: The whole-bag spectrogram's time cursor is logged this often, per second of bag.
+MEL_CURSOR_RATE_HZ = 10.0
+#: The dB range kept below the loudest bin (``power_to_db``'s ``top_db``).
+TOP_DB = 80.0
+_AMIN = 1e-10
+
+AXIS_COLOR = (200, 200, 200)
+CURSOR_COLOR = (0, 200, 255)
+
+
+def log_mel(rec: rr.RecordingStream, mel: MelSpectrogram, tb: Timebase) -> None:
+    """The whole-bag spectrogram (static) and a 2 s window that follows the time cursor, each
+    with frequency labels beside its rows and a line at the time cursor.
+
+    The cursor window is logged ``MEL_LIVE_RATE_HZ`` times a second (22 KB each for 128 mels),
+    in batches, so an hour of audio costs ~400 MB of recording and never that much memory;
+    the whole-bag one's cursor line ``MEL_CURSOR_RATE_HZ`` times a second.
+    """
+    _log_columns(rec, iter([mel.db]), mel.n_frames, mel.db.shape[0], mel.hop_s,
+                 float(mel.sample_rate), tb)
+
+
+def log_mel_stream(rec: rr.RecordingStream,
+                   blocks: Callable[[], Iterable[npt.NDArray[np.floating]]], n_samples: int,
+                   sample_rate: float, tb: Timebase, *, n_mels: int = 128, n_fft: int = 1024,
+                   hop_length: int = 256, block_frames: int = 4096) -> None:
+    """:func:`log_mel` of ``mel_spectrogram_blocks(blocks(), sample_rate)`` (the same
+    values; ``block_frames`` as there), the mono signal given as consecutive blocks
+    (``blocks()`` is called twice; ``n_samples`` in all), never holding the whole
+    spectrogram."""
+    def powers() -> Iterator[npt.NDArray[np.float32]]:
+        stream = MelStream(sample_rate, n_mels=n_mels, n_fft=n_fft, hop_length=hop_length,
+                           block_frames=block_frames)
+        for block in blocks():
+            yield stream.push(block)
+        yield stream.finish()
+
+    ref = np.float32(10.0 * np.log10(_AMIN))  # power_to_db's reference: the loudest bin
+    for power in powers():
+        if power.size:
+            ref = max(ref, _log_power(power).max())
+
+    def db_blocks() -> Iterator[npt.NDArray[np.float32]]:
+        for power in powers():
+            db = _log_power(power)
+            db -= ref
+            yield np.maximum(db, -TOP_DB).astype(np.float32)
+
+    n_frames = stft_frames(n_samples, n_fft=n_fft, hop_length=hop_length)
+    _log_columns(rec, db_blocks(), n_frames, n_mels, hop_length / sample_rate, sample_rate, tb)
+
+
+def _log_power(power: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
+    # power_to_db's first step, on float32 as it is there
+    return (10.0 * np.log10(np.maximum(power, _AMIN))).astype(np.float32, copy=False)
+
+
+def _log_columns(rec: rr.RecordingStream, db_blocks: Iterator[npt.NDArray[np.float32]],
+                 n_frames: int, n_mels: int, hop_s: float, sample_rate: float,
+                 tb: Timebase) -> None:
+    """Both panels from the spectrogram's dB columns, given in order in blocks of any width
+    (``n_frames`` in all)."""
+    half = round(MEL_LIVE_WINDOW_S / 2 / hop_s)
+    height = float(n_mels)
+    _log_statics(rec, n_mels, sample_rate, half, height)
+    duration_s = n_frames * hop_s
+    cursor_s = np.arange(0.0, duration_s, 1.0 / MEL_CURSOR_RATE_HZ)
+    x = cursor_s / duration_s * MEL_FULL_COLUMNS
+    strips = np.stack([np.column_stack([x, np.zeros_like(x)]),
+                       np.column_stack([x, np.full_like(x, height)])], axis=1)
+    rec.send_columns(paths.MEL_FULL_CURSOR,
+                     indexes=timestamps(tb.audio_s_to_ns(cursor_s), tb.start_ns),
+                     columns=rr.LineStrips2D.columns(strips=list(strips)))
+
+    fmt = rr.components.ImageFormat(width=2 * half, height=n_mels,
+                                    channel_datatype=ChannelDatatype.U8)
+    step = max(1, round(1.0 / MEL_LIVE_RATE_HZ / hop_s))
+    centres = np.arange(0, n_frames, step)
+    batches = [b for b in np.array_split(
+        centres, max(1, int(np.ceil(centres.size / MEL_LIVE_BATCH)))) if b.size]
+    averager = _ColumnAverager(n_frames, n_mels)
+    # uint8 columns [first, first + span.shape[1]) of the image, 0 (the floor) past its ends
+    first, span = -half, np.zeros((n_mels, half), np.uint8)
+    done = 0  # frames converted so far
+    for db in db_blocks:
+        averager.push(db)
+        span = np.concatenate((span, to_uint8(db)), axis=1)
+        done += db.shape[1]
+        if done >= n_frames:  # the end: black past it
+            span = np.concatenate((span, np.zeros((n_mels, half), np.uint8)), axis=1)
+        while batches and (done >= n_frames or int(batches[0][-1]) + half <= done):
+            batch = batches.pop(0)
+            windows = np.stack([span[:, c - half - first:c + half - first].ravel()
+                                for c in batch])
+            rec.send_columns(paths.MEL_LIVE,
+                             indexes=timestamps(tb.audio_s_to_ns(batch * hop_s), tb.start_ns),
+                             columns=rr.DepthImage.columns(buffer=windows,
+                                                           format=[fmt] * len(batch)))
+            keep_from = (int(batches[0][0]) - half) if batches else first + span.shape[1]
+            span = span[:, keep_from - first:]
+            first = keep_from
+    full = to_uint8(averager.columns())
+    rec.log(paths.MEL_FULL, rr.DepthImage(full, colormap="magma", depth_range=(0.0, 255.0)),
+            static=True)
+
+
+def _log_statics(rec: rr.RecordingStream, n_mels: int, sample_rate: float, half: int,
+                 height: float) -> None:
+    rows, labels = mel_axis(n_mels, sample_rate)
+    for entity, width in ((paths.MEL_FULL_AXIS, MEL_FULL_COLUMNS),
+                          (paths.MEL_LIVE_AXIS, 2 * half)):
+        rec.log(entity, rr.Points2D(np.column_stack([np.full(rows.size, width * 0.06), rows]),
+                                    labels=labels, radii=0.5, colors=AXIS_COLOR,
+                                    show_labels=True), static=True)
+    rec.log(paths.MEL_LIVE_CURSOR, rr.LineStrips2D([[(half, 0.0), (half, height)]],
+                                                   colors=CURSOR_COLOR, radii=0.4), static=True)
+    rec.log(paths.MEL_FULL_CURSOR, rr.LineStrips2D.from_fields(colors=CURSOR_COLOR, radii=1.0),
+            static=True)
+    rec.log(paths.MEL_LIVE, rr.DepthImage.from_fields(colormap="magma",
+                                                      depth_range=(0.0, 255.0)), static=True)
+
+
+class _ColumnAverager:
+    """``signals.spectrogram.downsample_frames(db, MEL_FULL_COLUMNS)`` of columns given in
+    blocks, stretched to :data:`MEL_FULL_COLUMNS` (nearest column): column x of the result
+    shows audio second x / MEL_FULL_COLUMNS * duration."""
+
+    def __init__(self, n_frames: int, n_mels: int) -> None:
+        self.n_frames = n_frames
+        self.factor = 1 if n_frames <= MEL_FULL_COLUMNS else -(-n_frames // MEL_FULL_COLUMNS)
+        self.usable = n_frames - n_frames % self.factor
+        self._carry = np.zeros((n_mels, 0), np.float32)
+        self._seen = 0
+        self._out: list[npt.NDArray[np.float32]] = []
+
+    def push(self, db: npt.NDArray[np.float32]) -> None:
+        if self.factor == 1:
+            self._out.append(db)
+            return
+        carry = np.concatenate((self._carry, db), axis=1)
+        start = self._seen - self._carry.shape[1]  # frame index of carry[:, 0]
+        self._seen += db.shape[1]
+        whole = min(carry.shape[1], max(0, self.usable - start)) // self.factor * self.factor
+        if whole:
+            groups = np.ascontiguousarray(carry[:, :whole])
+            self._out.append(groups.reshape(carry.shape[0], -1, self.factor).mean(axis=2))
+        self._carry = carry[:, whole:]
+
+    def columns(self) -> npt.NDArray[np.float32]:
+        parts = list(self._out)
+        if self.factor > 1 and self._carry.shape[1]:  # the frames past the last whole group
+            parts.append(self._carry.mean(axis=1, keepdims=True))
+        averaged = np.concatenate(parts, axis=1).astype(np.float32)
+        return averaged[:, (np.arange(MEL_FULL_COLUMNS) * averaged.shape[1]) // MEL_FULL_COLUMNS]
+
+
+def mel_axis(n_mels: int, sample_rate: float) -> tuple[npt.NDArray[np.float64], list[str]]:
+    """(image row, label) of each frequency in :data:`MEL_AXIS_HZ` below ``sr / 2``: the
+    row (pixels from the top, low frequencies at the bottom) of the mel band centred there."""
+    top = sample_rate / 2
+    centres = np.linspace(float(hz_to_mel(0.0)), float(hz_to_mel(top)), n_mels + 2)[1:-1]
+    wanted = [f for f in MEL_AXIS_HZ if f < top]
+    band = np.interp(hz_to_mel(np.asarray(wanted, np.float64)), centres, np.arange(n_mels))
+    labels = [f"{f // 1000} kHz" if f >= 1000 else f"{f} Hz" for f in wanted]
+    return n_mels - 1 - band + 0.5, labels

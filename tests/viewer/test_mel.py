@@ -1,0 +1,118 @@
+"""The spectrogram panels from the audio in blocks: the same recording as from the whole
+spectrogram, read back from real .rrd files, without holding the whole spectrogram."""
+
+from __future__ import annotations
+
+import tracemalloc
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import rerun as rr
+from rerun.chunk import RrdReader
+
+from blueprints import paths
+from contact_viewer.session.timebase import Timebase
+from contact_viewer.signals.spectrogram import mel_spectrogram_blocks, stft_frames
+from contact_viewer.viewer.mel import MEL_FULL_COLUMNS, log_mel, log_mel_stream
+
+RATE = 8000
+TB = Timebase(start_ns=5_000_000_000, audio_start_ns=5_100_000_000, sample_rate=RATE)
+MEL_ENTITIES = (paths.MEL_FULL, paths.MEL_LIVE, paths.MEL_FULL_CURSOR, paths.MEL_FULL_AXIS,
+                paths.MEL_LIVE_AXIS, paths.MEL_LIVE_CURSOR)
+
+
+def _signal(seconds: float, seed: int = 0) -> np.ndarray:
+    """Noise with a louder tone burst in the middle (a spectrogram with structure)."""
+    rng = np.random.default_rng(seed)
+    n = int(seconds * RATE)
+    y = rng.standard_normal(n).astype(np.float32) * 0.01
+    t = np.arange(n) / RATE
+    burst = (t > seconds * 0.4) & (t < seconds * 0.6)
+    y[burst] += (0.5 * np.sin(2 * np.pi * 1200 * t[burst])).astype(np.float32)
+    return y
+
+
+def _blocks(y: np.ndarray, size: int):  # type: ignore[no-untyped-def]
+    return lambda: (y[i:i + size] for i in range(0, y.size, size))
+
+
+def _contents(rrd: Path) -> dict[str, list[str]]:
+    out: dict[str, list[str]] = {}
+    for chunk in RrdReader(rrd).stream().to_chunks():
+        if chunk.entity_path not in MEL_ENTITIES:
+            continue
+        batch = pa.Table.from_batches([chunk.to_record_batch()])
+        for name in batch.column_names:
+            if "RowId" not in name:
+                out.setdefault(f"{chunk.entity_path} {name}", []).extend(
+                    str(v) for v in batch[name].to_pylist())
+    return out
+
+
+def _record(tmp_path: Path, name: str, log) -> Path:  # type: ignore[no-untyped-def]
+    rec = rr.RecordingStream(paths.APP_ID, recording_id=name)
+    rec.set_log_time_enabled(False)
+    out = tmp_path / f"{name}.rrd"
+    rec.save(str(out))
+    log(rec)
+    rec.flush()
+    rec.disconnect()
+    return out
+
+
+def test_streamed_panels_are_the_whole_spectrograms(tmp_path: Path) -> None:
+    # 40 s: more frames than MEL_FULL_COLUMNS (averaged groups, a partial last one), and many
+    # mel batches (block_frames=64), the live windows' batches spanning several of them.
+    y = _signal(40.0)
+    n_frames = stft_frames(y.size, n_fft=1024, hop_length=256)
+    assert n_frames > MEL_FULL_COLUMNS and n_frames % (-(-n_frames // MEL_FULL_COLUMNS))
+    whole = mel_spectrogram_blocks(_blocks(y, 3000)(), RATE, block_frames=64)
+    a = _record(tmp_path, "whole", lambda rec: log_mel(rec, whole, TB))
+    b = _record(tmp_path, "stream", lambda rec: log_mel_stream(
+        rec, _blocks(y, 3000), y.size, RATE, TB, block_frames=64))
+    ours, theirs = _contents(b), _contents(a)
+    assert set(ours) == set(theirs) and any(k.startswith(paths.MEL_LIVE) for k in ours)
+    for key in theirs:
+        assert sorted(ours[key]) == sorted(theirs[key]), key
+    # the burst is in the picture: its columns brighter than the quiet ones
+    full = np.asarray(RrdReader(b).stream().filter(content=paths.MEL_FULL).to_chunks()[0]
+                      .to_record_batch().column("DepthImage:buffer").to_pylist()[0],
+                      np.uint8).reshape(128, MEL_FULL_COLUMNS)
+    assert full[:, 450:550].max(axis=0).mean() > full[:, :100].max(axis=0).mean() + 50
+
+
+def test_a_short_signal_in_one_block(tmp_path: Path) -> None:
+    y = _signal(3.0, seed=2)  # fewer frames than MEL_FULL_COLUMNS: stretched, not averaged
+    whole = mel_spectrogram_blocks([y], RATE)
+    a = _record(tmp_path, "whole", lambda rec: log_mel(rec, whole, TB))
+    b = _record(tmp_path, "stream", lambda rec: log_mel_stream(
+        rec, lambda: [y], y.size, RATE, TB))
+    assert _contents(a) == _contents(b)
+
+
+def test_the_whole_spectrogram_is_never_held(tmp_path: Path) -> None:
+    """What logging from blocks allocates at its peak (Python side, traced) does not grow
+    with the signal as the spectrogram does (128 float32 a frame: 7 MB more from 2.5 to
+    10 min at 22.05 kHz): batches and windows only."""
+    rate = 22050
+    tb = Timebase(start_ns=0, audio_start_ns=0, sample_rate=rate)
+    rec = rr.RecordingStream(paths.APP_ID, recording_id="bounded")
+    rec.save(str(tmp_path / "bounded.rrd"))
+    peaks = {}
+    tracemalloc.start()
+    try:
+        for seconds in (1.0, 150.0, 600.0):  # the first: first-call allocations
+            y = np.random.default_rng(4).standard_normal(int(seconds * rate)).astype(np.float32)
+            tracemalloc.reset_peak()
+            base, _ = tracemalloc.get_traced_memory()
+            log_mel_stream(rec, _blocks(y, 1 << 16), y.size, rate, tb, block_frames=512)
+            peaks[seconds] = tracemalloc.get_traced_memory()[1] - base
+            del y
+    finally:
+        tracemalloc.stop()
+        rec.flush()
+        rec.disconnect()
+    grown = 128 * 4 * (stft_frames(int(600 * rate), n_fft=1024, hop_length=256)
+                       - stft_frames(int(150 * rate), n_fft=1024, hop_length=256))
+    assert peaks[600.0] - peaks[150.0] < grown / 10, (peaks, grown)
