@@ -137,3 +137,10 @@ def test_a_floor_moved_in_one_place_only_is_a_difference() -> None:
     assert floor_differences(documented[1:], code) == [
         f"{documented[0][0]}: floor None in docs/architecture.md, "
         f"{documented[0][1]} in tests/test_layers.py"]
+
+
+def test_the_readme_stays_a_front_page() -> None:
+    # Issue 18: what it is, the two commands, pictures, commands, a script, links; reference
+    # goes to docs/ and figures to benchmarks/README.md.
+    lines = (ROOT / "README.md").read_text(encoding="utf-8").count("\n")
+    assert lines < 250, f"README.md has {lines} lines: move reference text to a docs/ page"
