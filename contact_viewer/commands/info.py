@@ -63,7 +63,7 @@ def bag_info(bags: Sequence[Path], settings: InfoSettings | None = None,
     result = InfoResult(failures=failures, single=named_one_bag(bags, found))
     for bag in found:
         try:
-            data = read_bag(bag, settings.read)
+            data = read_bag(bag, settings.read, keep_audio=False)  # counted, not kept
         except ContactViewerError as err:
             result.failures.append(progress.fail(bag, err))
             continue

@@ -350,8 +350,8 @@ class AudioAssembler:
                 self._n_bad += int(bad.sum())
                 block[bad] = 0.0
         self._n_decoded += block.shape[0]
-        if not self.keep:
-            block = block[:0]
+        if not self.keep:  # a new empty array: a view would keep the block alive
+            block = np.empty((0, fmt.channels), block.dtype)
         self._decoded.append(block)
 
     def decode_new(self) -> tuple[int, npt.NDArray[np.float32]]:
@@ -387,10 +387,12 @@ class AudioAssembler:
             # One array, filled chunk by chunk while the chunks are let go (never two copies).
             samples = np.empty((self._n_decoded, fmt.channels), dtype)
             pos = 0
-            for i, chunk in enumerate(self._decoded):
+            chunks, self._decoded = self._decoded, []
+            chunks.reverse()
+            while chunks:  # each chunk let go once copied
+                chunk = chunks.pop()
                 samples[pos:pos + chunk.shape[0]] = chunk
                 pos += chunk.shape[0]
-                self._decoded[i] = chunk[:0]
         else:
             samples = np.broadcast_to(np.zeros((1, fmt.channels), dtype),
                                       (self._n_decoded, fmt.channels))
