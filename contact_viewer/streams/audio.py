@@ -271,10 +271,14 @@ class AudioAssembler:
         self._received = 0
         self._n_bytes = 0
         self._pending = bytearray()
-        self._decoded: list[npt.NDArray[np.generic]] = []  # stored form, in order
+        # The stored samples decoded so far: rows :_n_decoded of one array, allocated at the
+        # first decode for the messages expected (its untouched tail costs no memory) and
+        # grown when they were more, so finishing never holds the samples twice.
+        self._stored: npt.NDArray[np.generic] | None = None
         self._n_decoded = 0
-        self._handed = 0  # chunks of _decoded handed out by decode_new
-        self._n_handed = 0
+        self._n_handed = 0  # samples handed out by decode_new
+        #: Messages the stream is expected to have (the bag's index), to size the samples.
+        self.expected_messages = 0
         self._n_bad = 0  # NaN / Inf samples zeroed
         self.keep = True  # False: samples counted, not kept (``read_bag(keep_audio=False)``)
 
@@ -349,10 +353,21 @@ class AudioAssembler:
             if bad.any():
                 self._n_bad += int(bad.sum())
                 block[bad] = 0.0
+        if self.keep:
+            self._append(block, self.first_bytes // fmt.frame_bytes)
         self._n_decoded += block.shape[0]
-        if not self.keep:  # a new empty array: a view would keep the block alive
-            block = np.empty((0, fmt.channels), block.dtype)
-        self._decoded.append(block)
+
+    def _append(self, block: npt.NDArray[np.generic], per_message: int) -> None:
+        """Copy ``block`` after the samples stored (``per_message``: samples a message)."""
+        stored, n, k = self._stored, self._n_decoded, block.shape[0]
+        if stored is None or n + k > stored.shape[0]:
+            rows = max(n + k, self.expected_messages * per_message + per_message,
+                       2 * stored.shape[0] if stored is not None else 0)
+            grown = np.empty((rows, block.shape[1]), block.dtype)
+            if stored is not None:
+                grown[:n] = stored[:n]
+            self._stored = stored = grown
+        stored[n:n + k] = block
 
     def decode_new(self) -> tuple[int, npt.NDArray[np.float32]]:
         """Decode complete frames received since the last call (settling the reading first).
@@ -362,14 +377,11 @@ class AudioAssembler:
         self.settle()
         self._decode_pending()
         fmt = self.format
-        new = self._decoded[self._handed:]
-        start = self._n_handed
-        self._handed = len(self._decoded)
-        self._n_handed = self._n_decoded
-        if not new:
+        start, self._n_handed = self._n_handed, self._n_decoded
+        if self._stored is None or not self.keep:
             return start, np.zeros((0, fmt.channels), np.float32)
-        stored = new[0] if len(new) == 1 else np.concatenate(new)
-        return start, to_float32(stored, full_scale(fmt.sample_format))
+        return start, to_float32(self._stored[start:self._n_decoded],
+                                 full_scale(fmt.sample_format))
 
     def finish(self) -> AudioStream | None:
         """The whole stream, with warnings for NaN/Inf, partial frames and duration mismatch."""
@@ -383,20 +395,14 @@ class AudioAssembler:
             warnings.append(f"{self.topic}: dropped {len(self._pending)} trailing bytes that do "
                             f"not fill a {fmt.frame_bytes}-byte frame")
         dtype = np.dtype(STORED_DTYPES[fmt.sample_format])
-        if self.keep:
-            # One array, filled chunk by chunk while the chunks are let go (never two copies).
-            samples = np.empty((self._n_decoded, fmt.channels), dtype)
-            pos = 0
-            chunks, self._decoded = self._decoded, []
-            chunks.reverse()
-            while chunks:  # each chunk let go once copied
-                chunk = chunks.pop()
-                samples[pos:pos + chunk.shape[0]] = chunk
-                pos += chunk.shape[0]
+        n = self._n_decoded
+        if self.keep and self._stored is not None:
+            samples = self._stored[:n]
+            if 2 * n < self._stored.shape[0]:  # far fewer than expected: not the big array
+                samples = samples.copy()
         else:
-            samples = np.broadcast_to(np.zeros((1, fmt.channels), dtype),
-                                      (self._n_decoded, fmt.channels))
-        self._decoded = []
+            samples = np.broadcast_to(np.zeros((1, fmt.channels), dtype), (n, fmt.channels))
+        self._stored = None
         if self._n_bad:
             warnings.append(f"{self.topic}: {self._n_bad} NaN/Inf samples were set to zero")
         t0_ns = self.t0_ns

@@ -88,7 +88,8 @@ def read_bag(
         start_sink: told the bag's start (its first message's time, ns: ``BagData.start_ns``)
             before the pass (the viewer times everything it logs from it).
         keep_audio: False: the audio is decoded and counted (its format, duration and
-            warnings) but its samples are not kept (``AudioStream.kept``; ``info``).
+            warnings) but its samples are not kept (``AudioStream.kept``; ``info``) nor
+            handed to ``audio_sink``.
 
     Raises:
         BagError: the bag cannot be opened or holds no messages.
@@ -123,6 +124,8 @@ def read_bag(
         audio = audio_in.assembler if audio_in is not None else None
         if audio is not None:  # its reading is checked at the first seconds
             audio.keep = keep_audio
+            audio.expected_messages = sum(c.msgcount for c in connections
+                                          if c.topic == roles.audio)
             assert roles.audio_match is not None
             audio.expect_info = roles.audio_info is not None
             audio.check = ReadingCheck(
@@ -276,11 +279,14 @@ def read_bag(
         wrench_stream = None
         if wrench_v:
             t_arr = np.frombuffer(wrench_t, np.int64)
-            idx = np.argsort(t_arr, kind="stable")
-            wrench_stream = WrenchStream(t_ns=t_arr[idx],
-                                         values=np.frombuffer(wrench_v, np.float64).reshape(
-                                             -1, 6)[idx],
-                                         topic=roles.wrench or "")
+            v_arr = np.frombuffer(wrench_v, np.float64).reshape(-1, 6)
+            if np.any(t_arr[1:] < t_arr[:-1]):  # else in order already: no sorted copies
+                idx = np.argsort(t_arr, kind="stable")
+                t_arr, v_arr = t_arr[idx], v_arr[idx]
+            else:  # writable arrays over the collected buffers
+                t_arr, v_arr = (np.asarray(memoryview(wrench_t), np.int64),
+                                np.asarray(memoryview(wrench_v), np.float64).reshape(-1, 6))
+            wrench_stream = WrenchStream(t_ns=t_arr, values=v_arr, topic=roles.wrench or "")
 
         topics = []
         for conn in connections:
