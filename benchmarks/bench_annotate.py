@@ -172,8 +172,9 @@ def _slider_changes(driver: Any, n: int) -> tuple[list[float], list[float], list
         answer = _set_slider(driver, "alpha_offset", round(0.16 + 0.01 * i, 2))
         generation = answer["state"]["generation"]
         _wait(driver, f"window.annotatePage.strip.benchGeneration === {generation}", 30)
-        drawn = driver.execute_script("const s = window.annotatePage.strip;"
-                                      "return Math.max(s.benchDataAt, s.lastDrawn)")
+        # setData draws at once (Strip.draw is synchronous): when it returned, the lanes
+        # and thresholds of the new generation were drawn.
+        drawn = driver.execute_script("return window.annotatePage.strip.benchDataAt")
         server.append(answer["shown_ms"])
         save.append(answer["save_ms"])
         strip.append(drawn - started)
