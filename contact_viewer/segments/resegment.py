@@ -27,10 +27,13 @@ from contact_viewer.segments.segment import (
     SegmentationResult,
     segment_envelope,
 )
-from contact_viewer.signals.envelope import moving_average, rms, smoothing_window
+from contact_viewer.signals.envelope import moving_average, rms_blocks, smoothing_window
 
 #: Smoothed envelopes kept (each ~12 bytes a hop: 3.7 MB for 30 minutes at hop 128).
 KEEP_ENVELOPES = 4
+#: Samples a block of the RMS pass (``signals.envelope.rms_blocks``: the same values as one
+#: pass over the whole signal, with one block's float64 squares held, 8 MB, not the signal's).
+RMS_BLOCK = 1 << 20
 #: Segmentations kept for parameter sets seen before (undo, stepping back and forth); those
 #: of one smoothing share its envelope's arrays.
 KEEP_RESULTS = 64
@@ -96,7 +99,8 @@ class Resegmenter:
             return found
         frames = self._rms.get(key[:2])
         if frames is None:
-            frames = rms(self.y, frame_length=params.frame_length, hop_length=params.hop_length)
+            frames = rms_blocks((self.y[i:i + RMS_BLOCK] for i in range(0, self.y.size, RMS_BLOCK)),
+                                frame_length=params.frame_length, hop_length=params.hop_length)
             self._rms[key[:2]] = frames
             self.rms_passes += 1
         self.smoothings += 1

@@ -10,6 +10,7 @@ import numpy.typing as npt
 import pytest
 from segmentation_oracle import assert_same_result, count_rms_passes
 
+from contact_viewer.segments import resegment
 from contact_viewer.segments.params import SegmentationParams
 from contact_viewer.segments.resegment import Resegmenter
 from contact_viewer.segments.segment import segment_audio
@@ -51,8 +52,11 @@ def _walk() -> Iterator[SegmentationParams]:
         yield params
 
 
-@pytest.mark.parametrize("label", ["leaf", "ambient"])
-def test_cached_segmentation_equals_segment_audio(label: str) -> None:
+@pytest.mark.parametrize(("label", "block"), [("leaf", 65_537), ("ambient", 1 << 20)])
+def test_cached_segmentation_equals_segment_audio(label: str, block: int,
+                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    """Also with the RMS pass over many blocks of an odd length (40 s: 14 of 65537)."""
+    monkeypatch.setattr(resegment, "RMS_BLOCK", block)
     y = _signal()
     segmenter = Resegmenter(y, SR)
     for params in [*_walk(), *_walk()]:  # the second walk from the caches

@@ -4,6 +4,7 @@ real RMS envelope (``signals.envelope.rms``) over a signal counted."""
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Iterable
 
 import numpy as np
 import numpy.typing as npt
@@ -15,18 +16,24 @@ from contact_viewer.signals import envelope as envelope_module
 
 
 def count_rms_passes(monkeypatch: pytest.MonkeyPatch) -> list[int]:
-    """A list that gets the size of each signal ``rms`` runs over from now on, whether
-    through ``segment_audio`` (``smoothed_envelope``) or ``segments.resegment``; the real
-    function computes the values."""
+    """A list that gets the samples of each RMS pass over a signal from now on, whether
+    through ``segment_audio`` (``smoothed_envelope``: ``rms``) or ``segments.resegment``
+    (``rms_blocks`` over blocks of the signal); the real functions compute the values."""
     calls: list[int] = []
-    real = envelope_module.rms
+    real, real_blocks = envelope_module.rms, envelope_module.rms_blocks
 
     def counted(y: npt.NDArray[np.floating], **kwargs: int) -> npt.NDArray[np.float32]:
         calls.append(int(np.asarray(y).size))
         return real(y, **kwargs)
 
+    def counted_blocks(blocks: Iterable[npt.NDArray[np.floating]], **kwargs: int
+                       ) -> npt.NDArray[np.float32]:
+        held = list(blocks)
+        calls.append(sum(int(b.size) for b in held))
+        return real_blocks(held, **kwargs)
+
     monkeypatch.setattr(envelope_module, "rms", counted)
-    monkeypatch.setattr(resegment, "rms", counted)
+    monkeypatch.setattr(resegment, "rms_blocks", counted_blocks)
     return calls
 
 
