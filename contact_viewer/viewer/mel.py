@@ -3,10 +3,11 @@ time cursor, each with frequency labels and a line at the cursor.
 
 Both come from the mel spectrogram in dB, relative to its loudest bin (``signals.spectrogram``:
 ``power_to_db``). :func:`log_mel` logs a :class:`MelSpectrogram` already computed;
-:func:`log_mel_stream` computes it from the audio in blocks, twice: the first pass finds the
-loudest bin (the dB reference), the second converts each block, logs the cursor windows it
-completes and averages the whole-bag image's columns, so the bag's whole spectrogram (44 KB a
-second of audio as float32) is never held. The two log the same values.
+:func:`log_mel_stream` computes it from the audio in blocks: the first pass finds the loudest
+bin (the dB reference), then each block is converted, the cursor windows it completes logged
+and the whole-bag image's columns averaged. Past :data:`MEL_CACHE_BYTES` of columns (a long
+bag: 44 KB a second of audio as float32) the first pass's are not kept but computed again,
+so the whole spectrogram is never held. The two log the same values.
 """
 
 from __future__ import annotations
@@ -41,6 +42,9 @@ MEL_AXIS_HZ = (500, 1000, 2000, 4000, 8000, 16000)
 MEL_CURSOR_RATE_HZ = 10.0
 #: The dB range kept below the loudest bin (``power_to_db``'s ``top_db``).
 TOP_DB = 80.0
+#: :func:`log_mel_stream` keeps the columns of its first pass up to this size (about 24 min
+#: of 22.05 kHz audio at 128 mels) instead of computing them again.
+MEL_CACHE_BYTES = 64 << 20
 _AMIN = 1e-10
 
 AXIS_COLOR = (200, 200, 200)
@@ -62,11 +66,16 @@ def log_mel(rec: rr.RecordingStream, mel: MelSpectrogram, tb: Timebase) -> None:
 def log_mel_stream(rec: rr.RecordingStream,
                    blocks: Callable[[], Iterable[npt.NDArray[np.floating]]], n_samples: int,
                    sample_rate: float, tb: Timebase, *, n_mels: int = 128, n_fft: int = 1024,
-                   hop_length: int = 256, block_frames: int = 4096) -> None:
+                   hop_length: int = 256, block_frames: int = 4096,
+                   cache_bytes: int = MEL_CACHE_BYTES) -> None:
     """:func:`log_mel` of ``mel_spectrogram_blocks(blocks(), sample_rate)`` (the same
     values; ``block_frames`` as there), the mono signal given as consecutive blocks
-    (``blocks()`` is called twice; ``n_samples`` in all), never holding the whole
-    spectrogram."""
+    (``blocks()``: called again for a second pass; ``n_samples`` in all).
+
+    The first pass finds the loudest bin (the dB reference) and keeps the columns in dB while
+    they take at most ``cache_bytes``; past that it lets them go and a second pass computes
+    them again, so a long bag's whole spectrogram is never held.
+    """
     def powers() -> Iterator[npt.NDArray[np.float32]]:
         stream = MelStream(sample_rate, n_mels=n_mels, n_fft=n_fft, hop_length=hop_length,
                            block_frames=block_frames)
@@ -75,18 +84,33 @@ def log_mel_stream(rec: rr.RecordingStream,
         yield stream.finish()
 
     ref = np.float32(10.0 * np.log10(_AMIN))  # power_to_db's reference: the loudest bin
+    kept: list[npt.NDArray[np.float32]] | None = []
+    held = 0
     for power in powers():
-        if power.size:
-            ref = max(ref, _log_power(power).max())
+        db = _log_power(power)
+        if db.size:
+            ref = max(ref, db.max())
+        if kept is not None:
+            kept.append(db)
+            held += db.nbytes
+            if held > cache_bytes:
+                kept = None  # too long to hold: computed again below
 
     def db_blocks() -> Iterator[npt.NDArray[np.float32]]:
-        for power in powers():
-            db = _log_power(power)
+        source = (_log_power(p) for p in powers()) if kept is None else _drain(kept)
+        for db in source:
             db -= ref
             yield np.maximum(db, -TOP_DB).astype(np.float32)
 
     n_frames = stft_frames(n_samples, n_fft=n_fft, hop_length=hop_length)
     _log_columns(rec, db_blocks(), n_frames, n_mels, hop_length / sample_rate, sample_rate, tb)
+
+
+def _drain(items: list[npt.NDArray[np.float32]]) -> Iterator[npt.NDArray[np.float32]]:
+    """The items in order, each let go of once given."""
+    items.reverse()
+    while items:
+        yield items.pop()
 
 
 def _log_power(power: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:

@@ -8,13 +8,14 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
+import pytest
 import rerun as rr
 from rerun.chunk import RrdReader
 
 from blueprints import paths
 from contact_viewer.session.timebase import Timebase
 from contact_viewer.signals.spectrogram import mel_spectrogram_blocks, stft_frames
-from contact_viewer.viewer.mel import MEL_FULL_COLUMNS, log_mel, log_mel_stream
+from contact_viewer.viewer.mel import MEL_CACHE_BYTES, MEL_FULL_COLUMNS, log_mel, log_mel_stream
 
 RATE = 8000
 TB = Timebase(start_ns=5_000_000_000, audio_start_ns=5_100_000_000, sample_rate=RATE)
@@ -61,7 +62,8 @@ def _record(tmp_path: Path, name: str, log) -> Path:  # type: ignore[no-untyped-
     return out
 
 
-def test_streamed_panels_are_the_whole_spectrograms(tmp_path: Path) -> None:
+@pytest.mark.parametrize("cache_bytes", [MEL_CACHE_BYTES, 0])
+def test_streamed_panels_are_the_whole_spectrograms(tmp_path: Path, cache_bytes: int) -> None:
     # 40 s: more frames than MEL_FULL_COLUMNS (averaged groups, a partial last one), and many
     # mel batches (block_frames=64), the live windows' batches spanning several of them.
     y = _signal(40.0)
@@ -70,7 +72,7 @@ def test_streamed_panels_are_the_whole_spectrograms(tmp_path: Path) -> None:
     whole = mel_spectrogram_blocks(_blocks(y, 3000)(), RATE, block_frames=64)
     a = _record(tmp_path, "whole", lambda rec: log_mel(rec, whole, TB))
     b = _record(tmp_path, "stream", lambda rec: log_mel_stream(
-        rec, _blocks(y, 3000), y.size, RATE, TB, block_frames=64))
+        rec, _blocks(y, 3000), y.size, RATE, TB, block_frames=64, cache_bytes=cache_bytes))
     ours, theirs = _contents(b), _contents(a)
     assert set(ours) == set(theirs) and any(k.startswith(paths.MEL_LIVE) for k in ours)
     for key in theirs:
@@ -92,9 +94,9 @@ def test_a_short_signal_in_one_block(tmp_path: Path) -> None:
 
 
 def test_the_whole_spectrogram_is_never_held(tmp_path: Path) -> None:
-    """What logging from blocks allocates at its peak (Python side, traced) does not grow
-    with the signal as the spectrogram does (128 float32 a frame: 7 MB more from 2.5 to
-    10 min at 22.05 kHz): batches and windows only."""
+    """Past its cache, what logging from blocks allocates at its peak (Python side, traced)
+    does not grow with the signal as the spectrogram does (128 float32 a frame: 20 MB more
+    from 2.5 to 10 min at 22.05 kHz): batches and windows only."""
     rate = 22050
     tb = Timebase(start_ns=0, audio_start_ns=0, sample_rate=rate)
     rec = rr.RecordingStream(paths.APP_ID, recording_id="bounded")
@@ -106,7 +108,8 @@ def test_the_whole_spectrogram_is_never_held(tmp_path: Path) -> None:
             y = np.random.default_rng(4).standard_normal(int(seconds * rate)).astype(np.float32)
             tracemalloc.reset_peak()
             base, _ = tracemalloc.get_traced_memory()
-            log_mel_stream(rec, _blocks(y, 1 << 16), y.size, rate, tb, block_frames=512)
+            log_mel_stream(rec, _blocks(y, 1 << 16), y.size, rate, tb, block_frames=512,
+                           cache_bytes=4 << 20)
             peaks[seconds] = tracemalloc.get_traced_memory()[1] - base
             del y
     finally:
