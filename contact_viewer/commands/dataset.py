@@ -70,7 +70,7 @@ from contact_viewer.segments.windows import DEFAULT_WINDOW_RULE, WINDOW_RULES, W
 from contact_viewer.session.analysis import AnalysisSettings
 from contact_viewer.session.split import GROUPS, Group, specimen_of
 from contact_viewer.session.windows import NO_FRAME
-from contact_viewer.signals.resample import resample
+from contact_viewer.signals.resample import SampleWindows, resample_blocks
 from contact_viewer.streams.frames import frame_jpeg
 from contact_viewer.streams.options import ReadOptions
 from contact_viewer.streams.types import ImageFrame
@@ -228,7 +228,9 @@ def export_bag(
         return result
 
     sr = settings.sample_rate
-    audio = resample(analysis.analysed, data.audio.sample_rate, sr)
+    # Resampled as it is read, each window cut when its samples are in (never the whole bag).
+    audio = SampleWindows(resample_blocks((b for _, b in analysis.analysed_blocks()),
+                                          data.audio.sample_rate, sr))
     plan = session.window_plan(settings.window_s, settings.stride_s, settings.window_rule,
                                max_frame_gap_s=settings.max_image_gap_s)
     labelled = plan.labelled
@@ -253,6 +255,8 @@ def export_bag(
     audio_dir.mkdir(parents=True, exist_ok=True)
     image_dir.mkdir(parents=True, exist_ok=True)
     wanted: dict[int, list[Path]] = {}
+    # The earliest sample a window from each one on needs (what the cutter keeps).
+    firsts = np.minimum.accumulate([w.sample_range(sr)[0] for w in windows][::-1])[::-1]
     for k, (i, w) in enumerate(zip(labelled, windows, strict=True)):
         assert w.segment is not None and w.truth is not None  # labelled windows only
         seg = segments[w.segment]
@@ -260,9 +264,10 @@ def export_bag(
         stem = f"{name}_segment_{w.segment}_window_{w.index}_{tag}"
         start, stop = w.sample_range(sr)
         # A window ending at the last sample can end one 16 kHz sample after the resampled
-        # audio (both ends are rounded): take the window's length ending there.
-        start, stop = min(start, audio.size - (stop - start)), min(stop, audio.size)
-        soundfile.write(str(audio_dir / f"{stem}.wav"), np.clip(audio[start:stop], -1.0, 1.0),
+        # audio (both ends are rounded): the cutter takes the window's length ending there.
+        _, samples = audio.cut(start, stop, keep_from=int(firsts[k + 1]) if k + 1 < len(
+            windows) else stop)
+        soundfile.write(str(audio_dir / f"{stem}.wav"), np.clip(samples, -1.0, 1.0),
                         sr, subtype="PCM_16", format="WAV")
         image_file = ""
         t_frame = frame_of[k]
