@@ -29,6 +29,7 @@ from contact_viewer.viewer.process import (
     ViewerProcess,
     accepts,
     check_port_free,
+    connect_client,
     free_port,
     port_error,
 )
@@ -211,8 +212,6 @@ def open_live(rec: rr.RecordingStream, *, save: Path | None = None, connect: str
         ViewerError: the viewer at ``connect`` does not answer, or a native viewer cannot
             start (a port in use is named).
     """
-    from contact_viewer.viewer.process import connect_client
-
     if save is not None:
         save_to(rec, save)
         return LiveOutput(notes=[f"no viewer: recording to {save}; the time cursor is the "
