@@ -13,14 +13,13 @@ Times are seconds from the bag's first message; parameters are in their own unit
 
 from __future__ import annotations
 
-import dataclasses
 import threading
 import time
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
-from contact_viewer.annotate.strip import StripData
+from contact_viewer.annotate.strip import StripData, interval_json
 from contact_viewer.errors import ContactViewerError, ParameterError
 from contact_viewer.segments.classes import CLASS_COLORS, CLASSES
 from contact_viewer.segments.params import PRESETS
@@ -275,7 +274,7 @@ def _session_state(session: TuningSession) -> dict[str, Any]:
         "generation": generation.number,
         "t_contact": float(generation.t_contact),
         "t_non_contact": float(generation.t_non_contact),
-        "intervals": [{**dataclasses.asdict(s)} for s in doc.segments],
+        "intervals": [interval_json(s) for s in doc.segments],
         "history": len(doc.history),
         "can_undo": edits.can_undo, "can_redo": edits.can_redo,
         "saved": not edits.dirty,

@@ -25,7 +25,7 @@ import numpy as np
 import numpy.typing as npt
 
 from contact_viewer.segments.force import force_magnitude
-from contact_viewer.segments.segment import SegmentationResult
+from contact_viewer.segments.segment import Segment, SegmentationResult
 from contact_viewer.segments.windows import window_truths
 from contact_viewer.session.tuning import TuningSession
 from contact_viewer.signals.spectrogram import downsample_frames, mel_spectrogram, to_uint8
@@ -59,6 +59,13 @@ def min_max(values: npt.NDArray[np.float64], buckets: int
     pad = (-values.size) % size
     padded = np.pad(values, (0, pad), mode="edge").reshape(-1, size)
     return padded.min(axis=1), padded.max(axis=1), size
+
+
+def interval_json(seg: Segment) -> dict[str, Any]:
+    """An interval as the page gets it: ``dataclasses.asdict(seg)`` (its fields, unrounded),
+    without asdict's deep copies (hundreds of intervals a request on a long take)."""
+    return {"start_s": seg.start_s, "end_s": seg.end_s, "contact": seg.contact,
+            "label": seg.label, "source": seg.source}
 
 
 def _rounded(x: npt.NDArray[np.float64], digits: int) -> list[float]:
@@ -117,7 +124,7 @@ class StripData:
             "envelope": envelope,
             "thresholds_db": {"contact": float(level_db(result.t_contact)),
                               "non_contact": float(level_db(result.t_non_contact))},
-            "intervals": [{**dataclasses.asdict(s), "manual": s.source == "manual"}
+            "intervals": [{**interval_json(s), "manual": s.source == "manual"}
                           for s in doc.segments],
             "force": self._force(),
             "mel": self.mel()[1],

@@ -33,6 +33,8 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import reduce
+from operator import add
 
 import numpy as np
 import numpy.typing as npt
@@ -353,18 +355,26 @@ def _contact_candidates(above: npt.NDArray[np.bool_],
                         hop_s: float, gamma_s: float) -> list[tuple[float, float, float]]:
     """Runs of ``above`` merged across gaps of at most ``gamma_s`` seconds.
 
-    Returns (start_s, end_s, seconds above the threshold inside) per merged run.
+    Returns (start_s, end_s, seconds above the threshold inside) per merged run. The runs
+    are disjoint and sorted, so their ends never decrease: a run joins the merged run before
+    it when its start is at most ``gamma_s`` after the previous run's end, and the merged
+    run ends where its last run does. Its seconds above are summed run by run, in order
+    (the same float additions as a merge done one run at a time).
     """
     index_runs = runs(above)
+    if not len(index_runs):
+        return []
     bounds = to_seconds(index_runs)
-    out: list[tuple[float, float, float]] = []
-    for (s, e), (i0, i1) in zip(bounds, index_runs, strict=True):
-        length = float(i1 - i0) * hop_s
-        if out and s - out[-1][1] <= gamma_s:
-            out[-1] = (out[-1][0], max(out[-1][1], float(e)), out[-1][2] + length)
-        else:
-            out.append((float(s), float(e), length))
-    return out
+    starts, ends = bounds[:, 0], bounds[:, 1]
+    first = np.ones(len(bounds), dtype=bool)
+    first[1:] = ~(starts[1:] - ends[:-1] <= gamma_s)
+    heads = np.flatnonzero(first)
+    tails = np.append(heads[1:], len(bounds))
+    lengths = (index_runs[:, 1] - index_runs[:, 0]).astype(np.float64) * hop_s
+    each = lengths.tolist()
+    above_s = [each[h] if t - h == 1 else reduce(add, each[h:t])
+               for h, t in zip(heads.tolist(), tails.tolist(), strict=True)]
+    return list(zip(starts[heads].tolist(), ends[tails - 1].tolist(), above_s, strict=True))
 
 
 def _below_floor_warning(params: SegmentationParams, t_contact: float, t_non_contact: float,

@@ -54,3 +54,16 @@ def test_a_long_bags_envelope_and_force_come_as_buckets(leaf_bag: BagTruth, tmp_
     assert max(force["max_n"]) == max(full["force"]["n"])
     # The mel's extent covers the audio, on the same seconds as the envelope.
     assert small["mel"]["t0_s"] < whole["t0_s"] < small["mel"]["t1_s"]
+
+
+def test_an_interval_is_sent_as_its_fields() -> None:
+    """interval_json is dataclasses.asdict of a Segment (every field, unrounded, in order):
+    the page's intervals are what they were."""
+    import dataclasses
+
+    from contact_viewer.annotate.strip import interval_json
+    from contact_viewer.segments.segment import Segment
+
+    seg = Segment(1.0000004, 2.5, True, "twig", "manual")
+    assert interval_json(seg) == dataclasses.asdict(seg)
+    assert list(interval_json(seg)) == [f.name for f in dataclasses.fields(Segment)]

@@ -111,3 +111,40 @@ def test_the_caches_are_bounded() -> None:
     for smoothing in (0.03, 0.04, 0.05):
         segmenter.segment(SegmentationParams(smoothing_s=smoothing), label="leaf")
     assert segmenter.smoothings == 4 and len(segmenter._envelopes) == 2  # 0.02 s first
+
+
+def _merged_one_run_at_a_time(above: npt.NDArray[np.bool_], hop_s: float, duration_s: float,
+                              gamma_s: float) -> list[tuple[float, float, float]]:
+    """The contact candidates as the segmentation merged them before it was vectorised:
+    one run at a time (the oracle of ``segment._contact_candidates``)."""
+    from contact_viewer.segments.intervals import runs
+
+    index_runs = runs(above)
+    bounds = np.clip((index_runs.astype(np.float64) - 0.5) * hop_s, 0.0, duration_s)
+    out: list[tuple[float, float, float]] = []
+    for (s, e), (i0, i1) in zip(bounds, index_runs, strict=True):
+        length = float(i1 - i0) * hop_s
+        if out and s - out[-1][1] <= gamma_s:
+            out[-1] = (out[-1][0], max(out[-1][1], float(e)), out[-1][2] + length)
+        else:
+            out.append((float(s), float(e), length))
+    return out
+
+
+@pytest.mark.parametrize("gamma_s", [0.0, 0.0058, 0.05, 0.3, 2.0])
+def test_contact_candidates_equal_the_merge_one_run_at_a_time(gamma_s: float) -> None:
+    from contact_viewer.segments.segment import _contact_candidates
+
+    rng = np.random.default_rng(7)
+    hop_s = 128 / SR
+    duration_s = 20_000 * hop_s - 0.001
+
+    def to_seconds(index_runs: npt.NDArray[np.int64]) -> npt.NDArray[np.float64]:
+        return np.clip((index_runs.astype(np.float64) - 0.5) * hop_s, 0.0, duration_s)
+
+    for p in (0.02, 0.3, 0.5, 0.9):
+        above = rng.random(20_000) < p
+        above[0] = above[-1] = True  # runs at both ends, clipped there
+        want = _merged_one_run_at_a_time(above, hop_s, duration_s, gamma_s)
+        assert _contact_candidates(above, to_seconds, hop_s, gamma_s) == want
+    assert _contact_candidates(np.zeros(5, bool), to_seconds, hop_s, gamma_s) == []
