@@ -204,7 +204,8 @@ def table(rows: list[Row]) -> str:
     for r in rows:
         target = f"{r.target:g} {r.unit}" if r.target is not None else ""
         verdict = "" if r.target is None else ("yes" if r.ok else "MISSED")
-        lines.append(f"{r.metric:<{width}}  {r.bag:<{bag_width}}  {r.value:>7.3g} {r.unit:<2}"
+        value = f"{r.value:.0f}" if r.value >= 100 else f"{r.value:.3g}"
+        lines.append(f"{r.metric:<{width}}  {r.bag:<{bag_width}}  {value:>7} {r.unit:<2}"
                      f"  {target:>10}  {verdict}")
     return "\n".join(lines)
 

@@ -281,6 +281,8 @@ def export_bag(
             t_start_s=round(t_start_s, 6), t_end_s=round(t_end_s, 6),
             segment=w.segment, source=seg.source, group=name, frame_ns=t_frame))
 
+    # The audio is written: let it go before the second pass reads the bag again.
+    del session, data, analysis, audio
     if wanted:
         quality = settings.jpeg_quality
 
