@@ -28,7 +28,11 @@ from contact_viewer.segments.force import force_magnitude
 from contact_viewer.segments.segment import Segment, SegmentationResult
 from contact_viewer.segments.windows import window_truths
 from contact_viewer.session.tuning import TuningSession
-from contact_viewer.signals.spectrogram import downsample_frames, mel_spectrogram, to_uint8
+from contact_viewer.signals.spectrogram import (
+    downsample_frames,
+    mel_spectrogram_blocks,
+    to_uint8,
+)
 
 #: Envelope frames sent one by one up to this many; beyond, min and max per bucket.
 MAX_ENVELOPE_POINTS = 20_000
@@ -206,10 +210,14 @@ class StripData:
         from PIL import Image
 
         session = self.session
-        mono = session.bag.analysis.mono
-        if mono.size == 0:
+        analysis = session.bag.analysis
+        if analysis.audio is None or analysis.audio.n_samples == 0:
             return b"", {}
-        mel = mel_spectrogram(mono, session.sample_rate)
+        audio = analysis.audio
+        # The analysis's when it holds one; else streamed from the audio and not kept (the
+        # picture is): never the whole mono mix as float32.
+        mel = analysis.mel if analysis.mel is not None else mel_spectrogram_blocks(
+            (block for _, block in audio.mono_blocks()), session.sample_rate)
         averaged = downsample_frames(mel.db, MEL_COLUMNS)
         per_column = -(-mel.n_frames // averaged.shape[1])  # frames a column (last: fewer)
         image = magma(to_uint8(averaged))

@@ -15,6 +15,7 @@ functions on the same arrays: equal to the last bit).
 from __future__ import annotations
 
 from collections import OrderedDict
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -58,8 +59,11 @@ class Resegmenter:
     """``segment_audio(y, sr, params=..., label=...)`` for many parameter sets of one signal.
 
     Args:
-        y: mono samples, shape (n,) (kept by reference: not copied, not changed).
+        y: mono samples, shape (n,) (kept by reference: not copied, not changed); or a
+            function giving the signal anew as consecutive blocks (a bag's compact audio
+            read block by block: the float32 signal is then never held whole).
         sr: sample rate, Hz.
+        n_samples: the signal's length, samples (needed when ``y`` gives blocks).
         keep: smoothed envelopes kept (least recently used dropped first).
         keep_results: segmentations kept, by parameters and label (the same).
 
@@ -68,9 +72,19 @@ class Resegmenter:
         smoothings: smoothed envelopes computed so far.
     """
 
-    def __init__(self, y: FloatArray, sr: float, *, keep: int = KEEP_ENVELOPES,
+    def __init__(self, y: FloatArray | Callable[[], Iterable[FloatArray]], sr: float, *,
+                 n_samples: int | None = None, keep: int = KEEP_ENVELOPES,
                  keep_results: int = KEEP_RESULTS) -> None:
-        self.y = y
+        if callable(y):
+            if n_samples is None:
+                raise ValueError("n_samples is needed with a signal given in blocks")
+            self._blocks = y
+            self.n_samples = int(n_samples)
+        else:
+            signal = y
+            self._blocks = lambda: (signal[i:i + RMS_BLOCK]
+                                    for i in range(0, signal.size, RMS_BLOCK))
+            self.n_samples = int(signal.size)
         self.sr = float(sr)
         self.keep = max(1, keep)
         self.keep_results = max(1, keep_results)
@@ -99,8 +113,8 @@ class Resegmenter:
             return found
         frames = self._rms.get(key[:2])
         if frames is None:
-            frames = rms_blocks((self.y[i:i + RMS_BLOCK] for i in range(0, self.y.size, RMS_BLOCK)),
-                                frame_length=params.frame_length, hop_length=params.hop_length)
+            frames = rms_blocks(self._blocks(), frame_length=params.frame_length,
+                                hop_length=params.hop_length)
             self._rms[key[:2]] = frames
             self.rms_passes += 1
         self.smoothings += 1
@@ -132,7 +146,7 @@ class Resegmenter:
             return found
         env = self.envelope(params)
         return self._remember(key, segment_envelope(
-            env.values, self.sr, int(self.y.size), params=params, label=label,
+            env.values, self.sr, self.n_samples, params=params, label=label,
             times_s=env.times_s, stats=env.stats))
 
     def _remember(self, key: tuple[object, ...], result: SegmentationResult

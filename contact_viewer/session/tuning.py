@@ -279,12 +279,12 @@ class TuningSession:
         self.sample_rate = float(audio.sample_rate)
         self.timebase = bag.timebase
         self.duration_s = data.duration_s
-        self.signal: npt.NDArray[np.float32] = analysis.analysed
         self.reading = bag.reading
         self._base_params = opening.settings.analysis.params
         #: Segmentations of this signal: the envelope computed once per smoothing, not per
         #: change (``segments.resegment``), starting from the analysis's own.
-        self.segmenter = Resegmenter(self.signal, self.sample_rate)
+        self.segmenter = Resegmenter(lambda: (b for _, b in analysis.analysed_blocks()),
+                                     self.sample_rate, n_samples=audio.n_samples)
         doc: LabelFile
         checked = bag.labels
         #: What reading the bag, its analysis and its label file's check noticed (the
@@ -308,6 +308,12 @@ class TuningSession:
         self._previous: Generation | None = None
 
     # -- state ----------------------------------------------------------------------------
+
+    @property
+    def signal(self) -> npt.NDArray[np.float32]:
+        """The signal the segmentation runs on, float32: a new array each call (4 bytes a
+        sample; the session itself reads it in blocks, never holding it whole)."""
+        return self.bag.analysis.analysed
 
     @property
     def doc(self) -> LabelFile:

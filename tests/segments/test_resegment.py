@@ -3,6 +3,7 @@ on the signal, as the oracle; and that a threshold's change does not touch the s
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Iterator
 
 import numpy as np
@@ -148,3 +149,22 @@ def test_contact_candidates_equal_the_merge_one_run_at_a_time(gamma_s: float) ->
         want = _merged_one_run_at_a_time(above, hop_s, duration_s, gamma_s)
         assert _contact_candidates(above, to_seconds, hop_s, gamma_s) == want
     assert _contact_candidates(np.zeros(5, bool), to_seconds, hop_s, gamma_s) == []
+
+
+def test_a_signal_given_in_blocks_segments_the_same() -> None:
+    """Blocks of odd lengths, read anew for each RMS pass (a bag's compact audio)."""
+    y = _signal(seed=4, duration_s=12.0)
+    edges = [0, 1, 70_001, 70_002, 200_000, y.size]
+    reads: list[int] = []
+
+    def blocks() -> Iterator[npt.NDArray[np.float32]]:
+        reads.append(1)
+        return (y[a:b] for a, b in itertools.pairwise(edges))
+
+    segmenter = Resegmenter(blocks, SR, n_samples=y.size)
+    for params in _walk():
+        assert_same_result(segmenter.segment(params, label="leaf"),
+                           segment_audio(y, SR, params=params, label="leaf"))
+    assert len(reads) == segmenter.rms_passes == 2  # hop 128, then hop 256
+    with pytest.raises(ValueError, match="n_samples"):
+        Resegmenter(blocks, SR)
