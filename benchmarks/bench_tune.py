@@ -85,7 +85,9 @@ def _edits(live: LiveTune, n: int) -> list[float]:
 
 
 def _run(bag: Path, tmp: Path, *, sink: str, changes: int, smoothing: bool, layout_on: bool,
-         edits: int, profile: Path | None) -> Figures:
+         edits: int, profile: Path | None, rss: TreeRss | None = None) -> Figures:
+    """One run; ``rss`` is stopped before the full path's timing (its pass over the whole
+    signal is not the session's memory)."""
     rec = rr.RecordingStream(paths.APP_ID, recording_id="tune-bench")
     rec.set_log_time_enabled(False)
     viewer = None
@@ -144,6 +146,8 @@ def _run(bag: Path, tmp: Path, *, sink: str, changes: int, smoothing: bool, layo
         out.latencies = list(session.stats.latencies_ms)
         out.saves = list(session.stats.save_ms)
         out.edits = _edits(live, edits)
+        if rss is not None:
+            rss.stop()
         for _ in range(5):
             t = time.perf_counter()
             segment_audio(session.signal, session.sample_rate, params=session.params,
@@ -169,9 +173,10 @@ def measure_live(bag: Path, *, sink: str = "viewer", changes: int = 40, edits: i
     label file's atomic save after each change, median) and ``tree_rss_mb`` (peak RSS of
     this process and its children while it ran, MB; this process's earlier peak included).
     """
-    with tempfile.TemporaryDirectory(prefix="bench-tune-") as tmp_name, TreeRss() as rss:
+    with tempfile.TemporaryDirectory(prefix="bench-tune-") as tmp_name:
+        rss = TreeRss().start()
         out = _run(Path(bag), Path(tmp_name), sink=sink, changes=changes, smoothing=False,
-                   layout_on=True, edits=edits, profile=None)
+                   layout_on=True, edits=edits, profile=None, rss=rss)
     return {"ready_s": out.open_s, "slider_median_ms": statistics.median(out.latencies),
             "slider_max_ms": max(out.latencies), "edit_ms": statistics.median(out.edits),
             "edit_max_ms": max(out.edits), "save_ms": statistics.median(out.saves),
@@ -198,7 +203,8 @@ def main(argv: list[str] | None = None) -> int:
                              "session's opening to FILE.open) and print their top")
     args = parser.parse_args(argv)
 
-    with tempfile.TemporaryDirectory(prefix="bench-tune-") as tmp_name, TreeRss() as rss:
+    with tempfile.TemporaryDirectory(prefix="bench-tune-") as tmp_name:
+        rss = TreeRss().start()
         tmp = Path(tmp_name)
         bag = args.bag
         if bag is None:
@@ -207,7 +213,8 @@ def main(argv: list[str] | None = None) -> int:
                 duration_s=args.duration, contacts=contacts, width=160, height=120,
                 fps=10.0)).path
         out = _run(bag, tmp, sink=args.sink, changes=args.changes, smoothing=args.smoothing,
-                   layout_on=not args.no_layout, edits=args.edits, profile=args.profile)
+                   layout_on=not args.no_layout, edits=args.edits, profile=args.profile,
+                   rss=rss)
 
     what = bag.name if args.bag is not None else f"{args.duration:g} s"
     print(f"bag: {what}, {out.sample_rate:g} Hz; sink: {args.sink}; layout "

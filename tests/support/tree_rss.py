@@ -66,6 +66,9 @@ class TreeRss:
         return self
 
     def stop(self) -> TreeRss:
+        """The last sample, and no more (again: nothing)."""
+        if self._stop.is_set():
+            return self
         self._sample()
         self._stop.set()
         self._thread.join(timeout=5.0)
