@@ -34,11 +34,13 @@ slider's value set and its ``change`` event dispatched. For each change it repor
 
     .venv/bin/python benchmarks/bench_annotate.py [--changes 30] [--drags 30] [--edits 10]
         [--bag BAG] [--screenshot docs/images/annotate.png]
+    .venv/bin/python benchmarks/bench_annotate.py --api --bag BAG [--changes 20] [--edits 10]
 
 ``--bag`` measures an existing bag (e.g. the long ones of ``benchmarks/bench_long.py``, in
 ``/tmp/contact-viewer-bench/``) instead of the synthetic 15 s one; its label file goes to
-a temporary folder. :func:`measure_live` gives the same figures as a dict, for other
-benchmarks' tables.
+a temporary folder. ``--api`` drives the page's HTTP API without a browser
+(:func:`measure_live`, which gives its figures as a dict for other benchmarks' tables): a
+headless chromium ingesting a long recording with software WebGL hangs a 2-core machine.
 
 ``--screenshot`` then splits the second contact at its middle, relabels its second half as
 twig, puts the cursor in it and saves a picture of the whole page (a PNG of at most 256
