@@ -30,7 +30,7 @@ of the frame at the window's centre.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from functools import lru_cache
 
 import numpy as np
@@ -40,7 +40,7 @@ from contact_viewer.errors import ModelError
 from contact_viewer.model.config import FeatureSettings, ModelConfig
 from contact_viewer.segments.windows import Window
 from contact_viewer.signals.resample import resample
-from contact_viewer.signals.spectrogram import mel_filterbank, power_spectrogram
+from contact_viewer.signals.spectrogram import mel_filterbank, power_blocks, power_spectrogram
 
 FloatArray = npt.NDArray[np.float32]
 FrameSource = Callable[[float], np.ndarray | None]
@@ -103,6 +103,48 @@ def noise_floor(power: FloatArray, settings: FeatureSettings,
     return np.maximum(floor, max(peak * 1e-10, _TINY)).astype(np.float32)
 
 
+#: STFT frames a block of :func:`frame_features` (bounds its memory on long bags).
+FEATURE_BLOCK_FRAMES = 4096
+
+
+def _power_columns(y: FloatArray, settings: FeatureSettings) -> Iterator[FloatArray]:
+    """The power spectrogram of ``y`` in blocks of columns, each (F, k) C-contiguous float32:
+    the columns of :func:`_power_stft`, to the bit."""
+    for _, power in power_blocks(y, n_fft=settings.n_fft, hop_length=settings.hop_length,
+                                 block_frames=FEATURE_BLOCK_FRAMES):
+        yield np.ascontiguousarray(power.T)
+
+
+def _quiet_floor(y: FloatArray, settings: FeatureSettings) -> tuple[FloatArray, FloatArray]:
+    """(energy of every frame, the noise floor :func:`noise_floor` finds from the bag's
+    quietest frames), the spectrogram read in blocks (two passes, never held whole)."""
+    energies, peak = [], 0.0
+    for power in _power_columns(y, settings):
+        energies.append(power.sum(axis=0))
+        peak = max(peak, float(power.max(initial=0.0)))
+    energy = np.concatenate(energies) if energies else np.zeros(0, np.float32)
+    n = energy.size
+    n_bins = settings.n_fft // 2 + 1
+    if n == 0:
+        floor = np.zeros(n_bins, dtype=np.float32)
+    else:
+        k = max(1, round(n * settings.noise_percentile / 100))
+        quiet = np.argpartition(energy, k - 1)[:k]
+        # The quiet frames' columns, in argpartition's order and in the layout numpy gives
+        # ``power[:, quiet]`` (each column contiguous): the mean adds in the same order.
+        gathered = np.empty((k, n_bins), np.float32).T
+        slot = np.full(n, -1, np.int64)
+        slot[quiet] = np.arange(k)
+        start = 0
+        for power in _power_columns(y, settings):
+            where = slot[start:start + power.shape[1]]
+            keep = where >= 0
+            gathered[:, where[keep]] = power[:, keep]
+            start += power.shape[1]
+        floor = gathered.mean(axis=1)
+    return energy, np.maximum(floor, max(peak * 1e-10, _TINY)).astype(np.float32)
+
+
 def frame_features(
     y: npt.NDArray[np.floating],
     sr: float,
@@ -111,6 +153,11 @@ def frame_features(
     noise_ref: npt.NDArray[np.floating] | None = None,
 ) -> FloatArray:
     """Per-frame features of a whole signal, shape (T, D) float32.
+
+    The spectrogram is computed in blocks of :data:`FEATURE_BLOCK_FRAMES` frames (the floor
+    from the quietest frames first, then the features block by block; the values are those
+    of the whole spectrogram at once), so memory does not grow with the bag beyond the
+    signal and the features.
 
     Args:
         y: mono samples, shape (n,), at ``sr`` Hz (resampled to ``config.sample_rate``).
@@ -121,11 +168,23 @@ def frame_features(
     """
     s = config.features
     target = config.sample_rate
-    power = _power_stft(resample(y, sr, target), s)
+    signal = resample(y, sr, target)
     ref_power = None
     if noise_ref is not None and len(noise_ref) >= s.n_fft:
         ref_power = _power_stft(resample(noise_ref, sr, target), s)
-    floor = noise_floor(power, s, ref_power)
+    if ref_power is not None and ref_power.shape[1] > 0:
+        peak = max((float(p.max(initial=0.0)) for p in _power_columns(signal, s)), default=0.0)
+        floor = np.maximum(ref_power.mean(axis=1), max(peak * 1e-10, _TINY)).astype(np.float32)
+    else:
+        _, floor = _quiet_floor(signal, s)
+    blocks = [_block_features(power, floor, s, target) for power in _power_columns(signal, s)]
+    feats = np.concatenate(blocks, axis=0) if blocks else np.zeros((0, 0), np.float32)
+    return np.ascontiguousarray(feats, dtype=np.float32)
+
+
+def _block_features(power: FloatArray, floor: FloatArray, s: FeatureSettings, target: int
+                    ) -> FloatArray:
+    """Features of a block of spectrogram columns (F, k) against the bag's floor: (k, D)."""
     n_bins = power.shape[0]
     freqs = np.linspace(0.0, target / 2, n_bins, dtype=np.float32)
 
@@ -166,7 +225,7 @@ def frame_features(
 
     feats = np.vstack([rms_db, zcr, centroid / 1000, bandwidth / 1000, rolloff / 1000,
                        flatness, band_db, mfcc]).T
-    return np.ascontiguousarray(feats, dtype=np.float32)
+    return feats
 
 
 def _image_stats(frame: np.ndarray) -> FloatArray:

@@ -96,14 +96,20 @@ def power_blocks(y: npt.NDArray[np.floating], *, n_fft: int, hop_length: int,
         (index of the block's first frame, power of shape (frames in block, 1 + n_fft // 2),
         float32, signal units squared).
     """
-    y32 = np.asarray(y, dtype=np.float32)
+    y32 = np.asarray(y, dtype=np.float32).reshape(-1)
     pad = n_fft // 2
-    padded = np.pad(y32, (pad, max(pad, n_fft - pad - y32.size)))
     n_frames = stft_frames(y32.size, n_fft=n_fft, hop_length=hop_length)
     window = _hann(n_fft)
-    frames = np.lib.stride_tricks.sliding_window_view(padded, n_fft)[::hop_length]
     for start in range(0, n_frames, block_frames):
-        yield start, _power(frames[start:start + block_frames], window)
+        count = min(block_frames, n_frames - start)
+        # The block's stretch of the zero-padded signal (never the whole signal padded).
+        lo = start * hop_length - pad
+        piece = np.zeros((count - 1) * hop_length + n_fft, np.float32)
+        a, b = max(lo, 0), min(lo + piece.size, y32.size)
+        if b > a:
+            piece[a - lo:b - lo] = y32[a:b]
+        frames = np.lib.stride_tricks.sliding_window_view(piece, n_fft)[::hop_length]
+        yield start, _power(frames, window)
 
 
 def _hann(n_fft: int) -> npt.NDArray[np.float32]:

@@ -1,0 +1,73 @@
+"""The features model's per-frame features computed in blocks of spectrogram columns: the
+same floor as the whole spectrogram's, the same features (bit for bit in one block; to
+float32 rounding across blocks, where BLAS splits the products differently), and memory
+that does not grow with the bag's spectrogram."""
+
+from __future__ import annotations
+
+import tracemalloc
+
+import numpy as np
+import pytest
+
+from contact_viewer.model import features
+from contact_viewer.model.config import ModelConfig
+from contact_viewer.synthetic.sounds import planted_signal
+
+SR = 22050
+CONFIG = ModelConfig()
+
+
+def _recording(seconds: float) -> np.ndarray:
+    y = planted_signal("trunk", ((0.3 * seconds, 0.6 * seconds),), seconds, SR,
+                       rng=np.random.default_rng(11))
+    return np.clip(y, -1, 1).astype(np.float32)
+
+
+def _whole_spectrogram_features(y: np.ndarray, monkeypatch: pytest.MonkeyPatch) -> np.ndarray:
+    monkeypatch.setattr(features, "FEATURE_BLOCK_FRAMES", 10**9)
+    return features.frame_features(y, SR, config=CONFIG)
+
+
+def test_the_floor_from_blocks_is_the_whole_spectrograms(monkeypatch: pytest.MonkeyPatch
+                                                          ) -> None:
+    y = _recording(20.0)
+    power = features._power_stft(y, CONFIG.features)
+    monkeypatch.setattr(features, "FEATURE_BLOCK_FRAMES", 100)
+    energy, floor = features._quiet_floor(y, CONFIG.features)
+    np.testing.assert_array_equal(energy, power.sum(axis=0))
+    np.testing.assert_array_equal(floor, features.noise_floor(power, CONFIG.features))
+
+
+def test_features_in_blocks_are_the_whole_spectrograms(monkeypatch: pytest.MonkeyPatch
+                                                       ) -> None:
+    y = _recording(20.0)
+    whole = _whole_spectrogram_features(y, monkeypatch)
+    monkeypatch.setattr(features, "FEATURE_BLOCK_FRAMES", 300)
+    blocks = features.frame_features(y, SR, config=CONFIG)
+    assert blocks.shape == whole.shape and blocks.dtype == np.float32
+    np.testing.assert_allclose(blocks, whole, rtol=1e-5, atol=1e-4)
+    # One block: the whole computation, to the bit.
+    monkeypatch.setattr(features, "FEATURE_BLOCK_FRAMES", whole.shape[0])
+    np.testing.assert_array_equal(features.frame_features(y, SR, config=CONFIG), whole)
+
+
+def test_features_hold_a_block_of_the_spectrogram_not_all(monkeypatch: pytest.MonkeyPatch
+                                                          ) -> None:
+    """Not timed: tracemalloc's peak on five minutes of audio (26 MB as float32; its
+    spectrogram 53 MB, held several times over when computed whole; in blocks: a padded
+    copy of the signal and one block's arrays)."""
+    y = _recording(300.0)
+
+    def peak(block_frames: int) -> int:
+        monkeypatch.setattr(features, "FEATURE_BLOCK_FRAMES", block_frames)
+        tracemalloc.start()
+        try:
+            features.frame_features(y, SR, config=CONFIG)
+            return tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+
+    spectrogram_bytes = 513 * (1 + y.size // 256) * 4
+    assert peak(10**9) > 3 * spectrogram_bytes
+    assert peak(1024) < 1.5 * spectrogram_bytes  # the signal padded, 1/5 of it gathered
