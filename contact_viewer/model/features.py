@@ -281,9 +281,13 @@ def window_features(
     b = np.maximum(b, np.minimum(a + 1, n_frames))
     if np.any(b <= a):
         raise ModelError(f"a window ends beyond the audio ({n_frames * hop_s:.3f} s)")
-    f64 = frames.astype(np.float64)
-    c1 = np.vstack([np.zeros((1, f64.shape[1])), np.cumsum(f64, axis=0)])
-    c2 = np.vstack([np.zeros((1, f64.shape[1])), np.cumsum(f64**2, axis=0)])
+    # Running sums of the features and their squares in float64, written in place (the
+    # same additions as cumsum of a float64 copy; no copies of the whole bag's frames).
+    c1 = np.zeros((n_frames + 1, frames.shape[1]))
+    np.cumsum(frames, axis=0, dtype=np.float64, out=c1[1:])
+    c2 = np.zeros((n_frames + 1, frames.shape[1]))
+    np.square(frames, out=c2[1:], dtype=np.float64)
+    np.cumsum(c2[1:], axis=0, out=c2[1:])
     count = (b - a)[:, None].astype(np.float64)
     mean = (c1[b] - c1[a]) / count
     std = np.sqrt(np.maximum((c2[b] - c2[a]) / count - mean**2, 0.0))
