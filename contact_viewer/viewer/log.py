@@ -8,14 +8,16 @@ the spectrogram panels ``viewer.mel``'s.
 
 from __future__ import annotations
 
-import io
-import wave
+import contextlib
+import ctypes
+import struct
 from collections import deque
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 
 import numpy as np
 import numpy.typing as npt
+import pyarrow as pa
 import rerun as rr
 
 from blueprints import paths
@@ -301,32 +303,47 @@ def wav_bytes(y: npt.NDArray[np.floating], sample_rate: int, lead: int = 0) -> b
     """16-bit PCM WAV of a mono float signal (peak-normalised when it would clip), after
     ``lead`` samples of silence (:func:`wav_from_blocks` of ``y``)."""
     return wav_from_blocks(lambda: (y[i:i + _PCM_BLOCK] for i in range(0, y.size, _PCM_BLOCK)),
-                           int(y.size), sample_rate, lead)
+                           int(y.size), sample_rate, lead).tobytes()
+
+
+def wav_header(n_frames: int, sample_rate: int) -> bytes:
+    """The 44-byte header of a mono 16-bit PCM WAV of ``n_frames`` samples at
+    ``sample_rate`` Hz (the one the ``wave`` module writes)."""
+    data = 2 * n_frames
+    return struct.pack("<4sI4s4sIHHIIHH4sI", b"RIFF", 36 + data, b"WAVE", b"fmt ", 16, 1, 1,
+                       int(sample_rate), 2 * int(sample_rate), 2, 16, b"data", data)
 
 
 def wav_from_blocks(blocks: Callable[[], Iterable[npt.NDArray[np.floating]]], n_samples: int,
-                    sample_rate: int, lead: int = 0) -> bytes:
-    """16-bit PCM WAV of a mono float signal given as consecutive blocks (``blocks()`` is
-    called twice: for the peak, then for the samples; ``n_samples`` in all), peak-normalised
-    when it would clip, after ``lead`` samples of silence. Converted block by block, so the
-    WAV is the one whole-signal copy made."""
+                    sample_rate: int, lead: int = 0) -> npt.NDArray[np.uint8]:
+    """16-bit PCM WAV file (its bytes as a uint8 array) of a mono float signal given as
+    consecutive blocks (``blocks()`` is called twice: for the peak, then for the samples;
+    ``n_samples`` in all), peak-normalised when it would clip, after ``lead`` samples of
+    silence. Converted block by block into one array allocated once, so the WAV is the one
+    whole-signal copy made."""
     peak = 0.0
     for block in blocks():
         if block.size:
             peak = max(peak, float(np.max(block)), -float(np.min(block)))
     scale = 1.0 / peak if peak > 1.0 else 1.0
-    buf = io.BytesIO()
-    with wave.open(buf, "wb") as w:
-        w.setnchannels(1)
-        w.setsampwidth(2)
-        w.setframerate(int(sample_rate))
-        w.setnframes(lead + n_samples)
-        for start in range(0, lead, _PCM_BLOCK):
-            w.writeframesraw(bytes(2 * min(_PCM_BLOCK, lead - start)))
-        for block in blocks():
-            scaled = np.asarray(block, np.float64) * scale
-            w.writeframesraw((np.clip(scaled, -1.0, 1.0) * 32767).astype("<i2").tobytes())
-    return buf.getvalue()  # BytesIO hands over its buffer: no second copy
+    header = wav_header(lead + n_samples, sample_rate)
+    wav = np.zeros(len(header) + 2 * (lead + n_samples), np.uint8)  # the lead stays silent
+    wav[:len(header)] = np.frombuffer(header, np.uint8)
+    pcm = wav[len(header):].view("<i2")
+    at = lead
+    for block in blocks():
+        scaled = np.asarray(block, np.float64) * scale
+        pcm[at:at + scaled.size] = np.clip(scaled, -1.0, 1.0) * 32767  # truncated like astype
+        at += scaled.size
+    return wav
+
+
+def release_freed() -> None:
+    """Hand the heap's freed pages back to the system (glibc's ``malloc_trim``; nothing
+    elsewhere), so a large allocation that follows does not stack on memory the process no
+    longer uses (about 90 MB after reading and analysing a 60-min bag)."""
+    with contextlib.suppress(OSError, AttributeError):  # not glibc: nothing to do
+        ctypes.CDLL(None).malloc_trim(0)
 
 
 def log_audio_clip(rec: rr.RecordingStream,
@@ -338,11 +355,24 @@ def log_audio_clip(rec: rr.RecordingStream,
 
     Logged at the first audio sample instead, the audio view would have no data (and show an
     error) whenever the cursor sits before it, e.g. at the start of the timeline.
+
+    The recording is flushed before and after, and freed memory handed back first
+    (:func:`release_freed`): Rerun's encoding of the one blob costs about three times its
+    size again (159 MB of WAV an hour at 22.05 kHz: ~450 MB while it is written), so nothing
+    else waits to be encoded beside it, and the WAV (handed to Arrow without a copy) is let
+    go before the caller logs more.
     """
     lead = max(0, -tb.s_to_sample(0.0))  # samples from the bag's start to the first one
     set_time(rec, min(tb.start_ns, tb.audio_start_ns), tb.start_ns)
+    rec.flush()
+    release_freed()
     wav = wav_from_blocks(blocks, n_samples, tb.sample_rate, lead)
-    rec.log(paths.AUDIO_CLIP, rr.AssetAudio(contents=wav, media_type="audio/wav"))
+    blob = pa.ListArray.from_arrays(pa.array([0, wav.size], pa.int32()), pa.array(wav),
+                                    type=rr.components.BlobBatch._ARROW_DATATYPE)
+    del wav
+    rec.log(paths.AUDIO_CLIP, rr.AssetAudio(contents=blob, media_type="audio/wav"))
+    del blob
+    rec.flush()
 
 
 def log_force(rec: rr.RecordingStream, wrench: WrenchStream, tb: Timebase) -> None:

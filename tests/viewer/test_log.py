@@ -17,7 +17,7 @@ from blueprints import paths
 from contact_viewer.streams.read import read_bag
 from contact_viewer.streams.types import ImageFrame
 from contact_viewer.synthetic import BagTruth
-from contact_viewer.viewer.log import FrameLogger, wav_bytes
+from contact_viewer.viewer.log import FrameLogger, wav_bytes, wav_from_blocks
 
 
 @pytest.mark.parametrize("encoding", ["rgb8", "jpeg"])
@@ -52,6 +52,28 @@ def test_frames_are_let_go_once_logged(make_bag: Callable[..., BagTruth], tmp_pa
     rows = sum(c.to_record_batch().num_rows for c in RrdReader(out).stream().filter(
         content=paths.camera(truth.image_topic or "")).to_chunks() if not c.is_static)
     assert rows == n
+
+
+def test_the_wav_built_in_place_is_the_file_the_wave_module_writes() -> None:
+    # the oracle: the conversion as the wave module wrote it before the WAV was built in place
+    rng = np.random.default_rng(7)
+    y = (rng.standard_normal(3 * 1000 + 17) * 0.7).astype(np.float32)  # peak > 1: normalised
+    blocks = [y[i:i + 1000] for i in range(0, y.size, 1000)]
+    scale = 1.0 / float(np.abs(y).max())
+    buf = io.BytesIO()
+    with wave.open(buf, "wb") as w:
+        w.setnchannels(1)
+        w.setsampwidth(2)
+        w.setframerate(16000)
+        w.setnframes(5 + y.size)
+        w.writeframesraw(bytes(10))
+        for block in blocks:
+            scaled = np.asarray(block, np.float64) * scale
+            w.writeframesraw((np.clip(scaled, -1.0, 1.0) * 32767).astype("<i2").tobytes())
+    built = wav_from_blocks(lambda: iter(blocks), y.size, 16000, lead=5)
+    assert built.dtype == np.uint8
+    assert built.tobytes() == buf.getvalue()
+    assert wav_bytes(y, 16000, lead=5) == buf.getvalue()
 
 
 def test_the_clip_is_16_bit_pcm_after_its_lead_of_silence() -> None:
