@@ -69,7 +69,9 @@ def force_magnitude(force_n: npt.ArrayLike) -> npt.NDArray[np.float64]:
     # Per axis, over finite samples only (a dropped sample must not shift the baseline).
     bias = np.array([np.median(col[np.isfinite(col)]) if np.isfinite(col).any() else 0.0
                      for col in f.T])
-    magnitude: npt.NDArray[np.float64] = np.sqrt(np.sum((f - bias) ** 2, axis=1))
+    centred = f - bias  # the one (n, d) temporary: squared in place
+    np.multiply(centred, centred, out=centred)
+    magnitude: npt.NDArray[np.float64] = np.sqrt(np.sum(centred, axis=1))
     return magnitude
 
 
@@ -82,6 +84,7 @@ def force_contact(
     gap_s: float = 0.1,
     k: float = 5.0,
     floor_n: float = 0.2,
+    magnitude_n: npt.NDArray[np.float64] | None = None,
 ) -> tuple[Interval, ...]:
     """Contact intervals from a force signal.
 
@@ -95,6 +98,8 @@ def force_contact(
         gap_s: contact runs separated by at most this are merged, seconds.
         k: MADs above the median for the automatic threshold.
         floor_n: lowest automatic threshold, N.
+        magnitude_n: ``force_magnitude(force_n)`` when the caller has it already (it is
+            not computed again), or None.
 
     Returns:
         Sorted, non-overlapping ``(start_s, end_s)`` pairs. A run's edges lie halfway
@@ -108,7 +113,7 @@ def force_contact(
     t = np.asarray(t_s, dtype=np.float64)
     if t.ndim != 1:
         raise ParameterError(f"t_s must have shape (n,), found {t.shape}")
-    magnitude = force_magnitude(force_n)
+    magnitude = force_magnitude(force_n) if magnitude_n is None else magnitude_n
     if magnitude.shape[0] != t.shape[0]:
         raise ParameterError(
             f"t_s has {t.shape[0]} samples but force_n has {magnitude.shape[0]}"

@@ -310,8 +310,9 @@ def force_check(data: BagData, segments: Sequence[Segment],
     else:
         force_n = wrench.values[:, :3]
         given = settings.threshold_n
-        threshold = force_threshold(force_magnitude(force_n)) if given is None else given
-        intervals = force_contact(t_s, force_n, threshold_n=threshold)
+        magnitude = force_magnitude(force_n)  # once: for the threshold and the runs
+        threshold = force_threshold(magnitude) if given is None else given
+        intervals = force_contact(t_s, force_n, threshold_n=threshold, magnitude_n=magnitude)
     lo, hi = float(t_s[0]), float(t_s[-1])
     if data.audio is not None and data.audio.n_samples:
         lo = max(lo, tb.audio_offset_s)

@@ -169,3 +169,19 @@ def test_interval_algebra(a: list[tuple[float, float]], b: list[tuple[float, flo
     for x in np.arange(0.25, 125.0, 0.5):
         assert _covered(union, x) == _covered(a, x)
         assert _covered(diff, x) == (_covered(a, x) and not _covered(b, x))
+
+
+def test_the_magnitude_squared_in_place_and_given_once_are_the_old_values() -> None:
+    # the oracle: the magnitude as it was computed (a squared copy), and force_contact
+    # computing it itself; NaNs and a bias on every axis
+    t, f = _force(30.0, [(5.0, 6.0, 3.0), (12.0, 12.5, 2.0), (20.0, 24.0, 4.0)],
+                  bias=(0.7, -1.2, 9.8), seed=5)
+    f[100:103, 1] = np.nan
+    bias = np.array([np.median(c[np.isfinite(c)]) for c in f.T])
+    old = np.sqrt(np.sum((f - bias) ** 2, axis=1))
+    magnitude = force_magnitude(f)
+    np.testing.assert_array_equal(magnitude, old)
+    threshold = force_threshold(magnitude)
+    alone = force_contact(t, f, threshold_n=threshold)
+    assert len(alone) == 3
+    assert force_contact(t, f, threshold_n=threshold, magnitude_n=magnitude) == alone
