@@ -6,12 +6,14 @@ Both come from the mel spectrogram in dB, relative to its loudest bin (``signals
 :func:`log_mel_stream` computes it from the audio in blocks: the first pass finds the loudest
 bin (the dB reference), then each block is converted, the cursor windows it completes logged
 and the whole-bag image's columns averaged. Past :data:`MEL_CACHE_BYTES` of columns (a long
-bag: 44 KB a second of audio as float32) the first pass's are not kept but computed again,
-so the whole spectrogram is never held. The two log the same values.
+bag: 44 KB a second of audio as float32) the first pass's are not kept but computed again
+from where the cache filled, so the whole spectrogram is never held. The two log the same values.
 """
 
 from __future__ import annotations
 
+import copy
+import itertools
 from collections.abc import Callable, Iterable, Iterator
 
 import numpy as np
@@ -43,7 +45,8 @@ MEL_CURSOR_RATE_HZ = 10.0
 #: The dB range kept below the loudest bin (``power_to_db``'s ``top_db``).
 TOP_DB = 80.0
 #: :func:`log_mel_stream` keeps the columns of its first pass up to this size (about 24 min
-#: of 22.05 kHz audio at 128 mels) instead of computing them again.
+#: of 22.05 kHz audio at 128 mels) instead of computing them again (a longer bag: only the
+#: rest is computed again).
 MEL_CACHE_BYTES = 64 << 20
 _AMIN = 1e-10
 
@@ -73,31 +76,45 @@ def log_mel_stream(rec: rr.RecordingStream,
     (``blocks()``: called again for a second pass; ``n_samples`` in all).
 
     The first pass finds the loudest bin (the dB reference) and keeps the columns in dB while
-    they take at most ``cache_bytes``; past that it lets them go and a second pass computes
-    them again, so a long bag's whole spectrogram is never held.
+    they take at most ``cache_bytes``; the columns past that are computed again by a second
+    pass that starts where the cache filled (the stream's state there is kept), so a long
+    bag's whole spectrogram is never held and its first ``cache_bytes`` are computed once.
     """
-    def powers() -> Iterator[npt.NDArray[np.float32]]:
-        stream = MelStream(sample_rate, n_mels=n_mels, n_fft=n_fft, hop_length=hop_length,
-                           block_frames=block_frames)
-        for block in blocks():
-            yield stream.push(block)
-        yield stream.finish()
-
+    first = MelStream(sample_rate, n_mels=n_mels, n_fft=n_fft, hop_length=hop_length,
+                      block_frames=block_frames)
     ref = np.float32(10.0 * np.log10(_AMIN))  # power_to_db's reference: the loudest bin
-    kept: list[npt.NDArray[np.float32]] | None = []
+    kept: list[npt.NDArray[np.float32]] = []  # the first pass's columns in dB, in order
     held = 0
-    for power in powers():
+    # Where the cache filled: the blocks before the first column not kept, and the stream as
+    # it was before that block (its state: a few samples and counters), or None.
+    resume: tuple[int, MelStream] | None = None
+    pieces = iter(blocks())
+    index = 0
+    while True:
+        before = copy.copy(first)  # push and finish replace the buffer, never change it
+        block = next(pieces, None)
+        power = first.finish() if block is None else first.push(block)
         db = _log_power(power)
         if db.size:
             ref = max(ref, db.max())
-        if kept is not None:
+        if resume is None and held + db.nbytes <= cache_bytes:
             kept.append(db)
             held += db.nbytes
-            if held > cache_bytes:
-                kept = None  # too long to hold: computed again below
+        elif resume is None:
+            resume = (index, before)  # the rest is computed again from here
+        if block is None:
+            break
+        index += 1
+
+    def rest(skip: int, stream: MelStream) -> Iterator[npt.NDArray[np.float32]]:
+        for i, block in enumerate(blocks()):
+            if i >= skip:
+                yield _log_power(stream.push(block))
+        yield _log_power(stream.finish())
 
     def db_blocks() -> Iterator[npt.NDArray[np.float32]]:
-        source = (_log_power(p) for p in powers()) if kept is None else _drain(kept)
+        source = _drain(kept) if resume is None else itertools.chain(_drain(kept),
+                                                                       rest(*resume))
         for db in source:
             db -= ref
             yield np.maximum(db, -TOP_DB).astype(np.float32)

@@ -62,7 +62,7 @@ def _record(tmp_path: Path, name: str, log) -> Path:  # type: ignore[no-untyped-
     return out
 
 
-@pytest.mark.parametrize("cache_bytes", [MEL_CACHE_BYTES, 0])
+@pytest.mark.parametrize("cache_bytes", [MEL_CACHE_BYTES, 0, 300_000])  # 300 KB: part kept
 def test_streamed_panels_are_the_whole_spectrograms(tmp_path: Path, cache_bytes: int) -> None:
     # 40 s: more frames than MEL_FULL_COLUMNS (averaged groups, a partial last one), and many
     # mel batches (block_frames=64), the live windows' batches spanning several of them.
