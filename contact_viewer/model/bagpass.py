@@ -58,7 +58,7 @@ from contact_viewer.session.windows import (
     TruthSource,
     WindowPlan,
 )
-from contact_viewer.streams.types import BagData
+from contact_viewer.streams.types import BagData, MonoSamples
 
 if TYPE_CHECKING:
     from contact_viewer.bag.fingerprint import Fingerprint
@@ -81,7 +81,7 @@ class BagInput:
     Attributes:
         session: the bag's session (its reading, label file, analysis, timebase).
         plan: its window plan (windows, truth, nearest frames).
-        audio: mono mix, shape (n,), float32.
+        samples: the audio's mono mix, read on demand (:attr:`audio` makes it one array).
         sr: its sample rate, Hz.
         noise_ref: the embodiment's noise reference at ``sr``, or None.
         noise_ref_path: its file, or None.
@@ -92,13 +92,18 @@ class BagInput:
 
     session: BagSession
     plan: WindowPlan
-    audio: npt.NDArray[np.float32]
+    samples: MonoSamples
     sr: int
     noise_ref: npt.NDArray[np.float32] | None
     noise_ref_path: Path | None
     frame_at: PlanFrames | None
     cache_key: dict[str, Any]
     warnings: list[str] = field(default_factory=list)
+
+    @property
+    def audio(self) -> npt.NDArray[np.float32]:
+        """The mono mix, shape (n,), float32: a new array each call (4 bytes a sample)."""
+        return self.samples.audio.mono
 
     @property
     def bag(self) -> Path:
@@ -203,7 +208,7 @@ def prepare_session(session: BagSession, *, window_s: float, stride_s: float,
         "image_topic": data.image_topic if needs_images else None,
         "max_frame_gap_s": max_frame_gap_s if needs_images else None,
     }
-    return BagInput(session=session, plan=plan, audio=data.audio.mono, sr=sr, noise_ref=noise,
+    return BagInput(session=session, plan=plan, samples=MonoSamples(data.audio), sr=sr, noise_ref=noise,
                     noise_ref_path=ref_path, frame_at=frame_at, cache_key=key,
                     warnings=session.warnings)
 
@@ -333,7 +338,7 @@ def predict_session(session: BagSession, model: Model, *, cache: ModelCache | No
                                window_rule=window_rule, max_frame_gap_s=max_frame_gap_s,
                                needs_images=model.requires_images)
     started = time.perf_counter()
-    predictions = predict_windows(model, prepared.audio, prepared.sr, prepared.windows,
+    predictions = predict_windows(model, prepared.samples, prepared.sr, prepared.windows,
                                   frame_at=prepared.frame_at, noise_ref=prepared.noise_ref,
                                   cache_key=prepared.cache_key if cache is not None else None,
                                   cache=cache)

@@ -40,10 +40,18 @@ from contact_viewer.errors import ModelError
 from contact_viewer.model.config import FeatureSettings, ModelConfig
 from contact_viewer.segments.windows import Window
 from contact_viewer.signals.resample import resample
-from contact_viewer.signals.spectrogram import mel_filterbank, power_blocks, power_spectrogram
+from contact_viewer.signals.spectrogram import (
+    SampleSource,
+    mel_filterbank,
+    power_blocks,
+    power_spectrogram,
+    stft_frames,
+)
 
 FloatArray = npt.NDArray[np.float32]
 FrameSource = Callable[[float], np.ndarray | None]
+#: A mono signal: an array, or samples read on demand (``streams.types.MonoSamples``).
+Signal = npt.NDArray[np.floating] | SampleSource
 
 _TINY = 1e-12
 
@@ -107,7 +115,7 @@ def noise_floor(power: FloatArray, settings: FeatureSettings,
 FEATURE_BLOCK_FRAMES = 4096
 
 
-def _power_columns(y: FloatArray, settings: FeatureSettings) -> Iterator[FloatArray]:
+def _power_columns(y: FloatArray | SampleSource, settings: FeatureSettings) -> Iterator[FloatArray]:
     """The power spectrogram of ``y`` in blocks of columns, each (F, k) C-contiguous float32:
     the columns of :func:`_power_stft`, to the bit."""
     for _, power in power_blocks(y, n_fft=settings.n_fft, hop_length=settings.hop_length,
@@ -115,7 +123,7 @@ def _power_columns(y: FloatArray, settings: FeatureSettings) -> Iterator[FloatAr
         yield np.ascontiguousarray(power.T)
 
 
-def _quiet_floor(y: FloatArray, settings: FeatureSettings) -> tuple[FloatArray, FloatArray]:
+def _quiet_floor(y: FloatArray | SampleSource, settings: FeatureSettings) -> tuple[FloatArray, FloatArray]:
     """(energy of every frame, the noise floor :func:`noise_floor` finds from the bag's
     quietest frames), the spectrogram read in blocks (two passes, never held whole)."""
     energies, peak = [], 0.0
@@ -145,8 +153,35 @@ def _quiet_floor(y: FloatArray, settings: FeatureSettings) -> tuple[FloatArray, 
     return energy, np.maximum(floor, max(peak * 1e-10, _TINY)).astype(np.float32)
 
 
+def _resampled(y: Signal, sr: float, target: int) -> FloatArray | SampleSource:
+    """``y`` at ``target`` Hz: a sample source is kept as it is when the rates agree."""
+    if isinstance(y, SampleSource):
+        if round(sr) == target:
+            return y
+        y = y.read(0, len(y))
+    return resample(y, sr, target)
+
+
+def _frame_feature_blocks(signal: FloatArray | SampleSource, sr: float, config: ModelConfig,
+                          noise_ref: npt.NDArray[np.floating] | None) -> Iterator[FloatArray]:
+    """:func:`frame_features` of ``signal`` (already at ``config.sample_rate``) in consecutive
+    blocks of frames, each (k, D) float32; ``noise_ref`` at ``sr`` Hz."""
+    s = config.features
+    target = config.sample_rate
+    ref_power = None
+    if noise_ref is not None and len(noise_ref) >= s.n_fft:
+        ref_power = _power_stft(resample(noise_ref, sr, target), s)
+    if ref_power is not None and ref_power.shape[1] > 0:
+        peak = max((float(p.max(initial=0.0)) for p in _power_columns(signal, s)), default=0.0)
+        floor = np.maximum(ref_power.mean(axis=1), max(peak * 1e-10, _TINY)).astype(np.float32)
+    else:
+        _, floor = _quiet_floor(signal, s)
+    for power in _power_columns(signal, s):
+        yield _block_features(power, floor, s, target)
+
+
 def frame_features(
-    y: npt.NDArray[np.floating],
+    y: Signal,
     sr: float,
     *,
     config: ModelConfig,
@@ -160,26 +195,39 @@ def frame_features(
     signal and the features.
 
     Args:
-        y: mono samples, shape (n,), at ``sr`` Hz (resampled to ``config.sample_rate``).
+        y: mono samples, shape (n,), at ``sr`` Hz (resampled to ``config.sample_rate``), or
+            a :class:`~contact_viewer.signals.spectrogram.SampleSource` of them.
         sr: sample rate of ``y`` and ``noise_ref``, Hz.
         config: the model config (its ``features`` and ``sample_rate``).
         noise_ref: a noise-only recording from the same embodiment, shape (m,), or None to
             take the floor from the bag's quietest frames.
     """
-    s = config.features
-    target = config.sample_rate
-    signal = resample(y, sr, target)
-    ref_power = None
-    if noise_ref is not None and len(noise_ref) >= s.n_fft:
-        ref_power = _power_stft(resample(noise_ref, sr, target), s)
-    if ref_power is not None and ref_power.shape[1] > 0:
-        peak = max((float(p.max(initial=0.0)) for p in _power_columns(signal, s)), default=0.0)
-        floor = np.maximum(ref_power.mean(axis=1), max(peak * 1e-10, _TINY)).astype(np.float32)
-    else:
-        _, floor = _quiet_floor(signal, s)
-    blocks = [_block_features(power, floor, s, target) for power in _power_columns(signal, s)]
+    signal = _resampled(y, sr, config.sample_rate)
+    blocks = list(_frame_feature_blocks(signal, sr, config, noise_ref))
     feats = np.concatenate(blocks, axis=0) if blocks else np.zeros((0, 0), np.float32)
     return np.ascontiguousarray(feats, dtype=np.float32)
+
+
+def _running_sums_at(blocks: Iterator[FloatArray], at: npt.NDArray[np.int64], width: int
+                     ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """Sums of the first ``i`` frames and of their squares, float64, for each ``i`` in ``at``
+    (sorted, unique, frame counts): the rows ``at`` of ``cumsum(frames, dtype=float64)`` and
+    of the squares' (zero row first), to the bit (each block's cumulative sum starts from
+    the previous total, the same additions in the same order), never over all frames."""
+    s1 = np.zeros((at.size, width))
+    s2 = np.zeros((at.size, width))
+    carry1, carry2 = np.zeros((1, width)), np.zeros((1, width))
+    done = 0  # frames summed so far
+    for block in blocks:
+        k = block.shape[0]
+        c1 = np.cumsum(np.vstack([carry1, block.astype(np.float64)]), axis=0)
+        c2 = np.cumsum(np.vstack([carry2, np.square(block, dtype=np.float64)]), axis=0)
+        lo, hi = np.searchsorted(at, [done + 1, done + k + 1])
+        s1[lo:hi] = c1[at[lo:hi] - done]
+        s2[lo:hi] = c2[at[lo:hi] - done]
+        carry1, carry2 = c1[-1:], c2[-1:]
+        done += k
+    return s1, s2
 
 
 def _block_features(power: FloatArray, floor: FloatArray, s: FeatureSettings, target: int
@@ -243,7 +291,7 @@ def _image_stats(frame: np.ndarray) -> FloatArray:
 
 
 def window_features(
-    y: npt.NDArray[np.floating],
+    y: Signal,
     sr: float,
     windows: Sequence[Window],
     *,
@@ -254,7 +302,9 @@ def window_features(
     """Features of every window, shape (len(windows), len(feature_names(config))) float32.
 
     Args:
-        y: the whole bag's mono audio, shape (n,), at ``sr`` Hz.
+        y: the whole bag's mono audio, shape (n,), at ``sr`` Hz, or a
+            :class:`~contact_viewer.signals.spectrogram.SampleSource` of it (read in blocks:
+            the whole bag is never held as float32).
         sr: sample rate of ``y`` and ``noise_ref``, Hz.
         windows: the windows, seconds from ``y``'s first sample.
         config: model config.
@@ -270,27 +320,26 @@ def window_features(
     n_img = 4 if s.image_stats else 0
     if not windows:
         return np.zeros((0, d + n_img), dtype=np.float32)
-    frames = frame_features(y, sr, config=config, noise_ref=noise_ref)
     hop_s = s.hop_length / config.sample_rate
+    signal = _resampled(y, sr, config.sample_rate)
+    n_frames = stft_frames(len(signal), n_fft=s.n_fft, hop_length=s.hop_length)
     starts = np.array([w.start_s for w in windows])
     ends = np.array([w.end_s for w in windows])
-    n_frames = frames.shape[0]
     # Frames centred in [start, end): indices ceil(start / hop) .. ceil(end / hop) - 1.
     a = np.clip(np.ceil(starts / hop_s - 1e-6).astype(np.int64), 0, n_frames)
     b = np.clip(np.ceil(ends / hop_s - 1e-6).astype(np.int64), 0, n_frames)
     b = np.maximum(b, np.minimum(a + 1, n_frames))
     if np.any(b <= a):
         raise ModelError(f"a window ends beyond the audio ({n_frames * hop_s:.3f} s)")
-    # Running sums of the features and their squares in float64, written in place (the
-    # same additions as cumsum of a float64 copy; no copies of the whole bag's frames).
-    c1 = np.zeros((n_frames + 1, frames.shape[1]))
-    np.cumsum(frames, axis=0, dtype=np.float64, out=c1[1:])
-    c2 = np.zeros((n_frames + 1, frames.shape[1]))
-    np.square(frames, out=c2[1:], dtype=np.float64)
-    np.cumsum(c2[1:], axis=0, out=c2[1:])
+    # Running sums of the features and their squares in float64, kept only at the windows'
+    # edges (the same additions as cumsum over all frames; the frames are never held).
+    at = np.unique(np.concatenate([a, b]))
+    blocks = _frame_feature_blocks(signal, sr, config, noise_ref)
+    s1, s2 = _running_sums_at(blocks, at, d // 2)
+    ia, ib = np.searchsorted(at, a), np.searchsorted(at, b)
     count = (b - a)[:, None].astype(np.float64)
-    mean = (c1[b] - c1[a]) / count
-    std = np.sqrt(np.maximum((c2[b] - c2[a]) / count - mean**2, 0.0))
+    mean = (s1[ib] - s1[ia]) / count
+    std = np.sqrt(np.maximum((s2[ib] - s2[ia]) / count - mean**2, 0.0))
     out = np.hstack([mean, std]).astype(np.float32)
     if s.image_stats:
         if frame_at is None:

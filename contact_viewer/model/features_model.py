@@ -16,7 +16,7 @@ import numpy.typing as npt
 from contact_viewer.errors import ModelError
 from contact_viewer.model.base import Embeddings, FrameSource, json_digest, mlp_forward, softmax
 from contact_viewer.model.config import ModelConfig
-from contact_viewer.model.features import feature_names, window_features
+from contact_viewer.model.features import Signal, feature_names, window_features
 from contact_viewer.segments.windows import Window
 
 #: Standard deviations below this are treated as constant features (not divided by ~0).
@@ -70,7 +70,7 @@ class FeaturesModel:
         return json_digest({"features": self.config.to_dict()["features"],
                             "sample_rate": self.config.sample_rate})
 
-    def embed(self, audio: npt.NDArray[np.floating], sr: float, windows: Sequence[Window], *,
+    def embed(self, audio: Signal, sr: float, windows: Sequence[Window], *,
               frame_at: FrameSource | None = None,
               noise_ref: npt.NDArray[np.floating] | None = None) -> Embeddings:
         """{"features": (n, D) float32} raw (unstandardised) window features."""

@@ -12,7 +12,10 @@ import numpy.typing as npt
 from contact_viewer.errors import ModelError
 from contact_viewer.model.base import Embeddings, FrameSource, Model, array_digest, digest
 from contact_viewer.model.cache import ModelCache
+from contact_viewer.model.features import Signal
+from contact_viewer.model.features_model import FeaturesModel
 from contact_viewer.segments.windows import Window
+from contact_viewer.signals.spectrogram import SampleSource
 
 #: Windows whose length differs from the model's by more than this are refused, seconds.
 _WINDOW_TOLERANCE_S = 1e-6
@@ -89,7 +92,7 @@ def _check_windows(model: Model, windows: Sequence[Window], n_samples: int, sr: 
 
 def predict_windows(
     model: Model,
-    audio_mono: npt.NDArray[np.floating],
+    audio_mono: Signal,
     sr: float,
     windows: Sequence[Window],
     *,
@@ -102,7 +105,9 @@ def predict_windows(
 
     Args:
         model: from :func:`~contact_viewer.model.load_model`.
-        audio_mono: the bag's audio, shape (n,), mono, at ``sr`` Hz.
+        audio_mono: the bag's audio, shape (n,), mono, at ``sr`` Hz, or a
+            :class:`~contact_viewer.signals.spectrogram.SampleSource` of it (a ``features``
+            model reads it in blocks; any other model is given it as one array).
         sr: sample rate of ``audio_mono`` and ``noise_ref``, Hz.
         windows: from :func:`~contact_viewer.segments.windows.plan_windows` with the model's
             ``window_s``; times in seconds from the first audio sample.
@@ -121,8 +126,8 @@ def predict_windows(
     Raises:
         ModelError: wrong window length, windows beyond the audio, images needed but absent.
     """
-    audio = np.asarray(audio_mono)
-    if audio.ndim != 1:
+    audio = audio_mono if isinstance(audio_mono, SampleSource) else np.asarray(audio_mono)
+    if isinstance(audio, np.ndarray) and audio.ndim != 1:
         raise ModelError(f"audio must be mono, shape (n,), got {audio.shape}")
     _check_windows(model, windows, len(audio), sr)
     if model.requires_images and frame_at is None:
@@ -160,7 +165,7 @@ def joined_features(embeddings: Embeddings, n: int) -> npt.NDArray[np.float32]:
     return np.concatenate(parts, axis=1) if parts else np.zeros((n, 0), np.float32)
 
 
-def _embeddings(model: Model, audio: npt.NDArray[np.floating], sr: float,
+def _embeddings(model: Model, audio: Signal, sr: float,
                 windows: Sequence[Window], frame_at: FrameSource | None,
                 noise_ref: npt.NDArray[np.floating] | None, cache: ModelCache | None,
                 key: dict[str, Any] | None) -> Embeddings:
@@ -172,7 +177,11 @@ def _embeddings(model: Model, audio: npt.NDArray[np.floating], sr: float,
         hit = cache.get("embeddings", ekey)
         if hit is not None and all(len(v) == len(windows) for v in hit.values()):
             return {k: v.astype(np.float32) for k, v in hit.items()}
-    emb = model.embed(audio, sr, windows, frame_at=frame_at, noise_ref=noise_ref)
+    if isinstance(model, FeaturesModel):
+        emb = model.embed(audio, sr, windows, frame_at=frame_at, noise_ref=noise_ref)
+    else:
+        whole = audio.read(0, len(audio)) if isinstance(audio, SampleSource) else audio
+        emb = model.embed(whole, sr, windows, frame_at=frame_at, noise_ref=noise_ref)
     if use_cache:
         assert cache is not None and key is not None
         cache.put("embeddings", {**key, "embedder": model.embedding_id}, emb)

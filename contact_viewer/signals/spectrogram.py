@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 import numpy.typing as npt
@@ -83,7 +84,20 @@ def stft_frames(n: int, *, n_fft: int, hop_length: int) -> int:
     return 1 + (max(n + 2 * (n_fft // 2), n_fft) - n_fft) // hop_length
 
 
-def power_blocks(y: npt.NDArray[np.floating], *, n_fft: int, hop_length: int,
+@runtime_checkable
+class SampleSource(Protocol):
+    """Mono samples read on demand (a long signal never held whole as float32)."""
+
+    def __len__(self) -> int:
+        """Samples in the signal."""
+        ...
+
+    def read(self, start: int, stop: int) -> npt.NDArray[np.float32]:
+        """Samples ``start .. stop - 1`` (0 <= start <= stop <= len), float32, shape (k,)."""
+        ...
+
+
+def power_blocks(y: npt.NDArray[np.floating] | SampleSource, *, n_fft: int, hop_length: int,
                  block_frames: int = 4096) -> Iterator[tuple[int, npt.NDArray[np.float32]]]:
     """Power spectrum |STFT|^2 of ``y`` in blocks of at most ``block_frames`` frames.
 
@@ -92,24 +106,40 @@ def power_blocks(y: npt.NDArray[np.floating], *, n_fft: int, hop_length: int,
     hop_length`` frames (one FFT's worth for very short ``y``), as ``librosa.stft(y,
     n_fft=n_fft, hop_length=hop_length)``.
 
+    ``y`` is an array or a :class:`SampleSource` (read a block's stretch at a time).
+
     Yields:
         (index of the block's first frame, power of shape (frames in block, 1 + n_fft // 2),
         float32, signal units squared).
     """
-    y32 = np.asarray(y, dtype=np.float32).reshape(-1)
+    source = y if isinstance(y, SampleSource) else _ArraySource(y)
+    n = len(source)
     pad = n_fft // 2
-    n_frames = stft_frames(y32.size, n_fft=n_fft, hop_length=hop_length)
+    n_frames = stft_frames(n, n_fft=n_fft, hop_length=hop_length)
     window = _hann(n_fft)
     for start in range(0, n_frames, block_frames):
         count = min(block_frames, n_frames - start)
         # The block's stretch of the zero-padded signal (never the whole signal padded).
         lo = start * hop_length - pad
         piece = np.zeros((count - 1) * hop_length + n_fft, np.float32)
-        a, b = max(lo, 0), min(lo + piece.size, y32.size)
+        a, b = max(lo, 0), min(lo + piece.size, n)
         if b > a:
-            piece[a - lo:b - lo] = y32[a:b]
+            piece[a - lo:b - lo] = source.read(a, b)
         frames = np.lib.stride_tricks.sliding_window_view(piece, n_fft)[::hop_length]
         yield start, _power(frames, window)
+
+
+class _ArraySource:
+    """A float32 array as a :class:`SampleSource`."""
+
+    def __init__(self, y: npt.NDArray[np.floating]) -> None:
+        self.y = np.asarray(y, dtype=np.float32).reshape(-1)
+
+    def __len__(self) -> int:
+        return int(self.y.size)
+
+    def read(self, start: int, stop: int) -> npt.NDArray[np.float32]:
+        return self.y[start:stop]
 
 
 def _hann(n_fft: int) -> npt.NDArray[np.float32]:

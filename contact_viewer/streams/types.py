@@ -129,6 +129,21 @@ class AudioStream:
         return self.t0_ns + offsets
 
 
+@dataclass(frozen=True)
+class MonoSamples:
+    """An audio stream's mono mix read on demand (``signals.spectrogram.SampleSource``): the
+    samples of :attr:`AudioStream.mono`, converted a stretch at a time, never held whole."""
+
+    audio: AudioStream
+
+    def __len__(self) -> int:
+        return self.audio.n_samples
+
+    def read(self, start: int, stop: int) -> npt.NDArray[np.float32]:
+        """Samples ``start .. stop - 1``, float32, shape (k,)."""
+        return self.audio.mono_block(start, stop)
+
+
 @dataclass
 class ImageFrame:
     """One camera frame, either still encoded (passed through) or decoded.
