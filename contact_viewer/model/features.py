@@ -44,6 +44,7 @@ from contact_viewer.signals.spectrogram import (
     SampleSource,
     mel_filterbank,
     power_blocks,
+    power_frames,
     power_spectrogram,
     stft_frames,
 )
@@ -123,9 +124,17 @@ def _power_columns(y: FloatArray | SampleSource, settings: FeatureSettings) -> I
         yield np.ascontiguousarray(power.T)
 
 
-def _quiet_floor(y: FloatArray | SampleSource, settings: FeatureSettings) -> tuple[FloatArray, FloatArray]:
+#: Quiet frames whose spectra :func:`_quiet_floor` computes at a time.
+FLOOR_CHUNK_FRAMES = 1024
+
+
+def _quiet_floor(y: FloatArray | SampleSource, settings: FeatureSettings
+                 ) -> tuple[FloatArray, FloatArray]:
     """(energy of every frame, the noise floor :func:`noise_floor` finds from the bag's
-    quietest frames), the spectrogram read in blocks (two passes, never held whole)."""
+    quietest frames): the spectrogram read in blocks for the energies, then the quiet frames'
+    spectra computed again :data:`FLOOR_CHUNK_FRAMES` at a time and added in
+    ``np.argpartition``'s order, one after the other, as ``power[:, quiet].mean(axis=1)``
+    adds them (the same bits; never all quiet columns at once)."""
     energies, peak = [], 0.0
     for power in _power_columns(y, settings):
         energies.append(power.sum(axis=0))
@@ -138,18 +147,12 @@ def _quiet_floor(y: FloatArray | SampleSource, settings: FeatureSettings) -> tup
     else:
         k = max(1, round(n * settings.noise_percentile / 100))
         quiet = np.argpartition(energy, k - 1)[:k]
-        # The quiet frames' columns, in argpartition's order and in the layout numpy gives
-        # ``power[:, quiet]`` (each column contiguous): the mean adds in the same order.
-        gathered = np.empty((k, n_bins), np.float32).T
-        slot = np.full(n, -1, np.int64)
-        slot[quiet] = np.arange(k)
-        start = 0
-        for power in _power_columns(y, settings):
-            where = slot[start:start + power.shape[1]]
-            keep = where >= 0
-            gathered[:, where[keep]] = power[:, keep]
-            start += power.shape[1]
-        floor = gathered.mean(axis=1)
+        total = np.zeros((0, n_bins), np.float32)  # the running sum, a row (none at first)
+        for start in range(0, k, FLOOR_CHUNK_FRAMES):
+            rows = power_frames(y, quiet[start:start + FLOOR_CHUNK_FRAMES],
+                                n_fft=settings.n_fft, hop_length=settings.hop_length)
+            total = np.vstack([total, rows]).sum(axis=0, keepdims=True)
+        floor = np.true_divide(total[0], np.intp(k), out=total[0], casting="unsafe")
     return energy, np.maximum(floor, max(peak * 1e-10, _TINY)).astype(np.float32)
 
 

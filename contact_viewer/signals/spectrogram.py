@@ -129,6 +129,22 @@ def power_blocks(y: npt.NDArray[np.floating] | SampleSource, *, n_fft: int, hop_
         yield start, _power(frames, window)
 
 
+def power_frames(y: npt.NDArray[np.floating] | SampleSource, frames: npt.NDArray[np.int64], *,
+                 n_fft: int, hop_length: int) -> npt.NDArray[np.float32]:
+    """The power spectra of the frames ``frames`` (indices, any order) of ``y``: the rows of
+    :func:`power_blocks` for those frames, to the bit, shape (len(frames), 1 + n_fft // 2),
+    float32; only their samples are read."""
+    source = y if isinstance(y, SampleSource) else _ArraySource(y)
+    n, pad = len(source), n_fft // 2
+    pieces = np.zeros((frames.size, n_fft), np.float32)
+    for row, t in enumerate(frames.tolist()):
+        lo = t * hop_length - pad
+        a, b = max(lo, 0), min(lo + n_fft, n)
+        if b > a:
+            pieces[row, a - lo:b - lo] = source.read(a, b)
+    return _power(pieces, _hann(n_fft))
+
+
 class _ArraySource:
     """A float32 array as a :class:`SampleSource`."""
 

@@ -36,9 +36,12 @@ def test_the_floor_from_blocks_is_the_whole_spectrograms(monkeypatch: pytest.Mon
     y = _recording(20.0)
     power = features._power_stft(y, CONFIG.features)
     monkeypatch.setattr(features, "FEATURE_BLOCK_FRAMES", 100)
-    energy, floor = features._quiet_floor(y, CONFIG.features)
-    np.testing.assert_array_equal(energy, power.sum(axis=0))
-    np.testing.assert_array_equal(floor, features.noise_floor(power, CONFIG.features))
+    whole = features.noise_floor(power, CONFIG.features)
+    for chunk in (10**9, 7):  # the quiet frames' spectra at once, and seven at a time
+        monkeypatch.setattr(features, "FLOOR_CHUNK_FRAMES", chunk)
+        energy, floor = features._quiet_floor(y, CONFIG.features)
+        np.testing.assert_array_equal(energy, power.sum(axis=0))
+        np.testing.assert_array_equal(floor, whole)
 
 
 def test_features_in_blocks_are_the_whole_spectrograms(monkeypatch: pytest.MonkeyPatch
@@ -72,7 +75,7 @@ def test_features_hold_a_block_of_the_spectrogram_not_all(monkeypatch: pytest.Mo
 
     spectrogram_bytes = 513 * (1 + y.size // 256) * 4
     assert peak(10**9) > 3 * spectrogram_bytes
-    assert peak(1024) < 1.5 * spectrogram_bytes  # the signal padded, 1/5 of it gathered
+    assert peak(1024) < 0.7 * spectrogram_bytes  # a block and 1024 quiet frames, never 1/5
 
 
 class _Reads:

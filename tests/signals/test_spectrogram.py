@@ -18,6 +18,7 @@ from contact_viewer.signals.spectrogram import (  # noqa: E402
     mel_spectrogram,
     mel_to_hz,
     power_blocks,
+    power_frames,
     power_spectrogram,
     power_to_db,
     stft_frames,
@@ -110,6 +111,12 @@ def test_power_spectrogram_equals_librosa_stft(n: int, n_fft: int, hop_length: i
               power_blocks(y, n_fft=n_fft, hop_length=hop_length, block_frames=5)]
     assert [s for s, _ in starts] == list(range(0, ours.shape[1], 5))
     assert sum(k for _, k in starts) == ours.shape[1]
+    # Chosen frames, in any order (the edges' zero padding included): the same rows.
+    whole = np.concatenate([p for _, p in power_blocks(y, n_fft=n_fft, hop_length=hop_length)])
+    picked = rng.permutation(whole.shape[0])[: max(1, whole.shape[0] // 3)]
+    picked = np.concatenate([picked, [0, whole.shape[0] - 1]]).astype(np.int64)
+    np.testing.assert_array_equal(
+        power_frames(y, picked, n_fft=n_fft, hop_length=hop_length), whole[picked])
 
 
 def test_model_features_use_this_spectrogram_without_librosa() -> None:
