@@ -591,6 +591,24 @@ class _SpyRecording:
         return getattr(self._rec, name)
 
 
+def _settled_size(path: Path, *, quiet_s: float = 0.3, within_s: float = 10.0) -> int:
+    """The file's size once its writer has caught up: unchanged for ``quiet_s`` seconds.
+
+    A fixed sleep was not enough on a loaded machine (the file sink's writer thread lagged
+    behind what had been sent); waiting for the size to settle still measures only what was
+    sent before the read ended, since nothing new is logged meanwhile.
+    """
+    deadline = time.monotonic() + within_s
+    size = path.stat().st_size
+    while time.monotonic() < deadline:
+        time.sleep(quiet_s)
+        now = path.stat().st_size
+        if now == size:
+            return size
+        size = now
+    return size
+
+
 def test_frames_and_audio_leave_while_the_bag_is_read(ros1_bag: BagTruth, tmp_path: Path,
                                                       monkeypatch: pytest.MonkeyPatch) -> None:
     """Camera and audio data go to the sink in batches during read_bag, not after it.
@@ -618,8 +636,7 @@ def test_frames_and_audio_leave_while_the_bag_is_read(ros1_bag: BagTruth, tmp_pa
             return real_read_bag(path, options, frame_sink=sink, **kw)
         finally:
             progress["reading"] = False
-            time.sleep(0.3)  # let the file sink's writer catch up with what was sent
-            size_at_end["bytes"] = out.stat().st_size
+            size_at_end["bytes"] = _settled_size(out)
 
     monkeypatch.setattr(read_module, "read_bag", counting_read_bag)  # the session's reader
     rec = rr.RecordingStream(paths.APP_ID, recording_id="streaming-test")
