@@ -34,7 +34,7 @@ from contact_viewer.errors import ContactViewerError, LabelFileError
 from contact_viewer.labels.reading import Reading
 from contact_viewer.labels.schema import LabelFile, Review
 from contact_viewer.labels.store import load_labels, save_labels
-from contact_viewer.labels.values import utc_now
+from contact_viewer.labels.values import is_number, utc_now
 from contact_viewer.segments.classes import class_from_filename
 from contact_viewer.session.analysis import embodiment_from_filename
 from contact_viewer.session.edit_lock import lock_holder, take_edit_lock
@@ -221,9 +221,9 @@ class DatasetTable:
         return replace(row, state="held", detail=f"being edited by {holder.describe()}")
 
 
-def _number(value: Any) -> float | None:
-    return float(value) if isinstance(value, int | float) and not isinstance(value, bool) \
-        else None
+def _number(value: object) -> float | None:
+    """A cached JSON number as a float; None where the cache holds none (or something else)."""
+    return float(value) if is_number(value) else None
 
 
 def _from_doc(row: BagRow, doc: LabelFile) -> BagRow:
