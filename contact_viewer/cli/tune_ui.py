@@ -37,8 +37,8 @@ def bound_command(key: str) -> str | None:
 
 
 KEY_HELP = ("keys: a/A alpha -/+  b/B beta  d/D delta_min  g/G gamma  w/W smoothing | "
-            "s split  x delete  m merge  [ start  ] end  r relabel  f flip | u undo  U/^R redo | "
-            ", . cursor -/+0.1 s  < > -/+1 s | : command  i intervals  ? help  q quit")
+            "s split  x delete  m merge  [ start  ] end  r relabel  f flip | u undo  U/^R redo  "
+            "S save | , . cursor -/+0.1 s  < > -/+1 s | : command  i intervals  ?/h help  q quit")
 
 #: Seconds between status refreshes while no key is pressed (follows the viewer's cursor).
 REFRESH_S = 0.25

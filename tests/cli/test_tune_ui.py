@@ -17,7 +17,7 @@ import rerun as rr
 
 from blueprints import paths
 from contact_viewer.cli.tune_commands import Outcome, TuneCommands
-from contact_viewer.cli.tune_ui import run_keys, run_lines
+from contact_viewer.cli.tune_ui import KEY_HELP, run_keys, run_lines
 from contact_viewer.session.settings import SessionSettings
 from contact_viewer.session.tune_input import NUDGE_KEYS, TERMINAL_KEYS, TUNE_KEYS
 from contact_viewer.synthetic import BagSpec, BagTruth, write_bag
@@ -145,3 +145,11 @@ def test_lines_refuse_what_is_no_number(commands: Recorded) -> None:
                          "> set beta_factor nan", "error: 'nan' must be a finite number"]
     assert lines[6] == "> set alpha_offset 0.2" and lines[7].startswith("alpha_offset")
     assert commands.session.params == before.replace(alpha_offset=0.2)
+
+
+def test_the_key_help_names_every_key_the_terminal_binds() -> None:
+    """The one-line help the terminal shows lists each bound key (``ctrl+r`` as ``^R``)."""
+    shown = set(KEY_HELP.replace("/", " ").split())
+    bound = [*TUNE_KEYS, *NUDGE_KEYS, *TERMINAL_KEYS, ":"]
+    missing = [key for key in bound if key.replace("ctrl+r", "^R") not in shown]
+    assert not missing, f"keys bound but not in KEY_HELP: {missing}"
