@@ -79,6 +79,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             return run_guarded(args.func, args)
         except BrokenPipeError:
             return _reader_went_away()
+        finally:
+            if argv is None and args.command in view.NAMES:
+                view.skip_collections_at_exit()  # the process ends now
 
 
 #: Exit status when the reader of standard output closed it (``contact-viewer info BAG | head``):

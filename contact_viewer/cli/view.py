@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import gc
 import sys
 from pathlib import Path
 
@@ -55,6 +56,19 @@ def keep_pandas_out() -> None:
     """
     if "pandas" not in sys.modules and _NoPandas not in sys.meta_path:
         sys.meta_path.insert(0, _NoPandas)
+
+
+def skip_collections_at_exit() -> None:
+    """Leave every object that exists now out of the cyclic garbage collector (``gc.freeze``).
+
+    For the command's process only, once the command is done and the process ends: the
+    interpreter's collections at exit would walk every object the imports made (Rerun's,
+    pyarrow's and numpy's classes and functions), ~0.1 s of CPU of the 15 s bag's
+    ``view --save`` (about a third of what it adds to ``import rerun``). What the command
+    wrote is not touched: Rerun's exit handler still flushes and closes the recording, exit
+    handlers and ``weakref.finalize`` callbacks still run, objects are still freed.
+    """
+    gc.freeze()
 
 
 def run(args: argparse.Namespace) -> int:
