@@ -148,9 +148,11 @@ def _log_columns(rec: rr.RecordingStream, db_blocks: Iterator[npt.NDArray[np.flo
     x = cursor_s / duration_s * MEL_FULL_COLUMNS
     strips = np.stack([np.column_stack([x, np.zeros_like(x)]),
                        np.column_stack([x, np.full_like(x, height)])], axis=1)
+    # One (n, 2, 2) array (Rerun's numpy path: one conversion), not a list of n strips that
+    # Rerun converts one by one (0.18 s of CPU for 15 min of bag): the same Arrow column.
     rec.send_columns(paths.MEL_FULL_CURSOR,
                      indexes=timestamps(tb.audio_s_to_ns(cursor_s), tb.start_ns),
-                     columns=rr.LineStrips2D.columns(strips=list(strips)))
+                     columns=rr.LineStrips2D.columns(strips=strips))
 
     fmt = rr.components.ImageFormat(width=2 * half, height=n_mels,
                                     channel_datatype=ChannelDatatype.U8)

@@ -119,3 +119,26 @@ def test_the_whole_spectrogram_is_never_held(tmp_path: Path) -> None:
     grown = 128 * 4 * (stft_frames(int(600 * rate), n_fft=1024, hop_length=256)
                        - stft_frames(int(150 * rate), n_fft=1024, hop_length=256))
     assert peaks[600.0] - peaks[150.0] < grown / 10, (peaks, grown)
+
+
+def test_the_whole_bag_cursor_is_a_vertical_line_every_tenth_of_a_second(tmp_path: Path
+                                                                          ) -> None:
+    """One row per 1 / MEL_CURSOR_RATE_HZ s of audio, at that audio time, each a strip from
+    the bottom to the top of the whole-bag image at that time's column (read back as written
+    by the numpy path)."""
+    y = _signal(3.0, seed=3)
+    rrd = _record(tmp_path, "cursor", lambda rec: log_mel_stream(
+        rec, lambda: [y], y.size, RATE, TB))
+    n_frames = stft_frames(y.size, n_fft=1024, hop_length=256)
+    duration_s = n_frames * 256 / RATE
+    cursor_s = np.arange(0.0, duration_s, 0.1)
+    chunks = RrdReader(rrd).stream().filter(content=paths.MEL_FULL_CURSOR).to_chunks()
+    table = pa.Table.from_batches([b for b in (c.to_record_batch() for c in chunks)
+                                   if "LineStrips2D:strips" in b.schema.names])
+    strips = table.column("LineStrips2D:strips").to_pylist()
+    assert len(strips) == cursor_s.size > 20
+    x = cursor_s / duration_s * MEL_FULL_COLUMNS
+    assert all(row == [[[float(np.float32(xi)), 0.0], [float(np.float32(xi)), 128.0]]]
+               for row, xi in zip(strips, x, strict=True))
+    times = np.asarray(table.column(paths.SECONDS_TIMELINE).cast(pa.int64()).to_pylist())
+    assert np.array_equal(np.sort(times), TB.audio_s_to_ns(cursor_s) - TB.start_ns)
