@@ -73,6 +73,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 2
         if argv is None and args.command in view.NAMES:
             view.keep_pandas_out()  # this process is the command (see keep_pandas_out)
+            view.import_view_path()
         from contact_viewer.cli.common import run_guarded
 
         try:

@@ -58,6 +58,32 @@ def keep_pandas_out() -> None:
         sys.meta_path.insert(0, _NoPandas)
 
 
+def import_view_path() -> None:
+    """Import what the view of a bag runs (Rerun, rosbags, the viewer's modules) with the
+    cyclic garbage collector off, then turn it back on with those objects frozen out of it.
+
+    For the command's process only: the imports create ~70,000 objects and hardly any garbage
+    (a few thousand objects), and the collections they trigger cost ~0.05 s of CPU in
+    ``import rerun`` alone. Frozen, the module-level objects (alive until the process ends
+    anyway) are not walked again by the collections while the bag is logged; garbage made
+    from then on is collected as before, so a long bag's memory does not grow from it.
+    """
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        import rosbags.highlevel  # noqa: F401
+
+        import contact_viewer.commands.view
+        import contact_viewer.streams.read
+        import contact_viewer.viewer.bag_view
+        import contact_viewer.viewer.layout
+        import contact_viewer.viewer.sinks  # noqa: F401
+    finally:
+        if was_enabled:
+            gc.enable()
+    gc.freeze()
+
+
 def skip_collections_at_exit() -> None:
     """Leave every object that exists now out of the cyclic garbage collector (``gc.freeze``).
 

@@ -168,23 +168,27 @@ def test_the_command_leaves_pandas_out_and_writes_the_same_recording(
         ros1_bag: BagTruth, tmp_path: Path) -> None:
     """pyarrow would import pandas (installed here, by the test extra) at Rerun's first
     list; the command's process keeps it out (cli.view.keep_pandas_out), and the recording
-    is the one a process with pandas writes. The command's process also ends with its
-    objects frozen out of the exit's collections (cli.view.skip_collections_at_exit): the
-    .rrd is still complete, and a library caller's collector is left alone."""
+    is the one a process with pandas writes. The command's process also imports with the
+    collector off and ends with its objects frozen out of the exit's collections
+    (cli.view.import_view_path, skip_collections_at_exit): the .rrd is still complete, and a
+    library caller's collector is left alone."""
     import gc
 
     pytest.importorskip("pandas")
     child = tmp_path / "child.rrd"
     script = ("import gc, sys; from contact_viewer.cli import main; "
               f"sys.argv = ['contact-viewer', {str(ros1_bag.path)!r}, '--save', {str(child)!r}]; "
-              "rc = main(); print(gc.get_freeze_count() > 0); print('pandas' in sys.modules); "
+              "rc = main(); print(gc.isenabled(), gc.get_freeze_count() > 0); "
+              "print('pandas' in sys.modules); "
               "sys.exit(rc)")
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
                           env=env, timeout=180, check=False, cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip().splitlines()[-1] == "False", "pandas was imported"
-    assert done.stdout.strip().splitlines()[-2] == "True", "objects not frozen at the end"
+    # the collector on while the bag was logged (a long bag's garbage collected), the imports'
+    # objects and at the end all objects frozen out of it (cli.view.import_view_path)
+    assert done.stdout.strip().splitlines()[-2] == "True True", "collector off or not frozen"
     assert "RerunWarning" not in done.stderr, done.stderr
 
     from contact_viewer.cli import main
