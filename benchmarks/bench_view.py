@@ -131,9 +131,25 @@ def bench_bag(work: Path, name: str, encoding: str, recorder: str = "audio_commo
 
 
 def warm_cache(path: Path) -> None:
+    """Read ``path`` once (the page cache), and bring this checkout's bytecode up to date."""
     with path.open("rb") as f:
         while f.read(16 << 20):
             pass
+    compile_bytecode()
+
+
+def compile_bytecode() -> None:
+    """Write the ``.pyc`` files of ``contact_viewer`` and ``blueprints`` where they are stale
+    or missing, so the children import bytecode as an installed package does (pip compiles
+    at install), also where PYTHONDONTWRITEBYTECODE is set: there, a checkout's edited
+    modules would be compiled again by every child (up to ~0.1 s of a 15 s bag's view)."""
+    import compileall
+
+    import blueprints
+    import contact_viewer
+
+    for package in (contact_viewer, blueprints):
+        compileall.compile_dir(Path(package.__file__ or "").parent, quiet=1)
 
 
 def raw_iteration_s(path: Path) -> float:
