@@ -99,9 +99,9 @@ def _run(bag: Path, tmp: Path, *, sink: str, changes: int, smoothing: bool, layo
     elif sink == "memory":
         rec.memory_recording()
     else:
-        from contact_viewer.viewer.process import ViewerProcess
+        from contact_viewer.viewer.process import LIVE_VIEWER_ENV, ViewerProcess
 
-        viewer = ViewerProcess(headless=True).start()
+        viewer = ViewerProcess(headless=True, env=LIVE_VIEWER_ENV).start()  # as open_live's
         client = viewer.client
         rec.connect_grpc(viewer.url)
     out = Figures()

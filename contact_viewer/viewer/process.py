@@ -49,6 +49,15 @@ LOOPBACK = "127.0.0.1"
 #: lavapipe always triggers; every viewer log line is also shown as a toast over the views.
 VIEWER_RUST_LOG = "warn,re_renderer::context=error,egui_wgpu=error"
 
+#: The environment of a viewer that a whole take streams into (``tune``'s): its chunk store's
+#: compactor off (``RERUN_CHUNK_MAX_BYTES=0``). The recording arrives in ``send_columns``
+#: blocks (60 JPEG frames; thousands of samples), already chunks the viewer can query; with
+#: the compactor on, the headless viewer of ``tune`` on a 30-min JPEG bag (a 2.3 GB
+#: recording) peaked at 7.6 GB of RSS, with it off 5.0 GB, every frame still shown. Nothing
+#: is dropped, unlike ``--memory-limit``, which drops the take's oldest rows once reached (at
+#: 3 GB, the frames of the first 15 minutes and more were gone).
+LIVE_VIEWER_ENV: Mapping[str, str] = {"RERUN_CHUNK_MAX_BYTES": "0"}
+
 _POLL_S = 0.1
 _STOP_GRACE_S = 5.0
 _VULKAN_ICD_DIRS = (

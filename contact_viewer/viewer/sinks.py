@@ -25,6 +25,7 @@ from contact_viewer.bag.discover import bag_stem
 from contact_viewer.errors import OutputError, ViewerError
 from contact_viewer.fsio import check_writable
 from contact_viewer.viewer.process import (
+    LIVE_VIEWER_ENV,
     LOOPBACK,
     ViewerProcess,
     accepts,
@@ -226,7 +227,8 @@ def open_live(rec: rr.RecordingStream, *, save: Path | None = None, connect: str
         out.notes.append("no display (DISPLAY and WAYLAND_DISPLAY are unset): starting the "
                          "viewer headless; connect to it with `rerun --connect URL` to look")
     headless = headless or without_display
-    viewer = ViewerProcess(headless=headless, bind=bind, port=port, detach=not headless)
+    viewer = ViewerProcess(headless=headless, bind=bind, port=port, detach=not headless,
+                           env=LIVE_VIEWER_ENV)
     if not headless:
         out.viewer = start_viewer(viewer)
     else:

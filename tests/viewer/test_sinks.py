@@ -6,16 +6,19 @@ real listening socket, as another program would."""
 
 from __future__ import annotations
 
+import os
 import shutil
 import socket
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
 import pytest
 import rerun as rr
 
 from contact_viewer.errors import OutputError, ViewerError
-from contact_viewer.viewer.process import LOOPBACK, accepts
+from contact_viewer.viewer.process import LIVE_VIEWER_ENV, LOOPBACK, accepts, vulkan_missing
 from contact_viewer.viewer.sinks import close_live, confirm_served, open_live, serve_recording
 
 
@@ -106,3 +109,40 @@ def test_a_save_goes_to_the_file_or_names_it(tmp_path: Path) -> None:
     (tmp_path / "file").write_text("")
     with pytest.raises(OutputError, match="file"):
         open_live(_rec(), save=tmp_path / "file" / "tune.rrd")
+
+
+_NO_VULKAN = vulkan_missing()
+
+
+@pytest.mark.skipif(
+    _NO_VULKAN is not None and os.environ.get("CONTACT_VIEWER_REQUIRE_VIEWER") != "1",
+    reason=f"headless viewer cannot start: {_NO_VULKAN}",
+)
+def test_tunes_viewer_runs_without_the_compactor_and_keeps_the_whole_take() -> None:
+    """The viewer ``open_live`` starts has the chunk store's compactor off (its environment,
+    read from /proc), and every block sent reaches it: the timeline spans the first to the
+    last time logged (the compactor's copies held 2.6 GB of a 30-min take's 7.6 GB)."""
+    rec = _rec()
+    out = open_live(rec, headless=True)
+    try:
+        assert out.viewer is not None and out.client is not None, out.warnings
+        environ = Path(f"/proc/{out.viewer.pid}/environ").read_bytes().split(b"\0")
+        assert LIVE_VIEWER_ENV == {"RERUN_CHUNK_MAX_BYTES": "0"}
+        assert b"RERUN_CHUNK_MAX_BYTES=0" in environ
+        for block in range(3):  # three send_columns blocks of 10 scalars, 0.1 s apart
+            times = np.arange(block * 10, block * 10 + 10) * 0.1
+            rec.send_columns("/x", indexes=[rr.TimeColumn("t", duration=times)],
+                             columns=rr.Scalars.columns(scalars=times))
+        rec.flush(timeout_sec=10.0)
+        deadline = time.monotonic() + 20.0
+        spans: list[tuple[int | None, int | None]] = []
+        while time.monotonic() < deadline:
+            state = out.client.get_state()
+            spans = [(t.start, t.end) for r in state.recordings for t in r.timelines
+                     if t.name == "t"]
+            if spans == [(0, 2_900_000_000)]:
+                break
+            time.sleep(0.2)
+        assert spans == [(0, 2_900_000_000)]
+    finally:
+        close_live(rec, out.viewer)
