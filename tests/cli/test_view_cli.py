@@ -176,9 +176,12 @@ def test_the_command_leaves_pandas_out_and_writes_the_same_recording(
 
     pytest.importorskip("pandas")
     child = tmp_path / "child.rrd"
+    # a view without --model needs none of the model's training, prediction or settings
+    unneeded = {f"contact_viewer.model.{m}" for m in ("train", "predict", "metrics", "config")}
     script = ("import gc, sys; from contact_viewer.cli import main; "
               f"sys.argv = ['contact-viewer', {str(ros1_bag.path)!r}, '--save', {str(child)!r}]; "
-              "rc = main(); print(gc.isenabled(), gc.get_freeze_count() > 0); "
+              f"rc = main(); print(sorted(set(sys.modules) & {unneeded!r})); "
+              "print(gc.isenabled(), gc.get_freeze_count() > 0); "
               "print('pandas' in sys.modules); "
               "sys.exit(rc)")
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
@@ -189,6 +192,7 @@ def test_the_command_leaves_pandas_out_and_writes_the_same_recording(
     # the collector on while the bag was logged (a long bag's garbage collected), the imports'
     # objects and at the end all objects frozen out of it (cli.view.import_view_path)
     assert done.stdout.strip().splitlines()[-2] == "True True", "collector off or not frozen"
+    assert done.stdout.strip().splitlines()[-3] == "[]", "model modules imported by view"
     assert "RerunWarning" not in done.stderr, done.stderr
 
     from contact_viewer.cli import main
