@@ -20,6 +20,7 @@ import numpy as np
 import numpy.typing as npt
 import rerun as rr
 from rerun.encodings import ChannelDatatype
+from threadpoolctl import threadpool_limits
 
 from blueprints import paths
 from contact_viewer.session.timebase import Timebase
@@ -79,7 +80,21 @@ def log_mel_stream(rec: rr.RecordingStream,
     they take at most ``cache_bytes``; the columns past that are computed again by a second
     pass that starts where the cache filled (the stream's state there is kept), so a long
     bag's whole spectrogram is never held and its first ``cache_bytes`` are computed once.
+
+    The mel filters' products run on one BLAS thread: OpenBLAS's other threads, woken for
+    each batch's product (~10 ms), spin between batches and took ~17 % of ``view --save``'s
+    CPU on 2 cores (the 900 s bag: 7.6 -> 5.9 s) for no gain in time.
     """
+    with threadpool_limits(limits=1, user_api="blas"):
+        _log_mel_stream(rec, blocks, n_samples, sample_rate, tb, n_mels=n_mels, n_fft=n_fft,
+                        hop_length=hop_length, block_frames=block_frames,
+                        cache_bytes=cache_bytes)
+
+
+def _log_mel_stream(rec: rr.RecordingStream,
+                    blocks: Callable[[], Iterable[npt.NDArray[np.floating]]], n_samples: int,
+                    sample_rate: float, tb: Timebase, *, n_mels: int, n_fft: int,
+                    hop_length: int, block_frames: int, cache_bytes: int) -> None:
     first = MelStream(sample_rate, n_mels=n_mels, n_fft=n_fft, hop_length=hop_length,
                       block_frames=block_frames)
     ref = np.float32(10.0 * np.log10(_AMIN))  # power_to_db's reference: the loudest bin

@@ -142,3 +142,27 @@ def test_the_whole_bag_cursor_is_a_vertical_line_every_tenth_of_a_second(tmp_pat
                for row, xi in zip(strips, x, strict=True))
     times = np.asarray(table.column(paths.SECONDS_TIMELINE).cast(pa.int64()).to_pylist())
     assert np.array_equal(np.sort(times), TB.audio_s_to_ns(cursor_s) - TB.start_ns)
+
+
+def test_the_products_run_on_one_blas_thread_and_the_count_comes_back(tmp_path: Path
+                                                                        ) -> None:
+    """While the panels are computed BLAS has one thread (its others would spin between
+    the batches' products); afterwards the count it had."""
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    def blas_threads() -> list[int]:
+        return [int(i["num_threads"]) for i in threadpool_info() if i["user_api"] == "blas"]
+
+    y = _signal(3.0, seed=5)
+    seen: list[list[int]] = []
+
+    def blocks():  # type: ignore[no-untyped-def]
+        seen.append(blas_threads())  # called by the pass itself, inside its BLAS limit
+        return [y]
+
+    with threadpool_limits(limits=2, user_api="blas"):
+        before = blas_threads()
+        assert before and all(n == 2 for n in before)
+        _record(tmp_path, "threads", lambda rec: log_mel_stream(rec, blocks, y.size, RATE, TB))
+        assert blas_threads() == before
+    assert seen and all(counts == [1] * len(before) for counts in seen)
