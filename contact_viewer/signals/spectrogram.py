@@ -200,7 +200,11 @@ class MelStream:
         self.block_frames = block_frames
         self.filters = mel_filterbank(sr=sr, n_fft=n_fft, n_mels=n_mels)
         self._window = _hann(n_fft)
-        self._buffer = np.zeros(n_fft // 2, np.float32)  # padded samples from frame _next on
+        # The padded samples from frame _next on, in pieces joined only when a batch is
+        # complete (joining at every push copied the waiting samples again each time); a
+        # tuple replaced, never changed, so a shallow copy of the stream keeps its state.
+        self._pieces: tuple[npt.NDArray[np.float32], ...] = (np.zeros(n_fft // 2, np.float32),)
+        self._held = n_fft // 2  # samples in _pieces
         self._next = 0  # the next frame to give
         self.n_samples = 0
 
@@ -214,17 +218,19 @@ class MelStream:
         frames they complete, shape (n_mels, frames), float32 (signal units squared)."""
         y32 = np.asarray(y, dtype=np.float32).reshape(-1)
         self.n_samples += y32.size
-        self._buffer = np.concatenate((self._buffer, y32))
+        self._pieces += (y32,)
+        self._held += y32.size
         hop, batch = self.hop_length, self.block_frames
         span = (batch - 1) * hop + self.n_fft  # samples a whole batch covers
-        n_batches = max(0, (self._buffer.size - span) // (batch * hop) + 1)
+        n_batches = max(0, (self._held - span) // (batch * hop) + 1)
         return self._emit(n_batches * batch)
 
     def finish(self) -> npt.NDArray[np.float32]:
         """The last frames (reaching into the trailing zero padding), as :meth:`push`."""
         pad = self.n_fft // 2
-        self._buffer = np.concatenate(
-            (self._buffer, np.zeros(max(pad, self.n_fft - pad - self.n_samples), np.float32)))
+        tail = np.zeros(max(pad, self.n_fft - pad - self.n_samples), np.float32)
+        self._pieces += (tail,)
+        self._held += tail.size
         total = stft_frames(self.n_samples, n_fft=self.n_fft, hop_length=self.hop_length)
         return self._emit(total - self._next)
 
@@ -239,13 +245,16 @@ class MelStream:
     def _emit(self, n_frames: int) -> npt.NDArray[np.float32]:
         mel = np.empty((self.n_mels, n_frames), dtype=np.float32)
         if n_frames:
-            frames = np.lib.stride_tricks.sliding_window_view(self._buffer, self.n_fft)[
+            buffer = (np.concatenate(self._pieces) if len(self._pieces) > 1
+                      else self._pieces[0])
+            frames = np.lib.stride_tricks.sliding_window_view(buffer, self.n_fft)[
                 ::self.hop_length]
             for start in range(0, n_frames, self.block_frames):
                 power = _power(frames[start:start + self.block_frames], self._window)
                 mel[:, start:start + power.shape[0]] = self.filters @ power.T
             self._next += n_frames
-            self._buffer = self._buffer[n_frames * self.hop_length:].copy()
+            rest = buffer[n_frames * self.hop_length:].copy()
+            self._pieces, self._held = (rest,), rest.size
         return mel
 
 

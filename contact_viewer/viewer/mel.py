@@ -106,7 +106,7 @@ def _log_mel_stream(rec: rr.RecordingStream,
     pieces = iter(blocks())
     index = 0
     while True:
-        before = copy.copy(first)  # push and finish replace the buffer, never change it
+        before = copy.copy(first)  # push and finish replace its pieces, never change them
         block = next(pieces, None)
         power = first.finish() if block is None else first.push(block)
         db = _log_power(power)

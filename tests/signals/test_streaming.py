@@ -7,6 +7,8 @@ length, including ones that split a frame, a hop, a batch of FFT frames, and one
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import numpy.typing as npt
 import pytest
@@ -157,6 +159,20 @@ def test_mel_stream_holds_one_batch() -> None:
     stream = MelStream(SR, n_mels=32, block_frames=50)
     out = [stream.push(b) for b in _cut(y, [4000])]
     assert all(c.shape[1] % 50 == 0 for c in out)
-    assert stream._buffer.size < 50 * 256 + 1024 + 4000
+    assert stream._held < 50 * 256 + 1024 + 4000
     out.append(stream.finish())
     assert sum(c.shape[1] for c in out) == stft_frames(y.size, n_fft=1024, hop_length=256)
+
+
+def test_mel_stream_joins_its_samples_only_for_a_whole_batch() -> None:
+    """Blocks that complete no batch wait as they came (not copied again at each push);
+    a shallow copy taken before a push still computes what the stream would have."""
+    y = _leaf_recording(2.0)
+    stream = MelStream(SR, n_mels=32, block_frames=64)  # a batch: 63 * 256 + 1024 samples
+    blocks = list(_cut(y, [1000] * 17))
+    outs = [stream.push(b) for b in blocks[:16]]  # 512 padding + 16,000 samples
+    assert all(o.shape[1] == 0 for o in outs) and len(stream._pieces) == 17
+    before = copy.copy(stream)
+    first = stream.push(blocks[16])
+    assert first.shape[1] == 64 and len(stream._pieces) == 1
+    np.testing.assert_array_equal(before.push(blocks[16]), first)
