@@ -212,8 +212,13 @@ def test_strip_aligns_and_edits(leaf_bag: BagTruth, tmp_path: Path,
     assert doc["history"][-1]["op"] == "move_edge"
     assert doc["history"][-1]["args"]["t"] == pytest.approx(edge, abs=1e-6)
     # The interval list shows it.
-    row = browser.find_elements(By.CSS_SELECTOR, "#intervals tbody tr")[contact_i]
-    assert row.find_elements(By.TAG_NAME, "td")[2].text == f"{moved['start_s']:.3f}"
+    # Read in the page in one script: the list may be drawn again between two WebDriver calls
+    # (a state refresh), which left a found row stale once under a full-suite run.
+    cell = (f"(document.querySelectorAll('#intervals tbody tr')[{contact_i}] || "
+            "{querySelectorAll: () => []}).querySelectorAll('td')[2]?.textContent?.trim()")
+    shown = f"{moved['start_s']:.3f}"
+    wait(lambda: page(browser, cell) == shown, 10.0, f"the interval list showing {shown}",
+         lambda: repr(page(browser, cell)))
 
     # Esc during a drag: nothing sent, the file unchanged.
     saved = label_file.read_bytes()
