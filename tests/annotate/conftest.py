@@ -1,5 +1,6 @@
-"""Fixtures of the annotate tests: a planted bag, and ``contact-viewer annotate`` started as a
-subprocess (``annotate_harness.Annotate``), killed at the end if still running."""
+"""Fixtures of the annotate tests: a planted bag, that bag served in this process, and
+``contact-viewer annotate`` started as a subprocess (``annotate_harness.Annotate``), killed at
+the end if still running."""
 
 from __future__ import annotations
 
@@ -11,6 +12,8 @@ import pytest
 from annotate_harness import Annotate
 from child_env import headless_env
 
+from contact_viewer.commands.annotate import AnnotateRun, AnnotateSettings, open_annotate
+from contact_viewer.commands.settings import BagSettings
 from contact_viewer.synthetic import BagSpec, BagTruth, write_bag
 
 
@@ -20,6 +23,16 @@ def leaf_bag(tmp_path_factory: pytest.TempPathFactory) -> BagTruth:
     ends, loud steady noise), with a camera and a force sensor."""
     folder = tmp_path_factory.mktemp("annotate_bag")
     return write_bag(folder / "synthetic_leaf1.bag", BagSpec(width=160, height=120, fps=10.0))
+
+
+@pytest.fixture
+def served(leaf_bag: BagTruth, tmp_path: Path) -> Iterator[AnnotateRun]:
+    """``leaf_bag`` opened in this process as ``annotate`` opens it, loaded, labels in a private
+    folder (the dataset page's tests have their own ``served``)."""
+    settings = AnnotateSettings(bags=BagSettings(labels_dir=tmp_path / "labels"), user="ana")
+    with open_annotate(leaf_bag.path, settings) as run:
+        run.load()
+        yield run
 
 
 @pytest.fixture

@@ -7,7 +7,6 @@ from __future__ import annotations
 import json
 import urllib.error
 import urllib.request
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -39,22 +38,19 @@ def _get(url: str, headers: dict[str, str] | None = None) -> tuple[int, dict[str
 
 def _call(run: AnnotateRun, what: str, body: dict[str, Any] | None = None, page: str = "p1"
           ) -> tuple[int, dict[str, Any]]:
+    return _send(run, what, None if body is None else json.dumps(body).encode(), page)
+
+
+def _send(run: AnnotateRun, what: str, data: bytes | None, page: str = "p1"
+          ) -> tuple[int, dict[str, Any]]:
+    """``data`` as it is to ``api/what`` (a GET when None): (status, JSON answer)."""
     url = f"http://127.0.0.1:{run.server.port}/{run.server.token}/api/{what}?page={page}"
-    data = None if body is None else json.dumps(body).encode()
     request = urllib.request.Request(url, data=data, headers={"Content-Type": "application/json"})
     try:
         with urllib.request.urlopen(request, timeout=30) as r:
             return r.status, json.loads(r.read())
     except urllib.error.HTTPError as err:
         return err.code, json.loads(err.read())
-
-
-@pytest.fixture
-def served(leaf_bag: BagTruth, tmp_path: Path) -> Iterator[AnnotateRun]:
-    settings = AnnotateSettings(bags=BagSettings(labels_dir=tmp_path / "labels"), user="ana")
-    with open_annotate(leaf_bag.path, settings) as run:
-        run.load()
-        yield run
 
 
 def _label_file(run: AnnotateRun) -> dict[str, Any]:
@@ -188,13 +184,7 @@ def test_the_state_names_where_the_cursor_opens(served: AnnotateRun, leaf_bag: B
 
 def _post(run: AnnotateRun, data: bytes, page: str = "p1") -> tuple[int, dict[str, Any]]:
     """POST ``data`` as it is to api/action: (status, JSON answer)."""
-    url = f"http://127.0.0.1:{run.server.port}/{run.server.token}/api/action?page={page}"
-    request = urllib.request.Request(url, data=data, headers={"Content-Type": "application/json"})
-    try:
-        with urllib.request.urlopen(request, timeout=30) as r:
-            return r.status, json.loads(r.read())
-    except urllib.error.HTTPError as err:
-        return err.code, json.loads(err.read())
+    return _send(run, "action", data, page)
 
 
 def _not_json(text: str) -> str:

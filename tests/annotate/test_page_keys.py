@@ -10,27 +10,15 @@ from __future__ import annotations
 import json
 import re
 import urllib.request
-from collections.abc import Iterator
-from pathlib import Path
 from typing import Any
 
 import pytest
 
 from contact_viewer.annotate.assets import PAGE_DIR
 from contact_viewer.annotate.controller import page_keys
-from contact_viewer.commands.annotate import AnnotateRun, AnnotateSettings, open_annotate
-from contact_viewer.commands.settings import BagSettings
+from contact_viewer.commands.annotate import AnnotateRun
 from contact_viewer.session.tune_input import NUDGE_KEYS, TUNE_KEYS
 from contact_viewer.session.tuning import EDITS, STEPS
-from contact_viewer.synthetic import BagTruth
-
-
-@pytest.fixture
-def served(leaf_bag: BagTruth, tmp_path: Path) -> Iterator[AnnotateRun]:
-    settings = AnnotateSettings(bags=BagSettings(labels_dir=tmp_path / "labels"), user="ana")
-    with open_annotate(leaf_bag.path, settings) as run:
-        run.load()
-        yield run
 
 
 def _served_config(run: AnnotateRun) -> dict[str, Any]:
