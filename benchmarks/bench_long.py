@@ -11,11 +11,11 @@ once and cached in ``--work``, default ``/tmp/contact-viewer-bench``):
 
 * ``view --save``: ``bench_view.measure_view``: its time over the floor (rosbags raw
   iteration + ``import rerun``; target 2x), its peak RSS and the ``.rrd`` over the bag's size;
-* peak RSS (the child's ``ru_maxrss`` from ``os.wait4``; target 600 MB at any length) and wall
-  time of ``segment`` (label files into a temporary folder), ``dataset`` (its WAV / JPEG files
-  into a temporary folder, removed after), ``info`` and ``evaluate --no-viewer --no-cache``
-  with the smallest model the CLI takes: a ``features`` model trained once on six 8 s
-  synthetic probe bags (cached in ``WORK/bench_long_model_v1``);
+* peak RSS (``bench_view.run_child``: the command's own ``ru_maxrss``; target 600 MB at any
+  length) and wall time of ``segment`` (label files into a temporary folder), ``dataset``
+  (its WAV / JPEG files into a temporary folder, removed after), ``info`` and
+  ``evaluate --no-viewer --no-cache`` with the smallest model the CLI takes: a ``features``
+  model trained once on six 8 s synthetic probe bags (cached in ``WORK/bench_long_model_v1``);
 * unless ``--skip-live``: ``annotate`` and ``tune`` on the 30 min bag (``--live-duration``),
   from ``bench_annotate.measure_live`` / ``bench_tune.measure_live``: ready within 15 s,
   a slider change median <= 100 ms and worst <= 300 ms, an edit <= 50 ms, the process tree
@@ -36,10 +36,8 @@ import os
 import platform
 import shutil
 import statistics
-import subprocess
 import sys
 import tempfile
-import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -76,36 +74,6 @@ class Row:
         return self.target is None or self.value <= self.target
 
 
-#: Runs the command given after it and prints its peak RSS (KiB) on its own stdout. A child
-#: started straight from this process would report at least THIS process's peak: Linux keeps
-#: ``ru_maxrss`` across exec, and a vfork'ed child execs in the parent's memory (Python's
-#: subprocess vforks), so this small process starts the command and reads its ``wait4``.
-_RSS_WRAPPER = """
-import os, subprocess, sys
-proc = subprocess.Popen(sys.argv[1:], stdout=subprocess.DEVNULL)
-_, status, usage = os.wait4(proc.pid, 0)
-print(os.waitstatus_to_exitcode(status), usage.ru_maxrss)
-"""
-
-
-def run_child(cmd: list[str]) -> tuple[float, float]:
-    """Run ``cmd``; (wall seconds, the command's own peak RSS in MB). Fails on a bad exit.
-
-    Unlike ``bench_view.run_child`` (whose figure includes the benchmark process's own
-    peak, see ``_RSS_WRAPPER``), the figure is the command's alone.
-    """
-    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
-    env.update(bench_view.CHILD_ENV)
-    started = time.perf_counter()
-    done = subprocess.run([sys.executable, "-c", _RSS_WRAPPER, *cmd], capture_output=True,
-                          text=True, env=env, check=False)
-    wall = time.perf_counter() - started
-    status, rss_kib = (int(x) for x in done.stdout.split()[-2:])
-    if status != 0:
-        raise RuntimeError(f"{' '.join(cmd)} exited {status}:\n{done.stderr[-2000:]}")
-    return wall, rss_kib / (1024 * 1024 if sys.platform == "darwin" else 1024)
-
-
 def small_model(work: Path, progress: Callable[[str], None]) -> Path:
     """A ``features`` model trained on six 8 s synthetic probe bags, cached in ``work``."""
     from contact_viewer.synthetic import write_demo_bags
@@ -118,11 +86,11 @@ def small_model(work: Path, progress: Callable[[str], None]) -> Path:
     shutil.rmtree(root, ignore_errors=True)
     write_demo_bags(root / "bags", probe=6, duration_s=8.0, width=96, height=72)
     partial = root / "partial"
-    # In a child: training here would raise this process's peak RSS, which the measured
-    # children's figures must not see.
-    run_child([*bench_view.cli_command(), "train", str(root / "bags"), "--kind", "features",
-               "--out", str(partial), "--epochs", "30", "--val", "0.5", "--seed", "0",
-               "--labels-dir", str(root / "labels")])
+    # In a child: training here would hold its memory in this process, where
+    # bench_tune.measure_live's process tree is sampled.
+    bench_view.run_child([*bench_view.cli_command(), "train", str(root / "bags"), "--kind",
+                          "features", "--out", str(partial), "--epochs", "30", "--val", "0.5",
+                          "--seed", "0", "--labels-dir", str(root / "labels")])
     partial.rename(model)
     return model
 
@@ -147,7 +115,7 @@ def measure_batch(command: str, bag: Path, repeat: int, model: Path | None
     walls, peaks = [], []
     for _ in range(repeat):
         with tempfile.TemporaryDirectory(prefix="bench-long-", dir=bag.parent) as tmp:
-            wall, peak = run_child(
+            wall, peak = bench_view.run_child(
                 [*bench_view.cli_command(), *batch_command(command, bag, Path(tmp), model)])
         walls.append(wall)
         peaks.append(peak)

@@ -15,7 +15,8 @@ as the median of ``--repeat`` runs:
   no deserialisation: the floor any reader of this bag pays;
 * ``view --save``: the whole ``contact-viewer BAG --save OUT.rrd`` as a child process, process
   start and imports included (wall time), and its ratio to the raw iteration;
-* ``peak RSS``: the child's peak resident memory (``ru_maxrss`` from ``os.wait4``);
+* ``peak RSS``: the child's peak resident memory (``ru_maxrss`` from ``os.wait4``, read by
+  a small wrapper process: see :func:`run_child`);
 * ``--help``: wall time of ``contact-viewer --help`` (the cost of starting the CLI), and of
   ``python -c "import rerun"`` (the floor under any command that logs);
 * ``segmentation``: ``segment_audio`` on the bag's decoded 15 s of audio (median of 50);
@@ -177,23 +178,35 @@ def hide_pandas(work: Path) -> None:
         [str(stub.parent), *filter(None, [os.environ.get("PYTHONPATH")])])
 
 
+#: Runs the command given after it and prints its exit status, peak RSS (``ru_maxrss``) and
+#: wall seconds (the wrapper's own start not included) on its own stdout. A child started
+#: straight from the benchmark would report at least the benchmark's own peak: Linux keeps
+#: ``ru_maxrss`` across exec, and a vfork'ed child execs in the parent's memory (Python's
+#: subprocess vforks), so this small process starts the command and reads its ``wait4``.
+_RSS_WRAPPER = """
+import os, subprocess, sys, time
+started = time.perf_counter()
+proc = subprocess.Popen(sys.argv[1:], stdout=subprocess.DEVNULL)
+_, status, usage = os.wait4(proc.pid, 0)
+print(os.waitstatus_to_exitcode(status), usage.ru_maxrss, time.perf_counter() - started)
+"""
+
+
 def run_child(cmd: list[str]) -> tuple[float, float]:
-    """Run ``cmd``; return (wall seconds, peak RSS in MB) of the child. Fails on a bad exit."""
+    """Run ``cmd``; return (wall seconds, the command's own peak RSS in MB). Fails on a bad
+    exit."""
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     env.update(CHILD_ENV)
-    started = time.perf_counter()
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
-    # wait4 on this pid gives the rusage of exactly this child (ru_maxrss: KiB on Linux).
-    _, status, usage = os.wait4(proc.pid, 0)
-    wall = time.perf_counter() - started
-    proc.returncode = os.waitstatus_to_exitcode(status)
-    stderr = proc.stderr.read().decode("utf-8", "replace") if proc.stderr else ""
-    if proc.stderr:
-        proc.stderr.close()
-    if proc.returncode != 0:
-        raise RuntimeError(f"{' '.join(cmd)} exited {proc.returncode}:\n{stderr[-2000:]}")
-    rss_kib = usage.ru_maxrss * (1 / 1024 if sys.platform == "darwin" else 1)
-    return wall, rss_kib / 1024
+    done = subprocess.run([sys.executable, "-c", _RSS_WRAPPER, *cmd], capture_output=True,
+                          text=True, env=env, check=False)
+    figures = done.stdout.split()[-3:]
+    if done.returncode != 0 or len(figures) != 3:
+        raise RuntimeError(f"{' '.join(cmd)} did not run:\n{done.stderr[-2000:]}")
+    status, rss, wall = int(figures[0]), int(figures[1]), float(figures[2])
+    if status != 0:
+        raise RuntimeError(f"{' '.join(cmd)} exited {status}:\n{done.stderr[-2000:]}")
+    # ru_maxrss: KiB on Linux, bytes on macOS
+    return wall, rss / (1024 * 1024 if sys.platform == "darwin" else 1024)
 
 
 def segmentation_ms(path: Path, repeat: int) -> list[float]:
