@@ -19,7 +19,8 @@ once and cached in ``--work``, default ``/tmp/contact-viewer-bench``):
 * unless ``--skip-live``: ``annotate`` and ``tune`` on the 30 min bag (``--live-duration``),
   from ``bench_annotate.measure_live`` / ``bench_tune.measure_live``: ready within 15 s,
   a slider change median <= 100 ms and worst <= 300 ms, an edit <= 50 ms, the process tree
-  <= 2 GB.
+  <= 2 GB (annotate runs as a child process, its start included; tune runs in this process,
+  so its ready time has no start and its tree counts this process).
 
 Each figure is the median of ``--repeat`` runs (peak RSS: the largest). Prints the command
 line, the machine's load average before and after, and the table; ``--json [PATH]`` writes

@@ -167,11 +167,13 @@ def measure_live(bag: Path, *, sink: str = "viewer", changes: int = 40, edits: i
                  ) -> dict[str, float]:
     """``tune BAG`` in-process (:func:`main`'s run) with a headless viewer by default.
 
-    Returns ``ready_s`` (bag read and logged, session open), ``slider_median_ms`` /
+    Returns ``ready_s`` (bag read and logged, session open; in this process, so no process
+    start or imports, unlike ``bench_annotate.measure_live``'s child), ``slider_median_ms`` /
     ``slider_max_ms`` (a step of a threshold's parameter to re-logged and flushed),
     ``edit_ms`` / ``edit_max_ms`` (split or merge at a contact, the same), ``save_ms`` (the
-    label file's atomic save after each change, median) and ``tree_rss_mb`` (peak RSS of
-    this process and its children while it ran, MB; this process's earlier peak included).
+    label file's atomic save after each change, median) and ``tree_rss_mb`` (the largest sum
+    of the current RSS of this process and its children, sampled every 0.2 s while it ran,
+    MB; what this process already held, e.g. a calling benchmark's imports, is counted).
     """
     with tempfile.TemporaryDirectory(prefix="bench-tune-") as tmp_name:
         rss = TreeRss().start()
