@@ -31,20 +31,19 @@ motor whine (hiss and mains hum only), the robot's has it.
 
 from __future__ import annotations
 
-import importlib
 import sys
 from functools import partial
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+# The shared part of the transfer benchmarks, a script beside this one (not a package).
+import transfer_common as transfer
+
 from contact_viewer.commands.settings import AnalysisChoice, BagSettings
 from contact_viewer.commands.train import TrainSettings, train
 from contact_viewer.model.augment import AugmentSettings
 from contact_viewer.synthetic.sounds import CONTACT_RMS
-
-# The shared part of the transfer benchmarks, a script beside this one (not a package).
-transfer = importlib.import_module("transfer_common")
 
 
 def noise_levels(folder: Path) -> dict[str, float]:

@@ -31,7 +31,6 @@ is not).
 from __future__ import annotations
 
 import argparse
-import importlib
 import json
 import os
 import platform
@@ -45,8 +44,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-# The other benchmarks, by name (not packages: tests/test_dependencies.py checks imports).
-bench_view = importlib.import_module("bench_view")
+import bench_view  # the other benchmarks, by name (scripts beside this one, not a package)
 
 DEFAULT_DURATIONS_S = (60.0, 900.0, 3600.0)
 LIVE_DURATION_S = 1800.0
@@ -153,8 +151,8 @@ def measure_length(work: Path, seconds: float, repeat: int, only: set[str],
 
 def measure_live(work: Path, seconds: float, progress: Callable[[str], None]) -> list[Row]:
     """annotate and tune on the ``seconds`` bag (longedit's ``measure_live`` functions)."""
-    bench_annotate = importlib.import_module("bench_annotate")
-    bench_tune = importlib.import_module("bench_tune")
+    import bench_annotate  # here: they import selenium and the viewer harness
+    import bench_tune
 
     bag = bench_view.bench_bag(work, "jpeg", "jpeg", duration_s=seconds)
     name = length_name(seconds)

@@ -19,18 +19,17 @@ files), as a first training run would have it.
 
 from __future__ import annotations
 
-import importlib
 import sys
 from functools import partial
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+# The shared part of the transfer benchmarks, a script beside this one (not a package).
+import transfer_common as transfer
+
 from contact_viewer.commands.train import TrainSettings, train
 from contact_viewer.segments.windows import WindowRule
-
-# The shared part of the transfer benchmarks, a script beside this one (not a package).
-transfer = importlib.import_module("transfer_common")
 
 RULES: tuple[WindowRule, ...] = ("majority", "inside")
 

@@ -15,9 +15,11 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-#: Our own top-level modules (the package, the layouts, test helpers in tests/support).
+#: Our own top-level modules (the package, the layouts, test helpers in tests/support, the
+#: benchmarks, which import each other by name).
 LOCAL = {"contact_viewer", "blueprints", "conftest",
-         *(p.stem for p in (ROOT / "tests" / "support").glob("*.py"))}
+         *(p.stem for p in (ROOT / "tests" / "support").glob("*.py")),
+         *(p.stem for p in (ROOT / "benchmarks").glob("*.py"))}
 
 
 def _imports(folder: Path) -> dict[str, set[str]]:
