@@ -107,8 +107,12 @@ def noise_floor(power: FloatArray, settings: FeatureSettings,
         k = max(1, round(power.shape[1] * settings.noise_percentile / 100))
         quiet = np.argpartition(energy, k - 1)[:k]
         floor = power[:, quiet].mean(axis=1)
-    # Digital silence would make every ratio infinite: keep the floor strictly positive.
-    peak = float(power.max()) if power.size else 0.0
+    return _positive_floor(floor, float(power.max()) if power.size else 0.0)
+
+
+def _positive_floor(floor: npt.NDArray[np.floating], peak: float) -> FloatArray:
+    """``floor`` kept strictly positive (at least 1e-10 of the spectrogram's ``peak``):
+    digital silence would make every ratio infinite."""
     return np.maximum(floor, max(peak * 1e-10, _TINY)).astype(np.float32)
 
 
@@ -153,7 +157,7 @@ def _quiet_floor(y: FloatArray | SampleSource, settings: FeatureSettings
                                 n_fft=settings.n_fft, hop_length=settings.hop_length)
             total = np.vstack([total, rows]).sum(axis=0, keepdims=True)
         floor = np.true_divide(total[0], np.intp(k), out=total[0], casting="unsafe")
-    return energy, np.maximum(floor, max(peak * 1e-10, _TINY)).astype(np.float32)
+    return energy, _positive_floor(floor, peak)
 
 
 def _resampled(y: Signal, sr: float, target: int) -> FloatArray | SampleSource:
@@ -176,7 +180,7 @@ def _frame_feature_blocks(signal: FloatArray | SampleSource, sr: float, config: 
         ref_power = _power_stft(resample(noise_ref, sr, target), s)
     if ref_power is not None and ref_power.shape[1] > 0:
         peak = max((float(p.max(initial=0.0)) for p in _power_columns(signal, s)), default=0.0)
-        floor = np.maximum(ref_power.mean(axis=1), max(peak * 1e-10, _TINY)).astype(np.float32)
+        floor = _positive_floor(ref_power.mean(axis=1), peak)
     else:
         _, floor = _quiet_floor(signal, s)
     for power in _power_columns(signal, s):

@@ -28,7 +28,7 @@ from contact_viewer.segments.params import SegmentationParams
 from contact_viewer.segments.segment import Segment, SegmentationResult, segment_envelope
 from contact_viewer.session.timebase import Timebase
 from contact_viewer.signals.denoise import DENOISE_MODES, DenoiseMode
-from contact_viewer.signals.envelope import RmsStream, moving_average, smoothing_window
+from contact_viewer.signals.envelope import smoothed_envelope_blocks
 from contact_viewer.streams.types import AUDIO_BLOCK_SAMPLES, AudioStream, BagData
 
 if TYPE_CHECKING:
@@ -168,15 +168,15 @@ def segment_signal(analysis: Analysis, params: SegmentationParams, label: str,
     """
     assert analysis.audio is not None
     sr = analysis.audio.sample_rate
-    stream = RmsStream(frame_length=params.frame_length, hop_length=params.hop_length)
-    parts = []
-    for _, block in analysis.analysed_blocks():
-        parts.append(stream.push(block))
-        if also is not None:
-            also(block)
-    parts.append(stream.finish())
-    window = smoothing_window(sr, params.hop_length, params.smoothing_s)
-    env = moving_average(np.concatenate(parts), window)
+
+    def blocks() -> Iterator[npt.NDArray[np.float32]]:
+        for _, block in analysis.analysed_blocks():
+            yield block
+            if also is not None:
+                also(block)
+
+    env = smoothed_envelope_blocks(blocks(), sr, frame_length=params.frame_length,
+                                   hop_length=params.hop_length, smoothing_s=params.smoothing_s)
     return segment_envelope(env, sr, analysis.audio.n_samples, params=params, label=label)
 
 

@@ -278,14 +278,12 @@ def read_bag(
 
         wrench_stream = None
         if wrench_v:
-            t_arr = np.frombuffer(wrench_t, np.int64)
-            v_arr = np.frombuffer(wrench_v, np.float64).reshape(-1, 6)
-            if np.any(t_arr[1:] < t_arr[:-1]):  # else in order already: no sorted copies
+            # Writable arrays over the collected buffers (no copies when already in order).
+            t_arr = np.asarray(memoryview(wrench_t), np.int64)
+            v_arr = np.asarray(memoryview(wrench_v), np.float64).reshape(-1, 6)
+            if np.any(t_arr[1:] < t_arr[:-1]):
                 idx = np.argsort(t_arr, kind="stable")
                 t_arr, v_arr = t_arr[idx], v_arr[idx]
-            else:  # writable arrays over the collected buffers
-                t_arr, v_arr = (np.asarray(memoryview(wrench_t), np.int64),
-                                np.asarray(memoryview(wrench_v), np.float64).reshape(-1, 6))
             wrench_stream = WrenchStream(t_ns=t_arr, values=v_arr, topic=roles.wrench or "")
 
         topics = []

@@ -176,3 +176,22 @@ def test_mel_stream_joins_its_samples_only_for_a_whole_batch() -> None:
     first = stream.push(blocks[16])
     assert first.shape[1] == 64 and len(stream._pieces) == 1
     np.testing.assert_array_equal(before.push(blocks[16]), first)
+
+
+@pytest.mark.parametrize("sizes", [[1], [127], [513, 1], [4093, 77, 100_000]])
+def test_blocks_against_librosa(sizes: list[int]) -> None:
+    """The independent oracle: librosa on the whole array (close, not the same bits), for
+    blockings that split a frame, a hop and a batch of FFT frames."""
+    librosa = pytest.importorskip("librosa")
+    y = _leaf_recording(0.3 if sizes == [1] else 3.0)
+    blocks = _cut(y, sizes)
+    ref_rms = librosa.feature.rms(y=y, frame_length=512, hop_length=128, center=True,
+                                  pad_mode="constant")[0]
+    np.testing.assert_allclose(rms_blocks(blocks, frame_length=512, hop_length=128), ref_rms,
+                               rtol=1e-4, atol=1e-7)
+    ref_mel = librosa.power_to_db(
+        librosa.feature.melspectrogram(y=y, sr=SR, n_fft=1024, hop_length=256, n_mels=64),
+        ref=np.max, top_db=80.0)
+    got = mel_spectrogram_blocks(blocks, SR, n_mels=64, block_frames=7)
+    assert got.db.shape == ref_mel.shape
+    np.testing.assert_allclose(got.db, ref_mel, atol=2e-3)
