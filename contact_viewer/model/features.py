@@ -113,7 +113,8 @@ def noise_floor(power: FloatArray, settings: FeatureSettings,
 def _positive_floor(floor: npt.NDArray[np.floating], peak: float) -> FloatArray:
     """``floor`` kept strictly positive (at least 1e-10 of the spectrogram's ``peak``):
     digital silence would make every ratio infinite."""
-    return np.maximum(floor, max(peak * 1e-10, _TINY)).astype(np.float32)
+    floored: FloatArray = np.maximum(floor, max(peak * 1e-10, _TINY)).astype(np.float32)
+    return floored
 
 
 #: STFT frames a block of :func:`frame_features` (bounds its memory on long bags).
