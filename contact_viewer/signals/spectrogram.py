@@ -120,11 +120,7 @@ def power_blocks(y: npt.NDArray[np.floating] | SampleSource, *, n_fft: int, hop_
     for start in range(0, n_frames, block_frames):
         count = min(block_frames, n_frames - start)
         # The block's stretch of the zero-padded signal (never the whole signal padded).
-        lo = start * hop_length - pad
-        piece = np.zeros((count - 1) * hop_length + n_fft, np.float32)
-        a, b = max(lo, 0), min(lo + piece.size, n)
-        if b > a:
-            piece[a - lo:b - lo] = source.read(a, b)
+        piece = _padded(source, start * hop_length - pad, (count - 1) * hop_length + n_fft)
         frames = np.lib.stride_tricks.sliding_window_view(piece, n_fft)[::hop_length]
         yield start, _power(frames, window)
 
@@ -135,14 +131,21 @@ def power_frames(y: npt.NDArray[np.floating] | SampleSource, frames: npt.NDArray
     :func:`power_blocks` for those frames, to the bit, shape (len(frames), 1 + n_fft // 2),
     float32; only their samples are read."""
     source = y if isinstance(y, SampleSource) else _ArraySource(y)
-    n, pad = len(source), n_fft // 2
+    pad = n_fft // 2
     pieces = np.zeros((frames.size, n_fft), np.float32)
     for row, t in enumerate(frames.tolist()):
-        lo = t * hop_length - pad
-        a, b = max(lo, 0), min(lo + n_fft, n)
-        if b > a:
-            pieces[row, a - lo:b - lo] = source.read(a, b)
+        pieces[row] = _padded(source, t * hop_length - pad, n_fft)
     return _power(pieces, _hann(n_fft))
+
+
+def _padded(source: SampleSource, lo: int, size: int) -> npt.NDArray[np.float32]:
+    """Samples ``lo .. lo + size - 1`` of the signal zero-padded on both sides (the frames'
+    stretch: ``lo`` may be negative, the end past the signal)."""
+    piece = np.zeros(size, np.float32)
+    a, b = max(lo, 0), min(lo + size, len(source))
+    if b > a:
+        piece[a - lo:b - lo] = source.read(a, b)
+    return piece
 
 
 class _ArraySource:
