@@ -71,8 +71,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command is None:
             parser.print_help()
             return 2
-        if argv is None and args.command in view.NAMES:
-            view.keep_pandas_out()  # this process is the command (see keep_pandas_out)
+        own_view = argv is None and args.command in view.NAMES  # this process is the command
+        if own_view:
+            if args.model is None:  # a model's torch, timm, transformers look pandas up
+                view.keep_pandas_out()
             view.import_view_path()
         from contact_viewer.cli.common import run_guarded
 
@@ -81,7 +83,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         except BrokenPipeError:
             return _reader_went_away()
         finally:
-            if argv is None and args.command in view.NAMES:
+            if own_view:
                 view.skip_collections_at_exit()  # the process ends now
 
 

@@ -52,7 +52,9 @@ def keep_pandas_out() -> None:
     conversion of a Python list, which Rerun's logging makes: about 0.4 s of CPU at every
     start of ``view``, which never uses it (pyarrow and Rerun work without pandas, as on a
     plain install). ``main()`` calls this only when the process is the command (reading
-    ``sys.argv``): a caller of the library, or of ``main(argv)``, keeps its pandas.
+    ``sys.argv``): a caller of the library, or of ``main(argv)``, keeps its pandas. Not with
+    ``--model``: torch's ``_dynamo`` (imported by transformers and timm) calls
+    ``importlib.util.find_spec("pandas")``, which this finder makes raise.
     """
     if "pandas" not in sys.modules and _NoPandas not in sys.meta_path:
         sys.meta_path.insert(0, _NoPandas)
