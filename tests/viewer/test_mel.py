@@ -166,3 +166,40 @@ def test_the_products_run_on_one_blas_thread_and_the_count_comes_back(tmp_path: 
         _record(tmp_path, "threads", lambda rec: log_mel_stream(rec, blocks, y.size, RATE, TB))
         assert blas_threads() == before
     assert seen and all(counts == [1] * len(before) for counts in seen)
+
+
+def test_the_panels_are_the_spectrograms_columns_averaged_and_windowed(tmp_path: Path) -> None:
+    """An oracle apart from ``_log_columns`` (which ``log_mel`` and ``log_mel_stream`` share):
+    the whole-bag image is ``downsample_frames`` of the dB image stretched to
+    MEL_FULL_COLUMNS, and each cursor window is the zero-padded uint8 image's ``2 * half``
+    columns centred on its frame."""
+    from contact_viewer.signals.spectrogram import downsample_frames, to_uint8
+    from contact_viewer.viewer.mel import MEL_LIVE_RATE_HZ, MEL_LIVE_WINDOW_S
+
+    y = _signal(40.0, seed=6)
+    mel = mel_spectrogram_blocks(_blocks(y, 3000)(), RATE, block_frames=64)
+    rrd = _record(tmp_path, "oracle", lambda rec: log_mel_stream(
+        rec, _blocks(y, 3000), y.size, RATE, TB, block_frames=64, cache_bytes=300_000))
+    averaged = downsample_frames(mel.db, MEL_FULL_COLUMNS)
+    want_full = to_uint8(averaged[:, (np.arange(MEL_FULL_COLUMNS) * averaged.shape[1])
+                                  // MEL_FULL_COLUMNS])
+    full = np.asarray(RrdReader(rrd).stream().filter(content=paths.MEL_FULL).to_chunks()[0]
+                      .to_record_batch().column("DepthImage:buffer").to_pylist()[0],
+                      np.uint8).reshape(want_full.shape)
+    np.testing.assert_array_equal(full, want_full)
+
+    half = round(MEL_LIVE_WINDOW_S / 2 / mel.hop_s)
+    padded = np.pad(to_uint8(mel.db), ((0, 0), (half, half)))
+    step = max(1, round(1.0 / MEL_LIVE_RATE_HZ / mel.hop_s))
+    centres = np.arange(0, mel.n_frames, step)
+    chunks = [c.to_record_batch() for c in RrdReader(rrd).stream().filter(
+        content=paths.MEL_LIVE).to_chunks() if not c.is_static]
+    table = pa.Table.from_batches([b for b in chunks if "DepthImage:buffer" in b.schema.names])
+    times = np.asarray(table.column(paths.TIMELINE).cast(pa.int64()).to_pylist())
+    buffers = table.column("DepthImage:buffer").to_pylist()
+    order = np.argsort(times, kind="stable")
+    assert len(buffers) == centres.size
+    np.testing.assert_array_equal(times[order], TB.audio_s_to_ns(centres * mel.hop_s))
+    for i, c in zip(order, centres, strict=True):
+        np.testing.assert_array_equal(np.asarray(buffers[i][0], np.uint8),
+                                      padded[:, c:c + 2 * half].ravel())
