@@ -28,6 +28,7 @@ from contact_viewer.session.timebase import Timebase
 from contact_viewer.streams.types import BagData
 from contact_viewer.viewer import log
 from contact_viewer.viewer.info import info_markdown
+from contact_viewer.viewer.mel import log_mel, log_mel_stream
 from contact_viewer.viewer.waveform import WaveformLogger, log_waveform
 
 if TYPE_CHECKING:
@@ -131,9 +132,9 @@ def log_session(session: BagSession, rec: rr.RecordingStream, *,
             return (block for _, block in audio.mono_blocks())
 
         if analysis.mel is not None:
-            log.log_mel(rec, analysis.mel, tb)
+            log_mel(rec, analysis.mel, tb)
         else:  # streamed twice: the whole-bag spectrogram is never held
-            log.log_mel_stream(rec, mono, audio.n_samples, audio.sample_rate, tb)
+            log_mel_stream(rec, mono, audio.n_samples, audio.sample_rate, tb)
         log.log_audio_clip(rec, mono, audio.n_samples, tb)
     log.log_segments(rec, segments, tb)
     check = None

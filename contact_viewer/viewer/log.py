@@ -29,11 +29,6 @@ from contact_viewer.streams.frames import frame_jpeg
 from contact_viewer.streams.types import ImageFrame, WrenchStream
 from contact_viewer.viewer import strip
 
-# (re-exported: the spectrogram panels live in viewer.mel)
-from contact_viewer.viewer.mel import CURSOR_COLOR as CURSOR_COLOR
-from contact_viewer.viewer.mel import log_mel as log_mel
-from contact_viewer.viewer.mel import log_mel_stream as log_mel_stream
-
 # (re-exported: ``log.timestamps`` / ``log.set_time`` are what the loggers use)
 from contact_viewer.viewer.timelines import set_time as set_time
 from contact_viewer.viewer.timelines import timestamps as timestamps

@@ -467,7 +467,7 @@ def view_contents(origin: str, query: Sequence[str], entities: set[str]) -> set[
 #: this bright, the channels within :data:`_CURSOR_GREY_SPREAD` of each other)...
 _CURSOR_GREY_MIN = 130
 _CURSOR_GREY_SPREAD = 24
-#: ... or the line the product draws on its spectrogram images (``viewer.log.CURSOR_COLOR``).
+#: ... or the line the product draws on its spectrogram images (``viewer.mel.CURSOR_COLOR``).
 SPECTROGRAM_CURSOR = (0, 200, 255)
 _SPECTROGRAM_CURSOR_TOLERANCE = 60
 #: A column holds the cursor when this share of the view's rows has a cursor-coloured pixel.
