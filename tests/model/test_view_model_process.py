@@ -6,14 +6,12 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from contact_viewer.synthetic import BagTruth
-
-
 import pytest
+
+from contact_viewer.synthetic import BagTruth
 
 
 @pytest.fixture
