@@ -83,3 +83,22 @@ def test_the_pages_own_keys_are_none_of_the_shared_ones() -> None:
         own |= set(re.findall(r'e\.key === "([^"]+)"', script))
     assert {"+", "-", "0", "Home", "ArrowLeft", "Escape", "n", "p"} <= own  # the scan sees them
     assert own & (set(TUNE_KEYS) | set(NUDGE_KEYS)) == set()
+
+
+def test_the_pages_key_labels_are_the_tables() -> None:
+    """The buttons' ``<kbd>`` labels and the footer's key list are written in index.html:
+    each button shows the key the table binds to its command, and the footer names every key
+    of the table (``ctrl+r`` as Ctrl-R on the redo button)."""
+    html = (PAGE_DIR / "index.html").read_text(encoding="utf-8")
+    key_of = {command: key for key, command in TUNE_KEYS.items() if len(key) == 1}
+    buttons = re.findall(r'<button (?:data-edit="(\w+)"|id="(\w+)")[^>]*>[^<]*<kbd>(.)</kbd>',
+                         html)
+    assert len(buttons) >= 10, buttons
+    for edit, button_id, shown in buttons:
+        assert key_of[edit or button_id] == shown, (edit or button_id, shown)
+    footer = re.search(r"<footer[^>]*>(.*?)</footer>", html, re.S)
+    assert footer
+    words = set(footer.group(1).replace("&lt;", "<").replace("&gt;", ">")
+                .replace("/", " ").replace(",", " , ").split())
+    missing = [k for k in [*TUNE_KEYS, *NUDGE_KEYS] if k != "ctrl+r" and k not in words]
+    assert not missing, f"keys bound but not in the page's footer: {missing}"
