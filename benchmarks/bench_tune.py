@@ -99,9 +99,11 @@ def _run(bag: Path, tmp: Path, *, sink: str, changes: int, smoothing: bool, layo
     elif sink == "memory":
         rec.memory_recording()
     else:
-        from contact_viewer.viewer.process import LIVE_VIEWER_ENV, ViewerProcess
+        from contact_viewer.viewer.process import LIVE_VIEWER_ENV, OWN_WINDOW_ARGS, ViewerProcess
 
-        viewer = ViewerProcess(headless=True, env=LIVE_VIEWER_ENV).start()  # as open_live's
+        # The viewer of tune with a display (open_live's windowed one: no server history),
+        # headless here for want of a screen.
+        viewer = ViewerProcess(OWN_WINDOW_ARGS, headless=True, env=LIVE_VIEWER_ENV).start()
         client = viewer.client
         rec.connect_grpc(viewer.url)
     out = Figures()

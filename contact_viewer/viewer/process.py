@@ -58,6 +58,14 @@ VIEWER_RUST_LOG = "warn,re_renderer::context=error,egui_wgpu=error"
 #: 3 GB, the frames of the first 15 minutes and more were gone).
 LIVE_VIEWER_ENV: Mapping[str, str] = {"RERUN_CHUNK_MAX_BYTES": "0"}
 
+#: Arguments for a viewer whose own window is the only one that shows what it receives: its
+#: gRPC server keeps no history for viewers that connect later (``--server-memory-limit 0B``).
+#: The viewer's window takes the data from its server in-process, and the server also keeps
+#: a copy, up to 1 GiB by default, only for a second viewer connecting later
+#: (rerun-io/rerun#10298): a headless viewer sent 979 MB of JPEG frames held 2409 MB with it,
+#: 1412 MB without. Not for a headless viewer, which nobody sees unless they connect later.
+OWN_WINDOW_ARGS: tuple[str, ...] = ("--server-memory-limit", "0B")
+
 _POLL_S = 0.1
 _STOP_GRACE_S = 5.0
 _VULKAN_ICD_DIRS = (

@@ -27,6 +27,7 @@ from contact_viewer.fsio import check_writable
 from contact_viewer.viewer.process import (
     LIVE_VIEWER_ENV,
     LOOPBACK,
+    OWN_WINDOW_ARGS,
     ViewerProcess,
     accepts,
     check_port_free,
@@ -199,6 +200,16 @@ class LiveOutput:
     warnings: list[str] = field(default_factory=list)
 
 
+def live_viewer(*, headless: bool, bind: str = LOOPBACK, port: int | None = None
+                ) -> ViewerProcess:
+    """The viewer :func:`open_live` starts (not started yet): the chunk store's compactor off
+    (``LIVE_VIEWER_ENV``); a window of its own keeps no server history (``OWN_WINDOW_ARGS``),
+    while a headless one keeps Rerun's default for the viewer the user connects to it later;
+    left running when closed unless headless."""
+    return ViewerProcess(() if headless else OWN_WINDOW_ARGS, headless=headless, bind=bind,
+                         port=port, detach=not headless, env=LIVE_VIEWER_ENV)
+
+
 def open_live(rec: rr.RecordingStream, *, save: Path | None = None, connect: str | None = None,
               headless: bool = False, bind: str = LOOPBACK, port: int | None = None
               ) -> LiveOutput:
@@ -227,8 +238,7 @@ def open_live(rec: rr.RecordingStream, *, save: Path | None = None, connect: str
         out.notes.append("no display (DISPLAY and WAYLAND_DISPLAY are unset): starting the "
                          "viewer headless; connect to it with `rerun --connect URL` to look")
     headless = headless or without_display
-    viewer = ViewerProcess(headless=headless, bind=bind, port=port, detach=not headless,
-                           env=LIVE_VIEWER_ENV)
+    viewer = live_viewer(headless=headless, bind=bind, port=port)
     if not headless:
         out.viewer = start_viewer(viewer)
     else:
@@ -339,8 +349,8 @@ class Sinks:
                               "recordings to it")
             return
         # What rr.spawn() passes, but bound to loopback (its viewer listens on 0.0.0.0).
-        viewer = ViewerProcess(["--memory-limit", "75%", "--expect-data-soon"], bind=LOOPBACK,
-                               port=port, detach=True)
+        viewer = ViewerProcess(["--memory-limit", "75%", "--expect-data-soon", *OWN_WINDOW_ARGS],
+                               bind=LOOPBACK, port=port, detach=True)
         self.viewer = start_viewer(viewer, connect=False)
         self._url = viewer.url
 

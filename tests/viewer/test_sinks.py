@@ -18,8 +18,21 @@ import pytest
 import rerun as rr
 
 from contact_viewer.errors import OutputError, ViewerError
-from contact_viewer.viewer.process import LIVE_VIEWER_ENV, LOOPBACK, accepts, vulkan_missing
-from contact_viewer.viewer.sinks import close_live, confirm_served, open_live, serve_recording
+from contact_viewer.viewer.process import (
+    LIVE_VIEWER_ENV,
+    LOOPBACK,
+    OWN_WINDOW_ARGS,
+    ViewerProcess,
+    accepts,
+    vulkan_missing,
+)
+from contact_viewer.viewer.sinks import (
+    close_live,
+    confirm_served,
+    live_viewer,
+    open_live,
+    serve_recording,
+)
 
 
 @pytest.fixture
@@ -111,6 +124,18 @@ def test_a_save_goes_to_the_file_or_names_it(tmp_path: Path) -> None:
         open_live(_rec(), save=tmp_path / "file" / "tune.rrd")
 
 
+def test_a_viewer_with_its_own_window_keeps_no_server_history() -> None:
+    """tune's windowed viewer and the one ``contact-viewer BAG`` spawns keep no copy for
+    later viewers; a headless tune viewer keeps Rerun's default, for the viewer the user is
+    told to connect to it."""
+    windowed = live_viewer(headless=False).command()
+    assert OWN_WINDOW_ARGS == ("--server-memory-limit", "0B")
+    assert windowed[-2:] == list(OWN_WINDOW_ARGS)
+    assert "--server-memory-limit" not in live_viewer(headless=True).command()
+    for viewer in (live_viewer(headless=False), live_viewer(headless=True)):
+        assert viewer.env == LIVE_VIEWER_ENV
+
+
 _NO_VULKAN = vulkan_missing()
 
 
@@ -146,3 +171,51 @@ def test_tunes_viewer_runs_without_the_compactor_and_keeps_the_whole_take() -> N
         assert spans == [(0, 2_900_000_000)]
     finally:
         close_live(rec, out.viewer)
+
+
+def _viewer_rss_mb(pid: int) -> float:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    raise AssertionError(f"no VmRSS for {pid}")
+
+
+@pytest.mark.skipif(
+    _NO_VULKAN is not None and os.environ.get("CONTACT_VIEWER_REQUIRE_VIEWER") != "1",
+    reason=f"headless viewer cannot start: {_NO_VULKAN}",
+)
+def test_no_server_history_still_shows_everything_and_holds_one_copy() -> None:
+    """Every block reaches the viewer's own store with ``OWN_WINDOW_ARGS`` (its timeline
+    spans the first to the last time sent), and it holds about one copy of what was sent
+    where Rerun's default server history holds two: 120 MiB of incompressible blobs cost at
+    least 80 MiB more with the history."""
+    blob = np.random.default_rng(0).integers(0, 256, 1 << 20, dtype=np.uint8)
+    rss: dict[bool, float] = {}
+    for own_window in (True, False):
+        viewer = ViewerProcess(OWN_WINDOW_ARGS if own_window else (), headless=True,
+                               env=LIVE_VIEWER_ENV).start()
+        rec = rr.RecordingStream("contact-viewer-test", recording_id=f"history-{own_window}")
+        try:
+            assert viewer.client is not None and viewer.pid is not None
+            rec.connect_grpc(viewer.url)
+            for block in range(12):  # 12 blocks of 10 blobs of 1 MiB, 0.1 s apart
+                times = np.arange(block * 10, block * 10 + 10) * 0.1
+                rec.send_columns("/blob", indexes=[rr.TimeColumn("t", duration=times)],
+                                 columns=rr.EncodedImage.columns(
+                                     blob=[blob] * 10, media_type=["image/jpeg"] * 10))
+            rec.flush(timeout_sec=30.0)
+            deadline = time.monotonic() + 30.0
+            spans: list[tuple[int | None, int | None]] = []
+            while time.monotonic() < deadline:
+                spans = [(t.start, t.end) for r in viewer.client.get_state().recordings
+                         for t in r.timelines if t.name == "t"]
+                if spans == [(0, 11_900_000_000)]:
+                    break
+                time.sleep(0.2)
+            assert spans == [(0, 11_900_000_000)], (own_window, spans)
+            time.sleep(1.0)
+            rss[own_window] = _viewer_rss_mb(viewer.pid)
+        finally:
+            rec.disconnect()
+            viewer.close(force=True)
+    assert rss[False] - rss[True] >= 80, rss
