@@ -33,7 +33,6 @@ if TYPE_CHECKING:
     import rerun as rr
 
     from contact_viewer.annotate.server import AnnotateServer
-    from contact_viewer.bag.roles import StreamRoles
     from contact_viewer.session.tuning import TuneOpening
     from contact_viewer.viewer.bag_view import BagView
     from contact_viewer.viewer.tune import LiveTune
@@ -146,21 +145,15 @@ class AnnotateRun:
         self.page.ready(live.session)
 
     def _load_view(self, reason: str) -> None:
-        import blueprints
-        from blueprints import paths
         from contact_viewer.session.label_file import StoredLabels
         from contact_viewer.viewer.bag_view import log_session, open_logged
+        from contact_viewer.viewer.layout import layout_sender
 
         settings = self.opening.settings
         stored = self.opening.stored
         labels = StoredLabels(self.opening.label_path, stored) if stored else None
 
-        def send_layout(roles: StreamRoles) -> None:
-            cameras = [paths.camera(t) for t in roles.cameras]
-            self.rec.send_blueprint(blueprints.build(self.settings.blueprint, cameras,
-                                                     model=self.model),
-                                    make_active=True, make_default=True)
-
+        send_layout = layout_sender(self.rec, self.settings.blueprint, model=self.model)
         session, frames = open_logged(self.bag, self.rec, settings, on_roles=send_layout,
                                       labels=labels)
         self.view = log_session(session, self.rec, frames_logged=frames)
