@@ -290,17 +290,6 @@ def log_interval_events(rec: rr.RecordingStream, segments: Sequence[Segment], tb
                                                 level=[levels[i] for i in order]))
 
 
-#: Samples converted to 16-bit PCM at a time (bounds the conversion's temporaries).
-_PCM_BLOCK = 1 << 20
-
-
-def wav_bytes(y: npt.NDArray[np.floating], sample_rate: int, lead: int = 0) -> bytes:
-    """16-bit PCM WAV of a mono float signal (peak-normalised when it would clip), after
-    ``lead`` samples of silence (:func:`wav_from_blocks` of ``y``)."""
-    return wav_from_blocks(lambda: (y[i:i + _PCM_BLOCK] for i in range(0, y.size, _PCM_BLOCK)),
-                           int(y.size), sample_rate, lead).tobytes()
-
-
 def wav_header(n_frames: int, sample_rate: int) -> bytes:
     """The 44-byte header of a mono 16-bit PCM WAV of ``n_frames`` samples at
     ``sample_rate`` Hz (the one the ``wave`` module writes)."""

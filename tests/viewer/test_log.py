@@ -17,7 +17,7 @@ from blueprints import paths
 from contact_viewer.streams.read import read_bag
 from contact_viewer.streams.types import ImageFrame
 from contact_viewer.synthetic import BagTruth
-from contact_viewer.viewer.log import FrameLogger, wav_bytes, wav_from_blocks
+from contact_viewer.viewer.log import FrameLogger, wav_from_blocks
 
 
 @pytest.mark.parametrize("encoding", ["rgb8", "jpeg"])
@@ -73,15 +73,20 @@ def test_the_wav_built_in_place_is_the_file_the_wave_module_writes() -> None:
     built = wav_from_blocks(lambda: iter(blocks), y.size, 16000, lead=5)
     assert built.dtype == np.uint8
     assert built.tobytes() == buf.getvalue()
-    assert wav_bytes(y, 16000, lead=5) == buf.getvalue()
+    assert _wav(y, 16000, lead=5) == buf.getvalue()  # one block: the same file
+
+
+def _wav(y: np.ndarray, sample_rate: int, lead: int = 0) -> bytes:
+    """The WAV of ``y`` given as one block."""
+    return wav_from_blocks(lambda: iter([y]), y.size, sample_rate, lead).tobytes()
 
 
 def test_the_clip_is_16_bit_pcm_after_its_lead_of_silence() -> None:
     y = np.array([0.0, 0.5, -0.5, 1.0, -1.0, 0.25], np.float32)
-    with wave.open(io.BytesIO(wav_bytes(y, 22050, lead=3))) as w:
+    with wave.open(io.BytesIO(_wav(y, 22050, lead=3))) as w:
         assert (w.getnchannels(), w.getsampwidth(), w.getframerate()) == (1, 2, 22050)
         pcm = np.frombuffer(w.readframes(w.getnframes()), "<i2")
     np.testing.assert_array_equal(pcm, [0, 0, 0, 0, 16383, -16383, 32767, -32767, 8191])
     # louder than full scale: normalised to its peak
-    with wave.open(io.BytesIO(wav_bytes(np.array([2.0, -1.0], np.float32), 8000))) as w:
+    with wave.open(io.BytesIO(_wav(np.array([2.0, -1.0], np.float32), 8000))) as w:
         np.testing.assert_array_equal(np.frombuffer(w.readframes(2), "<i2"), [32767, -16383])
