@@ -63,6 +63,19 @@ def _seek(driver: Any, t: float) -> None:
                           "requestAnimationFrame(r)))")
 
 
+def _shot_at(driver: Any, t: float) -> tuple[dict[str, Any], np.ndarray]:
+    """The strip's geometry and a screenshot with its cursor at ``t`` seconds before and after
+    the shot: the viewer may still echo an earlier seek's (or click's) time and move the
+    cursor back after this one, so the seek is made again until it holds (5 tries)."""
+    for _ in range(5):
+        _seek(driver, t)
+        g = _geometry(driver)
+        shot = _screenshot(driver)
+        if page(driver, f"Math.abs(window.annotatePage.strip.cursor_s - {t}) < 1e-9"):
+            break
+    return g, shot
+
+
 def _geometry(driver: Any) -> dict[str, Any]:
     geometry: dict[str, Any] = page(driver, "window.annotatePage.strip.geometry()")
     return geometry
@@ -146,14 +159,7 @@ def test_strip_aligns_and_edits(leaf_bag: BagTruth, tmp_path: Path,
         wait(lambda w=width: page(browser, f"window.annotatePage.strip.width > {w} - 700"), 10,
              "the strip laid out")
         for t in TIMES:
-            # The viewer may still echo an earlier seek's time and move the cursor back after
-            # this one: measure a shot only with the cursor at t before and after it.
-            for _ in range(5):
-                _seek(browser, t)
-                g = _geometry(browser)
-                shot = _screenshot(browser)
-                if page(browser, f"Math.abs(window.annotatePage.strip.cursor_s - {t}) < 1e-9"):
-                    break
+            g, shot = _shot_at(browser, t)
             columns = strip_cursor_columns(shot, g)
             expected = strip_column(g, t)
             assert set(columns) >= {"axis", "envelope", "labels", "force", "mel"}
@@ -176,9 +182,7 @@ def test_strip_aligns_and_edits(leaf_bag: BagTruth, tmp_path: Path,
     intervals = page(browser, "window.annotatePage.state.intervals")
     contact_i = next(i for i, s in enumerate(intervals) if s["contact"])
     edge = intervals[contact_i]["start_s"]
-    _seek(browser, edge)
-    g = _geometry(browser)
-    image = _screenshot(browser)
+    g, image = _shot_at(browser, edge)  # the click's time_ctrl may still come back
     column = strip_cursor_columns(image, g)["labels"]
     lane = next(r for r in g["rows"] if r["key"] == "labels")
     y = int(lane["top"] + lane["h"] * 0.75)
