@@ -62,6 +62,12 @@ class FrameLogger:
     worker threads and sent ``batch`` at a time, at most ``batch * (workers + 2)`` of them
     waiting (a raw 640x480 frame is 0.9 MB). Nothing else of a frame is kept.
 
+    The recording is flushed after every ``flush_bytes`` of frames sent: Rerun's sinks queue
+    without a bound, and the bag is read faster than a file sink writes (or a viewer takes)
+    a long take's frames, so without it the queue grew with the take (`view --save` of a
+    60-min JPEG bag peaked at 903-1352 MiB while reading, at 659-666 MiB with a flush every
+    64-128 MiB, in about the same time).
+
     Args:
         rec: the recording.
         start_ns: the bag's start (ns), the zero of the ``bag_seconds`` timeline; None until the
@@ -72,12 +78,13 @@ class FrameLogger:
         workers: compression threads.
         passthrough_batch: compressed frames per ``send_columns`` call at most.
         passthrough_bytes: their bytes per call at most.
+        flush_bytes: frame bytes sent between two flushes of the recording.
     """
 
     def __init__(self, rec: rr.RecordingStream, start_ns: int | None = None, *,
                  raw: bool = False, jpeg_quality: int = 85, batch: int = 15,
                  workers: int = 2, passthrough_batch: int = 60,
-                 passthrough_bytes: int = 8 << 20) -> None:
+                 passthrough_bytes: int = 8 << 20, flush_bytes: int = 128 << 20) -> None:
         self.rec = rec
         self.start_ns = start_ns
         self.raw = raw
@@ -91,6 +98,8 @@ class FrameLogger:
         self._max_pending = batch * (workers + 2)
         self._compressing = 0  # futures among the pending
         self._pending_bytes = 0  # bytes of the passed-through pending
+        self.flush_bytes = flush_bytes
+        self._unflushed = 0  # frame bytes sent since the last flush
         self.count = 0
 
     def _start(self) -> int:
@@ -117,6 +126,7 @@ class FrameLogger:
                 self.rec.log(entity, rr.DepthImage(frame.pixels, meter=1000.0))  # type: ignore[arg-type]
             else:
                 self.rec.log(entity, rr.Image(frame.pixels, color_model=frame.color_model))  # type: ignore[arg-type]
+            self._sent(frame.pixels.nbytes)
             return
         self._pending.append((entity, frame.t_ns, self._pool.submit(self._compress, frame),
                               "image/jpeg"))
@@ -149,6 +159,15 @@ class FrameLogger:
             self.rec.send_columns(entity, indexes=timestamps(times, self._start()),
                                   columns=rr.EncodedImage.columns(blob=blobs,
                                                                   media_type=medias))
+            self._sent(sum(len(b) for b in blobs))
+
+    def _sent(self, nbytes: int) -> None:
+        """Count ``nbytes`` of frames sent; flush once ``flush_bytes`` are (the flush waits
+        until the sink has taken them)."""
+        self._unflushed += nbytes
+        if self._unflushed >= self.flush_bytes:
+            self.rec.flush()
+            self._unflushed = 0
 
     def close(self) -> None:
         """Log what is still pending and stop the workers."""

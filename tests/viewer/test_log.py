@@ -54,6 +54,62 @@ def test_frames_are_let_go_once_logged(make_bag: Callable[..., BagTruth], tmp_pa
     assert rows == n
 
 
+class _CountingFlushes(rr.RecordingStream):
+    """A real recording that counts its flushes."""
+
+    flushes = 0
+
+    def flush(self, *, timeout_sec: float = 1e38) -> None:
+        self.flushes += 1
+        super().flush(timeout_sec=timeout_sec)
+
+
+@pytest.mark.parametrize(("encoding", "raw"), [("jpeg", False), ("rgb8", True)])
+def test_the_recording_is_flushed_every_flush_bytes_of_frames(
+        make_bag: Callable[..., BagTruth], tmp_path: Path, encoding: str, raw: bool) -> None:
+    """Rerun's sinks queue without a bound: the logger flushes after each ``flush_bytes`` of
+    frames sent (JPEGs passed through in column batches; raw frames logged one by one), and
+    every frame still reaches the file."""
+    truth = make_bag(duration_s=4.0, fps=30.0, image_encoding=encoding, contacts=((1.0, 2.0),))
+    out = tmp_path / "flushed.rrd"
+    rec = _CountingFlushes(paths.APP_ID, recording_id=f"flush-{encoding}")
+    rec.save(str(out))
+    sizes: list[int] = []
+    logger: FrameLogger | None = None
+
+    def sink(frame: ImageFrame) -> None:
+        assert logger is not None
+        sizes.append(len(frame.encoded) if frame.encoded is not None
+                     else int(frame.pixels.nbytes if frame.pixels is not None else 0))
+        logger(frame)
+
+    logger = FrameLogger(rec, raw=raw, passthrough_batch=7, flush_bytes=1)
+    read_bag(truth.path, frame_sink=sink, start_sink=lambda ns: setattr(logger, "start_ns", ns))
+    logger.close()
+    total, every_send = sum(sizes), rec.flushes
+    n = len(sizes)
+    assert n >= 100 and total > 0
+    # flush_bytes=1: one flush a send (a batch of 7 passed through, or each raw frame)
+    assert every_send == (n if raw else -(-n // 7)), (every_send, n)
+    rec.disconnect()
+
+    rec = _CountingFlushes(paths.APP_ID, recording_id=f"flush-{encoding}-2")
+    rec.save(str(out))
+    sizes.clear()
+    flush_bytes = total // 5
+    logger = FrameLogger(rec, raw=raw, passthrough_batch=7, flush_bytes=flush_bytes)
+    read_bag(truth.path, frame_sink=sink, start_sink=lambda ns: setattr(logger, "start_ns", ns))
+    logger.close()
+    assert sum(sizes) == total
+    # each flush after at least flush_bytes more, and at most one send's bytes past it
+    assert 4 <= rec.flushes <= 5, rec.flushes
+    rec.flush()
+    rec.disconnect()
+    rows = sum(c.to_record_batch().num_rows for c in RrdReader(out).stream().filter(
+        content=paths.camera(truth.image_topic or "")).to_chunks() if not c.is_static)
+    assert rows == n
+
+
 def test_the_wav_built_in_place_is_the_file_the_wave_module_writes() -> None:
     # the oracle: the conversion as the wave module wrote it before the WAV was built in place
     rng = np.random.default_rng(7)
