@@ -205,8 +205,9 @@ def run_child(cmd: list[str]) -> tuple[float, float]:
     status, rss, wall = int(figures[0]), int(figures[1]), float(figures[2])
     if status != 0:
         raise RuntimeError(f"{' '.join(cmd)} exited {status}:\n{done.stderr[-2000:]}")
-    # ru_maxrss: KiB on Linux, bytes on macOS
-    return wall, rss / (1024 * 1024 if sys.platform == "darwin" else 1024)
+    # ru_maxrss: KiB on Linux, bytes on macOS; MB here are 10^6 bytes, as the bag sizes and
+    # the process trees' (tests/support/tree_rss.py) are
+    return wall, rss * (1 if sys.platform == "darwin" else 1024) / 1e6
 
 
 def segmentation_ms(path: Path, repeat: int) -> list[float]:
