@@ -65,8 +65,8 @@ class FrameLogger:
     The recording is flushed after every ``flush_bytes`` of frames sent: Rerun's sinks queue
     without a bound, and the bag is read faster than a file sink writes (or a viewer takes)
     a long take's frames, so without it the queue grew with the take (`view --save` of a
-    60-min JPEG bag peaked at 903-1352 MiB while reading, at 659-666 MiB with a flush every
-    64-128 MiB, in about the same time).
+    60-min JPEG bag peaked at 842-1352 MiB while reading, at 666-668 MiB with a flush every
+    128 MiB, in about the same time).
 
     Args:
         rec: the recording.

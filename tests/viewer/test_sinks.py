@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rerun as rr
+from tree_rss import tree_rss_bytes
 
 from contact_viewer.errors import OutputError, ViewerError
 from contact_viewer.viewer.process import (
@@ -173,13 +174,6 @@ def test_tunes_viewer_runs_without_the_compactor_and_keeps_the_whole_take() -> N
         close_live(rec, out.viewer)
 
 
-def _viewer_rss_mb(pid: int) -> float:
-    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-        if line.startswith("VmRSS:"):
-            return int(line.split()[1]) / 1024
-    raise AssertionError(f"no VmRSS for {pid}")
-
-
 @pytest.mark.skipif(
     _NO_VULKAN is not None and os.environ.get("CONTACT_VIEWER_REQUIRE_VIEWER") != "1",
     reason=f"headless viewer cannot start: {_NO_VULKAN}",
@@ -214,7 +208,7 @@ def test_no_server_history_still_shows_everything_and_holds_one_copy() -> None:
                 time.sleep(0.2)
             assert spans == [(0, 11_900_000_000)], (own_window, spans)
             time.sleep(1.0)
-            rss[own_window] = _viewer_rss_mb(viewer.pid)
+            rss[own_window] = tree_rss_bytes(viewer.pid) / 2**20
         finally:
             rec.disconnect()
             viewer.close(force=True)
