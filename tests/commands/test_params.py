@@ -173,10 +173,12 @@ def test_the_dask_executor_gives_the_local_preview(dataset: Path) -> None:
             executor=ExecutorSettings(kind="dask", scheduler=cluster.scheduler_address)))
     finally:
         cluster.close()
+    # a bag's error is a result with its message in ``note``: shown when the two differ
+    errors = [c.note for c in (*dask.changes, *local.changes) if c.status == "error"]
     assert [(c.bag, c.status, c.added, c.removed, c.moved_s, c.after is not None and
              c.after.segments) for c in dask.changes] == \
         [(c.bag, c.status, c.added, c.removed, c.moved_s, c.after is not None and
-          c.after.segments) for c in local.changes]
+          c.after.segments) for c in local.changes], errors
 
 
 def test_the_command_line_previews_then_writes(dataset: Path,
