@@ -154,9 +154,9 @@ class AnnotateRun:
         labels = StoredLabels(self.opening.label_path, stored) if stored else None
 
         send_layout = layout_sender(self.rec, self.settings.blueprint, model=self.model)
-        session, frames = open_logged(self.bag, self.rec, settings, on_roles=send_layout,
-                                      labels=labels)
-        self.view = log_session(session, self.rec, frames_logged=frames)
+        session, frames, mel_pass = open_logged(self.bag, self.rec, settings,
+                                                on_roles=send_layout, labels=labels)
+        self.view = log_session(session, self.rec, frames_logged=frames, mel_pass=mel_pass)
         if self.on_logged is not None:
             self.on_logged(self)
         self.rec.flush()

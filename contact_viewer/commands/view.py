@@ -217,9 +217,10 @@ def show_bag(bag: Path, sinks: Sinks, output: ViewerOutput, session: BagSettings
     send_layout = layout_sender(rec, output.blueprint, model=hook is not None)
     try:
         try:
-            opened, frames = open_logged(bag, rec, settings, raw_images=output.raw_images,
-                                         on_roles=send_layout)
-            view = log_session(opened, rec, frames_logged=frames,
+            opened, frames, mel_pass = open_logged(bag, rec, settings,
+                                                   raw_images=output.raw_images,
+                                                   on_roles=send_layout)
+            view = log_session(opened, rec, frames_logged=frames, mel_pass=mel_pass,
                                model=None if hook is None else hook.title)
         except ContactViewerError:
             rec.disconnect()

@@ -15,9 +15,9 @@ bag clock at the stream's first receive time, keeping their spacing, with a warn
 
 from __future__ import annotations
 
-from array import array
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -29,7 +29,8 @@ from contact_viewer.errors import BagError, StreamError
 from contact_viewer.streams.audio_input import AudioInput
 from contact_viewer.streams.images import decode_compressed_image, decode_raw_image
 from contact_viewer.streams.options import ReadOptions
-from contact_viewer.streams.raw import header_stamp_ns, wrench_values
+from contact_viewer.streams.raw import WrenchCollector, header_stamp_ns
+from contact_viewer.streams.rawmsg import FieldReader, Unreadable
 from contact_viewer.streams.reading_check import ReadingCheck
 from contact_viewer.streams.stamps import FOREIGN_CLOCK_S, foreign_clock_note
 from contact_viewer.streams.types import BagData, ImageFrame, TopicStats, WrenchStream
@@ -51,7 +52,8 @@ def _stamp_ns(msg: Any) -> int | None:
     return int(header.stamp.sec) * NS_PER_S + int(header.stamp.nanosec)
 
 
-def _drift_warning(kind: str, receive: Sequence[int], header: Sequence[int], period_s: float
+def _drift_warning(kind: str, receive: Sequence[int] | npt.NDArray[np.int64],
+                   header: Sequence[int] | npt.NDArray[np.int64], period_s: float
                    ) -> str | None:
     """Warn when receive time minus header stamp varies by more than one frame period."""
     if len(receive) < 2 or period_s <= 0:
@@ -139,11 +141,18 @@ def read_bag(
         image_recv: list[int] = []
         image_hdr: list[int] = []
         # Force: compact arrays (a list of tuples costs ~200 bytes a sample, 180 MB an hour
-        # at 250 Hz; these 8 bytes a value).
-        wrench_t = array("q")
-        wrench_v = array("d")
-        wrench_recv = array("q")
-        wrench_hdr = array("q")
+        # at 250 Hz; these 8 bytes a value), parsed in blocks.
+        wrench: WrenchCollector | None = None
+        if roles.wrench is not None:
+            wrench_type = topic_types[roles.wrench]
+
+            def wrench_fallback(raw: bytes) -> tuple[int | None, tuple[float, ...]]:
+                msg = reader.deserialize(raw, wrench_type)
+                w = getattr(msg, "wrench", msg)
+                return _stamp_ns(msg), (w.force.x, w.force.y, w.force.z,
+                                        w.torque.x, w.torque.y, w.torque.z)
+
+            wrench = WrenchCollector(is2, wrench_type.endswith("Stamped"), wrench_fallback)
         counts: dict[str, int] = {}
         first_seen: dict[str, int] = {}
         last_seen: dict[str, int] = {}
@@ -175,6 +184,24 @@ def read_bag(
                         "time, keeping the stamps' spacing"))
             return stamp + anchors[topic]
 
+        compressed_readers: dict[str, FieldReader | None] = {}
+
+        def image_fields(raw: bytes, msgtype: str) -> Any:
+            """A camera message, or of a CompressedImage only the fields a frame needs, read
+            without rosbags' deserialize (~15 µs a frame: 0.4 s of a 15-minute bag's view)."""
+            if msgtype.endswith("CompressedImage"):
+                if msgtype not in compressed_readers:
+                    try:
+                        compressed_readers[msgtype] = FieldReader(
+                            msgtype, defs, _COMPRESSED_FIELDS, is2)
+                    except Unreadable:
+                        compressed_readers[msgtype] = None
+                fields_reader = compressed_readers[msgtype]
+                fields = fields_reader.read(raw) if fields_reader is not None else None
+                if fields is not None:
+                    return _CompressedFrame(fields)
+            return reader.deserialize(raw, msgtype)
+
         messages = reader.messages(connections=wanted)
         while True:
             try:
@@ -202,7 +229,7 @@ def read_bag(
                     if audio_in is not None:
                         audio_in.add_info(raw, t_ns)
                 elif topic in image_times:
-                    msg = reader.deserialize(raw, conn.msgtype) if decode_frames else None
+                    msg = image_fields(raw, conn.msgtype) if decode_frames else None
                     stamp = (_stamp_ns(msg) if msg is not None else
                              header_stamp_ns(raw, is2) if (use_header or topic == roles.image)
                              else None)
@@ -221,23 +248,18 @@ def read_bag(
                             first_bad.setdefault(topic, err.message)
                         else:
                             frame_sink(frame)
-                elif topic == roles.wrench:
-                    parsed = wrench_values(raw, is2, conn.msgtype.endswith("Stamped"))
-                    if parsed is None:  # an unusual layout: let rosbags decode it
-                        msg = reader.deserialize(raw, conn.msgtype)
-                        w = getattr(msg, "wrench", msg)
-                        parsed = (_stamp_ns(msg), (w.force.x, w.force.y, w.force.z,
-                                                   w.torque.x, w.torque.y, w.torque.z))
-                    stamp, values = parsed
-                    stamp = on_bag_clock(topic, f"force {topic}", t_ns, stamp)
-                    wrench_t.append(stamp if (use_header and stamp is not None) else t_ns)
-                    if stamp is not None:
-                        wrench_recv.append(t_ns)
-                        wrench_hdr.append(stamp)
-                    wrench_v.extend(values)
+                elif topic == roles.wrench and wrench is not None:
+                    wrench.add(raw, t_ns)
             except KeyError as err:
                 raise BagError(f"cannot decode {topic} ({conn.msgtype}): unknown type {err}",
                                path=path) from err
+        wrench_arrays = None
+        if wrench is not None and len(wrench):
+            try:
+                wrench_arrays = wrench.arrays()
+            except KeyError as err:
+                raise BagError(f"cannot decode {roles.wrench} ({topic_types[roles.wrench]}): "
+                               f"unknown type {err}", path=path) from err
 
         for topic, n_bad in bad_frames.items():
             warnings.append(f"{path}: skipped {n_bad} frame(s) of {topic} that could not be "
@@ -268,6 +290,21 @@ def read_bag(
         order = np.argsort(primary, kind="stable")
         primary = primary[order]
         period_s = float(np.median(np.diff(primary)) / NS_PER_S) if primary.size > 1 else 0.0
+        wrench_stream = None
+        wrench_recv: Sequence[int] | npt.NDArray[np.int64] = ()
+        wrench_hdr: Sequence[int] | npt.NDArray[np.int64] = ()
+        if wrench_arrays is not None:
+            assert roles.wrench is not None
+            t_arr, stamps, v_arr = wrench_arrays
+            if stamps is not None:
+                first = int(stamps[0])
+                anchored = on_bag_clock(roles.wrench, f"force {roles.wrench}", int(t_arr[0]),
+                                        first)
+                assert anchored is not None
+                stamps = stamps + (anchored - first)
+                wrench_recv, wrench_hdr = t_arr, stamps
+                if use_header:
+                    t_arr = stamps
         for kind, recv, hdr, period in (
             (f"camera {roles.image}", image_recv, image_hdr, period_s),
             (f"force {roles.wrench}", wrench_recv, wrench_hdr, period_s),
@@ -276,11 +313,8 @@ def read_bag(
             if note:
                 warnings.append(note)
 
-        wrench_stream = None
-        if wrench_v:
+        if wrench_arrays is not None:
             # Writable arrays over the collected buffers (no copies when already in order).
-            t_arr = np.asarray(memoryview(wrench_t), np.int64)
-            v_arr = np.asarray(memoryview(wrench_v), np.float64).reshape(-1, 6)
             if np.any(t_arr[1:] < t_arr[:-1]):
                 idx = np.argsort(t_arr, kind="stable")
                 t_arr, v_arr = t_arr[idx], v_arr[idx]
@@ -306,6 +340,20 @@ def read_bag(
             roles=roles,
             warnings=warnings,
         )
+
+
+_COMPRESSED_FIELDS = ("header.stamp.sec", "header.stamp.nanosec", "format", "data")
+
+
+class _CompressedFrame:
+    """What :func:`_decode_frame` and :func:`_stamp_ns` read of a CompressedImage, from the
+    fields a :class:`FieldReader` gave."""
+
+    def __init__(self, fields: dict[str, Any]) -> None:
+        self.header = SimpleNamespace(stamp=SimpleNamespace(
+            sec=fields["header.stamp.sec"], nanosec=fields["header.stamp.nanosec"]))
+        self.format = fields["format"]
+        self.data = fields["data"]
 
 
 def _decode_frame(msg: Any, msgtype: str, t_ns: int, topic: str) -> ImageFrame:

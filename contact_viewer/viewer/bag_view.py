@@ -12,7 +12,7 @@ from __future__ import annotations
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -28,7 +28,7 @@ from contact_viewer.session.timebase import Timebase
 from contact_viewer.streams.types import BagData
 from contact_viewer.viewer import log
 from contact_viewer.viewer.info import info_markdown
-from contact_viewer.viewer.mel import log_mel, log_mel_stream
+from contact_viewer.viewer.mel import MelBackground, MelFirstPass, log_mel, log_mel_stream
 from contact_viewer.viewer.waveform import WaveformLogger, log_waveform
 
 if TYPE_CHECKING:
@@ -71,13 +71,23 @@ class BagView:
         return self.session.force
 
 
+class Opened(NamedTuple):
+    """What :func:`open_logged` gives: the session, the camera frames logged, and the mel
+    spectrogram's first pass made while the bag was read (for :func:`log_session`), or None."""
+
+    session: BagSession
+    frames: int
+    mel_pass: MelFirstPass | None = None
+
+
 def open_logged(path: Path, rec: rr.RecordingStream, settings: SessionSettings | None = None,
                 *, raw_images: bool = False,
                 on_roles: Callable[[StreamRoles], None] | None = None,
                 labels: StoredLabels | None = None, saves_labels: bool = False
-                ) -> tuple[BagSession, int]:
+                ) -> Opened:
     """Read ``path`` into a session, logging camera frames and audio into ``rec`` as they
-    are read; returns (session, frames logged).
+    are read, and making the mel spectrogram's first pass on a thread of its own
+    (``viewer.mel.MelBackground``); returns (session, frames logged, that pass).
 
     Args:
         path: the bag.
@@ -97,11 +107,16 @@ def open_logged(path: Path, rec: rr.RecordingStream, settings: SessionSettings |
     def bag_start(start_ns: int) -> None:
         frames.start_ns = start_ns  # the zero of the ``bag_seconds`` timeline, told before the pass
 
+    mel = MelBackground()
+
     def audio_block(first: int, block: npt.NDArray[np.float32], sample_rate: int,
                     t0_ns: int) -> None:
         # While the bag is read: the audio's clock (sample -> bag ns) and the bag's start.
         start = t0_ns if frames.start_ns is None else frames.start_ns
-        waveform.add(first, block, Timebase(start, t0_ns, sample_rate))
+        # the channels' mean: AudioStream.mono_block's values, which log_session's mel reads
+        mono = block[:, 0] if block.shape[1] == 1 else block.mean(axis=1, dtype=np.float32)
+        waveform.add(first, mono, Timebase(start, t0_ns, sample_rate))
+        mel.push(first, mono, sample_rate)
 
     try:
         session = BagSession.open(path, settings, frame_sink=frames, audio_sink=audio_block,
@@ -110,15 +125,18 @@ def open_logged(path: Path, rec: rr.RecordingStream, settings: SessionSettings |
     finally:
         frames.close()
         waveform.close()
-    return session, frames.count
+        mel_pass = mel.result()
+    return Opened(session, frames.count, mel_pass)
 
 
 def log_session(session: BagSession, rec: rr.RecordingStream, *,
-                frames_logged: int = 0, model: str | None = None) -> BagView:
+                frames_logged: int = 0, model: str | None = None,
+                mel_pass: MelFirstPass | None = None) -> BagView:
     """Log what ``session`` derives into ``rec``: the denoised waveform, E(t) and the
     thresholds, the mel spectrogram, the playable clip, the intervals (``session.segments``),
     force and its check, and the info panel (naming ``model``, the model whose predictions
-    the command adds, when given)."""
+    the command adds, when given). ``mel_pass``: :func:`open_logged`'s first pass of the
+    spectrogram (computed here otherwise)."""
     data = session.data
     analysis = session.analysis  # first, so the label file's check reuses it
     segments = session.segments
@@ -134,7 +152,8 @@ def log_session(session: BagSession, rec: rr.RecordingStream, *,
         if analysis.mel is not None:
             log_mel(rec, analysis.mel, tb)
         else:  # streamed twice: the whole-bag spectrogram is never held
-            log_mel_stream(rec, mono, audio.n_samples, audio.sample_rate, tb)
+            log_mel_stream(rec, mono, audio.n_samples, audio.sample_rate, tb,
+                           first_pass=mel_pass)
         log.log_audio_clip(rec, mono, audio.n_samples, tb)
     log.log_segments(rec, segments, tb)
     check = None
@@ -152,6 +171,6 @@ def log_bag(path: Path, rec: rr.RecordingStream, settings: SessionSettings | Non
             labels: StoredLabels | None = None) -> BagView:
     """Read ``path`` and log every stream, the analysis and the info panel into ``rec``
     (:func:`open_logged` then :func:`log_session`)."""
-    session, frames = open_logged(path, rec, settings, raw_images=raw_images,
-                                  on_roles=on_roles, labels=labels)
-    return log_session(session, rec, frames_logged=frames)
+    session, frames, mel_pass = open_logged(path, rec, settings, raw_images=raw_images,
+                                            on_roles=on_roles, labels=labels)
+    return log_session(session, rec, frames_logged=frames, mel_pass=mel_pass)

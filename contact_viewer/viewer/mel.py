@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import copy
 import itertools
+import queue
+import threading
 from collections.abc import Callable, Iterable, Iterator
 
 import numpy as np
@@ -71,7 +73,8 @@ def log_mel_stream(rec: rr.RecordingStream,
                    blocks: Callable[[], Iterable[npt.NDArray[np.floating]]], n_samples: int,
                    sample_rate: float, tb: Timebase, *, n_mels: int = 128, n_fft: int = 1024,
                    hop_length: int = 256, block_frames: int = 4096,
-                   cache_bytes: int = MEL_CACHE_BYTES) -> None:
+                   cache_bytes: int = MEL_CACHE_BYTES,
+                   first_pass: MelFirstPass | None = None) -> None:
     """:func:`log_mel` of ``mel_spectrogram_blocks(blocks(), sample_rate)`` (the same
     values; ``block_frames`` as there), the mono signal given as consecutive blocks
     (``blocks()``: called again for a second pass; ``n_samples`` in all).
@@ -80,51 +83,155 @@ def log_mel_stream(rec: rr.RecordingStream,
     they take at most ``cache_bytes``; the columns past that are computed again by a second
     pass that starts where the cache filled (the stream's state there is kept), so a long
     bag's whole spectrogram is never held and its first ``cache_bytes`` are computed once.
+    ``first_pass``: that pass, already made over the same samples (``MelBackground``, while
+    the bag was read); used when it covers ``n_samples`` with these settings.
 
     The mel filters' products run on one BLAS thread: OpenBLAS's other threads, woken for
     each batch's product (~10 ms), spin between batches and took ~17 % of ``view --save``'s
     CPU on 2 cores (the 900 s bag: 7.6 -> 5.9 s) for no gain in time.
     """
+    settings = (float(sample_rate), n_mels, n_fft, hop_length, block_frames, cache_bytes)
     with threadpool_limits(limits=1, user_api="blas"):
-        _log_mel_stream(rec, blocks, n_samples, sample_rate, tb, n_mels=n_mels, n_fft=n_fft,
-                        hop_length=hop_length, block_frames=block_frames,
-                        cache_bytes=cache_bytes)
+        if (first_pass is None or not first_pass.done or first_pass.settings != settings
+                or first_pass.n_samples != n_samples):
+            first_pass = MelFirstPass(sample_rate, n_mels=n_mels, n_fft=n_fft,
+                                      hop_length=hop_length, block_frames=block_frames,
+                                      cache_bytes=cache_bytes)
+            for block in blocks():
+                first_pass.push(block)
+            first_pass.finish()
+        _log_mel_stream(rec, blocks, n_samples, sample_rate, tb, first_pass)
+
+
+class MelFirstPass:
+    """The first pass of :func:`log_mel_stream` over mono blocks pushed in order (any
+    lengths): the loudest bin in dB (:attr:`ref`), the columns in dB while they take at most
+    ``cache_bytes`` (:attr:`kept`), and where the cache filled (:attr:`resume`: the index of
+    the first sample of the block whose columns were not kept, and the stream as it was
+    before that block), or None when everything was kept.
+
+    Args: as :func:`log_mel_stream`'s (``sample_rate`` in Hz; sizes in samples and frames).
+    """
+
+    def __init__(self, sample_rate: float, *, n_mels: int = 128, n_fft: int = 1024,
+                 hop_length: int = 256, block_frames: int = 4096,
+                 cache_bytes: int = MEL_CACHE_BYTES) -> None:
+        self.settings = (float(sample_rate), n_mels, n_fft, hop_length, block_frames,
+                         cache_bytes)
+        self.stream = MelStream(sample_rate, n_mels=n_mels, n_fft=n_fft,
+                                hop_length=hop_length, block_frames=block_frames)
+        self.cache_bytes = cache_bytes
+        self.ref = np.float32(10.0 * np.log10(_AMIN))  # power_to_db's reference
+        self.kept: list[npt.NDArray[np.float32]] = []  # in order
+        self.held = 0  # bytes of ``kept``
+        self.resume: tuple[int, MelStream] | None = None
+        self.n_samples = 0
+        self.done = False
+
+    def push(self, block: npt.NDArray[np.floating]) -> None:
+        """The next mono samples, shape (k,)."""
+        before = copy.copy(self.stream)  # push and finish replace its pieces, never change them
+        self._add(self.stream.push(block), before)
+        self.n_samples += int(np.size(block))
+
+    def finish(self) -> None:
+        """The last columns (into the trailing zero padding)."""
+        before = copy.copy(self.stream)
+        self._add(self.stream.finish(), before)
+        self.done = True
+
+    def _add(self, power: npt.NDArray[np.float32], before: MelStream) -> None:
+        db = _log_power(power)
+        if db.size:
+            self.ref = max(self.ref, db.max())
+        if self.resume is None and self.held + db.nbytes <= self.cache_bytes:
+            self.kept.append(db)
+            self.held += db.nbytes
+        elif self.resume is None:
+            self.resume = (self.n_samples, before)  # the rest is computed again from here
+
+
+class MelBackground:
+    """:class:`MelFirstPass` on a thread of its own, fed while a bag is read.
+
+    The reading thread spends its time in Python (rosbags, one message at a time); the
+    pass's FFTs and products run in numpy and BLAS without the GIL, so on a second core they
+    cost the reading next to nothing (the 900 s bag: ~1.2 s of ``view --save`` otherwise,
+    after the reading). At most ``queue_blocks`` blocks wait (the reading waits beyond).
+
+    ``push`` hands the mono block that starts at sample ``first_index``; a gap, a change of
+    rate or a failure in the pass makes :meth:`result` None (the caller computes it again).
+    ``block_frames``, ``cache_bytes``: as :func:`log_mel_stream`'s (the other settings are
+    its defaults).
+    """
+
+    def __init__(self, queue_blocks: int = 8, *, block_frames: int = 4096,
+                 cache_bytes: int = MEL_CACHE_BYTES) -> None:
+        self._settings = {"block_frames": block_frames, "cache_bytes": cache_bytes}
+        self._queue: queue.Queue[npt.NDArray[np.float32] | None] = queue.Queue(queue_blocks)
+        self._thread: threading.Thread | None = None
+        self._pass: MelFirstPass | None = None
+        self._rate: float | None = None
+        self._next = 0  # the sample index the next block must start at
+        self._broken = False
+        self._failed: BaseException | None = None
+
+    def push(self, first_index: int, mono: npt.NDArray[np.float32], sample_rate: float) -> None:
+        if self._broken:
+            return
+        if self._thread is None:
+            self._rate = float(sample_rate)
+            self._pass = MelFirstPass(sample_rate, **self._settings)
+            self._thread = threading.Thread(target=self._run, name="cv-mel", daemon=True)
+            self._thread.start()
+        if first_index != self._next or float(sample_rate) != self._rate:
+            self._broken = True
+            self._queue.put(None)  # stop the pass: it is not of these samples
+            return
+        self._next += mono.size
+        self._queue.put(mono)
+
+    def _run(self) -> None:
+        assert self._pass is not None
+        ended = False  # the end of the blocks was taken from the queue
+        try:
+            with threadpool_limits(limits=1, user_api="blas"):
+                while (block := self._queue.get()) is not None:
+                    self._pass.push(block)
+                ended = True
+                if not self._broken:
+                    self._pass.finish()
+        except Exception as err:  # the caller computes the pass again
+            self._failed = err
+            while not ended and self._queue.get() is not None:  # let the reader go on
+                pass
+
+    def result(self) -> MelFirstPass | None:
+        """The finished pass (waiting for it), or None (no audio, a gap, a failure)."""
+        if self._thread is None:
+            return None
+        if not self._broken:
+            self._queue.put(None)
+        self._thread.join()
+        if self._broken or self._failed is not None or self._pass is None:
+            return None
+        return self._pass
 
 
 def _log_mel_stream(rec: rr.RecordingStream,
                     blocks: Callable[[], Iterable[npt.NDArray[np.floating]]], n_samples: int,
-                    sample_rate: float, tb: Timebase, *, n_mels: int, n_fft: int,
-                    hop_length: int, block_frames: int, cache_bytes: int) -> None:
-    first = MelStream(sample_rate, n_mels=n_mels, n_fft=n_fft, hop_length=hop_length,
-                      block_frames=block_frames)
-    ref = np.float32(10.0 * np.log10(_AMIN))  # power_to_db's reference: the loudest bin
-    kept: list[npt.NDArray[np.float32]] = []  # the first pass's columns in dB, in order
-    held = 0
-    # Where the cache filled: the blocks before the first column not kept, and the stream as
-    # it was before that block (its state: a few samples and counters), or None.
-    resume: tuple[int, MelStream] | None = None
-    pieces = iter(blocks())
-    index = 0
-    while True:
-        before = copy.copy(first)  # push and finish replace its pieces, never change them
-        block = next(pieces, None)
-        power = first.finish() if block is None else first.push(block)
-        db = _log_power(power)
-        if db.size:
-            ref = max(ref, db.max())
-        if resume is None and held + db.nbytes <= cache_bytes:
-            kept.append(db)
-            held += db.nbytes
-        elif resume is None:
-            resume = (index, before)  # the rest is computed again from here
-        if block is None:
-            break
-        index += 1
+                    sample_rate: float, tb: Timebase, first: MelFirstPass) -> None:
+    _, n_mels, n_fft, hop_length, _, _ = first.settings
+    ref, kept, resume = first.ref, first.kept, first.resume
+    first.kept = []  # handed on: let go of column by column
 
     def rest(skip: int, stream: MelStream) -> Iterator[npt.NDArray[np.float32]]:
-        for i, block in enumerate(blocks()):
-            if i >= skip:
-                yield _log_power(stream.push(block))
+        """The columns from sample ``skip`` on, ``stream`` as it was there."""
+        seen = 0
+        for block in blocks():
+            start, seen = seen, seen + int(np.size(block))
+            if seen > skip:
+                yield _log_power(stream.push(block[max(0, skip - start):]))
         yield _log_power(stream.finish())
 
     def db_blocks() -> Iterator[npt.NDArray[np.float32]]:

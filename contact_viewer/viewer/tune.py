@@ -92,10 +92,10 @@ def open_live_tune(bag: Path, rec: rr.RecordingStream, *,
     opening = prepare_tuning(bag, settings)
     # The bag's session checks the file against this reading of the audio (recomputing its
     # automatic intervals when it was made from another one).
-    bag_session, frames = open_logged(opening.bag, rec, opening.settings, raw_images=raw_images,
-                                      on_roles=on_roles, labels=opening.stored_labels,
-                                      saves_labels=True)
-    view = log_session(bag_session, rec, frames_logged=frames)
+    bag_session, frames, mel_pass = open_logged(
+        opening.bag, rec, opening.settings, raw_images=raw_images, on_roles=on_roles,
+        labels=opening.stored_labels, saves_labels=True)
+    view = log_session(bag_session, rec, frames_logged=frames, mel_pass=mel_pass)
     session = TuningSession(bag_session, opening, user=user, clock=clock)
     logger = GenerationLogger(rec, session.timebase,
                               smoothing_s=opening.settings.analysis.params.smoothing_s,

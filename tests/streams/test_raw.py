@@ -8,7 +8,7 @@ import pytest
 from rosbags.highlevel import AnyReader
 
 from contact_viewer.bag.msgdefs import typestore_with_audio
-from contact_viewer.streams.raw import header_stamp_ns, wrench_values
+from contact_viewer.streams.raw import WrenchCollector, header_stamp_ns, wrench_values
 from contact_viewer.synthetic import BagTruth
 
 
@@ -46,3 +46,59 @@ def test_unknown_layouts_are_refused_not_misread() -> None:
     assert wrench_values(b"\x01\x00\x00\x00" + bytes(60), True, False) is None  # big-endian CDR
     assert wrench_values(b"short", False, False) is None
     assert header_stamp_ns(b"\x00\x01", True) is None
+
+
+def _wrench_messages(ros_version: int, frame_ids: list[str]
+                     ) -> list[tuple[bytes, tuple[int, tuple[float, ...]]]]:
+    """Serialized WrenchStamped messages (by rosbags) and their (stamp ns, values)."""
+    store = typestore_with_audio(ros_version)
+    ws, w, v3 = (store.types[f"geometry_msgs/msg/{n}"] for n in ("WrenchStamped", "Wrench", "Vector3"))
+    header, time = store.types["std_msgs/msg/Header"], store.types["builtin_interfaces/msg/Time"]
+    out = []
+    for i, frame_id in enumerate(frame_ids):
+        values = tuple(float(i * 6 + k) + 0.25 for k in range(6))
+        kwargs = {"stamp": time(sec=100 + i, nanosec=1000 * i), "frame_id": frame_id}
+        if ros_version == 1:
+            kwargs["seq"] = i
+        msg = ws(header=header(**kwargs), wrench=w(force=v3(*values[:3]), torque=v3(*values[3:])))
+        raw = (store.serialize_ros1(msg, ws.__msgtype__) if ros_version == 1
+               else store.serialize_cdr(msg, ws.__msgtype__))
+        out.append((bytes(raw), ((100 + i) * 10**9 + 1000 * i, values)))
+    return out
+
+
+@pytest.mark.parametrize("ros_version", [1, 2])
+def test_the_collector_parses_blocks_of_one_layout_and_of_mixed_ones_alike(ros_version: int) -> None:
+    # 10 of one layout (two whole blocks of 4 and a part), then frame ids of other lengths.
+    ids = ["ft"] * 10 + ["wrist_ft", "", "a_long_frame_name", "ft"]
+    messages = _wrench_messages(ros_version, ids)
+    fallback_calls: list[bytes] = []
+
+    def fallback(raw: bytes) -> tuple[int | None, tuple[float, ...]]:
+        fallback_calls.append(raw)
+        raise AssertionError("the layouts here are all readable")
+
+    collector = WrenchCollector(ros_version == 2, True, fallback, block=4)
+    for i, (raw, _) in enumerate(messages):
+        collector.add(raw, 5000 + i)
+    recv, stamps, values = collector.arrays()
+    assert recv.tolist() == [5000 + i for i in range(len(ids))]
+    assert stamps is not None and stamps.tolist() == [s for _, (s, _) in messages]
+    assert [tuple(row) for row in values.tolist()] == [v for _, (_, v) in messages]
+    assert not fallback_calls
+
+
+def test_the_collector_hands_an_unreadable_message_to_its_fallback() -> None:
+    (good, (stamp, values)), = _wrench_messages(2, ["ft"])
+    big_endian = b"\x00\x00" + good[2:]  # CDR_BE: these parsers refuse it
+
+    def fallback(raw: bytes) -> tuple[int | None, tuple[float, ...]]:
+        assert raw == big_endian
+        return 7, (1.0, 2.0, 3.0, 4.0, 5.0, 6.0)
+
+    collector = WrenchCollector(True, True, fallback)
+    collector.add(good, 1)
+    collector.add(big_endian, 2)
+    _, stamps, out = collector.arrays()
+    assert stamps is not None and stamps.tolist() == [stamp, 7]
+    assert [tuple(r) for r in out.tolist()] == [values, (1.0, 2.0, 3.0, 4.0, 5.0, 6.0)]

@@ -15,7 +15,13 @@ from rerun.chunk import RrdReader
 from blueprints import paths
 from contact_viewer.session.timebase import Timebase
 from contact_viewer.signals.spectrogram import mel_spectrogram_blocks, stft_frames
-from contact_viewer.viewer.mel import MEL_CACHE_BYTES, MEL_FULL_COLUMNS, log_mel, log_mel_stream
+from contact_viewer.viewer.mel import (
+    MEL_CACHE_BYTES,
+    MEL_FULL_COLUMNS,
+    MelBackground,
+    log_mel,
+    log_mel_stream,
+)
 
 RATE = 8000
 TB = Timebase(start_ns=5_000_000_000, audio_start_ns=5_100_000_000, sample_rate=RATE)
@@ -82,6 +88,46 @@ def test_streamed_panels_are_the_whole_spectrograms(tmp_path: Path, cache_bytes:
                       .to_record_batch().column("DepthImage:buffer").to_pylist()[0],
                       np.uint8).reshape(128, MEL_FULL_COLUMNS)
     assert full[:, 450:550].max(axis=0).mean() > full[:, :100].max(axis=0).mean() + 50
+
+
+@pytest.mark.parametrize("cache_bytes", [MEL_CACHE_BYTES, 300_000])  # 300 KB: part kept
+def test_the_first_pass_made_while_reading_logs_what_the_streamed_one_does(
+        tmp_path: Path, cache_bytes: int) -> None:
+    """MelBackground, fed blocks of other lengths than the second pass reads (a bag's
+    messages), on its own thread: the same panels as log_mel_stream making its own pass."""
+    y = _signal(40.0, seed=5)
+    background = MelBackground(block_frames=64, cache_bytes=cache_bytes)
+    for start in range(0, y.size, 1024 * 7):
+        background.push(start, y[start:start + 1024 * 7], RATE)
+    first = background.result()
+    assert first is not None and first.done and first.n_samples == y.size
+    assert (first.resume is not None) == (cache_bytes < MEL_CACHE_BYTES)
+    a = _record(tmp_path, "own", lambda rec: log_mel_stream(
+        rec, _blocks(y, 3000), y.size, RATE, TB, block_frames=64, cache_bytes=cache_bytes))
+    b = _record(tmp_path, "read", lambda rec: log_mel_stream(
+        rec, _blocks(y, 3000), y.size, RATE, TB, block_frames=64, cache_bytes=cache_bytes,
+        first_pass=first))
+    assert _contents(a) == _contents(b)
+
+
+def test_a_first_pass_of_other_samples_is_not_used(tmp_path: Path) -> None:
+    """A gap in what the reader handed over gives no pass; a pass over fewer samples (or
+    other settings) than the second pass reads is made again, not used."""
+    y = _signal(6.0, seed=6)
+    gapped = MelBackground()
+    gapped.push(0, y[:4000], RATE)
+    gapped.push(5000, y[5000:], RATE)
+    assert gapped.result() is None
+    assert MelBackground().result() is None  # no audio at all
+    short = MelBackground(block_frames=64)
+    short.push(0, y[: y.size // 2], RATE)
+    partial = short.result()
+    assert partial is not None and partial.n_samples == y.size // 2
+    a = _record(tmp_path, "own", lambda rec: log_mel_stream(
+        rec, _blocks(y, 3000), y.size, RATE, TB, block_frames=64))
+    b = _record(tmp_path, "partial", lambda rec: log_mel_stream(
+        rec, _blocks(y, 3000), y.size, RATE, TB, block_frames=64, first_pass=partial))
+    assert _contents(a) == _contents(b)
 
 
 def test_a_short_signal_in_one_block(tmp_path: Path) -> None:
