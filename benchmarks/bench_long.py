@@ -163,6 +163,10 @@ def measure_live(work: Path, seconds: float, progress: Callable[[str], None]) ->
         figures = measure(bag)
         for key, (target, unit) in TARGET_LIVE.items():
             rows.append(Row(f"{command} {key}", name, float(figures[key]), unit, target))
+        if "frames_s" in figures:  # shown, not judged: the frames follow the opened session
+            rows.append(Row(f"{command} frames_s", name, float(figures["frames_s"]), "s"))
+            rows.append(Row(f"{command} timed_during_frames", name,
+                            float(figures["timed_during_frames"]), ""))
     return rows
 
 

@@ -47,6 +47,7 @@ from contact_viewer.segments.segment import segment_audio
 from contact_viewer.session.settings import SessionSettings
 from contact_viewer.synthetic import BagSpec, write_bag
 from contact_viewer.viewer.layout import TuneLayout
+from contact_viewer.viewer.sinks import companion_stream
 from contact_viewer.viewer.tune import LiveTune, open_live_tune
 
 TARGET_MS = 100.0
@@ -71,6 +72,11 @@ class Figures:
     edits: list[float] = field(default_factory=list)
     seg_ms: list[float] = field(default_factory=list)
     layout_sent: bool = True
+    #: Seconds from the start of the opening to the last camera frame logged (the frames'
+    #: own pass, after the session opened), and how many of the changes and edits were
+    #: timed while that pass still ran.
+    frames_s: float = 0.0
+    timed_during_frames: int = 0
 
 
 def _edits(live: LiveTune, n: int) -> list[float]:
@@ -114,11 +120,15 @@ def _run(bag: Path, tmp: Path, *, sink: str, changes: int, smoothing: bool, layo
         opening = cProfile.Profile() if profile is not None else None
         if opening is not None:
             opening.enable()
+        # The frames as ``commands.tune.open_tune`` sends them: a pass of their own after
+        # the session opened, on a stream of their own to a viewer, into the file otherwise.
+        frames_to = (companion_stream(rec, viewer.url) if viewer is not None
+                     else rec if sink in ("file", "null") else None)
         started = time.perf_counter()
         live = open_live_tune(bag, rec, settings=SessionSettings(labels_dir=tmp / "labels"),
                               user="bench", client=client, layout=layout,
                               on_roles=(lambda roles: layout.send_first(rec, roles))
-                              if layout is not None else None)
+                              if layout is not None else None, frames_to=frames_to)
         out.open_s = time.perf_counter() - started
         if opening is not None and profile is not None:
             opening.disable()
@@ -148,6 +158,14 @@ def _run(bag: Path, tmp: Path, *, sink: str, changes: int, smoothing: bool, layo
         out.latencies = list(session.stats.latencies_ms)
         out.saves = list(session.stats.save_ms)
         out.edits = _edits(live, edits)
+        if live.frames is not None:
+            out.timed_during_frames = (len(out.latencies) + len(out.edits)
+                                       if live.frames.running else 0)
+            live.end_frames(wait=True)  # the tree's peak holds every frame
+            assert live.frames.finished_s is not None
+            out.frames_s = out.open_s + live.frames.finished_s
+        else:
+            out.frames_s = out.open_s
         if rss is not None:
             rss.stop()
         for _ in range(5):
@@ -181,7 +199,9 @@ def measure_live(bag: Path, *, sink: str = "viewer", changes: int = 40, edits: i
         rss = TreeRss().start()
         out = _run(Path(bag), Path(tmp_name), sink=sink, changes=changes, smoothing=False,
                    layout_on=True, edits=edits, profile=None, rss=rss)
-    return {"ready_s": out.open_s, "slider_median_ms": statistics.median(out.latencies),
+    return {"ready_s": out.open_s, "frames_s": out.frames_s,
+            "timed_during_frames": float(out.timed_during_frames),
+            "slider_median_ms": statistics.median(out.latencies),
             "slider_max_ms": max(out.latencies), "edit_ms": statistics.median(out.edits),
             "edit_max_ms": max(out.edits), "save_ms": statistics.median(out.saves),
             "tree_rss_mb": rss.peak_mb}
@@ -223,7 +243,9 @@ def main(argv: list[str] | None = None) -> int:
     what = bag.name if args.bag is not None else f"{args.duration:g} s"
     print(f"bag: {what}, {out.sample_rate:g} Hz; sink: {args.sink}; layout "
           f"{'sent after each change' if out.layout_sent else 'not sent'}; session opened "
-          f"(bag read + logged) in {out.open_s:.2f} s; {out.generations} generations")
+          f"(bag read + logged) in {out.open_s:.2f} s, its camera frames all logged at "
+          f"{out.frames_s:.2f} s ({out.timed_during_frames} of the timed changes and edits "
+          f"while they were); {out.generations} generations")
     print(_summary("change -> re-logged + flushed", out.latencies))
     print(_summary("  segment_audio from the audio", out.seg_ms))
     print(_summary("atomic save of the label file", out.saves))

@@ -95,13 +95,19 @@ class TuneRun:
     viewer: ViewerProcess | None
     pending: dict[str, float]
     lock: EditLock | None = None
+    progress: Progress | None = None
+    saving: bool = False
 
     def close(self) -> None:
-        """Flush and disconnect the recording; end the viewer this run started; release
-        the label file's lock."""
+        """End the camera frames' pass (waited for when saving: the .rrd gets every frame;
+        stopped otherwise), flush and disconnect the recording, end the viewer this run
+        started and release the label file's lock."""
         from contact_viewer.viewer.sinks import close_live
 
         try:
+            for note in self.live.end_frames(wait=self.saving):
+                if self.progress is not None:
+                    self.progress.warn(note)
             close_live(self.live.rec, self.viewer)
         finally:
             if self.lock is not None:
@@ -136,7 +142,7 @@ def open_tune(bag: Path, settings: TuneSettings | None = None, *,
     from contact_viewer.bag.open import check_path
     from contact_viewer.session.label_file import find_label_file
     from contact_viewer.viewer.layout import TuneLayout
-    from contact_viewer.viewer.sinks import close_live, open_live
+    from contact_viewer.viewer.sinks import close_live, companion_stream, open_live
     from contact_viewer.viewer.tune import open_live_tune
 
     settings = settings or TuneSettings()
@@ -152,6 +158,7 @@ def open_tune(bag: Path, settings: TuneSettings | None = None, *,
     rec = rr.RecordingStream(paths.APP_ID, recording_id=f"tune-{uuid.uuid4()}")
     choice = settings.viewer
     viewer = None
+    frames_to = None
     try:
         out = open_live(rec, save=choice.save, connect=choice.connect,
                         headless=choice.headless, bind=choice.bind, port=choice.port)
@@ -162,14 +169,22 @@ def open_tune(bag: Path, settings: TuneSettings | None = None, *,
             progress.warn(warning)
         rec.send_recording_name(f"{bag.name} (tune)")
         rec.set_log_time_enabled(False)
+        # The frames follow the opened session, on a stream of their own to a viewer.
+        if out.url is not None:
+            frames_to = companion_stream(rec, out.url)
+        elif choice.save is not None:
+            frames_to = rec
         live = open_live_tune(bag, rec, settings=session_settings, user=settings.user,
                               client=out.client, layout=layout if out.shown else None,
                               on_roles=(lambda roles: layout.send_first(rec, roles))
-                              if out.shown else None)
+                              if out.shown else None, frames_to=frames_to)
     except BaseException:
         try:
+            if frames_to is not None and frames_to is not rec:
+                frames_to.disconnect()
             close_live(rec, viewer)
         finally:
             lock.release()
         raise
-    return TuneRun(live, viewer, report_opening(live, settings.explicit, progress), lock)
+    return TuneRun(live, viewer, report_opening(live, settings.explicit, progress), lock,
+                   progress=progress, saving=choice.save is not None)

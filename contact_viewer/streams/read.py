@@ -16,6 +16,7 @@ bag clock at the stream's first receive time, keeping their spacing, with a warn
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
@@ -42,7 +43,8 @@ AudioSink = Callable[[int, npt.NDArray[np.float32], int, int], None]
 
 _AUDIO_BLOCK_MESSAGES = 64  # hand audio on every ~1.5-3 s (typical 1024-sample messages)
 
-__all__ = ["FOREIGN_CLOCK_S", "AudioSink", "FrameSink", "read_bag"]
+__all__ = ["FOREIGN_CLOCK_S", "AudioSink", "FrameSink", "FramesRead", "clock_anchor", "read_bag",
+           "read_frames"]
 
 
 def _stamp_ns(msg: Any) -> int | None:
@@ -157,8 +159,6 @@ def read_bag(
         first_seen: dict[str, int] = {}
         last_seen: dict[str, int] = {}
         pending_blocks = 0
-        bad_frames: dict[str, int] = {}
-        first_bad: dict[str, str] = {}
         decode_frames = frame_sink is not None
 
         def flush_audio() -> None:
@@ -177,30 +177,14 @@ def read_bag(
                 return None
             if topic not in anchors:
                 offset = t_ns - stamp
-                anchors[topic] = offset if abs(offset) > FOREIGN_CLOCK_S * NS_PER_S else 0
+                anchors[topic] = clock_anchor(t_ns, stamp)
                 if anchors[topic] and use_header:
                     warnings.append(foreign_clock_note(
                         what, offset, "placed on the bag clock at the first message's receive "
                         "time, keeping the stamps' spacing"))
             return stamp + anchors[topic]
 
-        compressed_readers: dict[str, FieldReader | None] = {}
-
-        def image_fields(raw: bytes, msgtype: str) -> Any:
-            """A camera message, or of a CompressedImage only the fields a frame needs, read
-            without rosbags' deserialize (~15 µs a frame: 0.4 s of a 15-minute bag's view)."""
-            if msgtype.endswith("CompressedImage"):
-                if msgtype not in compressed_readers:
-                    try:
-                        compressed_readers[msgtype] = FieldReader(
-                            msgtype, defs, _COMPRESSED_FIELDS, is2)
-                    except Unreadable:
-                        compressed_readers[msgtype] = None
-                fields_reader = compressed_readers[msgtype]
-                fields = fields_reader.read(raw) if fields_reader is not None else None
-                if fields is not None:
-                    return _CompressedFrame(fields)
-            return reader.deserialize(raw, msgtype)
+        cameras = _CameraReader(defs, is2, reader.deserialize)
 
         messages = reader.messages(connections=wanted)
         while True:
@@ -229,7 +213,7 @@ def read_bag(
                     if audio_in is not None:
                         audio_in.add_info(raw, t_ns)
                 elif topic in image_times:
-                    msg = image_fields(raw, conn.msgtype) if decode_frames else None
+                    msg = cameras.message(raw, conn.msgtype) if decode_frames else None
                     stamp = (_stamp_ns(msg) if msg is not None else
                              header_stamp_ns(raw, is2) if (use_header or topic == roles.image)
                              else None)
@@ -239,14 +223,9 @@ def read_bag(
                     if topic == roles.image and stamp is not None:
                         image_recv.append(t_ns)
                         image_hdr.append(stamp)
-                    if decode_frames and frame_sink is not None and msg is not None:
-                        try:
-                            frame = _decode_frame(msg, conn.msgtype, frame_ns, topic)
-                        except StreamError as err:
-                            # One bad frame must not hide the rest of the bag.
-                            bad_frames[topic] = bad_frames.get(topic, 0) + 1
-                            first_bad.setdefault(topic, err.message)
-                        else:
+                    if frame_sink is not None and msg is not None:
+                        frame = cameras.frame(msg, conn.msgtype, frame_ns, topic)
+                        if frame is not None:
                             frame_sink(frame)
                 elif topic == roles.wrench and wrench is not None:
                     wrench.add(raw, t_ns)
@@ -261,9 +240,7 @@ def read_bag(
                 raise BagError(f"cannot decode {roles.wrench} ({topic_types[roles.wrench]}): "
                                f"unknown type {err}", path=path) from err
 
-        for topic, n_bad in bad_frames.items():
-            warnings.append(f"{path}: skipped {n_bad} frame(s) of {topic} that could not be "
-                            f"decoded (first: {first_bad[topic]})")
+        warnings += cameras.warnings(path)
         if not counts and reader.message_count and wanted:
             raise BagError(f"the bag's index lists {reader.message_count} messages but none "
                            "could be read (metadata and storage disagree?)", path=path)
@@ -340,6 +317,111 @@ def read_bag(
             roles=roles,
             warnings=warnings,
         )
+
+
+def clock_anchor(t_ns: int, stamp_ns: int) -> int:
+    """What a topic's header stamps are moved by onto the bag clock, from its first message
+    (receive time ``t_ns``, stamp ``stamp_ns``): nothing when the stamp is within
+    :data:`FOREIGN_CLOCK_S` of the receive time, else their difference (ns)."""
+    offset = t_ns - stamp_ns
+    return offset if abs(offset) > FOREIGN_CLOCK_S * NS_PER_S else 0
+
+
+@dataclass
+class FramesRead:
+    """What :func:`read_frames` did: frames handed to the sink, and what it noticed."""
+
+    count: int = 0
+    warnings: list[str] = field(default_factory=list)
+
+
+def read_frames(path: Path, roles: StreamRoles, options: ReadOptions | None,
+                frame_sink: FrameSink, *, should_stop: Callable[[], bool] | None = None
+                ) -> FramesRead:
+    """A pass over the camera topics only (``roles.cameras``, as :func:`read_bag` chose
+    them), handing every frame to ``frame_sink`` at the time :func:`read_bag` gives it
+    (``options.clock``): for a command that opens its session from a pass without frames
+    and logs them after (``tune``). ``should_stop``: asked before each frame; True ends the
+    pass there.
+
+    Raises:
+        BagError: the bag cannot be opened.
+    """
+    from rosbags.rosbag1 import ReaderError as Ros1ReaderError
+    from rosbags.rosbag2 import ReaderError as Ros2ReaderError
+
+    options = options or ReadOptions()
+    use_header = options.clock == "header"
+    out = FramesRead()
+    with open_bag(Path(path)) as opened:
+        reader: Any = opened.reader
+        wanted = [c for c in reader.connections if c.topic in set(roles.cameras)]
+        cameras = _CameraReader(reader.typestore.fielddefs, bool(reader.is2),
+                                reader.deserialize)
+        anchors: dict[str, int] = {}
+        messages = reader.messages(connections=wanted)
+        while should_stop is None or not should_stop():
+            try:
+                conn, t_ns, raw = next(messages)
+            except StopIteration:
+                break
+            except (Ros1ReaderError, Ros2ReaderError, RuntimeError, OSError, ValueError) as err:
+                out.warnings.append(f"{path}: stopped reading frames at a damaged chunk "
+                                    f"({err})")
+                break
+            msg = cameras.message(raw, conn.msgtype)
+            frame_ns = t_ns
+            stamp = _stamp_ns(msg)
+            if use_header and stamp is not None:
+                anchor = anchors.setdefault(conn.topic, clock_anchor(t_ns, stamp))
+                frame_ns = stamp + anchor
+            frame = cameras.frame(msg, conn.msgtype, frame_ns, conn.topic)
+            if frame is not None:
+                frame_sink(frame)
+                out.count += 1
+        out.warnings += cameras.warnings(path)
+    return out
+
+
+class _CameraReader:
+    """Camera messages to frames, for :func:`read_bag` and :func:`read_frames`: of a
+    CompressedImage only the fields a frame needs are read, without rosbags' deserialize
+    (~15 µs a frame: 0.4 s of a 15-minute bag's view); a frame that cannot be decoded is
+    counted and skipped (one bad frame must not hide the rest of the bag)."""
+
+    def __init__(self, defs: Any, is2: bool, deserialize: Callable[[bytes, str], Any]) -> None:
+        self.defs, self.is2, self.deserialize = defs, is2, deserialize
+        self._readers: dict[str, FieldReader | None] = {}
+        self.bad: dict[str, int] = {}
+        self.first_bad: dict[str, str] = {}
+
+    def message(self, raw: bytes, msgtype: str) -> Any:
+        """The message (with ``header``, and ``format`` and ``data`` or an Image's fields)."""
+        if msgtype.endswith("CompressedImage"):
+            if msgtype not in self._readers:
+                try:
+                    self._readers[msgtype] = FieldReader(msgtype, self.defs,
+                                                         _COMPRESSED_FIELDS, self.is2)
+                except Unreadable:
+                    self._readers[msgtype] = None
+            fields_reader = self._readers[msgtype]
+            fields = fields_reader.read(raw) if fields_reader is not None else None
+            if fields is not None:
+                return _CompressedFrame(fields)
+        return self.deserialize(raw, msgtype)
+
+    def frame(self, msg: Any, msgtype: str, t_ns: int, topic: str) -> ImageFrame | None:
+        """The frame, or None when it cannot be decoded (counted)."""
+        try:
+            return _decode_frame(msg, msgtype, t_ns, topic)
+        except StreamError as err:
+            self.bad[topic] = self.bad.get(topic, 0) + 1
+            self.first_bad.setdefault(topic, err.message)
+            return None
+
+    def warnings(self, path: Path) -> list[str]:
+        return [f"{path}: skipped {n_bad} frame(s) of {topic} that could not be decoded "
+                f"(first: {self.first_bad[topic]})" for topic, n_bad in self.bad.items()]
 
 
 _COMPRESSED_FIELDS = ("header.stamp.sec", "header.stamp.nanosec", "format", "data")

@@ -9,6 +9,8 @@ predictions are not this module's: the command adds them (``viewer.predictions``
 
 from __future__ import annotations
 
+import threading
+import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -83,11 +85,13 @@ class Opened(NamedTuple):
 def open_logged(path: Path, rec: rr.RecordingStream, settings: SessionSettings | None = None,
                 *, raw_images: bool = False,
                 on_roles: Callable[[StreamRoles], None] | None = None,
-                labels: StoredLabels | None = None, saves_labels: bool = False
-                ) -> Opened:
+                labels: StoredLabels | None = None, saves_labels: bool = False,
+                frames: bool = True) -> Opened:
     """Read ``path`` into a session, logging camera frames and audio into ``rec`` as they
     are read, and making the mel spectrogram's first pass on a thread of its own
     (``viewer.mel.MelBackground``); returns (session, frames logged, that pass).
+    ``frames`` False: the frames are not read (their times are); :class:`FramePass` logs
+    them after.
 
     Args:
         path: the bag.
@@ -101,32 +105,92 @@ def open_logged(path: Path, rec: rr.RecordingStream, settings: SessionSettings |
             ``BagSession.saves_labels``).
     """
     log.log_styles(rec)
-    frames = log.FrameLogger(rec, raw=raw_images)
+    frame_logger = log.FrameLogger(rec, raw=raw_images)
     waveform = WaveformLogger(rec, paths.AUDIO_WAVEFORM)
 
     def bag_start(start_ns: int) -> None:
-        frames.start_ns = start_ns  # the zero of the ``bag_seconds`` timeline, told before the pass
+        frame_logger.start_ns = start_ns  # the zero of the ``bag_seconds`` timeline
 
     mel = MelBackground()
 
     def audio_block(first: int, block: npt.NDArray[np.float32], sample_rate: int,
                     t0_ns: int) -> None:
         # While the bag is read: the audio's clock (sample -> bag ns) and the bag's start.
-        start = t0_ns if frames.start_ns is None else frames.start_ns
+        start = t0_ns if frame_logger.start_ns is None else frame_logger.start_ns
         # the channels' mean: AudioStream.mono_block's values, which log_session's mel reads
         mono = block[:, 0] if block.shape[1] == 1 else block.mean(axis=1, dtype=np.float32)
         waveform.add(first, mono, Timebase(start, t0_ns, sample_rate))
         mel.push(first, mono, sample_rate)
 
     try:
-        session = BagSession.open(path, settings, frame_sink=frames, audio_sink=audio_block,
-                                  roles_sink=on_roles, start_sink=bag_start, labels=labels,
+        session = BagSession.open(path, settings, frame_sink=frame_logger if frames else None,
+                                  audio_sink=audio_block, roles_sink=on_roles,
+                                  start_sink=bag_start, labels=labels,
                                   saves_labels=saves_labels)
     finally:
-        frames.close()
+        frame_logger.close()
         waveform.close()
         mel_pass = mel.result()
-    return Opened(session, frames.count, mel_pass)
+    return Opened(session, frame_logger.count, mel_pass)
+
+
+class FramePass:
+    """The camera frames of a session opened without them (``open_logged(frames=False)``),
+    logged into ``rec`` by a pass of their own (``streams.read.read_frames``) on a thread,
+    so a command can take its user's input meanwhile (``tune`` on a long take: the session
+    opens once the audio and force are read, the frames follow).
+
+    ``rec``: best a stream of its own for the same recording (same application and
+    recording id, same viewer), so the session's flushes do not wait for frames.
+    """
+
+    def __init__(self, session: BagSession, rec: rr.RecordingStream, *,
+                 raw_images: bool = False) -> None:
+        self.session = session
+        self.rec = rec
+        self.count = 0
+        self.warnings: list[str] = []
+        self.error: BaseException | None = None
+        self.finished_s: float | None = None  # seconds the pass took, once it ended
+        self._stop = threading.Event()
+        self._logger = log.FrameLogger(rec, raw=raw_images)
+        self._logger.start_ns = session.data.start_ns
+        self._thread = threading.Thread(target=self._run, name="cv-frames", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        from contact_viewer.streams.read import read_frames
+
+        started = time.perf_counter()
+        roles = self.session.data.roles
+        try:
+            if roles is not None and roles.cameras:
+                done = read_frames(self.session.path, roles, self.session.settings.read,
+                                   self._logger, should_stop=self._stop.is_set)
+                self.warnings += done.warnings
+        except Exception as err:  # told at close: the session goes on without frames
+            self.error = err
+        finally:
+            try:
+                self._logger.close()
+            except Exception as err:
+                self.error = self.error or err
+            self.count = self._logger.count
+            self.finished_s = time.perf_counter() - started
+
+    @property
+    def running(self) -> bool:
+        return self._thread.is_alive()
+
+    def wait(self, timeout_s: float | None = None) -> bool:
+        """Wait for the pass to end; True when it has."""
+        self._thread.join(timeout_s)
+        return not self._thread.is_alive()
+
+    def stop(self) -> None:
+        """End the pass at the next frame and wait for it."""
+        self._stop.set()
+        self._thread.join()
 
 
 def log_session(session: BagSession, rec: rr.RecordingStream, *,

@@ -191,6 +191,7 @@ class LiveOutput:
         notes: where it went, for the user.
         warnings: what failed without stopping the command (a headless viewer that could not
             start: the recording then goes nowhere).
+        url: the gRPC address of the viewer it was sent to, or None (``save``, none).
     """
 
     viewer: ViewerProcess | None = None
@@ -198,6 +199,23 @@ class LiveOutput:
     shown: bool = True
     notes: list[str] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
+    url: str | None = None
+
+
+def companion_stream(rec: rr.RecordingStream, url: str) -> rr.RecordingStream:
+    """A second stream of ``rec``'s recording (same application and recording id) with a
+    connection of its own to the viewer at ``url``: what it logs shows in the same
+    recording, and ``rec``'s flushes do not wait for it (``tune``'s camera frames, logged
+    while its lanes are: a lane's flush waited behind up to 128 MiB of frames).
+
+    Raises:
+        ViewerError: it cannot connect.
+    """
+    application = rr.get_application_id(recording=rec) or APP_ID
+    companion = rr.RecordingStream(application, recording_id=rec.get_recording_id())
+    companion.set_log_time_enabled(False)
+    connect_to(companion, url, "viewer")
+    return companion
 
 
 def live_viewer(*, headless: bool, bind: str = LOOPBACK, port: int | None = None
@@ -231,7 +249,7 @@ def open_live(rec: rr.RecordingStream, *, save: Path | None = None, connect: str
     if connect:
         client = connect_client(connect, timeout_s=15.0)
         connect_to(rec, connect, "connect")
-        return LiveOutput(client=client, notes=[f"viewer at {connect}"])
+        return LiveOutput(client=client, notes=[f"viewer at {connect}"], url=connect)
     out = LiveOutput()
     without_display = not headless and not has_display()
     if without_display:
@@ -256,6 +274,7 @@ def open_live(rec: rr.RecordingStream, *, save: Path | None = None, connect: str
         out.viewer.close()
         raise
     out.client = out.viewer.client
+    out.url = out.viewer.url
     kind = "headless viewer" if headless else "viewer"
     out.notes.append(f"{kind} at {out.viewer.url} (pid {out.viewer.pid})")
     return out

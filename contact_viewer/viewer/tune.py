@@ -25,7 +25,7 @@ from contact_viewer.labels.values import utc_now
 from contact_viewer.session.bag_session import BagSession
 from contact_viewer.session.settings import SessionSettings
 from contact_viewer.session.tuning import TuningSession, prepare_tuning
-from contact_viewer.viewer.bag_view import BagView, log_session, open_logged
+from contact_viewer.viewer.bag_view import BagView, FramePass, log_session, open_logged
 from contact_viewer.viewer.cursor import ViewerCursor
 from contact_viewer.viewer.generations import GenerationLogger, LayoutMaker
 
@@ -55,6 +55,27 @@ class LiveTune:
     cursor: ViewerCursor | None
     notes: list[str]
     open_s: float = 0.0
+    frames: FramePass | None = None
+
+    def end_frames(self, *, wait: bool) -> list[str]:
+        """End the camera frames' pass (``frames``): wait for it (a saved recording gets
+        every frame), or stop it at the next frame (a viewer has what it showed); returns
+        what it noticed, for the user."""
+        if self.frames is None:
+            return []
+        if wait:
+            self.frames.wait()
+        else:
+            self.frames.stop()
+        notes = list(self.frames.warnings)
+        if self.frames.error is not None:
+            notes.append(f"camera frames stopped after {self.frames.count}: "
+                         f"{self.frames.error}")
+        if self.frames.rec is not self.rec:
+            with contextlib.suppress(Exception):
+                self.frames.rec.flush(timeout_sec=5.0)
+            self.frames.rec.disconnect()
+        return notes
 
     def close(self) -> None:
         """Flush the recording (the label file is saved after every change already)."""
@@ -67,7 +88,8 @@ def open_live_tune(bag: Path, rec: rr.RecordingStream, *,
                    client: ViewerClient | None = None, raw_images: bool = False,
                    on_roles: Callable[[StreamRoles], None] | None = None,
                    layout: LayoutMaker | None = None,
-                   clock: Callable[[], str] = utc_now) -> LiveTune:
+                   clock: Callable[[], str] = utc_now,
+                   frames_to: rr.RecordingStream | None = None) -> LiveTune:
     """Read ``bag`` into ``rec`` (``viewer.bag_view``) and start tuning it there.
 
     Args:
@@ -83,6 +105,11 @@ def open_live_tune(bag: Path, rec: rr.RecordingStream, *,
         layout: makes the layout for (current generation, previous generation), sent after
             each change (``blueprints.build(..., tune=...)``); None sends none.
         clock: ISO-8601 UTC time of each edit (tests pass a fixed one).
+        frames_to: where the camera frames go in a pass of their own, on a thread, once the
+            session is open (:class:`~contact_viewer.viewer.bag_view.FramePass`: a
+            30-minute take is tunable after its audio and force are read); best
+            ``viewer.sinks.companion_stream(rec, url)``. None: logged into ``rec`` while
+            the bag is read, before the session opens.
 
     Raises:
         LabelFileError: the label file is corrupt, from a newer schema or of another bag
@@ -94,7 +121,7 @@ def open_live_tune(bag: Path, rec: rr.RecordingStream, *,
     # automatic intervals when it was made from another one).
     bag_session, frames, mel_pass = open_logged(
         opening.bag, rec, opening.settings, raw_images=raw_images, on_roles=on_roles,
-        labels=opening.stored_labels, saves_labels=True)
+        labels=opening.stored_labels, saves_labels=True, frames=frames_to is None)
     view = log_session(bag_session, rec, frames_logged=frames, mel_pass=mel_pass)
     session = TuningSession(bag_session, opening, user=user, clock=clock)
     logger = GenerationLogger(rec, session.timebase,
@@ -112,7 +139,9 @@ def open_live_tune(bag: Path, rec: rr.RecordingStream, *,
         else:
             notes.append("the viewer does not list the recording yet; the time cursor falls "
                          "back to the last goto")
-    return LiveTune(session, view, logger, rec, cursor, notes, open_s)
+    frame_pass = (FramePass(bag_session, frames_to, raw_images=raw_images)
+                  if frames_to is not None else None)
+    return LiveTune(session, view, logger, rec, cursor, notes, open_s, frame_pass)
 
 
 def first_frame_s(session: BagSession) -> float:

@@ -14,10 +14,13 @@ import shutil
 from pathlib import Path
 
 import psutil
+import pyarrow as pa
 import pytest
 import rerun as rr
 from command_bags import ROBOT_READ, assert_planted
+from rerun.chunk import RrdReader
 
+from blueprints import paths
 from contact_viewer.commands.progress import Progress
 from contact_viewer.commands.settings import BagSettings
 from contact_viewer.commands.tune import TuneSettings, TuneViewer, open_tune
@@ -47,6 +50,27 @@ def test_open_tune_reads_the_bag_and_the_label_file_wins(robot_bag: BagTruth,
     with open_tune(robot_bag.path, settings(tmp_path, explicit=explicit)) as run:
         assert run.live.session.params.alpha_offset == 0.3
         assert run.pending == {"alpha_offset": 0.2}
+
+
+def test_the_frames_follow_the_opened_session_and_a_save_gets_them_all(
+        robot_bag: BagTruth, tmp_path: Path) -> None:
+    """The session opens from a pass without frames (their times kept); the frames' own
+    pass (on a thread) is waited for at close when saving: the .rrd holds every frame, at
+    the times of the one-pass view."""
+    with open_tune(robot_bag.path, settings(tmp_path)) as run:
+        frames = run.live.frames
+        assert frames is not None and frames.rec is run.live.rec
+        assert run.live.view.frames_logged == 0  # none in the opening pass
+        assert run.live.session.timebase is not None
+        assert len(run.live.session.bag.data.image_times_ns) == robot_bag.image_times_ns.size
+    assert not frames.running and frames.error is None
+    assert frames.count == robot_bag.image_times_ns.size > 0
+    camera = paths.camera(robot_bag.image_topic or "")
+    times = sorted(
+        t for c in RrdReader(tmp_path / "tune.rrd").stream().filter(content=camera).to_chunks()
+        if not c.is_static
+        for t in c.to_record_batch().column("bag_time").cast(pa.int64()).to_pylist())
+    assert times == robot_bag.image_times_ns.tolist()
 
 
 def test_a_rbl_layout_or_two_viewers_are_refused_before_any_work(robot_bag: BagTruth,

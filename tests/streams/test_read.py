@@ -13,7 +13,7 @@ from rosbags.rosbag1 import Reader
 from contact_viewer.bag.msgdefs import typestore_with_audio
 from contact_viewer.bag.roles import StreamRoles
 from contact_viewer.streams.options import ReadOptions
-from contact_viewer.streams.read import read_bag
+from contact_viewer.streams.read import read_bag, read_frames
 from contact_viewer.streams.types import ImageFrame
 from contact_viewer.synthetic import BagTruth
 
@@ -144,3 +144,30 @@ def test_corrupt_lz4_chunk_keeps_the_messages_before_it(
     assert 0 < data.image_times_ns.size < truth.image_times_ns.size
     assert data.image_times_ns.max() < cut_ns
     assert data.audio is not None and 0 < data.audio.n_samples < truth.n_audio_samples
+
+
+@pytest.mark.parametrize("clock", ["receive", "header"])
+@pytest.mark.parametrize("offset_ns", [50_000_000, 100 * 10**9])  # 100 s: a foreign clock
+@pytest.mark.parametrize("ros_version", [1, 2])
+def test_the_frames_pass_gives_the_frames_of_the_whole_pass(
+        make_bag: Callable[..., BagTruth], clock: str, offset_ns: int, ros_version: int
+        ) -> None:
+    """read_frames (the camera topics alone, after a pass without frames) hands over the
+    frames read_bag's pass does, at the same times and with the same bytes: header stamps
+    used under --clock header, and anchored alike when they are on a foreign clock."""
+    truth = make_bag(ros_version=ros_version, header_offset_ns=offset_ns, duration_s=1.0,
+                     contacts=((0.3, 0.7),))
+    options = ReadOptions(clock=clock)
+    whole: list[ImageFrame] = []
+    data = read_bag(truth.path, options, frame_sink=whole.append)
+    later: list[ImageFrame] = []
+    done = read_frames(truth.path, data.roles, options, later.append)
+    assert done.count == len(later) == len(whole) == truth.image_times_ns.size > 0
+    assert [(f.t_ns, f.topic, f.encoded, f.media_type) for f in later] == [
+        (f.t_ns, f.topic, f.encoded, f.media_type) for f in whole]
+    shift = offset_ns if clock == "header" and offset_ns < 5 * 10**9 else 0
+    assert [f.t_ns for f in later] == (truth.image_times_ns - shift).tolist()
+    assert sorted(f.t_ns for f in later) == data.image_times_ns.tolist()
+    stopped = read_frames(truth.path, data.roles, options, later.append,
+                          should_stop=lambda: len(later) >= len(whole) + 3)
+    assert stopped.count == 3

@@ -29,6 +29,7 @@ from contact_viewer.viewer.process import (
 )
 from contact_viewer.viewer.sinks import (
     close_live,
+    companion_stream,
     confirm_served,
     live_viewer,
     open_live,
@@ -213,3 +214,37 @@ def test_no_server_history_still_shows_everything_and_holds_one_copy() -> None:
             rec.disconnect()
             viewer.close(force=True)
     assert rss[False] - rss[True] >= 80, rss
+
+
+@pytest.mark.skipif(
+    _NO_VULKAN is not None and os.environ.get("CONTACT_VIEWER_REQUIRE_VIEWER") != "1",
+    reason=f"headless viewer cannot start: {_NO_VULKAN}",
+)
+def test_a_companion_stream_logs_into_the_same_recording() -> None:
+    """What tune's frames stream logs shows in the recording its session logs into: the
+    viewer lists one recording, whose timeline spans both streams' times (0-1 s from the
+    first, 2-3 s from the companion), with the URL open_live reports."""
+    rec = _rec()
+    out = open_live(rec, headless=True)
+    try:
+        assert out.viewer is not None and out.client is not None, out.warnings
+        assert out.url == out.viewer.url
+        companion = companion_stream(rec, out.url)
+        for stream, entity, start in ((rec, "/lanes", 0.0), (companion, "/frames", 2.0)):
+            times = start + np.arange(11) * 0.1
+            stream.send_columns(entity, indexes=[rr.TimeColumn("t", duration=times)],
+                                columns=rr.Scalars.columns(scalars=times))
+            stream.flush(timeout_sec=10.0)
+        companion.disconnect()
+        deadline = time.monotonic() + 20.0
+        seen: list[tuple[str, int | None, int | None]] = []
+        while time.monotonic() < deadline:
+            seen = [(str(r.store_id).rsplit(":", 1)[-1], t.start, t.end)
+                    for r in out.client.get_state().recordings for t in r.timelines
+                    if t.name == "t"]
+            if seen == [(rec.get_recording_id(), 0, 3_000_000_000)]:
+                break
+            time.sleep(0.2)
+        assert seen == [(rec.get_recording_id(), 0, 3_000_000_000)]
+    finally:
+        close_live(rec, out.viewer)
