@@ -52,6 +52,8 @@ from __future__ import annotations
 import argparse
 import io
 import json
+import queue
+import re
 import statistics
 import sys
 import tempfile
@@ -263,6 +265,21 @@ def _api_action(run: Annotate, action: dict[str, Any]) -> dict[str, Any]:
     return answer
 
 
+def _printed(run: Annotate, pattern: str) -> bool:
+    """Whether ``run`` printed a line matching ``pattern`` so far (its output read up to now,
+    without waiting)."""
+    while True:
+        try:
+            line = run.lines.get_nowait()
+        except queue.Empty:
+            break
+        if line is None:  # it ended: leave the end for wait_for
+            run.lines.put(None)
+            break
+        run.seen.append(line)
+    return any(re.search(pattern, line) for line in run.seen)
+
+
 def measure_live(bag: Path, *, changes: int = 20, edits: int = 10) -> dict[str, float]:
     """``contact-viewer annotate BAG`` driven through its page's HTTP API (no browser: the
     web viewer's own ingestion of a long recording is not ours to time, and a headless
@@ -308,10 +325,17 @@ def measure_live(bag: Path, *, changes: int = 20, edits: int = 10) -> dict[str, 
                 answer = _api_action(run, action)
                 edit.append((time.perf_counter() - t0) * 1e3)
                 server.append(float(answer["shown_ms"]))
+            # The camera frames follow the session (its own pass, after ready): the tree's
+            # peak is taken with all of them sent.
+            timed_during_frames = 0 if _printed(run, r"^camera frames: all") else changes + edits
+            run.wait_for(r"^camera frames: all", 600)
+            frames_s = time.monotonic() - started
         finally:
             rss.stop()
             run.stop()
-    return {"ready_s": ready_s, "slider_median_ms": statistics.median(slider),
+    return {"ready_s": ready_s, "frames_s": frames_s,
+            "timed_during_frames": float(timed_during_frames),
+            "slider_median_ms": statistics.median(slider),
             "slider_max_ms": max(slider), "edit_ms": statistics.median(edit),
             "edit_max_ms": max(edit), "edit_server_ms": statistics.median(server),
             "tree_rss_mb": rss.peak_mb}

@@ -128,13 +128,28 @@ class AnnotateRun:
             raise
 
     def _load_session(self, progress: Progress) -> None:
+        from contact_viewer.viewer.sinks import companion_stream
         from contact_viewer.viewer.tune import open_live_tune
 
         layout = TuneLayout(self.settings.blueprint, model=self.model)
-        live = open_live_tune(self.bag, self.rec,
-                              settings=self.opening.settings, user=self.settings.user,
-                              layout=layout,
-                              on_roles=lambda roles: layout.send_first(self.rec, roles))
+        # The frames follow the opened session (as tune's): on a stream of their own to
+        # the recording's server, or into the recording itself when it is also copied to
+        # disk (one file takes one stream).
+        frames_to = (companion_stream(self.rec, self.grpc_url)
+                     if self.settings.copy_dir is None else self.rec)
+        try:
+            live = open_live_tune(self.bag, self.rec,
+                                  settings=self.opening.settings, user=self.settings.user,
+                                  layout=layout,
+                                  on_roles=lambda roles: layout.send_first(self.rec, roles),
+                                  frames_to=frames_to, on_frames=lambda done: progress.note(
+                                      f"camera frames: all {done.count} logged, "
+                                      f"{done.finished_s or 0.0:.1f} s after the page was "
+                                      "ready"))
+        except BaseException:
+            if frames_to is not self.rec:
+                frames_to.disconnect()
+            raise
         self.live, self.view = live, live.view
         pending = report_opening(live, self.settings.explicit, progress)
         if pending:  # the command line's parameters win: one undoable change
@@ -168,8 +183,11 @@ class AnnotateRun:
         }, reason)
 
     def close(self, *, keep_server: bool = False) -> None:
-        """Stop the page server (unless ``keep_server``: the dataset page opens another
-        bag on it), flush and disconnect the recording, release the lock."""
+        """End the camera frames' pass (waited for when the recording is copied to disk,
+        stopped otherwise), stop the page server (unless ``keep_server``: the dataset page
+        opens another bag on it), flush and disconnect the recording, release the lock."""
+        if self.live is not None:
+            self.live.end_frames(wait=self.settings.copy_dir is not None)
         if not keep_server:
             self.server.close()
         with contextlib.suppress(Exception):

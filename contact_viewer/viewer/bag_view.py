@@ -145,8 +145,10 @@ class FramePass:
     """
 
     def __init__(self, session: BagSession, rec: rr.RecordingStream, *,
-                 raw_images: bool = False) -> None:
+                 raw_images: bool = False,
+                 on_done: Callable[[FramePass], None] | None = None) -> None:
         self.session = session
+        self.on_done = on_done  # told on the pass's thread once it ended (not when stopped)
         self.rec = rec
         self.count = 0
         self.warnings: list[str] = []
@@ -177,6 +179,8 @@ class FramePass:
                 self.error = self.error or err
             self.count = self._logger.count
             self.finished_s = time.perf_counter() - started
+        if self.on_done is not None and not self._stop.is_set():
+            self.on_done(self)
 
     @property
     def running(self) -> bool:

@@ -89,7 +89,8 @@ def open_live_tune(bag: Path, rec: rr.RecordingStream, *,
                    on_roles: Callable[[StreamRoles], None] | None = None,
                    layout: LayoutMaker | None = None,
                    clock: Callable[[], str] = utc_now,
-                   frames_to: rr.RecordingStream | None = None) -> LiveTune:
+                   frames_to: rr.RecordingStream | None = None,
+                   on_frames: Callable[[FramePass], None] | None = None) -> LiveTune:
     """Read ``bag`` into ``rec`` (``viewer.bag_view``) and start tuning it there.
 
     Args:
@@ -110,6 +111,7 @@ def open_live_tune(bag: Path, rec: rr.RecordingStream, *,
             30-minute take is tunable after its audio and force are read); best
             ``viewer.sinks.companion_stream(rec, url)``. None: logged into ``rec`` while
             the bag is read, before the session opens.
+        on_frames: told (on the frames' thread) once they are all logged.
 
     Raises:
         LabelFileError: the label file is corrupt, from a newer schema or of another bag
@@ -139,7 +141,7 @@ def open_live_tune(bag: Path, rec: rr.RecordingStream, *,
         else:
             notes.append("the viewer does not list the recording yet; the time cursor falls "
                          "back to the last goto")
-    frame_pass = (FramePass(bag_session, frames_to, raw_images=raw_images)
+    frame_pass = (FramePass(bag_session, frames_to, raw_images=raw_images, on_done=on_frames)
                   if frames_to is not None else None)
     return LiveTune(session, view, logger, rec, cursor, notes, open_s, frame_pass)
 

@@ -12,10 +12,13 @@ from typing import Any
 
 import numpy as np
 import psutil
+import pyarrow as pa
 import pytest
+from rerun.chunk import RrdReader
 from rosbags.highlevel import AnyReader
 from rosbags.rosbag1 import Writer
 
+from blueprints import paths
 from contact_viewer.annotate.assets import viewer_static_dir
 from contact_viewer.annotate.controller import EDITOR_TIMEOUT_S, AnnotatePage
 from contact_viewer.annotate.evaluation import TrialWindows, trial_predictions
@@ -327,3 +330,28 @@ def test_the_strip_has_the_models_rows_only_with_predictions(served: AnnotateRun
     assert status == 200 and answer["ok"], answer
     _, strip = _call(served, "strip")
     assert not wrong_at(strip["model"]["errors"], c0 - 0.6) and wrong_at(errors, c0 - 0.6)
+
+
+def test_the_frames_follow_the_session_and_the_copy_on_disk_gets_them_all(
+        leaf_bag: BagTruth, tmp_path: Path) -> None:
+    """The page's session opens from a pass without camera frames; they follow on a
+    companion stream to the recording's server, or (the recording copied to disk, one file
+    one stream) into the recording, waited for at close: the copy holds every frame."""
+    labels = BagSettings(labels_dir=tmp_path / "labels")
+    with open_annotate(leaf_bag.path, AnnotateSettings(bags=labels, user="ana")) as run:
+        run.load()
+        assert run.live is not None and run.live.frames is not None
+        assert run.live.frames.rec is not run.rec and run.live.view.frames_logged == 0
+    copies = tmp_path / "copies"
+    copies.mkdir()
+    with open_annotate(leaf_bag.path, AnnotateSettings(bags=labels, user="ana",
+                                                       copy_dir=copies)) as run:
+        run.load()
+        assert run.live is not None and run.live.frames is not None
+        assert run.live.frames.rec is run.rec
+    camera = paths.camera(leaf_bag.image_topic or "")
+    times = sorted(
+        t for c in RrdReader(copies / f"{leaf_bag.path.name}.rrd").stream().filter(
+            content=camera).to_chunks() if not c.is_static
+        for t in c.to_record_batch().column("bag_time").cast(pa.int64()).to_pylist())
+    assert times == leaf_bag.image_times_ns.tolist() and times
