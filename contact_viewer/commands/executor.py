@@ -255,12 +255,31 @@ def _map_dask(fn: Callable[[T], R], items: Sequence[T], settings: ExecutorSettin
             _close_cluster(cluster)
 
 
+def quiet_cluster_logs(level: int) -> None:
+    """Keep Dask's records below ``level`` (a ``logging`` level) off the terminal from now on.
+
+    ``LocalCluster(silence_logs=...)`` lowers its handlers only until the cluster closes, so
+    what the close itself logs went out at Dask's default, INFO: after a stop signal killed
+    the workers, the scheduler's "Batched Comm Closed" record with its traceback (seen once
+    in a clean-clone CI run under ``test_ctrl_c_on_the_command_line...``)."""
+    import logging
+
+    for name in ("distributed", "tornado"):  # never lowered (Dask's config has tornado's)
+        logger = logging.getLogger(name)
+        logger.setLevel(max(level, logger.getEffectiveLevel()))
+
+
 def _close_cluster(cluster: Any) -> None:
     """Close a cluster this call started. After a stop signal its worker processes are
     killed first: a graceful close waits for the bags they are on (seconds), and an
-    unfinished one holds up the interpreter's exit."""
+    unfinished one holds up the interpreter's exit; what the broken connections then log is
+    not shown (:func:`quiet_cluster_logs`)."""
+    import logging
+
     if stopping.received() is not None:
         import signal
+
+        quiet_cluster_logs(logging.CRITICAL + 1)
 
         for nanny in list(getattr(cluster, "workers", {}).values()):
             # Nanny -> WorkerProcess -> the process; absent in another distributed, where
@@ -272,4 +291,5 @@ def _close_cluster(cluster: Any) -> None:
         with contextlib.suppress(Exception):
             cluster.close(timeout=2.0)
         return
+    quiet_cluster_logs(logging.ERROR)  # what start_local_cluster asked for, through the close
     cluster.close()

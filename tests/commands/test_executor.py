@@ -280,3 +280,34 @@ def test_ctrl_c_on_the_command_line_stops_the_cluster_and_leaves_whole_label_fil
     alive = psutil.wait_procs(run.workers, timeout=15)[1]
     assert alive == [], "the cluster the command started is closed"
     run.check_label_files(n)
+
+
+_STOPPED_CLOSE = """
+import logging
+from contact_viewer import stopping
+from contact_viewer.commands import executor
+cluster = executor.start_local_cluster(1)
+stopping._received = 2  # as after Ctrl-C
+executor._close_cluster(cluster)
+try:
+    raise ConnectionError("the comm was closed")
+except ConnectionError:
+    logging.getLogger("distributed.batched").info("Batched Comm Closed", exc_info=True)
+    logging.getLogger("distributed.core").error("Error in batched write", exc_info=True)
+"""
+
+
+def test_what_a_stopped_clusters_close_logs_is_not_shown() -> None:
+    """After a stop signal the workers are killed and the cluster closed; Dask's records of
+    the broken connections (INFO "Batched Comm Closed" with a traceback, once in CI: the
+    cluster's close restores its handlers' level, INFO) are kept off the terminal. In a
+    process of its own, as the command line's."""
+    import subprocess
+    import sys
+
+    pytest.importorskip("distributed")
+    done = subprocess.run([sys.executable, "-c", _STOPPED_CLOSE], capture_output=True,
+                          text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert "Traceback" not in done.stderr and "Batched Comm Closed" not in done.stderr, \
+        done.stderr
