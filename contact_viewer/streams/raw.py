@@ -153,10 +153,10 @@ class WrenchCollector:
                 return False
             sec = np.ascontiguousarray(rows[:, 4:8]).view("<i4" if self.is2 else "<u4")
             nsec = np.ascontiguousarray(rows[:, 8:12]).view("<u4")
-            stamps = sec.astype(np.int64) * NS_PER_S + nsec.astype(np.int64)
-            self.stamp_ns.frombytes(stamps.reshape(-1).tobytes())
+            stamps = sec.astype(np.int64) * NS_PER_S + nsec
+            self.stamp_ns.frombytes(stamps.tobytes())
         values = np.ascontiguousarray(rows[:, offset:offset + _SIX.size]).view("<f8")
-        self.values.frombytes(values.astype(np.float64).tobytes())
+        self.values.frombytes(values.astype(np.float64, copy=False).tobytes())
         return True
 
     def _parse_each(self) -> None:

@@ -15,7 +15,7 @@ bag clock at the stream's first receive time, keeping their spacing, with a warn
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import SimpleNamespace
@@ -99,9 +99,6 @@ def read_bag(
         BagError: the bag cannot be opened or holds no messages.
         StreamError: a stream cannot be decoded (e.g. mp3-coded audio).
     """
-    from rosbags.rosbag1 import ReaderError as Ros1ReaderError
-    from rosbags.rosbag2 import ReaderError as Ros2ReaderError
-
     options = options or ReadOptions()
     with open_bag(Path(path)) as opened:
         reader: Any = opened.reader
@@ -186,18 +183,11 @@ def read_bag(
 
         cameras = _CameraReader(defs, is2, reader.deserialize)
 
-        messages = reader.messages(connections=wanted)
-        while True:
-            try:
-                conn, t_ns, raw = next(messages)
-            except StopIteration:
-                break
-            # A damaged chunk: the storage readers' own errors (ROS 1 and ROS 2 have no common
-            # base), or the decompressor's (lz4: RuntimeError, bz2: OSError, zstd: ValueError).
-            except (Ros1ReaderError, Ros2ReaderError, RuntimeError, OSError, ValueError) as err:
-                warnings.append(f"{path}: stopped reading at a damaged chunk ({err}); "
-                                "showing the messages before it")
-                break
+        def damaged(err: Exception) -> None:
+            warnings.append(f"{path}: stopped reading at a damaged chunk ({err}); "
+                            "showing the messages before it")
+
+        for conn, t_ns, raw in _intact_messages(reader, wanted, damaged):
             topic = conn.topic
             counts[topic] = counts.get(topic, 0) + 1
             first_seen.setdefault(topic, t_ns)
@@ -319,6 +309,26 @@ def read_bag(
         )
 
 
+def _intact_messages(reader: Any, connections: Sequence[Any],
+                     damaged: Callable[[Exception], None]) -> Iterator[tuple[Any, int, bytes]]:
+    """``reader.messages(connections=...)`` up to a damaged chunk, which is told to
+    ``damaged`` and ends them: the storage readers' own errors (ROS 1 and ROS 2 have no
+    common base), or the decompressor's (lz4: RuntimeError, bz2: OSError, zstd: ValueError)."""
+    from rosbags.rosbag1 import ReaderError as Ros1ReaderError
+    from rosbags.rosbag2 import ReaderError as Ros2ReaderError
+
+    messages = reader.messages(connections=connections)
+    while True:
+        try:
+            message = next(messages)
+        except StopIteration:
+            return
+        except (Ros1ReaderError, Ros2ReaderError, RuntimeError, OSError, ValueError) as err:
+            damaged(err)
+            return
+        yield message
+
+
 def clock_anchor(t_ns: int, stamp_ns: int) -> int:
     """What a topic's header stamps are moved by onto the bag clock, from its first message
     (receive time ``t_ns``, stamp ``stamp_ns``): nothing when the stamp is within
@@ -347,9 +357,6 @@ def read_frames(path: Path, roles: StreamRoles, options: ReadOptions | None,
     Raises:
         BagError: the bag cannot be opened.
     """
-    from rosbags.rosbag1 import ReaderError as Ros1ReaderError
-    from rosbags.rosbag2 import ReaderError as Ros2ReaderError
-
     options = options or ReadOptions()
     use_header = options.clock == "header"
     out = FramesRead()
@@ -359,15 +366,12 @@ def read_frames(path: Path, roles: StreamRoles, options: ReadOptions | None,
         cameras = _CameraReader(reader.typestore.fielddefs, bool(reader.is2),
                                 reader.deserialize)
         anchors: dict[str, int] = {}
-        messages = reader.messages(connections=wanted)
-        while should_stop is None or not should_stop():
-            try:
-                conn, t_ns, raw = next(messages)
-            except StopIteration:
-                break
-            except (Ros1ReaderError, Ros2ReaderError, RuntimeError, OSError, ValueError) as err:
-                out.warnings.append(f"{path}: stopped reading frames at a damaged chunk "
-                                    f"({err})")
+
+        def damaged(err: Exception) -> None:
+            out.warnings.append(f"{path}: stopped reading frames at a damaged chunk ({err})")
+
+        for conn, t_ns, raw in _intact_messages(reader, wanted, damaged):
+            if should_stop is not None and should_stop():
                 break
             msg = cameras.message(raw, conn.msgtype)
             frame_ns = t_ns

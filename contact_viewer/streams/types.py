@@ -31,6 +31,15 @@ def to_float32(stored: npt.NDArray[np.generic], full_scale: float | None
     return values
 
 
+def mix_to_mono(samples: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
+    """Samples of shape (k, channels) mixed to mono, shape (k,): the channels' mean (one
+    channel: itself, no copy)."""
+    if samples.shape[1] == 1:
+        return samples[:, 0]
+    mixed: npt.NDArray[np.float32] = samples.mean(axis=1, dtype=np.float32)
+    return mixed
+
+
 @dataclass
 class AudioStream:
     """Decoded contact-mic audio, stored compactly.
@@ -99,11 +108,7 @@ class AudioStream:
 
     def mono_block(self, start: int, stop: int) -> npt.NDArray[np.float32]:
         """Samples ``start .. stop - 1`` mixed to mono (the channels' mean), shape (k,), float32."""
-        samples = self.block(start, stop)
-        if self.channels == 1:
-            return samples[:, 0]
-        mixed: npt.NDArray[np.float32] = samples.mean(axis=1, dtype=np.float32)
-        return mixed
+        return mix_to_mono(self.block(start, stop))
 
     def mono_blocks(self, block_samples: int = AUDIO_BLOCK_SAMPLES
                     ) -> Iterator[tuple[int, npt.NDArray[np.float32]]]:

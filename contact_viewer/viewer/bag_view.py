@@ -27,7 +27,7 @@ from contact_viewer.session.analysis import Analysis, ForceCheck
 from contact_viewer.session.bag_session import BagSession
 from contact_viewer.session.settings import SessionSettings
 from contact_viewer.session.timebase import Timebase
-from contact_viewer.streams.types import BagData
+from contact_viewer.streams.types import BagData, mix_to_mono
 from contact_viewer.viewer import log
 from contact_viewer.viewer.info import info_markdown
 from contact_viewer.viewer.mel import MelBackground, MelFirstPass, log_mel, log_mel_stream
@@ -117,8 +117,7 @@ def open_logged(path: Path, rec: rr.RecordingStream, settings: SessionSettings |
                     t0_ns: int) -> None:
         # While the bag is read: the audio's clock (sample -> bag ns) and the bag's start.
         start = t0_ns if frame_logger.start_ns is None else frame_logger.start_ns
-        # the channels' mean: AudioStream.mono_block's values, which log_session's mel reads
-        mono = block[:, 0] if block.shape[1] == 1 else block.mean(axis=1, dtype=np.float32)
+        mono = mix_to_mono(block)  # AudioStream.mono_block's values: log_session's mel reads them
         waveform.add(first, mono, Timebase(start, t0_ns, sample_rate))
         mel.push(first, mono, sample_rate)
 

@@ -17,6 +17,7 @@ import numpy.typing as npt
 import rerun as rr
 
 from contact_viewer.session.timebase import Timebase
+from contact_viewer.streams.types import mix_to_mono
 from contact_viewer.viewer.timelines import timestamps
 
 #: Width of one waveform bin, seconds: its lowest and highest sample are logged.
@@ -84,7 +85,8 @@ class WaveformLogger:
     def add(self, first_index: int, block: npt.NDArray[np.floating], tb: Timebase) -> None:
         """Samples ``first_index ...`` (shape (k,) or (k, channels): the channels' mean is
         logged) at their bag times (``tb.sample_to_ns``)."""
-        mono = np.asarray(block.mean(axis=1) if block.ndim == 2 else block, np.float32)
+        samples = np.asarray(block, np.float32)
+        mono = mix_to_mono(samples) if samples.ndim == 2 else samples
         if self._carry.size and first_index != self._carry_first + self._carry.size:
             self.close()  # a gap: the pending bin ends where its samples end
         if not self._carry.size:

@@ -149,14 +149,15 @@ def test_corrupt_lz4_chunk_keeps_the_messages_before_it(
 @pytest.mark.parametrize("clock", ["receive", "header"])
 @pytest.mark.parametrize("offset_ns", [50_000_000, 100 * 10**9])  # 100 s: a foreign clock
 @pytest.mark.parametrize("ros_version", [1, 2])
+@pytest.mark.parametrize("encoding", ["jpeg", "rgb8"])  # CompressedImage, Image
 def test_the_frames_pass_gives_the_frames_of_the_whole_pass(
-        make_bag: Callable[..., BagTruth], clock: str, offset_ns: int, ros_version: int
-        ) -> None:
+        make_bag: Callable[..., BagTruth], clock: str, offset_ns: int, ros_version: int,
+        encoding: str) -> None:
     """read_frames (the camera topics alone, after a pass without frames) hands over the
     frames read_bag's pass does, at the same times and with the same bytes: header stamps
     used under --clock header, and anchored alike when they are on a foreign clock."""
     truth = make_bag(ros_version=ros_version, header_offset_ns=offset_ns, duration_s=1.0,
-                     contacts=((0.3, 0.7),))
+                     contacts=((0.3, 0.7),), image_encoding=encoding)
     options = ReadOptions(clock=clock)
     whole: list[ImageFrame] = []
     data = read_bag(truth.path, options, frame_sink=whole.append)
@@ -165,8 +166,21 @@ def test_the_frames_pass_gives_the_frames_of_the_whole_pass(
     assert done.count == len(later) == len(whole) == truth.image_times_ns.size > 0
     assert [(f.t_ns, f.topic, f.encoded, f.media_type) for f in later] == [
         (f.t_ns, f.topic, f.encoded, f.media_type) for f in whole]
+    assert all(np.array_equal(a.pixels, b.pixels) for a, b in zip(later, whole, strict=True)
+               if a.pixels is not None or b.pixels is not None)
     shift = offset_ns if clock == "header" and offset_ns < 5 * 10**9 else 0
     assert [f.t_ns for f in later] == (truth.image_times_ns - shift).tolist()
+    # The frames are the messages' own, as rosbags deserializes them (the passes read a
+    # CompressedImage's fields without it): the JPEG bytes, or the rgb8 pixels.
+    with AnyReader([truth.path], default_typestore=typestore_with_audio(2)) as reader:
+        conns = [c for c in reader.connections if c.topic == truth.image_topic]
+        msgs = [reader.deserialize(raw, c.msgtype)
+                for c, _, raw in reader.messages(connections=conns)]
+    if encoding == "jpeg":
+        assert [bytes(m.data) for m in msgs] == [f.encoded for f in later]
+    else:
+        assert all(np.array_equal(f.pixels, m.data.reshape(m.height, m.width, 3))
+                   for f, m in zip(later, msgs, strict=True))
     assert sorted(f.t_ns for f in later) == data.image_times_ns.tolist()
     stopped = read_frames(truth.path, data.roles, options, later.append,
                           should_stop=lambda: len(later) >= len(whole) + 3)
