@@ -33,6 +33,16 @@ class Failure:
                    err.exit_code)
 
 
+def internal_error_message(path: Path, err: BaseException) -> str:
+    """The one-line message of an unexpected error (a bug) on ``path``, with where it was
+    raised (the innermost frame's file and line), so a rare one is found from its line."""
+    import traceback
+
+    frames = traceback.extract_tb(err.__traceback__)
+    where = f" (at {Path(frames[-1].filename).name}:{frames[-1].lineno})" if frames else ""
+    return f"{path}: internal error: {type(err).__name__}: {err}{where}"
+
+
 def worst_status(failures: Iterable[Failure]) -> int:
     """The highest exit status among ``failures`` (0 when there is none)."""
     return max((f.exit_code for f in failures), default=0)

@@ -33,7 +33,7 @@ from typing import Literal
 from contact_viewer import stopping
 from contact_viewer.commands.common import discover
 from contact_viewer.commands.executor import ExecutorSettings, map_bags
-from contact_viewer.commands.failure import Failure, worst_status
+from contact_viewer.commands.failure import Failure, internal_error_message, worst_status
 from contact_viewer.commands.progress import Progress
 from contact_viewer.commands.settings import BagSettings
 from contact_viewer.errors import ContactViewerError, LabelFileError
@@ -312,7 +312,7 @@ def preview_one(job: _Job) -> BagChange:
         return BagChange(bag=job.bag, status="error", note=message, exit_code=err.exit_code)
     except Exception as err:  # a bug must not take the batch down with it
         return BagChange(bag=job.bag, status="error", exit_code=1,
-                         note=f"{job.bag}: internal error: {type(err).__name__}: {err}")
+                         note=internal_error_message(job.bag, err))
 
 
 def _preview(job: _Job) -> BagChange:

@@ -38,6 +38,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+from contact_viewer.commands.failure import internal_error_message
 from contact_viewer.errors import ContactViewerError
 from contact_viewer.labels.schema import LabelFile
 from contact_viewer.labels.values import utc_now
@@ -114,7 +115,7 @@ def error_result(bag: Path, err: BaseException, *, label_file: Path | None = Non
         message = str(err) if err.path is not None else f"{bag}: {err}"
         code = err.exit_code
     else:
-        message = f"{bag}: internal error: {type(err).__name__}: {err}"
+        message = internal_error_message(bag, err)
         code = 1
     tb = "".join(traceback.format_exception(type(err), err, err.__traceback__))
     return BagResult(bag=bag, status="error", label_file=label_file, error=message,
