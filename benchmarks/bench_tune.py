@@ -46,6 +46,7 @@ from contact_viewer.cli.tune_commands import TuneCommands
 from contact_viewer.segments.segment import segment_audio
 from contact_viewer.session.settings import SessionSettings
 from contact_viewer.synthetic import BagSpec, write_bag
+from contact_viewer.viewer.frame_budget import LIVE_FRAME_BUDGET_BYTES
 from contact_viewer.viewer.layout import TuneLayout
 from contact_viewer.viewer.sinks import companion_stream
 from contact_viewer.viewer.tune import LiveTune, open_live_tune
@@ -77,6 +78,7 @@ class Figures:
     #: timed while that pass still ran.
     frames_s: float = 0.0
     timed_during_frames: int = 0
+    frames_logged: str = "none"  # FramePass.describe()
 
 
 def _edits(live: LiveTune, n: int) -> list[float]:
@@ -122,13 +124,17 @@ def _run(bag: Path, tmp: Path, *, sink: str, changes: int, smoothing: bool, layo
             opening.enable()
         # The frames as ``commands.tune.open_tune`` sends them: a pass of their own after
         # the session opened, on a stream of their own to a viewer, into the file otherwise.
+        # A viewer's are thinned to its budget (``viewer.frame_budget``), as tune's.
         frames_to = (companion_stream(rec, viewer.url) if viewer is not None
                      else rec if sink in ("file", "null") else None)
+        budget = LIVE_FRAME_BUDGET_BYTES if viewer is not None else None
+        omit = layout.unshown() if viewer is not None and layout is not None else frozenset()
         started = time.perf_counter()
         live = open_live_tune(bag, rec, settings=SessionSettings(labels_dir=tmp / "labels"),
                               user="bench", client=client, layout=layout,
                               on_roles=(lambda roles: layout.send_first(rec, roles))
-                              if layout is not None else None, frames_to=frames_to)
+                              if layout is not None else None, frames_to=frames_to,
+                              frames_budget_bytes=budget, omit=omit)
         out.open_s = time.perf_counter() - started
         if opening is not None and profile is not None:
             opening.disable()
@@ -164,6 +170,7 @@ def _run(bag: Path, tmp: Path, *, sink: str, changes: int, smoothing: bool, layo
             live.end_frames(wait=True)  # the tree's peak holds every frame
             assert live.frames.finished_s is not None
             out.frames_s = out.open_s + live.frames.finished_s
+            out.frames_logged = live.frames.describe()
         else:
             out.frames_s = out.open_s
         if rss is not None:
@@ -246,6 +253,7 @@ def main(argv: list[str] | None = None) -> int:
           f"(bag read + logged) in {out.open_s:.2f} s, its camera frames all logged at "
           f"{out.frames_s:.2f} s ({out.timed_during_frames} of the timed changes and edits "
           f"while they were); {out.generations} generations")
+    print(f"camera frames: {out.frames_logged}")
     print(_summary("change -> re-logged + flushed", out.latencies))
     print(_summary("  segment_audio from the audio", out.seg_ms))
     print(_summary("atomic save of the label file", out.saves))

@@ -27,7 +27,7 @@ size does not grow with the history.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -420,3 +420,44 @@ def build(name: str, cameras: Sequence[str] = DEFAULT_CAMERAS, *, model: bool = 
     """The layout ``name`` for these camera entities (with ``tune``: showing those
     generations of a tune session). Raises KeyError for an unknown name."""
     return LAYOUTS[name](cameras, model=model, tune=tune)
+
+
+def shows(layout: rrb.Blueprint, entity: str) -> bool:
+    """Whether a view of ``layout`` may show ``entity`` (or an entity under it): a view's
+    origin at or under it, or one of its contents' inclusions (``+ PATH``, ``PATH``,
+    ``PATH/**``, ``$origin`` resolved) covering it or under it. Exclusions are not
+    subtracted: a False is certain, a True may be too much."""
+    return any(_covers(rule, entity)
+               for view in _views(layout.root_container) for rule in _inclusions(view))
+
+
+def _views(item: Any) -> Iterator[Any]:
+    import rerun.blueprint as rrb
+
+    if isinstance(item, rrb.View):
+        yield item
+    else:
+        for child in item.contents:
+            yield from _views(child)
+
+
+def _inclusions(view: Any) -> Iterator[str]:
+    origin = str(view.origin)
+    contents = view.contents
+    rules = [contents] if isinstance(contents, str) else list(contents or ["$origin/**"])
+    yield origin
+    for rule in map(str, rules):
+        rule = rule.strip()
+        if rule.startswith("-"):
+            continue
+        yield rule.removeprefix("+").strip().replace("$origin", origin.rstrip("/"))
+
+
+def _covers(rule: str, entity: str) -> bool:
+    """``rule`` (a path, or a path ending in ``/**``) names ``entity``, an entity under it,
+    or one above it."""
+    base = rule.removesuffix("/**").rstrip("/") or "/"
+    if rule.endswith("/**") and (base == "/" or entity == base
+                                 or entity.startswith(base + "/")):
+        return True
+    return entity == base or base.startswith(entity.rstrip("/") + "/")

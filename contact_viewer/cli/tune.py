@@ -43,6 +43,10 @@ def register(sub: common.Subcommands) -> None:
     g.add_argument("--blueprint", default="audio",
                    help="layout name: audio or default (default: audio); tune sends it again "
                         "after every change, showing the current and the previous generation")
+    g.add_argument("--all-frames", action="store_true",
+                   help="send the viewer every camera frame (by default a long take's are "
+                        "thinned to 256 MiB, evenly over the take: a viewer holds every frame "
+                        "it is sent; --save keeps every frame)")
     p.add_argument("--user", help="name recorded with each edit (default: the login name)")
     common.add_read_options(p)
     common.add_analysis_options(p)
@@ -58,7 +62,8 @@ def run(args: argparse.Namespace) -> int:
     settings = TuneSettings(
         bags=common.bag_settings(args),
         viewer=TuneViewer(connect=args.connect, headless=args.headless, save=args.save,
-                          bind=args.bind, port=args.port, blueprint=args.blueprint),
+                          bind=args.bind, port=args.port, blueprint=args.blueprint,
+                          all_frames=args.all_frames),
         user=args.user,
         explicit={k: getattr(args, k) for k in common.PARAM_FLAGS
                   if getattr(args, k, None) is not None})

@@ -128,22 +128,29 @@ class AnnotateRun:
             raise
 
     def _load_session(self, progress: Progress) -> None:
+        from contact_viewer.viewer.frame_budget import LIVE_FRAME_BUDGET_BYTES
         from contact_viewer.viewer.sinks import companion_stream
         from contact_viewer.viewer.tune import open_live_tune
 
         layout = TuneLayout(self.settings.blueprint, model=self.model)
         # The frames follow the opened session (as tune's): on a stream of their own to
-        # the recording's server, or into the recording itself when it is also copied to
-        # disk (one file takes one stream).
-        frames_to = (companion_stream(self.rec, self.grpc_url)
-                     if self.settings.copy_dir is None else self.rec)
+        # the recording's server, thinned to a budget (the page's viewer holds every frame
+        # it gets), or all into the recording itself when it is also copied to disk (one
+        # file takes one stream). The page's viewer alone is sent nothing its layout does not
+        # show.
+        live_frames = self.settings.copy_dir is None
+        frames_to = companion_stream(self.rec, self.grpc_url) if live_frames else self.rec
         try:
             live = open_live_tune(self.bag, self.rec,
                                   settings=self.opening.settings, user=self.settings.user,
                                   layout=layout,
                                   on_roles=lambda roles: layout.send_first(self.rec, roles),
-                                  frames_to=frames_to, on_frames=lambda done: progress.note(
-                                      f"camera frames: all {done.count} logged, "
+                                  frames_to=frames_to,
+                                  frames_budget_bytes=LIVE_FRAME_BUDGET_BYTES
+                                  if live_frames else None,
+                                  omit=layout.unshown() if live_frames else frozenset(),
+                                  on_frames=lambda done: progress.note(
+                                      f"camera frames: {done.describe()}, "
                                       f"{done.finished_s or 0.0:.1f} s after the page was "
                                       "ready"))
         except BaseException:

@@ -45,6 +45,9 @@ class TuneViewer:
         bind: the address the started viewer listens on.
         port: the started viewer's gRPC port (None: a free one).
         blueprint: the layout, ``audio`` or ``default`` (see ``viewer.layout.TuneLayout``).
+        all_frames: send a viewer every camera frame; by default a long take's are thinned
+            to ``viewer.frame_budget.LIVE_FRAME_BUDGET_BYTES`` (a saved recording keeps
+            every frame).
     """
 
     connect: str | None = None
@@ -53,6 +56,7 @@ class TuneViewer:
     bind: str = "127.0.0.1"
     port: int | None = None
     blueprint: str = "audio"
+    all_frames: bool = False
 
     def __post_init__(self) -> None:
         chosen = [n for n, on in (("connect", self.connect is not None),
@@ -141,6 +145,7 @@ def open_tune(bag: Path, settings: TuneSettings | None = None, *,
     from blueprints import paths
     from contact_viewer.bag.open import check_path
     from contact_viewer.session.label_file import find_label_file
+    from contact_viewer.viewer.frame_budget import LIVE_FRAME_BUDGET_BYTES
     from contact_viewer.viewer.layout import TuneLayout
     from contact_viewer.viewer.sinks import close_live, companion_stream, open_live
     from contact_viewer.viewer.tune import open_live_tune
@@ -169,15 +174,23 @@ def open_tune(bag: Path, settings: TuneSettings | None = None, *,
             progress.warn(warning)
         rec.send_recording_name(f"{bag.name} (tune)")
         rec.set_log_time_enabled(False)
-        # The frames follow the opened session, on a stream of their own to a viewer.
+        # The frames follow the opened session, on a stream of their own to a viewer
+        # (thinned to a budget: a viewer holds every frame it gets), all into a file.
+        # A live viewer is sent neither what its layout shows nowhere.
+        budget, omit = None, frozenset[str]()
         if out.url is not None:
             frames_to = companion_stream(rec, out.url)
+            budget = None if choice.all_frames else LIVE_FRAME_BUDGET_BYTES
+            omit = layout.unshown()
         elif choice.save is not None:
             frames_to = rec
         live = open_live_tune(bag, rec, settings=session_settings, user=settings.user,
                               client=out.client, layout=layout if out.shown else None,
                               on_roles=(lambda roles: layout.send_first(rec, roles))
-                              if out.shown else None, frames_to=frames_to)
+                              if out.shown else None, frames_to=frames_to,
+                              frames_budget_bytes=budget, omit=omit,
+                              on_frames=lambda done: progress.note(
+                                  f"camera frames: {done.describe()}"))
     except BaseException:
         try:
             if frames_to is not None and frames_to is not rec:

@@ -27,8 +27,9 @@ from contact_viewer.session.analysis import Analysis, ForceCheck
 from contact_viewer.session.bag_session import BagSession
 from contact_viewer.session.settings import SessionSettings
 from contact_viewer.session.timebase import Timebase
-from contact_viewer.streams.types import BagData, mix_to_mono
+from contact_viewer.streams.types import BagData, ImageFrame, mix_to_mono
 from contact_viewer.viewer import log
+from contact_viewer.viewer.frame_budget import FrameBudget
 from contact_viewer.viewer.info import info_markdown
 from contact_viewer.viewer.mel import MelBackground, MelFirstPass, log_mel, log_mel_stream
 from contact_viewer.viewer.waveform import WaveformLogger, log_waveform
@@ -71,6 +72,12 @@ class BagView:
     @property
     def force(self) -> ForceCheck | None:
         return self.session.force
+
+
+#: What :func:`log_session` can leave out (``omit``): the mel window at the cursor and the
+#: force panels' series (the aligned strip's |F| is always logged). On a 30-min take a
+#: headless viewer held about 240 MB for the first and 150 MB for the second.
+OMITTABLE = frozenset({paths.MEL_LIVE, paths.FORCE_ROOT})
 
 
 class Opened(NamedTuple):
@@ -141,12 +148,19 @@ class FramePass:
 
     ``rec``: best a stream of its own for the same recording (same application and
     recording id, same viewer), so the session's flushes do not wait for frames.
+    ``budget_bytes``: a live viewer's frames are thinned to that many bytes over the take
+    (``viewer.frame_budget.FrameBudget``, :attr:`budget`); None logs every frame.
     """
 
     def __init__(self, session: BagSession, rec: rr.RecordingStream, *,
-                 raw_images: bool = False,
+                 raw_images: bool = False, budget_bytes: int | None = None,
                  on_done: Callable[[FramePass], None] | None = None) -> None:
         self.session = session
+        data = session.data
+        self.budget = (FrameBudget(budget_bytes, data.start_ns, float(data.duration_s),
+                                   topics=len(data.roles.cameras) if data.roles else 1,
+                                   raw=raw_images)
+                       if budget_bytes is not None else None)
         self.on_done = on_done  # told on the pass's thread once it ended (not when stopped)
         self.rec = rec
         self.count = 0
@@ -167,7 +181,7 @@ class FramePass:
         try:
             if roles is not None and roles.cameras:
                 done = read_frames(self.session.path, roles, self.session.settings.read,
-                                   self._logger, should_stop=self._stop.is_set)
+                                   self._sink, should_stop=self._stop.is_set)
                 self.warnings += done.warnings
         except Exception as err:  # told at close: the session goes on without frames
             self.error = err
@@ -180,6 +194,15 @@ class FramePass:
             self.finished_s = time.perf_counter() - started
         if self.on_done is not None and not self._stop.is_set():
             self.on_done(self)
+
+    def _sink(self, frame: ImageFrame) -> None:
+        if self.budget is None or self.budget.admits(frame):
+            self._logger(frame)
+
+    def describe(self) -> str:
+        """The frames logged, for the user: "all N logged", or how many of how many."""
+        return (self.budget.describe() if self.budget is not None
+                else f"all {self.count} logged")
 
     @property
     def running(self) -> bool:
@@ -198,12 +221,14 @@ class FramePass:
 
 def log_session(session: BagSession, rec: rr.RecordingStream, *,
                 frames_logged: int = 0, model: str | None = None,
-                mel_pass: MelFirstPass | None = None) -> BagView:
+                mel_pass: MelFirstPass | None = None,
+                omit: frozenset[str] = frozenset()) -> BagView:
     """Log what ``session`` derives into ``rec``: the denoised waveform, E(t) and the
     thresholds, the mel spectrogram, the playable clip, the intervals (``session.segments``),
     force and its check, and the info panel (naming ``model``, the model whose predictions
     the command adds, when given). ``mel_pass``: :func:`open_logged`'s first pass of the
-    spectrogram (computed here otherwise)."""
+    spectrogram (computed here otherwise). ``omit``: of :data:`OMITTABLE`, the entities not
+    to log (a live viewer whose layout shows them nowhere: ``TuneLayout.unshown``)."""
     data = session.data
     analysis = session.analysis  # first, so the label file's check reuses it
     segments = session.segments
@@ -216,16 +241,17 @@ def log_session(session: BagSession, rec: rr.RecordingStream, *,
         def mono() -> Iterator[npt.NDArray[np.float32]]:  # never the whole mix as float32
             return (block for _, block in audio.mono_blocks())
 
+        live_mel = paths.MEL_LIVE not in omit
         if analysis.mel is not None:
-            log_mel(rec, analysis.mel, tb)
+            log_mel(rec, analysis.mel, tb, live=live_mel)
         else:  # streamed twice: the whole-bag spectrogram is never held
             log_mel_stream(rec, mono, audio.n_samples, audio.sample_rate, tb,
-                           first_pass=mel_pass)
+                           first_pass=mel_pass, live=live_mel)
         log.log_audio_clip(rec, mono, audio.n_samples, tb)
     log.log_segments(rec, segments, tb)
     check = None
     if data.wrench is not None:
-        log.log_force(rec, data.wrench, tb)
+        log.log_force(rec, data.wrench, tb, series=paths.FORCE_ROOT not in omit)
         check = session.force
     if check is not None:
         log.log_force_lanes(rec, check.intervals, check.disagreement, tb, analysis.label)

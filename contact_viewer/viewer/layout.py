@@ -132,6 +132,16 @@ class TuneLayout:
         self.model = model  # the model's prediction and error lanes too
         self.cameras: list[str] = []
 
+    def unshown(self) -> frozenset[str]:
+        """Of what the session's logging may leave out (``viewer.bag_view.OMITTABLE``),
+        what this layout shows in no view: a live viewer showing only it is not sent them
+        (``tune``'s ``audio`` layout: the mel at the cursor and the force panels)."""
+        import blueprints
+        from contact_viewer.viewer.bag_view import OMITTABLE
+
+        layout = self(0, 0)
+        return frozenset(e for e in OMITTABLE if not blueprints.shows(layout, e))
+
     def send_first(self, rec: rr.RecordingStream, roles: StreamRoles) -> None:
         """A roles sink: the layout for the bag's cameras, sent before the bag is read."""
         self.cameras = [paths.camera(t) for t in roles.cameras]

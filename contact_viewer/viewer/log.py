@@ -378,10 +378,12 @@ def log_audio_clip(rec: rr.RecordingStream,
     rec.flush()
 
 
-def log_force(rec: rr.RecordingStream, wrench: WrenchStream, tb: Timebase) -> None:
+def log_force(rec: rr.RecordingStream, wrench: WrenchStream, tb: Timebase, *,
+              series: bool = True) -> None:
     """Force x/y/z (N), torque x/y/z (N m) and |F| (N); |F| on its band of the aligned strip
     (``viewer.strip.FORCE_BAND``, the bag's largest |F| at its top). Sent
-    :data:`FORCE_BLOCK` samples at a time."""
+    :data:`FORCE_BLOCK` samples at a time. ``series`` False: the strip's |F| only (a live
+    viewer whose layout shows no force panel)."""
     magnitude = np.asarray(wrench.force_magnitude, np.float64)
     top = float(magnitude.max()) if magnitude.size else 0.0
     rec.log(paths.STRIP_FORCE, rr.SeriesLines(names=f"|F| (top of its band: {top:.3g} N)",
@@ -392,6 +394,8 @@ def log_force(rec: rr.RecordingStream, wrench: WrenchStream, tb: Timebase) -> No
         index = timestamps(wrench.t_ns[part], tb.start_ns)
         rec.send_columns(paths.STRIP_FORCE, indexes=index, columns=rr.Scalars.columns(
             scalars=strip.to_band(magnitude[part], strip.FORCE_BAND, top)))
+        if not series:
+            continue
         rec.send_columns(paths.FORCE_XYZ, indexes=index,
                          columns=rr.Scalars.columns(scalars=wrench.values[part, :3]))
         rec.send_columns(paths.TORQUE_XYZ, indexes=index,

@@ -57,16 +57,18 @@ AXIS_COLOR = (200, 200, 200)
 CURSOR_COLOR = (0, 200, 255)
 
 
-def log_mel(rec: rr.RecordingStream, mel: MelSpectrogram, tb: Timebase) -> None:
+def log_mel(rec: rr.RecordingStream, mel: MelSpectrogram, tb: Timebase, *,
+            live: bool = True) -> None:
     """The whole-bag spectrogram (static) and a 2 s window that follows the time cursor, each
     with frequency labels beside its rows and a line at the time cursor.
 
     The cursor window is logged ``MEL_LIVE_RATE_HZ`` times a second (22 KB each for 128 mels),
     in batches, so an hour of audio costs ~400 MB of recording and never that much memory;
-    the whole-bag one's cursor line ``MEL_CURSOR_RATE_HZ`` times a second.
+    the whole-bag one's cursor line ``MEL_CURSOR_RATE_HZ`` times a second. ``live`` False
+    leaves the cursor window out (a live viewer whose layout does not show it).
     """
     _log_columns(rec, iter([mel.db]), mel.n_frames, mel.db.shape[0], mel.hop_s,
-                 float(mel.sample_rate), tb)
+                 float(mel.sample_rate), tb, live=live)
 
 
 def log_mel_stream(rec: rr.RecordingStream,
@@ -74,7 +76,7 @@ def log_mel_stream(rec: rr.RecordingStream,
                    sample_rate: float, tb: Timebase, *, n_mels: int = 128, n_fft: int = 1024,
                    hop_length: int = 256, block_frames: int = 4096,
                    cache_bytes: int = MEL_CACHE_BYTES,
-                   first_pass: MelFirstPass | None = None) -> None:
+                   first_pass: MelFirstPass | None = None, live: bool = True) -> None:
     """:func:`log_mel` of ``mel_spectrogram_blocks(blocks(), sample_rate)`` (the same
     values; ``block_frames`` as there), the mono signal given as consecutive blocks
     (``blocks()``: called again for a second pass; ``n_samples`` in all).
@@ -84,7 +86,8 @@ def log_mel_stream(rec: rr.RecordingStream,
     pass that starts where the cache filled (the stream's state there is kept), so a long
     bag's whole spectrogram is never held and its first ``cache_bytes`` are computed once.
     ``first_pass``: that pass, already made over the same samples (``MelBackground``, while
-    the bag was read); used when it covers ``n_samples`` with these settings.
+    the bag was read); used when it covers ``n_samples`` with these settings. ``live``: as
+    :func:`log_mel`'s.
 
     The mel filters' products run on one BLAS thread: OpenBLAS's other threads, woken for
     each batch's product (~10 ms), spin between batches and took ~17 % of ``view --save``'s
@@ -100,7 +103,7 @@ def log_mel_stream(rec: rr.RecordingStream,
             for block in blocks():
                 first_pass.push(block)
             first_pass.finish()
-        _log_mel_stream(rec, blocks, n_samples, sample_rate, tb, first_pass)
+        _log_mel_stream(rec, blocks, n_samples, sample_rate, tb, first_pass, live=live)
 
 
 class MelFirstPass:
@@ -220,7 +223,8 @@ class MelBackground:
 
 def _log_mel_stream(rec: rr.RecordingStream,
                     blocks: Callable[[], Iterable[npt.NDArray[np.floating]]], n_samples: int,
-                    sample_rate: float, tb: Timebase, first: MelFirstPass) -> None:
+                    sample_rate: float, tb: Timebase, first: MelFirstPass, *,
+                    live: bool = True) -> None:
     _, n_mels, n_fft, hop_length, _, _ = first.settings
     ref, kept, resume = first.ref, first.kept, first.resume
     first.kept = []  # handed on: let go of column by column
@@ -242,7 +246,8 @@ def _log_mel_stream(rec: rr.RecordingStream,
             yield np.maximum(db, -TOP_DB).astype(np.float32)
 
     n_frames = stft_frames(n_samples, n_fft=n_fft, hop_length=hop_length)
-    _log_columns(rec, db_blocks(), n_frames, n_mels, hop_length / sample_rate, sample_rate, tb)
+    _log_columns(rec, db_blocks(), n_frames, n_mels, hop_length / sample_rate, sample_rate, tb,
+                 live=live)
 
 
 def _drain(items: list[npt.NDArray[np.float32]]) -> Iterator[npt.NDArray[np.float32]]:
@@ -259,12 +264,12 @@ def _log_power(power: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
 
 def _log_columns(rec: rr.RecordingStream, db_blocks: Iterator[npt.NDArray[np.float32]],
                  n_frames: int, n_mels: int, hop_s: float, sample_rate: float,
-                 tb: Timebase) -> None:
+                 tb: Timebase, *, live: bool = True) -> None:
     """Both panels from the spectrogram's dB columns, given in order in blocks of any width
-    (``n_frames`` in all)."""
+    (``n_frames`` in all); ``live`` False: the whole-bag one only."""
     half = round(MEL_LIVE_WINDOW_S / 2 / hop_s)
     height = float(n_mels)
-    _log_statics(rec, n_mels, sample_rate, half, height)
+    _log_statics(rec, n_mels, sample_rate, half, height, live=live)
     duration_s = n_frames * hop_s
     cursor_s = np.arange(0.0, duration_s, 1.0 / MEL_CURSOR_RATE_HZ)
     x = cursor_s / duration_s * MEL_FULL_COLUMNS
@@ -279,7 +284,7 @@ def _log_columns(rec: rr.RecordingStream, db_blocks: Iterator[npt.NDArray[np.flo
     fmt = rr.components.ImageFormat(width=2 * half, height=n_mels,
                                     channel_datatype=ChannelDatatype.U8)
     step = max(1, round(1.0 / MEL_LIVE_RATE_HZ / hop_s))
-    centres = np.arange(0, n_frames, step)
+    centres = np.arange(0, n_frames, step) if live else np.zeros(0, np.int64)
     batches = [b for b in np.array_split(
         centres, max(1, int(np.ceil(centres.size / MEL_LIVE_BATCH)))) if b.size]
     averager = _ColumnAverager(n_frames, n_mels)
@@ -288,6 +293,8 @@ def _log_columns(rec: rr.RecordingStream, db_blocks: Iterator[npt.NDArray[np.flo
     done = 0  # frames converted so far
     for db in db_blocks:
         averager.push(db)
+        if not live:
+            continue
         span = np.concatenate((span, to_uint8(db)), axis=1)
         done += db.shape[1]
         if done >= n_frames:  # the end: black past it
@@ -309,19 +316,22 @@ def _log_columns(rec: rr.RecordingStream, db_blocks: Iterator[npt.NDArray[np.flo
 
 
 def _log_statics(rec: rr.RecordingStream, n_mels: int, sample_rate: float, half: int,
-                 height: float) -> None:
+                 height: float, *, live: bool = True) -> None:
     rows, labels = mel_axis(n_mels, sample_rate)
-    for entity, width in ((paths.MEL_FULL_AXIS, MEL_FULL_COLUMNS),
-                          (paths.MEL_LIVE_AXIS, 2 * half)):
+    axes = ((paths.MEL_FULL_AXIS, MEL_FULL_COLUMNS),
+            *([(paths.MEL_LIVE_AXIS, 2 * half)] if live else []))
+    for entity, width in axes:
         rec.log(entity, rr.Points2D(np.column_stack([np.full(rows.size, width * 0.06), rows]),
                                     labels=labels, radii=0.5, colors=AXIS_COLOR,
                                     show_labels=True), static=True)
-    rec.log(paths.MEL_LIVE_CURSOR, rr.LineStrips2D([[(half, 0.0), (half, height)]],
-                                                   colors=CURSOR_COLOR, radii=0.4), static=True)
     rec.log(paths.MEL_FULL_CURSOR, rr.LineStrips2D.from_fields(colors=CURSOR_COLOR, radii=1.0),
             static=True)
-    rec.log(paths.MEL_LIVE, rr.DepthImage.from_fields(colormap="magma",
-                                                      depth_range=(0.0, 255.0)), static=True)
+    if live:
+        rec.log(paths.MEL_LIVE_CURSOR, rr.LineStrips2D([[(half, 0.0), (half, height)]],
+                                                       colors=CURSOR_COLOR, radii=0.4),
+                static=True)
+        rec.log(paths.MEL_LIVE, rr.DepthImage.from_fields(colormap="magma",
+                                                          depth_range=(0.0, 255.0)), static=True)
 
 
 class _ColumnAverager:

@@ -90,6 +90,8 @@ def open_live_tune(bag: Path, rec: rr.RecordingStream, *,
                    layout: LayoutMaker | None = None,
                    clock: Callable[[], str] = utc_now,
                    frames_to: rr.RecordingStream | None = None,
+                   frames_budget_bytes: int | None = None,
+                   omit: frozenset[str] = frozenset(),
                    on_frames: Callable[[FramePass], None] | None = None) -> LiveTune:
     """Read ``bag`` into ``rec`` (``viewer.bag_view``) and start tuning it there.
 
@@ -111,6 +113,10 @@ def open_live_tune(bag: Path, rec: rr.RecordingStream, *,
             30-minute take is tunable after its audio and force are read); best
             ``viewer.sinks.companion_stream(rec, url)``. None: logged into ``rec`` while
             the bag is read, before the session opens.
+        frames_budget_bytes: the frames' pass thins them to that many bytes over the take
+            (for a live viewer: ``viewer.frame_budget``); None logs every frame.
+        omit: entities left out of the recording (``log_session``'s ``omit``: for a live
+            viewer, what its layout shows nowhere, ``TuneLayout.unshown``).
         on_frames: told (on the frames' thread) once they are all logged.
 
     Raises:
@@ -124,7 +130,7 @@ def open_live_tune(bag: Path, rec: rr.RecordingStream, *,
     bag_session, frames, mel_pass = open_logged(
         opening.bag, rec, opening.settings, raw_images=raw_images, on_roles=on_roles,
         labels=opening.stored_labels, saves_labels=True, frames=frames_to is None)
-    view = log_session(bag_session, rec, frames_logged=frames, mel_pass=mel_pass)
+    view = log_session(bag_session, rec, frames_logged=frames, mel_pass=mel_pass, omit=omit)
     session = TuningSession(bag_session, opening, user=user, clock=clock)
     logger = GenerationLogger(rec, session.timebase,
                               smoothing_s=opening.settings.analysis.params.smoothing_s,
@@ -141,7 +147,8 @@ def open_live_tune(bag: Path, rec: rr.RecordingStream, *,
         else:
             notes.append("the viewer does not list the recording yet; the time cursor falls "
                          "back to the last goto")
-    frame_pass = (FramePass(bag_session, frames_to, raw_images=raw_images, on_done=on_frames)
+    frame_pass = (FramePass(bag_session, frames_to, raw_images=raw_images,
+                            budget_bytes=frames_budget_bytes, on_done=on_frames)
                   if frames_to is not None else None)
     return LiveTune(session, view, logger, rec, cursor, notes, open_s, frame_pass)
 

@@ -435,3 +435,16 @@ def test_tune_keys_on_a_terminal(bag: BagTruth, env: dict[str, str], tmp_path: P
     assert doc.history[-1].args["t"] == round(first_frame_s + 4.0, 3)
     assert doc.history[-1].user == USER
     assert doc.params["alpha_offset"] == 0.17
+
+
+def test_all_frames_is_a_viewer_option_and_its_help_gives_the_budget(tmp_path: Path) -> None:
+    from contact_viewer.cli import build_parser
+    from contact_viewer.viewer.frame_budget import LIVE_FRAME_BUDGET_BYTES
+
+    parser = build_parser()
+    assert parser.parse_args(["tune", "x.bag"]).all_frames is False
+    assert parser.parse_args(["tune", "x.bag", "--all-frames"]).all_frames is True
+    tune_parser = next(p for a in parser._subparsers._group_actions  # type: ignore[union-attr]
+                       for name, p in a.choices.items() if name == "tune")
+    help_text = " ".join(tune_parser.format_help().split())
+    assert f"thinned to {LIVE_FRAME_BUDGET_BYTES >> 20} MiB" in help_text
