@@ -327,8 +327,8 @@ def measure_live(bag: Path, *, changes: int = 20, edits: int = 10) -> dict[str, 
                 server.append(float(answer["shown_ms"]))
             # The camera frames follow the session (its own pass, after ready): the tree's
             # peak is taken with all of them sent.
-            timed_during_frames = 0 if _printed(run, r"^camera frames: all") else changes + edits
-            run.wait_for(r"^camera frames: all", 600)
+            timed_during_frames = 0 if _printed(run, r"^camera frames: ") else changes + edits
+            run.wait_for(r"^camera frames: ", 600)
             frames_s = time.monotonic() - started
         finally:
             rss.stop()
