@@ -34,6 +34,11 @@ class MelSpectrogram:
     def n_frames(self) -> int:
         return int(self.db.shape[1])
 
+#: STFT frames transformed at once: 1024 (of 1024 samples each) take about 30 MB of
+#: temporaries (the windowed frames, numpy's float64 FFT and its complex128 output); 4096
+#: took about 120 MB, most of ``view --save``'s memory beyond the data it keeps.
+BLOCK_FRAMES = 1024
+
 
 def hz_to_mel(hz: npt.ArrayLike) -> npt.NDArray[np.float64]:
     """Slaney mel scale (librosa's default, ``htk=False``): linear below 1 kHz, log above."""
@@ -98,7 +103,7 @@ class SampleSource(Protocol):
 
 
 def power_blocks(y: npt.NDArray[np.floating] | SampleSource, *, n_fft: int, hop_length: int,
-                 block_frames: int = 4096) -> Iterator[tuple[int, npt.NDArray[np.float32]]]:
+                 block_frames: int = BLOCK_FRAMES) -> Iterator[tuple[int, npt.NDArray[np.float32]]]:
     """Power spectrum |STFT|^2 of ``y`` in blocks of at most ``block_frames`` frames.
 
     Frame ``t`` is centred on sample ``t * hop_length`` (``y`` zero-padded by ``n_fft // 2``
@@ -198,7 +203,7 @@ class MelStream:
     """
 
     def __init__(self, sr: float, *, n_mels: int = 128, n_fft: int = 1024,
-                 hop_length: int = 256, block_frames: int = 4096) -> None:
+                 hop_length: int = 256, block_frames: int = BLOCK_FRAMES) -> None:
         self.sr, self.n_mels, self.n_fft, self.hop_length = sr, n_mels, n_fft, hop_length
         self.block_frames = block_frames
         self.filters = mel_filterbank(sr=sr, n_fft=n_fft, n_mels=n_mels)
@@ -263,7 +268,7 @@ class MelStream:
 
 def mel_spectrogram(y: npt.NDArray[np.floating], sr: float, *, n_mels: int = 128,
                     n_fft: int = 1024, hop_length: int = 256, top_db: float = 80.0,
-                    block_frames: int = 4096) -> MelSpectrogram:
+                    block_frames: int = BLOCK_FRAMES) -> MelSpectrogram:
     """Mel power spectrogram of ``y`` in dB, ``n_mels`` bands up to sr / 2.
 
     Same values as ``librosa.power_to_db(librosa.feature.melspectrogram(y=y, sr=sr,
@@ -286,7 +291,7 @@ def mel_spectrogram(y: npt.NDArray[np.floating], sr: float, *, n_mels: int = 128
 
 def mel_spectrogram_blocks(blocks: Iterable[npt.NDArray[np.floating]], sr: float, *,
                            n_mels: int = 128, n_fft: int = 1024, hop_length: int = 256,
-                           top_db: float = 80.0, block_frames: int = 4096) -> MelSpectrogram:
+                           top_db: float = 80.0, block_frames: int = BLOCK_FRAMES) -> MelSpectrogram:
     """:func:`mel_spectrogram` of the signal made of ``blocks`` (consecutive pieces, shape
     (k,)), the samples streamed (:class:`MelStream`); the mel columns (n_mels float32 a
     hop: 44 KB a second at 22.05 kHz, 128 mels) are held whole for the dB step."""

@@ -12,7 +12,7 @@ import contextlib
 import ctypes
 import struct
 from collections import deque
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 
 import numpy as np
@@ -32,6 +32,10 @@ from contact_viewer.viewer import strip
 # (re-exported: ``log.timestamps`` / ``log.set_time`` are what the loggers use)
 from contact_viewer.viewer.timelines import set_time as set_time
 from contact_viewer.viewer.timelines import timestamps as timestamps
+
+#: Seconds of audio in one WAV asset of the playable clip (:func:`log_audio_clip`): 13 MB
+#: at 22.05 kHz.
+CLIP_PART_S = 300.0
 
 UNKNOWN_COLOR = (158, 158, 158)
 #: Floor of the dB envelope view (E(t) and thresholds as ``20 log10``), dB.
@@ -322,23 +326,55 @@ def wav_from_blocks(blocks: Callable[[], Iterable[npt.NDArray[np.floating]]], n_
     """16-bit PCM WAV file (its bytes as a uint8 array) of a mono float signal given as
     consecutive blocks (``blocks()`` is called twice: for the peak, then for the samples;
     ``n_samples`` in all), peak-normalised when it would clip, after ``lead`` samples of
-    silence. Converted block by block into one array allocated once, so the WAV is the one
-    whole-signal copy made."""
+    silence: :func:`wav_parts` in one part."""
+    (_, wav), = wav_parts(blocks, n_samples, sample_rate, lead, part_samples=lead + n_samples)
+    return wav
+
+
+def wav_parts(blocks: Callable[[], Iterable[npt.NDArray[np.floating]]], n_samples: int,
+              sample_rate: int, lead: int = 0, *, part_samples: int
+              ) -> Iterator[tuple[int, npt.NDArray[np.uint8]]]:
+    """The WAV of :func:`wav_from_blocks` cut into consecutive WAV files of ``part_samples``
+    samples each (the last one shorter), each given as (its first sample's index counted
+    from the start of the lead, its bytes) once complete: each part's array is allocated
+    once and filled block by block, and the whole signal is never one copy. All parts share
+    one scale (the whole signal's peak), so together they are the one WAV's samples."""
     peak = 0.0
     for block in blocks():
         if block.size:
             peak = max(peak, float(np.max(block)), -float(np.min(block)))
     scale = 1.0 / peak if peak > 1.0 else 1.0
-    header = wav_header(lead + n_samples, sample_rate)
-    wav = np.zeros(len(header) + 2 * (lead + n_samples), np.uint8)  # the lead stays silent
-    wav[:len(header)] = np.frombuffer(header, np.uint8)
-    pcm = wav[len(header):].view("<i2")
-    at = lead
+    total = lead + n_samples
+    part_samples = max(1, int(part_samples))
+
+    def new_part(first: int) -> tuple[npt.NDArray[np.uint8], npt.NDArray[np.int16]]:
+        size = min(part_samples, total - first)
+        header = wav_header(size, sample_rate)
+        wav = np.zeros(len(header) + 2 * size, np.uint8)  # a lead stays silent
+        wav[:len(header)] = np.frombuffer(header, np.uint8)
+        return wav, wav[len(header):].view("<i2")
+
+    first = 0
+    wav, pcm = new_part(0)
+    at = lead  # where the next sample goes in the whole signal
     for block in blocks():
-        scaled = np.asarray(block, np.float64) * scale
-        pcm[at:at + scaled.size] = np.clip(scaled, -1.0, 1.0) * 32767  # truncated like astype
-        at += scaled.size
-    return wav
+        scaled = np.clip(np.asarray(block, np.float64) * scale, -1.0, 1.0) * 32767
+        done = 0
+        while done < scaled.size:
+            room = min(first + pcm.size - at, scaled.size - done)
+            if room <= 0:  # this part is full: hand it over and start the next
+                yield first, wav
+                first += pcm.size
+                wav, pcm = new_part(first)
+                continue
+            pcm[at - first:at - first + room] = scaled[done:done + room]  # truncated like astype
+            at += room
+            done += room
+    while first + pcm.size < total:  # parts that are all lead (no samples reached them)
+        yield first, wav
+        first += pcm.size
+        wav, pcm = new_part(first)
+    yield first, wav
 
 
 def release_freed() -> None:
@@ -351,31 +387,38 @@ def release_freed() -> None:
 
 def log_audio_clip(rec: rr.RecordingStream,
                    blocks: Callable[[], Iterable[npt.NDArray[np.floating]]], n_samples: int,
-                   tb: Timebase) -> None:
-    """The audio (its mono mix as consecutive blocks: :func:`wav_from_blocks`) as a WAV asset
-    logged at the bag's start, silence-padded up to its first sample (when that comes after
-    the bag's first message).
+                   tb: Timebase, *, part_s: float = CLIP_PART_S) -> None:
+    """The audio (its mono mix as consecutive blocks: :func:`wav_parts`) as WAV assets of
+    ``part_s`` seconds each on one entity, the first logged at the bag's start and
+    silence-padded up to its first sample (when that comes after the bag's first message),
+    each next one at its first sample's time. A take up to ``part_s`` long is one asset.
 
     Logged at the first audio sample instead, the audio view would have no data (and show an
-    error) whenever the cursor sits before it, e.g. at the start of the timeline.
+    error) whenever the cursor sits before it, e.g. at the start of the timeline. The audio
+    view shows (and plays) the asset logged last at or before the time cursor, from the
+    cursor on: with parts, the one the cursor is in.
 
-    The recording is flushed before and after, and freed memory handed back first
-    (:func:`release_freed`): Rerun's encoding of the one blob costs about three times its
-    size again (159 MB of WAV an hour at 22.05 kHz: ~450 MB while it is written), so nothing
-    else waits to be encoded beside it, and the WAV (handed to Arrow without a copy) is let
-    go before the caller logs more.
+    Why parts: Rerun's encoding of one blob costs about three times its size again (one
+    WAV of a 60-min take is 159 MB at 22.05 kHz: ~450 MB more while it is written); a
+    5-min part is 13 MB. Each part is flushed before the next is made, and freed memory
+    handed back first (:func:`release_freed`), so nothing else waits to be encoded beside
+    it.
     """
     lead = max(0, -tb.s_to_sample(0.0))  # samples from the bag's start to the first one
-    set_time(rec, min(tb.start_ns, tb.audio_start_ns), tb.start_ns)
+    part_samples = max(1, round(part_s * tb.sample_rate))
     rec.flush()
     release_freed()
-    wav = wav_from_blocks(blocks, n_samples, tb.sample_rate, lead)
-    blob = pa.ListArray.from_arrays(pa.array([0, wav.size], pa.int32()), pa.array(wav),
-                                    type=rr.components.BlobBatch._ARROW_DATATYPE)
-    del wav
-    rec.log(paths.AUDIO_CLIP, rr.AssetAudio(contents=blob, media_type="audio/wav"))
-    del blob
-    rec.flush()
+    for first, wav in wav_parts(blocks, n_samples, tb.sample_rate, lead,
+                                part_samples=part_samples):
+        t_ns = (min(tb.start_ns, tb.audio_start_ns) if first == 0
+                else tb.sample_to_ns(first - lead))
+        set_time(rec, t_ns, tb.start_ns)
+        blob = pa.ListArray.from_arrays(pa.array([0, wav.size], pa.int32()), pa.array(wav),
+                                        type=rr.components.BlobBatch._ARROW_DATATYPE)
+        del wav
+        rec.log(paths.AUDIO_CLIP, rr.AssetAudio(contents=blob, media_type="audio/wav"))
+        del blob
+        rec.flush()
 
 
 def log_force(rec: rr.RecordingStream, wrench: WrenchStream, tb: Timebase, *,

@@ -27,6 +27,7 @@ from threadpoolctl import threadpool_limits
 from blueprints import paths
 from contact_viewer.session.timebase import Timebase
 from contact_viewer.signals.spectrogram import (
+    BLOCK_FRAMES,
     MelSpectrogram,
     MelStream,
     hz_to_mel,
@@ -74,7 +75,7 @@ def log_mel(rec: rr.RecordingStream, mel: MelSpectrogram, tb: Timebase, *,
 def log_mel_stream(rec: rr.RecordingStream,
                    blocks: Callable[[], Iterable[npt.NDArray[np.floating]]], n_samples: int,
                    sample_rate: float, tb: Timebase, *, n_mels: int = 128, n_fft: int = 1024,
-                   hop_length: int = 256, block_frames: int = 4096,
+                   hop_length: int = 256, block_frames: int = BLOCK_FRAMES,
                    cache_bytes: int = MEL_CACHE_BYTES,
                    first_pass: MelFirstPass | None = None, live: bool = True) -> None:
     """:func:`log_mel` of ``mel_spectrogram_blocks(blocks(), sample_rate)`` (the same
@@ -117,7 +118,7 @@ class MelFirstPass:
     """
 
     def __init__(self, sample_rate: float, *, n_mels: int = 128, n_fft: int = 1024,
-                 hop_length: int = 256, block_frames: int = 4096,
+                 hop_length: int = 256, block_frames: int = BLOCK_FRAMES,
                  cache_bytes: int = MEL_CACHE_BYTES) -> None:
         self.settings = (float(sample_rate), n_mels, n_fft, hop_length, block_frames,
                          cache_bytes)
@@ -168,7 +169,7 @@ class MelBackground:
     its defaults).
     """
 
-    def __init__(self, queue_blocks: int = 8, *, block_frames: int = 4096,
+    def __init__(self, queue_blocks: int = 8, *, block_frames: int = BLOCK_FRAMES,
                  cache_bytes: int = MEL_CACHE_BYTES) -> None:
         self._settings = {"block_frames": block_frames, "cache_bytes": cache_bytes}
         self._queue: queue.Queue[npt.NDArray[np.float32] | None] = queue.Queue(queue_blocks)

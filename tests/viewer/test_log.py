@@ -1,4 +1,4 @@
-"""viewer.log: frames are not held while a bag is logged, the clip's WAV."""
+"""viewer.log: frames are not held while a bag is logged, the clip's WAV and its parts."""
 
 from __future__ import annotations
 
@@ -17,7 +17,9 @@ from blueprints import paths
 from contact_viewer.streams.read import read_bag
 from contact_viewer.streams.types import ImageFrame
 from contact_viewer.synthetic import BagTruth
-from contact_viewer.viewer.log import FrameLogger, wav_from_blocks
+from contact_viewer.session.timebase import Timebase
+from contact_viewer.units import NS_PER_S
+from contact_viewer.viewer.log import FrameLogger, log_audio_clip, wav_from_blocks, wav_parts
 
 
 @pytest.mark.parametrize("encoding", ["rgb8", "jpeg"])
@@ -146,3 +148,61 @@ def test_the_clip_is_16_bit_pcm_after_its_lead_of_silence() -> None:
     # louder than full scale: normalised to its peak
     with wave.open(io.BytesIO(_wav(np.array([2.0, -1.0], np.float32), 8000))) as w:
         np.testing.assert_array_equal(np.frombuffer(w.readframes(2), "<i2"), [32767, -16383])
+
+
+def _pcm(wav: bytes) -> tuple[int, np.ndarray]:
+    """(sample rate, samples) of a WAV file, read with the ``wave`` module."""
+    with wave.open(io.BytesIO(wav)) as w:
+        assert (w.getnchannels(), w.getsampwidth()) == (1, 2)
+        return w.getframerate(), np.frombuffer(w.readframes(w.getnframes()), "<i2")
+
+
+@pytest.mark.parametrize(("lead", "part"), [(0, 1000), (7, 1000), (2500, 1000), (5, 10_000),
+                                            (0, 3333)])
+def test_the_parts_are_the_one_wav_cut_at_whole_parts(lead: int, part: int) -> None:
+    """Read back with the ``wave`` module, the parts are valid WAVs of ``part`` samples (the
+    last shorter), starting at k * part, and one after the other the whole WAV's samples
+    (peak-normalised with the whole signal's peak, here 1.6: a part's own would differ)."""
+    rng = np.random.default_rng(3)
+    y = (0.4 * rng.standard_normal(9001)).astype(np.float32)
+    y[8000] = 1.6
+    blocks = [y[:1234], y[1234:1235], y[1235:7000], y[7000:]]
+    whole_rate, whole = _pcm(wav_from_blocks(lambda: iter(blocks), y.size, 16000, lead).tobytes())
+    parts = list(wav_parts(lambda: iter(blocks), y.size, 16000, lead, part_samples=part))
+    assert [first for first, _ in parts] == list(range(0, lead + y.size, part))
+    pcms = [_pcm(wav.tobytes()) for _, wav in parts]
+    assert all(rate == whole_rate == 16000 for rate, _ in pcms)
+    assert [p.size for _, p in pcms[:-1]] == [part] * (len(pcms) - 1)
+    assert 0 < pcms[-1][1].size <= part
+    np.testing.assert_array_equal(np.concatenate([p for _, p in pcms]), whole)
+    assert whole.size == lead + y.size and not whole[:lead].any()
+
+
+def test_a_long_clip_is_logged_in_parts_at_their_first_samples_times(tmp_path: Path) -> None:
+    """25 s of audio starting 0.5 s after the bag, in 10 s parts: three assets on the clip's
+    entity, the first at the bag's start (with its 0.5 s of silence), the next at 10 s and
+    20 s of the bag; their samples one after the other are the one clip's."""
+    rate, start_ns = 8000, 1_700_000_000 * NS_PER_S
+    tb = Timebase(start_ns=start_ns, audio_start_ns=start_ns + NS_PER_S // 2, sample_rate=rate)
+    y = np.sin(np.linspace(0.0, 900.0, 25 * rate)).astype(np.float32)
+    out = {}
+    for name, part_s in (("parts", 10.0), ("one", 60.0)):
+        rrd = tmp_path / f"{name}.rrd"
+        rec = rr.RecordingStream(paths.APP_ID, recording_id=name)
+        rec.save(rrd)
+        log_audio_clip(rec, lambda: iter([y[:70_000], y[70_000:]]), y.size, tb, part_s=part_s)
+        rec.flush()
+        rec.disconnect()
+        rows = []
+        for chunk in RrdReader(rrd).stream().filter(content=paths.AUDIO_CLIP).to_chunks():
+            batch = chunk.to_record_batch()
+            times = batch.column(paths.TIMELINE).cast("int64").to_pylist()
+            blobs = batch.column("AssetAudio:blob").to_pylist()
+            rows += [(t, bytes(b[0])) for t, b in zip(times, blobs, strict=True)]
+        out[name] = sorted(rows)
+    assert [t for t, _ in out["parts"]] == [start_ns, start_ns + 10 * NS_PER_S,
+                                           start_ns + 20 * NS_PER_S]
+    assert [t for t, _ in out["one"]] == [start_ns]
+    samples = [_pcm(wav)[1] for _, wav in out["parts"]]
+    assert [s.size for s in samples] == [10 * rate, 10 * rate, 5 * rate + rate // 2]
+    np.testing.assert_array_equal(np.concatenate(samples), _pcm(out["one"][0][1])[1])
