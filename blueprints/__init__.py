@@ -428,17 +428,19 @@ def shows(layout: rrb.Blueprint, entity: str) -> bool:
     ``PATH/**``, ``$origin`` resolved) covering it or under it. Exclusions are not
     subtracted: a False is certain, a True may be too much."""
     return any(_covers(rule, entity)
-               for view in _views(layout.root_container) for rule in _inclusions(view))
+               for view in views(layout.root_container) for rule in _inclusions(view))
 
 
-def _views(item: Any) -> Iterator[Any]:
+def views(item: Any) -> Iterator[Any]:
+    """Every view in a container (a layout's ``root_container``) or the view itself, in
+    order, through nested containers and tabs."""
     import rerun.blueprint as rrb
 
     if isinstance(item, rrb.View):
         yield item
     else:
         for child in item.contents:
-            yield from _views(child)
+            yield from views(child)
 
 
 def _inclusions(view: Any) -> Iterator[str]:

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import subprocess
 import sys
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -35,14 +34,7 @@ LAYOUT_CASES = [(name, model, tune) for name in blueprints.LAYOUTS for model in 
                 for tune in (None, blueprints.TuneGenerations(3, 2))]
 
 
-def _views(item: Any) -> Iterator[Any]:
-    import rerun.blueprint as rrb
-
-    if isinstance(item, rrb.View):
-        yield item
-    else:
-        for child in item.contents:
-            yield from _views(child)
+_views = blueprints.views
 
 
 def _column_of(root: Any, origin: str) -> Any:

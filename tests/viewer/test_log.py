@@ -14,10 +14,10 @@ import rerun as rr
 from rerun.chunk import RrdReader
 
 from blueprints import paths
+from contact_viewer.session.timebase import Timebase
 from contact_viewer.streams.read import read_bag
 from contact_viewer.streams.types import ImageFrame
 from contact_viewer.synthetic import BagTruth
-from contact_viewer.session.timebase import Timebase
 from contact_viewer.units import NS_PER_S
 from contact_viewer.viewer.log import FrameLogger, log_audio_clip, wav_from_blocks, wav_parts
 
