@@ -8,6 +8,7 @@ logger, the model pass, the layouts and the tests all take their paths from here
 
 from __future__ import annotations
 
+import functools
 import re
 
 APP_ID = "contact_viewer"
@@ -101,6 +102,7 @@ FORCE_NAMES = ("force_x", "force_y", "force_z")
 TORQUE_NAMES = ("torque_x", "torque_y", "torque_z")
 
 
+@functools.lru_cache(maxsize=256)  # asked for each frame logged
 def camera(topic: str) -> str:
     """Entity of a camera topic: ``/camera1/color/image_raw`` -> ``/camera/camera1_color_image_raw``."""
     name = re.sub(r"[^A-Za-z0-9]+", "_", topic).strip("_") or "image"

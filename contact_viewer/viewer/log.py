@@ -161,7 +161,7 @@ class FrameLogger:
             medias.append(media)
         for entity, (times, blobs, medias) in group.items():
             self.rec.send_columns(entity, indexes=timestamps(times, self._start()),
-                                  columns=rr.EncodedImage.columns(blob=blobs,
+                                  columns=rr.EncodedImage.columns(blob=blob_array(blobs),
                                                                   media_type=medias))
             self._sent(sum(len(b) for b in blobs))
 
@@ -177,6 +177,20 @@ class FrameLogger:
         """Log what is still pending and stop the workers."""
         self._send(len(self._pending))
         self._pool.shutdown(wait=True)
+
+
+def blob_array(blobs: Sequence[bytes | npt.NDArray[np.uint8]]) -> pa.Array:
+    """Rerun's blob column (one blob a row) of these byte strings, built at once: their bytes
+    joined in one buffer (a single blob's: no copy) and their offsets. Rerun's own conversion
+    of a list makes an Arrow array of each blob in Python first (about 8 % of ``view
+    --save``'s main thread on a JPEG take)."""
+    lengths = np.fromiter((len(b) for b in blobs), np.int64, len(blobs))
+    offsets = np.zeros(len(blobs) + 1, np.int32)
+    np.cumsum(lengths, out=offsets[1:])
+    views = [np.frombuffer(b, np.uint8) for b in blobs]
+    joined = views[0] if len(views) == 1 else np.concatenate(views)
+    return pa.ListArray.from_arrays(pa.array(offsets), pa.array(joined),
+                                    type=rr.components.BlobBatch._ARROW_DATATYPE)
 
 
 def log_styles(rec: rr.RecordingStream) -> None:
@@ -413,8 +427,7 @@ def log_audio_clip(rec: rr.RecordingStream,
         t_ns = (min(tb.start_ns, tb.audio_start_ns) if first == 0
                 else tb.sample_to_ns(first - lead))
         set_time(rec, t_ns, tb.start_ns)
-        blob = pa.ListArray.from_arrays(pa.array([0, wav.size], pa.int32()), pa.array(wav),
-                                        type=rr.components.BlobBatch._ARROW_DATATYPE)
+        blob = blob_array([wav])
         del wav
         rec.log(paths.AUDIO_CLIP, rr.AssetAudio(contents=blob, media_type="audio/wav"))
         del blob

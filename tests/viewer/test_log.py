@@ -206,3 +206,17 @@ def test_a_long_clip_is_logged_in_parts_at_their_first_samples_times(tmp_path: P
     samples = [_pcm(wav)[1] for _, wav in out["parts"]]
     assert [s.size for s in samples] == [10 * rate, 10 * rate, 5 * rate + rate // 2]
     np.testing.assert_array_equal(np.concatenate(samples), _pcm(out["one"][0][1])[1])
+
+
+def test_the_blob_column_is_rerun_s_own_conversion() -> None:
+    """``blob_array`` builds the column Rerun builds from a list of byte strings (its own
+    conversion, the oracle): several frames, an empty one among them, and a single blob
+    given as a numpy array (the clip's WAV)."""
+    from contact_viewer.viewer.log import blob_array
+
+    frames = [b"\xff\xd8abc", b"", bytes(range(256)) * 3, b"z"]
+    assert blob_array(frames).equals(rr.components.BlobBatch(frames).as_arrow_array())
+    wav = np.frombuffer(b"RIFF....WAVEdata", np.uint8)
+    one = blob_array([wav])
+    assert one.equals(rr.components.BlobBatch([wav.tobytes()]).as_arrow_array())
+    assert one.values.to_numpy().ctypes.data == wav.ctypes.data  # no copy of one blob
