@@ -74,9 +74,10 @@ class BagView:
         return self.session.force
 
 
-#: What :func:`log_session` can leave out (``omit``): the mel window at the cursor and the
-#: force panels' series (the aligned strip's |F| is always logged). On a 30-min take a
-#: headless viewer held about 240 MB for the first and 150 MB for the second.
+#: What :func:`log_session` can leave out (``omit``): the mel window at the cursor (five
+#: 2-s images a second) and the force panels' series (the aligned strip's |F| is always
+#: logged). A headless viewer sent a 30-min take without its frames held 1182 MB, 945 MB
+#: without the mel window.
 OMITTABLE = frozenset({paths.MEL_LIVE, paths.FORCE_ROOT})
 
 
