@@ -46,10 +46,9 @@ from contact_viewer.cli.tune_commands import TuneCommands
 from contact_viewer.segments.segment import segment_audio
 from contact_viewer.session.settings import SessionSettings
 from contact_viewer.synthetic import BagSpec, write_bag
-from contact_viewer.viewer.frame_budget import LIVE_FRAME_BUDGET_BYTES
 from contact_viewer.viewer.layout import TuneLayout
 from contact_viewer.viewer.sinks import companion_stream
-from contact_viewer.viewer.tune import LiveTune, open_live_tune
+from contact_viewer.viewer.tune import LiveTune, live_viewer_limits, open_live_tune
 
 TARGET_MS = 100.0
 
@@ -127,8 +126,8 @@ def _run(bag: Path, tmp: Path, *, sink: str, changes: int, smoothing: bool, layo
         # A viewer's are thinned to its budget (``viewer.frame_budget``), as tune's.
         frames_to = (companion_stream(rec, viewer.url) if viewer is not None
                      else rec if sink in ("file", "null") else None)
-        budget = LIVE_FRAME_BUDGET_BYTES if viewer is not None else None
-        omit = layout.unshown() if viewer is not None and layout is not None else frozenset()
+        budget, omit = (live_viewer_limits(layout) if viewer is not None and layout is not None
+                        else (None, frozenset[str]()))
         started = time.perf_counter()
         live = open_live_tune(bag, rec, settings=SessionSettings(labels_dir=tmp / "labels"),
                               user="bench", client=client, layout=layout,

@@ -128,9 +128,8 @@ class AnnotateRun:
             raise
 
     def _load_session(self, progress: Progress) -> None:
-        from contact_viewer.viewer.frame_budget import LIVE_FRAME_BUDGET_BYTES
         from contact_viewer.viewer.sinks import companion_stream
-        from contact_viewer.viewer.tune import open_live_tune
+        from contact_viewer.viewer.tune import live_viewer_limits, open_live_tune
 
         layout = TuneLayout(self.settings.blueprint, model=self.model)
         # The frames follow the opened session (as tune's): on a stream of their own to
@@ -140,15 +139,14 @@ class AnnotateRun:
         # show.
         live_frames = self.settings.copy_dir is None
         frames_to = companion_stream(self.rec, self.grpc_url) if live_frames else self.rec
+        budget, omit = live_viewer_limits(layout) if live_frames else (None, frozenset[str]())
         try:
             live = open_live_tune(self.bag, self.rec,
                                   settings=self.opening.settings, user=self.settings.user,
                                   layout=layout,
                                   on_roles=lambda roles: layout.send_first(self.rec, roles),
-                                  frames_to=frames_to,
-                                  frames_budget_bytes=LIVE_FRAME_BUDGET_BYTES
-                                  if live_frames else None,
-                                  omit=layout.unshown() if live_frames else frozenset(),
+                                  frames_to=frames_to, frames_budget_bytes=budget,
+                                  omit=omit,
                                   on_frames=lambda done: progress.note(
                                       f"camera frames: {done.describe()}, "
                                       f"{done.finished_s or 0.0:.1f} s after the page was "

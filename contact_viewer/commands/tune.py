@@ -145,10 +145,9 @@ def open_tune(bag: Path, settings: TuneSettings | None = None, *,
     from blueprints import paths
     from contact_viewer.bag.open import check_path
     from contact_viewer.session.label_file import find_label_file
-    from contact_viewer.viewer.frame_budget import LIVE_FRAME_BUDGET_BYTES
     from contact_viewer.viewer.layout import TuneLayout
     from contact_viewer.viewer.sinks import close_live, companion_stream, open_live
-    from contact_viewer.viewer.tune import open_live_tune
+    from contact_viewer.viewer.tune import live_viewer_limits, open_live_tune
 
     settings = settings or TuneSettings()
     progress = progress or Progress()
@@ -180,8 +179,7 @@ def open_tune(bag: Path, settings: TuneSettings | None = None, *,
         budget, omit = None, frozenset[str]()
         if out.url is not None:
             frames_to = companion_stream(rec, out.url)
-            budget = None if choice.all_frames else LIVE_FRAME_BUDGET_BYTES
-            omit = layout.unshown()
+            budget, omit = live_viewer_limits(layout, all_frames=choice.all_frames)
         elif choice.save is not None:
             frames_to = rec
         live = open_live_tune(bag, rec, settings=session_settings, user=settings.user,

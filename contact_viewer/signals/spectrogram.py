@@ -34,9 +34,10 @@ class MelSpectrogram:
     def n_frames(self) -> int:
         return int(self.db.shape[1])
 
-#: STFT frames transformed at once: 1024 (of 1024 samples each) take about 30 MB of
-#: temporaries (the windowed frames, numpy's float64 FFT and its complex128 output); 4096
-#: took about 120 MB, most of ``view --save``'s memory beyond the data it keeps.
+
+#: STFT frames transformed at once. The windowed frames, numpy's float64 FFT and its
+#: complex128 output are temporaries of each block: at the peak of a long bag's reading,
+#: tracemalloc found about 100 MB of them with 4096 frames, 25 MB with 1024.
 BLOCK_FRAMES = 1024
 
 

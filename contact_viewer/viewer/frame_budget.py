@@ -17,8 +17,9 @@ from contact_viewer.units import NS_PER_S
 #: JPEG bytes a live viewer is sent over a whole take (its cameras together): 256 MiB, about
 #: 3.5 min of a 640x480 30 fps camera at full rate.
 LIVE_FRAME_BUDGET_BYTES = 256 << 20
-#: A raw frame's compressed size, as a fraction of its pixels' bytes (JPEG at quality 85 of
-#: a camera image: about 1/15 to 1/25), for frames compressed after the budget's choice.
+#: A raw frame's compressed size, as a fraction of its pixels' bytes, for frames compressed
+#: after the budget's choice: JPEG at quality 85 of the synthetic 640x480 scene is 1/26 of
+#: it; a real camera's more detailed images compress less, and erring high sends fewer.
 _RAW_TO_JPEG = 1 / 15
 
 
@@ -82,5 +83,5 @@ class FrameBudget:
             return f"all {self.kept} logged"
         every = self.seen / max(1, self.kept)
         return (f"{self.kept} of {self.seen} logged (about 1 in {every:.0f}: a live viewer "
-                f"is sent {self.budget_bytes / 2**20:.0f} MiB of frames spread over the "
+                f"is sent {self.budget_bytes / 2**20:.3g} MiB of frames spread over the "
                 "take; a saved recording keeps every frame)")

@@ -27,10 +27,13 @@ from contact_viewer.session.settings import SessionSettings
 from contact_viewer.session.tuning import TuningSession, prepare_tuning
 from contact_viewer.viewer.bag_view import BagView, FramePass, log_session, open_logged
 from contact_viewer.viewer.cursor import ViewerCursor
+from contact_viewer.viewer.frame_budget import LIVE_FRAME_BUDGET_BYTES
 from contact_viewer.viewer.generations import GenerationLogger, LayoutMaker
 
 if TYPE_CHECKING:
     from rerun.experimental import ViewerClient
+
+    from contact_viewer.viewer.layout import TuneLayout
 
 
 @dataclass
@@ -151,6 +154,16 @@ def open_live_tune(bag: Path, rec: rr.RecordingStream, *,
                             budget_bytes=frames_budget_bytes, on_done=on_frames)
                   if frames_to is not None else None)
     return LiveTune(session, view, logger, rec, cursor, notes, open_s, frame_pass)
+
+
+def live_viewer_limits(layout: TuneLayout, *, all_frames: bool = False
+                       ) -> tuple[int | None, frozenset[str]]:
+    """What a live viewer showing ``layout`` is spared, as :func:`open_live_tune`'s
+    ``frames_budget_bytes`` and ``omit``: the camera frames thinned to
+    ``viewer.frame_budget.LIVE_FRAME_BUDGET_BYTES`` (None with ``all_frames``), and the
+    entities the layout shows nowhere (``TuneLayout.unshown``). A saved recording is spared
+    nothing: (None, frozenset())."""
+    return (None if all_frames else LIVE_FRAME_BUDGET_BYTES), layout.unshown()
 
 
 def first_frame_s(session: BagSession) -> float:

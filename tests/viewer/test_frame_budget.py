@@ -24,7 +24,7 @@ from contact_viewer.units import NS_PER_S
 from contact_viewer.viewer.bag_view import OMITTABLE
 from contact_viewer.viewer.frame_budget import LIVE_FRAME_BUDGET_BYTES, FrameBudget, frame_bytes
 from contact_viewer.viewer.layout import TuneLayout
-from contact_viewer.viewer.tune import open_live_tune
+from contact_viewer.viewer.tune import live_viewer_limits, open_live_tune
 
 START_NS = 1_700_000_000 * NS_PER_S
 
@@ -88,6 +88,8 @@ def test_the_audio_layout_shows_neither_the_mel_at_the_cursor_nor_the_force_pane
     audio, default = TuneLayout("audio"), TuneLayout("default")
     assert audio.unshown() == OMITTABLE == {paths.MEL_LIVE, paths.FORCE_ROOT}
     assert default.unshown() == frozenset()  # it has a mel tab and force panels
+    assert live_viewer_limits(audio) == (LIVE_FRAME_BUDGET_BYTES, OMITTABLE)
+    assert live_viewer_limits(audio, all_frames=True) == (None, OMITTABLE)
     layout = blueprints.build("audio", tune=blueprints.TuneGenerations(1, 0))
     for shown in (paths.MEL_FULL, paths.STRIP_FORCE, paths.AUDIO_CLIP, paths.AUDIO_WAVEFORM,
                   paths.AUDIO_ENVELOPE_DB_ROOT, paths.INFO):
