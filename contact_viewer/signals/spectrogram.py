@@ -35,9 +35,9 @@ class MelSpectrogram:
         return int(self.db.shape[1])
 
 
-#: STFT frames transformed at once. The windowed frames, numpy's float64 FFT and its
-#: complex128 output are temporaries of each block: at the peak of a long bag's reading,
-#: tracemalloc found about 100 MB of them with 4096 frames, 25 MB with 1024.
+#: STFT frames transformed at once. The windowed frames and the FFT's output are
+#: temporaries of each block: at the peak of a long bag's reading, tracemalloc found about
+#: 100 MB of them with 4096 frames, 25 MB with 1024 (with numpy's float64 FFT).
 BLOCK_FRAMES = 1024
 
 
@@ -175,7 +175,11 @@ def _hann(n_fft: int) -> npt.NDArray[np.float32]:
 def _power(frames: npt.NDArray[np.float32], window: npt.NDArray[np.float32]
            ) -> npt.NDArray[np.float32]:
     """|rfft|^2 of each windowed frame (rows), float32, shape (frames, 1 + n_fft // 2)."""
-    spectrum = np.fft.rfft(frames * window, axis=1)
+    import scipy.fft
+
+    # scipy's FFT works in float32 (numpy's computes in float64 and casts back): on a
+    # block of 1024 frames of 2048 samples, 3.0 ms against 13 ms, and half the temporaries.
+    spectrum = scipy.fft.rfft(frames * window, axis=1, overwrite_x=True)
     power: npt.NDArray[np.float32] = (spectrum.real**2 + spectrum.imag**2).astype(np.float32)
     return power
 
