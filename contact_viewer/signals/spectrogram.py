@@ -39,6 +39,14 @@ class MelSpectrogram:
 #: temporaries of each block: at the peak of a long bag's reading, tracemalloc found about
 #: 100 MB of them with 4096 frames, 25 MB with 1024 (with numpy's float64 FFT).
 BLOCK_FRAMES = 1024
+#: STFT frames from this index on are transformed by scipy's FFT, those before it by
+#: numpy's. scipy's works in float32 (numpy's in float64, cast back): 2.8 ms against 8.9 ms
+#: a block of 1024 frames of 1024 samples, and half the temporaries; but importing
+#: ``scipy.fft`` costs about 0.19 s (the 15 s bag's view: 0.69 -> 0.88 s), repaid after
+#: some 30 blocks. So a take's first 32 blocks (6 min at 22.05 kHz and a hop of 256) go
+#: through numpy and a short take never imports scipy. The rule is by frame, so a frame's
+#: spectrum is the same bits whichever function computes it.
+FAST_FFT_FROM_FRAME = 32 * BLOCK_FRAMES
 
 
 def hz_to_mel(hz: npt.ArrayLike) -> npt.NDArray[np.float64]:
@@ -128,7 +136,7 @@ def power_blocks(y: npt.NDArray[np.floating] | SampleSource, *, n_fft: int, hop_
         # The block's stretch of the zero-padded signal (never the whole signal padded).
         piece = _padded(source, start * hop_length - pad, (count - 1) * hop_length + n_fft)
         frames = np.lib.stride_tricks.sliding_window_view(piece, n_fft)[::hop_length]
-        yield start, _power(frames, window)
+        yield start, _power(frames, window, start)
 
 
 def power_frames(y: npt.NDArray[np.floating] | SampleSource, frames: npt.NDArray[np.int64], *,
@@ -141,7 +149,15 @@ def power_frames(y: npt.NDArray[np.floating] | SampleSource, frames: npt.NDArray
     pieces = np.zeros((frames.size, n_fft), np.float32)
     for row, t in enumerate(frames.tolist()):
         pieces[row] = _padded(source, t * hop_length - pad, n_fft)
-    return _power(pieces, _hann(n_fft))
+    window = _hann(n_fft)
+    fast = np.asarray(frames) >= FAST_FFT_FROM_FRAME  # each row by its frame's FFT
+    if not fast.any():
+        return _power_numpy(pieces, window)
+    power = np.empty((frames.size, 1 + n_fft // 2), np.float32)
+    power[fast] = _power_scipy(pieces[fast], window)
+    if not fast.all():
+        power[~fast] = _power_numpy(pieces[~fast], window)
+    return power
 
 
 def _padded(source: SampleSource, lo: int, size: int) -> npt.NDArray[np.float32]:
@@ -172,13 +188,31 @@ def _hann(n_fft: int) -> npt.NDArray[np.float32]:
     return (0.5 - 0.5 * np.cos(2 * np.pi * np.arange(n_fft) / n_fft)).astype(np.float32)
 
 
-def _power(frames: npt.NDArray[np.float32], window: npt.NDArray[np.float32]
+def _power(frames: npt.NDArray[np.float32], window: npt.NDArray[np.float32], first: int
            ) -> npt.NDArray[np.float32]:
-    """|rfft|^2 of each windowed frame (rows), float32, shape (frames, 1 + n_fft // 2)."""
+    """|rfft|^2 of each windowed frame (rows: the frames ``first``, ``first + 1``, ...),
+    float32, shape (frames, 1 + n_fft // 2); each by the FFT :data:`FAST_FFT_FROM_FRAME`
+    gives its index."""
+    split = min(max(FAST_FFT_FROM_FRAME - first, 0), len(frames))
+    if split == len(frames):
+        return _power_numpy(frames, window)
+    if split == 0:
+        return _power_scipy(frames, window)
+    return np.concatenate((_power_numpy(frames[:split], window),
+                           _power_scipy(frames[split:], window)))
+
+
+def _power_numpy(frames: npt.NDArray[np.float32], window: npt.NDArray[np.float32]
+                 ) -> npt.NDArray[np.float32]:
+    spectrum = np.fft.rfft(frames * window, axis=1)
+    power: npt.NDArray[np.float32] = (spectrum.real**2 + spectrum.imag**2).astype(np.float32)
+    return power
+
+
+def _power_scipy(frames: npt.NDArray[np.float32], window: npt.NDArray[np.float32]
+                 ) -> npt.NDArray[np.float32]:
     import scipy.fft
 
-    # scipy's FFT works in float32 (numpy's computes in float64 and casts back): on a
-    # block of 1024 frames of 2048 samples, 3.0 ms against 13 ms, and half the temporaries.
     spectrum = scipy.fft.rfft(frames * window, axis=1, overwrite_x=True)
     power: npt.NDArray[np.float32] = (spectrum.real**2 + spectrum.imag**2).astype(np.float32)
     return power
@@ -263,7 +297,8 @@ class MelStream:
             frames = np.lib.stride_tricks.sliding_window_view(buffer, self.n_fft)[
                 ::self.hop_length]
             for start in range(0, n_frames, self.block_frames):
-                power = _power(frames[start:start + self.block_frames], self._window)
+                power = _power(frames[start:start + self.block_frames], self._window,
+                               self._next + start)
                 mel[:, start:start + power.shape[0]] = self.filters @ power.T
             self._next += n_frames
             rest = buffer[n_frames * self.hop_length:].copy()

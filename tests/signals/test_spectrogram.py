@@ -132,3 +132,44 @@ def test_model_features_use_this_spectrogram_without_librosa() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+@pytest.mark.parametrize("fast_from", [0, 7, 10**9])
+def test_frames_on_both_sides_of_the_fast_fft_rule_equal_librosa_and_each_other(
+        monkeypatch: pytest.MonkeyPatch, fast_from: int) -> None:
+    """Frames from ``FAST_FFT_FROM_FRAME`` on go through scipy's FFT, those before through
+    numpy's: both equal librosa's STFT, and a frame's row is the same bits from
+    ``power_blocks`` (blocks straddling the rule), ``power_frames`` and ``MelStream``."""
+    from contact_viewer.signals import spectrogram
+
+    monkeypatch.setattr(spectrogram, "FAST_FFT_FROM_FRAME", fast_from)
+    n_fft, hop = 512, 128
+    y = np.random.default_rng(3).normal(0.0, 0.3, 4000).astype(np.float32)
+    ref = np.abs(librosa.stft(y.astype(np.float64), n_fft=n_fft, hop_length=hop)) ** 2
+    blocks = np.concatenate([p for _, p in power_blocks(y, n_fft=n_fft, hop_length=hop,
+                                                        block_frames=4)])
+    np.testing.assert_allclose(blocks.T, ref, rtol=1e-3, atol=1e-5 * float(ref.max()))
+    picked = np.array([12, 0, 6, 7, 30, 3, 8, blocks.shape[0] - 1], np.int64)
+    np.testing.assert_array_equal(power_frames(y, picked, n_fft=n_fft, hop_length=hop),
+                                  blocks[picked])
+    stream = spectrogram.MelStream(16000, n_mels=32, n_fft=n_fft, hop_length=hop,
+                                   block_frames=4)
+    columns = [stream.push(y[a:a + 333]) for a in range(0, y.size, 333)] + [stream.finish()]
+    whole = mel_spectrogram(y, 16000, n_mels=32, n_fft=n_fft, hop_length=hop, block_frames=4)
+    np.testing.assert_array_equal(stream.spectrogram(columns).db, whole.db)
+
+
+def test_a_short_take_never_imports_scipy_fft() -> None:
+    """Importing scipy.fft costs ~0.19 s: a 15 s take's spectrogram is made without it, an
+    hour's from the rule's frame on with it."""
+    code = (
+        "import sys, numpy as np\n"
+        "from contact_viewer.signals import spectrogram as s\n"
+        "y = np.zeros(22050 * 15, np.float32)\n"
+        "s.mel_spectrogram(y, 22050)\n"
+        "short = 'scipy.fft' in sys.modules\n"
+        "p = s.power_frames(y, np.array([s.FAST_FFT_FROM_FRAME]), n_fft=1024, hop_length=256)\n"
+        "print(short, 'scipy.fft' in sys.modules, p.shape)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False True (1, 513)"
