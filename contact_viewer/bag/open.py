@@ -160,6 +160,11 @@ def open_bag(path: Path) -> Iterator[OpenedBag]:
                 raise BagError(f"bag is damaged and could not be recovered: {err}",
                                path=path) from err
         stack.callback(reader.close)
+        if ros1:  # its index in arrays (``bag.compact_index``: ~150 MB less an hour)
+            from contact_viewer.bag.compact_index import compact_index
+
+            for storage_reader in reader.readers:
+                compact_index(storage_reader)
         yield OpenedBag(path=path, reader=reader, warnings=warnings, recovered_from=recovered)
 
 

@@ -138,6 +138,7 @@ def open_logged(path: Path, rec: rr.RecordingStream, settings: SessionSettings |
         frame_logger.close()
         waveform.close()
         mel_pass = mel.result()
+    log.release_freed()  # what reading let go of (the bag's index, the frames' buffers)
     return Opened(session, frame_logger.count, mel_pass)
 
 

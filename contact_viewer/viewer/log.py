@@ -172,6 +172,7 @@ class FrameLogger:
         if self._unflushed >= self.flush_bytes:
             self.rec.flush()
             self._unflushed = 0
+            release_freed()  # the frames' buffers the sink has let go of
 
     def close(self) -> None:
         """Log what is still pending and stop the workers."""
