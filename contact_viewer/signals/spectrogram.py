@@ -204,16 +204,17 @@ def _power(frames: npt.NDArray[np.float32], window: npt.NDArray[np.float32], fir
 
 def _power_numpy(frames: npt.NDArray[np.float32], window: npt.NDArray[np.float32]
                  ) -> npt.NDArray[np.float32]:
-    spectrum = np.fft.rfft(frames * window, axis=1)
-    power: npt.NDArray[np.float32] = (spectrum.real**2 + spectrum.imag**2).astype(np.float32)
-    return power
+    return _squared(np.fft.rfft(frames * window, axis=1))
 
 
 def _power_scipy(frames: npt.NDArray[np.float32], window: npt.NDArray[np.float32]
                  ) -> npt.NDArray[np.float32]:
     import scipy.fft
 
-    spectrum = scipy.fft.rfft(frames * window, axis=1, overwrite_x=True)
+    return _squared(scipy.fft.rfft(frames * window, axis=1, overwrite_x=True))
+
+
+def _squared(spectrum: npt.NDArray[np.complexfloating]) -> npt.NDArray[np.float32]:
     power: npt.NDArray[np.float32] = (spectrum.real**2 + spectrum.imag**2).astype(np.float32)
     return power
 

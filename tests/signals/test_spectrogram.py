@@ -121,17 +121,22 @@ def test_power_spectrogram_equals_librosa_stft(n: int, n_fft: int, hop_length: i
 
 def test_model_features_use_this_spectrogram_without_librosa() -> None:
     """Predicting with a features model computes its STFT and mel here: librosa never loads."""
-    code = (
-        "import sys, numpy as np\n"
+    assert _printed_by_a_new_python(
         "from contact_viewer.model.config import ModelConfig\n"
         "from contact_viewer.model.features import frame_features\n"
         "y = np.random.default_rng(0).normal(0, 0.1, 22050 * 2)\n"
         "f = frame_features(y, 22050, config=ModelConfig())\n"
         "assert f.shape[0] > 0 and np.isfinite(f).all()\n"
         "print(sorted(m for m in ('librosa', 'numba') if m in sys.modules))\n"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "[]"
+    ) == "[]"
+
+
+def _printed_by_a_new_python(code: str) -> str:
+    """What ``code`` prints in a Python of its own (``sys`` and ``numpy as np`` imported):
+    which modules a computation imports can only be seen from a fresh start."""
+    out = subprocess.run([sys.executable, "-c", "import sys, numpy as np\n" + code],
+                         capture_output=True, text=True, check=True)
+    return out.stdout.strip()
 
 
 @pytest.mark.parametrize("fast_from", [0, 7, 10**9])
@@ -162,14 +167,11 @@ def test_frames_on_both_sides_of_the_fast_fft_rule_equal_librosa_and_each_other(
 def test_a_short_take_never_imports_scipy_fft() -> None:
     """Importing scipy.fft costs ~0.19 s: a 15 s take's spectrogram is made without it, an
     hour's from the rule's frame on with it."""
-    code = (
-        "import sys, numpy as np\n"
+    assert _printed_by_a_new_python(
         "from contact_viewer.signals import spectrogram as s\n"
         "y = np.zeros(22050 * 15, np.float32)\n"
         "s.mel_spectrogram(y, 22050)\n"
         "short = 'scipy.fft' in sys.modules\n"
         "p = s.power_frames(y, np.array([s.FAST_FFT_FROM_FRAME]), n_fft=1024, hop_length=256)\n"
         "print(short, 'scipy.fft' in sys.modules, p.shape)\n"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "False True (1, 513)"
+    ) == "False True (1, 513)"
