@@ -12,7 +12,7 @@ Freeing the tuples alone gives no memory back: the reader made its chunk records
 chunk, kept while the bag is open) between each chunk's index entries, so every block of
 memory that held entries also holds a few records and stays. The records are therefore made
 again (equal values, new objects) once the entries are gone. On the hour-long bag the
-open reader's process went from 216 MB to 77 MB, and iterating all its messages took 4.7 s
+open reader's process went from 216 MiB to 77 MiB, and iterating all its messages took 4.7 s
 instead of 4.3 s (one run each).
 
 Only what is described is touched; a reader whose state does not look like it is left as

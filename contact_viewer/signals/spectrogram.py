@@ -136,7 +136,7 @@ def power_blocks(y: npt.NDArray[np.floating] | SampleSource, *, n_fft: int, hop_
         # The block's stretch of the zero-padded signal (never the whole signal padded).
         piece = _padded(source, start * hop_length - pad, (count - 1) * hop_length + n_fft)
         frames = np.lib.stride_tricks.sliding_window_view(piece, n_fft)[::hop_length]
-        yield start, _power(frames, window, start)
+        yield start, _power(frames, window, np.arange(start, start + count))
 
 
 def power_frames(y: npt.NDArray[np.floating] | SampleSource, frames: npt.NDArray[np.int64], *,
@@ -149,15 +149,7 @@ def power_frames(y: npt.NDArray[np.floating] | SampleSource, frames: npt.NDArray
     pieces = np.zeros((frames.size, n_fft), np.float32)
     for row, t in enumerate(frames.tolist()):
         pieces[row] = _padded(source, t * hop_length - pad, n_fft)
-    window = _hann(n_fft)
-    fast = np.asarray(frames) >= FAST_FFT_FROM_FRAME  # each row by its frame's FFT
-    if not fast.any():
-        return _power_numpy(pieces, window)
-    power = np.empty((frames.size, 1 + n_fft // 2), np.float32)
-    power[fast] = _power_scipy(pieces[fast], window)
-    if not fast.all():
-        power[~fast] = _power_numpy(pieces[~fast], window)
-    return power
+    return _power(pieces, _hann(n_fft), frames)
 
 
 def _padded(source: SampleSource, lo: int, size: int) -> npt.NDArray[np.float32]:
@@ -188,18 +180,20 @@ def _hann(n_fft: int) -> npt.NDArray[np.float32]:
     return (0.5 - 0.5 * np.cos(2 * np.pi * np.arange(n_fft) / n_fft)).astype(np.float32)
 
 
-def _power(frames: npt.NDArray[np.float32], window: npt.NDArray[np.float32], first: int
-           ) -> npt.NDArray[np.float32]:
-    """|rfft|^2 of each windowed frame (rows: the frames ``first``, ``first + 1``, ...),
-    float32, shape (frames, 1 + n_fft // 2); each by the FFT :data:`FAST_FFT_FROM_FRAME`
-    gives its index."""
-    split = min(max(FAST_FFT_FROM_FRAME - first, 0), len(frames))
-    if split == len(frames):
+def _power(frames: npt.NDArray[np.float32], window: npt.NDArray[np.float32],
+           index: npt.NDArray[np.int64]) -> npt.NDArray[np.float32]:
+    """|rfft|^2 of each windowed frame (rows; ``index``: each row's frame index), float32,
+    shape (frames, 1 + n_fft // 2); each row by the FFT :data:`FAST_FFT_FROM_FRAME` gives
+    its frame."""
+    fast = np.asarray(index) >= FAST_FFT_FROM_FRAME
+    if not fast.any():
         return _power_numpy(frames, window)
-    if split == 0:
+    if fast.all():
         return _power_scipy(frames, window)
-    return np.concatenate((_power_numpy(frames[:split], window),
-                           _power_scipy(frames[split:], window)))
+    power = np.empty((len(frames), frames.shape[1] // 2 + 1), np.float32)
+    power[fast] = _power_scipy(frames[fast], window)
+    power[~fast] = _power_numpy(frames[~fast], window)
+    return power
 
 
 def _power_numpy(frames: npt.NDArray[np.float32], window: npt.NDArray[np.float32]
@@ -298,8 +292,9 @@ class MelStream:
             frames = np.lib.stride_tricks.sliding_window_view(buffer, self.n_fft)[
                 ::self.hop_length]
             for start in range(0, n_frames, self.block_frames):
-                power = _power(frames[start:start + self.block_frames], self._window,
-                               self._next + start)
+                rows = frames[start:start + self.block_frames]
+                first = self._next + start
+                power = _power(rows, self._window, np.arange(first, first + len(rows)))
                 mel[:, start:start + power.shape[0]] = self.filters @ power.T
             self._next += n_frames
             rest = buffer[n_frames * self.hop_length:].copy()
