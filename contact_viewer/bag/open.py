@@ -9,6 +9,7 @@ import tempfile
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from contact_viewer.bag.discover import bag_stem, bag_suffix, is_ros2_folder
 from contact_viewer.bag.sniff import bag_storage
@@ -129,7 +130,7 @@ def open_bag(path: Path) -> Iterator[OpenedBag]:
         failure: str | None = None
         try:
             reader = AnyReader([readable], default_typestore=store)  # ROS 2 reads metadata here
-            reader.open()
+            _open(reader, ros1)
         except AnyReaderError as err:
             failure = str(err)
             if _storage_opens(readable, ros1):
@@ -155,17 +156,29 @@ def open_bag(path: Path) -> Iterator[OpenedBag]:
             warnings.append(f"{path}: bag is damaged ({failure.rstrip('.')}); {report.summary()}")
             reader = AnyReader([recovered])
             try:
-                reader.open()
+                _open(reader, ros1)
             except AnyReaderError as err:
                 raise BagError(f"bag is damaged and could not be recovered: {err}",
                                path=path) from err
         stack.callback(reader.close)
-        if ros1:  # its index in arrays (``bag.compact_index``: ~150 MB less an hour)
-            from contact_viewer.bag.compact_index import compact_index
-
-            for storage_reader in reader.readers:
-                compact_index(storage_reader)
         yield OpenedBag(path=path, reader=reader, warnings=warnings, recovered_from=recovered)
+
+
+def _open(reader: Any, ros1: bool) -> None:
+    """Open an AnyReader; a ROS 1 bag's index is read into arrays (``bag.compact_index``:
+    ~150 MB less an hour, and opened in a tenth of the time)."""
+    if not ros1:
+        reader.open()
+        return
+    from contact_viewer.bag.compact_index import compact_index, read_index_as_arrays
+
+    for storage_reader in reader.readers:
+        read_index_as_arrays(storage_reader)
+    reader.open()
+    for storage_reader in reader.readers:
+        compact_index(storage_reader)
+    # AnyReader's list is its readers' (rosbags' own ``_open``), now with their counts.
+    reader.connections = [c for r in reader.readers for c in r.connections]
 
 
 def recovery_folder() -> Path:

@@ -121,6 +121,16 @@ class WrenchCollector:
         if len(self._sizes) >= self.block:
             self.parse()
 
+    def add_many(self, data: bytes, sizes: npt.NDArray[np.int64],
+                 t_ns: npt.NDArray[np.int64]) -> None:
+        """Several messages at once: their bytes joined, each one's size and receive time
+        (ns); parsed as one block (``bag.ros1_messages`` hands a chunk's at a time)."""
+        self._buf += data
+        self._sizes.frombytes(np.asarray(sizes, np.uint32).tobytes())
+        self._recv.frombytes(np.asarray(t_ns, np.int64).tobytes())
+        if len(self._sizes) >= self.block:
+            self.parse()
+
     def __len__(self) -> int:
         return len(self.recv_ns) + len(self._recv)
 

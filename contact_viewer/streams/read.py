@@ -15,7 +15,7 @@ bag clock at the stream's first receive time, keeping their spacing, with a warn
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import SimpleNamespace
@@ -24,8 +24,10 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from contact_viewer.bag import ros1_messages
 from contact_viewer.bag.open import open_bag
 from contact_viewer.bag.roles import StreamRoles, detect_roles
+from contact_viewer.bag.ros1_messages import ColumnSink
 from contact_viewer.errors import BagError, StreamError
 from contact_viewer.streams.audio_input import AudioInput
 from contact_viewer.streams.images import decode_compressed_image, decode_raw_image
@@ -187,7 +189,24 @@ def read_bag(
             warnings.append(f"{path}: stopped reading at a damaged chunk ({err}); "
                             "showing the messages before it")
 
-        for conn, t_ns, raw in _intact_messages(reader, wanted, damaged):
+        def wrench_block(conn: Any, data: bytes, sizes: npt.NDArray[np.int64],
+                         times: npt.NDArray[np.int64]) -> None:
+            """A chunk's force messages at once (``bag.ros1_messages``)."""
+            assert wrench is not None
+            topic = conn.topic
+            counts[topic] = counts.get(topic, 0) + int(times.size)
+            lo, hi = int(times.min()), int(times.max())
+            first_seen[topic] = min(first_seen.get(topic, lo), lo)
+            last_seen[topic] = max(last_seen.get(topic, hi), hi)
+            try:
+                wrench.add_many(data, sizes, times)
+            except KeyError as err:
+                raise BagError(f"cannot decode {topic} ({conn.msgtype}): unknown type {err}",
+                               path=path) from err
+
+        columns = ({c.id: wrench_block for c in wanted if c.topic == roles.wrench}
+                   if wrench is not None else {})
+        for conn, t_ns, raw in _intact_messages(reader, wanted, damaged, columns):
             topic = conn.topic
             counts[topic] = counts.get(topic, 0) + 1
             first_seen.setdefault(topic, t_ns)
@@ -310,14 +329,24 @@ def read_bag(
 
 
 def _intact_messages(reader: Any, connections: Sequence[Any],
-                     damaged: Callable[[Exception], None]) -> Iterator[tuple[Any, int, bytes]]:
+                     damaged: Callable[[Exception], None],
+                     columns: Mapping[int, ColumnSink] | None = None,
+                     ) -> Iterator[tuple[Any, int, bytes]]:
     """``reader.messages(connections=...)`` up to a damaged chunk, which is told to
     ``damaged`` and ends them: the storage readers' own errors (ROS 1 and ROS 2 have no
-    common base), or the decompressor's (lz4: RuntimeError, bz2: OSError, zstd: ValueError)."""
+    common base), or the decompressor's (lz4: RuntimeError, bz2: OSError, zstd: ValueError).
+
+    A ROS 1 bag's are read a chunk at a time (``bag.ros1_messages``), and those of the
+    connections in ``columns`` handed to their sinks a chunk at a time instead of yielded;
+    another bag's are all yielded (rosbags' ``messages``)."""
     from rosbags.rosbag1 import ReaderError as Ros1ReaderError
     from rosbags.rosbag2 import ReaderError as Ros2ReaderError
 
-    messages = reader.messages(connections=connections)
+    readers: Sequence[Any] = getattr(reader, "readers", ())
+    if len(readers) == 1 and ros1_messages.can_read(readers[0]):
+        messages = ros1_messages.messages(readers[0], connections, columns)
+    else:
+        messages = reader.messages(connections=connections)
     while True:
         try:
             message = next(messages)

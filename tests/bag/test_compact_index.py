@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
+from rosbags.rosbag1 import Reader
 
 from contact_viewer.bag import compact_index as compact
 from contact_viewer.bag.open import open_bag
@@ -62,17 +63,50 @@ def test_a_small_bag_and_another_reader_are_left_as_they_are(ros1_bag: BagTruth)
     assert odd.indexes == {1: [(1, 2, 3)]}
 
 
-def test_open_bag_compacts_a_long_bag_and_reads_it_the_same(
+def _rosbags_lists(path: Path) -> tuple[dict[int, list[Any]], list[tuple[int, str, int]]]:
+    with Reader(path) as plain:
+        return ({k: list(v) for k, v in plain.indexes.items()},
+                [(c.id, c.topic, c.msgcount) for c in plain.connections])
+
+
+@pytest.mark.parametrize("rosbags_reads", [False, True], ids=["numpy", "rosbags-records"])
+def test_an_index_read_as_arrays_is_rosbags_own(
+        ros1_bag: BagTruth, rosbags_reads: bool, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Read with numpy, or each record handed to rosbags (a record not as expected): the
+    same entries, in the same order, and the same message counts as rosbags' lists."""
+    if rosbags_reads:
+        monkeypatch.setattr(compact, "_index_header", lambda head: None)
+    indexes, connections = _rosbags_lists(ros1_bag.path)
+    reader = Reader(ros1_bag.path)
+    assert compact.read_index_as_arrays(reader)
+    with reader:
+        n = compact.compact_index(reader)
+        assert n == sum(len(v) for v in indexes.values()) > 0
+        assert [(c.id, c.topic, c.msgcount) for c in reader.connections] == connections
+        for conn, entries in indexes.items():
+            index = reader.indexes[conn]
+            assert isinstance(index, compact.CompactIndex) and index.nbytes == 24 * len(index)
+            # IndexData compares by time only: compare the fields
+            assert [tuple(e) for e in index] == [tuple(e) for e in entries]
+    assert not compact.read_index_as_arrays(object())
+
+
+def test_open_bag_reads_the_index_as_arrays_and_the_bag_the_same(
         ros1_bag: BagTruth, monkeypatch: pytest.MonkeyPatch) -> None:
+    """``open_bag``'s reader (index in arrays, any length) against rosbags' own reading of
+    the same bag (its lists, its ``messages``)."""
+    with open_bag(ros1_bag.path) as opened:
+        reader: Any = opened.reader
+        assert all(isinstance(v, compact.CompactIndex) for v in reader.readers[0].indexes.values())
+        counts = [(c.topic, c.msgcount) for c in reader.connections]
+    with AnyReader([ros1_bag.path]) as plain:
+        assert counts == [(c.topic, c.msgcount) for c in plain.connections]
+    after = read_bag(ros1_bag.path)
+    monkeypatch.setattr(compact, "read_index_as_arrays", lambda reader: False)
     monkeypatch.setattr(compact, "COMPACT_FROM_MESSAGES", 10**9)
     with open_bag(ros1_bag.path) as opened:
         assert all(isinstance(v, list) for v in opened.reader.readers[0].indexes.values())  # type: ignore[attr-defined]
     before = read_bag(ros1_bag.path)
-    monkeypatch.setattr(compact, "COMPACT_FROM_MESSAGES", 1)
-    with open_bag(ros1_bag.path) as opened:
-        indexes = opened.reader.readers[0].indexes  # type: ignore[attr-defined]
-        assert all(isinstance(v, compact.CompactIndex) for v in indexes.values())
-    after = read_bag(ros1_bag.path)
     assert before.audio is not None and after.audio is not None
     np.testing.assert_array_equal(after.audio.samples, before.audio.samples)
     assert before.wrench is not None and after.wrench is not None

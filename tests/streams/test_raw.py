@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
@@ -78,13 +79,20 @@ def test_the_collector_parses_blocks_of_one_layout_and_of_mixed_ones_alike(ros_v
         fallback_calls.append(raw)
         raise AssertionError("the layouts here are all readable")
 
-    collector = WrenchCollector(ros_version == 2, True, fallback, block=4)
+    one = WrenchCollector(ros_version == 2, True, fallback, block=4)
     for i, (raw, _) in enumerate(messages):
-        collector.add(raw, 5000 + i)
-    recv, stamps, values = collector.arrays()
-    assert recv.tolist() == [5000 + i for i in range(len(ids))]
-    assert stamps is not None and stamps.tolist() == [s for _, (s, _) in messages]
-    assert [tuple(row) for row in values.tolist()] == [v for _, (_, v) in messages]
+        one.add(raw, 5000 + i)
+    # the same messages handed over in runs of 3, 1, 7 and 3 (chunks: ``add_many``)
+    many = WrenchCollector(ros_version == 2, True, fallback, block=4)
+    for lo, hi in ((0, 3), (3, 4), (4, 11), (11, 14)):
+        run = [raw for raw, _ in messages[lo:hi]]
+        many.add_many(b"".join(run), np.array([len(r) for r in run], np.int64),
+                      np.arange(5000 + lo, 5000 + hi, dtype=np.int64))
+    for collector in (one, many):
+        recv, stamps, values = collector.arrays()
+        assert recv.tolist() == [5000 + i for i in range(len(ids))]
+        assert stamps is not None and stamps.tolist() == [s for _, (s, _) in messages]
+        assert [tuple(row) for row in values.tolist()] == [v for _, (_, v) in messages]
     assert not fallback_calls
 
 

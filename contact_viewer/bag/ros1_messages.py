@@ -1,0 +1,220 @@
+"""A ROS 1 bag's messages read a chunk at a time with numpy, from its index in arrays
+(:mod:`contact_viewer.bag.compact_index`), instead of rosbags' Python parse of each record.
+
+rosbags' ``Reader.messages`` parses every message record's header in Python (about 4 µs a
+message): 4.4 s of the 900,000 force messages of an hour at 250 Hz, more than reading its
+108,000 camera frames. Here each chunk is read once (rosbags' own chunk records and
+decompressors) and the records of its messages located with numpy: the header of each is
+checked against the first's (same fields and length, op 2: message data, the index's
+connection and time), the data taken from after it. A chunk whose records do not all look
+like that is read record by record as rosbags reads them (a connection record before a
+message skipped, rosbags' errors raised).
+
+:func:`messages` yields (connection, time ns, bytes) in rosbags' order (by time; equal times
+in the order of ``connections``, then of the index). The messages of the connections named
+in ``columns`` are not yielded but handed, a chunk at a time, to their sink: their bytes
+joined in one buffer, each one's size and time; a sink is given each chunk once, in the
+order chunks are first needed (times across calls are not in order when chunks overlap in
+time).
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from io import BytesIO
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from contact_viewer.bag.compact_index import CompactIndex
+from contact_viewer.units import NS_PER_S
+
+#: Receives one chunk's messages of a connection: their data joined, each one's size (bytes)
+#: and receive time (ns).
+ColumnSink = Callable[[Any, bytes, npt.NDArray[np.int64], npt.NDArray[np.int64]], None]
+_MSGDATA = 2  # rosbags' RecordType.MSGDATA
+
+
+def can_read(reader: Any) -> bool:
+    """Whether :func:`messages` reads this rosbags reader: a ROS 1 ``Reader`` whose index is
+    in arrays."""
+    indexes = getattr(reader, "indexes", None)
+    return (isinstance(indexes, dict) and bool(indexes)
+            and all(isinstance(v, CompactIndex) for v in indexes.values())
+            and isinstance(getattr(reader, "chunks", None), dict))
+
+
+def messages(reader: Any, connections: Sequence[Any],
+             columns: Mapping[int, ColumnSink] | None = None
+             ) -> Iterator[tuple[Any, int, bytes]]:
+    """The messages of ``connections`` of an open rosbags ROS 1 ``Reader`` (:func:`can_read`)
+    as ``reader.messages(connections)`` yields them, but those of the connection ids in
+    ``columns``, which go to their sinks (see the module). Raises rosbags' ``ReaderError``
+    on a damaged chunk, after the messages before it."""
+    columns = columns or {}
+    by_id = {c.id: c for c in reader.connections}
+    rows = [c for c in connections if c.id not in columns]
+    times, chunk_pos, offsets, conn_ids = _merged(reader, rows)
+    order = np.argsort(times, kind="stable")  # rosbags' heapq.merge of the sorted lists
+    times, chunk_pos, offsets, conn_ids = (times[order], chunk_pos[order], offsets[order],
+                                           conn_ids[order])
+    # Per chunk, the column messages it holds (handed on when the chunk is first read).
+    pending: dict[int, list[tuple[int, npt.NDArray[np.int64], npt.NDArray[np.int64]]]] = {}
+    for conn_id in columns:
+        if conn_id not in reader.indexes:
+            continue
+        c_times, c_pos, c_offsets = reader.indexes[conn_id].columns
+        for lo, hi in _runs(c_pos):
+            pending.setdefault(int(c_pos[lo]), []).append(
+                (conn_id, c_times[lo:hi], c_offsets[lo:hi]))
+
+    def chunk(pos: int) -> bytes:
+        raw = _read_chunk(reader, pos)
+        for conn_id, c_times, c_offsets in pending.pop(pos, ()):
+            data, sizes = _column(raw, c_offsets, c_times, conn_id)
+            columns[conn_id](by_id[conn_id], data, sizes, c_times)
+        return raw
+
+    for lo, hi in _runs(chunk_pos):
+        raw = chunk(int(chunk_pos[lo]))
+        spans = _spans(raw, offsets[lo:hi], times[lo:hi], conn_ids[lo:hi])
+        if spans is None:  # a record not as the others: rosbags' own reading
+            for i in range(lo, hi):
+                conn_id, data = _record(raw, int(offsets[i]), int(times[i]))
+                yield by_id[conn_id], int(times[i]), data
+            continue
+        for i, (start, end) in zip(range(lo, hi), spans.tolist(), strict=True):
+            yield by_id[int(conn_ids[i])], int(times[i]), raw[start:end]
+    for pos in sorted(pending, key=lambda p: int(reader.chunks[p].datapos)):
+        chunk(pos)  # chunks of column messages only
+
+
+def _runs(values: npt.NDArray[np.int64]) -> list[tuple[int, int]]:
+    """(start, end) of each run of equal consecutive ``values`` (entries of one chunk)."""
+    starts = np.flatnonzero(np.r_[True, values[1:] != values[:-1]]) if values.size else ()
+    return list(itertools.pairwise([*map(int, starts), int(values.size)]))
+
+
+def _merged(reader: Any, rows: Sequence[Any]) -> tuple[npt.NDArray[np.int64], ...]:
+    """The index entries of ``rows``' connections one after the other: times, chunk
+    positions, offsets and connection ids."""
+    parts = [reader.indexes[c.id].columns for c in rows if c.id in reader.indexes]
+    if not parts:
+        empty = np.zeros(0, np.int64)
+        return empty, empty, empty, empty
+    ids = [np.full(p[0].size, c.id, np.int64) for c, p in zip(
+        [c for c in rows if c.id in reader.indexes], parts, strict=True)]
+    return (np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]),
+            np.concatenate([p[2] for p in parts]), np.concatenate(ids))
+
+
+def _read_chunk(reader: Any, pos: int) -> bytes:
+    """A chunk's records, decompressed (rosbags' chunk record, reading and decompressor)."""
+    from rosbags.rosbag1.reader import read_bytes
+
+    record = reader.chunks[pos]
+    reader.bio.seek(record.datapos)
+    return bytes(record.decompressor(read_bytes(reader.bio, record.datasize)))
+
+
+def _u32(buf: npt.NDArray[np.uint8], at: npt.NDArray[np.int64]) -> npt.NDArray[np.int64]:
+    """The little-endian uint32 at each of ``at`` (all inside ``buf``)."""
+    return np.ascontiguousarray(buf[at[:, None] + np.arange(4)]).view("<u4")[:, 0].astype(
+        np.int64)
+
+
+def _spans(raw: bytes, offsets: npt.NDArray[np.int64], times: npt.NDArray[np.int64],
+           conn_ids: npt.NDArray[np.int64]) -> npt.NDArray[np.int64] | None:
+    """(start, end) of each message's data in the chunk ``raw``, or None unless every
+    record at ``offsets`` is a message data record whose header has the first one's fields
+    and length, its entry's connection and time (see the module)."""
+    from rosbags.rosbag1.reader import Header
+
+    buf = np.frombuffer(raw, np.uint8)
+    first = int(offsets[0])
+    if first < 0 or first + 4 > buf.size:
+        return None
+    head_len = int(_u32(buf, offsets[:1])[0])
+    if first + 8 + head_len > buf.size:
+        return None
+    try:
+        header = Header.read(BytesIO(raw[first:first + 4 + head_len]))
+        if header.get_uint8("op") != _MSGDATA:
+            return None
+    except Exception:  # rosbags' own reading reports it
+        return None
+    conn_at = _value_at(raw, first, head_len, b"conn", 4)
+    time_at = _value_at(raw, first, head_len, b"time", 8)
+    if conn_at is None or time_at is None or offsets.min() < 0 or (
+            offsets.max() + 8 + head_len > buf.size):
+        return None
+    heads = buf[offsets[:, None] + np.arange(4 + head_len)]
+    same = np.ones(4 + head_len, bool)
+    same[conn_at:conn_at + 4] = same[time_at:time_at + 8] = False
+    if not np.array_equal(heads[:, same], np.broadcast_to(heads[0, same], heads[:, same].shape)):
+        return None
+    conns = np.ascontiguousarray(heads[:, conn_at:conn_at + 4]).view("<u4")[:, 0]
+    sec, nsec = (np.ascontiguousarray(heads[:, time_at + k:time_at + k + 4]).view("<u4")[:, 0]
+                 for k in (0, 4))
+    if not (np.array_equal(conns, conn_ids)
+            and np.array_equal(sec.astype(np.int64) * NS_PER_S + nsec, times)):
+        return None
+    starts = offsets + 8 + head_len
+    ends = starts + _u32(buf, offsets + 4 + head_len)
+    if ends.max() > buf.size:
+        return None
+    return np.stack([starts, ends], axis=1)
+
+
+def _value_at(raw: bytes, start: int, head_len: int, name: bytes, size: int) -> int | None:
+    """Offset (from the record's start) of field ``name``'s value of ``size`` bytes in the
+    record header at ``start``, or None."""
+    at = start + 4
+    end = at + head_len
+    while at + 4 <= end:
+        field_len = int.from_bytes(raw[at:at + 4], "little")
+        field = raw[at + 4:at + 4 + field_len]
+        if field.startswith(name + b"=") and field_len == len(name) + 1 + size:
+            return at + 4 + len(name) + 1 - start
+        at += 4 + field_len
+    return None
+
+
+def _record(raw: bytes, offset: int, time: int) -> tuple[int, bytes]:
+    """(connection id, data) of the message record at ``offset``, read as rosbags'
+    ``Reader.messages`` reads it (a connection record before it skipped; its errors)."""
+    from rosbags.rosbag1.reader import Header, ReaderError, RecordType, read_bytes, read_uint32
+
+    chunk = BytesIO(raw)
+    chunk.seek(offset)
+    while True:
+        header = Header.read(chunk)
+        have = header.get_uint8("op")
+        if have != RecordType.CONNECTION:
+            break
+        chunk.seek(read_uint32(chunk), os.SEEK_CUR)
+    if have != RecordType.MSGDATA:
+        raise ReaderError("Expected to find message data.")
+    data = read_bytes(chunk, read_uint32(chunk))
+    if header.get_time("time") != time:
+        raise ReaderError("a message's time is not its index entry's.")
+    return header.get_uint32("conn"), data
+
+
+def _column(raw: bytes, offsets: npt.NDArray[np.int64], times: npt.NDArray[np.int64],
+            conn_id: int) -> tuple[bytes, npt.NDArray[np.int64]]:
+    """One connection's messages in the chunk ``raw`` (in index order): data joined, sizes."""
+    spans = _spans(raw, offsets, times, np.full(offsets.size, conn_id, np.int64))
+    if spans is None:
+        datas = [_record(raw, int(o), int(t))[1] for o, t in zip(offsets, times, strict=True)]
+        return b"".join(datas), np.array([len(d) for d in datas], np.int64)
+    sizes = spans[:, 1] - spans[:, 0]
+    buf = np.frombuffer(raw, np.uint8)
+    if sizes.size and np.all(sizes == sizes[0]):  # a recorder's: one gather
+        data = buf[spans[:, :1] + np.arange(int(sizes[0]))].tobytes()
+    else:
+        data = b"".join(raw[s:e] for s, e in spans.tolist())
+    return data, sizes
