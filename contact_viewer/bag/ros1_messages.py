@@ -120,67 +120,59 @@ def _read_chunk(reader: Any, pos: int) -> bytes:
     return bytes(record.decompressor(read_bytes(reader.bio, record.datasize)))
 
 
-def _u32(buf: npt.NDArray[np.uint8], at: npt.NDArray[np.int64]) -> npt.NDArray[np.int64]:
-    """The little-endian uint32 at each of ``at`` (all inside ``buf``)."""
-    return np.ascontiguousarray(buf[at[:, None] + np.arange(4)]).view("<u4")[:, 0].astype(
-        np.int64)
-
-
 def _spans(raw: bytes, offsets: npt.NDArray[np.int64], times: npt.NDArray[np.int64],
            conn_ids: npt.NDArray[np.int64]) -> npt.NDArray[np.int64] | None:
     """(start, end) of each message's data in the chunk ``raw``, or None unless every
     record at ``offsets`` is a message data record whose header has the first one's fields
     and length, its entry's connection and time (see the module)."""
-    from rosbags.rosbag1.reader import Header
-
-    buf = np.frombuffer(raw, np.uint8)
     first = int(offsets[0])
-    if first < 0 or first + 4 > buf.size:
+    if first < 0 or first + 4 > len(raw):
         return None
-    head_len = int(_u32(buf, offsets[:1])[0])
-    if first + 8 + head_len > buf.size:
+    head_len = int.from_bytes(raw[first:first + 4], "little")
+    layout = _layout(raw[first + 4:first + 4 + head_len])
+    width = 8 + head_len  # header length, header, data length
+    if layout is None or int(offsets.min()) < 0 or int(offsets.max()) + width > len(raw):
         return None
-    try:
-        header = Header.read(BytesIO(raw[first:first + 4 + head_len]))
-        if header.get_uint8("op") != _MSGDATA:
-            return None
-    except Exception:  # rosbags' own reading reports it
+    conn_at, time_at = layout
+    buf = np.frombuffer(raw, np.uint8)
+    n = offsets.size
+    heads = buf[offsets[:, None] + np.arange(width)]
+    # What every header must be: the first one's, with its entry's connection and time.
+    expected = np.empty_like(heads)
+    expected[:] = heads[0]
+    expected[:, conn_at:conn_at + 4] = conn_ids.astype("<u4").view(np.uint8).reshape(n, 4)
+    stamp = np.stack([times // NS_PER_S, times % NS_PER_S], axis=1).astype("<u4")
+    expected[:, time_at:time_at + 8] = stamp.view(np.uint8).reshape(n, 8)
+    expected[:, -4:] = heads[:, -4:]  # the data's length: each its own
+    if not np.array_equal(heads, expected):
         return None
-    conn_at = _value_at(raw, first, head_len, b"conn", 4)
-    time_at = _value_at(raw, first, head_len, b"time", 8)
-    if conn_at is None or time_at is None or offsets.min() < 0 or (
-            offsets.max() + 8 + head_len > buf.size):
-        return None
-    heads = buf[offsets[:, None] + np.arange(4 + head_len)]
-    same = np.ones(4 + head_len, bool)
-    same[conn_at:conn_at + 4] = same[time_at:time_at + 8] = False
-    if not np.array_equal(heads[:, same], np.broadcast_to(heads[0, same], heads[:, same].shape)):
-        return None
-    conns = np.ascontiguousarray(heads[:, conn_at:conn_at + 4]).view("<u4")[:, 0]
-    sec, nsec = (np.ascontiguousarray(heads[:, time_at + k:time_at + k + 4]).view("<u4")[:, 0]
-                 for k in (0, 4))
-    if not (np.array_equal(conns, conn_ids)
-            and np.array_equal(sec.astype(np.int64) * NS_PER_S + nsec, times)):
-        return None
-    starts = offsets + 8 + head_len
-    ends = starts + _u32(buf, offsets + 4 + head_len)
-    if ends.max() > buf.size:
+    starts = offsets + width
+    ends = starts + np.ascontiguousarray(heads[:, -4:]).view("<u4")[:, 0]
+    if int(ends.max()) > len(raw):
         return None
     return np.stack([starts, ends], axis=1)
 
 
-def _value_at(raw: bytes, start: int, head_len: int, name: bytes, size: int) -> int | None:
-    """Offset (from the record's start) of field ``name``'s value of ``size`` bytes in the
-    record header at ``start``, or None."""
-    at = start + 4
-    end = at + head_len
-    while at + 4 <= end:
-        field_len = int.from_bytes(raw[at:at + 4], "little")
-        field = raw[at + 4:at + 4 + field_len]
-        if field.startswith(name + b"=") and field_len == len(name) + 1 + size:
-            return at + 4 + len(name) + 1 - start
-        at += 4 + field_len
-    return None
+def _layout(header: bytes) -> tuple[int, int] | None:
+    """Where a message data record's connection id and time are (offsets from the record's
+    start), from its header's fields; None unless it is one (op 2, both fields there)."""
+    at, op, conn_at, time_at = 0, None, None, None
+    while at + 4 <= len(header):
+        size = int.from_bytes(header[at:at + 4], "little")
+        name, sep, value = header[at + 4:at + 4 + size].partition(b"=")
+        if not sep or at + 4 + size > len(header):
+            return None
+        value_at = 4 + at + 4 + len(name) + 1  # after the record's length field too
+        if name == b"op" and len(value) == 1:
+            op = value[0]
+        elif name == b"conn" and len(value) == 4:
+            conn_at = value_at
+        elif name == b"time" and len(value) == 8:
+            time_at = value_at
+        at += 4 + size
+    if op != _MSGDATA or conn_at is None or time_at is None or at != len(header):
+        return None
+    return conn_at, time_at
 
 
 def _record(raw: bytes, offset: int, time: int) -> tuple[int, bytes]:

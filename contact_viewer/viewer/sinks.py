@@ -24,6 +24,7 @@ from blueprints.paths import APP_ID
 from contact_viewer.bag.discover import bag_stem
 from contact_viewer.errors import OutputError, ViewerError
 from contact_viewer.fsio import check_writable
+from contact_viewer.viewer.page_release import PageRelease
 from contact_viewer.viewer.process import (
     LIVE_VIEWER_ENV,
     LOOPBACK,
@@ -139,8 +140,10 @@ def _one_file(output: Output, n_bags: int) -> bool:
     return n_bags == 1 and output.save_path is not None and output.save_path.suffix == ".rrd"
 
 
-def save_to(rec: rr.RecordingStream, target: Path, blueprint: Any = None) -> None:
-    """Stream ``rec`` to the .rrd ``target`` (its folder made).
+def save_to(rec: rr.RecordingStream, target: Path, blueprint: Any = None) -> PageRelease:
+    """Stream ``rec`` to the .rrd ``target`` (its folder made); returns what keeps the file
+    out of the page cache as it grows (``viewer.page_release``: close it once ``rec`` is
+    flushed).
 
     Raises:
         OutputError: ``target`` cannot be written, named.
@@ -151,6 +154,7 @@ def save_to(rec: rr.RecordingStream, target: Path, blueprint: Any = None) -> Non
         rec.save(target, default_blueprint=blueprint)
     except (RuntimeError, OSError) as err:
         raise OutputError(f"cannot be written: {err}", path=target) from err
+    return PageRelease(target)
 
 
 def connect_to(rec: rr.RecordingStream, url: str, mode: str, blueprint: Any = None, *,
@@ -243,7 +247,7 @@ def open_live(rec: rr.RecordingStream, *, save: Path | None = None, connect: str
             start (a port in use is named).
     """
     if save is not None:
-        save_to(rec, save)
+        save_to(rec, save).close()  # ``tune``'s .rrd: its pages left cached
         return LiveOutput(notes=[f"no viewer: recording to {save}; the time cursor is the "
                                  "last goto"])
     if connect:
@@ -321,6 +325,7 @@ class Sinks:
         self.serving: str | None = None
         self.viewer: ViewerProcess | None = None
         self._url: str | None = None
+        self._pages: list[PageRelease] = []  # of the .rrd files being saved
         if output.mode == "spawn" and not has_display():
             self.output = Output(mode="save", save_path=headless_dir)
             where = Path.cwd() if headless_dir is None else headless_dir
@@ -340,7 +345,8 @@ class Sinks:
         if mode == "save":
             target = rrd_path_for(bag, self.output, self.n_bags, set(self.saved),
                                   recording_id[:8])
-            save_to(rec, target, blueprint)
+            self._release_pages()  # the bag before was flushed
+            self._pages.append(save_to(rec, target, blueprint))
             self.saved.append(target)
         elif mode in ("spawn", "serve"):
             connect_to(rec, self._url or "", mode, blueprint, path=bag)
@@ -404,7 +410,14 @@ class Sinks:
         finally:
             self.close()
 
+    def _release_pages(self) -> None:
+        for pages in self._pages:
+            pages.close()
+        self._pages.clear()
+
     def close(self) -> None:
-        """Stop the server this started; a native viewer (detached) stays open."""
+        """Stop the server this started; a native viewer (detached) stays open. The last
+        .rrd saved is released from the page cache."""
+        self._release_pages()
         if self.viewer is not None:
             self.viewer.close()
