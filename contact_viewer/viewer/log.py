@@ -56,6 +56,37 @@ SERIES_COLORS: dict[str, tuple[int, int, int]] = {
 }
 
 
+#: Bytes of columns sent into a recording between two flushes, for what is logged after the
+#: bag is read (force, the mel's cursor windows): Rerun's sinks queue without a bound.
+FLUSH_BYTES = 32 << 20
+
+
+class Flusher:
+    """Flushes a recording once ``every_bytes`` have been sent into it since its last flush
+    (:meth:`sent`), and hands the heap's freed pages back (:func:`release_freed`).
+
+    Rerun's sinks queue without a bound and a flush waits until they have taken what was
+    sent. Without one, whatever is logged faster than the file sink writes it waits in memory:
+    on the 60-min bag, the force (900,000 samples in 4 series and their times) and the mel's
+    cursor windows (400 MB) raised ``view --save``'s RSS by about 105 and 50 MiB.
+    """
+
+    def __init__(self, rec: rr.RecordingStream, every_bytes: int | None = None) -> None:
+        self.rec = rec
+        self.every_bytes = FLUSH_BYTES if every_bytes is None else every_bytes
+        self.flushes = 0
+        self._unflushed = 0
+
+    def sent(self, nbytes: int) -> None:
+        """Count ``nbytes`` sent; flush once ``every_bytes`` are."""
+        self._unflushed += nbytes
+        if self._unflushed >= self.every_bytes:
+            self.rec.flush()
+            self.flushes += 1
+            self._unflushed = 0
+            release_freed()  # the buffers the sink has let go of
+
+
 class FrameLogger:
     """Receives camera frames in bag order and logs them in column batches.
 
@@ -102,8 +133,7 @@ class FrameLogger:
         self._max_pending = batch * (workers + 2)
         self._compressing = 0  # futures among the pending
         self._pending_bytes = 0  # bytes of the passed-through pending
-        self.flush_bytes = flush_bytes
-        self._unflushed = 0  # frame bytes sent since the last flush
+        self._flusher = Flusher(rec, flush_bytes)
         self.count = 0
 
     def _start(self) -> int:
@@ -168,11 +198,7 @@ class FrameLogger:
     def _sent(self, nbytes: int) -> None:
         """Count ``nbytes`` of frames sent; flush once ``flush_bytes`` are (the flush waits
         until the sink has taken them)."""
-        self._unflushed += nbytes
-        if self._unflushed >= self.flush_bytes:
-            self.rec.flush()
-            self._unflushed = 0
-            release_freed()  # the frames' buffers the sink has let go of
+        self._flusher.sent(nbytes)
 
     def close(self) -> None:
         """Log what is still pending and stop the workers."""
@@ -446,11 +472,14 @@ def log_force(rec: rr.RecordingStream, wrench: WrenchStream, tb: Timebase, *,
     rec.log(paths.STRIP_FORCE, rr.SeriesLines(names=f"|F| (top of its band: {top:.3g} N)",
                                               colors=SERIES_COLORS["|F|"], widths=1.5),
             static=True)
+    flusher = Flusher(rec)
     for start in range(0, magnitude.size, FORCE_BLOCK):
         part = slice(start, start + FORCE_BLOCK)
         index = timestamps(wrench.t_ns[part], tb.start_ns)
         rec.send_columns(paths.STRIP_FORCE, indexes=index, columns=rr.Scalars.columns(
             scalars=strip.to_band(magnitude[part], strip.FORCE_BAND, top)))
+        # 8 bytes a value and two 8-byte times a row of each entity sent
+        flusher.sent(magnitude[part].size * 8 * ((1 + 3 + 3 + 1) + 4 * 2 if series else 1 + 2))
         if not series:
             continue
         rec.send_columns(paths.FORCE_XYZ, indexes=index,

@@ -34,6 +34,7 @@ from contact_viewer.signals.spectrogram import (
     stft_frames,
     to_uint8,
 )
+from contact_viewer.viewer.log import Flusher
 from contact_viewer.viewer.timelines import timestamps
 
 MEL_LIVE_RATE_HZ = 5.0
@@ -289,6 +290,7 @@ def _log_columns(rec: rr.RecordingStream, db_blocks: Iterator[npt.NDArray[np.flo
     batches = [b for b in np.array_split(
         centres, max(1, int(np.ceil(centres.size / MEL_LIVE_BATCH)))) if b.size]
     averager = _ColumnAverager(n_frames, n_mels)
+    flusher = Flusher(rec)  # an hour's windows are ~400 MB
     # uint8 columns [first, first + span.shape[1]) of the image, 0 (the floor) past its ends
     first, span = -half, np.zeros((n_mels, half), np.uint8)
     done = 0  # frames converted so far
@@ -308,6 +310,7 @@ def _log_columns(rec: rr.RecordingStream, db_blocks: Iterator[npt.NDArray[np.flo
                              indexes=timestamps(tb.audio_s_to_ns(batch * hop_s), tb.start_ns),
                              columns=rr.DepthImage.columns(buffer=windows,
                                                            format=[fmt] * len(batch)))
+            flusher.sent(windows.nbytes)
             keep_from = (int(batches[0][0]) - half) if batches else first + span.shape[1]
             span = span[:, keep_from - first:]
             first = keep_from

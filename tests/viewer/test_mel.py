@@ -18,6 +18,7 @@ from contact_viewer.signals.spectrogram import mel_spectrogram_blocks, stft_fram
 from contact_viewer.viewer.mel import (
     MEL_CACHE_BYTES,
     MEL_FULL_COLUMNS,
+    MEL_LIVE_BATCH,
     MelBackground,
     log_mel,
     log_mel_stream,
@@ -148,6 +149,10 @@ def test_the_whole_spectrogram_is_never_held(tmp_path: Path) -> None:
     rec = rr.RecordingStream(paths.APP_ID, recording_id="bounded")
     rec.save(str(tmp_path / "bounded.rrd"))
     peaks = {}
+    # Past 6 min the STFT takes scipy's FFT (``signals.spectrogram.FAST_FFT_FROM_FRAME``):
+    # imported here, so that only the 600 s signal would not count its import.
+    import scipy.fft
+    scipy.fft.rfft(np.zeros((2, 1024), np.float32), axis=-1)
     tracemalloc.start()
     try:
         for seconds in (1.0, 150.0, 600.0):  # the first: first-call allocations
@@ -249,3 +254,28 @@ def test_the_panels_are_the_spectrograms_columns_averaged_and_windowed(tmp_path:
     for i, c in zip(order, centres, strict=True):
         np.testing.assert_array_equal(np.asarray(buffers[i][0], np.uint8),
                                       padded[:, c:c + 2 * half].ravel())
+
+
+def test_the_cursor_windows_are_flushed_as_they_are_sent(tmp_path: Path,
+                                                         monkeypatch: pytest.MonkeyPatch) -> None:
+    """An hour's cursor windows are ~400 MB: each batch counts towards a flush of the
+    recording (``viewer.log.Flusher``), so they do not wait in the sink's queue."""
+    from contact_viewer.viewer import log
+
+    class Counting(rr.RecordingStream):
+        flushes = 0
+
+        def flush(self, *, timeout_sec: float = 1e38) -> None:
+            self.flushes += 1
+            super().flush(timeout_sec=timeout_sec)
+
+    monkeypatch.setattr(log, "FLUSH_BYTES", 1)  # a flush a batch
+    rate = 22050
+    y = np.random.default_rng(6).standard_normal(150 * rate).astype(np.float32)
+    rec = Counting(paths.APP_ID, recording_id="mel-flushes")
+    rec.save(str(tmp_path / "flushes.rrd"))
+    log_mel_stream(rec, _blocks(y, 1 << 16), y.size, rate,
+                   Timebase(start_ns=0, audio_start_ns=0, sample_rate=rate))
+    # 150 s at 5 windows a second: 750 windows, in batches of 300
+    assert rec.flushes == -(-750 // MEL_LIVE_BATCH) == 3
+    rec.disconnect()
