@@ -71,8 +71,10 @@ def messages(reader: Any, connections: Sequence[Any],
             pending.setdefault(int(c_pos[lo]), []).append(
                 (conn_id, c_times[lo:hi], c_offsets[lo:hi]))
 
-    def chunk(pos: int) -> bytes:
-        raw = _read_chunk(reader, pos)
+    read_chunk = _ChunkReader(reader)
+
+    def chunk(pos: int) -> bytes | memoryview:
+        raw = read_chunk(pos)
         for conn_id, c_times, c_offsets in pending.pop(pos, ()):
             data, sizes = _column(raw, c_offsets, c_times, conn_id)
             columns[conn_id](by_id[conn_id], data, sizes, c_times)
@@ -87,7 +89,7 @@ def messages(reader: Any, connections: Sequence[Any],
                 yield by_id[conn_id], int(times[i]), data
             continue
         for i, (start, end) in zip(range(lo, hi), spans.tolist(), strict=True):
-            yield by_id[int(conn_ids[i])], int(times[i]), raw[start:end]
+            yield by_id[int(conn_ids[i])], int(times[i]), bytes(raw[start:end])
     for pos in sorted(pending, key=lambda p: int(reader.chunks[p].datapos)):
         chunk(pos)  # chunks of column messages only
 
@@ -111,16 +113,38 @@ def _merged(reader: Any, rows: Sequence[Any]) -> tuple[npt.NDArray[np.int64], ..
             np.concatenate([p[2] for p in parts]), np.concatenate(ids))
 
 
-def _read_chunk(reader: Any, pos: int) -> bytes:
-    """A chunk's records, decompressed (rosbags' chunk record, reading and decompressor)."""
-    from rosbags.rosbag1.reader import read_bytes
+class _ChunkReader:
+    """A chunk's records, decompressed (rosbags' chunk records, reading and decompressors).
 
-    record = reader.chunks[pos]
-    reader.bio.seek(record.datapos)
-    return bytes(record.decompressor(read_bytes(reader.bio, record.datasize)))
+    An uncompressed chunk is read into one buffer kept for the next (a view of it is
+    returned, valid until the next call), not into new bytes each time: a 1 MB allocation a
+    chunk, freed a chunk later, left about 100 MiB of the heap in use between two returns of
+    freed memory on the 60-min bag."""
+
+    def __init__(self, reader: Any) -> None:
+        from rosbags.rosbag1.reader import decompressors
+
+        self.reader = reader
+        self._plain = decompressors["none"]
+        self._buffer = bytearray()
+
+    def __call__(self, pos: int) -> bytes | memoryview:
+        from rosbags.rosbag1.reader import ReaderError, read_bytes
+
+        record, bio = self.reader.chunks[pos], self.reader.bio
+        bio.seek(record.datapos)
+        if record.decompressor is not self._plain:
+            return bytes(record.decompressor(read_bytes(bio, record.datasize)))
+        if len(self._buffer) < record.datasize:
+            self._buffer = bytearray(record.datasize)
+        view = memoryview(self._buffer)[:record.datasize]
+        got = bio.readinto(view)
+        if got != record.datasize:  # rosbags' read_bytes' own error
+            raise ReaderError(f"Got only {got} of requested {record.datasize} bytes.")
+        return view
 
 
-def _spans(raw: bytes, offsets: npt.NDArray[np.int64], times: npt.NDArray[np.int64],
+def _spans(raw: bytes | memoryview, offsets: npt.NDArray[np.int64], times: npt.NDArray[np.int64],
            conn_ids: npt.NDArray[np.int64]) -> npt.NDArray[np.int64] | None:
     """(start, end) of each message's data in the chunk ``raw``, or None unless every
     record at ``offsets`` is a message data record whose header has the first one's fields
@@ -129,7 +153,7 @@ def _spans(raw: bytes, offsets: npt.NDArray[np.int64], times: npt.NDArray[np.int
     if first < 0 or first + 4 > len(raw):
         return None
     head_len = int.from_bytes(raw[first:first + 4], "little")
-    layout = _layout(raw[first + 4:first + 4 + head_len])
+    layout = _layout(bytes(raw[first + 4:first + 4 + head_len]))
     width = 8 + head_len  # header length, header, data length
     if layout is None or int(offsets.min()) < 0 or int(offsets.max()) + width > len(raw):
         return None
@@ -175,7 +199,7 @@ def _layout(header: bytes) -> tuple[int, int] | None:
     return conn_at, time_at
 
 
-def _record(raw: bytes, offset: int, time: int) -> tuple[int, bytes]:
+def _record(raw: bytes | memoryview, offset: int, time: int) -> tuple[int, bytes]:
     """(connection id, data) of the message record at ``offset``, read as rosbags'
     ``Reader.messages`` reads it (a connection record before it skipped; its errors)."""
     from rosbags.rosbag1.reader import Header, ReaderError, RecordType, read_bytes, read_uint32
@@ -196,7 +220,7 @@ def _record(raw: bytes, offset: int, time: int) -> tuple[int, bytes]:
     return header.get_uint32("conn"), data
 
 
-def _column(raw: bytes, offsets: npt.NDArray[np.int64], times: npt.NDArray[np.int64],
+def _column(raw: bytes | memoryview, offsets: npt.NDArray[np.int64], times: npt.NDArray[np.int64],
             conn_id: int) -> tuple[bytes, npt.NDArray[np.int64]]:
     """One connection's messages in the chunk ``raw`` (in index order): data joined, sizes."""
     spans = _spans(raw, offsets, times, np.full(offsets.size, conn_id, np.int64))

@@ -51,6 +51,10 @@ def force_threshold(magnitude_n: npt.NDArray[np.floating], *, k: float = 5.0,
     return max(med + k * MAD_TO_SIGMA * mad, float(floor_n))
 
 
+#: Rows of force centred and squared at a time.
+_BLOCK_ROWS = 1 << 16
+
+
 def force_magnitude(force_n: npt.ArrayLike) -> npt.NDArray[np.float64]:
     """Bias-free force magnitude, N, shape (n,).
 
@@ -69,9 +73,12 @@ def force_magnitude(force_n: npt.ArrayLike) -> npt.NDArray[np.float64]:
     # Per axis, over finite samples only (a dropped sample must not shift the baseline).
     bias = np.array([np.median(col[np.isfinite(col)]) if np.isfinite(col).any() else 0.0
                      for col in f.T])
-    centred = f - bias  # the one (n, d) temporary: squared in place
-    np.multiply(centred, centred, out=centred)
-    magnitude: npt.NDArray[np.float64] = np.sqrt(np.sum(centred, axis=1))
+    magnitude = np.empty(f.shape[0], np.float64)
+    # In blocks: an hour at 250 Hz is 21.6 MB a temporary of (n, 3); each row as at once.
+    for lo in range(0, f.shape[0], _BLOCK_ROWS):
+        centred = f[lo:lo + _BLOCK_ROWS] - bias  # squared in place
+        np.multiply(centred, centred, out=centred)
+        np.sqrt(np.sum(centred, axis=1), out=magnitude[lo:lo + _BLOCK_ROWS])
     return magnitude
 
 

@@ -15,6 +15,7 @@ bag clock at the stream's first receive time, keeping their spacing, with a warn
 
 from __future__ import annotations
 
+from array import array
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -138,9 +139,10 @@ def read_bag(
         use_header = options.clock == "header"
         # Per topic: bag clock minus header clock, for header stamps on another clock.
         anchors: dict[str, int] = {}
-        image_times: dict[str, list[int]] = {t: [] for t in roles.cameras}
-        image_recv: list[int] = []
-        image_hdr: list[int] = []
+        # int64 arrays, not lists (8 bytes a frame, not ~40: 13 MB less an hour at 30 fps)
+        image_times: dict[str, array[int]] = {t: array("q") for t in roles.cameras}
+        image_recv: array[int] = array("q")
+        image_hdr: array[int] = array("q")
         # Force: compact arrays (a list of tuples costs ~200 bytes a sample, 180 MB an hour
         # at 250 Hz; these 8 bytes a value), parsed in blocks.
         wrench: WrenchCollector | None = None

@@ -58,7 +58,9 @@ SERIES_COLORS: dict[str, tuple[int, int, int]] = {
 
 #: Bytes of columns sent into a recording between two flushes, for what is logged after the
 #: bag is read (force, the mel's cursor windows): Rerun's sinks queue without a bound.
-FLUSH_BYTES = 32 << 20
+#: With 32 MiB (and the mel's cache at 64 MiB) the 60-min view peaked at 570-585 MiB; with
+#: 16 MiB (and 32 MiB) at 528-531 MiB, and took 1.10x the time (whole process, 4 pairs).
+FLUSH_BYTES = 16 << 20
 
 
 class Flusher:
@@ -68,7 +70,8 @@ class Flusher:
     Rerun's sinks queue without a bound and a flush waits until they have taken what was
     sent. Without one, whatever is logged faster than the file sink writes it waits in memory:
     on the 60-min bag, the force (900,000 samples in 4 series and their times) and the mel's
-    cursor windows (400 MB) raised ``view --save``'s RSS by about 105 and 50 MiB.
+    cursor windows (400 MB); flushing them too took ``view --save``'s peak RSS from 644 MiB
+    to 551-564 MiB (single runs).
     """
 
     def __init__(self, rec: rr.RecordingStream, every_bytes: int | None = None) -> None:

@@ -49,10 +49,10 @@ MEL_AXIS_HZ = (500, 1000, 2000, 4000, 8000, 16000)
 MEL_CURSOR_RATE_HZ = 10.0
 #: The dB range kept below the loudest bin (``power_to_db``'s ``top_db``).
 TOP_DB = 80.0
-#: :func:`log_mel_stream` keeps the columns of its first pass up to this size (about 24 min
+#: :func:`log_mel_stream` keeps the columns of its first pass up to this size (about 12 min
 #: of 22.05 kHz audio at 128 mels) instead of computing them again (a longer bag: only the
-#: rest is computed again).
-MEL_CACHE_BYTES = 64 << 20
+#: rest is computed again). 64 MiB held the 60-min view's peak RSS about 20 MiB higher.
+MEL_CACHE_BYTES = 32 << 20
 _AMIN = 1e-10
 
 AXIS_COLOR = (200, 200, 200)
