@@ -29,6 +29,7 @@ from contact_viewer.session.settings import SessionSettings
 from contact_viewer.session.timebase import Timebase
 from contact_viewer.streams.types import BagData, ImageFrame, mix_to_mono
 from contact_viewer.viewer import log
+from contact_viewer.viewer.flushing import release_freed
 from contact_viewer.viewer.frame_budget import FrameBudget
 from contact_viewer.viewer.info import info_markdown
 from contact_viewer.viewer.mel import MelBackground, MelFirstPass, log_mel, log_mel_stream
@@ -138,7 +139,7 @@ def open_logged(path: Path, rec: rr.RecordingStream, settings: SessionSettings |
         frame_logger.close()
         waveform.close()
         mel_pass = mel.result()
-    log.release_freed()  # what reading let go of (the bag's index, the frames' buffers)
+    release_freed()  # what reading let go of (the bag's index, the frames' buffers)
     return Opened(session, frame_logger.count, mel_pass)
 
 

@@ -34,7 +34,7 @@ from contact_viewer.signals.spectrogram import (
     stft_frames,
     to_uint8,
 )
-from contact_viewer.viewer.log import Flusher
+from contact_viewer.viewer.flushing import Flusher
 from contact_viewer.viewer.timelines import timestamps
 
 MEL_LIVE_RATE_HZ = 5.0

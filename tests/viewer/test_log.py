@@ -19,7 +19,7 @@ from contact_viewer.streams.read import read_bag
 from contact_viewer.streams.types import ImageFrame, WrenchStream
 from contact_viewer.synthetic import BagTruth
 from contact_viewer.units import NS_PER_S
-from contact_viewer.viewer import log
+from contact_viewer.viewer import flushing, log
 from contact_viewer.viewer.log import (
     FORCE_BLOCK,
     FrameLogger,
@@ -126,7 +126,7 @@ def test_the_force_is_flushed_every_flush_bytes_and_reaches_the_file(
     4 series (or the strip's |F| alone) flushed once each ``FLUSH_BYTES`` sent."""
     n = 5 * FORCE_BLOCK + 123
     row_bytes = 8 * (16 if series else 3)  # a value and two times, per entity sent
-    monkeypatch.setattr(log, "FLUSH_BYTES", 2 * FORCE_BLOCK * row_bytes)
+    monkeypatch.setattr(flushing, "FLUSH_BYTES", 2 * FORCE_BLOCK * row_bytes)
     rng = np.random.default_rng(5)
     wrench = WrenchStream(t_ns=np.arange(n, dtype=np.int64) * 4_000_000,
                           values=rng.normal(size=(n, 6)), topic="/ft")
@@ -142,16 +142,6 @@ def test_the_force_is_flushed_every_flush_bytes_and_reaches_the_file(
         content=paths.FORCE_XYZ if series else paths.STRIP_FORCE).to_chunks()
         if not c.is_static)
     assert rows == n
-
-
-def test_a_flusher_flushes_once_each_every_bytes(tmp_path: Path) -> None:
-    rec = _CountingFlushes(paths.APP_ID, recording_id="flusher")
-    rec.save(str(tmp_path / "flusher.rrd"))
-    flusher = log.Flusher(rec, 100)
-    for nbytes in (60, 39, 1, 250, 99, 1):  # flushes at 100, 350 and 100 more
-        flusher.sent(nbytes)
-    assert rec.flushes == flusher.flushes == 3
-    rec.disconnect()
 
 
 def test_the_wav_built_in_place_is_the_file_the_wave_module_writes() -> None:

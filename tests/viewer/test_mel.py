@@ -259,8 +259,8 @@ def test_the_panels_are_the_spectrograms_columns_averaged_and_windowed(tmp_path:
 def test_the_cursor_windows_are_flushed_as_they_are_sent(tmp_path: Path,
                                                          monkeypatch: pytest.MonkeyPatch) -> None:
     """An hour's cursor windows are ~400 MB: each batch counts towards a flush of the
-    recording (``viewer.log.Flusher``), so they do not wait in the sink's queue."""
-    from contact_viewer.viewer import log
+    recording (``viewer.flushing.Flusher``), so they do not wait in the sink's queue."""
+    from contact_viewer.viewer import flushing
 
     class Counting(rr.RecordingStream):
         flushes = 0
@@ -269,7 +269,7 @@ def test_the_cursor_windows_are_flushed_as_they_are_sent(tmp_path: Path,
             self.flushes += 1
             super().flush(timeout_sec=timeout_sec)
 
-    monkeypatch.setattr(log, "FLUSH_BYTES", 1)  # a flush a batch
+    monkeypatch.setattr(flushing, "FLUSH_BYTES", 1)  # a flush a batch
     rate = 22050
     y = np.random.default_rng(6).standard_normal(150 * rate).astype(np.float32)
     rec = Counting(paths.APP_ID, recording_id="mel-flushes")
