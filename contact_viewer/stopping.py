@@ -9,7 +9,8 @@
   reachable") lets it through, and the code that handles Ctrl-C (servers and viewers
   stopped, worker processes terminated, the edit lock released) handles SIGTERM too.
 * A watchdog thread, woken by the signal itself (``signal.set_wakeup_fd``: also while the
-  main thread is inside a native call that does not come back to Python), ends the process
+  main thread is inside a native call that does not come back to Python), first wakes the
+  main thread (:data:`WAKE_SIGNAL`: the signal may have reached another thread), then ends the process
   :data:`GRACE_S` seconds after the signal if it still runs, and at once on a second signal:
   it runs the deadline hooks (:func:`on_deadline`: the viewer processes and worker pools
   started are killed), says so in one line on stderr and exits with the signal's status.
@@ -38,6 +39,11 @@ GRACE_S = 3.5
 
 #: The signals that stop a command, and the word for each.
 STOP_SIGNALS: dict[int, str] = {signal.SIGINT: "interrupted", signal.SIGTERM: "terminated"}
+#: Sent by the watchdog to the main thread after a stop signal (a no-op handler is set for
+#: it): the kernel may deliver a signal sent to the process to any of its threads, and a
+#: main thread asleep in a system call (``time.sleep``) is then not woken to run the stop's
+#: handler. None where the platform has no such signal.
+WAKE_SIGNAL: int | None = getattr(signal, "SIGURG", None)
 
 
 class Stopped(KeyboardInterrupt):
@@ -138,7 +144,11 @@ def _end(signum: int, why: str) -> None:
     os._exit(128 + signum)
 
 
-def _watch(read_fd: int) -> None:
+def _wake(signum: int, frame: FrameType | None) -> None:
+    return None  # its work is done: the main thread's system call was interrupted
+
+
+def _watch(read_fd: int, main_ident: int | None) -> None:
     first: int | None = None
     deadline: float | None = None
     while True:
@@ -157,6 +167,9 @@ def _watch(read_fd: int) -> None:
             if first is not None:
                 _end(first, f"another {signal.Signals(signum).name}")
             first, deadline = signum, time.monotonic() + GRACE_S
+            if WAKE_SIGNAL is not None and main_ident is not None:
+                with contextlib.suppress(OSError, ValueError):
+                    signal.pthread_kill(main_ident, WAKE_SIGNAL)  # see WAKE_SIGNAL
 
 
 @contextlib.contextmanager
@@ -176,11 +189,14 @@ def handling() -> Iterator[None]:
     read_fd, write_fd = os.pipe()
     os.set_blocking(write_fd, False)
     previous_fd = signal.set_wakeup_fd(write_fd, warn_on_full_buffer=False)
-    threading.Thread(target=_watch, args=(read_fd,), name="stop-watchdog", daemon=True).start()
+    threading.Thread(target=_watch, args=(read_fd, threading.main_thread().ident),
+                     name="stop-watchdog", daemon=True).start()
     previous = {}
     for signum in STOP_SIGNALS:
         if signal.getsignal(signum) is not signal.SIG_IGN:
             previous[signum] = signal.signal(signum, _raise_stopped)
+    if WAKE_SIGNAL is not None:
+        previous[WAKE_SIGNAL] = signal.signal(WAKE_SIGNAL, _wake)
     try:
         yield
     finally:

@@ -84,6 +84,29 @@ def _ended(proc: subprocess.Popen[str], within_s: float) -> tuple[int, str, str,
     return proc.returncode, out, err, time.monotonic() - started
 
 
+@pytest.mark.parametrize(("sig", "status", "word"), [(signal.SIGINT, 130, "interrupted"),
+                                                    (signal.SIGTERM, 143, "terminated")])
+def test_a_signal_that_reaches_another_thread_still_stops_the_main_one(
+        sig: int, status: int, word: str) -> None:
+    """The kernel may deliver a signal sent to the process to any thread: the main thread,
+    asleep in a system call, is woken to stop (not ended by the watchdog)."""
+    proc = _child(f"""
+        import threading
+
+        def elsewhere():
+            time.sleep(0.3)  # the main thread asleep by then
+            signal.pthread_kill(threading.get_ident(), {int(sig)})
+            time.sleep(60)
+
+        threading.Thread(target=elsewhere, daemon=True).start()
+        print("ready", flush=True)
+        time.sleep(3600)
+        """)
+    code, out, err, seconds = _ended(proc, 10)
+    assert (code, out, err) == (status, f"stopped {word} {status}\n", "")
+    assert seconds < 2.0
+
+
 def test_except_exception_does_not_swallow_the_stop() -> None:
     """As Rerun's logging calls and the cursor poll catch errors."""
     proc = _child("""
@@ -110,9 +133,10 @@ def test_except_exception_does_not_swallow_the_stop() -> None:
             pass
     """,
     # a main thread where no Python handler runs (as inside a native call that does not
-    # come back): the signal reaches another thread only
+    # come back, which no signal wakes): the signal reaches another thread only
     """
-    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM, signal.SIGINT})
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM, signal.SIGINT,
+                                              stopping.WAKE_SIGNAL})
     print("ready", flush=True)
     time.sleep(30)
     """])
