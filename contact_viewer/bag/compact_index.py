@@ -130,27 +130,36 @@ def _read_index_data(reader: Any, pos: int, indexes: dict[int, list[Any]]) -> No
                                             for t, _, offset in entries], _ENTRY)))
 
 
+def header_fields(header: bytes) -> dict[bytes, tuple[int, bytes]] | None:
+    """A ROS 1 record header's fields (``len name=value`` each): name -> (offset of the value
+    in ``header``, value), or None unless the fields fill it exactly."""
+    fields: dict[bytes, tuple[int, bytes]] = {}
+    at = 0
+    while at + 4 <= len(header):
+        (size,) = struct.unpack_from("<I", header, at)
+        name, sep, value = header[at + 4:at + 4 + size].partition(b"=")
+        if not sep or at + 4 + size > len(header):
+            return None
+        fields[name] = (at + 4 + len(name) + 1, value)
+        at += 4 + size
+    return fields if at == len(header) else None
+
+
 def _index_header(head: bytes) -> tuple[int, int] | None:
     """(connection id, entry count) of an index data record's first bytes, or None unless it
     is one as rosbags reads it (47 bytes of op 4, version 1, conn and count fields)."""
     if len(head) != _HEAD_BYTES or struct.unpack_from("<I", head, 0)[0] != 47:
         return None
-    values: dict[bytes, bytes] = {}
-    at = 4
-    while at < 51:
-        (size,) = struct.unpack_from("<I", head, at)
-        name, sep, value = head[at + 4:at + 4 + size].partition(b"=")
-        if not sep:
-            return None
-        values[name] = value
-        at += 4 + size
+    fields = header_fields(head[4:51])
+    if fields is None:
+        return None
     try:
-        op, ver = values[b"op"], values[b"ver"]
-        (conn,), (count,) = (struct.unpack("<I", values[b"conn"]),
-                             struct.unpack("<I", values[b"count"]))
+        op, ver = fields[b"op"][1], fields[b"ver"][1]
+        (conn,), (count,) = (struct.unpack("<I", fields[b"conn"][1]),
+                             struct.unpack("<I", fields[b"count"][1]))
     except (KeyError, struct.error):
         return None
-    if (at != 51 or op != bytes([_INDEX_OP]) or struct.unpack("<I", ver)[0] != 1
+    if (op != bytes([_INDEX_OP]) or struct.unpack("<I", ver)[0] != 1
             or struct.unpack_from("<I", head, 51)[0] != count * _ENTRY.itemsize):
         return None
     return conn, count

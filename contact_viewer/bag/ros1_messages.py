@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from contact_viewer.bag.compact_index import CompactIndex
+from contact_viewer.bag.compact_index import CompactIndex, header_fields
 from contact_viewer.units import NS_PER_S
 
 #: Receives one chunk's messages of a connection: their data joined, each one's size (bytes)
@@ -180,23 +180,13 @@ def _spans(raw: bytes | memoryview, offsets: npt.NDArray[np.int64], times: npt.N
 def _layout(header: bytes) -> tuple[int, int] | None:
     """Where a message data record's connection id and time are (offsets from the record's
     start), from its header's fields; None unless it is one (op 2, both fields there)."""
-    at, op, conn_at, time_at = 0, None, None, None
-    while at + 4 <= len(header):
-        size = int.from_bytes(header[at:at + 4], "little")
-        name, sep, value = header[at + 4:at + 4 + size].partition(b"=")
-        if not sep or at + 4 + size > len(header):
-            return None
-        value_at = 4 + at + 4 + len(name) + 1  # after the record's length field too
-        if name == b"op" and len(value) == 1:
-            op = value[0]
-        elif name == b"conn" and len(value) == 4:
-            conn_at = value_at
-        elif name == b"time" and len(value) == 8:
-            time_at = value_at
-        at += 4 + size
-    if op != _MSGDATA or conn_at is None or time_at is None or at != len(header):
+    fields = header_fields(header)
+    if fields is None:
         return None
-    return conn_at, time_at
+    op, conn, time = (fields.get(name, (0, b"")) for name in (b"op", b"conn", b"time"))
+    if op[1] != bytes([_MSGDATA]) or len(conn[1]) != 4 or len(time[1]) != 8:
+        return None
+    return 4 + conn[0], 4 + time[0]  # after the record's length field too
 
 
 def _record(raw: bytes | memoryview, offset: int, time: int) -> tuple[int, bytes]:
