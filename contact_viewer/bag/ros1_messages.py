@@ -12,10 +12,10 @@ message skipped, rosbags' errors raised).
 
 :func:`messages` yields (connection, time ns, bytes) in rosbags' order (by time; equal times
 in the order of ``connections``, then of the index). The messages of the connections named
-in ``columns`` are not yielded but handed, a chunk at a time, to their sink: their bytes
-joined in one buffer, each one's size and time; a sink is given each chunk once, in the
-order chunks are first needed (times across calls are not in order when chunks overlap in
-time).
+in ``columns`` are not yielded but handed, a chunk at a time, to their sink as a
+:class:`MessageColumn` (where each one's bytes are, its time); a sink is given each chunk
+once, in the order chunks are first needed (times across calls are not in order when chunks
+overlap in time).
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ from __future__ import annotations
 import itertools
 import os
 from collections.abc import Callable, Iterator, Mapping, Sequence
+from dataclasses import dataclass
 from io import BytesIO
 from typing import Any
 
@@ -32,10 +33,41 @@ import numpy.typing as npt
 from contact_viewer.bag.compact_index import CompactIndex, header_fields
 from contact_viewer.units import NS_PER_S
 
-#: Receives one chunk's messages of a connection: their data joined, each one's size (bytes)
-#: and receive time (ns).
-ColumnSink = Callable[[Any, bytes, npt.NDArray[np.int64], npt.NDArray[np.int64]], None]
 _MSGDATA = 2  # rosbags' RecordType.MSGDATA
+
+
+@dataclass(frozen=True)
+class MessageColumn:
+    """One chunk's messages of one connection, in index order.
+
+    Attributes:
+        buffer: the bytes that hold them; valid only during the sink's call (the chunk's
+            buffer is read into again for the next chunk), so a sink copies what it keeps.
+        spans: shape (n, 2), int64: where message ``i``'s data is, ``buffer[start:end]``.
+        times: shape (n,), int64: each one's receive time, ns.
+    """
+
+    buffer: bytes | memoryview
+    spans: npt.NDArray[np.int64]
+    times: npt.NDArray[np.int64]
+
+    @property
+    def sizes(self) -> npt.NDArray[np.int64]:
+        """Each message's size, bytes."""
+        return self.spans[:, 1] - self.spans[:, 0]
+
+    def joined(self) -> bytes:
+        """The messages' data one after the other (a copy)."""
+        sizes = self.sizes
+        if sizes.size and np.all(sizes == sizes[0]):  # a recorder's: one gather
+            buf = np.frombuffer(self.buffer, np.uint8)
+            rows: npt.NDArray[np.uint8] = buf[self.spans[:, :1] + np.arange(int(sizes[0]))]
+            return rows.tobytes()
+        return b"".join(self.buffer[s:e] for s, e in self.spans.tolist())
+
+
+#: Receives one chunk's messages of a connection (the connection, the messages).
+ColumnSink = Callable[[Any, MessageColumn], None]
 
 
 def can_read(reader: Any) -> bool:
@@ -76,8 +108,7 @@ def messages(reader: Any, connections: Sequence[Any],
     def chunk(pos: int) -> bytes | memoryview:
         raw = read_chunk(pos)
         for conn_id, c_times, c_offsets in pending.pop(pos, ()):
-            data, sizes = _column(raw, c_offsets, c_times, conn_id)
-            columns[conn_id](by_id[conn_id], data, sizes, c_times)
+            columns[conn_id](by_id[conn_id], _column(raw, c_offsets, c_times, conn_id))
         return raw
 
     for lo, hi in _runs(chunk_pos):
@@ -211,16 +242,12 @@ def _record(raw: bytes | memoryview, offset: int, time: int) -> tuple[int, bytes
 
 
 def _column(raw: bytes | memoryview, offsets: npt.NDArray[np.int64], times: npt.NDArray[np.int64],
-            conn_id: int) -> tuple[bytes, npt.NDArray[np.int64]]:
-    """One connection's messages in the chunk ``raw`` (in index order): data joined, sizes."""
+            conn_id: int) -> MessageColumn:
+    """One connection's messages in the chunk ``raw`` (in index order)."""
     spans = _spans(raw, offsets, times, np.full(offsets.size, conn_id, np.int64))
-    if spans is None:
-        datas = [_record(raw, int(o), int(t))[1] for o, t in zip(offsets, times, strict=True)]
-        return b"".join(datas), np.array([len(d) for d in datas], np.int64)
-    sizes = spans[:, 1] - spans[:, 0]
-    buf = np.frombuffer(raw, np.uint8)
-    if sizes.size and np.all(sizes == sizes[0]):  # a recorder's: one gather
-        data = buf[spans[:, :1] + np.arange(int(sizes[0]))].tobytes()
-    else:
-        data = b"".join(raw[s:e] for s, e in spans.tolist())
-    return data, sizes
+    if spans is not None:
+        return MessageColumn(raw, spans, times)
+    datas = [_record(raw, int(o), int(t))[1] for o, t in zip(offsets, times, strict=True)]
+    sizes = np.array([len(d) for d in datas], np.int64)
+    ends = np.cumsum(sizes)
+    return MessageColumn(b"".join(datas), np.stack([ends - sizes, ends], axis=1), times)

@@ -3,7 +3,8 @@
 ``read.read_bag`` reads them in one pass (``options.ReadOptions``: topics, the audio format to
 assume when the recorder gives none, clock and stamp), into a ``types.BagData``. ``audio`` and
 ``audio_input`` turn each recorder's audio messages into one stream (formats, decoding, the
-time of sample 0), ``images`` / ``frames`` decode camera frames, ``raw`` / ``rawmsg`` read
+time of sample 0), ``camera`` turns camera messages into frames (one at a time, or a ROS 1
+chunk's compressed ones at once), ``images`` / ``frames`` decode camera frames, ``raw`` / ``rawmsg`` read
 fields from raw message bytes by their definitions, ``reading_check`` checks the reading at
 the first seconds and ``diagnose`` tells a coding from its bytes; ``summary`` is what ``info``
 prints.

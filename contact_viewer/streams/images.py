@@ -31,8 +31,8 @@ RAW_ENCODINGS: dict[str, tuple[int, str, str]] = {
     "16uc1": (1, "u2", "depth"),
 }
 
-_JPEG_MAGIC = b"\xff\xd8"
-_PNG_MAGIC = b"\x89PNG"
+JPEG_MAGIC = b"\xff\xd8"
+PNG_MAGIC = b"\x89PNG"
 _QOI_MAGIC = b"qoif"
 
 
@@ -98,9 +98,9 @@ def decode_compressed_image(*, data: npt.NDArray[np.uint8] | bytes, fmt: str, t_
     encoding, codec = parse_compressed_format(fmt)
     if codec == "compresseddepth":
         return _decode_compressed_depth(raw, encoding, t_ns, topic)
-    if raw.startswith(_JPEG_MAGIC):
+    if raw.startswith(JPEG_MAGIC):
         return ImageFrame(t_ns=t_ns, topic=topic, encoded=raw, media_type="image/jpeg")
-    if raw.startswith(_PNG_MAGIC):
+    if raw.startswith(PNG_MAGIC):
         return ImageFrame(t_ns=t_ns, topic=topic, encoded=raw, media_type="image/png")
     if raw.startswith(_QOI_MAGIC):
         return _decode_qoi(raw, t_ns, topic)
@@ -128,7 +128,7 @@ def _decode_compressed_depth(raw: bytes, encoding: str, t_ns: int, topic: str) -
     # image_transport's compressedDepth: int32 format, float32 depthQuantA, depthQuantB, then PNG.
     from PIL import Image
 
-    if len(raw) < 12 or not raw[12:].startswith(_PNG_MAGIC):
+    if len(raw) < 12 or not raw[12:].startswith(PNG_MAGIC):
         raise StreamError(f"compressedDepth image on {topic} at t={t_ns} ns has no PNG after "
                           "its 12-byte header")
     _, quant_a, quant_b = struct.unpack("<iff", raw[:12])

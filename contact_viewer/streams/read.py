@@ -19,7 +19,6 @@ from array import array
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -28,16 +27,21 @@ import numpy.typing as npt
 from contact_viewer.bag import ros1_messages
 from contact_viewer.bag.open import open_bag
 from contact_viewer.bag.roles import StreamRoles, detect_roles
-from contact_viewer.bag.ros1_messages import ColumnSink
-from contact_viewer.errors import BagError, StreamError
+from contact_viewer.bag.ros1_messages import ColumnSink, MessageColumn
+from contact_viewer.errors import BagError
 from contact_viewer.streams.audio_input import AudioInput
-from contact_viewer.streams.images import decode_compressed_image, decode_raw_image
+from contact_viewer.streams.camera import CameraReader, hand_over, stamp_ns
 from contact_viewer.streams.options import ReadOptions
 from contact_viewer.streams.raw import WrenchCollector, header_stamp_ns
-from contact_viewer.streams.rawmsg import FieldReader, Unreadable
 from contact_viewer.streams.reading_check import ReadingCheck
 from contact_viewer.streams.stamps import FOREIGN_CLOCK_S, foreign_clock_note
-from contact_viewer.streams.types import BagData, ImageFrame, TopicStats, WrenchStream
+from contact_viewer.streams.types import (
+    BagData,
+    EncodedFrames,
+    ImageFrame,
+    TopicStats,
+    WrenchStream,
+)
 from contact_viewer.units import NS_PER_S
 
 FrameSink = Callable[[ImageFrame], None]
@@ -48,13 +52,6 @@ _AUDIO_BLOCK_MESSAGES = 64  # hand audio on every ~1.5-3 s (typical 1024-sample 
 
 __all__ = ["FOREIGN_CLOCK_S", "AudioSink", "FrameSink", "FramesRead", "clock_anchor", "read_bag",
            "read_frames"]
-
-
-def _stamp_ns(msg: Any) -> int | None:
-    header = getattr(msg, "header", None)
-    if header is None:
-        return None
-    return int(header.stamp.sec) * NS_PER_S + int(header.stamp.nanosec)
 
 
 def _drift_warning(kind: str, receive: Sequence[int] | npt.NDArray[np.int64],
@@ -152,7 +149,7 @@ def read_bag(
             def wrench_fallback(raw: bytes) -> tuple[int | None, tuple[float, ...]]:
                 msg = reader.deserialize(raw, wrench_type)
                 w = getattr(msg, "wrench", msg)
-                return _stamp_ns(msg), (w.force.x, w.force.y, w.force.z,
+                return stamp_ns(msg), (w.force.x, w.force.y, w.force.z,
                                         w.torque.x, w.torque.y, w.torque.z)
 
             wrench = WrenchCollector(is2, wrench_type.endswith("Stamped"), wrench_fallback)
@@ -185,29 +182,79 @@ def read_bag(
                         "time, keeping the stamps' spacing"))
             return stamp + anchors[topic]
 
-        cameras = _CameraReader(defs, is2, reader.deserialize)
+        cameras = CameraReader(defs, is2, reader.deserialize)
 
         def damaged(err: Exception) -> None:
             warnings.append(f"{path}: stopped reading at a damaged chunk ({err}); "
                             "showing the messages before it")
 
-        def wrench_block(conn: Any, data: bytes, sizes: npt.NDArray[np.int64],
-                         times: npt.NDArray[np.int64]) -> None:
-            """A chunk's force messages at once (``bag.ros1_messages``)."""
-            assert wrench is not None
-            topic = conn.topic
+        def seen(topic: str, times: npt.NDArray[np.int64]) -> None:
             counts[topic] = counts.get(topic, 0) + int(times.size)
             lo, hi = int(times.min()), int(times.max())
             first_seen[topic] = min(first_seen.get(topic, lo), lo)
             last_seen[topic] = max(last_seen.get(topic, hi), hi)
-            try:
-                wrench.add_many(data, sizes, times)
-            except KeyError as err:
-                raise BagError(f"cannot decode {topic} ({conn.msgtype}): unknown type {err}",
-                               path=path) from err
 
-        columns = ({c.id: wrench_block for c in wanted if c.topic == roles.wrench}
-                   if wrench is not None else {})
+        def wrench_block(conn: Any, column: MessageColumn) -> None:
+            """A chunk's force messages at once (``bag.ros1_messages``)."""
+            assert wrench is not None
+            seen(conn.topic, column.times)
+            try:
+                wrench.add_many(column.joined(), column.sizes, column.times)
+            except KeyError as err:
+                raise BagError(f"cannot decode {conn.topic} ({conn.msgtype}): unknown type "
+                               f"{err}", path=path) from err
+
+        def camera_message(conn: Any, t_ns: int, raw: bytes) -> None:
+            topic = conn.topic
+            msg = cameras.message(raw, conn.msgtype) if decode_frames else None
+            stamp = (stamp_ns(msg) if msg is not None else
+                     header_stamp_ns(raw, is2) if (use_header or topic == roles.image)
+                     else None)
+            stamp = on_bag_clock(topic, f"camera {topic}", t_ns, stamp)
+            frame_ns = stamp if (use_header and stamp is not None) else t_ns
+            image_times[topic].append(frame_ns)
+            if topic == roles.image and stamp is not None:
+                image_recv.append(t_ns)
+                image_hdr.append(stamp)
+            if frame_sink is not None and msg is not None:
+                frame = cameras.frame(msg, conn.msgtype, frame_ns, topic)
+                if frame is not None:
+                    frame_sink(frame)
+
+        def camera_block(conn: Any, column: MessageColumn) -> None:
+            """A chunk's frames of one camera at once (``bag.ros1_messages``): as
+            :func:`camera_message` would read them one by one, which reads those of a chunk
+            :meth:`CameraReader.column` does not."""
+            topic = conn.topic
+            seen(topic, column.times)
+            frames = cameras.column(column, conn.msgtype)
+            if frames is None:
+                try:
+                    for (start, end), t_ns in zip(column.spans.tolist(), column.times.tolist(),
+                                                  strict=True):
+                        camera_message(conn, t_ns, bytes(column.buffer[start:end]))
+                except KeyError as err:
+                    raise BagError(f"cannot decode {topic} ({conn.msgtype}): unknown type "
+                                   f"{err}", path=path) from err
+                return
+            recv = column.times
+            stamps = None
+            if decode_frames or use_header or topic == roles.image:
+                on_bag_clock(topic, f"camera {topic}", int(recv[0]), int(frames.stamps_ns[0]))
+                stamps = frames.stamps_ns + anchors[topic]
+            frame_ns = stamps if (use_header and stamps is not None) else recv
+            image_times[topic].frombytes(frame_ns.astype(np.int64).tobytes())
+            if topic == roles.image and stamps is not None:
+                image_recv.frombytes(recv.astype(np.int64).tobytes())
+                image_hdr.frombytes(stamps.astype(np.int64).tobytes())
+            if frame_sink is not None:
+                hand_over(frame_sink, EncodedFrames(topic, frame_ns, column.buffer,
+                                                    frames.spans, frames.media_type))
+
+        columns: dict[int, ColumnSink] = {
+            c.id: wrench_block for c in wanted if c.topic == roles.wrench and wrench is not None}
+        columns |= {c.id: camera_block for c in wanted if c.topic in image_times
+                    and c.msgtype.endswith("CompressedImage")}
         for conn, t_ns, raw in _intact_messages(reader, wanted, damaged, columns):
             topic = conn.topic
             counts[topic] = counts.get(topic, 0) + 1
@@ -224,20 +271,7 @@ def read_bag(
                     if audio_in is not None:
                         audio_in.add_info(raw, t_ns)
                 elif topic in image_times:
-                    msg = cameras.message(raw, conn.msgtype) if decode_frames else None
-                    stamp = (_stamp_ns(msg) if msg is not None else
-                             header_stamp_ns(raw, is2) if (use_header or topic == roles.image)
-                             else None)
-                    stamp = on_bag_clock(topic, f"camera {topic}", t_ns, stamp)
-                    frame_ns = stamp if (use_header and stamp is not None) else t_ns
-                    image_times[topic].append(frame_ns)
-                    if topic == roles.image and stamp is not None:
-                        image_recv.append(t_ns)
-                        image_hdr.append(stamp)
-                    if frame_sink is not None and msg is not None:
-                        frame = cameras.frame(msg, conn.msgtype, frame_ns, topic)
-                        if frame is not None:
-                            frame_sink(frame)
+                    camera_message(conn, t_ns, raw)
                 elif topic == roles.wrench and wrench is not None:
                     wrench.add(raw, t_ns)
             except KeyError as err:
@@ -382,8 +416,9 @@ def read_frames(path: Path, roles: StreamRoles, options: ReadOptions | None,
     """A pass over the camera topics only (``roles.cameras``, as :func:`read_bag` chose
     them), handing every frame to ``frame_sink`` at the time :func:`read_bag` gives it
     (``options.clock``): for a command that opens its session from a pass without frames
-    and logs them after (``tune``). ``should_stop``: asked before each frame; True ends the
-    pass there.
+    and logs them after (``tune``). ``should_stop``: asked before each frame (before each
+    chunk's, where a ROS 1 chunk's are handed over at once, as :func:`read_bag` does); True
+    ends the pass there.
 
     Raises:
         BagError: the bag cannot be opened.
@@ -394,19 +429,17 @@ def read_frames(path: Path, roles: StreamRoles, options: ReadOptions | None,
     with open_bag(Path(path)) as opened:
         reader: Any = opened.reader
         wanted = [c for c in reader.connections if c.topic in set(roles.cameras)]
-        cameras = _CameraReader(reader.typestore.fielddefs, bool(reader.is2),
+        cameras = CameraReader(reader.typestore.fielddefs, bool(reader.is2),
                                 reader.deserialize)
         anchors: dict[str, int] = {}
 
         def damaged(err: Exception) -> None:
             out.warnings.append(f"{path}: stopped reading frames at a damaged chunk ({err})")
 
-        for conn, t_ns, raw in _intact_messages(reader, wanted, damaged):
-            if should_stop is not None and should_stop():
-                break
+        def one(conn: Any, t_ns: int, raw: bytes) -> None:
             msg = cameras.message(raw, conn.msgtype)
             frame_ns = t_ns
-            stamp = _stamp_ns(msg)
+            stamp = stamp_ns(msg)
             if use_header and stamp is not None:
                 anchor = anchors.setdefault(conn.topic, clock_anchor(t_ns, stamp))
                 frame_ns = stamp + anchor
@@ -414,68 +447,37 @@ def read_frames(path: Path, roles: StreamRoles, options: ReadOptions | None,
             if frame is not None:
                 frame_sink(frame)
                 out.count += 1
+
+        def block(conn: Any, column: MessageColumn) -> None:
+            if should_stop is not None and should_stop():
+                raise _Stopped
+            frames = cameras.column(column, conn.msgtype)
+            if frames is None:
+                for (start, end), t_ns in zip(column.spans.tolist(), column.times.tolist(),
+                                              strict=True):
+                    one(conn, t_ns, bytes(column.buffer[start:end]))
+                return
+            frame_ns = column.times
+            if use_header:
+                anchor = anchors.setdefault(conn.topic, clock_anchor(
+                    int(column.times[0]), int(frames.stamps_ns[0])))
+                frame_ns = frames.stamps_ns + anchor
+            hand_over(frame_sink, EncodedFrames(conn.topic, frame_ns, column.buffer,
+                                                frames.spans, frames.media_type))
+            out.count += len(frame_ns)
+
+        columns: dict[int, ColumnSink] = {c.id: block for c in wanted
+                                          if c.msgtype.endswith("CompressedImage")}
+        try:
+            for conn, t_ns, raw in _intact_messages(reader, wanted, damaged, columns):
+                if should_stop is not None and should_stop():
+                    break
+                one(conn, t_ns, raw)
+        except _Stopped:
+            pass
         out.warnings += cameras.warnings(path)
     return out
 
 
-class _CameraReader:
-    """Camera messages to frames, for :func:`read_bag` and :func:`read_frames`: of a
-    CompressedImage only the fields a frame needs are read, without rosbags' deserialize
-    (~15 µs a frame: 0.4 s of a 15-minute bag's view); a frame that cannot be decoded is
-    counted and skipped (one bad frame must not hide the rest of the bag)."""
-
-    def __init__(self, defs: Any, is2: bool, deserialize: Callable[[bytes, str], Any]) -> None:
-        self.defs, self.is2, self.deserialize = defs, is2, deserialize
-        self._readers: dict[str, FieldReader | None] = {}
-        self.bad: dict[str, int] = {}
-        self.first_bad: dict[str, str] = {}
-
-    def message(self, raw: bytes, msgtype: str) -> Any:
-        """The message (with ``header``, and ``format`` and ``data`` or an Image's fields)."""
-        if msgtype.endswith("CompressedImage"):
-            if msgtype not in self._readers:
-                try:
-                    self._readers[msgtype] = FieldReader(msgtype, self.defs,
-                                                         _COMPRESSED_FIELDS, self.is2)
-                except Unreadable:
-                    self._readers[msgtype] = None
-            fields_reader = self._readers[msgtype]
-            fields = fields_reader.read(raw) if fields_reader is not None else None
-            if fields is not None:
-                return _CompressedFrame(fields)
-        return self.deserialize(raw, msgtype)
-
-    def frame(self, msg: Any, msgtype: str, t_ns: int, topic: str) -> ImageFrame | None:
-        """The frame, or None when it cannot be decoded (counted)."""
-        try:
-            return _decode_frame(msg, msgtype, t_ns, topic)
-        except StreamError as err:
-            self.bad[topic] = self.bad.get(topic, 0) + 1
-            self.first_bad.setdefault(topic, err.message)
-            return None
-
-    def warnings(self, path: Path) -> list[str]:
-        return [f"{path}: skipped {n_bad} frame(s) of {topic} that could not be decoded "
-                f"(first: {self.first_bad[topic]})" for topic, n_bad in self.bad.items()]
-
-
-_COMPRESSED_FIELDS = ("header.stamp.sec", "header.stamp.nanosec", "format", "data")
-
-
-class _CompressedFrame:
-    """What :func:`_decode_frame` and :func:`_stamp_ns` read of a CompressedImage, from the
-    fields a :class:`FieldReader` gave."""
-
-    def __init__(self, fields: dict[str, Any]) -> None:
-        self.header = SimpleNamespace(stamp=SimpleNamespace(
-            sec=fields["header.stamp.sec"], nanosec=fields["header.stamp.nanosec"]))
-        self.format = fields["format"]
-        self.data = fields["data"]
-
-
-def _decode_frame(msg: Any, msgtype: str, t_ns: int, topic: str) -> ImageFrame:
-    if msgtype.endswith("CompressedImage"):
-        return decode_compressed_image(data=msg.data, fmt=msg.format, t_ns=t_ns, topic=topic)
-    return decode_raw_image(data=msg.data, encoding=msg.encoding, height=int(msg.height),
-                            width=int(msg.width), step=int(msg.step),
-                            is_bigendian=bool(msg.is_bigendian), t_ns=t_ns, topic=topic)
+class _Stopped(Exception):  # noqa: N818 - an internal signal, not an error users see
+    """``read_frames``' ``should_stop`` said stop inside a chunk's frames."""

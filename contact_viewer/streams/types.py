@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 import numpy.typing as npt
@@ -168,6 +169,45 @@ class ImageFrame:
     media_type: str | None = None
     pixels: npt.NDArray[np.generic] | None = None
     color_model: str = "RGB"
+
+
+@dataclass(frozen=True)
+class EncodedFrames:
+    """Several compressed frames of one camera at once, as a ROS 1 chunk holds them.
+
+    Attributes:
+        topic: the topic they came from.
+        t_ns: shape (n,), int64: each one's bag time on the chosen clock.
+        buffer: the bytes that hold them; valid only during the sink's call (the reader
+            reuses it), so a sink copies what it keeps.
+        spans: shape (n, 2), int64: frame ``i``'s JPEG / PNG bytes are
+            ``buffer[start:end]``.
+        media_type: ``image/jpeg`` or ``image/png``, the same for all.
+    """
+
+    topic: str
+    t_ns: npt.NDArray[np.int64]
+    buffer: bytes | memoryview
+    spans: npt.NDArray[np.int64]
+    media_type: str
+
+    def __len__(self) -> int:
+        return int(self.t_ns.size)
+
+    def select(self, keep: npt.NDArray[np.bool_]) -> EncodedFrames:
+        """The frames where ``keep`` (shape (n,)) is True."""
+        return EncodedFrames(self.topic, self.t_ns[keep], self.buffer, self.spans[keep],
+                             self.media_type)
+
+
+@runtime_checkable
+class FrameColumnSink(Protocol):
+    """A frame sink that also takes a chunk's compressed frames at once (the bag reader
+    hands those to :meth:`add_encoded` instead of one :class:`ImageFrame` each)."""
+
+    def __call__(self, frame: ImageFrame) -> None: ...
+
+    def add_encoded(self, frames: EncodedFrames) -> None: ...
 
 
 @dataclass

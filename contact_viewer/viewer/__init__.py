@@ -1,15 +1,16 @@
 """Everything that logs into Rerun and routes a recording: logging, layouts, sinks, the viewer.
 
 ``bag_view`` logs one bag session into a recording while the bag is read (``log``: its
-streams and analysis; ``waveform``: per millisecond the lowest and highest sample; ``strip``:
-the aligned strip; ``timelines``: the two timelines; ``info``: the info panel;
-``predictions``: a model's lanes and the evaluation summary); ``tune`` and ``generations``
-show a tune session live (``LiveTune``); ``layout`` sends the layouts of ``blueprints``;
-``sinks`` is where a recording goes (a native viewer, an .rrd file, a local server, a remote
-viewer; ports checked, errors worded once), ``process`` the ``rerun`` binary as a child
-process, ``cursor`` the live viewer's time cursor. Outside ``viewer`` and ``blueprints`` rerun
-is imported only by ``commands.tune`` and ``commands.annotate``, to make the recording
-(``rr.RecordingStream``; annotate's ``copy_dir`` file sink) that they hand to ``sinks``.
+streams and analysis; ``frames``: the camera frames, in column batches; ``waveform``: per
+millisecond the lowest and highest sample; ``strip``: the aligned strip; ``timelines``: the
+two timelines; ``info``: the info panel; ``predictions``: a model's lanes and the evaluation
+summary); ``tune`` and ``generations`` show a tune session live (``LiveTune``); ``layout``
+sends the layouts of ``blueprints``; ``sinks`` is where a recording goes (a native viewer, an
+.rrd file, a local server, a remote viewer; ports checked, errors worded once), ``process``
+the ``rerun`` binary as a child process, ``cursor`` the live viewer's time cursor. Outside
+``viewer`` and ``blueprints`` rerun is imported only by ``commands.tune`` and
+``commands.annotate``, to make the recording (``rr.RecordingStream``; annotate's
+``copy_dir`` file sink) that they hand to ``sinks``.
 """
 
 from contact_viewer.lazy import lazy_names

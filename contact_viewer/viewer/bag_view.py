@@ -27,10 +27,11 @@ from contact_viewer.session.analysis import Analysis, ForceCheck
 from contact_viewer.session.bag_session import BagSession
 from contact_viewer.session.settings import SessionSettings
 from contact_viewer.session.timebase import Timebase
-from contact_viewer.streams.types import BagData, ImageFrame, mix_to_mono
+from contact_viewer.streams.types import BagData, EncodedFrames, ImageFrame, mix_to_mono
 from contact_viewer.viewer import log
 from contact_viewer.viewer.flushing import release_freed
 from contact_viewer.viewer.frame_budget import FrameBudget
+from contact_viewer.viewer.frames import FrameLogger
 from contact_viewer.viewer.info import info_markdown
 from contact_viewer.viewer.mel import MelBackground, MelFirstPass, log_mel, log_mel_stream
 from contact_viewer.viewer.waveform import WaveformLogger, log_waveform
@@ -114,7 +115,7 @@ def open_logged(path: Path, rec: rr.RecordingStream, settings: SessionSettings |
             ``BagSession.saves_labels``).
     """
     log.log_styles(rec)
-    frame_logger = log.FrameLogger(rec, raw=raw_images)
+    frame_logger = FrameLogger(rec, raw=raw_images)
     waveform = WaveformLogger(rec, paths.AUDIO_WAVEFORM)
 
     def bag_start(start_ns: int) -> None:
@@ -141,6 +142,23 @@ def open_logged(path: Path, rec: rr.RecordingStream, settings: SessionSettings |
         mel_pass = mel.result()
     release_freed()  # what reading let go of (the bag's index, the frames' buffers)
     return Opened(session, frame_logger.count, mel_pass)
+
+
+class _Admitted:
+    """:class:`FramePass`'s frame sink: the frames its budget admits (all without one), to
+    its logger; a chunk's compressed frames at once (``streams.types.FrameColumnSink``)."""
+
+    def __init__(self, logger: FrameLogger, budget: FrameBudget | None) -> None:
+        self.logger, self.budget = logger, budget
+
+    def __call__(self, frame: ImageFrame) -> None:
+        if self.budget is None or self.budget.admits(frame):
+            self.logger(frame)
+
+    def add_encoded(self, frames: EncodedFrames) -> None:
+        chosen = frames if self.budget is None else self.budget.admitted(frames)
+        if len(chosen):
+            self.logger.add_encoded(chosen)
 
 
 class FramePass:
@@ -171,7 +189,7 @@ class FramePass:
         self.error: BaseException | None = None
         self.finished_s: float | None = None  # seconds the pass took, once it ended
         self._stop = threading.Event()
-        self._logger = log.FrameLogger(rec, raw=raw_images)
+        self._logger = FrameLogger(rec, raw=raw_images)
         self._logger.start_ns = session.data.start_ns
         self._thread = threading.Thread(target=self._run, name="cv-frames", daemon=True)
         self._thread.start()
@@ -184,7 +202,8 @@ class FramePass:
         try:
             if roles is not None and roles.cameras:
                 done = read_frames(self.session.path, roles, self.session.settings.read,
-                                   self._sink, should_stop=self._stop.is_set)
+                                   _Admitted(self._logger, self.budget),
+                                   should_stop=self._stop.is_set)
                 self.warnings += done.warnings
         except Exception as err:  # told at close: the session goes on without frames
             self.error = err
@@ -198,9 +217,6 @@ class FramePass:
         if self.on_done is not None and not self._stop.is_set():
             self.on_done(self)
 
-    def _sink(self, frame: ImageFrame) -> None:
-        if self.budget is None or self.budget.admits(frame):
-            self._logger(frame)
 
     def describe(self) -> str:
         """The frames logged, for the user: "all N logged", or how many of how many."""

@@ -11,7 +11,9 @@ from __future__ import annotations
 
 from collections import defaultdict
 
-from contact_viewer.streams.types import ImageFrame
+import numpy as np
+
+from contact_viewer.streams.types import EncodedFrames, ImageFrame
 from contact_viewer.units import NS_PER_S
 
 #: JPEG bytes a live viewer is sent over a whole take (its cameras together): 256 MiB, about
@@ -61,16 +63,27 @@ class FrameBudget:
 
     def admits(self, frame: ImageFrame) -> bool:
         """Whether ``frame`` goes to the viewer (counted in :attr:`kept` when it does)."""
+        return self.admits_at(frame.topic, frame.t_ns, frame_bytes(frame, raw=self.raw))
+
+    def admits_at(self, topic: str, t_ns: int, size: int) -> bool:
+        """Whether a frame of ``topic`` at bag time ``t_ns`` costing ``size`` bytes
+        (:func:`frame_bytes`) goes to the viewer (counted in :attr:`kept` when it does)."""
         self.seen += 1
-        size = frame_bytes(frame, raw=self.raw)
-        sent = self._sent[frame.topic]
-        elapsed_s = (frame.t_ns - self.start_ns) / NS_PER_S
+        sent = self._sent[topic]
+        elapsed_s = (t_ns - self.start_ns) / NS_PER_S
         part = min(1.0, max(0.0, elapsed_s / self.duration_s)) if self.duration_s > 0 else 1.0
         if sent and sent >= self.share * part:
             return False
-        self._sent[frame.topic] = sent + size
+        self._sent[topic] = sent + size
         self.kept += 1
         return True
+
+    def admitted(self, frames: EncodedFrames) -> EncodedFrames:
+        """Those of a chunk's compressed ``frames`` that go (:meth:`admits_at`, in order)."""
+        sizes = (frames.spans[:, 1] - frames.spans[:, 0]).tolist()
+        keep = np.array([self.admits_at(frames.topic, t, size)
+                         for t, size in zip(frames.t_ns.tolist(), sizes, strict=True)], bool)
+        return frames if keep.all() else frames.select(keep)
 
     @property
     def thinned(self) -> bool:

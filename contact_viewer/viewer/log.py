@@ -1,21 +1,17 @@
 """Logging a bag's streams and analysis into a Rerun recording.
 
-Bulk data goes through ``send_columns`` (one call per block, not one ``log`` per sample);
-raw camera frames are JPEG-compressed on worker threads, a bounded number at a time, so
-memory stays flat however long the bag is. The waveform panels are ``viewer.waveform``'s,
-the spectrogram panels ``viewer.mel``'s.
+Bulk data goes through ``send_columns`` (one call per block, not one ``log`` per sample).
+The camera frames are ``viewer.frames``', the waveform panels ``viewer.waveform``'s, the
+spectrogram panels ``viewer.mel``'s.
 """
 
 from __future__ import annotations
 
 import struct
-from collections import deque
 from collections.abc import Callable, Iterable, Iterator, Sequence
-from concurrent.futures import Future, ThreadPoolExecutor
 
 import numpy as np
 import numpy.typing as npt
-import pyarrow as pa
 import rerun as rr
 
 from blueprints import paths
@@ -23,10 +19,10 @@ from contact_viewer.segments.classes import MANUAL_SUFFIX, lane_states
 from contact_viewer.segments.force import Disagreement
 from contact_viewer.segments.segment import Segment, SegmentationResult
 from contact_viewer.session.timebase import Timebase
-from contact_viewer.streams.frames import frame_jpeg
-from contact_viewer.streams.types import ImageFrame, WrenchStream
+from contact_viewer.streams.types import WrenchStream
 from contact_viewer.viewer import strip
 from contact_viewer.viewer.flushing import Flusher, release_freed
+from contact_viewer.viewer.frames import blob_array
 
 # (re-exported: ``log.timestamps`` / ``log.set_time`` are what the loggers use)
 from contact_viewer.viewer.timelines import set_time as set_time
@@ -53,139 +49,6 @@ SERIES_COLORS: dict[str, tuple[int, int, int]] = {
     "T_non-contact": (0, 160, 180),
     "|F|": (245, 124, 0),
 }
-
-
-class FrameLogger:
-    """Receives camera frames in bag order and logs them in column batches.
-
-    Frames the bag holds compressed are passed through (no re-encode) and sent
-    ``passthrough_batch`` frames or ``passthrough_bytes`` at a time, whichever comes first
-    (Rerun's cost per ``send_columns`` call is as large as a few frames' bytes, so 15-frame
-    batches of JPEGs spent about twice the CPU of 60-frame ones). Raw frames are compressed on
-    worker threads and sent ``batch`` at a time, at most ``batch * (workers + 2)`` of them
-    waiting (a raw 640x480 frame is 0.9 MB). Nothing else of a frame is kept.
-
-    The recording is flushed after every ``flush_bytes`` of frames sent: Rerun's sinks queue
-    without a bound, and the bag is read faster than a file sink writes (or a viewer takes)
-    a long take's frames, so without it the queue grew with the take (`view --save` of a
-    60-min JPEG bag peaked at 842-1352 MiB while reading, at 666-668 MiB with a flush every
-    128 MiB, in about the same time).
-
-    Args:
-        rec: the recording.
-        start_ns: the bag's start (ns), the zero of the ``bag_seconds`` timeline; None until the
-            reader says it (set :attr:`start_ns` before the first frame).
-        raw: log decoded frames uncompressed (``--raw-images``; ~20x larger recordings).
-        jpeg_quality: quality of the JPEG made from raw frames.
-        batch: raw frames per ``send_columns`` call.
-        workers: compression threads.
-        passthrough_batch: compressed frames per ``send_columns`` call at most.
-        passthrough_bytes: their bytes per call at most.
-        flush_bytes: frame bytes sent between two flushes of the recording.
-    """
-
-    def __init__(self, rec: rr.RecordingStream, start_ns: int | None = None, *,
-                 raw: bool = False, jpeg_quality: int = 85, batch: int = 15,
-                 workers: int = 2, passthrough_batch: int = 60,
-                 passthrough_bytes: int = 8 << 20, flush_bytes: int = 128 << 20) -> None:
-        self.rec = rec
-        self.start_ns = start_ns
-        self.raw = raw
-        self.quality = jpeg_quality
-        self.batch = batch
-        self.passthrough_batch = passthrough_batch
-        self.passthrough_bytes = passthrough_bytes
-        self._pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="cv-jpeg")
-        # (entity, t_ns, bytes or the future of (bytes, media type), media type) in bag order.
-        self._pending: deque[tuple[str, int, bytes | Future[tuple[bytes, str]], str]] = deque()
-        self._max_pending = batch * (workers + 2)
-        self._compressing = 0  # futures among the pending
-        self._pending_bytes = 0  # bytes of the passed-through pending
-        self._flusher = Flusher(rec, flush_bytes)
-        self.count = 0
-
-    def _start(self) -> int:
-        if self.start_ns is None:
-            raise RuntimeError("FrameLogger.start_ns must be set before the first frame")
-        return self.start_ns
-
-    def __call__(self, frame: ImageFrame) -> None:
-        self.count += 1
-        entity = paths.camera(frame.topic)
-        if frame.encoded is not None:
-            self._pending.append((entity, frame.t_ns, frame.encoded,
-                                  frame.media_type or "image/jpeg"))
-            self._pending_bytes += len(frame.encoded)
-            if (len(self._pending) >= self.passthrough_batch
-                    or self._pending_bytes >= self.passthrough_bytes):
-                self._send(len(self._pending))
-            return
-        if frame.color_model == "depth" or self.raw:
-            self._send(len(self._pending))  # keep bag order on the entity
-            set_time(self.rec, frame.t_ns, self._start())
-            assert frame.pixels is not None
-            if frame.color_model == "depth":
-                self.rec.log(entity, rr.DepthImage(frame.pixels, meter=1000.0))  # type: ignore[arg-type]
-            else:
-                self.rec.log(entity, rr.Image(frame.pixels, color_model=frame.color_model))  # type: ignore[arg-type]
-            self._sent(frame.pixels.nbytes)
-            return
-        self._pending.append((entity, frame.t_ns, self._pool.submit(self._compress, frame),
-                              "image/jpeg"))
-        self._compressing += 1
-        if self._compressing >= self._max_pending:
-            # every whole batch, oldest first, waiting on the futures in order
-            whole = len(self._pending) - len(self._pending) % self.batch
-            for _ in range(whole // self.batch):
-                self._send(self.batch)
-
-    def _compress(self, frame: ImageFrame) -> tuple[bytes, str]:
-        return frame_jpeg(frame, self.quality), "image/jpeg"
-
-    def _send(self, count: int) -> None:
-        """Send the oldest ``count`` pending frames (bag order is kept)."""
-        group: dict[str, tuple[list[int], list[bytes], list[str]]] = {}
-        for _ in range(min(count, len(self._pending))):
-            entity, t_ns, item, media = self._pending.popleft()
-            if isinstance(item, Future):
-                blob, media = item.result()
-                self._compressing -= 1
-            else:
-                blob = item
-                self._pending_bytes -= len(blob)
-            times, blobs, medias = group.setdefault(entity, ([], [], []))
-            times.append(t_ns)
-            blobs.append(blob)
-            medias.append(media)
-        for entity, (times, blobs, medias) in group.items():
-            self.rec.send_columns(entity, indexes=timestamps(times, self._start()),
-                                  columns=rr.EncodedImage.columns(blob=blob_array(blobs),
-                                                                  media_type=medias))
-            self._sent(sum(len(b) for b in blobs))
-
-    def _sent(self, nbytes: int) -> None:
-        """Count ``nbytes`` of frames sent; flush once ``flush_bytes`` are (the flush waits
-        until the sink has taken them)."""
-        self._flusher.sent(nbytes)
-
-    def close(self) -> None:
-        """Log what is still pending and stop the workers."""
-        self._send(len(self._pending))
-        self._pool.shutdown(wait=True)
-
-
-def blob_array(blobs: Sequence[bytes | npt.NDArray[np.uint8]]) -> pa.Array:
-    """Rerun's blob column (one blob a row) of these byte strings, built at once: their bytes
-    joined in one buffer (a single blob's: no copy) and their offsets. Rerun's own conversion
-    of a list makes an Arrow array of each blob in Python first (about 8 % of ``view
-    --save``'s main thread on a JPEG take)."""
-    lengths = np.fromiter((len(b) for b in blobs), np.int64, len(blobs))
-    offsets = np.zeros(len(blobs) + 1, np.int32)
-    np.cumsum(lengths, out=offsets[1:])
-    views = [np.frombuffer(b, np.uint8) for b in blobs]
-    joined = views[0] if len(views) == 1 else np.concatenate(views)
-    return pa.ListArray.from_arrays(pa.array(offsets), pa.array(joined),
-                                    type=rr.components.BlobBatch._ARROW_DATATYPE)
 
 
 def log_styles(rec: rr.RecordingStream) -> None:

@@ -98,9 +98,12 @@ def test_a_column_sink_is_given_exactly_its_messages_once(
             conn = next(c for c in reader.connections if c.topic == column)
             calls: list[tuple[bytes, np.ndarray, np.ndarray]] = []
 
-            def sink(c: Any, data: bytes, sizes: np.ndarray, times: np.ndarray,
+            def sink(c: Any, column: ros1_messages.MessageColumn,
                      calls: list[tuple[bytes, np.ndarray, np.ndarray]] = calls) -> None:
-                calls.append((data, sizes, times))
+                calls.append((column.joined(), column.sizes, column.times))
+                # each message's bytes where its span says (the buffer is only valid now)
+                assert b"".join(bytes(column.buffer[s:e]) for s, e in column.spans.tolist()
+                                ) == calls[-1][0]
 
             rows = _ours(reader, ["/text", "/fixed", "/tied"], {conn.id: sink})
             everything = _rosbags(path, ["/text", "/fixed", "/tied"])

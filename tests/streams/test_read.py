@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable
 from pathlib import Path
 
@@ -10,11 +11,12 @@ import pytest
 from rosbags.highlevel import AnyReader
 from rosbags.rosbag1 import Reader
 
+from contact_viewer.bag import ros1_messages
 from contact_viewer.bag.msgdefs import typestore_with_audio
 from contact_viewer.bag.roles import StreamRoles
 from contact_viewer.streams.options import ReadOptions
 from contact_viewer.streams.read import read_bag, read_frames
-from contact_viewer.streams.types import ImageFrame
+from contact_viewer.streams.types import EncodedFrames, ImageFrame
 from contact_viewer.synthetic import BagTruth
 
 
@@ -184,4 +186,83 @@ def test_the_frames_pass_gives_the_frames_of_the_whole_pass(
     assert sorted(f.t_ns for f in later) == data.image_times_ns.tolist()
     stopped = read_frames(truth.path, data.roles, options, later.append,
                           should_stop=lambda: len(later) >= len(whole) + 3)
-    assert stopped.count == 3
+    # A ROS 1 chunk's compressed frames are handed over at once, so the stop is seen before
+    # the next chunk's; the others' before the next frame.
+    per_chunk = (_frames_per_chunk(truth.path, truth.image_topic or "")
+                 if ros_version == 1 and encoding == "jpeg" else [1] * len(whole))
+    assert stopped.count == next(n for n in itertools.accumulate(per_chunk) if n >= 3)
+
+
+def _frames_per_chunk(path: Path, topic: str) -> list[int]:
+    """Messages of ``topic`` in each chunk of a ROS 1 bag, in the file's order (rosbags'
+    index)."""
+    with Reader(path) as reader:
+        conn = next(c for c in reader.connections if c.topic == topic)
+        pos = [entry.chunk_pos for entry in reader.indexes[conn.id]]
+    return [pos.count(p) for p in sorted(set(pos))]
+
+
+def test_a_stop_ends_the_frames_pass_at_the_next_chunk(
+        make_bag: Callable[..., BagTruth]) -> None:
+    """``read_frames`` hands a ROS 1 chunk's JPEGs over at once and asks ``should_stop``
+    before each chunk: a bag of several chunks stops after the first."""
+    truth = make_bag(duration_s=3.0, width=640, height=480, image_encoding="jpeg",
+                     contacts=((1.0, 2.0),))
+    per_chunk = _frames_per_chunk(truth.path, truth.image_topic or "")
+    assert len(per_chunk) >= 3, per_chunk
+    data = read_bag(truth.path)
+    got: list[ImageFrame] = []
+    done = read_frames(truth.path, data.roles, None, got.append,
+                       should_stop=lambda: bool(got))
+    assert done.count == len(got) == per_chunk[0] < sum(per_chunk)
+
+
+class _ColumnSink:
+    """A frame sink that takes a chunk's compressed frames at once (``add_encoded``),
+    keeping each frame's time, bytes (copied during the call) and media type."""
+
+    def __init__(self) -> None:
+        self.frames: list[tuple[int, bytes | None, str | None]] = []
+        self.calls = 0
+
+    def __call__(self, frame: ImageFrame) -> None:
+        self.frames.append((frame.t_ns, frame.encoded, frame.media_type))
+
+    def add_encoded(self, frames: EncodedFrames) -> None:
+        self.calls += 1
+        self.frames += [(t, bytes(frames.buffer[s:e]), frames.media_type) for t, (s, e) in zip(
+            frames.t_ns.tolist(), frames.spans.tolist(), strict=True)]
+
+
+@pytest.mark.parametrize("offset_ns", [7_000_000, 100 * 10**9])  # 100 s: a foreign clock
+@pytest.mark.parametrize("clock", ["receive", "header"])
+def test_a_column_sink_gets_the_frames_one_at_a_time_gives(
+        make_bag: Callable[..., BagTruth], monkeypatch: pytest.MonkeyPatch, clock: str,
+        offset_ns: int) -> None:
+    """A ROS 1 bag's JPEGs handed over a chunk at a time are the frames, times and bytes
+    that reading the bag with rosbags' ``messages``, one message at a time, gives (and
+    rosbags' messages hold, at the bag's own times), and the pass's result is the same."""
+    truth = make_bag(duration_s=3.0, width=640, height=480, image_encoding="jpeg",
+                     header_offset_ns=offset_ns, contacts=((1.0, 2.0),))
+    options = ReadOptions(clock=clock)
+    columns = _ColumnSink()
+    by_columns = read_bag(truth.path, options, frame_sink=columns)
+    with monkeypatch.context() as m:  # rosbags' reading, one message at a time
+        m.setattr(ros1_messages, "can_read", lambda reader: False)
+        one: list[ImageFrame] = []
+        by_one = read_bag(truth.path, options, frame_sink=one.append)
+    assert columns.calls == len(_frames_per_chunk(truth.path, truth.image_topic or "")) > 2
+    assert columns.frames == [(f.t_ns, f.encoded, f.media_type) for f in one]
+    shift = offset_ns if clock == "header" and offset_ns < 5 * 10**9 else 0
+    assert [f[0] for f in columns.frames] == (truth.image_times_ns - shift).tolist()
+    with AnyReader([truth.path], default_typestore=typestore_with_audio(2)) as reader:
+        conns = [c for c in reader.connections if c.topic == truth.image_topic]
+        assert [bytes(reader.deserialize(raw, c.msgtype).data) for c, _, raw in
+                reader.messages(connections=conns)] == [f[1] for f in columns.frames]
+    assert np.array_equal(by_columns.image_times_ns, by_one.image_times_ns)
+    assert by_columns.warnings == by_one.warnings
+    assert [(t.topic, t.count, t.rate_hz) for t in by_columns.topics] == [
+        (t.topic, t.count, t.rate_hz) for t in by_one.topics]
+    later = _ColumnSink()
+    assert read_frames(truth.path, by_one.roles, options, later).count == len(one)
+    assert later.frames == columns.frames and later.calls == columns.calls

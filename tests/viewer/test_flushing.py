@@ -6,21 +6,14 @@ from pathlib import Path
 
 import pytest
 import rerun as rr
+from counting_recording import CountingFlushes
 
 from blueprints import paths
 from contact_viewer.viewer import flushing
 
 
-class _CountingFlushes(rr.RecordingStream):
-    flushes = 0
-
-    def flush(self, *, timeout_sec: float = 1e38) -> None:
-        self.flushes += 1
-        super().flush(timeout_sec=timeout_sec)
-
-
 def test_a_flusher_flushes_once_each_every_bytes(tmp_path: Path) -> None:
-    rec = _CountingFlushes(paths.APP_ID, recording_id="flusher")
+    rec = CountingFlushes(paths.APP_ID, recording_id="flusher")
     rec.save(str(tmp_path / "flusher.rrd"))
     flusher = flushing.Flusher(rec, 100)
     for nbytes in (60, 39, 1, 250, 99, 1):  # flushes at 100, 350 and 100 more

@@ -18,7 +18,7 @@ from rerun.chunk import RrdReader
 import blueprints
 from blueprints import paths
 from contact_viewer.session.settings import SessionSettings
-from contact_viewer.streams.types import ImageFrame
+from contact_viewer.streams.types import EncodedFrames, ImageFrame
 from contact_viewer.synthetic import BagTruth
 from contact_viewer.units import NS_PER_S
 from contact_viewer.viewer.bag_view import OMITTABLE
@@ -76,6 +76,28 @@ def test_two_cameras_share_the_budget_evenly() -> None:
     for topic in ("/a", "/b"):
         sent = sum(frame_bytes(f) for f in kept if f.topic == topic)
         assert limit / 2 - 2 * 48_000 <= sent <= limit / 2 + 48_000, topic
+
+
+def test_a_chunk_s_frames_are_admitted_as_one_at_a_time() -> None:
+    """``admitted`` (a chunk's compressed frames at once) keeps the frames, and counts them,
+    as ``admits`` does frame by frame."""
+    seconds, limit = 600.0, 16 << 20
+    frames = _camera(seconds)
+    one = FrameBudget(limit, START_NS, seconds)
+    kept_one = [f.t_ns for f in frames if one.admits(f)]
+    chunked = FrameBudget(limit, START_NS, seconds)
+    kept: list[int] = []
+    for lo in range(0, len(frames), 23):
+        part = frames[lo:lo + 23]
+        sizes = [len(f.encoded or b"") for f in part]
+        ends = np.cumsum(sizes)
+        chunk = EncodedFrames("/cam", np.array([f.t_ns for f in part], np.int64),
+                              b"".join(f.encoded or b"" for f in part),
+                              np.stack([ends - sizes, ends], axis=1), "image/jpeg")
+        kept += chunked.admitted(chunk).t_ns.tolist()
+    assert kept == kept_one and 0 < len(kept) < len(frames)
+    assert (chunked.seen, chunked.kept, chunked.describe()) == (one.seen, one.kept,
+                                                               one.describe())
 
 
 def test_decoded_frames_count_at_their_compressed_size_unless_sent_raw() -> None:

@@ -4,119 +4,25 @@ from __future__ import annotations
 
 import io
 import wave
-import weakref
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import pytest
 import rerun as rr
+from counting_recording import CountingFlushes
 from rerun.chunk import RrdReader
 
 from blueprints import paths
 from contact_viewer.session.timebase import Timebase
-from contact_viewer.streams.read import read_bag
-from contact_viewer.streams.types import ImageFrame, WrenchStream
-from contact_viewer.synthetic import BagTruth
+from contact_viewer.streams.types import WrenchStream
 from contact_viewer.units import NS_PER_S
 from contact_viewer.viewer import flushing, log
 from contact_viewer.viewer.log import (
     FORCE_BLOCK,
-    FrameLogger,
     log_audio_clip,
     wav_from_blocks,
     wav_parts,
 )
-
-
-@pytest.mark.parametrize("encoding", ["rgb8", "jpeg"])
-def test_frames_are_let_go_once_logged(make_bag: Callable[..., BagTruth], tmp_path: Path,
-                                       encoding: str) -> None:
-    """However many frames the bag has, at most the logger's bounded queue of them is alive
-    at any time (raw ones wait for their JPEG, encoded ones are passed on as bytes)."""
-    truth = make_bag(duration_s=12.0, fps=30.0, image_encoding=encoding,
-                     contacts=((2.0, 3.0),))
-    rec = rr.RecordingStream(paths.APP_ID, recording_id=f"frames-{encoding}")
-    out = tmp_path / "frames.rrd"
-    rec.save(str(out))
-    logger = FrameLogger(rec, raw=False)
-    seen: list[weakref.ref[ImageFrame]] = []
-    most_alive = 0
-
-    def sink(frame: ImageFrame) -> None:
-        nonlocal most_alive
-        seen.append(weakref.ref(frame))
-        logger(frame)
-        most_alive = max(most_alive, sum(r() is not None for r in seen[-200:]))
-
-    data = read_bag(truth.path, frame_sink=sink, start_sink=lambda ns: setattr(
-        logger, "start_ns", ns))
-    logger.close()
-    rec.flush()
-    rec.disconnect()
-    n = truth.image_times_ns.size
-    assert n >= 300 and len(seen) == n == data.image_times_ns.size
-    assert most_alive <= logger._max_pending + 1 < n // 4, (most_alive, logger._max_pending)
-    assert sum(r() is not None for r in seen) == 0, "frames still held after the pass"
-    rows = sum(c.to_record_batch().num_rows for c in RrdReader(out).stream().filter(
-        content=paths.camera(truth.image_topic or "")).to_chunks() if not c.is_static)
-    assert rows == n
-
-
-class _CountingFlushes(rr.RecordingStream):
-    """A real recording that counts its flushes."""
-
-    flushes = 0
-
-    def flush(self, *, timeout_sec: float = 1e38) -> None:
-        self.flushes += 1
-        super().flush(timeout_sec=timeout_sec)
-
-
-@pytest.mark.parametrize(("encoding", "raw"), [("jpeg", False), ("rgb8", True)])
-def test_the_recording_is_flushed_every_flush_bytes_of_frames(
-        make_bag: Callable[..., BagTruth], tmp_path: Path, encoding: str, raw: bool) -> None:
-    """Rerun's sinks queue without a bound: the logger flushes after each ``flush_bytes`` of
-    frames sent (JPEGs passed through in column batches; raw frames logged one by one), and
-    every frame still reaches the file."""
-    truth = make_bag(duration_s=4.0, fps=30.0, image_encoding=encoding, contacts=((1.0, 2.0),))
-    out = tmp_path / "flushed.rrd"
-    rec = _CountingFlushes(paths.APP_ID, recording_id=f"flush-{encoding}")
-    rec.save(str(out))
-    sizes: list[int] = []
-    logger: FrameLogger | None = None
-
-    def sink(frame: ImageFrame) -> None:
-        assert logger is not None
-        sizes.append(len(frame.encoded) if frame.encoded is not None
-                     else int(frame.pixels.nbytes if frame.pixels is not None else 0))
-        logger(frame)
-
-    logger = FrameLogger(rec, raw=raw, passthrough_batch=7, flush_bytes=1)
-    read_bag(truth.path, frame_sink=sink, start_sink=lambda ns: setattr(logger, "start_ns", ns))
-    logger.close()
-    total, every_send = sum(sizes), rec.flushes
-    n = len(sizes)
-    assert n >= 100 and total > 0
-    # flush_bytes=1: one flush a send (a batch of 7 passed through, or each raw frame)
-    assert every_send == (n if raw else -(-n // 7)), (every_send, n)
-    rec.disconnect()
-
-    rec = _CountingFlushes(paths.APP_ID, recording_id=f"flush-{encoding}-2")
-    rec.save(str(out))
-    sizes.clear()
-    flush_bytes = total // 5
-    logger = FrameLogger(rec, raw=raw, passthrough_batch=7, flush_bytes=flush_bytes)
-    read_bag(truth.path, frame_sink=sink, start_sink=lambda ns: setattr(logger, "start_ns", ns))
-    logger.close()
-    assert sum(sizes) == total
-    # each flush after at least flush_bytes more, and at most one send's bytes past it
-    assert 4 <= rec.flushes <= 5, rec.flushes
-    rec.flush()
-    rec.disconnect()
-    rows = sum(c.to_record_batch().num_rows for c in RrdReader(out).stream().filter(
-        content=paths.camera(truth.image_topic or "")).to_chunks() if not c.is_static)
-    assert rows == n
 
 
 @pytest.mark.parametrize("series", [True, False])
@@ -131,7 +37,7 @@ def test_the_force_is_flushed_every_flush_bytes_and_reaches_the_file(
     wrench = WrenchStream(t_ns=np.arange(n, dtype=np.int64) * 4_000_000,
                           values=rng.normal(size=(n, 6)), topic="/ft")
     out = tmp_path / "force.rrd"
-    rec = _CountingFlushes(paths.APP_ID, recording_id=f"force-{series}")
+    rec = CountingFlushes(paths.APP_ID, recording_id=f"force-{series}")
     rec.save(str(out))
     log.log_force(rec, wrench, Timebase(start_ns=0, audio_start_ns=0, sample_rate=22050),
                   series=series)
@@ -238,17 +144,3 @@ def test_a_long_clip_is_logged_in_parts_at_their_first_samples_times(tmp_path: P
     samples = [_pcm(wav)[1] for _, wav in out["parts"]]
     assert [s.size for s in samples] == [10 * rate, 10 * rate, 5 * rate + rate // 2]
     np.testing.assert_array_equal(np.concatenate(samples), _pcm(out["one"][0][1])[1])
-
-
-def test_the_blob_column_is_rerun_s_own_conversion() -> None:
-    """``blob_array`` builds the column Rerun builds from a list of byte strings (its own
-    conversion, the oracle): several frames, an empty one among them, and a single blob
-    given as a numpy array (the clip's WAV)."""
-    from contact_viewer.viewer.log import blob_array
-
-    frames = [b"\xff\xd8abc", b"", bytes(range(256)) * 3, b"z"]
-    assert blob_array(frames).equals(rr.components.BlobBatch(frames).as_arrow_array())
-    wav = np.frombuffer(b"RIFF....WAVEdata", np.uint8)
-    one = blob_array([wav])
-    assert one.equals(rr.components.BlobBatch([wav.tobytes()]).as_arrow_array())
-    assert one.values.to_numpy().ctypes.data == wav.ctypes.data  # no copy of one blob
