@@ -24,7 +24,7 @@ from pathlib import Path
 from contact_viewer.errors import ContactViewerError, OutputError
 
 __all__ = ["atomic_write_bytes", "atomic_write_file", "atomic_write_text", "check_writable",
-           "file_digest", "fsync_dir"]
+           "file_digest", "fsync_dir", "large_temp_folder"]
 
 #: Mode of a new file (mkstemp creates 0600; outputs are shared like the bags they come from).
 NEW_FILE_MODE = 0o644
@@ -189,3 +189,18 @@ def fsync_dir(folder: Path) -> None:
         pass
     finally:
         os.close(fd)
+
+
+def large_temp_folder() -> Path:
+    """The folder for large temporary files (a damaged bag's recovered copy, the mel
+    spectrogram's columns set aside): the temporary folder the user chose (``TMPDIR``, else
+    ``TEMP`` / ``TMP``: the one :func:`tempfile.gettempdir` takes), else ``/var/tmp`` where
+    it is a writable folder: meant for large temporary files and on disk (FHS; systemd's
+    file-hierarchy), where ``/tmp`` is often RAM (tmpfs, Debian's default since 13); else
+    the system's temporary folder."""
+    if any(os.environ.get(name) for name in ("TMPDIR", "TEMP", "TMP")):
+        return Path(tempfile.gettempdir())
+    var_tmp = Path("/var/tmp")
+    if os.name == "posix" and var_tmp.is_dir() and os.access(var_tmp, os.W_OK | os.X_OK):
+        return var_tmp
+    return Path(tempfile.gettempdir())

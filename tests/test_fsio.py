@@ -23,6 +23,7 @@ from contact_viewer.fsio import (
     atomic_write_text,
     check_writable,
     file_digest,
+    large_temp_folder,
 )
 
 
@@ -224,3 +225,22 @@ def test_check_writable_creates_and_leaves_nothing(tmp_path: Path) -> None:
                          (tmp_path, True), (tmp_path / "x.csv", False)):
         assert check_writable(path, folder=folder) == path
     assert list(tmp_path.iterdir()) == []  # no folder made, no probe left
+
+
+def test_large_temporary_files_go_under_tmpdir_else_on_disk_in_var_tmp(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The folder the user chose, else /var/tmp (on disk; /tmp is often RAM)."""
+    import tempfile
+
+    for name in ("TMPDIR", "TEMP", "TMP"):
+        monkeypatch.delenv(name, raising=False)
+    monkeypatch.setenv("TMPDIR", str(tmp_path))
+    monkeypatch.setattr(tempfile, "tempdir", None)  # tempfile reads TMPDIR afresh
+    assert large_temp_folder() == tmp_path
+    monkeypatch.delenv("TMPDIR")
+    monkeypatch.setattr(tempfile, "tempdir", None)
+    var_tmp = Path("/var/tmp")
+    if var_tmp.is_dir() and os.access(var_tmp, os.W_OK | os.X_OK):
+        assert large_temp_folder() == var_tmp
+    else:
+        assert large_temp_folder() == Path(tempfile.gettempdir())

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import contextlib
-import os
 import shutil
 import tempfile
 from collections.abc import Iterator
@@ -14,6 +13,7 @@ from typing import Any
 from contact_viewer.bag.discover import bag_stem, bag_suffix, is_ros2_folder
 from contact_viewer.bag.sniff import bag_storage
 from contact_viewer.errors import BagError, OutputError
+from contact_viewer.fsio import large_temp_folder
 
 #: Free space a recovered copy needs beyond the damaged bag's size, bytes: its new index
 #: (~150 bytes a message) and bz2 chunks written again as lz4 (somewhat larger).
@@ -183,21 +183,10 @@ def _open(reader: Any, ros1: bool) -> None:
 
 def recovery_folder() -> Path:
     """The folder a damaged bag's recovered copy is written in (the copy is as big as the
-    bag, and removed once the bag is closed).
-
-    The temporary folder the user chose (``TMPDIR``, else ``TEMP`` / ``TMP``: the one
-    :func:`tempfile.gettempdir` takes), else ``/var/tmp`` where it is a writable folder:
-    meant for large temporary files and on disk (FHS; systemd's file-hierarchy), where
-    ``/tmp`` is often RAM (tmpfs, Debian's default since 13); else the system's temporary
-    folder. Not beside the bag: bag folders are often read-only, and a copy left there by a
-    killed process would be found as one more bag.
-    """
-    if any(os.environ.get(name) for name in ("TMPDIR", "TEMP", "TMP")):
-        return Path(tempfile.gettempdir())
-    var_tmp = Path("/var/tmp")
-    if os.name == "posix" and var_tmp.is_dir() and os.access(var_tmp, os.W_OK | os.X_OK):
-        return var_tmp
-    return Path(tempfile.gettempdir())
+    bag, and removed once the bag is closed): :func:`contact_viewer.fsio.large_temp_folder`.
+    Not beside the bag: bag folders are often read-only, and a copy left there by a killed
+    process would be found as one more bag."""
+    return large_temp_folder()
 
 
 def room_problem(need_bytes: int, free_bytes: int) -> str | None:

@@ -6,17 +6,23 @@ Both come from the mel spectrogram in dB, relative to its loudest bin (``signals
 :func:`log_mel_stream` computes it from the audio in blocks: the first pass finds the loudest
 bin (the dB reference), then each block is converted, the cursor windows it completes logged
 and the whole-bag image's columns averaged. Past :data:`MEL_CACHE_BYTES` of columns (a long
-bag: 44 KB a second of audio as float32) the first pass's are not kept but computed again
-from where the cache filled, so the whole spectrogram is never held. The two log the same values.
+bag: 44 KB a second of audio as float32) the first pass's are set aside in a temporary file
+(``fsio.large_temp_folder``, removed once read back; 127 MB for an hour of 22.05 kHz audio)
+instead of being held, and read back, bit for bit, by the second pass; where that file
+cannot be written they are computed again from where it failed. So the whole spectrogram is
+never held. The two log the same values.
 """
 
 from __future__ import annotations
 
 import copy
+import io
 import itertools
 import queue
+import tempfile
 import threading
 from collections.abc import Callable, Iterable, Iterator
+from typing import cast
 
 import numpy as np
 import numpy.typing as npt
@@ -25,6 +31,7 @@ from rerun.encodings import ChannelDatatype
 from threadpoolctl import threadpool_limits
 
 from blueprints import paths
+from contact_viewer.fsio import large_temp_folder
 from contact_viewer.session.timebase import Timebase
 from contact_viewer.signals.spectrogram import (
     BLOCK_FRAMES,
@@ -49,9 +56,9 @@ MEL_AXIS_HZ = (500, 1000, 2000, 4000, 8000, 16000)
 MEL_CURSOR_RATE_HZ = 10.0
 #: The dB range kept below the loudest bin (``power_to_db``'s ``top_db``).
 TOP_DB = 80.0
-#: :func:`log_mel_stream` keeps the columns of its first pass up to this size (about 12 min
-#: of 22.05 kHz audio at 128 mels) instead of computing them again (a longer bag: only the
-#: rest is computed again). 64 MiB held the 60-min view's peak RSS about 20 MiB higher.
+#: :func:`log_mel_stream` keeps the columns of its first pass in memory up to this size
+#: (about 12 min of 22.05 kHz audio at 128 mels); those after it are set aside in a
+#: temporary file. 64 MiB held the 60-min view's peak RSS about 20 MiB higher.
 MEL_CACHE_BYTES = 32 << 20
 _AMIN = 1e-10
 
@@ -111,9 +118,10 @@ def log_mel_stream(rec: rr.RecordingStream,
 class MelFirstPass:
     """The first pass of :func:`log_mel_stream` over mono blocks pushed in order (any
     lengths): the loudest bin in dB (:attr:`ref`), the columns in dB while they take at most
-    ``cache_bytes`` (:attr:`kept`), and where the cache filled (:attr:`resume`: the index of
-    the first sample of the block whose columns were not kept, and the stream as it was
-    before that block), or None when everything was kept.
+    ``cache_bytes`` (:attr:`kept`), those after them in a temporary file (:attr:`set_aside`,
+    read back by :meth:`read_back`), and, when that file could not be written, where that
+    happened (:attr:`resume`: the index of the first sample of the block whose columns were
+    neither kept nor set aside, and the stream as it was before that block), else None.
 
     Args: as :func:`log_mel_stream`'s (``sample_rate`` in Hz; sizes in samples and frames).
     """
@@ -129,6 +137,8 @@ class MelFirstPass:
         self.ref = np.float32(10.0 * np.log10(_AMIN))  # power_to_db's reference
         self.kept: list[npt.NDArray[np.float32]] = []  # in order
         self.held = 0  # bytes of ``kept``
+        self.set_aside: list[tuple[int, ...]] = []  # shapes of the blocks in the file
+        self._file: io.RawIOBase | None = None
         self.resume: tuple[int, MelStream] | None = None
         self.n_samples = 0
         self.done = False
@@ -149,11 +159,57 @@ class MelFirstPass:
         db = _log_power(power)
         if db.size:
             self.ref = max(self.ref, db.max())
-        if self.resume is None and self.held + db.nbytes <= self.cache_bytes:
+        if self.resume is not None:
+            return  # computed again from there
+        if not self.set_aside and self.held + db.nbytes <= self.cache_bytes:
             self.kept.append(db)
             self.held += db.nbytes
-        elif self.resume is None:
-            self.resume = (self.n_samples, before)  # the rest is computed again from here
+        elif not self._write(db):
+            self.resume = (self.n_samples, before)
+
+    def _write(self, db: npt.NDArray[np.float32]) -> bool:
+        """Set ``db`` aside in the file; False when it cannot be written there."""
+        try:
+            if self._file is None:
+                # unbuffered: a write that fails leaves nothing half-written to flush later;
+                # open across pushes, closed by close() (or read_back)
+                self._file = cast(io.RawIOBase, tempfile.TemporaryFile(  # noqa: SIM115
+                    prefix="cv-mel-", dir=large_temp_folder(), buffering=0))
+            data = np.ascontiguousarray(db, np.float32).reshape(-1).view(np.uint8)
+            while data.size:
+                written = self._file.write(data.data)
+                if not written:
+                    raise OSError("nothing written")
+                data = data[written:]
+        except OSError:
+            return False
+        self.set_aside.append(db.shape)
+        return True
+
+    def read_back(self) -> Iterator[npt.NDArray[np.float32]]:
+        """The blocks set aside, in order, as they were written (then the file is closed)."""
+        if self._file is None:
+            return
+        try:
+            self._file.seek(0)
+            while self.set_aside:
+                block = np.empty(self.set_aside.pop(0), np.float32)
+                data = block.reshape(-1).view(np.uint8)
+                while data.size:
+                    got = self._file.readinto(data.data)
+                    if not got:
+                        raise OSError("the mel's columns set aside ended early")
+                    data = data[got:]
+                yield block
+        finally:
+            self.close()
+
+    def close(self) -> None:
+        """Remove the file of the blocks set aside (nothing read back after)."""
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+        self.set_aside = []
 
 
 class MelBackground:
@@ -241,8 +297,8 @@ def _log_mel_stream(rec: rr.RecordingStream,
         yield _log_power(stream.finish())
 
     def db_blocks() -> Iterator[npt.NDArray[np.float32]]:
-        source = _drain(kept) if resume is None else itertools.chain(_drain(kept),
-                                                                       rest(*resume))
+        source = itertools.chain(_drain(kept), first.read_back(),
+                                 rest(*resume) if resume is not None else ())
         for db in source:
             db -= ref
             yield np.maximum(db, -TOP_DB).astype(np.float32)

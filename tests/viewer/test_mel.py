@@ -3,6 +3,7 @@ spectrogram, read back from real .rrd files, without holding the whole spectrogr
 
 from __future__ import annotations
 
+import tempfile
 import tracemalloc
 from pathlib import Path
 
@@ -15,11 +16,13 @@ from rerun.chunk import RrdReader
 from blueprints import paths
 from contact_viewer.session.timebase import Timebase
 from contact_viewer.signals.spectrogram import mel_spectrogram_blocks, stft_frames
+from contact_viewer.viewer import flushing
 from contact_viewer.viewer.mel import (
     MEL_CACHE_BYTES,
     MEL_FULL_COLUMNS,
     MEL_LIVE_BATCH,
     MelBackground,
+    MelFirstPass,
     log_mel,
     log_mel_stream,
 )
@@ -102,12 +105,42 @@ def test_the_first_pass_made_while_reading_logs_what_the_streamed_one_does(
         background.push(start, y[start:start + 1024 * 7], RATE)
     first = background.result()
     assert first is not None and first.done and first.n_samples == y.size
-    assert (first.resume is not None) == (cache_bytes < MEL_CACHE_BYTES)
+    # past the cache, the columns are set aside in a file, not computed again
+    assert bool(first.set_aside) == (cache_bytes < MEL_CACHE_BYTES) and first.resume is None
     a = _record(tmp_path, "own", lambda rec: log_mel_stream(
         rec, _blocks(y, 3000), y.size, RATE, TB, block_frames=64, cache_bytes=cache_bytes))
     b = _record(tmp_path, "read", lambda rec: log_mel_stream(
         rec, _blocks(y, 3000), y.size, RATE, TB, block_frames=64, cache_bytes=cache_bytes,
         first_pass=first))
+    assert _contents(a) == _contents(b)
+
+
+def test_columns_that_cannot_be_set_aside_are_computed_again(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A temporary folder where no file can be made (here one removed): the columns past
+    the cache are computed again from where it failed, the same panels; the
+    file of those set aside is gone once read back."""
+    y = _signal(40.0, seed=7)
+    kept = MelFirstPass(RATE, block_frames=64, cache_bytes=300_000)
+    for block in _blocks(y, 3000)():
+        kept.push(block)
+    kept.finish()
+    assert kept.set_aside and kept.resume is None
+    a = _record(tmp_path, "aside", lambda rec: log_mel_stream(
+        rec, _blocks(y, 3000), y.size, RATE, TB, block_frames=64, cache_bytes=300_000,
+        first_pass=kept))
+    assert kept._file is None and not kept.set_aside  # closed: its file removed
+    gone = tmp_path / "gone"  # the temporary folder, removed
+    monkeypatch.setenv("TMPDIR", str(gone))
+    monkeypatch.setattr(tempfile, "tempdir", str(gone))  # what gettempdir() gives now
+    again = MelFirstPass(RATE, block_frames=64, cache_bytes=300_000)
+    for block in _blocks(y, 3000)():
+        again.push(block)
+    again.finish()
+    assert not again.set_aside and again.resume is not None
+    b = _record(tmp_path, "again", lambda rec: log_mel_stream(
+        rec, _blocks(y, 3000), y.size, RATE, TB, block_frames=64, cache_bytes=300_000,
+        first_pass=again))
     assert _contents(a) == _contents(b)
 
 
@@ -140,10 +173,14 @@ def test_a_short_signal_in_one_block(tmp_path: Path) -> None:
     assert _contents(a) == _contents(b)
 
 
-def test_the_whole_spectrogram_is_never_held(tmp_path: Path) -> None:
+def test_the_whole_spectrogram_is_never_held(tmp_path: Path,
+                                             monkeypatch: pytest.MonkeyPatch) -> None:
     """Past its cache, what logging from blocks allocates at its peak (Python side, traced)
     does not grow with the signal as the spectrogram does (128 float32 a frame: 20 MB more
-    from 2.5 to 10 min at 22.05 kHz): batches and windows only."""
+    from 2.5 to 10 min at 22.05 kHz): batches and windows only. The windows sent wait in
+    the file sink's queue until the next flush: every MiB here, so that how far the writer
+    lags stays well under the growth looked for."""
+    monkeypatch.setattr(flushing, "FLUSH_BYTES", 1 << 20)
     rate = 22050
     tb = Timebase(start_ns=0, audio_start_ns=0, sample_rate=rate)
     rec = rr.RecordingStream(paths.APP_ID, recording_id="bounded")
