@@ -38,13 +38,15 @@ _MSGDATA = 2  # rosbags' RecordType.MSGDATA
 
 @dataclass(frozen=True)
 class MessageColumn:
-    """One chunk's messages of one connection, in index order.
+    """One chunk's messages of one connection, in index order (or what a reader made of
+    them: ``streams.types.EncodedFrames`` holds the pictures in a chunk of camera messages).
 
     Attributes:
         buffer: the bytes that hold them; valid only during the sink's call (the chunk's
             buffer is read into again for the next chunk), so a sink copies what it keeps.
         spans: shape (n, 2), int64: where message ``i``'s data is, ``buffer[start:end]``.
-        times: shape (n,), int64: each one's receive time, ns.
+        times: shape (n,), int64: each one's time, ns (as the sink is given them: the
+            receive time).
     """
 
     buffer: bytes | memoryview
@@ -64,6 +66,18 @@ class MessageColumn:
             rows: npt.NDArray[np.uint8] = buf[self.spans[:, :1] + np.arange(int(sizes[0]))]
             return rows.tobytes()
         return b"".join(self.buffer[s:e] for s, e in self.spans.tolist())
+
+    def messages(self) -> Iterator[tuple[int, bytes]]:
+        """(time ns, data) of each message, its data copied."""
+        for (start, end), t_ns in zip(self.spans.tolist(), self.times.tolist(), strict=True):
+            yield t_ns, bytes(self.buffer[start:end])
+
+    def select(self, keep: npt.NDArray[np.bool_]) -> MessageColumn:
+        """The messages where ``keep`` (shape (n,)) is True, in the same buffer."""
+        return MessageColumn(self.buffer, self.spans[keep], self.times[keep])
+
+    def __len__(self) -> int:
+        return int(self.times.size)
 
 
 #: Receives one chunk's messages of a connection (the connection, the messages).

@@ -175,8 +175,8 @@ def hand_over(sink: Callable[[ImageFrame], None], frames: EncodedFrames) -> None
     if isinstance(sink, FrameColumnSink):
         sink.add_encoded(frames)
         return
-    for (start, end), t_ns in zip(frames.spans.tolist(), frames.t_ns.tolist(), strict=True):
-        sink(ImageFrame(t_ns=t_ns, topic=frames.topic, encoded=bytes(frames.buffer[start:end]),
+    for t_ns, picture in frames.pictures.messages():
+        sink(ImageFrame(t_ns=t_ns, topic=frames.topic, encoded=picture,
                         media_type=frames.media_type))
 
 

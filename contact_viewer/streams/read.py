@@ -230,9 +230,8 @@ def read_bag(
             frames = cameras.column(column, conn.msgtype)
             if frames is None:
                 try:
-                    for (start, end), t_ns in zip(column.spans.tolist(), column.times.tolist(),
-                                                  strict=True):
-                        camera_message(conn, t_ns, bytes(column.buffer[start:end]))
+                    for t_ns, raw in column.messages():
+                        camera_message(conn, t_ns, raw)
                 except KeyError as err:
                     raise BagError(f"cannot decode {topic} ({conn.msgtype}): unknown type "
                                    f"{err}", path=path) from err
@@ -248,8 +247,8 @@ def read_bag(
                 image_recv.frombytes(recv.astype(np.int64).tobytes())
                 image_hdr.frombytes(stamps.astype(np.int64).tobytes())
             if frame_sink is not None:
-                hand_over(frame_sink, EncodedFrames(topic, frame_ns, column.buffer,
-                                                    frames.spans, frames.media_type))
+                hand_over(frame_sink, EncodedFrames(topic, MessageColumn(
+                    column.buffer, frames.spans, frame_ns), frames.media_type))
 
         columns: dict[int, ColumnSink] = {
             c.id: wrench_block for c in wanted if c.topic == roles.wrench and wrench is not None}
@@ -453,17 +452,16 @@ def read_frames(path: Path, roles: StreamRoles, options: ReadOptions | None,
                 raise _Stopped
             frames = cameras.column(column, conn.msgtype)
             if frames is None:
-                for (start, end), t_ns in zip(column.spans.tolist(), column.times.tolist(),
-                                              strict=True):
-                    one(conn, t_ns, bytes(column.buffer[start:end]))
+                for t_ns, raw in column.messages():
+                    one(conn, t_ns, raw)
                 return
             frame_ns = column.times
             if use_header:
                 anchor = anchors.setdefault(conn.topic, clock_anchor(
                     int(column.times[0]), int(frames.stamps_ns[0])))
                 frame_ns = frames.stamps_ns + anchor
-            hand_over(frame_sink, EncodedFrames(conn.topic, frame_ns, column.buffer,
-                                                frames.spans, frames.media_type))
+            hand_over(frame_sink, EncodedFrames(conn.topic, MessageColumn(
+                column.buffer, frames.spans, frame_ns), frames.media_type))
             out.count += len(frame_ns)
 
         columns: dict[int, ColumnSink] = {c.id: block for c in wanted

@@ -16,6 +16,7 @@ import numpy as np
 import numpy.typing as npt
 
 from contact_viewer.bag.roles import StreamRoles
+from contact_viewer.bag.ros1_messages import MessageColumn
 from contact_viewer.units import NS_PER_S
 
 #: Mono samples handed out at once by :meth:`AudioStream.mono_blocks` (~3 s at 22.05 kHz).
@@ -177,27 +178,22 @@ class EncodedFrames:
 
     Attributes:
         topic: the topic they came from.
-        t_ns: shape (n,), int64: each one's bag time on the chosen clock.
-        buffer: the bytes that hold them; valid only during the sink's call (the reader
-            reuses it), so a sink copies what it keeps.
-        spans: shape (n, 2), int64: frame ``i``'s JPEG / PNG bytes are
-            ``buffer[start:end]``.
+        pictures: each frame's JPEG / PNG bytes (``pictures.spans`` into ``pictures.buffer``,
+            valid only during the sink's call: the reader reuses it, so a sink copies what
+            it keeps) and its bag time on the chosen clock (``pictures.times``).
         media_type: ``image/jpeg`` or ``image/png``, the same for all.
     """
 
     topic: str
-    t_ns: npt.NDArray[np.int64]
-    buffer: bytes | memoryview
-    spans: npt.NDArray[np.int64]
+    pictures: MessageColumn
     media_type: str
 
     def __len__(self) -> int:
-        return int(self.t_ns.size)
+        return len(self.pictures)
 
     def select(self, keep: npt.NDArray[np.bool_]) -> EncodedFrames:
         """The frames where ``keep`` (shape (n,)) is True."""
-        return EncodedFrames(self.topic, self.t_ns[keep], self.buffer, self.spans[keep],
-                             self.media_type)
+        return EncodedFrames(self.topic, self.pictures.select(keep), self.media_type)
 
 
 @runtime_checkable

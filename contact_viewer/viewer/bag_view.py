@@ -217,7 +217,6 @@ class FramePass:
         if self.on_done is not None and not self._stop.is_set():
             self.on_done(self)
 
-
     def describe(self) -> str:
         """The frames logged, for the user: "all N logged", or how many of how many."""
         return (self.budget.describe() if self.budget is not None

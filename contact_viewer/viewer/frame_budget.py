@@ -80,9 +80,9 @@ class FrameBudget:
 
     def admitted(self, frames: EncodedFrames) -> EncodedFrames:
         """Those of a chunk's compressed ``frames`` that go (:meth:`admits_at`, in order)."""
-        sizes = (frames.spans[:, 1] - frames.spans[:, 0]).tolist()
-        keep = np.array([self.admits_at(frames.topic, t, size)
-                         for t, size in zip(frames.t_ns.tolist(), sizes, strict=True)], bool)
+        pictures = frames.pictures
+        keep = np.array([self.admits_at(frames.topic, t, size) for t, size in zip(
+            pictures.times.tolist(), pictures.sizes.tolist(), strict=True)], bool)
         return frames if keep.all() else frames.select(keep)
 
     @property

@@ -126,15 +126,14 @@ class FrameLogger:
             self._send(len(self._pending))  # keep bag order on the entity
         self.count += len(frames)
         entity = paths.camera(frames.topic)
-        sizes = frames.spans[:, 1] - frames.spans[:, 0]
-        nbytes = int(sizes.sum())
+        nbytes = int(frames.pictures.sizes.sum())
         batch = self._batches.get(entity)
         if batch is not None and not batch.fits(nbytes):
             self._send_batch(entity)
             batch = None
         if batch is None:
             batch = self._batches[entity] = _Batch(max(self.passthrough_bytes, nbytes))
-        batch.add(frames, sizes)
+        batch.add(frames)
         if len(batch) >= self.passthrough_batch or batch.used >= self.passthrough_bytes:
             self._send_batch(entity)
 
@@ -142,13 +141,9 @@ class FrameLogger:
         batch = self._batches.pop(entity)
         if not len(batch):
             return
-        sizes = np.concatenate(batch.sizes)
-        self.rec.send_columns(entity, indexes=timestamps(np.concatenate(batch.times),
-                                                         self._start()),
-                              columns=rr.EncodedImage.columns(
-                                  blob=blob_column(batch.buffer[:batch.used], sizes),
-                                  media_type=batch.media))
-        self._sent(batch.used)
+        self._log(entity, np.concatenate(batch.times),
+                  blob_column(batch.buffer[:batch.used], np.concatenate(batch.sizes)),
+                  batch.media, batch.used)
 
     def _send_batches(self) -> None:
         for entity in list(self._batches):
@@ -173,10 +168,15 @@ class FrameLogger:
             blobs.append(blob)
             medias.append(media)
         for entity, (times, blobs, medias) in group.items():
-            self.rec.send_columns(entity, indexes=timestamps(times, self._start()),
-                                  columns=rr.EncodedImage.columns(blob=blob_array(blobs),
-                                                                  media_type=medias))
-            self._sent(sum(len(b) for b in blobs))
+            self._log(entity, times, blob_array(blobs), medias, sum(len(b) for b in blobs))
+
+    def _log(self, entity: str, times: Sequence[int] | npt.NDArray[np.int64], blobs: pa.Array,
+             medias: list[str], nbytes: int) -> None:
+        """One column batch of compressed frames (``blobs``: Rerun's blob column), then
+        :meth:`_sent` of their ``nbytes``."""
+        self.rec.send_columns(entity, indexes=timestamps(times, self._start()),
+                              columns=rr.EncodedImage.columns(blob=blobs, media_type=medias))
+        self._sent(nbytes)
 
     def _sent(self, nbytes: int) -> None:
         """Count ``nbytes`` of frames sent; flush once ``flush_bytes`` are (the flush waits
@@ -203,14 +203,16 @@ class _Batch:
     def fits(self, nbytes: int) -> bool:
         return self.used + nbytes <= self.buffer.size
 
-    def add(self, frames: EncodedFrames, sizes: npt.NDArray[np.int64]) -> None:
-        src = np.frombuffer(frames.buffer, np.uint8)
+    def add(self, frames: EncodedFrames) -> None:
+        pictures = frames.pictures
+        src = np.frombuffer(pictures.buffer, np.uint8)
+        sizes = pictures.sizes
         total = int(sizes.sum())
-        np.concatenate([src[s:e] for s, e in frames.spans.tolist()],
+        np.concatenate([src[s:e] for s, e in pictures.spans.tolist()],
                        out=self.buffer[self.used:self.used + total])
         self.used += total
         self.sizes.append(sizes)
-        self.times.append(frames.t_ns)
+        self.times.append(pictures.times)
         self.media += [frames.media_type] * len(frames)
 
     def __len__(self) -> int:

@@ -175,12 +175,7 @@ class MelFirstPass:
                 # open across pushes, closed by close() (or read_back)
                 self._file = cast(io.RawIOBase, tempfile.TemporaryFile(  # noqa: SIM115
                     prefix="cv-mel-", dir=large_temp_folder(), buffering=0))
-            data = np.ascontiguousarray(db, np.float32).reshape(-1).view(np.uint8)
-            while data.size:
-                written = self._file.write(data.data)
-                if not written:
-                    raise OSError("nothing written")
-                data = data[written:]
+            np.ascontiguousarray(db, np.float32).tofile(self._file)
         except OSError:
             return False
         self.set_aside.append(db.shape)
@@ -192,15 +187,12 @@ class MelFirstPass:
             return
         try:
             self._file.seek(0)
-            while self.set_aside:
-                block = np.empty(self.set_aside.pop(0), np.float32)
-                data = block.reshape(-1).view(np.uint8)
-                while data.size:
-                    got = self._file.readinto(data.data)
-                    if not got:
-                        raise OSError("the mel's columns set aside ended early")
-                    data = data[got:]
-                yield block
+            for shape in self.set_aside:
+                count = int(np.prod(shape))
+                block = np.fromfile(self._file, np.float32, count)
+                if block.size != count:
+                    raise OSError("the mel's columns set aside ended early")
+                yield block.reshape(shape)
         finally:
             self.close()
 

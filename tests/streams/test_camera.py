@@ -161,7 +161,8 @@ def test_hand_over_gives_a_plain_sink_the_frames_decode_gives() -> None:
     buffer = b"".join(b"hd" + p for p in pictures)
     ends = np.cumsum([2 + len(p) for p in pictures])
     spans = np.stack([ends - np.array([len(p) for p in pictures]), ends], axis=1)
-    frames = EncodedFrames("/c", np.array([5, 6, 7], np.int64), buffer, spans, "image/jpeg")
+    frames = EncodedFrames("/c", ros1_messages.MessageColumn(
+        buffer, spans, np.array([5, 6, 7], np.int64)), "image/jpeg")
     plain: list[ImageFrame] = []
     hand_over(plain.append, frames)
     assert plain == [decode_compressed_image(data=p, fmt="jpeg", t_ns=t, topic="/c")

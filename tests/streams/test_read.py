@@ -230,8 +230,9 @@ class _ColumnSink:
 
     def add_encoded(self, frames: EncodedFrames) -> None:
         self.calls += 1
-        self.frames += [(t, bytes(frames.buffer[s:e]), frames.media_type) for t, (s, e) in zip(
-            frames.t_ns.tolist(), frames.spans.tolist(), strict=True)]
+        pictures = frames.pictures
+        self.frames += [(t, bytes(pictures.buffer[s:e]), frames.media_type) for t, (s, e) in zip(
+            pictures.times.tolist(), pictures.spans.tolist(), strict=True)]
 
 
 @pytest.mark.parametrize("offset_ns", [7_000_000, 100 * 10**9])  # 100 s: a foreign clock

@@ -17,6 +17,7 @@ from rerun.chunk import RrdReader
 
 import blueprints
 from blueprints import paths
+from contact_viewer.bag.ros1_messages import MessageColumn
 from contact_viewer.session.settings import SessionSettings
 from contact_viewer.streams.types import EncodedFrames, ImageFrame
 from contact_viewer.synthetic import BagTruth
@@ -91,10 +92,10 @@ def test_a_chunk_s_frames_are_admitted_as_one_at_a_time() -> None:
         part = frames[lo:lo + 23]
         sizes = [len(f.encoded or b"") for f in part]
         ends = np.cumsum(sizes)
-        chunk = EncodedFrames("/cam", np.array([f.t_ns for f in part], np.int64),
-                              b"".join(f.encoded or b"" for f in part),
-                              np.stack([ends - sizes, ends], axis=1), "image/jpeg")
-        kept += chunked.admitted(chunk).t_ns.tolist()
+        chunk = EncodedFrames("/cam", MessageColumn(
+            b"".join(f.encoded or b"" for f in part), np.stack([ends - sizes, ends], axis=1),
+            np.array([f.t_ns for f in part], np.int64)), "image/jpeg")
+        kept += chunked.admitted(chunk).pictures.times.tolist()
     assert kept == kept_one and 0 < len(kept) < len(frames)
     assert (chunked.seen, chunked.kept, chunked.describe()) == (one.seen, one.kept,
                                                                one.describe())

@@ -13,6 +13,7 @@ from counting_recording import CountingFlushes
 from rerun.chunk import RrdReader
 
 from blueprints import paths
+from contact_viewer.bag.ros1_messages import MessageColumn
 from contact_viewer.streams.read import read_bag
 from contact_viewer.streams.types import EncodedFrames, ImageFrame
 from contact_viewer.synthetic import BagTruth
@@ -137,7 +138,8 @@ def _chunk(pictures: list[bytes], first_ns: int, topic: str = "/cam"
         spans.append((len(buffer), len(buffer) + len(picture)))
         buffer += picture
     t_ns = first_ns + np.arange(len(pictures), dtype=np.int64) * 33_333_333
-    return EncodedFrames(topic, t_ns, buffer, np.array(spans, np.int64), "image/jpeg"), buffer
+    pictures = MessageColumn(buffer, np.array(spans, np.int64), t_ns)
+    return EncodedFrames(topic, pictures, "image/jpeg"), buffer
 
 
 def test_a_chunk_s_frames_reach_the_file_as_given(tmp_path: Path) -> None:
@@ -156,7 +158,7 @@ def test_a_chunk_s_frames_reach_the_file_as_given(tmp_path: Path) -> None:
         frames, buffer = _chunk(pictures, t_ns)
         logger.add_encoded(frames)
         buffer[:] = bytes(len(buffer))  # the reader's next chunk
-        expected += [(int(t), p, "image/jpeg") for t, p in zip(frames.t_ns, pictures,
+        expected += [(int(t), p, "image/jpeg") for t, p in zip(frames.pictures.times, pictures,
                                                               strict=True)]
         t_ns += 40 * 33_333_333
         one = b"\xff\xd8one" + bytes(n)
