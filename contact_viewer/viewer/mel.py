@@ -7,7 +7,7 @@ Both come from the mel spectrogram in dB, relative to its loudest bin (``signals
 bin (the dB reference), then each block is converted, the cursor windows it completes logged
 and the whole-bag image's columns averaged. Past :data:`MEL_CACHE_BYTES` of columns (a long
 bag: 44 KB a second of audio as float32) the first pass's are set aside in a temporary file
-(``fsio.large_temp_folder``, removed once read back; 127 MB for an hour of 22.05 kHz audio)
+(``fsio.large_temp_folder``, removed once read back; 125 MB for an hour of 22.05 kHz audio)
 instead of being held, and read back, bit for bit, by the second pass; where that file
 cannot be written they are computed again from where it failed. So the whole spectrogram is
 never held. The two log the same values.
